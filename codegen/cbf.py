@@ -1,0 +1,186 @@
+"""Closed-form CBF controller (paper §II-A eq. 5, §III-A eqs. 10–15) and its cascade.
+
+Obstacles are handled in relative coordinates d = O − P, ḋ = Ȯ − Ṗ (vehicle minus
+obstacle, READING.md item 6): for a static obstacle this is exactly eqs. 11–13, and for a
+moving one the filter acts on the relative acceleration d̈ = Ö − P̈.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from codegen.attitude import gain_fields, plant_input, setpoint_fields
+from codegen.layout import (Signal, cbf_param_fields, input_fields, obstacle_fields,
+                            obstacle_slot_fields, reference_fields, state_fields)
+from codegen.models import translational_acceleration
+from codegen.params import Vehicle
+
+H1_NONE = 1e30  # h1 reported when no obstacle slot is active (the filter is then off)
+_TINY = 1e-300  # guards the divisions at d = 0 and T = 0, points that are collisions already
+
+
+def boundary_matrix(axes):
+    """Eq. 10: M = diag(1/a², 1/c²) (3D: diag(1/a², 1/b², 1/c²)), axes in metres."""
+    return ca.diag(1 / axes**2)
+
+
+def pd_law(pos, vel, pos_d, vel_d, acc_d, k_pos, k_vel):
+    """Eq. 5, per axis: u* = Ö_d + k_d (Ȯ_d − Ȯ) + k_p (O_d − O)."""
+    return acc_d + k_vel * (vel_d - vel) + k_pos * (pos_d - pos)
+
+
+def barrier_h1(d, d_dot, M, mu):
+    """Eq. 11: h1 = dᵀ M d + μ dᵀ M ḋ."""
+    return ca.dot(d, M @ d) + mu * ca.dot(d, M @ d_dot)
+
+
+def barrier_h1_dot(d, d_dot, d_ddot, M, mu):
+    """Eq. 12: ḣ1 = 2 dᵀ M ḋ + μ ḋᵀ M ḋ + μ dᵀ M d̈."""
+    return 2 * ca.dot(d, M @ d_dot) + mu * ca.dot(d_dot, M @ d_dot) + mu * ca.dot(d, M @ d_ddot)
+
+
+def projection(d, M):
+    """Eqs. 14–15: Π_M = M d (dᵀ M² d)⁻¹ dᵀ M and Π_M⊥ = I − Π_M."""
+    Md = M @ d
+    pi = (Md @ Md.T) / ca.fmax(ca.dot(Md, Md), _TINY)
+    return pi, ca.SX.eye(d.shape[0]) - pi
+
+
+def projection_filter(d, d_dot, d_ddot_nominal, M, mu):
+    """Eq. 13, D⊥ branch: d̈ = −(2/μ) Π_M ḋ + Π_M⊥ d̈*, which makes ḣ1 = μ ḋᵀMḋ (eq. 18)."""
+    pi, pi_perp = projection(d, M)
+    return -(2 / mu) * (pi @ d_dot) + pi_perp @ d_ddot_nominal
+
+
+def select_closest(h_values, active_flags, candidates):
+    """READING.md item 7: filter against the active obstacle with the smallest h1.
+
+    Returns (h1_min, index, chosen) where chosen[k] is candidates[k] of that obstacle;
+    index is −1 and h1_min is H1_NONE when no slot is active.
+    """
+    best_h, best_i = ca.SX(H1_NONE), ca.SX(-1)
+    chosen = [ca.SX.zeros(c[0].shape) for c in candidates]
+    for i, (h, on) in enumerate(zip(h_values, active_flags)):
+        take = ca.logic_and(on > 0.5, h < best_h)
+        best_h = ca.if_else(take, h, best_h)
+        best_i = ca.if_else(take, i, best_i)
+        chosen = [ca.if_else(take, c[i], old) for c, old in zip(candidates, chosen)]
+    return best_h, best_i, chosen
+
+
+def limit_tilt(acc, tilt_max, up_min, vehicle: Vehicle):
+    """Keep the thrust vector inside a cone of half-angle tilt_max [rad] about "up".
+
+    The vertical part g − a_z is floored at up_min [m/s²] (never invert, and keep away
+    from the point T = 0 where the attitude is undefined) and the horizontal part is
+    scaled to at most (g − a_z)·tan(tilt_max). tilt_max ≥ π/2 disables both, the paper's
+    literal cascade. Not in the paper: a flight stack's tilt limit and minimum thrust (PX4
+    MPC_TILTMAX_AIR, MPC_THR_MIN), see docs/deviations.md.
+    """
+    g = vehicle.gravity_m_s2
+    horizontal, vertical = acc[:-1], ca.fmax(g - acc[-1], up_min)
+    norm = ca.norm_2(horizontal)
+    cap = vertical * ca.tan(ca.fmin(tilt_max, 1.5))
+    scale = ca.if_else(norm > cap, cap / ca.fmax(norm, _TINY), 1)
+    limited = ca.vertcat(scale * horizontal, g - vertical)
+    return ca.if_else(tilt_max < ca.pi / 2, limited, acc)
+
+
+def thrust_and_attitude(acc, vehicle: Vehicle):
+    """READING.md item 3: thrust and attitude that realise acceleration `acc` (NED), yaw 0.
+
+    T = m ‖(aₓ, a_y, g − a_z)‖, θd = atan2(−aₓ, g − a_z), φd = asin(a_y m / T);
+    in 2D acc = (aₓ, a_z) and only θd is returned.
+    """
+    m, g = vehicle.mass_kg, vehicle.gravity_m_s2
+    ax, az = acc[0], acc[-1]
+    ay = acc[1] if acc.shape[0] == 3 else 0
+    thrust = m * ca.sqrt(ax**2 + ay**2 + (g - az) ** 2)
+    theta_d = ca.atan2(-ax, g - az)
+    if acc.shape[0] == 2:
+        return thrust, theta_d
+    phi_d = ca.asin(ca.fmin(1, ca.fmax(-1, ay * m / ca.fmax(thrust, _TINY))))
+    return thrust, ca.vertcat(phi_d, theta_d, 0)
+
+
+def rate_along_motion(expr, wrt, rate):
+    """d(expr)/dt when the variables `wrt` move at `rate`: one forward-mode AD sweep."""
+    return ca.jtimes(expr, wrt, rate)
+
+
+def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
+    """PD law + projection CBF filter + thrust/attitude cascade, one control step.
+
+    Inputs: x (state), ref (O_d, Ȯ_d, Ö_d), obs (`slots` obstacle slots), p (runtime
+    gains, boundary axes, δ, μ, tilt limit). Outputs: setpoint (thrust and attitude for
+    the inner loop), u (the torques that loop applies now), acc (filtered, tilt-limited
+    command), acc_nominal (u* of eq. 5), h1 (closest obstacle), active (1 in D⊥),
+    closest (slot).
+    """
+    sx, sref = state_fields(dim), reference_fields(dim)
+    sslot, spar = obstacle_slot_fields(dim), cbf_param_fields(dim)
+    x, ref = ca.SX.sym("x", len(sx)), ca.SX.sym("ref", len(sref))
+    obs = ca.SX.sym("obs", len(obstacle_fields(dim, slots)))
+    p = ca.SX.sym("p", len(spar))
+    P = dict(zip(spar, ca.vertsplit(p)))
+
+    pos, vel = (x[[0, 2]], x[[1, 3]]) if dim == 2 else (x[0:3], x[3:6])
+    k_pos = ca.vertcat(*([P["kp"]] * (dim - 1)), P["kzp"])
+    k_vel = ca.vertcat(*([P["kd"]] * (dim - 1)), P["kzd"])
+    acc_nominal = pd_law(pos, vel, ref[0:dim], ref[dim:2 * dim], ref[2 * dim:], k_pos, k_vel)
+
+    axes = ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
+    M = boundary_matrix(axes)
+    n = len(sslot)
+    o = [obs[i * n:(i + 1) * n] for i in range(slots)]
+    d = [pos - oi[0:dim] for oi in o]
+    d_dot = [vel - oi[dim:2 * dim] for oi in o]
+    h = [barrier_h1(di, vi, M, P["mu"]) for di, vi in zip(d, d_dot)]
+    h1, closest, (d_c, d_dot_c, o_acc) = select_closest(
+        h, [oi[-1] for oi in o], [d, d_dot, [oi[2 * dim:3 * dim] for oi in o]])
+
+    active = h1 < P["delta"]
+    filtered = projection_filter(d_c, d_dot_c, acc_nominal - o_acc, M, P["mu"]) + o_acc
+    acc = limit_tilt(ca.if_else(active, filtered, acc_nominal), P["tilt_max"], P["up_min"], vehicle)
+
+    thrust, att_d = thrust_and_attitude(acc, vehicle)
+    # θ̇d for the inner loop: the exact rate of the continuous-time law along the model's
+    # motion (reference and obstacles at constant acceleration, the vehicle accelerating
+    # as eqs. 1–3 give for the new thrust at its current attitude).
+    angles = (0, x[4], 0) if dim == 2 else (x[6], x[7], x[8])
+    acc_now = translational_acceleration(thrust, *angles, vehicle)
+    acc_now = acc_now[[0, 2]] if dim == 2 else acc_now
+    x_rate = ca.SX.zeros(x.shape)
+    pos_i, vel_i = ([0, 2], [1, 3]) if dim == 2 else (list(range(3)), list(range(3, 6)))
+    x_rate[pos_i], x_rate[vel_i] = vel, acc_now
+    ref_rate = ca.vertcat(ref[dim:], ca.SX.zeros(dim))
+    obs_rate = ca.vertcat(*(ca.vertcat(oi[dim:3 * dim], ca.SX.zeros(dim + 2)) for oi in o))
+    jerk = rate_along_motion(acc, ca.vertcat(x, ref, obs), ca.vertcat(x_rate, ref_rate, obs_rate))
+    a_sym = ca.SX.sym("a", dim)
+    d_att_d_acc = ca.substitute(ca.jacobian(thrust_and_attitude(a_sym, vehicle)[1], a_sym),
+                                a_sym, acc)
+    att_rate_d = P["att_rate_ff"] * (d_att_d_acc @ jerk)
+    setpoint = ca.vertcat(thrust, att_d, att_rate_d)
+    u = plant_input(dim, x, setpoint, ca.vertcat(*(P[k] for k in gain_fields(dim))))
+
+    signals_in = (Signal("x", sx), Signal("ref", sref),
+                  Signal("obs", obstacle_fields(dim, slots)), Signal("p", spar))
+    axes_names = reference_fields(dim)[:dim]
+    signals_out = (Signal("setpoint", setpoint_fields(dim)), Signal("u", input_fields(dim)),
+                   Signal("acc", tuple(f"a{a}" for a in axes_names)),
+                   Signal("acc_nominal", tuple(f"a{a}" for a in axes_names)),
+                   Signal("h1", ("h1",)), Signal("active", ("active",)),
+                   Signal("closest", ("closest",)))
+    fn = ca.Function(name, [x, ref, obs, p], [setpoint, u, acc, acc_nominal, h1, active, closest],
+                     [s.name for s in signals_in], [s.name for s in signals_out])
+    return fn, signals_in, signals_out, {"slots": slots, "h1_none": H1_NONE}
+
+
+def barrier_function(dim: int, name: str):
+    """h1 and ḣ1 (eqs. 11–12) as one CasADi function, for checks of eq. 18."""
+    d, v, a = (ca.SX.sym(s, dim) for s in ("d", "d_dot", "d_ddot"))
+    axes, mu = ca.SX.sym("axes", dim), ca.SX.sym("mu")
+    M = boundary_matrix(axes)
+    return ca.Function(name, [d, v, a, axes, mu],
+                       [barrier_h1(d, v, M, mu), barrier_h1_dot(d, v, a, M, mu)],
+                       ["d", "d_dot", "d_ddot", "axes", "mu"], ["h1", "h1_dot"])

@@ -1,0 +1,83 @@
+"""Writes generated/: one C file and header per function, and manifest.json.
+
+Output is byte-reproducible: pinned CasADi, no timestamps, no absolute paths, sorted JSON.
+Files are generated into a temporary folder first and only then moved into place, so a
+failed generation leaves the previous generated/ intact.
+"""
+
+from __future__ import annotations
+
+import filecmp
+import hashlib
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+from codegen.params import DEFAULT, Parameters
+from codegen.problems import controllers, specs
+
+MANIFEST = "manifest.json"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _write_all(folder: Path, params: Parameters) -> None:
+    opts = {"with_header": True, "casadi_int": params.codegen.casadi_int,
+            "casadi_real": params.codegen.casadi_real}
+    functions = {}
+    for spec in specs(params):
+        fn = spec.function
+        name = fn.name()
+        cg = ca.CodeGenerator(f"{name}.c", opts)
+        cg.add(fn)
+        cg.generate(str(folder) + "/")
+        functions[name] = {
+            "source": f"{name}.c", "header": f"{name}.h",
+            "inputs": [{"name": s.name, "fields": list(s.fields)} for s in spec.inputs],
+            "outputs": [{"name": s.name, "fields": list(s.fields)} for s in spec.outputs],
+            "work": {"sz_arg": fn.sz_arg(), "sz_res": fn.sz_res(),
+                     "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()},
+            "baked": spec.baked,
+        }
+    manifest = {
+        "casadi_version": ca.__version__,
+        "codegen_options": opts,
+        "parameters": params.to_dict(),
+        "parameter_hash": params.digest(),
+        "functions": functions,
+        "controllers": controllers(params),
+        "files": {p.name: _sha256(p) for p in sorted(folder.iterdir())},
+    }
+    (folder / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+
+
+def generate(out_dir: Path, params: Parameters = DEFAULT) -> Path:
+    """Regenerate every function into out_dir, replacing what was there."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out_dir.parent) as tmp:
+        _write_all(Path(tmp), params)
+        for old in out_dir.iterdir():
+            if old.is_file() and not (Path(tmp) / old.name).exists():
+                old.unlink()
+        for new in sorted(Path(tmp).iterdir()):
+            shutil.move(str(new), out_dir / new.name)
+    return out_dir / MANIFEST
+
+
+def drift(out_dir: Path, params: Parameters = DEFAULT) -> list[str]:
+    """Files that differ between out_dir and a fresh generation (empty when in sync)."""
+    out_dir = Path(out_dir)
+    with tempfile.TemporaryDirectory() as tmp:
+        _write_all(Path(tmp), params)
+        fresh = {p.name for p in Path(tmp).iterdir()}
+        have = {p.name for p in out_dir.iterdir() if p.is_file()} if out_dir.is_dir() else set()
+        differ = sorted(fresh ^ have)
+        differ += sorted(n for n in fresh & have
+                         if not filecmp.cmp(Path(tmp) / n, out_dir / n, shallow=False))
+    return differ

@@ -1,0 +1,61 @@
+"""Named layouts of the vectors that cross the generated-code boundary.
+
+Every input and output of a generated function is a dense column whose elements are named
+here once; the manifest carries these names, so the harness and the SITL vehicle fill and
+read buffers by name and no index is typed twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+AXES = {2: ("x", "z"), 3: ("x", "y", "z")}
+
+
+@dataclass(frozen=True)
+class Signal:
+    name: str
+    fields: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.fields)
+
+
+def state_fields(dim: int) -> tuple[str, ...]:
+    """Planar: [x, ẋ, z, ż, θ, θ̇] (paper §III-B); 3D: ξ of §II-A."""
+    if dim == 2:
+        return ("x", "vx", "z", "vz", "theta", "theta_dot")
+    return ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi",
+            "phi_dot", "theta_dot", "psi_dot")
+
+
+def input_fields(dim: int) -> tuple[str, ...]:
+    """Planar: u = [U1 pitch torque, U2 thrust] (paper §III-B); 3D: [T, τφ, τθ, τψ]."""
+    if dim == 2:
+        return ("tau_theta", "thrust")
+    return ("thrust", "tau_phi", "tau_theta", "tau_psi")
+
+
+def reference_fields(dim: int) -> tuple[str, ...]:
+    """Desired position, velocity and acceleration (eq. 5: O_d, Ȯ_d, Ö_d)."""
+    ax = AXES[dim]
+    return ax + tuple(f"v{a}" for a in ax) + tuple(f"a{a}" for a in ax)
+
+
+def obstacle_slot_fields(dim: int) -> tuple[str, ...]:
+    """One obstacle: centre, velocity, acceleration (NED), radius [m], active flag (0/1)."""
+    return reference_fields(dim) + ("radius", "active")
+
+
+def obstacle_fields(dim: int, slots: int) -> tuple[str, ...]:
+    return tuple(f"o{i}.{f}" for i in range(slots) for f in obstacle_slot_fields(dim))
+
+
+def cbf_param_fields(dim: int) -> tuple[str, ...]:
+    """Runtime parameters of the closed-form controller (units in codegen.params)."""
+    if dim == 2:
+        return ("kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "att_rate_ff",
+                "a", "c", "delta", "mu", "tilt_max", "up_min")
+    return ("kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d",
+            "att_rate_ff", "a", "b", "c", "delta", "mu", "tilt_max", "up_min")

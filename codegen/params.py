@@ -1,0 +1,129 @@
+"""Every physical and tuning parameter of quadcbf, with units, defaulting to the paper.
+
+Each value is either *baked* into the generated C (and so into the manifest's parameter
+hash) or a *runtime* input of a generated function. Vehicle constants, obstacle-slot counts
+and integrator substeps are baked; controller gains, boundary axes, δ and μ are runtime
+inputs, so EB and CB are one generated function flown with two parameter vectors and a
+SITL vehicle can change them as MAVLink parameters.
+
+Frame: local NED (x north, y east, z down); the planar model is the x–z plane
+(READING.md item 1).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Quadrotor constants (paper §IV-A; Ix, Iz are our reading, READING.md item 5)."""
+
+    mass_kg: float = 0.3
+    gravity_m_s2: float = 9.81
+    inertia_kg_m2: tuple[float, float, float] = (1e-4, 1e-4, 2e-4)  # Ix, Iy, Iz
+
+
+AttitudeGainReading = Literal["torque", "inertia_scaled"]
+
+
+@dataclass(frozen=True)
+class ClosedFormCBF:
+    """PD tracking law (eq. 5) + projection CBF filter (eqs. 11–15) + attitude cascade.
+
+    Position gains act on acceleration [1/s², 1/s]; attitude gains are read as torque
+    gains [N·m/rad, N·m·s/rad] (READING.md item 2) unless ``attitude_gain_reading`` is
+    ``"inertia_scaled"``, which multiplies them by the axis inertia.
+    """
+
+    kp: float = 60.0  # 1/s², x (and y)
+    kd: float = 10.0  # 1/s
+    kzp: float = 5.0  # 1/s², z
+    kzd: float = 5.0  # 1/s
+    k_att_p: float = 35.0  # N·m/rad, pitch (and roll)
+    k_att_d: float = 2.0  # N·m·s/rad
+    k_yaw_p: float = 35.0  # N·m/rad, 3D only: yaw held at 0 (READING.md item 3)
+    k_yaw_d: float = 2.0  # N·m·s/rad
+    att_rate_ff: float = 0.0  # 1, scale of θ̇d in the attitude loop (codegen.attitude)
+    tilt_max: float = 0.5236  # rad (30°), thrust-vector tilt limit; ≥ π/2 disables it
+    up_min: float = 1.0  # m/s², least upward specific force while the tilt limit is on
+    delta: float = 0.2  # level of the dimensionless h1 (READING.md item 8)
+    mu: float = 0.1  # s, velocity weight in h1 (eq. 11)
+    boundaries_m: dict[str, tuple[float, ...]] = field(
+        default_factory=lambda: {"eb": (5.0, 3.0), "cb": (5.0, 5.0)}
+    )  # semi-axes of M (eq. 10), 2D: (a, c); 3D: (a, b, c)
+    attitude_gain_reading: AttitudeGainReading = "torque"
+
+
+def cbf2d_defaults() -> ClosedFormCBF:
+    """Paper §IV-A, 2D x–z controller."""
+    return ClosedFormCBF()
+
+
+def cbf3d_defaults() -> ClosedFormCBF:
+    """Paper §IV-A, 3D ellipsoid controller: δ = 0.15, roll/pitch gains 100/30, (1, 2, 3)."""
+    return ClosedFormCBF(
+        k_att_p=100.0,
+        k_att_d=30.0,
+        k_yaw_p=100.0,
+        k_yaw_d=30.0,
+        att_rate_ff=1.0,
+        delta=0.15,
+        boundaries_m={"eb": (1.0, 2.0, 3.0)},
+    )
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The simulated vehicle: the continuous model (eqs. 1–4) integrated by fixed-step RK4.
+
+    One generated plant call advances ``physics_period_s`` in ``substeps`` RK4 steps. The
+    torque reading of the attitude gains puts a pole near -k_att_d/I (-2e4 1/s in 2D,
+    -3e5 1/s in 3D), so the substep is chosen with |λ|·h ≤ 0.75, well inside RK4's
+    stability interval (2.78); the simulator checks convergence by halving it.
+    """
+
+    physics_period_s: float = 1e-3
+    substeps_2d: int = 40  # h = 25 µs
+    substeps_3d: int = 400  # h = 2.5 µs
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Closed-loop rates. The control period is an integer multiple of the physics period."""
+
+    control_period_s: float = 1e-3  # closed-form CBF at 1 kHz (the paper gives no rate)
+    obstacle_slots: int = 8  # obstacles one closed-form controller call sees
+
+
+@dataclass(frozen=True)
+class Codegen:
+    """Options handed to CasADi's code generator; part of the manifest hash."""
+
+    casadi_int: str = "int"
+    casadi_real: str = "double"
+    symbol_prefix: str = "quadcbf_"
+
+
+@dataclass(frozen=True)
+class Parameters:
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    cbf2d: ClosedFormCBF = field(default_factory=cbf2d_defaults)
+    cbf3d: ClosedFormCBF = field(default_factory=cbf3d_defaults)
+    plant: Plant = field(default_factory=Plant)
+    simulation: Simulation = field(default_factory=Simulation)
+    codegen: Codegen = field(default_factory=Codegen)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def digest(self) -> str:
+        """SHA-256 of the sorted JSON of every parameter."""
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+DEFAULT = Parameters()

@@ -1,0 +1,67 @@
+"""The set of functions quadcbf generates, and the runtime defaults the manifest carries."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from codegen.cbf import cbf_controller
+from codegen.layout import Signal, cbf_param_fields
+from codegen.models import plant_function
+from codegen.params import ClosedFormCBF, Parameters, Vehicle
+
+
+@dataclass(frozen=True)
+class Spec:
+    function: ca.Function
+    inputs: tuple[Signal, ...]
+    outputs: tuple[Signal, ...]
+    baked: dict  # constants fixed at generation time, reported in the manifest
+
+
+def specs(params: Parameters) -> list[Spec]:
+    pre, v = params.codegen.symbol_prefix, params.vehicle
+    slots = params.simulation.obstacle_slots
+    return [
+        Spec(*plant_function(2, v, params.plant, pre + "plant2d", attitude_loop=False)),
+        Spec(*plant_function(2, v, params.plant, pre + "plant2d_att", attitude_loop=True)),
+        Spec(*plant_function(3, v, params.plant, pre + "plant3d_att", attitude_loop=True)),
+        Spec(*cbf_controller(2, v, slots, pre + "cbf2d")),
+        Spec(*cbf_controller(3, v, slots, pre + "cbf3d")),
+    ]
+
+
+def cbf_runtime_params(cbf: ClosedFormCBF, vehicle: Vehicle, dim: int,
+                       boundary: str) -> dict[str, float]:
+    """The runtime vector `p` of the closed-form controller, by field name.
+
+    Attitude gains become torque gains here: as given (READING.md item 2), or multiplied
+    by the axis inertia under the "inertia_scaled" reading (roll/pitch by Iy, yaw by Iz).
+    """
+    scaled = cbf.attitude_gain_reading == "inertia_scaled"
+    i_rp = vehicle.inertia_kg_m2[1] if scaled else 1.0
+    i_yaw = vehicle.inertia_kg_m2[2] if scaled else 1.0
+    axes = cbf.boundaries_m[boundary]
+    if len(axes) != dim:
+        raise ValueError(f"boundary {boundary!r} has {len(axes)} axes, a {dim}D model needs {dim}")
+    values = {"kp": cbf.kp, "kd": cbf.kd, "kzp": cbf.kzp, "kzd": cbf.kzd,
+              "k_att_p": cbf.k_att_p * i_rp, "k_att_d": cbf.k_att_d * i_rp,
+              "k_yaw_p": cbf.k_yaw_p * i_yaw, "k_yaw_d": cbf.k_yaw_d * i_yaw,
+              "att_rate_ff": cbf.att_rate_ff, "tilt_max": cbf.tilt_max, "up_min": cbf.up_min, "delta": cbf.delta, "mu": cbf.mu}
+    values.update(zip(("a", "c") if dim == 2 else ("a", "b", "c"), axes))
+    return {f: float(values[f]) for f in cbf_param_fields(dim)}
+
+
+def controllers(params: Parameters) -> dict[str, dict]:
+    """Named controller configurations: generated function + default runtime parameters."""
+    pre, v = params.codegen.symbol_prefix, params.vehicle
+    out = {}
+    for dim, cbf in ((2, params.cbf2d), (3, params.cbf3d)):
+        for boundary in cbf.boundaries_m:
+            out[f"cbf-{boundary}/{dim}d"] = {
+                "dim": dim, "kind": "cbf", "function": f"{pre}cbf{dim}d",
+                "plant": f"{pre}plant{dim}d_att",
+                "control_period_s": params.simulation.control_period_s,
+                "p": cbf_runtime_params(cbf, v, dim, boundary)}
+    return out

@@ -1,0 +1,1 @@
+"""MAVLink SITL vehicle (issue 4): runs the generated controllers as onboard code would."""

@@ -1,0 +1,1 @@
+"""quadcbf harness: builds generated/ with cffi and flies it in closed loop."""

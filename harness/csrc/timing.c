@@ -1,0 +1,21 @@
+#define _POSIX_C_SOURCE 199309L
+#include <time.h>
+#include "timing.h"
+
+static double now_ns(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
+}
+
+int quadcbf_time_calls(quadcbf_casadi_fn f, int n_arg, const double** argv, int n_samples,
+                       int repeat, double** res, int* iw, double* w, double* ns) {
+  int s, r, status = 0;
+  for (s = 0; s < n_samples; ++s) {
+    const double** arg = argv + (long)s * n_arg;
+    double t0 = now_ns();
+    for (r = 0; r < repeat; ++r) status |= f(arg, res, iw, w, 0);
+    ns[s] = (now_ns() - t0) / repeat;
+  }
+  return status;
+}

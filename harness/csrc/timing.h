@@ -1,0 +1,9 @@
+/* Timing loop for CasADi-generated functions, so decision time is measured with no
+ * Python in the loop. */
+typedef int (*quadcbf_casadi_fn)(const double** arg, double** res, int* iw, double* w, int mem);
+
+/* For each of n_samples recorded argument sets (argv[s * n_arg + i] is input i of sample
+ * s), call f `repeat` times back to back and store the mean wall time per call, in
+ * nanoseconds, in ns[s]. Returns the first non-zero status of f, or 0. */
+int quadcbf_time_calls(quadcbf_casadi_fn f, int n_arg, const double** argv, int n_samples,
+                       int repeat, double** res, int* iw, double* w, double* ns);

@@ -1,0 +1,168 @@
+"""Load generated/: check it against its manifest, build it with cffi, wrap each function.
+
+The build is cached outside the source tree, keyed by the manifest (which hashes every
+generated file), the harness C sources and the compiler flags, so unchanged code is reused
+and a regeneration triggers exactly one rebuild.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import json
+import os
+import re
+import shutil
+import sys
+import tempfile
+from functools import cache
+from pathlib import Path
+
+import cffi
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERATED = ROOT / "generated"
+CSRC = Path(__file__).resolve().parent / "csrc"
+CFLAGS = ("-O2", "-std=c99")
+_SZ_DEFINE = re.compile(r"#define \w+_SZ_(ARG|RES|IW|W) \d+$")
+
+
+class GeneratedCodeError(RuntimeError):
+    """generated/ is missing, edited by hand, or out of step with its manifest."""
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("QUADCBF_CACHE") or os.environ.get("XDG_CACHE_HOME")
+    return Path(base or Path.home() / ".cache") / "quadcbf"
+
+
+def load_manifest(folder: Path = GENERATED) -> dict:
+    path = folder / "manifest.json"
+    if not path.is_file():
+        raise GeneratedCodeError(f"{path} not found: run `quadcbf generate`")
+    manifest = json.loads(path.read_text())
+    for name, digest in manifest["files"].items():
+        f = folder / name
+        if not f.is_file() or hashlib.sha256(f.read_bytes()).hexdigest() != digest:
+            raise GeneratedCodeError(
+                f"{f} does not match manifest.json (edited by hand?): run `quadcbf generate`")
+    return manifest
+
+
+def cdef_from_header(text: str, real: str, integer: str) -> str:
+    """The cffi declarations of a CasADi header: its prototypes and _SZ_* constants."""
+    keep = []
+    for line in text.splitlines():
+        s = line.strip()
+        if _SZ_DEFINE.match(s) or (s and not s.startswith(("#", "/*", "*", "}", "extern"))):
+            keep.append(s)
+    text = "\n".join(keep)
+    return re.sub(r"\bcasadi_int\b", integer, re.sub(r"\bcasadi_real\b", real, text))
+
+
+def _build(folder: Path, manifest: dict, key: str) -> Path:
+    opts = manifest["codegen_options"]
+    headers = [manifest["functions"][n]["header"] for n in sorted(manifest["functions"])]
+    sources = [manifest["functions"][n]["source"] for n in sorted(manifest["functions"])]
+    ffi = cffi.FFI()
+    for h in headers:
+        ffi.cdef(cdef_from_header((folder / h).read_text(), opts["casadi_real"],
+                                  opts["casadi_int"]))
+    ffi.cdef((CSRC / "timing.h").read_text().split("*/", 1)[1])
+    module = f"_quadcbf_{key}"
+    ffi.set_source(module, "".join(f'#include "{h}"\n' for h in headers + ["timing.h"]),
+                   sources=[str(folder / s) for s in sources] + [str(CSRC / "timing.c")],
+                   include_dirs=[str(folder), str(CSRC)], extra_compile_args=list(CFLAGS))
+    target = cache_dir() / key
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        built = Path(ffi.compile(tmpdir=tmp))
+        staged = Path(tmp) / "out"
+        staged.mkdir()
+        shutil.copy2(built, staged / built.name)
+        try:
+            staged.rename(target)  # atomic: a concurrent build of the same key may win
+        except OSError:
+            if not target.is_dir():
+                raise
+    return next(target.glob(f"{module}*.so"))
+
+
+@cache
+def library(folder: Path = GENERATED):
+    """(ffi, lib, manifest) of generated/, built on first use."""
+    manifest = load_manifest(folder)
+    h = hashlib.sha256((folder / "manifest.json").read_bytes())
+    for src in sorted(CSRC.iterdir()):
+        h.update(src.read_bytes())
+    h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())
+    key = h.hexdigest()[:20]
+    found = list((cache_dir() / key).glob(f"_quadcbf_{key}*.so"))
+    path = found[0] if found else _build(folder, manifest, key)
+    loader = importlib.machinery.ExtensionFileLoader(f"_quadcbf_{key}", str(path))
+    spec = importlib.util.spec_from_file_location(f"_quadcbf_{key}", path, loader=loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod.ffi, mod.lib, manifest
+
+
+class CompiledFunction:
+    """One generated function with preallocated input, output and work buffers.
+
+    Fill ``inputs[name]`` in place, call :meth:`call`, read ``outputs[name]``: no
+    allocation per call. :meth:`evaluate` is the convenient, allocating form.
+    """
+
+    def __init__(self, name: str, folder: Path = GENERATED):
+        self.ffi, lib, manifest = library(folder)
+        if name not in manifest["functions"]:
+            raise KeyError(f"no generated function {name!r}; have {sorted(manifest['functions'])}")
+        meta = manifest["functions"][name]
+        self.name, self.meta = name, meta
+        self.fields = {s["name"]: tuple(s["fields"]) for s in meta["inputs"] + meta["outputs"]}
+        self.inputs = {s["name"]: np.zeros(len(s["fields"])) for s in meta["inputs"]}
+        self.outputs = {s["name"]: np.zeros(len(s["fields"])) for s in meta["outputs"]}
+        work = meta["work"]
+        ffi = self.ffi
+        self._fn = getattr(lib, name)
+        self._arg = ffi.new("const double*[]", max(work["sz_arg"], 1))
+        self._res = ffi.new("double*[]", max(work["sz_res"], 1))
+        self._iw = ffi.new("int[]", max(work["sz_iw"], 1))
+        self._w = ffi.new("double[]", max(work["sz_w"], 1))
+        for i, a in enumerate(self.inputs.values()):
+            self._arg[i] = ffi.cast("double*", ffi.from_buffer(a))
+        for i, r in enumerate(self.outputs.values()):
+            self._res[i] = ffi.cast("double*", ffi.from_buffer(r))
+        self.lib = lib
+
+    def call(self) -> None:
+        if self._fn(self._arg, self._res, self._iw, self._w, 0):
+            raise RuntimeError(f"{self.name} returned a non-zero status")
+
+    def evaluate(self, **inputs) -> dict[str, np.ndarray]:
+        for k, v in inputs.items():
+            self.inputs[k][:] = v
+        self.call()
+        return {k: v.copy() for k, v in self.outputs.items()}
+
+    def time_in_c(self, samples: dict[str, np.ndarray], repeat: int) -> np.ndarray:
+        """Mean ns per call on each recorded sample, timed by the C loop in csrc/timing.c.
+
+        samples[name] has shape (n_samples, size) for every input of the function.
+        """
+        ffi, names = self.ffi, list(self.inputs)
+        n = len(samples[names[0]])
+        rows = [np.ascontiguousarray(samples[k], dtype=float) for k in names]
+        argv = ffi.new("const double*[]", n * len(names))
+        for s in range(n):
+            for i, r in enumerate(rows):
+                argv[s * len(names) + i] = ffi.cast("double*", ffi.from_buffer(r[s]))
+        ns = np.zeros(n)
+        status = self.lib.quadcbf_time_calls(
+            ffi.cast("quadcbf_casadi_fn", self._fn), len(names), argv, n, repeat,
+            self._res, self._iw, self._w, ffi.cast("double*", ffi.from_buffer(ns)))
+        if status:
+            raise RuntimeError(f"{self.name} returned a non-zero status in the timing loop")
+        return ns

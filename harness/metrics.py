@@ -1,0 +1,51 @@
+"""The paper's metrics (READING.md item 13), pure functions of a SimResult."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def tracking_error(res) -> np.ndarray:
+    """e(t) = ‖p(t) − p_d(t)‖₂ over position [m]."""
+    return np.linalg.norm(res.position - res.ref[:, :res.scenario.dim], axis=1)
+
+
+def clearance(res) -> np.ndarray:
+    """(n, n_obs): centre distance minus obstacle radius [m]."""
+    d = np.linalg.norm(res.position[:, None, :] - res.obstacles, axis=2)
+    return d - res.scenario.obstacle_radii[None, :]
+
+
+def collisions(res) -> int:
+    """Samples at which the vehicle's centre is closer to an obstacle's centre than the
+    obstacle's radius plus the vehicle's radius."""
+    if not res.scenario.obstacles:
+        return 0
+    inside = clearance(res) < res.scenario.vehicle_radius_m
+    return int(inside.any(axis=1).sum())
+
+
+def timing_stats(samples_s: np.ndarray) -> dict[str, float]:
+    s = np.asarray(samples_s, dtype=float)
+    q = np.percentile(s, [50, 90, 95, 99])
+    return {"median": q[0], "p90": q[1], "p95": q[2], "p99": q[3],
+            "max": float(s.max()), "mean": float(s.mean())}
+
+
+def summary(res) -> dict:
+    """Every metric of one run: MAE, MSE, MSM, OS, decision and execution time."""
+    e = tracking_error(res)
+    c = clearance(res)
+    out = {
+        "mae": float(e.mean()),
+        "mse": float(np.mean(e**2)),
+        "os": float(e.max()),
+        "msm": float(c.min()) if c.size else float("inf"),
+        "decision_time_s": {k: float(v) for k, v in timing_stats(res.decision_s).items()},
+        "execution_time_s": float(res.execution_s),
+    }
+    if "h1" in res.info:
+        h1 = res.info["h1"]
+        out["h1_min"] = float(h1.min())
+        out["filter_active_fraction"] = float(np.mean(res.info["active"]))
+    return out

@@ -1,0 +1,177 @@
+"""Scenario files (TOML): reference trajectory, obstacles, initial state, duration.
+
+Every scenario is validated on load: unknown keys, vectors of the wrong length and
+non-finite numbers are refused with the file and the field named. Positions are local
+NED in metres (z down: an altitude of 2 m is z = −2).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from functools import cached_property
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+SCENARIOS = Path(__file__).resolve().parent / "scenarios"
+
+Vec = list[float]
+Positive = Annotated[float, Field(gt=0)]
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be flown; the message names the file and the field."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class LineReference(_Strict):
+    """p_d(t) = start + velocity·t + amplitude ⊙ sin(angular_rate ⊙ t), analytic derivatives."""
+
+    kind: Literal["line"]
+    start_m: Vec
+    velocity_m_s: Vec
+    amplitude_m: Vec | None = None
+    angular_rate_rad_s: Vec | None = None
+
+    def vectors(self):
+        return [self.start_m, self.velocity_m_s, self.amplitude_m, self.angular_rate_rad_s]
+
+    def evaluate(self, t: float, dim: int):
+        s, v = np.asarray(self.start_m), np.asarray(self.velocity_m_s)
+        amp = np.asarray(self.amplitude_m or [0.0] * dim)
+        w = np.asarray(self.angular_rate_rad_s or [0.0] * dim)
+        sin, cos = np.sin(w * t), np.cos(w * t)
+        return s + v * t + amp * sin, v + amp * w * cos, -amp * w**2 * sin
+
+
+class WaypointReference(_Strict):
+    """Rest-to-rest quintic segments through `points_m`, one duration per segment."""
+
+    kind: Literal["waypoints"]
+    points_m: list[Vec] = Field(min_length=2)
+    segment_duration_s: list[Positive]
+
+    @model_validator(mode="after")
+    def _segments(self):
+        if len(self.segment_duration_s) != len(self.points_m) - 1:
+            raise ValueError(f"segment_duration_s needs {len(self.points_m) - 1} entries "
+                             f"(one per segment), has {len(self.segment_duration_s)}")
+        return self
+
+    def vectors(self):
+        return list(self.points_m)
+
+    def evaluate(self, t: float, dim: int):
+        ends = np.cumsum(self.segment_duration_s)
+        k = int(min(np.searchsorted(ends, t, side="right"), len(ends) - 1))
+        T = self.segment_duration_s[k]
+        tau = float(np.clip((t - (ends[k] - T)) / T, 0.0, 1.0))
+        p0, p1 = np.asarray(self.points_m[k]), np.asarray(self.points_m[k + 1])
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+        dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
+        return p0 + (p1 - p0) * s, (p1 - p0) * ds, (p1 - p0) * dds
+
+
+class Obstacle(_Strict):
+    """A sphere (a disc in 2D) moving at constant velocity: P(t) = position + velocity·t."""
+
+    position_m: Vec
+    velocity_m_s: Vec | None = None
+    radius_m: Annotated[float, Field(ge=0)] = 0.0
+
+
+class Initial(_Strict):
+    position_m: Vec
+    velocity_m_s: Vec | None = None
+
+
+class Scenario(_Strict):
+    name: str
+    description: str = ""
+    dim: Literal[2, 3]
+    duration_s: Positive
+    vehicle_radius_m: Annotated[float, Field(ge=0)]
+    initial: Initial
+    reference: Annotated[Union[LineReference, WaypointReference], Field(discriminator="kind")]
+    obstacles: list[Obstacle] = []
+
+    @model_validator(mode="after")
+    def _shapes(self):
+        def check(where: str, vec):
+            if vec is not None and len(vec) != self.dim:
+                raise ValueError(f"{where} has {len(vec)} components, a {self.dim}D scenario "
+                                 f"needs {self.dim}")
+        check("initial.position_m", self.initial.position_m)
+        check("initial.velocity_m_s", self.initial.velocity_m_s)
+        for i, v in enumerate(self.reference.vectors()):
+            check(f"reference vector {i}", v)
+        for i, o in enumerate(self.obstacles):
+            check(f"obstacles[{i}].position_m", o.position_m)
+            check(f"obstacles[{i}].velocity_m_s", o.velocity_m_s)
+        return self
+
+    def reference_at(self, t: float) -> np.ndarray:
+        """[O_d, Ȯ_d, Ö_d] at time t, NED."""
+        return np.concatenate(self.reference.evaluate(t, self.dim))
+
+    @cached_property
+    def _obstacle_arrays(self):
+        zero = [0.0] * self.dim
+        p0 = np.array([o.position_m for o in self.obstacles]).reshape(-1, self.dim)
+        v = np.array([o.velocity_m_s or zero for o in self.obstacles]).reshape(-1, self.dim)
+        r = np.array([o.radius_m for o in self.obstacles])
+        return p0, v, r
+
+    @property
+    def obstacle_radii(self) -> np.ndarray:
+        return self._obstacle_arrays[2]
+
+    def obstacles_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, velocities and accelerations of every obstacle, each (n, dim)."""
+        p0, v, _ = self._obstacle_arrays
+        return p0 + v * t, v, np.zeros_like(v)
+
+    def initial_state(self, state_fields: tuple[str, ...]) -> np.ndarray:
+        """Hover at the initial position: zero attitude and rates."""
+        x = dict.fromkeys(state_fields, 0.0)
+        axes = ("x", "z") if self.dim == 2 else ("x", "y", "z")
+        vel = self.initial.velocity_m_s or [0.0] * self.dim
+        for a, p, v in zip(axes, self.initial.position_m, vel):
+            x[a], x[f"v{a}"] = p, v
+        return np.array([x[f] for f in state_fields])
+
+
+def _describe(err: ValidationError) -> str:
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        lines.append(f"  {loc}: {e['msg']}")
+    return "\n".join(lines)
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario; a bare name looks in the shipped scenarios folder."""
+    path = Path(path)
+    if not path.exists() and (SCENARIOS / f"{path.name}.toml").exists():
+        path = SCENARIOS / f"{path.name}.toml"
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        shipped = ", ".join(sorted(p.stem for p in SCENARIOS.glob("*.toml")))
+        raise ScenarioError(f"{path}: no such scenario file (shipped: {shipped})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as e:
+        raise ScenarioError(f"{path}: invalid scenario:\n{_describe(e)}") from None
+
+
+def shipped() -> list[Path]:
+    return sorted(SCENARIOS.glob("*.toml"))
