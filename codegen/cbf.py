@@ -113,9 +113,9 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
 
     Inputs: x (state), ref (O_d, Ȯ_d, Ö_d), obs (`slots` obstacle slots), p (runtime
     gains, boundary axes, δ, μ, tilt limit). Outputs: setpoint (thrust and attitude for
-    the inner loop), u (the torques that loop applies now), acc (filtered, tilt-limited
-    command), acc_nominal (u* of eq. 5), h1 (closest obstacle), active (1 in D⊥),
-    closest (slot).
+    the inner loop), u (the torques that loop applies now), acc (the command flown: acc_safe
+    after the tilt limit), acc_safe (eq. 13's output), acc_nominal (u* of eq. 5), h1
+    (closest obstacle), active (1 in D⊥), closest (slot).
     """
     sx, sref = state_fields(dim), reference_fields(dim)
     sslot, spar = obstacle_slot_fields(dim), cbf_param_fields(dim)
@@ -141,7 +141,8 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
 
     active = h1 < P["delta"]
     filtered = projection_filter(d_c, d_dot_c, acc_nominal - o_acc, M, P["mu"]) + o_acc
-    acc = limit_tilt(ca.if_else(active, filtered, acc_nominal), P["tilt_max"], P["up_min"], vehicle)
+    acc_safe = ca.if_else(active, filtered, acc_nominal)
+    acc = limit_tilt(acc_safe, P["tilt_max"], P["up_min"], vehicle)
 
     thrust, att_d = thrust_and_attitude(acc, vehicle)
     # θ̇d for the inner loop: the exact rate of the continuous-time law along the model's
@@ -167,11 +168,11 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
                   Signal("obs", obstacle_fields(dim, slots)), Signal("p", spar))
     axes_names = reference_fields(dim)[:dim]
     signals_out = (Signal("setpoint", setpoint_fields(dim)), Signal("u", input_fields(dim)),
-                   Signal("acc", tuple(f"a{a}" for a in axes_names)),
-                   Signal("acc_nominal", tuple(f"a{a}" for a in axes_names)),
+                   *(Signal(k, tuple(f"a{a}" for a in axes_names))
+                     for k in ("acc", "acc_safe", "acc_nominal")),
                    Signal("h1", ("h1",)), Signal("active", ("active",)),
                    Signal("closest", ("closest",)))
-    fn = ca.Function(name, [x, ref, obs, p], [setpoint, u, acc, acc_nominal, h1, active, closest],
+    fn = ca.Function(name, [x, ref, obs, p], [setpoint, u, acc, acc_safe, acc_nominal, h1, active, closest],
                      [s.name for s in signals_in], [s.name for s in signals_out])
     return fn, signals_in, signals_out, {"slots": slots, "h1_none": H1_NONE}
 

@@ -104,7 +104,7 @@ static const casadi_int casadi_s3[3] = {3, 1, 1};
 static const casadi_int casadi_s4[3] = {2, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
-/* quadcbf_cbf2d:(x[6],ref[6],obs[64],p[13])->(setpoint[3],u[2],acc[2],acc_nominal[2],h1,active,closest) */
+/* quadcbf_cbf2d:(x[6],ref[6],obs[64],p[13])->(setpoint[3],u[2],acc[2],acc_safe[2],acc_nominal[2],h1,active,closest) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -619,28 +619,28 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=casadi_sq(a057);
   a036=(a003-a036);
   a036=(a002?a036:0);
-  a079=(a065?a079:0);
-  a036=(a036+a079);
-  a079=(a003-a036);
-  a079=casadi_sq(a079);
-  a072=(a072+a079);
+  a106=(a065?a079:0);
+  a036=(a036+a106);
+  a106=(a003-a036);
+  a106=casadi_sq(a106);
+  a072=(a072+a106);
   a072=sqrt(a072);
   a000=(a000*a072);
   if (res[0]!=0) res[0][0]=a000;
-  a079=(-a057);
-  a106=(a003-a036);
-  a079=atan2(a079,a106);
-  if (res[0]!=0) res[0][1]=a079;
-  a106=arg[3]? arg[3][6] : 0;
+  a106=(-a057);
   a089=(a003-a036);
-  a108=casadi_sq(a057);
-  a092=casadi_sq(a089);
-  a108=(a108+a092);
-  a089=(a089/a108);
-  a092=(a028<=a025);
+  a106=atan2(a106,a089);
+  if (res[0]!=0) res[0][1]=a106;
+  a089=arg[3]? arg[3][6] : 0;
+  a108=(a003-a036);
+  a092=casadi_sq(a057);
+  a110=casadi_sq(a108);
+  a092=(a092+a110);
+  a108=(a108/a092);
+  a110=(a028<=a025);
   a025=(a025<=a028);
-  a025=(a092+a025);
-  a092=(a092/a025);
+  a025=(a110+a025);
+  a110=(a110/a025);
   a025=arg[0]? arg[0][4] : 0;
   a028=cos(a025);
   a028=(a072*a028);
@@ -829,8 +829,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a076?a045:0);
   a012=(a010?a061:0);
   a045=(a045+a012);
-  a092=(a092*a045);
-  a001=(a001*a092);
+  a110=(a110*a045);
+  a001=(a001*a110);
   a001=(a001/a041);
   a044=(a044/a041);
   a041=(a029<=a006);
@@ -874,40 +874,42 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a041*a006);
   a044=(a044*a041);
   a001=(a001+a044);
-  a068=(a068*a001);
-  a068=(-a068);
-  a033=(a033?a068:0);
+  a001=(a068*a001);
+  a001=(-a001);
+  a033=(a033?a001:0);
   a049=(a049*a060);
   a033=(a033+a049);
   a033=(a002?a033:0);
   a060=(a065?a060:0);
   a033=(a033+a060);
-  a089=(a089*a033);
-  a108=(a057/a108);
-  a002=(a002?a092:0);
+  a108=(a108*a033);
+  a092=(a057/a092);
+  a002=(a002?a110:0);
   a065=(a065?a045:0);
   a002=(a002+a065);
-  a108=(a108*a002);
-  a089=(a089+a108);
-  a106=(a106*a089);
-  a089=(-a106);
-  if (res[0]!=0) res[0][2]=a089;
-  a089=arg[3]? arg[3][4] : 0;
-  a079=(a079-a025);
-  a089=(a089*a079);
-  a079=arg[3]? arg[3][5] : 0;
+  a092=(a092*a002);
+  a108=(a108+a092);
+  a089=(a089*a108);
+  a108=(-a089);
+  if (res[0]!=0) res[0][2]=a108;
+  a108=arg[3]? arg[3][4] : 0;
+  a106=(a106-a025);
+  a108=(a108*a106);
+  a106=arg[3]? arg[3][5] : 0;
   a025=arg[0]? arg[0][5] : 0;
-  a106=(a106+a025);
-  a079=(a079*a106);
-  a089=(a089-a079);
-  if (res[1]!=0) res[1][0]=a089;
+  a089=(a089+a025);
+  a106=(a106*a089);
+  a108=(a108-a106);
+  if (res[1]!=0) res[1][0]=a108;
   if (res[1]!=0) res[1][1]=a000;
   if (res[2]!=0) res[2][0]=a057;
   if (res[2]!=0) res[2][1]=a036;
-  if (res[3]!=0) res[3][0]=a094;
-  if (res[3]!=0) res[3][1]=a031;
-  if (res[4]!=0) res[4][0]=a009;
-  if (res[5]!=0) res[5][0]=a076;
+  if (res[3]!=0) res[3][0]=a068;
+  if (res[3]!=0) res[3][1]=a079;
+  if (res[4]!=0) res[4][0]=a094;
+  if (res[4]!=0) res[4][1]=a031;
+  if (res[5]!=0) res[5][0]=a009;
+  if (res[6]!=0) res[6][0]=a076;
   a076=7.;
   a076=(a005?a076:0);
   a005=(!a005);
@@ -920,23 +922,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=4.;
   a094=(a034?a094:0);
   a034=(!a034);
-  a036=3.;
-  a036=(a042?a036:0);
+  a079=3.;
+  a079=(a042?a079:0);
   a042=(!a042);
   a098=(a050?a098:0);
   a050=(!a050);
   a022=(a058?a022:0);
   a058=(!a058);
   a004=(!a004);
-  a057=-1.;
-  a004=(a004?a057:0);
+  a068=-1.;
+  a004=(a004?a068:0);
   a058=(a058?a004:0);
   a022=(a022+a058);
   a050=(a050?a022:0);
   a098=(a098+a050);
   a042=(a042?a098:0);
-  a036=(a036+a042);
-  a034=(a034?a036:0);
+  a079=(a079+a042);
+  a034=(a034?a079:0);
   a094=(a094+a034);
   a026=(a026?a094:0);
   a031=(a031+a026);
@@ -944,7 +946,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a009=(a009+a017);
   a005=(a005?a009:0);
   a076=(a076+a005);
-  if (res[6]!=0) res[6][0]=a076;
+  if (res[7]!=0) res[7][0]=a076;
   return 0;
 }
 
@@ -967,7 +969,7 @@ CASADI_SYMBOL_EXPORT void quadcbf_cbf2d_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int quadcbf_cbf2d_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int quadcbf_cbf2d_n_out(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int quadcbf_cbf2d_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real quadcbf_cbf2d_default_in(casadi_int i) {
   switch (i) {
@@ -990,10 +992,11 @@ CASADI_SYMBOL_EXPORT const char* quadcbf_cbf2d_name_out(casadi_int i) {
     case 0: return "setpoint";
     case 1: return "u";
     case 2: return "acc";
-    case 3: return "acc_nominal";
-    case 4: return "h1";
-    case 5: return "active";
-    case 6: return "closest";
+    case 3: return "acc_safe";
+    case 4: return "acc_nominal";
+    case 5: return "h1";
+    case 6: return "active";
+    case 7: return "closest";
     default: return 0;
   }
 }
@@ -1014,16 +1017,17 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_cbf2d_sparsity_out(casadi_int i) 
     case 1: return casadi_s4;
     case 2: return casadi_s4;
     case 3: return casadi_s4;
-    case 4: return casadi_s5;
+    case 4: return casadi_s4;
     case 5: return casadi_s5;
     case 6: return casadi_s5;
+    case 7: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_cbf2d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 7;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1031,7 +1035,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_cbf2d_work(casadi_int *sz_arg, casadi_int* sz_r
 
 CASADI_SYMBOL_EXPORT int quadcbf_cbf2d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

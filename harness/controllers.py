@@ -10,6 +10,7 @@ import numpy as np
 from harness.generated import GENERATED, CompiledFunction, library
 
 CONTROLLERS = ("cbf-eb", "cbf-cb")
+_STRICTLY_POSITIVE = {"a", "b", "c", "delta", "mu", "tilt_max"}  # divided by, or a level
 
 
 class NonFiniteInputError(ValueError):
@@ -45,8 +46,10 @@ class ClosedFormCBF:
         for k, v in (overrides or {}).items():
             if k not in self.params:
                 raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(self.params)})")
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: parameter {k} must be finite and > 0, got {v}")
+            low = v > 0 if k in _STRICTLY_POSITIVE else v >= 0
+            if not (math.isfinite(v) and low):
+                sign = "> 0" if k in _STRICTLY_POSITIVE else ">= 0"
+                raise ValueError(f"{name}: parameter {k} must be finite and {sign}, got {v}")
             self.params[k] = float(v)
         self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
         self.outputs = self.fn.outputs

@@ -44,6 +44,8 @@ def summary(res) -> dict:
         "decision_time_s": {k: float(v) for k, v in timing_stats(res.decision_s).items()},
         "execution_time_s": float(res.execution_s),
     }
+    angles = [res.state_fields.index(a) for a in ("phi", "theta") if a in res.state_fields]
+    out["max_tilt_deg"] = float(np.degrees(np.abs(res.state[:, angles]).max()))
     if "h1" in res.info:
         h1 = res.info["h1"]
         out["h1_min"] = float(h1.min())

@@ -13,6 +13,9 @@ from harness.generated import GENERATED, CompiledFunction
 from harness.scenario import Scenario
 
 
+DIVERGED = 1e6  # |state component| beyond which a run is declared diverged (m, m/s, rad)
+
+
 class SimulationError(RuntimeError):
     """The closed loop cannot start or went wrong (diverged, obstacle inside boundary)."""
 
@@ -104,9 +107,9 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
             plant.inputs["x"][:] = x
             plant.call()
             x = plant.outputs["x_next"]
-        if not np.isfinite(x).all():
-            raise SimulationError(f"{scenario.name}/{controller}: plant state became "
-                                  f"non-finite at t = {t:.3f} s")
+        if not np.all(np.abs(x) < DIVERGED):  # also catches NaN
+            raise SimulationError(f"{scenario.name}/{controller}: diverged at t = {t:.3f} s "
+                                  f"(plant state non-finite or beyond {DIVERGED:g})")
         x = x.copy()
         if progress is not None and (i % 500 == 0 or i == n - 1):
             progress(i)

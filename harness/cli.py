@@ -1,0 +1,128 @@
+"""`quadcbf` command line: a thin shell over functions of the same names."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from harness.controllers import CONTROLLERS
+
+
+def _overrides(pairs: list[str]) -> dict[str, float]:
+    out = {}
+    for p in pairs:
+        name, sep, value = p.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--set expects NAME=NUMBER, got {p!r}") from None
+    return out
+
+
+def cmd_generate(args) -> int:
+    from codegen.emit import drift, generate
+    if args.check:
+        differ = drift(args.out)
+        if differ:
+            print(f"{args.out} differs from a fresh generation: {', '.join(differ)}")
+            return 1
+        print(f"{args.out} is in sync with codegen/")
+        return 0
+    print(f"wrote {generate(args.out)}")
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from harness import report, scenario
+    from harness.simulate import simulate
+    sc = scenario.load(args.scenario)
+    res = simulate(sc, args.controller, overrides=_overrides(args.set))
+    run = report.run_json(res)
+    if args.check_integration:
+        fine = simulate(sc, args.controller, overrides=_overrides(args.set), refine=2)
+        run["integration_check_max_position_change_m"] = float(
+            abs(fine.position - res.position).max())
+    m = run["metrics"]
+    d = m["decision_time_s"]
+    print(f"{sc.name} / {args.controller}: MAE {m['mae']:.4f} m  MSE {m['mse']:.4f} m²  "
+          f"MSM {m['msm']:.4f} m  OS {m['os']:.4f} m  collisions {run['collisions']}")
+    print(f"decision time [µs]: median {d['median'] * 1e6:.2f}  p95 {d['p95'] * 1e6:.2f}  "
+          f"p99 {d['p99'] * 1e6:.2f}  max {d['max'] * 1e6:.2f}  mean {d['mean'] * 1e6:.2f}; "
+          f"execution {m['execution_time_s']:.3f} s")
+    if "integration_check_max_position_change_m" in run:
+        print(f"plant substep halved: max position change "
+              f"{run['integration_check_max_position_change_m']:.2e} m")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"{sc.name}_{args.controller}"
+    report.write_csv(res, stem.with_suffix(".csv"))
+    report.plot_run(res, stem.with_suffix(".png"))
+    print(f"wrote {stem}.csv and {stem}.png")
+    if args.json:
+        report.write_json(run, args.json)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from harness.reproduce import reproduce
+    s = reproduce(args.out)
+    print((Path(args.out) / "table1.md").read_text())
+    return 0 if all(c["held"] for c in s["claims"]) or not args.strict else 1
+
+
+def cmd_bench(args) -> int:
+    from harness.bench import bench
+    bench(samples=args.samples, repeat=args.repeat, json_path=args.json)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="quadcbf", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    g = sub.add_parser("generate", help="write the CasADi-generated C into generated/")
+    g.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "generated")
+    g.add_argument("--check", action="store_true", help="only compare with a fresh generation")
+    g.set_defaults(fn=cmd_generate)
+
+    s = sub.add_parser("simulate", help="fly one scenario with one controller")
+    s.add_argument("--scenario", required=True, help="TOML file, or a shipped scenario's name")
+    s.add_argument("--controller", required=True, choices=CONTROLLERS)
+    s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a runtime controller parameter (repeatable)")
+    s.add_argument("--out", default="results", help="folder for the CSV record and figure")
+    s.add_argument("--json", type=Path, help="write the run's metrics as JSON here")
+    s.add_argument("--check-integration", action="store_true",
+                   help="fly again with the plant substep halved and report the change")
+    s.set_defaults(fn=cmd_simulate)
+
+    r = sub.add_parser("reproduce", help="Table I and Figs. 1–4 beside the paper's values")
+    r.add_argument("--out", type=Path, default=Path("results"))
+    r.add_argument("--strict", action="store_true", help="exit 1 if a paper claim is not held")
+    r.set_defaults(fn=cmd_reproduce)
+
+    b = sub.add_parser("bench", help="decision time of the generated controllers (C and cffi)")
+    b.add_argument("--samples", type=int, default=2000, help="recorded inputs to time")
+    b.add_argument("--repeat", type=int, default=200, help="calls per sample in the C loop")
+    b.add_argument("--json", type=Path)
+    b.set_defaults(fn=cmd_bench)
+
+    args = ap.parse_args(argv)
+    from harness.controllers import NonFiniteInputError
+    from harness.generated import GeneratedCodeError
+    from harness.scenario import ScenarioError
+    from harness.simulate import SimulationError
+    try:
+        return args.fn(args)
+    except (ScenarioError, SimulationError, NonFiniteInputError, GeneratedCodeError,
+            ValueError) as e:
+        print(f"quadcbf {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""Closed loop on every shipped scenario: safety, barrier invariance, integrator convergence."""
+
+import numpy as np
+import pytest
+
+from harness import metrics, scenario
+from harness.controllers import ClosedFormCBF
+from harness.simulate import simulate
+
+CASES = [(p.stem, c) for p in scenario.shipped()
+         for c in (("cbf-eb", "cbf-cb") if scenario.load(p).dim == 2 else ("cbf-eb",))]
+
+# The filter keeps h1 ≥ δ for the acceleration it commands, in continuous time. Flown at
+# 1 kHz it loses O(Tc) (measured ≤ 1.4e-3, cluttered-3d; halves with Tc, tested below),
+# and where two barriers sit at δ together the single-barrier filter (READING.md item 7)
+# chatters between them and both drift down (measured 3.2e-3, moving-2d with CB).
+SAMPLED_H1_TOL = 5e-3
+# Flown through the thrust/attitude cascade, the realised acceleration lags the command
+# (attitude time constant k_att_d/k_att_p: 57 ms in 2D, 0.3 s in 3D; the tilt limit
+# clips it), so h1 dips below δ. Measured worst: 21 % of δ in 2D, 48 % in 3D.
+CASCADE_H1_FLOOR = 0.5  # × δ
+INTEGRATION_TOL_M = 1e-8  # position change when the plant substep is halved
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {(s, c): simulate(scenario.load(s), c) for s, c in CASES}
+
+
+def point_mass_h1(sc, name: str, dt: float | None = None) -> tuple[np.ndarray, float]:
+    """Fly the generated controller on an ideal double integrator (acc_safe realised
+    exactly, zero-order hold, exact integration) every dt seconds: h1 per step and δ."""
+    ctrl = ClosedFormCBF(name, sc.dim)
+    fields = ctrl.fn.fields["x"]
+    axes = ("x", "z") if sc.dim == 2 else ("x", "y", "z")
+    pi, vi = [fields.index(a) for a in axes], [fields.index(f"v{a}") for a in axes]
+    x = sc.initial_state(fields)
+    dt = dt or ctrl.period_s
+    h1 = []
+    for i in range(int(round(sc.duration_s / dt))):
+        ctrl.set_obstacles(*sc.obstacles_at(i * dt), sc.obstacle_radii)
+        ctrl.step(x, sc.reference_at(i * dt))
+        a = ctrl.outputs["acc_safe"]
+        x[pi] += x[vi] * dt + 0.5 * a * dt**2
+        x[vi] += a * dt
+        h1.append(ctrl.outputs["h1"][0])
+    return np.array(h1), ctrl.params["delta"]
+
+
+@pytest.mark.parametrize("scenario_name,controller", CASES)
+def test_no_collisions(runs, scenario_name, controller):
+    assert metrics.collisions(runs[scenario_name, controller]) == 0
+
+
+@pytest.mark.parametrize("scenario_name,controller", CASES)
+def test_filter_keeps_h1_at_delta_when_command_is_realised(scenario_name, controller):
+    h1, delta = point_mass_h1(scenario.load(scenario_name), controller)
+    assert h1.min() >= delta - SAMPLED_H1_TOL
+
+
+def test_sampling_loss_of_h1_shrinks_with_control_period():
+    sc = scenario.load("cluttered-3d")
+    dips = []
+    for dt in (1e-3, 5e-4):
+        h1, delta = point_mass_h1(sc, "cbf-eb", dt)
+        dips.append(delta - h1.min())
+    assert dips[0] > 0 and dips[1] < 0.6 * dips[0]
+
+
+@pytest.mark.parametrize("scenario_name,controller", CASES)
+def test_cascade_keeps_h1_above_floor(runs, scenario_name, controller):
+    res = runs[scenario_name, controller]
+    delta = res.params["delta"]
+    assert res.info["h1"].min() >= CASCADE_H1_FLOOR * delta
+    assert res.info["active"].any(), "the scenario never engages the filter"
+
+
+@pytest.mark.parametrize("scenario_name,controller", CASES)
+def test_halving_plant_step_leaves_trajectory_unchanged(runs, scenario_name, controller):
+    fine = simulate(scenario.load(scenario_name), controller, refine=2)
+    change = np.abs(fine.position - runs[scenario_name, controller].position).max()
+    assert change < INTEGRATION_TOL_M
+
+
+def test_tracks_reference_without_obstacles():
+    sc = scenario.load("static-2d").model_copy(update={"obstacles": []})
+    res = simulate(sc, "cbf-eb")
+    assert metrics.tracking_error(res)[len(res.t) // 2:].max() < 0.05

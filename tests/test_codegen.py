@@ -1,0 +1,94 @@
+"""generated/ is reproducible, matches its manifest, and computes what CasADi computes."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from codegen.emit import drift
+from codegen.layout import cbf_param_fields, obstacle_slot_fields
+from codegen.params import DEFAULT
+from codegen.problems import controllers
+from harness.generated import GENERATED, CompiledFunction, GeneratedCodeError, load_manifest
+
+N_RANDOM = 1000
+REL_TOL = 1e-12
+
+
+def test_generated_is_in_sync_with_codegen():
+    assert drift(GENERATED) == [], "run `quadcbf generate` and commit generated/"
+
+
+def test_manifest_describes_every_function(casadi_functions):
+    manifest = load_manifest()
+    assert manifest["parameter_hash"] == DEFAULT.digest()
+    assert set(manifest["functions"]) == set(casadi_functions)
+    for name, spec in casadi_functions.items():
+        meta, fn = manifest["functions"][name], spec.function
+        assert meta["work"] == {"sz_arg": fn.sz_arg(), "sz_res": fn.sz_res(),
+                                "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()}
+        assert [s["name"] for s in meta["inputs"]] == fn.name_in()
+        for i, s in enumerate(meta["inputs"]):
+            assert len(s["fields"]) == fn.size1_in(i)
+
+
+def test_hand_edited_generated_file_is_refused(tmp_path):
+    folder = tmp_path / "generated"
+    shutil.copytree(GENERATED, folder)
+    src = folder / "quadcbf_cbf2d.c"
+    src.write_text(src.read_text() + "/* hand edit */\n")
+    with pytest.raises(GeneratedCodeError, match="does not match manifest"):
+        load_manifest(folder)
+
+
+def _random_inputs(name: str, fields: dict, rng) -> dict[str, np.ndarray]:
+    """Physically plausible random inputs for one generated function, by field name."""
+    dim = 3 if "3d" in name else 2
+    base = controllers(DEFAULT)[f"cbf-eb/{dim}d"]["p"]
+    semi_axes = np.array([base[a] for a in (("a", "c") if dim == 2 else ("a", "b", "c"))])
+    semi_axes *= np.sqrt(base["delta"])  # the position-only boundary (READING.md item 8)
+    pos = [0, 2] if dim == 2 else [0, 1, 2]  # layout.state_fields
+    out = {}
+    for sig, names in fields.items():
+        v = rng.uniform(-1, 1, len(names))
+        if sig == "x":
+            v[pos] *= 5  # positions [m]
+        if sig == "obs":
+            slot = len(obstacle_slot_fields(dim))
+            v = v.reshape(-1, slot)
+            # around the vehicle, within twice the boundary: the filter is active on many
+            v[:, :dim] = out["x"][pos] + rng.uniform(-2, 2, (len(v), dim)) * semi_axes
+            v[:, -2] = rng.uniform(0, 0.5, len(v))  # radius
+            v[:, -1] = rng.integers(0, 2, len(v))  # active
+            v = v.ravel()
+        if sig == "p":
+            v = np.array([base[f] for f in cbf_param_fields(dim)]) * rng.uniform(0.5, 1.5, len(v))
+        if sig == "h":
+            v = np.array([rng.uniform(0.5, 1.0) * 1e-6])
+        if sig in ("setpoint", "u"):
+            v[0] = rng.uniform(1, 6)  # thrust [N]
+            if sig == "u":
+                v[1:] *= 1e-3  # torques [N·m]
+        if sig == "k_att":
+            v = np.abs(v) * 50 + 1
+        out[sig] = v
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(load_manifest()["functions"]))
+def test_generated_c_equals_casadi(name, casadi_functions):
+    """≥ 1000 seeded random inputs: every output within 1e-12 relative (∞-norm)."""
+    fn = CompiledFunction(name)
+    ref = casadi_functions[name].function
+    rng = np.random.default_rng(20261213)
+    fields_in = {k: fn.fields[k] for k in fn.inputs}
+    worst = 0.0
+    for _ in range(N_RANDOM):
+        args = _random_inputs(name, fields_in, rng)
+        got = fn.evaluate(**args)
+        want = ref.call({k: v for k, v in args.items()})
+        for k, g in got.items():
+            w = np.asarray(want[k]).ravel()
+            scale = max(np.abs(w).max(), 1e-300)
+            worst = max(worst, np.abs(g - w).max() / scale)
+    assert worst <= REL_TOL, f"{name}: worst relative error {worst:.2e}"
