@@ -72,8 +72,8 @@ def bench(samples: int = 2000, repeat: int = 200, json_path=None) -> dict:
     from codegen.problems import specs  # the baseline: CasADi's own evaluator
     reference = {s.function.name(): s.function for s in specs(DEFAULT)}
     results = {}
-    print(f"{'controller':<22}{'where':<10}{'median':>10}{'p99':>10}{'max':>10}{'mean':>10}  "
-          f"(ns per call)  ×CasADi   ×paper")
+    print(f"{'controller':<16}{'where':<8}{'median':>10}{'p99':>10}{'max':>10}{'mean':>10}"
+          f"{'×CasADi':>10}{'×paper':>9}   (ns per call)")
     for sc_name, name in CASES:
         rows = recorded_inputs(sc_name, name, samples)
         dim = scenario.load(sc_name).dim
@@ -89,9 +89,9 @@ def bench(samples: int = 2000, repeat: int = 200, json_path=None) -> dict:
             st["speedup_vs_casadi"] = base / float(np.median(ns))
             st["speedup_vs_paper"] = PAPER_DECISION_S / st["median"]
             results[key][where] = st
-            print(f"{key:<22}{where:<10}{st['median'] * 1e9:>10.1f}{st['p99'] * 1e9:>10.1f}"
-                  f"{st['max'] * 1e9:>10.1f}{st['mean'] * 1e9:>10.1f}  {'':13}"
-                  f"{st['speedup_vs_casadi']:>8.1f}{st['speedup_vs_paper']:>9.0f}")
+            print(f"{key:<16}{where:<8}{st['median'] * 1e9:>10.1f}{st['p99'] * 1e9:>10.1f}"
+                  f"{st['max'] * 1e9:>10.1f}{st['mean'] * 1e9:>10.1f}"
+                  f"{st['speedup_vs_casadi']:>10.1f}{st['speedup_vs_paper']:>9.0f}")
         ws = ctrl.fn.meta["work"]
         results[key]["static_workspace_bytes"] = 8 * ws["sz_w"] + 4 * ws["sz_iw"] + \
             8 * (ws["sz_arg"] + ws["sz_res"])
