@@ -100,6 +100,43 @@ class Simulation:
 
 
 @dataclass(frozen=True)
+class MPC:
+    """NMPC of paper §III-B (eqs. 19–23) with the readings of READING.md items 9–12.
+
+    Baked into the generated solvers, except δ, μ and the CBF decay rates, which are
+    runtime parameters (so a SITL vehicle can set them).
+    """
+
+    horizon: int = 15  # N
+    ts_s: float = 0.1  # T, Euler step of eq. 20 and the control period
+    prediction: Literal["euler", "rk4"] = "euler"  # eq. 20 as published, or RK4 (item 12)
+    q_w: float = 0.8024
+    r1w: float = 0.1813
+    x_w: float = 0.9997
+    z_w: float = 0.8708
+    theta_w: float = 0.2295
+    input_split: tuple[float, float] = (0.4, 0.6)  # (U1, U2) shares of R1 and R2
+    v_max_m_s: float = 1.5  # |ẋ|, |ż|
+    theta_max_rad: float = 0.5
+    theta_dot_max_rad_s: float = 0.1
+    u1_max_n_m: float = 0.5  # |U1|, pitch torque
+    u2_range_n: tuple[float, float] = (-4.0, 20.0)  # U2, thrust
+    du_max: float = 0.1  # |Δu| per step, both inputs
+    delta_m: float = 0.4  # clearance beyond the obstacle radius (READING.md item 8)
+    mu_s: float = 0.6  # velocity weight of the CBF barrier
+    gamma: float = 0.3  # discrete CBF: h(x_{k+1}) ≥ (1 − γ) h(x_k), per step (item 11)
+    alpha_1_s: float = 3.0  # continuous variant: ḣ + α h ≥ 0
+    cbf_shape: tuple[float, float] = (5.0 / 3.0, 1.0)  # EB aspect (a/c, 1): M ∝ EB matrix
+    obstacle_slots: int = 3
+    slack_l1: float = 1e3  # exact-penalty weight on safety-constraint slack (per m²)
+    slack_l2: float = 1e2
+    sqp_max_iter: int = 20  # converged mode
+    sqp_tol: float = 1e-6  # step ∞-norm and constraint violation for "converged"
+    ipopt_max_iter: int = 20  # the paper's IPOPT settings
+    ipopt_tol: float = 1e-8
+
+
+@dataclass(frozen=True)
 class Codegen:
     """Options handed to CasADi's code generator; part of the manifest hash."""
 
@@ -115,6 +152,7 @@ class Parameters:
     cbf3d: ClosedFormCBF = field(default_factory=cbf3d_defaults)
     plant: Plant = field(default_factory=Plant)
     simulation: Simulation = field(default_factory=Simulation)
+    mpc: MPC = field(default_factory=MPC)
     codegen: Codegen = field(default_factory=Codegen)
 
     def to_dict(self) -> dict:

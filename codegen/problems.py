@@ -9,7 +9,10 @@ import casadi as ca
 from codegen.cbf import cbf_controller
 from codegen.layout import Signal, cbf_param_fields
 from codegen.models import plant_function
+from codegen.mpc import SAFETY_KINDS, Problem, ipopt_solver, sqp_solver
 from codegen.params import ClosedFormCBF, Parameters, Vehicle
+
+IPOPT_C_KINDS = ("dc", "cbf")
 
 
 @dataclass(frozen=True)
@@ -29,6 +32,11 @@ def specs(params: Parameters) -> list[Spec]:
         Spec(*plant_function(3, v, params.plant, pre + "plant3d_att", attitude_loop=True)),
         Spec(*cbf_controller(2, v, slots, pre + "cbf2d")),
         Spec(*cbf_controller(3, v, slots, pre + "cbf3d")),
+        *(Spec(*sqp_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}"))
+          for kind in SAFETY_KINDS),
+        # IPOPT as C for the two controllers of Table II (the variant needs none)
+        *(Spec(*ipopt_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}_ipopt"))
+          for kind in IPOPT_C_KINDS),
     ]
 
 
@@ -64,4 +72,12 @@ def controllers(params: Parameters) -> dict[str, dict]:
                 "plant": f"{pre}plant{dim}d_att",
                 "control_period_s": params.simulation.control_period_s,
                 "p": cbf_runtime_params(cbf, v, dim, boundary)}
+    m = params.mpc
+    for kind in SAFETY_KINDS:
+        out[f"mpc-{kind.replace('_', '-')}/2d"] = {
+            "dim": 2, "kind": "mpc", "function": f"{pre}mpc_{kind}",
+            "ipopt_function": f"{pre}mpc_{kind}_ipopt" if kind in IPOPT_C_KINDS else None,
+            "safety": kind,
+            "plant": f"{pre}plant2d", "control_period_s": m.ts_s,
+            "p": {"delta": m.delta_m, "mu": m.mu_s, "gamma": m.gamma, "alpha": m.alpha_1_s}}
     return out

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.generated import GENERATED, CompiledFunction, library
+from harness.generated import GENERATED, CompiledFunction, load_manifest
 
-CONTROLLERS = ("cbf-eb", "cbf-cb")
+CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
+MPC_SOLVERS = ("sqp", "rti", "ipopt-c", "ipopt")  # converged SQP, one QP, IPOPT C, IPOPT Python
 _STRICTLY_POSITIVE = {"a", "b", "c", "delta", "mu", "tilt_max"}  # divided by, or a level
 
 
@@ -23,6 +24,19 @@ def require_finite(what: str, values: np.ndarray, names) -> None:
         raise NonFiniteInputError(f"{what} is not finite in {', '.join(bad)}")
 
 
+def fill_obstacle_slots(slots: np.ndarray, pos, vel, acc, radius) -> None:
+    """Write obstacles into a (slots, 3·dim + 2) buffer; the slots left over are inactive."""
+    n = len(pos)
+    if n > len(slots):
+        raise ValueError(f"{n} obstacles, but the generated controller has {len(slots)} slots")
+    block = np.hstack([pos, vel, acc, np.reshape(radius, (-1, 1)), np.ones((n, 1))])
+    if not np.isfinite(block).all():
+        bad = sorted({int(i) for i in np.argwhere(~np.isfinite(block))[:, 0]})
+        raise NonFiniteInputError(f"obstacle state is not finite for obstacle(s) {bad}")
+    slots[:n] = block
+    slots[n:] = 0.0
+
+
 class ClosedFormCBF:
     """Generated PD + projection CBF filter (eqs. 5, 11–15) with its runtime parameters.
 
@@ -32,7 +46,7 @@ class ClosedFormCBF:
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):
-        _, _, manifest = library(folder)
+        manifest = load_manifest(folder)
         key = f"{name}/{dim}d"
         if key not in manifest["controllers"]:
             have = ", ".join(sorted(manifest["controllers"]))
@@ -55,20 +69,14 @@ class ClosedFormCBF:
         self.outputs = self.fn.outputs
         self._obs = self.fn.inputs["obs"].reshape(self.slots, -1)
 
-    def set_obstacles(self, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray,
-                      radius: np.ndarray) -> None:
-        """Fill the obstacle slots; slots beyond len(pos) are inactive (all zero)."""
-        n, d = len(pos), self.dim
-        if n > self.slots:
-            raise ValueError(f"{n} obstacles, but the generated controller has {self.slots} slots")
-        block = np.hstack([pos, vel, acc, np.reshape(radius, (-1, 1)), np.ones((n, 1))])
-        require_finite("obstacle state", block.ravel(), [f"o{i}" for i in range(n)
-                                                         for _ in range(block.shape[1])])
-        self._obs[:n] = block
-        self._obs[n:] = 0.0
-        assert block.shape[1] == 3 * d + 2
+    def set_obstacles(self, pos, vel, acc, radius) -> None:
+        fill_obstacle_slots(self._obs, pos, vel, acc, radius)
 
-    def step(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
+        """One control step at time t; reference_at(t) gives [O_d, Ȯ_d, Ö_d]."""
+        return self.step_ref(x, reference_at(t))
+
+    def step_ref(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
         require_finite("state", x, self.fn.fields["x"])
         require_finite("reference", ref, self.fn.fields["ref"])
         self.fn.inputs["x"][:] = x
@@ -81,7 +89,127 @@ class ClosedFormCBF:
         out = []
         for i in range(len(pos)):
             self.set_obstacles(pos[i:i + 1], vel[i:i + 1], acc[i:i + 1], radius[i:i + 1])
-            self.step(x, ref)
+            self.step_ref(x, ref)
             out.append(float(self.outputs["h1"][0]))
         self.set_obstacles(pos, vel, acc, radius)
         return np.array(out)
+
+
+class _IpoptFromPython:
+    """IPOPT called by CasADi from Python on the same NLP, behind CompiledFunction's API."""
+
+    RETURN_STATUS = {"Solve_Succeeded": 0, "Solved_To_Acceptable_Level": 0,
+                     "Maximum_Iterations_Exceeded": 1, "Infeasible_Problem_Detected": 2}
+
+    def __init__(self, like: CompiledFunction, safety: str):
+        from codegen.mpc import Problem, ipopt_nlpsol  # the reference needs CasADi itself
+        from codegen.params import DEFAULT
+        self.problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, safety)
+        self.solver = ipopt_nlpsol(self.problem)
+        self.fields, self.meta = like.fields, like.meta
+        self.inputs = {k: np.zeros_like(v) for k, v in like.inputs.items()}
+        self.outputs = {k: np.zeros_like(v) for k, v in like.outputs.items()}
+        self.n_u = 2 * like.meta["baked"]["horizon"]
+
+    def call(self) -> None:
+        pb, i = self.problem, self.inputs
+        P = np.concatenate([i[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
+        u = i["w_prev"][:self.n_u]
+        w0 = np.concatenate([u[2:], u[-2:], np.zeros(len(i["w_prev"]) - self.n_u)])
+        sol = self.solver(x0=w0, p=P, lbx=pb.lbw, ubx=pb.ubw, lbg=pb.lbg, ubg=pb.ubg)
+        stats = self.solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        g = np.asarray(sol["g"]).ravel()
+        lbg, ubg = np.asarray(pb.lbg).ravel(), np.asarray(pb.ubg).ravel()
+        viol = float(np.max(np.concatenate([lbg - g, g - ubg, [0.0]])))
+        slack = float(w[self.n_u:].max())
+        status = self.RETURN_STATUS.get(stats["return_status"], 3)
+        if status in (0, 1) and slack > 1e-6:
+            status = 2
+        o = self.outputs
+        o["w"][:], o["u"][:] = w, w[:2]
+        o["status"][0], o["iterations"][0] = status, stats["iter_count"]
+        o["step_norm"][0], o["violation"][0] = np.nan, viol
+        o["slack"][0], o["cost"][0] = slack, float(sol["f"])
+
+
+class NMPC:
+    """MPC-DC / MPC-CBF (paper §III-B) with a selectable solver and a defined fallback.
+
+    Solvers: "sqp" (generated Gauss–Newton SQP to tolerance), "rti" (the same, one QP per
+    step), "ipopt-c" (IPOPT as generated C), "ipopt" (IPOPT from Python). A solve whose
+    status is infeasible or numerical_failure, or whose input is not finite, is not
+    applied: the controller flies the next input of its previous plan instead (the
+    shifted previous plan) and counts a fallback; with no plan left it commands hover.
+    """
+
+    def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
+                 solver: str = "sqp", folder: Path = GENERATED):
+        manifest = load_manifest(folder)
+        key = f"{name}/{dim}d"
+        if key not in manifest["controllers"]:
+            have = ", ".join(sorted(manifest["controllers"]))
+            raise ValueError(f"no controller {name!r} for a {dim}D scenario (have: {have})")
+        if solver not in MPC_SOLVERS:
+            raise ValueError(f"{name}: solver must be one of {', '.join(MPC_SOLVERS)}, got {solver!r}")
+        cfg = manifest["controllers"][key]
+        if solver == "ipopt-c" and not cfg["ipopt_function"]:
+            raise ValueError(f"{name}: no IPOPT C solver generated (only for mpc-dc, mpc-cbf)")
+        self.name, self.dim, self.solver = name, dim, solver
+        self.period_s, self.plant_name = cfg["control_period_s"], cfg["plant"]
+        fn = CompiledFunction(cfg["ipopt_function"] if solver == "ipopt-c" else cfg["function"],
+                              folder)
+        self.fn = _IpoptFromPython(fn, cfg["safety"]) if solver == "ipopt" else fn
+        mpc = manifest["parameters"]["mpc"]
+        self.horizon, self.status_names = mpc["horizon"], fn.meta["baked"]["status"]
+        self.params = dict(cfg["p"])
+        for k, v in (overrides or {}).items():
+            if k not in self.params:
+                raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(self.params)})")
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name}: parameter {k} must be finite and >= 0, got {v}")
+            self.params[k] = float(v)
+        vehicle = manifest["parameters"]["vehicle"]
+        hover = np.array([0.0, vehicle["mass_kg"] * vehicle["gravity_m_s2"]])
+        self.hover = hover
+        ins = self.fn.inputs
+        ins["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
+        ins["max_iter"][0] = 1 if solver == "rti" else mpc["sqp_max_iter"]
+        self.plan = np.concatenate([np.tile(hover, self.horizon),
+                                    np.zeros(len(ins["w_prev"]) - 2 * self.horizon)])
+        self.plan_left = 0  # inputs of the plan not yet flown (0: hover)
+        self.u_prev = hover.copy()
+        self._obs = ins["obs"].reshape(mpc["obstacle_slots"], -1)
+        self.outputs = {"u": np.zeros(2), "status": np.zeros(1), "iterations": np.zeros(1),
+                        "fallback": np.zeros(1), "cost": np.zeros(1), "slack": np.zeros(1)}
+
+    def set_obstacles(self, pos, vel, acc, radius) -> None:
+        fill_obstacle_slots(self._obs, pos, vel, acc, radius)
+
+    def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
+        """Solve at time t from state x; reference_at(t) gives [O_d, Ȯ_d, Ö_d]."""
+        ins, out = self.fn.inputs, self.fn.outputs
+        require_finite("state", x, self.fn.fields["x0"])
+        ref = ins["ref"].reshape(self.horizon, 3)
+        for k in range(self.horizon):  # positions along the horizon, θ_ref = 0
+            ref[k, :2] = reference_at(t + (k + 1) * self.period_s)[:2]
+        require_finite("reference", ins["ref"], self.fn.fields["ref"])
+        ins["x0"][:], ins["u_prev"][:], ins["w_prev"][:] = x, self.u_prev, self.plan
+        self.fn.call()
+        status = int(out["status"][0])
+        ok = status in (0, 1) and np.isfinite(out["w"]).all()
+        if ok:
+            self.plan[:] = out["w"]
+            self.plan_left = self.horizon
+            u = out["w"][:2]
+        else:  # the shifted previous plan, then hover
+            n = 2 * self.horizon
+            self.plan[:n] = np.concatenate([self.plan[2:n], self.plan[n - 2:n]])
+            self.plan_left -= 1
+            u = self.plan[:2] if self.plan_left > 0 else self.hover
+        o = self.outputs
+        o["u"][:] = u
+        o["status"][0], o["iterations"][0] = status, out["iterations"][0]
+        o["fallback"][0], o["cost"][0], o["slack"][0] = (not ok), out["cost"][0], out["slack"][0]
+        self.u_prev[:] = u
+        return o["u"]

@@ -25,7 +25,23 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
 CSRC = Path(__file__).resolve().parent / "csrc"
-CFLAGS = ("-O2", "-std=c99")
+CFLAGS = ("-O2", "-std=c11")
+# Link groups: functions that need nothing, or DAQP (static, heap calls routed to the
+# arena of csrc/arena.c), go in one module; those that link IPOPT in another, whose
+# allocations stay on the heap.
+GROUPS = ("core", "ipopt")
+
+
+def _casadi_dir() -> Path:
+    """Where the casadi wheel keeps the DAQP and IPOPT libraries and their headers."""
+    spec = importlib.util.find_spec("casadi")
+    if spec is None or not spec.submodule_search_locations:
+        raise GeneratedCodeError("casadi is not installed: the MPC solvers link its libraries")
+    return Path(spec.submodule_search_locations[0])
+
+
+def group_of(meta: dict) -> str:
+    return "ipopt" if "ipopt" in meta["baked"].get("links", []) else "core"
 _SZ_DEFINE = re.compile(r"#define \w+_SZ_(ARG|RES|IW|W) \d+$")
 
 
@@ -38,7 +54,9 @@ def cache_dir() -> Path:
     return Path(base or Path.home() / ".cache") / "quadcbf"
 
 
+@cache
 def load_manifest(folder: Path = GENERATED) -> dict:
+    """manifest.json of `folder`, after checking every file against its hash (once)."""
     path = folder / "manifest.json"
     if not path.is_file():
         raise GeneratedCodeError(f"{path} not found: run `quadcbf generate`")
@@ -62,19 +80,29 @@ def cdef_from_header(text: str, real: str, integer: str) -> str:
     return re.sub(r"\bcasadi_int\b", integer, re.sub(r"\bcasadi_real\b", real, text))
 
 
-def _build(folder: Path, manifest: dict, key: str) -> Path:
+def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     opts = manifest["codegen_options"]
-    headers = [manifest["functions"][n]["header"] for n in sorted(manifest["functions"])]
-    sources = [manifest["functions"][n]["source"] for n in sorted(manifest["functions"])]
+    names = sorted(n for n, m in manifest["functions"].items() if group_of(m) == group)
+    headers = [manifest["functions"][n]["header"] for n in names]
+    sources = [str(folder / manifest["functions"][n]["source"]) for n in names]
     ffi = cffi.FFI()
     for h in headers:
         ffi.cdef(cdef_from_header((folder / h).read_text(), opts["casadi_real"],
                                   opts["casadi_int"]))
-    ffi.cdef((CSRC / "timing.h").read_text().split("*/", 1)[1])
+    own = ["timing.h"] + (["arena.h"] if group == "core" else [])
+    for h in own:  # declarations after the header's leading comment, no directives
+        body = (CSRC / h).read_text().split("*/", 1)[1]
+        ffi.cdef("\n".join(ln for ln in body.splitlines() if not ln.startswith("#")))
+    sources += [str(CSRC / h.replace(".h", ".c")) for h in own]
+    cas = _casadi_dir()
+    link = {"core": {"extra_objects": [str(cas / "libdaqpstat.a")],
+                     "extra_link_args": ["-Wl,--wrap=malloc", "-Wl,--wrap=free"]},
+            "ipopt": {"library_dirs": [str(cas)], "libraries": ["ipopt"],
+                      "runtime_library_dirs": [str(cas)]}}[group]
     module = f"_quadcbf_{key}"
-    ffi.set_source(module, "".join(f'#include "{h}"\n' for h in headers + ["timing.h"]),
-                   sources=[str(folder / s) for s in sources] + [str(CSRC / "timing.c")],
-                   include_dirs=[str(folder), str(CSRC)], extra_compile_args=list(CFLAGS))
+    ffi.set_source(module, "".join(f'#include "{h}"\n' for h in headers + own),
+                   sources=sources, include_dirs=[str(folder), str(CSRC), str(cas / "include")],
+                   extra_compile_args=list(CFLAGS), **link)
     target = cache_dir() / key
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
@@ -91,16 +119,16 @@ def _build(folder: Path, manifest: dict, key: str) -> Path:
 
 
 @cache
-def library(folder: Path = GENERATED):
-    """(ffi, lib, manifest) of generated/, built on first use."""
+def library(folder: Path = GENERATED, group: str = "core"):
+    """(ffi, lib, manifest) of one link group of generated/, built on first use."""
     manifest = load_manifest(folder)
-    h = hashlib.sha256((folder / "manifest.json").read_bytes())
+    h = hashlib.sha256((folder / "manifest.json").read_bytes() + group.encode())
     for src in sorted(CSRC.iterdir()):
         h.update(src.read_bytes())
     h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())
     key = h.hexdigest()[:20]
     found = list((cache_dir() / key).glob(f"_quadcbf_{key}*.so"))
-    path = found[0] if found else _build(folder, manifest, key)
+    path = found[0] if found else _build(folder, manifest, group, key)
     loader = importlib.machinery.ExtensionFileLoader(f"_quadcbf_{key}", str(path))
     spec = importlib.util.spec_from_file_location(f"_quadcbf_{key}", path, loader=loader)
     mod = importlib.util.module_from_spec(spec)
@@ -116,10 +144,11 @@ class CompiledFunction:
     """
 
     def __init__(self, name: str, folder: Path = GENERATED):
-        self.ffi, lib, manifest = library(folder)
+        manifest = load_manifest(folder)
         if name not in manifest["functions"]:
             raise KeyError(f"no generated function {name!r}; have {sorted(manifest['functions'])}")
         meta = manifest["functions"][name]
+        self.ffi, lib, _ = library(folder, group_of(meta))
         self.name, self.meta = name, meta
         self.fields = {s["name"]: tuple(s["fields"]) for s in meta["inputs"] + meta["outputs"]}
         self.inputs = {s["name"]: np.zeros(len(s["fields"])) for s in meta["inputs"]}

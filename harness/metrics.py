@@ -46,6 +46,12 @@ def summary(res) -> dict:
     }
     angles = [res.state_fields.index(a) for a in ("phi", "theta") if a in res.state_fields]
     out["max_tilt_deg"] = float(np.degrees(np.abs(res.state[:, angles]).max()))
+    if "fallback" in res.info:
+        out["fallbacks"] = int(res.info["fallback"].sum())
+        names = {0: "converged", 1: "iteration_limit", 2: "infeasible", 3: "numerical_failure"}
+        codes, counts = np.unique(res.info["status"].astype(int), return_counts=True)
+        out["solver_status"] = {names.get(c, str(c)): int(k) for c, k in zip(codes, counts)}
+        out["solver_iterations_mean"] = float(res.info["iterations"].mean())
     if "h1" in res.info:
         h1 = res.info["h1"]
         out["h1_min"] = float(h1.min())

@@ -20,6 +20,7 @@ def run_json(res) -> dict:
     return {
         "scenario": res.scenario.name,
         "controller": res.controller,
+        "solver": res.solver,
         "params": res.params,
         "plant_substep_s": res.plant_substep_s,
         "metrics": metrics.summary(res),
@@ -40,17 +41,19 @@ def write_json(obj, path: Path) -> None:
 
 
 def write_csv(res, path: Path) -> None:
-    """One row per control step: time, state, reference, input, diagnostics, metrics."""
-    cols, names = [res.t[:, None], res.state, res.ref, res.u], ["t"]
+    """One row per physics period: time, state, reference, the control step's input and
+    diagnostics (held between control steps), tracking error and clearance."""
+    held = res.control_index
+    cols, names = [res.t[:, None], res.state, res.ref, res.u[held]], ["t"]
     names += list(res.state_fields)
     names += [f"ref_{i}" for i in range(res.ref.shape[1])]
     names += [f"u_{i}" for i in range(res.u.shape[1])]
     for k, v in res.info.items():
-        v = v.reshape(len(res.t), -1)
+        v = v.reshape(len(res.u), -1)[held]
         cols.append(v)
         names += [k] if v.shape[1] == 1 else [f"{k}_{i}" for i in range(v.shape[1])]
     c = metrics.clearance(res)
-    cols += [res.decision_s[:, None], metrics.tracking_error(res)[:, None],
+    cols += [res.decision_s[held][:, None], metrics.tracking_error(res)[:, None],
              (c.min(axis=1) if c.size else np.full(len(res.t), np.nan))[:, None]]
     names += ["decision_s", "tracking_error_m", "min_clearance_m"]
     np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(names), comments="",

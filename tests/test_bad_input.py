@@ -81,7 +81,7 @@ def test_non_finite_inputs_are_refused(where, bad):
     (x if where == "state" else obs)[0] = bad
     with pytest.raises(NonFiniteInputError, match="not finite"):
         ctrl.set_obstacles(obs, np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1))
-        ctrl.step(x, np.zeros(6))
+        ctrl.step_ref(x, np.zeros(6))
 
 
 def test_obstacle_inside_boundary_at_start(tmp_path):

@@ -28,7 +28,7 @@ def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim):
         o = x[pos_i] - rng.uniform(-1.5, 1.5, (1, dim)) * axes * np.sqrt(ctrl.params["delta"])
         ov, oa = rng.uniform(-1, 1, (1, dim)), rng.uniform(-1, 1, (1, dim))
         ctrl.set_obstacles(o, ov, oa, np.zeros(1))
-        ctrl.step(x, ref)
+        ctrl.step_ref(x, ref)
         if ctrl.outputs["active"][0] < 0.5:
             continue
         d, d_dot = x[pos_i] - o[0], x[vel_i] - ov[0]
@@ -44,7 +44,7 @@ def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim):
 def test_filter_is_off_without_active_obstacles():
     ctrl = ClosedFormCBF("cbf-eb", 2)
     ctrl.set_obstacles(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
-    ctrl.step(np.zeros(6), np.array([1.0, -2, 0, 0, 0, 0]))
+    ctrl.step_ref(np.zeros(6), np.array([1.0, -2, 0, 0, 0, 0]))
     assert ctrl.outputs["active"][0] == 0
     assert ctrl.outputs["closest"][0] == -1
     np.testing.assert_array_equal(ctrl.outputs["acc_safe"], ctrl.outputs["acc_nominal"])
@@ -55,6 +55,6 @@ def test_filter_acts_on_closest_obstacle():
     ctrl = ClosedFormCBF("cbf-eb", 2)
     far, near = [5.0, 0.0], [0.8, 0.1]
     ctrl.set_obstacles(np.array([far, near]), np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2))
-    ctrl.step(np.zeros(6), np.zeros(6))
+    ctrl.step_ref(np.zeros(6), np.zeros(6))
     assert ctrl.outputs["closest"][0] == 1
     assert ctrl.outputs["active"][0] == 1

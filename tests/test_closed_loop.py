@@ -39,7 +39,7 @@ def point_mass_h1(sc, name: str, dt: float | None = None) -> tuple[np.ndarray, f
     h1 = []
     for i in range(int(round(sc.duration_s / dt))):
         ctrl.set_obstacles(*sc.obstacles_at(i * dt), sc.obstacle_radii)
-        ctrl.step(x, sc.reference_at(i * dt))
+        ctrl.step_ref(x, sc.reference_at(i * dt))
         a = ctrl.outputs["acc_safe"]
         x[pi] += x[vi] * dt + 0.5 * a * dt**2
         x[vi] += a * dt

@@ -75,7 +75,11 @@ def _random_inputs(name: str, fields: dict, rng) -> dict[str, np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize("name", sorted(load_manifest()["functions"]))
+EXPLICIT = sorted(n for n, m in load_manifest()["functions"].items()
+                  if not m["baked"].get("links"))  # the solvers: tests/test_mpc.py
+
+
+@pytest.mark.parametrize("name", EXPLICIT)
 def test_generated_c_equals_casadi(name, casadi_functions):
     """≥ 1000 seeded random inputs: every output within 1e-12 relative (∞-norm)."""
     fn = CompiledFunction(name)

@@ -1,0 +1,319 @@
+"""NMPC of paper §III-B (eqs. 19–23): the parametric NLP and its embedded SQP solver.
+
+Single shooting: the decision vector is w = [u_0 … u_{N−1}, s], the planned inputs plus
+one slack per obstacle slot that softens that obstacle's safety constraints under an exact
+(L1) penalty, so the QP is always feasible and an unmeetable constraint is reported
+(status INFEASIBLE) instead of crashing the solver. The same NLP is solved by IPOPT (the
+reference, the paper's solver) and by the generated Gauss–Newton SQP (the embedded
+solver), so their answers can be compared one to one.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import casadi as ca
+
+from codegen.layout import Signal, input_fields, obstacle_fields, obstacle_slot_fields, state_fields
+from codegen.models import planar_dynamics, rk4_step
+from codegen.params import MPC, Vehicle
+
+SAFETY_KINDS = ("dc", "cbf", "cbf_cont")  # eq. 22; eq. 23 discrete (default); continuous
+STATUS = {0: "converged", 1: "iteration_limit", 2: "infeasible", 3: "numerical_failure"}
+_FEAS_TOL = 1e-6  # slack [m²] above which the plan is declared infeasible
+
+
+def euler_step(f, x, u, ts):
+    """Eq. 20: x_{k+1} = x_k + T f(x_k, u_k)."""
+    return x + ts * f(x, u)
+
+
+def prediction_step(mpc: MPC, vehicle: Vehicle, x, u):
+    """One step of the prediction model (eq. 19 discretised): Euler as published, or RK4."""
+    f = lambda x_, u_: planar_dynamics(x_, u_, vehicle)  # noqa: E731
+    step = euler_step if mpc.prediction == "euler" else rk4_step
+    return step(f, x, u, mpc.ts_s)
+
+
+def obstacle_at(slot, t):
+    """Centre, velocity and radius of one obstacle slot predicted t seconds ahead."""
+    p, v, a = slot[0:2], slot[2:4], slot[4:6]
+    return p + v * t + 0.5 * a * t**2, v + a * t, slot[6]
+
+
+def distance_constraint(pos, obs_pos, radius, delta):
+    """Eq. 22 in smooth form (READING.md item 10): ‖p − p_obs‖² − (δ + r)² ≥ 0 [m²]."""
+    d = pos - obs_pos
+    return ca.dot(d, d) - (delta + radius) ** 2
+
+
+def cbf_barrier(pos, vel, obs_pos, obs_vel, radius, delta, mu, shape):
+    """Velocity-aware barrier of the MPC-CBF: h = dᵀMd + μ dᵀMḋ − 1.
+
+    M = diag(1/ρ²), ρ = (δ + r)·shape: at rest, h ≥ 0 is MPC-DC's clearance stretched to
+    the EB's aspect ratio (READING.md items 8, 11).
+    """
+    d, d_dot = pos - obs_pos, vel - obs_vel
+    M = ca.diag(1 / ((delta + radius) * ca.DM(shape)) ** 2)
+    return ca.dot(d, M @ d) + mu * ca.dot(d, M @ d_dot) - 1
+
+
+def discrete_cbf_constraint(h_next, h_now, gamma):
+    """Eq. 23 corrected (READING.md item 11, the paper's ref. [2]): h_{k+1} − (1 − γ) h_k ≥ 0."""
+    return h_next - (1 - gamma) * h_now
+
+
+def continuous_cbf_constraint(h, h_dot, alpha):
+    """The continuous variant of eq. 23: ḣ + α h ≥ 0 at a predicted state."""
+    return h_dot + alpha * h
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Sizes and named runtime inputs shared by the IPOPT and SQP functions."""
+
+    mpc: MPC
+
+    @property
+    def n_u(self) -> int:
+        return 2 * self.mpc.horizon
+
+    @property
+    def n_w(self) -> int:
+        return self.n_u + self.mpc.obstacle_slots
+
+    def signals(self) -> tuple[Signal, ...]:
+        N, slots = self.mpc.horizon, self.mpc.obstacle_slots
+        return (Signal("x0", state_fields(2)),
+                Signal("u_prev", input_fields(2)),
+                Signal("ref", tuple(f"r{k}.{a}" for k in range(1, N + 1)
+                                    for a in ("x", "z", "theta"))),
+                Signal("obs", obstacle_fields(2, slots)),
+                Signal("p", ("delta", "mu", "gamma", "alpha")))
+
+    def w_signal(self, name: str) -> Signal:
+        N = self.mpc.horizon
+        return Signal(name, tuple(f"u{k}.{f}" for k in range(N) for f in input_fields(2))
+                      + tuple(f"s{j}" for j in range(self.mpc.obstacle_slots)))
+
+
+class Problem:
+    """The NLP min f(w; P) s.t. lbg ≤ g(w; P) ≤ ubg, lbw ≤ w ≤ ubw.
+
+    f = ‖r(w; P)‖² + ρ₁ Σ s, with r the least-squares residual of eq. 21 mapped as
+    READING.md item 9, so a Gauss–Newton Hessian 2 JᵣᵀJᵣ is exact up to curvature. Built
+    in MX over two small SX functions (prediction step, safety row) so that derivatives
+    are calls, not expanded expressions: the generated C stays small.
+    """
+
+    def __init__(self, mpc: MPC, vehicle: Vehicle, safety: str):
+        if safety not in SAFETY_KINDS:
+            raise ValueError(f"safety must be one of {SAFETY_KINDS}, got {safety!r}")
+        self.mpc, self.vehicle, self.safety = mpc, vehicle, safety
+        self.layout = Layout(mpc)
+        N, slots = mpc.horizon, mpc.obstacle_slots
+        sizes = [sig.size for sig in self.layout.signals()]
+        self.P = ca.MX.sym("P", sum(sizes))  # x0, u_prev, ref, obs, p stacked
+        x0, u_prev, ref, obs, p = ca.vertsplit(self.P, [0, *itertools.accumulate(sizes)])
+        self.w = ca.MX.sym("w", self.layout.n_w)
+        U = ca.reshape(self.w[:2 * N], 2, N)
+        s = self.w[2 * N:]
+
+        xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
+        predict = ca.Function("predict", [xs, us], [prediction_step(mpc, vehicle, xs, us)])
+        X = [x0]
+        for k in range(N):
+            X.append(predict(X[-1], U[:, k]))
+
+        r = self.tracking_residual(X, U, u_prev, ref)
+        self.residual = ca.vertcat(r, ca.sqrt(mpc.slack_l2) * s)
+        self.f = ca.sumsqr(self.residual) + mpc.slack_l1 * ca.sum1(s)
+
+        v, th, thd = mpc.v_max_m_s, mpc.theta_max_rad, mpc.theta_dot_max_rad_s
+        g, lbg, ubg = [], [], []
+        for k in range(1, N + 1):  # state limits on the predicted states (x_0 is measured)
+            g.append(X[k][[1, 3, 4, 5]])
+            lbg += [-v, -v, -th, -thd]
+            ubg += [v, v, th, thd]
+        for k in range(N):  # Δu limits, Δu₀ against the input applied last step
+            g.append(U[:, k] - (u_prev if k == 0 else U[:, k - 1]))
+            lbg += [-mpc.du_max] * 2
+            ubg += [mpc.du_max] * 2
+        row = self.safety_row()
+        n_slot = len(obstacle_slot_fields(2))
+        for j in range(slots):
+            slot = obs[j * n_slot:(j + 1) * n_slot]
+            for k in range(1, N + 1):
+                c = row(X[k - 1], X[k], U[:, min(k, N - 1)], slot, p, k * mpc.ts_s)
+                g.append(slot[7] * c + s[j])  # inactive slot (active = 0): always met
+                lbg.append(0)
+                ubg.append(ca.inf)
+        self.g = ca.vertcat(*g)
+        self.lbg, self.ubg = ca.DM(lbg), ca.DM(ubg)
+        u1, (u2_lo, u2_hi) = mpc.u1_max_n_m, mpc.u2_range_n
+        self.lbw = ca.DM([-u1, u2_lo] * N + [0] * slots)
+        self.ubw = ca.DM([u1, u2_hi] * N + [ca.inf] * slots)
+
+    def tracking_residual(self, X, U, u_prev, ref):
+        """Eq. 21 as residuals: √Q (r_i − x_i) on (x, z, θ), i = 1…N; √R1 (u − u_hover);
+        √R2 Δu (READING.md item 9: R1 = r1w·split, R2 = (1 − q_w − r1w)·split)."""
+        m = self.mpc
+        q = ca.sqrt(m.q_w * ca.DM([m.x_w, m.z_w, m.theta_w]))
+        r1 = ca.sqrt(m.r1w * ca.DM(m.input_split))
+        r2 = ca.sqrt((1 - m.q_w - m.r1w) * ca.DM(m.input_split))
+        u_hover = ca.DM([0, self.vehicle.mass_kg * self.vehicle.gravity_m_s2])
+        res = []
+        for k in range(1, m.horizon + 1):
+            res.append(q * (ref[3 * (k - 1):3 * k] - X[k][[0, 2, 4]]))
+        for k in range(m.horizon):
+            res.append(r1 * (U[:, k] - u_hover))
+            res.append(r2 * (U[:, k] - (u_prev if k == 0 else U[:, k - 1])))
+        return ca.vertcat(*res)
+
+    def safety_row(self) -> ca.Function:
+        """(x_{k−1}, x_k, u_k, obstacle slot, p, t_k) → the safety row of step k (≥ 0 safe)."""
+        m = self.mpc
+        x_prev, x, u = ca.SX.sym("x_prev", 6), ca.SX.sym("x", 6), ca.SX.sym("u", 2)
+        slot = ca.SX.sym("slot", len(obstacle_slot_fields(2)))
+        p, t = ca.SX.sym("p", 4), ca.SX.sym("t")
+        delta, mu, gamma, alpha = (p[i] for i in range(4))
+
+        def h(xi, ti):
+            o, ov, r = obstacle_at(slot, ti)
+            return cbf_barrier(xi[[0, 2]], xi[[1, 3]], o, ov, r, delta, mu, m.cbf_shape)
+
+        if self.safety == "dc":
+            o, _, r = obstacle_at(slot, t)
+            c = distance_constraint(x[[0, 2]], o, r, delta)
+        elif self.safety == "cbf":
+            c = discrete_cbf_constraint(h(x, t), h(x_prev, t - m.ts_s), gamma)
+        else:  # continuous variant at x_k: ḣ by AD along the model's motion under u_k
+            x_dot = planar_dynamics(x, u, self.vehicle)
+            h_dot = ca.jtimes(h(x, t), ca.vertcat(x, t), ca.vertcat(x_dot, 1))
+            c = continuous_cbf_constraint(h(x, t), h_dot, alpha)
+        return ca.Function("safety_" + self.safety, [x_prev, x, u, slot, p, t], [c])
+
+    def nlp(self) -> dict:
+        return {"x": self.w, "p": self.P, "f": self.f, "g": self.g}
+
+    def shifted(self, w_prev):
+        """Warm start: the previous plan advanced one step, its last input repeated."""
+        N = self.mpc.horizon
+        u = w_prev[:2 * N]
+        return ca.vertcat(u[2:], u[-2:], ca.DM.zeros(self.mpc.obstacle_slots))
+
+
+def _violation(values, lower, upper):
+    """Largest amount by which lower ≤ values ≤ upper is broken (0 when met)."""
+    return ca.mmax(ca.vertcat(ca.fmax(lower - values, 0), ca.fmax(values - upper, 0), 0))
+
+
+def sqp_solver(problem: Problem, name: str):
+    """Generated Gauss–Newton SQP on `problem`, QP by DAQP, warm-started from the shift.
+
+    Runtime input max_iter chooses the mode: 1 is real-time iteration (one QP per control
+    step), more is SQP to tolerance (full steps, stop when the step and the constraint
+    violation are both ≤ sqp_tol). Iterations after convergence are skipped by a
+    short-circuit branch, so a converged solve costs what its iterations cost. The status
+    is computed here, never taken from the QP solver: converged, iteration_limit,
+    infeasible (a safety slack is needed) or numerical_failure (non-finite iterate, or a
+    QP step that breaks its own linearised constraints).
+    """
+    m, lay = problem.mpc, problem.layout
+    w, P = problem.w, problem.P
+    Jr = ca.jacobian(problem.residual, w)
+    grad = 2 * Jr.T @ problem.residual + ca.vertcat(ca.DM.zeros(lay.n_u),
+                                                    m.slack_l1 * ca.DM.ones(m.obstacle_slots))
+    H = ca.densify(2 * Jr.T @ Jr)
+    Jg = ca.jacobian(problem.g, w)
+    lin = ca.Function("lin", [w, P], [H, grad, Jg, problem.lbg - problem.g,
+                                       problem.ubg - problem.g, problem.lbw - w,
+                                       problem.ubw - w])
+    viol = ca.Function("viol", [w, P], [ca.fmax(_violation(problem.g, problem.lbg, problem.ubg),
+                                                 _violation(w, problem.lbw, problem.ubw))])
+    cost = ca.Function("cost", [w, P], [problem.f])
+    qp = ca.conic("qp", "daqp", {"h": H.sparsity(), "a": Jg.sparsity()}, {"error_on_fail": False})
+
+    zw, zP = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0])
+    Hk, gk, Ak, lba, uba, lbx, ubx = lin(zw, zP)
+    dw = qp(h=Hk, g=gk, a=Ak, lba=lba, uba=uba, lbx=lbx, ubx=ubx)["x"]
+    qp_residual = ca.fmax(_violation(Ak @ dw, lba, uba), _violation(dw, lbx, ubx))
+    step = ca.Function("sqp_step", [zw, zP], [zw + dw, ca.norm_inf(dw), qp_residual])
+
+    # One SQP iteration on z = [w, done, iterations, step, bad, P, max_iter]; folded
+    # sqp_max_iter times so the C is a loop over one iteration's workspace.
+    nz, nP = lay.n_w + 4, P.shape[0]
+    z = ca.MX.sym("z", nz + nP + 1)
+    wk, done, iters, bad = z[:lay.n_w], z[lay.n_w], z[lay.n_w + 1], z[lay.n_w + 3]
+    zP, max_iter_z = z[nz:nz + nP], z[-1]
+    w_new, s_new, r_new = step(wk, zP)
+    bad_new = ca.logic_not(r_new <= 1e-6 * (1 + ca.norm_inf(w_new)))  # NaN counts as bad
+    conv_new = ca.logic_and(s_new <= m.sqp_tol, viol(w_new, zP) <= m.sqp_tol)
+    stop = ca.logic_or(ca.logic_or(conv_new, bad_new), iters + 1 >= max_iter_z)
+    z_new = ca.vertcat(w_new, stop, iters + 1, s_new, bad_new)
+    iteration = ca.Function("sqp_iteration", [z], [ca.vertcat(
+        ca.if_else(done, z[:nz], z_new, True), zP, max_iter_z)])
+
+    inputs = [ca.MX.sym(s.name, s.size) for s in lay.signals()]
+    w_prev, max_iter = ca.MX.sym("w_prev", lay.n_w), ca.MX.sym("max_iter")
+    Pm = ca.vertcat(*inputs)
+    z0 = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, Pm, max_iter)
+    zf = iteration.fold(m.sqp_max_iter)(z0)
+    wk, iters, step_norm, bad = zf[:lay.n_w], zf[lay.n_w + 1], zf[lay.n_w + 2], zf[lay.n_w + 3]
+    fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, wk,
+                                            iters, step_norm, bad, converged_tol=m.sqp_tol)
+    return fn, sin, sout, {**baked, "links": ["daqp"]}
+
+
+def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters, step_norm,
+                     bad, converged_tol):
+    """The generated solver's signature and computed status, shared by SQP and IPOPT."""
+    lay, Pm = problem.layout, ca.vertcat(*inputs)
+    viol = ca.Function("viol", [problem.w, problem.P], [ca.fmax(
+        _violation(problem.g, problem.lbg, problem.ubg),
+        _violation(problem.w, problem.lbw, problem.ubw))])
+    cost = ca.Function("cost", [problem.w, problem.P], [problem.f])
+    violation = viol(wk, Pm)
+    slack = ca.mmax(wk[lay.n_u:])
+    finite = ca.mmax(ca.fabs(wk)) < 1e300
+    converged = ca.logic_and(step_norm <= converged_tol, violation <= converged_tol)
+    status = ca.if_else(ca.logic_or(bad, ca.logic_not(finite)), 3,
+                        ca.if_else(slack > _FEAS_TOL, 2, ca.if_else(converged, 0, 1)))
+    signals_in = (*lay.signals(), lay.w_signal("w_prev"), Signal("max_iter", ("max_iter",)))
+    signals_out = (lay.w_signal("w"), Signal("u", input_fields(2)),
+                   *(Signal(k, (k,)) for k in ("status", "iterations", "step_norm",
+                                                "violation", "slack", "cost")))
+    fn = ca.Function(name, [*inputs, w_prev, max_iter],
+                     [wk, wk[:2], status, iters, step_norm, violation, slack, cost(wk, Pm)],
+                     [s.name for s in signals_in], [s.name for s in signals_out])
+    m = problem.mpc
+    return fn, signals_in, signals_out, {"status": STATUS, "ts_s": m.ts_s,
+                                         "horizon": m.horizon, "slots": m.obstacle_slots,
+                                         "safety": problem.safety}
+
+
+def ipopt_nlpsol(problem: Problem):
+    """The reference: IPOPT on the same NLP with the paper's settings (≤ 20 iterations,
+    tol 1e-8), as a CasADi Function to call from Python."""
+    m = problem.mpc
+    opts = {"ipopt.max_iter": m.ipopt_max_iter, "ipopt.tol": m.ipopt_tol,
+            "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "expand": True}
+    return ca.nlpsol("ipopt_reference", "ipopt", problem.nlp(), opts)
+
+
+def ipopt_solver(problem: Problem, name: str):
+    """IPOPT as generated C (it links the libipopt of the casadi wheel), with the SQP
+    solver's signature. Generated IPOPT exposes no return status: converged here means
+    the final iterate meets the constraints to IPOPT's tolerance; max_iter is ignored
+    (IPOPT's own limit applies) and iterations is reported as −1."""
+    lay = problem.layout
+    inputs = [ca.MX.sym(s.name, s.size) for s in lay.signals()]
+    w_prev, max_iter = ca.MX.sym("w_prev", lay.n_w), ca.MX.sym("max_iter")
+    sol = ipopt_nlpsol(problem)(x0=problem.shifted(w_prev), p=ca.vertcat(*inputs),
+                                lbx=problem.lbw, ubx=problem.ubw, lbg=problem.lbg,
+                                ubg=problem.ubg)
+    fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, sol["x"],
+                                            ca.MX(-1), ca.MX(0), ca.MX(0),
+                                            converged_tol=problem.mpc.ipopt_tol ** 0.5)
+    return fn, sin, sout, {**baked, "links": ["ipopt"]}
