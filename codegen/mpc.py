@@ -238,7 +238,11 @@ def sqp_solver(problem: Problem, name: str):
     zw, zP = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0])
     Hk, gk, Ak, lba, uba, lbx, ubx = lin(zw, zP)
     dw = qp(h=Hk, g=gk, a=Ak, lba=lba, uba=uba, lbx=lbx, ubx=ubx)["x"]
-    qp_residual = ca.fmax(_violation(Ak @ dw, lba, uba), _violation(dw, lbx, ubx))
+    # DAQP meets each row to a tolerance relative to the row's norm (θ̇ rows carry
+    # Ts/Iy = 1000 per torque entry), so its answer is judged the same way.
+    row_scale = 1 + ca.fabs(Ak) @ ca.DM.ones(lay.n_w)
+    qp_residual = ca.fmax(_violation((Ak @ dw) / row_scale, lba / row_scale, uba / row_scale),
+                          _violation(dw, lbx, ubx))
     step = ca.Function("sqp_step", [zw, zP], [zw + dw, ca.norm_inf(dw), qp_residual])
 
     # One SQP iteration on z = [w, done, iterations, step, bad, P, max_iter]; folded
@@ -293,11 +297,11 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
                                          "safety": problem.safety}
 
 
-def ipopt_nlpsol(problem: Problem):
+def ipopt_nlpsol(problem: Problem, max_iter: int | None = None, tol: float | None = None):
     """The reference: IPOPT on the same NLP with the paper's settings (≤ 20 iterations,
-    tol 1e-8), as a CasADi Function to call from Python."""
+    tol 1e-8) unless told otherwise, as a CasADi Function to call from Python."""
     m = problem.mpc
-    opts = {"ipopt.max_iter": m.ipopt_max_iter, "ipopt.tol": m.ipopt_tol,
+    opts = {"ipopt.max_iter": max_iter or m.ipopt_max_iter, "ipopt.tol": tol or m.ipopt_tol,
             "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "expand": True}
     return ca.nlpsol("ipopt_reference", "ipopt", problem.nlp(), opts)
 

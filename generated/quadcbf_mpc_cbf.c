@@ -20374,7 +20374,7 @@ void casadi_f19_decref(void) {
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
   casadi_real **res1=res+3, *rr, *w00=w+16511, *w02=w+16544, *w03=w+17633, *w04=w+17666, *w05=w+19049, *w06=w+19184, *w07=w+19319, *w08=w+19352, *w09=w+19385, *w10=w+19418;
-  casadi_real *w11=w+19451, *w13=w+19586, w14, *w15=w+19619, *w16=w+19753, w17, *w18=w+20024;
+  casadi_real *w11=w+19451, *w13=w+19586, w14, *w15=w+19619, *w16=w+19753, *w17=w+21136, *w18=w+21271, *w19=w+21405, w20, *w21=w+21676;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01;
   int flag, mid;
   /* #0: @0 = input[0][0] */
@@ -20431,57 +20431,79 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]) res[1][0] = w14;
   /* #12: @14 = 0 */
   w14 = 0.;
-  /* #13: @15 = zeros(135x1,134nz) */
+  /* #13: @11 = ones(135x1) */
+  casadi_fill(w11, 135, 1.);
+  /* #14: @15 = zeros(135x1,134nz) */
   casadi_clear(w15, 134);
-  /* #14: @15 = mac(@4,@13,@15) */
+  /* #15: @16 = fabs(@4) */
+  for (i=0, rr=w16, cs=w04; i<1383; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #16: @0 = ones(33x1) */
+  casadi_fill(w00, 33, 1.);
+  /* #17: @15 = mac(@16,@0,@15) */
+  casadi_mtimes(w16, casadi_s201, w00, casadi_s98, w15, casadi_s204, w, 0);
+  /* #18: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s204, w17, 0);
+  /* #19: @11 = (@11+@17) */
+  for (i=0, rr=w11, cs=w17; i<135; ++i) (*rr++) += (*cs++);
+  /* #20: @5 = (@5/@11) */
+  for (i=0, rr=w05, cs=w11; i<135; ++i) (*rr++) /= (*cs++);
+  /* #21: @15 = zeros(135x1,134nz) */
+  casadi_clear(w15, 134);
+  /* #22: @15 = mac(@4,@13,@15) */
   casadi_mtimes(w04, casadi_s201, w13, casadi_s98, w15, casadi_s204, w, 0);
-  /* #15: @11 = dense(@15) */
-  casadi_densify(w15, casadi_s204, w11, 0);
-  /* #16: @5 = (@5-@11) */
-  for (i=0, rr=w05, cs=w11; i<135; ++i) (*rr++) -= (*cs++);
-  /* #17: @5 = fmax(@14,@5) */
+  /* #23: @18 = project(@11) */
+  casadi_sparsify(w11, w18, casadi_s204, 0);
+  /* #24: @15 = (@15/@18) */
+  for (i=0, rr=w15, cs=w18; i<134; ++i) (*rr++) /= (*cs++);
+  /* #25: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s204, w17, 0);
+  /* #26: @5 = (@5-@17) */
+  for (i=0, rr=w05, cs=w17; i<135; ++i) (*rr++) -= (*cs++);
+  /* #27: @5 = fmax(@14,@5) */
   for (i=0, rr=w05, cs=w05; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
-  /* #18: @14 = 0 */
+  /* #28: @14 = 0 */
   w14 = 0.;
-  /* #19: @11 = dense(@15) */
-  casadi_densify(w15, casadi_s204, w11, 0);
-  /* #20: @11 = (@11-@6) */
-  for (i=0, rr=w11, cs=w06; i<135; ++i) (*rr++) -= (*cs++);
-  /* #21: @11 = fmax(@14,@11) */
-  for (i=0, rr=w11, cs=w11; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
-  /* #22: @14 = 0 */
+  /* #29: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s204, w17, 0);
+  /* #30: @6 = (@6/@11) */
+  for (i=0, rr=w06, cs=w11; i<135; ++i) (*rr++) /= (*cs++);
+  /* #31: @17 = (@17-@6) */
+  for (i=0, rr=w17, cs=w06; i<135; ++i) (*rr++) -= (*cs++);
+  /* #32: @17 = fmax(@14,@17) */
+  for (i=0, rr=w17, cs=w17; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
+  /* #33: @14 = 0 */
   w14 = 0.;
-  /* #23: @16 = vertcat(@5, @11, @14) */
-  rr=w16;
+  /* #34: @19 = vertcat(@5, @17, @14) */
+  rr=w19;
   for (i=0, cs=w05; i<135; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<135; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<135; ++i) *rr++ = *cs++;
   *rr++ = w14;
-  /* #24: @14 = max(@16) */
-  w14 = casadi_mmax(w16, 271, 1);
-  /* #25: @17 = 0 */
-  w17 = 0.;
-  /* #26: @7 = (@7-@13) */
+  /* #35: @14 = max(@19) */
+  w14 = casadi_mmax(w19, 271, 1);
+  /* #36: @20 = 0 */
+  w20 = 0.;
+  /* #37: @7 = (@7-@13) */
   for (i=0, rr=w07, cs=w13; i<33; ++i) (*rr++) -= (*cs++);
-  /* #27: @7 = fmax(@17,@7) */
-  for (i=0, rr=w07, cs=w07; i<33; ++i) (*rr++)  = casadi_fmax(w17,(*cs++));
-  /* #28: @17 = 0 */
-  w17 = 0.;
-  /* #29: @13 = (@13-@8) */
+  /* #38: @7 = fmax(@20,@7) */
+  for (i=0, rr=w07, cs=w07; i<33; ++i) (*rr++)  = casadi_fmax(w20,(*cs++));
+  /* #39: @20 = 0 */
+  w20 = 0.;
+  /* #40: @13 = (@13-@8) */
   for (i=0, rr=w13, cs=w08; i<33; ++i) (*rr++) -= (*cs++);
-  /* #30: @13 = fmax(@17,@13) */
-  for (i=0, rr=w13, cs=w13; i<33; ++i) (*rr++)  = casadi_fmax(w17,(*cs++));
-  /* #31: @17 = 0 */
-  w17 = 0.;
-  /* #32: @18 = vertcat(@7, @13, @17) */
-  rr=w18;
+  /* #41: @13 = fmax(@20,@13) */
+  for (i=0, rr=w13, cs=w13; i<33; ++i) (*rr++)  = casadi_fmax(w20,(*cs++));
+  /* #42: @20 = 0 */
+  w20 = 0.;
+  /* #43: @21 = vertcat(@7, @13, @20) */
+  rr=w21;
   for (i=0, cs=w07; i<33; ++i) *rr++ = *cs++;
   for (i=0, cs=w13; i<33; ++i) *rr++ = *cs++;
-  *rr++ = w17;
-  /* #33: @17 = max(@18) */
-  w17 = casadi_mmax(w18, 67, 1);
-  /* #34: @14 = fmax(@14,@17) */
-  w14  = casadi_fmax(w14,w17);
-  /* #35: output[2][0] = @14 */
+  *rr++ = w20;
+  /* #44: @20 = max(@21) */
+  w20 = casadi_mmax(w21, 67, 1);
+  /* #45: @14 = fmax(@14,@20) */
+  w14  = casadi_fmax(w14,w20);
+  /* #46: output[2][0] = @14 */
   if (res[2]) res[2][0] = w14;
   return 0;
 }
@@ -21832,7 +21854,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 
 /* f_false:(i0[119])->(o0[37]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w3=w+20174, w4, w5, w6, w7, w8, w9;
+  casadi_real **res1=res+1, *w3=w+21826, w4, w5, w6, w7, w8, w9;
   const casadi_real **arg1=arg+1, *wr0, *wr1, *wr2;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -21947,7 +21969,7 @@ void casadi_f2_decref(void) {
 
 /* sqp_iteration:(i0[119])->(o0[119]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, w1, *w2=w+20446;
+  casadi_real **res1=res+1, w1, *w2=w+22098;
   const casadi_real **arg1=arg+1, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -21982,7 +22004,7 @@ void casadi_f22_decref(void) {
 /* sqp_iteration_acc10:(i0[119])->(o0[119x10]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+20684, w1, *w2=w+20803, *w4=w+20840;
+  casadi_real **res1=res+1, *rr, *w0=w+22336, w1, *w2=w+22455, *w4=w+22492;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -22078,7 +22100,7 @@ void casadi_f23_decref(void) {
 /* fold_sqp_iteration:(i0[119])->(o0[119]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+21041, w1, *w2=w+21160, *w4=w+21197, *w5=w+21316;
+  casadi_real **res1=res+1, *rr, *w0=w+22693, w1, *w2=w+22812, *w4=w+22849, *w5=w+22968;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -24146,8 +24168,8 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 /* quadcbf_mpc_cbf:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[33],max_iter)->(w[33],u[2],status,iterations,step_norm,violation,slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+8, *rr, *w00=w+22588, *w02=w+22621, *w03=w+22623, w04, w05, w06, w07, *w08=w+22626, *w09=w+22632, *w12=w+22634;
-  casadi_real w13, *w14=w+22638, *w15=w+22757, *w16=w+22876, w17, w18, *w19=w+22909, w20, w21;
+  casadi_real **res1=res+8, *rr, *w00=w+24240, *w02=w+24273, *w03=w+24275, w04, w05, w06, w07, *w08=w+24278, *w09=w+24284, *w12=w+24286;
+  casadi_real w13, *w14=w+24290, *w15=w+24409, *w16=w+24528, w17, w18, *w19=w+24561, w20, w21;
   const casadi_real **arg1=arg+7, *cs, *wr00, *wr01, *wr02, *wr10, *wr11;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
@@ -24393,7 +24415,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_work(casadi_int *sz_arg, casadi_int* sz
   if (sz_arg) *sz_arg = 92;
   if (sz_res) *sz_res = 51;
   if (sz_iw) *sz_iw = 168;
-  if (sz_w) *sz_w = 22990;
+  if (sz_w) *sz_w = 24642;
   return 0;
 }
 
@@ -24401,7 +24423,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_work_bytes(casadi_int *sz_arg, casadi_i
   if (sz_arg) *sz_arg = 92*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 51*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 168*sizeof(casadi_int);
-  if (sz_w) *sz_w = 22990*sizeof(casadi_real);
+  if (sz_w) *sz_w = 24642*sizeof(casadi_real);
   return 0;
 }
 

@@ -21916,7 +21916,7 @@ void casadi_f19_decref(void) {
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
   casadi_real **res1=res+3, *rr, *w00=w+16716, *w02=w+16749, *w03=w+17838, *w04=w+17871, *w05=w+19338, *w06=w+19473, *w07=w+19608, *w08=w+19641, *w09=w+19674, *w10=w+19707;
-  casadi_real *w11=w+19740, *w13=w+19875, w14, *w15=w+19908, *w16=w+20042, w17, *w18=w+20313;
+  casadi_real *w11=w+19740, *w13=w+19875, w14, *w15=w+19908, *w16=w+20042, *w17=w+21509, *w18=w+21644, *w19=w+21778, w20, *w21=w+22049;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01;
   int flag, mid;
   /* #0: @0 = input[0][0] */
@@ -21973,57 +21973,79 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]) res[1][0] = w14;
   /* #12: @14 = 0 */
   w14 = 0.;
-  /* #13: @15 = zeros(135x1,134nz) */
+  /* #13: @11 = ones(135x1) */
+  casadi_fill(w11, 135, 1.);
+  /* #14: @15 = zeros(135x1,134nz) */
   casadi_clear(w15, 134);
-  /* #14: @15 = mac(@4,@13,@15) */
+  /* #15: @16 = fabs(@4) */
+  for (i=0, rr=w16, cs=w04; i<1467; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #16: @0 = ones(33x1) */
+  casadi_fill(w00, 33, 1.);
+  /* #17: @15 = mac(@16,@0,@15) */
+  casadi_mtimes(w16, casadi_s204, w00, casadi_s98, w15, casadi_s207, w, 0);
+  /* #18: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s207, w17, 0);
+  /* #19: @11 = (@11+@17) */
+  for (i=0, rr=w11, cs=w17; i<135; ++i) (*rr++) += (*cs++);
+  /* #20: @5 = (@5/@11) */
+  for (i=0, rr=w05, cs=w11; i<135; ++i) (*rr++) /= (*cs++);
+  /* #21: @15 = zeros(135x1,134nz) */
+  casadi_clear(w15, 134);
+  /* #22: @15 = mac(@4,@13,@15) */
   casadi_mtimes(w04, casadi_s204, w13, casadi_s98, w15, casadi_s207, w, 0);
-  /* #15: @11 = dense(@15) */
-  casadi_densify(w15, casadi_s207, w11, 0);
-  /* #16: @5 = (@5-@11) */
-  for (i=0, rr=w05, cs=w11; i<135; ++i) (*rr++) -= (*cs++);
-  /* #17: @5 = fmax(@14,@5) */
+  /* #23: @18 = project(@11) */
+  casadi_sparsify(w11, w18, casadi_s207, 0);
+  /* #24: @15 = (@15/@18) */
+  for (i=0, rr=w15, cs=w18; i<134; ++i) (*rr++) /= (*cs++);
+  /* #25: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s207, w17, 0);
+  /* #26: @5 = (@5-@17) */
+  for (i=0, rr=w05, cs=w17; i<135; ++i) (*rr++) -= (*cs++);
+  /* #27: @5 = fmax(@14,@5) */
   for (i=0, rr=w05, cs=w05; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
-  /* #18: @14 = 0 */
+  /* #28: @14 = 0 */
   w14 = 0.;
-  /* #19: @11 = dense(@15) */
-  casadi_densify(w15, casadi_s207, w11, 0);
-  /* #20: @11 = (@11-@6) */
-  for (i=0, rr=w11, cs=w06; i<135; ++i) (*rr++) -= (*cs++);
-  /* #21: @11 = fmax(@14,@11) */
-  for (i=0, rr=w11, cs=w11; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
-  /* #22: @14 = 0 */
+  /* #29: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s207, w17, 0);
+  /* #30: @6 = (@6/@11) */
+  for (i=0, rr=w06, cs=w11; i<135; ++i) (*rr++) /= (*cs++);
+  /* #31: @17 = (@17-@6) */
+  for (i=0, rr=w17, cs=w06; i<135; ++i) (*rr++) -= (*cs++);
+  /* #32: @17 = fmax(@14,@17) */
+  for (i=0, rr=w17, cs=w17; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
+  /* #33: @14 = 0 */
   w14 = 0.;
-  /* #23: @16 = vertcat(@5, @11, @14) */
-  rr=w16;
+  /* #34: @19 = vertcat(@5, @17, @14) */
+  rr=w19;
   for (i=0, cs=w05; i<135; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<135; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<135; ++i) *rr++ = *cs++;
   *rr++ = w14;
-  /* #24: @14 = max(@16) */
-  w14 = casadi_mmax(w16, 271, 1);
-  /* #25: @17 = 0 */
-  w17 = 0.;
-  /* #26: @7 = (@7-@13) */
+  /* #35: @14 = max(@19) */
+  w14 = casadi_mmax(w19, 271, 1);
+  /* #36: @20 = 0 */
+  w20 = 0.;
+  /* #37: @7 = (@7-@13) */
   for (i=0, rr=w07, cs=w13; i<33; ++i) (*rr++) -= (*cs++);
-  /* #27: @7 = fmax(@17,@7) */
-  for (i=0, rr=w07, cs=w07; i<33; ++i) (*rr++)  = casadi_fmax(w17,(*cs++));
-  /* #28: @17 = 0 */
-  w17 = 0.;
-  /* #29: @13 = (@13-@8) */
+  /* #38: @7 = fmax(@20,@7) */
+  for (i=0, rr=w07, cs=w07; i<33; ++i) (*rr++)  = casadi_fmax(w20,(*cs++));
+  /* #39: @20 = 0 */
+  w20 = 0.;
+  /* #40: @13 = (@13-@8) */
   for (i=0, rr=w13, cs=w08; i<33; ++i) (*rr++) -= (*cs++);
-  /* #30: @13 = fmax(@17,@13) */
-  for (i=0, rr=w13, cs=w13; i<33; ++i) (*rr++)  = casadi_fmax(w17,(*cs++));
-  /* #31: @17 = 0 */
-  w17 = 0.;
-  /* #32: @18 = vertcat(@7, @13, @17) */
-  rr=w18;
+  /* #41: @13 = fmax(@20,@13) */
+  for (i=0, rr=w13, cs=w13; i<33; ++i) (*rr++)  = casadi_fmax(w20,(*cs++));
+  /* #42: @20 = 0 */
+  w20 = 0.;
+  /* #43: @21 = vertcat(@7, @13, @20) */
+  rr=w21;
   for (i=0, cs=w07; i<33; ++i) *rr++ = *cs++;
   for (i=0, cs=w13; i<33; ++i) *rr++ = *cs++;
-  *rr++ = w17;
-  /* #33: @17 = max(@18) */
-  w17 = casadi_mmax(w18, 67, 1);
-  /* #34: @14 = fmax(@14,@17) */
-  w14  = casadi_fmax(w14,w17);
-  /* #35: output[2][0] = @14 */
+  *rr++ = w20;
+  /* #44: @20 = max(@21) */
+  w20 = casadi_mmax(w21, 67, 1);
+  /* #45: @14 = fmax(@14,@20) */
+  w14  = casadi_fmax(w14,w20);
+  /* #46: output[2][0] = @14 */
   if (res[2]) res[2][0] = w14;
   return 0;
 }
@@ -23374,7 +23396,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 
 /* f_false:(i0[119])->(o0[37]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w3=w+20463, w4, w5, w6, w7, w8, w9;
+  casadi_real **res1=res+1, *w3=w+22199, w4, w5, w6, w7, w8, w9;
   const casadi_real **arg1=arg+1, *wr0, *wr1, *wr2;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -23489,7 +23511,7 @@ void casadi_f2_decref(void) {
 
 /* sqp_iteration:(i0[119])->(o0[119]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, w1, *w2=w+20735;
+  casadi_real **res1=res+1, w1, *w2=w+22471;
   const casadi_real **arg1=arg+1, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -23524,7 +23546,7 @@ void casadi_f22_decref(void) {
 /* sqp_iteration_acc10:(i0[119])->(o0[119x10]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+20973, w1, *w2=w+21092, *w4=w+21129;
+  casadi_real **res1=res+1, *rr, *w0=w+22709, w1, *w2=w+22828, *w4=w+22865;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -23620,7 +23642,7 @@ void casadi_f23_decref(void) {
 /* fold_sqp_iteration:(i0[119])->(o0[119]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+21330, w1, *w2=w+21449, *w4=w+21486, *w5=w+21605;
+  casadi_real **res1=res+1, *rr, *w0=w+23066, w1, *w2=w+23185, *w4=w+23222, *w5=w+23341;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -25688,8 +25710,8 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 /* quadcbf_mpc_cbf_cont:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[33],max_iter)->(w[33],u[2],status,iterations,step_norm,violation,slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+8, *rr, *w00=w+22877, *w02=w+22910, *w03=w+22912, w04, w05, w06, w07, *w08=w+22915, *w09=w+22921, *w12=w+22923;
-  casadi_real w13, *w14=w+22927, *w15=w+23046, *w16=w+23165, w17, w18, *w19=w+23198, w20, w21;
+  casadi_real **res1=res+8, *rr, *w00=w+24613, *w02=w+24646, *w03=w+24648, w04, w05, w06, w07, *w08=w+24651, *w09=w+24657, *w12=w+24659;
+  casadi_real w13, *w14=w+24663, *w15=w+24782, *w16=w+24901, w17, w18, *w19=w+24934, w20, w21;
   const casadi_real **arg1=arg+7, *cs, *wr00, *wr01, *wr02, *wr10, *wr11;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
@@ -25935,7 +25957,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_cont_work(casadi_int *sz_arg, casadi_in
   if (sz_arg) *sz_arg = 92;
   if (sz_res) *sz_res = 52;
   if (sz_iw) *sz_iw = 168;
-  if (sz_w) *sz_w = 23279;
+  if (sz_w) *sz_w = 25015;
   return 0;
 }
 
@@ -25943,7 +25965,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_cont_work_bytes(casadi_int *sz_arg, cas
   if (sz_arg) *sz_arg = 92*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 52*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 168*sizeof(casadi_int);
-  if (sz_w) *sz_w = 23279*sizeof(casadi_real);
+  if (sz_w) *sz_w = 25015*sizeof(casadi_real);
   return 0;
 }
 

@@ -18652,7 +18652,7 @@ void casadi_f19_decref(void) {
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
   casadi_real **res1=res+3, *rr, *w00=w+15736, *w02=w+15769, *w03=w+16858, *w04=w+16891, *w05=w+18190, *w06=w+18325, *w07=w+18460, *w08=w+18493, *w09=w+18526, *w10=w+18559;
-  casadi_real *w11=w+18592, *w13=w+18727, w14, *w15=w+18760, *w16=w+18894, w17, *w18=w+19165;
+  casadi_real *w11=w+18592, *w13=w+18727, w14, *w15=w+18760, *w16=w+18894, *w17=w+20193, *w18=w+20328, *w19=w+20462, w20, *w21=w+20733;
   const casadi_real **arg1=arg+2, *cr, *cs, *wr00, *wr01;
   int flag, mid;
   /* #0: @0 = input[0][0] */
@@ -18709,57 +18709,79 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]) res[1][0] = w14;
   /* #12: @14 = 0 */
   w14 = 0.;
-  /* #13: @15 = zeros(135x1,134nz) */
+  /* #13: @11 = ones(135x1) */
+  casadi_fill(w11, 135, 1.);
+  /* #14: @15 = zeros(135x1,134nz) */
   casadi_clear(w15, 134);
-  /* #14: @15 = mac(@4,@13,@15) */
+  /* #15: @16 = fabs(@4) */
+  for (i=0, rr=w16, cs=w04; i<1299; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #16: @0 = ones(33x1) */
+  casadi_fill(w00, 33, 1.);
+  /* #17: @15 = mac(@16,@0,@15) */
+  casadi_mtimes(w16, casadi_s175, w00, casadi_s98, w15, casadi_s178, w, 0);
+  /* #18: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s178, w17, 0);
+  /* #19: @11 = (@11+@17) */
+  for (i=0, rr=w11, cs=w17; i<135; ++i) (*rr++) += (*cs++);
+  /* #20: @5 = (@5/@11) */
+  for (i=0, rr=w05, cs=w11; i<135; ++i) (*rr++) /= (*cs++);
+  /* #21: @15 = zeros(135x1,134nz) */
+  casadi_clear(w15, 134);
+  /* #22: @15 = mac(@4,@13,@15) */
   casadi_mtimes(w04, casadi_s175, w13, casadi_s98, w15, casadi_s178, w, 0);
-  /* #15: @11 = dense(@15) */
-  casadi_densify(w15, casadi_s178, w11, 0);
-  /* #16: @5 = (@5-@11) */
-  for (i=0, rr=w05, cs=w11; i<135; ++i) (*rr++) -= (*cs++);
-  /* #17: @5 = fmax(@14,@5) */
+  /* #23: @18 = project(@11) */
+  casadi_sparsify(w11, w18, casadi_s178, 0);
+  /* #24: @15 = (@15/@18) */
+  for (i=0, rr=w15, cs=w18; i<134; ++i) (*rr++) /= (*cs++);
+  /* #25: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s178, w17, 0);
+  /* #26: @5 = (@5-@17) */
+  for (i=0, rr=w05, cs=w17; i<135; ++i) (*rr++) -= (*cs++);
+  /* #27: @5 = fmax(@14,@5) */
   for (i=0, rr=w05, cs=w05; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
-  /* #18: @14 = 0 */
+  /* #28: @14 = 0 */
   w14 = 0.;
-  /* #19: @11 = dense(@15) */
-  casadi_densify(w15, casadi_s178, w11, 0);
-  /* #20: @11 = (@11-@6) */
-  for (i=0, rr=w11, cs=w06; i<135; ++i) (*rr++) -= (*cs++);
-  /* #21: @11 = fmax(@14,@11) */
-  for (i=0, rr=w11, cs=w11; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
-  /* #22: @14 = 0 */
+  /* #29: @17 = dense(@15) */
+  casadi_densify(w15, casadi_s178, w17, 0);
+  /* #30: @6 = (@6/@11) */
+  for (i=0, rr=w06, cs=w11; i<135; ++i) (*rr++) /= (*cs++);
+  /* #31: @17 = (@17-@6) */
+  for (i=0, rr=w17, cs=w06; i<135; ++i) (*rr++) -= (*cs++);
+  /* #32: @17 = fmax(@14,@17) */
+  for (i=0, rr=w17, cs=w17; i<135; ++i) (*rr++)  = casadi_fmax(w14,(*cs++));
+  /* #33: @14 = 0 */
   w14 = 0.;
-  /* #23: @16 = vertcat(@5, @11, @14) */
-  rr=w16;
+  /* #34: @19 = vertcat(@5, @17, @14) */
+  rr=w19;
   for (i=0, cs=w05; i<135; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<135; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<135; ++i) *rr++ = *cs++;
   *rr++ = w14;
-  /* #24: @14 = max(@16) */
-  w14 = casadi_mmax(w16, 271, 1);
-  /* #25: @17 = 0 */
-  w17 = 0.;
-  /* #26: @7 = (@7-@13) */
+  /* #35: @14 = max(@19) */
+  w14 = casadi_mmax(w19, 271, 1);
+  /* #36: @20 = 0 */
+  w20 = 0.;
+  /* #37: @7 = (@7-@13) */
   for (i=0, rr=w07, cs=w13; i<33; ++i) (*rr++) -= (*cs++);
-  /* #27: @7 = fmax(@17,@7) */
-  for (i=0, rr=w07, cs=w07; i<33; ++i) (*rr++)  = casadi_fmax(w17,(*cs++));
-  /* #28: @17 = 0 */
-  w17 = 0.;
-  /* #29: @13 = (@13-@8) */
+  /* #38: @7 = fmax(@20,@7) */
+  for (i=0, rr=w07, cs=w07; i<33; ++i) (*rr++)  = casadi_fmax(w20,(*cs++));
+  /* #39: @20 = 0 */
+  w20 = 0.;
+  /* #40: @13 = (@13-@8) */
   for (i=0, rr=w13, cs=w08; i<33; ++i) (*rr++) -= (*cs++);
-  /* #30: @13 = fmax(@17,@13) */
-  for (i=0, rr=w13, cs=w13; i<33; ++i) (*rr++)  = casadi_fmax(w17,(*cs++));
-  /* #31: @17 = 0 */
-  w17 = 0.;
-  /* #32: @18 = vertcat(@7, @13, @17) */
-  rr=w18;
+  /* #41: @13 = fmax(@20,@13) */
+  for (i=0, rr=w13, cs=w13; i<33; ++i) (*rr++)  = casadi_fmax(w20,(*cs++));
+  /* #42: @20 = 0 */
+  w20 = 0.;
+  /* #43: @21 = vertcat(@7, @13, @20) */
+  rr=w21;
   for (i=0, cs=w07; i<33; ++i) *rr++ = *cs++;
   for (i=0, cs=w13; i<33; ++i) *rr++ = *cs++;
-  *rr++ = w17;
-  /* #33: @17 = max(@18) */
-  w17 = casadi_mmax(w18, 67, 1);
-  /* #34: @14 = fmax(@14,@17) */
-  w14  = casadi_fmax(w14,w17);
-  /* #35: output[2][0] = @14 */
+  *rr++ = w20;
+  /* #44: @20 = max(@21) */
+  w20 = casadi_mmax(w21, 67, 1);
+  /* #45: @14 = fmax(@14,@20) */
+  w14  = casadi_fmax(w14,w20);
+  /* #46: output[2][0] = @14 */
   if (res[2]) res[2][0] = w14;
   return 0;
 }
@@ -20110,7 +20132,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 
 /* f_false:(i0[119])->(o0[37]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w3=w+19315, w4, w5, w6, w7, w8, w9;
+  casadi_real **res1=res+1, *w3=w+20883, w4, w5, w6, w7, w8, w9;
   const casadi_real **arg1=arg+1, *wr0, *wr1, *wr2;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -20225,7 +20247,7 @@ void casadi_f2_decref(void) {
 
 /* sqp_iteration:(i0[119])->(o0[119]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, w1, *w2=w+19587;
+  casadi_real **res1=res+1, w1, *w2=w+21155;
   const casadi_real **arg1=arg+1, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -20260,7 +20282,7 @@ void casadi_f22_decref(void) {
 /* sqp_iteration_acc10:(i0[119])->(o0[119x10]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+19825, w1, *w2=w+19944, *w4=w+19981;
+  casadi_real **res1=res+1, *rr, *w0=w+21393, w1, *w2=w+21512, *w4=w+21549;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -20356,7 +20378,7 @@ void casadi_f23_decref(void) {
 /* fold_sqp_iteration:(i0[119])->(o0[119]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+20182, w1, *w2=w+20301, *w4=w+20338, *w5=w+20457;
+  casadi_real **res1=res+1, *rr, *w0=w+21750, w1, *w2=w+21869, *w4=w+21906, *w5=w+22025;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -22424,8 +22446,8 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 /* quadcbf_mpc_dc:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[33],max_iter)->(w[33],u[2],status,iterations,step_norm,violation,slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+8, *rr, *w00=w+21729, *w02=w+21762, *w03=w+21764, w04, w05, w06, w07, *w08=w+21767, *w09=w+21773, *w12=w+21775;
-  casadi_real w13, *w14=w+21779, *w15=w+21898, *w16=w+22017, w17, w18, *w19=w+22050, w20, w21;
+  casadi_real **res1=res+8, *rr, *w00=w+23297, *w02=w+23330, *w03=w+23332, w04, w05, w06, w07, *w08=w+23335, *w09=w+23341, *w12=w+23343;
+  casadi_real w13, *w14=w+23347, *w15=w+23466, *w16=w+23585, w17, w18, *w19=w+23618, w20, w21;
   const casadi_real **arg1=arg+7, *cs, *wr00, *wr01, *wr02, *wr10, *wr11;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
@@ -22671,7 +22693,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_dc_work(casadi_int *sz_arg, casadi_int* sz_
   if (sz_arg) *sz_arg = 92;
   if (sz_res) *sz_res = 51;
   if (sz_iw) *sz_iw = 168;
-  if (sz_w) *sz_w = 22131;
+  if (sz_w) *sz_w = 23699;
   return 0;
 }
 
@@ -22679,7 +22701,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_dc_work_bytes(casadi_int *sz_arg, casadi_in
   if (sz_arg) *sz_arg = 92*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 51*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 168*sizeof(casadi_int);
-  if (sz_w) *sz_w = 22131*sizeof(casadi_real);
+  if (sz_w) *sz_w = 23699*sizeof(casadi_real);
   return 0;
 }
 

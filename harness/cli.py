@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from harness.controllers import CONTROLLERS
+from harness.controllers import CONTROLLERS, MPC_SOLVERS
 
 
 def _overrides(pairs: list[str]) -> dict[str, float]:
@@ -39,14 +39,17 @@ def cmd_simulate(args) -> int:
     from harness import report, scenario
     from harness.simulate import simulate
     sc = scenario.load(args.scenario)
-    res = simulate(sc, args.controller, overrides=_overrides(args.set))
+    res = simulate(sc, args.controller, overrides=_overrides(args.set), solver=args.solver)
     run = report.run_json(res)
     if args.check_integration:
-        fine = simulate(sc, args.controller, overrides=_overrides(args.set), refine=2)
+        fine = simulate(sc, args.controller, overrides=_overrides(args.set),
+                        solver=args.solver, refine=2)
         run["integration_check_max_position_change_m"] = float(
             abs(fine.position - res.position).max())
     m = run["metrics"]
     d = m["decision_time_s"]
+    if "fallbacks" in m:
+        print(f"solver {res.solver}: status {m['solver_status']}, fallbacks {m['fallbacks']}")
     print(f"{sc.name} / {args.controller}: MAE {m['mae']:.4f} m  MSE {m['mse']:.4f} m²  "
           f"MSM {m['msm']:.4f} m  OS {m['os']:.4f} m  collisions {run['collisions']}")
     print(f"decision time [µs]: median {d['median'] * 1e6:.2f}  p95 {d['p95'] * 1e6:.2f}  "
@@ -92,6 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     s = sub.add_parser("simulate", help="fly one scenario with one controller")
     s.add_argument("--scenario", required=True, help="TOML file, or a shipped scenario's name")
     s.add_argument("--controller", required=True, choices=CONTROLLERS)
+    s.add_argument("--solver", choices=MPC_SOLVERS,
+                   help="MPC solver: converged SQP (default), real-time iteration, IPOPT "
+                        "as generated C, IPOPT from Python")
     s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a runtime controller parameter (repeatable)")
     s.add_argument("--out", default="results", help="folder for the CSV record and figure")

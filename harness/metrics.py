@@ -48,9 +48,8 @@ def summary(res) -> dict:
     out["max_tilt_deg"] = float(np.degrees(np.abs(res.state[:, angles]).max()))
     if "fallback" in res.info:
         out["fallbacks"] = int(res.info["fallback"].sum())
-        names = {0: "converged", 1: "iteration_limit", 2: "infeasible", 3: "numerical_failure"}
         codes, counts = np.unique(res.info["status"].astype(int), return_counts=True)
-        out["solver_status"] = {names.get(c, str(c)): int(k) for c, k in zip(codes, counts)}
+        out["solver_status"] = {res.status_names[str(c)]: int(k) for c, k in zip(codes, counts)}
         out["solver_iterations_mean"] = float(res.info["iterations"].mean())
     if "h1" in res.info:
         h1 = res.info["h1"]

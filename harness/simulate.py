@@ -41,6 +41,7 @@ class SimResult:
     info: dict[str, np.ndarray] = field(default_factory=dict)  # per control step
     plant_substep_s: float = 0.0
     solver: str | None = None
+    status_names: dict[str, str] | None = None  # solver status code → name (MPCs)
 
     @property
     def position(self) -> np.ndarray:
@@ -142,4 +143,5 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     return SimResult(scenario, controller, dict(ctrl.params), sf, np.arange(n) * physics_period,
                      state, ref, obstacles, control_index, u, decision, execution,
                      {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in info.items()},
-                     plant.inputs["h"][0], getattr(ctrl, "solver", None))
+                     plant.inputs["h"][0], getattr(ctrl, "solver", None),
+                     getattr(ctrl, "status_names", None))

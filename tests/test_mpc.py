@@ -1,0 +1,135 @@
+"""MPC-DC / MPC-CBF: the generated solvers, their agreement with IPOPT, status, fallback."""
+
+import json
+
+import numpy as np
+import pytest
+
+from codegen.mpc import SAFETY_KINDS
+from harness import agreement, metrics, scenario
+from harness.cli import main
+from harness.controllers import NMPC, NonFiniteInputError
+from harness.generated import CompiledFunction, load_manifest
+from harness.simulate import simulate
+
+MANIFEST = load_manifest()
+MPC = MANIFEST["parameters"]["mpc"]
+HOVER = np.array([0.0, MANIFEST["parameters"]["vehicle"]["mass_kg"] * 9.81])
+CONTROLLERS = [f"mpc-{k.replace('_', '-')}" for k in SAFETY_KINDS]
+
+
+def problems(n, seed=11):
+    rng = np.random.default_rng(seed)
+    return [agreement.random_problem(rng, MPC, HOVER) for _ in range(n)]
+
+
+@pytest.mark.parametrize("kind", SAFETY_KINDS)
+def test_generated_sqp_equals_casadi(kind, casadi_functions):
+    """The compiled SQP computes what CasADi computes from the same expression graph."""
+    name = f"quadcbf_mpc_{kind}"
+    fn, ref = CompiledFunction(name), casadi_functions[name].function
+    for a in problems(50):
+        a["max_iter"] = np.array([MPC["sqp_max_iter"]])
+        got, want = fn.evaluate(**a), ref.call(a)
+        assert got["status"][0] == float(want["status"])
+        np.testing.assert_allclose(got["w"], np.asarray(want["w"]).ravel(), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["dc", "cbf"])
+def test_generated_ipopt_equals_python_ipopt(kind):
+    c = NMPC(f"mpc-{kind}", 2, solver="ipopt-c").fn
+    py = NMPC(f"mpc-{kind}", 2, solver="ipopt").fn
+    for a in problems(10):
+        for f in (c, py):
+            for k, v in a.items():
+                f.inputs[k][:] = v
+            f.call()
+        np.testing.assert_allclose(c.outputs["u"], py.outputs["u"], rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("kind", SAFETY_KINDS)
+def test_converged_sqp_reaches_the_ipopt_solution(kind):
+    """≥ 50 seeded problems: first input within 1e-4 of converged IPOPT on ≥ 90 % of the
+    feasible ones. Every other case is either a distinct local optimum of the nonconvex NLP
+    (both feasible, costs differ) or a solve the SQP does not claim to have converged
+    (docs/mpc.md lists them)."""
+    s = agreement.summarise(agreement.study(kind, 50))
+    assert s["feasible"] >= 40
+    assert s["agree"] >= 0.9 * s["feasible"]
+    for r in s["disagreements"]:
+        distinct_optimum = (r["sqp_violation"] <= 1e-6 and r["ipopt_violation"] <= 1e-6 and
+                            abs(r["sqp_cost"] - r["ipopt_cost"]) > 1e-6 * (1 + abs(r["ipopt_cost"])))
+        assert distinct_optimum or r["sqp_status"] != "converged", r
+
+
+def test_rti_does_one_iteration_and_says_so():
+    fn = CompiledFunction("quadcbf_mpc_cbf")
+    out = fn.evaluate(**problems(1)[0], max_iter=[1])
+    assert out["iterations"][0] == 1
+    assert MANIFEST["functions"]["quadcbf_mpc_cbf"]["baked"]["status"][str(int(out["status"][0]))] \
+        == "iteration_limit"
+
+
+def test_unmeetable_constraint_is_reported_and_falls_back():
+    """An obstacle on top of the vehicle: the plan needs slack → infeasible → the
+    controller flies the next input of its previous plan and counts a fallback."""
+    ctrl = NMPC("mpc-dc", 2)
+    sc = scenario.load("static-2d")
+    x = sc.initial_state(ctrl.fn.fields["x0"])
+    none = np.zeros((0, 2))
+    ctrl.set_obstacles(none, none, none, np.zeros(0))
+    ctrl.step(0.0, x, sc.reference_at)
+    assert ctrl.outputs["fallback"][0] == 0
+    expected = ctrl.plan[2:4].copy()  # the previous plan's next input
+    ctrl.set_obstacles(np.array([[0.05, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
+    u = ctrl.step(0.1, x, sc.reference_at)
+    assert ctrl.outputs["status"][0] == 2
+    assert ctrl.outputs["fallback"][0] == 1
+    np.testing.assert_array_equal(u, expected)
+
+
+def test_nan_state_is_refused():
+    ctrl = NMPC("mpc-cbf", 2)
+    with pytest.raises(NonFiniteInputError, match="theta"):
+        ctrl.step(0.0, np.array([0, 0, -2, 0, np.nan, 0.0]), lambda t: np.zeros(6))
+
+
+def test_unknown_solver_and_parameter():
+    with pytest.raises(ValueError, match="solver must be one of"):
+        NMPC("mpc-dc", 2, solver="qpoases")
+    with pytest.raises(ValueError, match="unknown parameter 'kp'"):
+        NMPC("mpc-dc", 2, {"kp": 1.0})
+    with pytest.raises(ValueError, match="no IPOPT C solver"):
+        NMPC("mpc-cbf-cont", 2, solver="ipopt-c")
+
+
+def test_qp_solver_uses_no_heap():
+    """DAQP's allocations are served by the static arena (csrc/arena.c) in every solve."""
+    fn = CompiledFunction("quadcbf_mpc_cbf")
+    for a in problems(20):
+        fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
+    hw, fb, cap = (fn.ffi.new("size_t*") for _ in range(3))
+    fn.lib.quadcbf_arena_stats(hw, fb, cap)
+    assert fb[0] == 0 and 0 < hw[0] <= cap[0]
+
+
+@pytest.mark.parametrize("scenario_name", ["static-2d", "moving-2d"])
+@pytest.mark.parametrize("controller", ["mpc-dc", "mpc-cbf"])
+def test_closed_loop_without_collisions(scenario_name, controller):
+    res = simulate(scenario.load(scenario_name), controller)
+    m = metrics.summary(res)
+    assert metrics.collisions(res) == 0
+    assert m["fallbacks"] == sum(m["solver_status"].get(k, 0)
+                                 for k in ("infeasible", "numerical_failure"))
+    assert m["mae"] < 0.5
+
+
+def test_cli_simulate_mpc_json(tmp_path):
+    js = tmp_path / "run.json"
+    assert main(["simulate", "--scenario", "static-2d", "--controller", "mpc-cbf",
+                 "--solver", "rti", "--out", str(tmp_path), "--json", str(js)]) == 0
+    run = json.loads(js.read_text())
+    assert run["solver"] == "rti"
+    assert set(run["metrics"]["solver_status"]) <= {"converged", "iteration_limit",
+                                                     "infeasible", "numerical_failure"}
+    assert isinstance(run["metrics"]["fallbacks"], int)
