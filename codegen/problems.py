@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 
@@ -12,7 +12,8 @@ from codegen.models import plant_function
 from codegen.mpc import SAFETY_KINDS, Problem, ipopt_solver, sqp_solver
 from codegen.params import ClosedFormCBF, Parameters, Vehicle
 
-IPOPT_C_KINDS = ("dc", "cbf")
+IPOPT_C_KINDS = ("dc", "cbf")  # IPOPT as C for the two controllers of Table II
+RK4_KINDS = ("dc", "cbf")  # RK4-prediction variants beside the paper's Euler (READING item 12)
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,9 @@ def specs(params: Parameters) -> list[Spec]:
         Spec(*cbf_controller(3, v, slots, pre + "cbf3d")),
         *(Spec(*sqp_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}"))
           for kind in SAFETY_KINDS),
-        # IPOPT as C for the two controllers of Table II (the variant needs none)
+        *(Spec(*sqp_solver(Problem(replace(params.mpc, prediction="rk4"), v, kind),
+                           f"{pre}mpc_{kind}_rk4"))
+          for kind in RK4_KINDS),
         *(Spec(*ipopt_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}_ipopt"))
           for kind in IPOPT_C_KINDS),
     ]
@@ -76,6 +79,7 @@ def controllers(params: Parameters) -> dict[str, dict]:
     for kind in SAFETY_KINDS:
         out[f"mpc-{kind.replace('_', '-')}/2d"] = {
             "dim": 2, "kind": "mpc", "function": f"{pre}mpc_{kind}",
+            "rk4_function": f"{pre}mpc_{kind}_rk4" if kind in RK4_KINDS else None,
             "ipopt_function": f"{pre}mpc_{kind}_ipopt" if kind in IPOPT_C_KINDS else None,
             "safety": kind,
             "plant": f"{pre}plant2d", "control_period_s": m.ts_s,

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from harness.controllers import CONTROLLERS, MPC_SOLVERS
+from harness.controllers import CONTROLLERS, MPC_SOLVERS, PREDICTIONS
 
 
 def _overrides(pairs: list[str]) -> dict[str, float]:
@@ -37,15 +37,15 @@ def cmd_generate(args) -> int:
 
 def cmd_simulate(args) -> int:
     from harness import report, scenario
-    from harness.simulate import simulate
+    from harness.simulate import replay, simulate
     sc = scenario.load(args.scenario)
-    res = simulate(sc, args.controller, overrides=_overrides(args.set), solver=args.solver)
+    kw = {"overrides": _overrides(args.set), "solver": args.solver,
+          "prediction": args.prediction}
+    res = simulate(sc, args.controller, **kw)
     run = report.run_json(res)
     if args.check_integration:
-        fine = simulate(sc, args.controller, overrides=_overrides(args.set),
-                        solver=args.solver, refine=2)
         run["integration_check_max_position_change_m"] = float(
-            abs(fine.position - res.position).max())
+            abs(replay(res, 2) - res.position).max())
     m = run["metrics"]
     d = m["decision_time_s"]
     if "fallbacks" in m:
@@ -73,7 +73,7 @@ def cmd_simulate(args) -> int:
 def cmd_reproduce(args) -> int:
     from harness.reproduce import reproduce
     s = reproduce(args.out)
-    print((Path(args.out) / "table1.md").read_text())
+    print((Path(args.out) / "tables.md").read_text())
     return 0 if all(c["held"] for c in s["claims"]) or not args.strict else 1
 
 
@@ -98,15 +98,18 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--solver", choices=MPC_SOLVERS,
                    help="MPC solver: converged SQP (default), real-time iteration, IPOPT "
                         "as generated C, IPOPT from Python")
+    s.add_argument("--prediction", choices=PREDICTIONS,
+                   help="MPC prediction model: euler (eq. 20, default) or rk4")
     s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a runtime controller parameter (repeatable)")
     s.add_argument("--out", default="results", help="folder for the CSV record and figure")
     s.add_argument("--json", type=Path, help="write the run's metrics as JSON here")
     s.add_argument("--check-integration", action="store_true",
-                   help="fly again with the plant substep halved and report the change")
+                   help="replay the run's commands with the plant substep halved and "
+                        "report the largest position change")
     s.set_defaults(fn=cmd_simulate)
 
-    r = sub.add_parser("reproduce", help="Table I and Figs. 1–4 beside the paper's values")
+    r = sub.add_parser("reproduce", help="Tables I–II and Figs. 1–9 beside the paper's values")
     r.add_argument("--out", type=Path, default=Path("results"))
     r.add_argument("--strict", action="store_true", help="exit 1 if a paper claim is not held")
     r.set_defaults(fn=cmd_reproduce)

@@ -11,6 +11,7 @@ from harness.generated import GENERATED, CompiledFunction, load_manifest
 
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
 MPC_SOLVERS = ("sqp", "rti", "ipopt-c", "ipopt")  # converged SQP, one QP, IPOPT C, IPOPT Python
+PREDICTIONS = ("euler", "rk4")  # the MPC's prediction model: eq. 20 as published, or RK4
 _STRICTLY_POSITIVE = {"a", "b", "c", "delta", "mu", "tilt_max"}  # divided by, or a level
 
 
@@ -144,7 +145,7 @@ class NMPC:
     """
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
-                 solver: str = "sqp", folder: Path = GENERATED):
+                 solver: str = "sqp", prediction: str = "euler", folder: Path = GENERATED):
         manifest = load_manifest(folder)
         key = f"{name}/{dim}d"
         if key not in manifest["controllers"]:
@@ -153,12 +154,18 @@ class NMPC:
         if solver not in MPC_SOLVERS:
             raise ValueError(f"{name}: solver must be one of {', '.join(MPC_SOLVERS)}, got {solver!r}")
         cfg = manifest["controllers"][key]
+        if prediction not in PREDICTIONS:
+            raise ValueError(f"{name}: prediction must be euler or rk4, got {prediction!r}")
+        if prediction == "rk4" and (solver not in ("sqp", "rti") or not cfg["rk4_function"]):
+            raise ValueError(f"{name}: RK4 prediction is generated for the SQP/RTI solvers of "
+                             f"mpc-dc and mpc-cbf only")
         if solver == "ipopt-c" and not cfg["ipopt_function"]:
             raise ValueError(f"{name}: no IPOPT C solver generated (only for mpc-dc, mpc-cbf)")
-        self.name, self.dim, self.solver = name, dim, solver
+        self.name, self.dim, self.solver, self.prediction = name, dim, solver, prediction
         self.period_s, self.plant_name = cfg["control_period_s"], cfg["plant"]
-        fn = CompiledFunction(cfg["ipopt_function"] if solver == "ipopt-c" else cfg["function"],
-                              folder)
+        function = {"ipopt-c": cfg["ipopt_function"]}.get(
+            solver, cfg["rk4_function"] if prediction == "rk4" else cfg["function"])
+        fn = CompiledFunction(function, folder)
         self.fn = _IpoptFromPython(fn, cfg["safety"]) if solver == "ipopt" else fn
         mpc = manifest["parameters"]["mpc"]
         self.horizon, self.status_names = mpc["horizon"], fn.meta["baked"]["status"]

@@ -42,6 +42,8 @@ class SimResult:
     plant_substep_s: float = 0.0
     solver: str | None = None
     status_names: dict[str, str] | None = None  # solver status code → name (MPCs)
+    plant_name: str = ""
+    plant_inputs: dict[str, np.ndarray] = field(default_factory=dict)  # (m, size) or constant
 
     @property
     def position(self) -> np.ndarray:
@@ -50,11 +52,11 @@ class SimResult:
 
 
 def make_controller(name: str, dim: int, overrides=None, solver: str | None = None,
-                    folder: Path = GENERATED):
+                    prediction: str | None = None, folder: Path = GENERATED):
     if name.startswith("mpc-"):
-        return NMPC(name, dim, overrides, solver or "sqp", folder)
-    if solver is not None:
-        raise ValueError(f"{name} has no solver to choose (--solver is for the MPCs)")
+        return NMPC(name, dim, overrides, solver or "sqp", prediction or "euler", folder)
+    if solver is not None or prediction is not None:
+        raise ValueError(f"{name} has no solver or prediction model to choose (MPCs only)")
     return ClosedFormCBF(name, dim, overrides, folder)
 
 
@@ -74,11 +76,11 @@ def _check_start(scenario: Scenario, ctrl) -> None:
 
 
 def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = None,
-             solver: str | None = None, refine: int = 1, progress=None,
-             folder: Path = GENERATED) -> SimResult:
+             solver: str | None = None, prediction: str | None = None, refine: int = 1,
+             progress=None, folder: Path = GENERATED) -> SimResult:
     """Fly `scenario` with `controller`; `refine` divides the plant substep (convergence
     check). `progress`, if given, is called with the fraction of the run done."""
-    ctrl = make_controller(controller, scenario.dim, overrides, solver, folder)
+    ctrl = make_controller(controller, scenario.dim, overrides, solver, prediction, folder)
     plant = CompiledFunction(ctrl.plant_name, folder)
     baked = plant.meta["baked"]
     physics_period = baked["substeps"] * baked["h_default_s"]
@@ -112,6 +114,7 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
         t = j * physics_period
         state[j], ref[j], obstacles[j] = x, scenario.reference_at(t), scenario.obstacles_at(t)[0]
 
+    held = {k: np.empty((m, plant.inputs[k].size)) for k in commanded}
     t_run = time.perf_counter()
     for i in range(m):
         t = i * ctrl.period_s
@@ -123,7 +126,7 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
         for k in info:
             info[k][i] = ctrl.outputs[k]
         for k in commanded:
-            plant.inputs[k][:] = ctrl.outputs[k]
+            plant.inputs[k][:] = held[k][i] = ctrl.outputs[k]
         for j in range(i * per_control, (i + 1) * per_control):
             record(j)
             for _ in range(refine):
@@ -144,4 +147,31 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
                      state, ref, obstacles, control_index, u, decision, execution,
                      {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in info.items()},
                      plant.inputs["h"][0], getattr(ctrl, "solver", None),
-                     getattr(ctrl, "status_names", None))
+                     getattr(ctrl, "status_names", None), ctrl.plant_name,
+                     held | {k: plant.inputs[k].copy() for k in plant.inputs.keys()
+                             - {"x", "h", *commanded}})
+
+
+def replay(res: SimResult, refine: int, folder: Path = GENERATED) -> np.ndarray:
+    """Positions when the recorded plant commands are flown again, open loop, with the
+    plant substep divided by `refine`: the integration error alone, with no controller to
+    amplify it (a closed loop turns 1e-12 into a different active set or fallback)."""
+    plant = CompiledFunction(res.plant_name, folder)
+    baked = plant.meta["baked"]
+    plant.inputs["h"][0] = baked["h_default_s"] / refine
+    per_control = (len(res.t) - 1) // len(res.u)
+    x = res.state[0].copy()
+    axes = [res.state_fields.index(a) for a in (("x", "z") if res.scenario.dim == 2
+                                                else ("x", "y", "z"))]
+    out = np.empty((len(res.t), len(axes)))
+    for i in range(len(res.u)):
+        for k, v in res.plant_inputs.items():
+            plant.inputs[k][:] = v[i] if v.ndim == 2 else v
+        for j in range(i * per_control, (i + 1) * per_control):
+            out[j] = x[axes]
+            for _ in range(refine):
+                plant.inputs["x"][:] = x
+                plant.call()
+                x = plant.outputs["x_next"].copy()
+    out[-1] = x[axes]
+    return out
