@@ -227,12 +227,13 @@ def sqp_solver(problem: Problem, name: str):
                                                     m.slack_l1 * ca.DM.ones(m.obstacle_slots))
     H = ca.densify(2 * Jr.T @ Jr)
     Jg = ca.jacobian(problem.g, w)
+    # Expanded to SX: measured 8 µs and 967 doubles of work, against 58 µs and 16 511 as MX,
+    # for about the same C size.
     lin = ca.Function("lin", [w, P], [H, grad, Jg, problem.lbg - problem.g,
                                        problem.ubg - problem.g, problem.lbw - w,
-                                       problem.ubw - w])
+                                       problem.ubw - w]).expand()
     viol = ca.Function("viol", [w, P], [ca.fmax(_violation(problem.g, problem.lbg, problem.ubg),
-                                                 _violation(w, problem.lbw, problem.ubw))])
-    cost = ca.Function("cost", [w, P], [problem.f])
+                                                 _violation(w, problem.lbw, problem.ubw))]).expand()
     qp = ca.conic("qp", "daqp", {"h": H.sparsity(), "a": Jg.sparsity()}, {"error_on_fail": False})
 
     zw, zP = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0])
@@ -276,8 +277,8 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
     lay, Pm = problem.layout, ca.vertcat(*inputs)
     viol = ca.Function("viol", [problem.w, problem.P], [ca.fmax(
         _violation(problem.g, problem.lbg, problem.ubg),
-        _violation(problem.w, problem.lbw, problem.ubw))])
-    cost = ca.Function("cost", [problem.w, problem.P], [problem.f])
+        _violation(problem.w, problem.lbw, problem.ubw))]).expand()
+    cost = ca.Function("cost", [problem.w, problem.P], [problem.f]).expand()
     violation = viol(wk, Pm)
     slack = ca.mmax(wk[lay.n_u:])
     finite = ca.mmax(ca.fabs(wk)) < 1e300

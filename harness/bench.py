@@ -1,10 +1,13 @@
-"""`quadcbf bench`: decision time of the generated closed-form controllers.
+"""`quadcbf bench`: decision time of the generated controllers, with baselines in the run.
 
-Inputs are recorded from closed-loop runs of the shipped scenarios, so the filter is
-active on part of the samples as in flight. Three timings per controller, one run:
-(a) the C loop of csrc/timing.c, no Python in the loop; (b) the bare cffi call with
-preallocated buffers; (c) the same CasADi Function evaluated by CasADi in Python, the
-baseline. Ratios are against (c) and against the paper's 0.3 ms (Table II).
+Every controller is timed on the inputs it saw in a closed-loop run of a shipped scenario
+(states, references, obstacles and, for the MPCs, the warm start), so the filter is active
+and the solvers iterate as in flight. Timings per controller, one run:
+  c       the C loop of csrc/timing.c, no Python in the loop;
+  cffi    the bare call from Python with preallocated buffers;
+  casadi  the same expression evaluated by CasADi in Python (closed form; the baseline);
+  ipopt-c / ipopt   IPOPT as generated C and from Python on the same NLP (MPCs; baselines).
+Ratios are against the paper's Table II and against the in-run baseline.
 """
 
 from __future__ import annotations
@@ -14,29 +17,30 @@ import time
 import numpy as np
 
 from harness import metrics, report, scenario
-from harness.controllers import ClosedFormCBF
+from harness.controllers import NMPC, ClosedFormCBF
 from harness.simulate import simulate
 
-PAPER_DECISION_S = 3e-4  # Table II, closed form
-CASES = (("static-2d", "cbf-eb"), ("static-2d", "cbf-cb"), ("cluttered-3d", "cbf-eb"))
+PAPER_DECISION_S = {"cbf": 3e-4, "mpc-dc": 0.019, "mpc-cbf": 0.053}  # Table II
+CLOSED_FORM = (("static-2d", "cbf-eb"), ("static-2d", "cbf-cb"), ("cluttered-3d", "cbf-eb"))
+MPCS = ("mpc-dc", "mpc-cbf")
+MPC_SCENARIO = "moving-2d"  # three obstacles: the issue's "up to 3"
 
 
-def recorded_inputs(scenario_name: str, controller: str, samples: int) -> dict[str, np.ndarray]:
-    """`samples` evenly spaced controller inputs (x, ref, obs, p) from one closed-loop run."""
-    sc = scenario.load(scenario_name)
-    res = simulate(sc, controller)
-    ctrl = ClosedFormCBF(controller, sc.dim)
-    idx = np.linspace(0, len(res.t) - 1, samples).astype(int)
-    rows = {k: np.empty((samples, len(v))) for k, v in ctrl.fn.inputs.items()}
-    for j, i in enumerate(idx):
-        ctrl.set_obstacles(*sc.obstacles_at(res.t[i]), sc.obstacle_radii)
-        rows["x"][j], rows["ref"][j] = res.state[i], res.ref[i]
-        rows["obs"][j], rows["p"][j] = ctrl.fn.inputs["obs"], ctrl.fn.inputs["p"]
+def recorded_inputs(scenario_name: str, controller: str, samples: int | None = None,
+                    solver: str | None = None) -> dict[str, np.ndarray]:
+    """The generated-function inputs of every control step of one closed-loop run
+    (`samples` evenly spaced ones if given)."""
+    res = simulate(scenario.load(scenario_name), controller, solver=solver, record_inputs=True)
+    rows = {k[3:]: v for k, v in res.info.items() if k.startswith("in.")}
+    if samples:
+        idx = np.linspace(0, len(res.decision_s) - 1, samples).astype(int)
+        rows = {k: v[idx] for k, v in rows.items()}
     return rows
 
 
-def _time_cffi(fn, rows, repeat: int) -> np.ndarray:
-    out = np.empty(len(rows["x"]))
+def time_calls(fn, rows, repeat: int) -> np.ndarray:
+    """ns per call of a wrapped function (CompiledFunction or the IPOPT adapter) from Python."""
+    out = np.empty(len(next(iter(rows.values()))))
     for s in range(len(out)):
         for k, buf in fn.inputs.items():
             buf[:] = rows[k][s]
@@ -50,52 +54,80 @@ def _time_cffi(fn, rows, repeat: int) -> np.ndarray:
 
 def _time_casadi(casadi_fn, rows, count: int) -> np.ndarray:
     out = np.empty(count)
+    names = casadi_fn.name_in()
     for s in range(count):
-        args = [rows[k][s] for k in ("x", "ref", "obs", "p")]
+        args = [rows[k][s] for k in names]
         t0 = time.perf_counter_ns()
         casadi_fn(*args)
         out[s] = time.perf_counter_ns() - t0
     return out
 
 
-def _active_fraction(ctrl, rows) -> float:
-    """Fraction of the recorded samples on which the filter is active (D⊥)."""
-    act = []
-    for s in range(len(rows["x"])):
-        out = ctrl.fn.evaluate(**{k: rows[k][s] for k in ctrl.fn.inputs})
-        act.append(out["active"][0])
-    return float(np.mean(act))
+def workspace_bytes(fn) -> int:
+    """Static work memory of a generated function: w, iw and the argument pointers, plus
+    the QP solver's arena high-water mark where it has one."""
+    ws = fn.meta["work"]
+    total = 8 * ws["sz_w"] + 4 * ws["sz_iw"] + 8 * (ws["sz_arg"] + ws["sz_res"])
+    if hasattr(fn.lib, "quadcbf_arena_stats"):
+        hw, fb, cap = (fn.ffi.new("size_t*") for _ in range(3))
+        fn.lib.quadcbf_arena_stats(hw, fb, cap)
+        total += hw[0]
+    return int(total)
+
+
+def _row(results: dict, key: str, where: str, ns: np.ndarray, paper_s: float,
+         base_ns: float | None) -> None:
+    st = metrics.timing_stats(ns * 1e-9)
+    st["speedup_vs_paper"] = paper_s / st["median"]
+    if base_ns is not None:
+        st["speedup_vs_baseline"] = base_ns / float(np.median(ns))
+    results.setdefault(key, {})[where] = st
+    base = f"{st['speedup_vs_baseline']:>10.1f}" if base_ns is not None else f"{'':>10}"
+    print(f"{key:<22}{where:<9}{st['median'] * 1e6:>10.2f}{st['p99'] * 1e6:>10.2f}"
+          f"{st['max'] * 1e6:>10.2f}{st['mean'] * 1e6:>10.2f}{base}{st['speedup_vs_paper']:>10.0f}")
 
 
 def bench(samples: int = 2000, repeat: int = 200, json_path=None) -> dict:
     from codegen.params import DEFAULT
-    from codegen.problems import specs  # the baseline: CasADi's own evaluator
+    from codegen.problems import specs  # CasADi's own evaluator, the closed-form baseline
     reference = {s.function.name(): s.function for s in specs(DEFAULT)}
-    results = {}
-    print(f"{'controller':<16}{'where':<8}{'median':>10}{'p99':>10}{'max':>10}{'mean':>10}"
-          f"{'×CasADi':>10}{'×paper':>9}   (ns per call)")
-    for sc_name, name in CASES:
+    results: dict = {}
+    print(f"{'controller':<22}{'where':<9}{'median':>10}{'p99':>10}{'max':>10}{'mean':>10}"
+          f"{'×baseline':>10}{'×paper':>10}   (µs per call)")
+    for sc_name, name in CLOSED_FORM:
         rows = recorded_inputs(sc_name, name, samples)
-        dim = scenario.load(sc_name).dim
-        ctrl = ClosedFormCBF(name, dim)
-        timings = {"c": ctrl.fn.time_in_c(rows, repeat),
-                   "cffi": _time_cffi(ctrl.fn, rows, max(1, repeat // 10)),
-                   "casadi": _time_casadi(reference[ctrl.fn.name], rows, min(samples, 500))}
-        key = f"{name}/{dim}d"
-        base = float(np.median(timings["casadi"]))
-        results[key] = {"active_fraction": float(_active_fraction(ctrl, rows))}
-        for where, ns in timings.items():
-            st = metrics.timing_stats(ns * 1e-9)
-            st["speedup_vs_casadi"] = base / float(np.median(ns))
-            st["speedup_vs_paper"] = PAPER_DECISION_S / st["median"]
-            results[key][where] = st
-            print(f"{key:<16}{where:<8}{st['median'] * 1e9:>10.1f}{st['p99'] * 1e9:>10.1f}"
-                  f"{st['max'] * 1e9:>10.1f}{st['mean'] * 1e9:>10.1f}"
-                  f"{st['speedup_vs_casadi']:>10.1f}{st['speedup_vs_paper']:>9.0f}")
-        ws = ctrl.fn.meta["work"]
-        results[key]["static_workspace_bytes"] = 8 * ws["sz_w"] + 4 * ws["sz_iw"] + \
-            8 * (ws["sz_arg"] + ws["sz_res"])
+        ctrl = ClosedFormCBF(name, scenario.load(sc_name).dim)
+        key = f"{name}/{ctrl.dim}d"
+        base = _time_casadi(reference[ctrl.fn.name], rows, min(samples, 500))
+        b = float(np.median(base))
+        _row(results, key, "c", ctrl.fn.time_in_c(rows, repeat), PAPER_DECISION_S["cbf"], b)
+        _row(results, key, "cffi", time_calls(ctrl.fn, rows, max(1, repeat // 10)),
+             PAPER_DECISION_S["cbf"], b)
+        _row(results, key, "casadi", base, PAPER_DECISION_S["cbf"], b)
+        results[key]["filter_active_fraction"] = float(
+            np.mean([ctrl.fn.evaluate(**{k: rows[k][s] for k in rows})["active"][0]
+                     for s in range(len(rows["x"]))]))
+        results[key]["static_workspace_bytes"] = workspace_bytes(ctrl.fn)
+    for name in MPCS:
+        paper = PAPER_DECISION_S[name]
+        ipopt_c = NMPC(name, 2, solver="ipopt-c").fn
+        for solver in ("rti", "sqp"):
+            rows = recorded_inputs(MPC_SCENARIO, name, solver=solver)
+            key = f"{name}/{solver}"
+            base = time_calls(ipopt_c, rows, 1)
+            b = float(np.median(base))
+            fn = NMPC(name, 2, solver=solver).fn
+            _row(results, key, "c", fn.time_in_c(rows, 5), paper, b)
+            _row(results, key, "cffi", time_calls(fn, rows, 5), paper, b)
+            _row(results, key, "ipopt-c", base, paper, b)
+            _row(results, key, "ipopt", time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1),
+                 paper, b)
+            results[key]["static_workspace_bytes"] = workspace_bytes(fn)
+            results[key]["iterations_mean"] = float(np.mean([
+                fn.evaluate(**{k: rows[k][s] for k in rows})["iterations"][0]
+                for s in range(len(rows["x0"]))]))
+    print("static workspace (bytes): " + ", ".join(
+        f"{k} {v['static_workspace_bytes']}" for k, v in results.items()))
     if json_path:
         report.write_json(results, json_path)
     return results
-

@@ -190,8 +190,10 @@ class CompiledFunction:
                 argv[s * len(names) + i] = ffi.cast("double*", ffi.from_buffer(r[s]))
         ns = np.zeros(n)
         status = self.lib.quadcbf_time_calls(
-            ffi.cast("quadcbf_casadi_fn", self._fn), len(names), argv, n, repeat,
+            ffi.cast("quadcbf_casadi_fn", self._fn), len(names), argv, n, repeat, self._arg,
             self._res, self._iw, self._w, ffi.cast("double*", ffi.from_buffer(ns)))
+        for i, a in enumerate(self.inputs.values()):  # point the arguments back at inputs
+            self._arg[i] = ffi.cast("double*", ffi.from_buffer(a))
         if status:
             raise RuntimeError(f"{self.name} returned a non-zero status in the timing loop")
         return ns

@@ -77,9 +77,12 @@ def _check_start(scenario: Scenario, ctrl) -> None:
 
 def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = None,
              solver: str | None = None, prediction: str | None = None, refine: int = 1,
-             progress=None, folder: Path = GENERATED) -> SimResult:
+             record_inputs: bool = False, progress=None,
+             folder: Path = GENERATED) -> SimResult:
     """Fly `scenario` with `controller`; `refine` divides the plant substep (convergence
-    check). `progress`, if given, is called with the fraction of the run done."""
+    check). `record_inputs` keeps every call's generated-function inputs in
+    info["in.<name>"] (for timing on realistic warm starts). `progress`, if given, is
+    called with the fraction of the run done."""
     ctrl = make_controller(controller, scenario.dim, overrides, solver, prediction, folder)
     plant = CompiledFunction(ctrl.plant_name, folder)
     baked = plant.meta["baked"]
@@ -102,6 +105,7 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     u = np.empty((m, len(ctrl.outputs["u"])))
     decision = np.empty(m)
     info = {k: np.empty((m, len(v))) for k, v in ctrl.outputs.items() if k != "u"}
+    recorded = {k: np.empty((m, len(v))) for k, v in ctrl.fn.inputs.items()} if record_inputs else {}
 
     plant.inputs["h"][0] = baked["h_default_s"] / refine
     # Plant inputs the controller outputs each step (u or an attitude setpoint); the rest
@@ -125,6 +129,8 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
         decision[i] = (time.perf_counter_ns() - t0) * 1e-9
         for k in info:
             info[k][i] = ctrl.outputs[k]
+        for k in recorded:
+            recorded[k][i] = ctrl.fn.inputs[k]
         for k in commanded:
             plant.inputs[k][:] = held[k][i] = ctrl.outputs[k]
         for j in range(i * per_control, (i + 1) * per_control):
@@ -145,7 +151,8 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     control_index = np.minimum(np.arange(n) // per_control, m - 1)
     return SimResult(scenario, controller, dict(ctrl.params), sf, np.arange(n) * physics_period,
                      state, ref, obstacles, control_index, u, decision, execution,
-                     {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in info.items()},
+                     {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in info.items()}
+                     | {f"in.{k}": v for k, v in recorded.items()},
                      plant.inputs["h"][0], getattr(ctrl, "solver", None),
                      getattr(ctrl, "status_names", None), ctrl.plant_name,
                      held | {k: plant.inputs[k].copy() for k in plant.inputs.keys()
