@@ -204,13 +204,13 @@ def _markdown(s: dict) -> str:
     for k, v in s["integration_check_max_position_change_m"].items():
         L.append(f"| {k} | {v['open_loop']:.1e} | {v['closed_loop']:.1e} |")
     L += ["", "## Converged SQP vs IPOPT (50 seeded problems each)", "",
-          "| MPC | feasible | agree (|Δu₀| ≤ 1e-4) | median |Δu₀| | needing slack |",
+          "| MPC | feasible | agree (\\|Δu₀\\| ≤ 1e-4) | median \\|Δu₀\\| | needing slack |",
           "|---|---|---|---|---|"]
     for k, a in s["agreement"].items():
         L.append(f"| {k} | {a['feasible']} | {a['agree']} | {a['median_du0']:.1e} | "
                  f"{a['infeasible_problems']} |")
         for r in a["disagreements"]:
-            L.append(f"|  problem {r['problem']}: |Δu₀| {r['du0']:.3g}, cost SQP "
+            L.append(f"|  problem {r['problem']}: \\|Δu₀\\| {r['du0']:.3g}, cost SQP "
                      f"{r['sqp_cost']:.4g} vs IPOPT {r['ipopt_cost']:.4g}, violation "
                      f"{r['sqp_violation']:.1e} vs {r['ipopt_violation']:.1e}, SQP "
                      f"{r['sqp_status']} ||||")
