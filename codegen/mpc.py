@@ -197,6 +197,12 @@ class Problem:
     def nlp(self) -> dict:
         return {"x": self.w, "p": self.P, "f": self.f, "g": self.g}
 
+    def violation(self) -> ca.Function:
+        """(w, P) → the largest violation of g's and w's bounds (0 when feasible)."""
+        return ca.Function("viol", [self.w, self.P], [ca.fmax(
+            _violation(self.g, self.lbg, self.ubg),
+            _violation(self.w, self.lbw, self.ubw))]).expand()
+
     def shifted(self, w_prev):
         """Warm start: the previous plan advanced one step, its last input repeated."""
         N = self.mpc.horizon
@@ -232,8 +238,7 @@ def sqp_solver(problem: Problem, name: str):
     lin = ca.Function("lin", [w, P], [H, grad, Jg, problem.lbg - problem.g,
                                        problem.ubg - problem.g, problem.lbw - w,
                                        problem.ubw - w]).expand()
-    viol = ca.Function("viol", [w, P], [ca.fmax(_violation(problem.g, problem.lbg, problem.ubg),
-                                                 _violation(w, problem.lbw, problem.ubw))]).expand()
+    viol = problem.violation()
     qp = ca.conic("qp", "daqp", {"h": H.sparsity(), "a": Jg.sparsity()}, {"error_on_fail": False})
 
     zw, zP = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0])
@@ -275,9 +280,7 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
                      bad, converged_tol):
     """The generated solver's signature and computed status, shared by SQP and IPOPT."""
     lay, Pm = problem.layout, ca.vertcat(*inputs)
-    viol = ca.Function("viol", [problem.w, problem.P], [ca.fmax(
-        _violation(problem.g, problem.lbg, problem.ubg),
-        _violation(problem.w, problem.lbw, problem.ubw))]).expand()
+    viol = problem.violation()
     cost = ca.Function("cost", [problem.w, problem.P], [problem.f]).expand()
     violation = viol(wk, Pm)
     slack = ca.mmax(wk[lay.n_u:])

@@ -18,9 +18,10 @@ import numpy as np
 
 from harness import metrics, report, scenario
 from harness.controllers import NMPC, ClosedFormCBF
+from harness.reproduce import PAPER_TABLE_II
 from harness.simulate import simulate
 
-PAPER_DECISION_S = {"cbf": 3e-4, "mpc-dc": 0.019, "mpc-cbf": 0.053}  # Table II
+PAPER_DECISION_S = {k: v["decision_s"] for k, v in PAPER_TABLE_II.items()}
 CLOSED_FORM = (("static-2d", "cbf-eb"), ("static-2d", "cbf-cb"), ("cluttered-3d", "cbf-eb"))
 MPCS = ("mpc-dc", "mpc-cbf")
 MPC_SCENARIO = "moving-2d"  # three obstacles: the "up to 3"

@@ -175,6 +175,8 @@ class NMPC:
                 raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(self.params)})")
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: parameter {k} must be finite and >= 0, got {v}")
+            if k == "gamma" and not 0 < v <= 1:
+                raise ValueError(f"{name}: gamma is a per-step decay rate in (0, 1], got {v}")
             self.params[k] = float(v)
         vehicle = manifest["parameters"]["vehicle"]
         hover = np.array([0.0, vehicle["mass_kg"] * vehicle["gravity_m_s2"]])
