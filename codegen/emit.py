@@ -1,4 +1,5 @@
-"""Writes generated/: one C file and header per function, and manifest.json.
+"""Writes generated/: one C file and header per function, the MAVLink dialect
+(mavlink/), and manifest.json.
 
 Output is byte-reproducible: pinned CasADi, no timestamps, no absolute paths, sorted JSON.
 Files are generated into a temporary folder first and only then moved into place, so a
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from codegen import dialect
 from codegen.params import DEFAULT, Parameters
 from codegen.problems import controllers, specs
 
@@ -24,6 +26,10 @@ MANIFEST = "manifest.json"
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _files(folder: Path) -> list[str]:
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
 
 
 def _write_all(folder: Path, params: Parameters) -> None:
@@ -44,6 +50,7 @@ def _write_all(folder: Path, params: Parameters) -> None:
                      "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()},
             "baked": spec.baked,
         }
+    dialect.generate(folder)
     manifest = {
         "casadi_version": ca.__version__,
         "codegen_options": opts,
@@ -51,7 +58,7 @@ def _write_all(folder: Path, params: Parameters) -> None:
         "parameter_hash": params.digest(),
         "functions": functions,
         "controllers": controllers(params),
-        "files": {p.name: _sha256(p) for p in sorted(folder.iterdir())},
+        "files": {name: _sha256(folder / name) for name in _files(folder)},
     }
     (folder / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
 
@@ -63,10 +70,13 @@ def generate(out_dir: Path, params: Parameters = DEFAULT) -> Path:
     with tempfile.TemporaryDirectory(dir=out_dir.parent) as tmp:
         _write_all(Path(tmp), params)
         for old in out_dir.iterdir():
-            if old.is_file() and not (Path(tmp) / old.name).exists():
-                old.unlink()
+            if not (Path(tmp) / old.name).exists():
+                shutil.rmtree(old) if old.is_dir() else old.unlink()
         for new in sorted(Path(tmp).iterdir()):
-            shutil.move(str(new), out_dir / new.name)
+            target = out_dir / new.name
+            if target.is_dir():
+                shutil.rmtree(target)
+            shutil.move(str(new), target)
     return out_dir / MANIFEST
 
 
@@ -75,8 +85,8 @@ def drift(out_dir: Path, params: Parameters = DEFAULT) -> list[str]:
     out_dir = Path(out_dir)
     with tempfile.TemporaryDirectory() as tmp:
         _write_all(Path(tmp), params)
-        fresh = {p.name for p in Path(tmp).iterdir()}
-        have = {p.name for p in out_dir.iterdir() if p.is_file()} if out_dir.is_dir() else set()
+        fresh = set(_files(Path(tmp)))
+        have = set(_files(out_dir)) if out_dir.is_dir() else set()
         differ = sorted(fresh ^ have)
         differ += sorted(n for n in fresh & have
                          if not filecmp.cmp(Path(tmp) / n, out_dir / n, shallow=False))

@@ -120,9 +120,17 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
 
 @cache
 def library(folder: Path = GENERATED, group: str = "core"):
-    """(ffi, lib, manifest) of one link group of generated/, built on first use."""
+    """(ffi, lib, manifest) of one link group of generated/, built on first use.
+
+    Cached by content: the hashes of the group's sources and headers, the code-generation
+    options, the harness C, the flags and the interpreter.
+    """
     manifest = load_manifest(folder)
-    h = hashlib.sha256((folder / "manifest.json").read_bytes() + group.encode())
+    h = hashlib.sha256(group.encode())
+    for name, meta in sorted(manifest["functions"].items()):
+        if group_of(meta) == group:
+            h.update(" ".join(manifest["files"][meta[k]] for k in ("source", "header")).encode())
+    h.update(json.dumps(manifest["codegen_options"], sort_keys=True).encode())
     for src in sorted(CSRC.iterdir()):
         h.update(src.read_bytes())
     h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())
