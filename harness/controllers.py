@@ -12,7 +12,7 @@ from harness.generated import GENERATED, CompiledFunction, load_manifest
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
 MPC_SOLVERS = ("sqp", "rti", "ipopt-c", "ipopt")  # converged SQP, one QP, IPOPT C, IPOPT Python
 PREDICTIONS = ("euler", "rk4")  # the MPC's prediction model: eq. 20 as published, or RK4
-_STRICTLY_POSITIVE = {"a", "b", "c", "delta", "mu", "tilt_max"}  # divided by, or a level
+_CBF_POSITIVE = frozenset({"a", "b", "c", "delta", "mu", "tilt_max"})  # divided by, or a level
 
 
 class NonFiniteInputError(ValueError):
@@ -38,6 +38,33 @@ def fill_obstacle_slots(slots: np.ndarray, pos, vel, acc, radius) -> None:
     slots[n:] = 0.0
 
 
+def controller_config(manifest: dict, name: str, dim: int) -> dict:
+    """The manifest's configuration of controller `name` for a dim-D scenario."""
+    key = f"{name}/{dim}d"
+    if key not in manifest["controllers"]:
+        have = ", ".join(sorted(manifest["controllers"]))
+        raise ValueError(f"no controller {name!r} for a {dim}D scenario (have: {have})")
+    return manifest["controllers"][key]
+
+
+def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, float] | None,
+                   positive=frozenset(), unit_interval=frozenset()) -> dict[str, float]:
+    """defaults updated by overrides: known names, finite, ≥ 0; > 0 for `positive`,
+    in (0, 1] for `unit_interval`."""
+    params = dict(defaults)
+    for k, v in (overrides or {}).items():
+        if k not in params:
+            raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(params)})")
+        if k in unit_interval and not 0 < v <= 1:
+            raise ValueError(f"{name}: parameter {k} must be in (0, 1], got {v}")
+        low = v > 0 if k in positive else v >= 0
+        if not (math.isfinite(v) and low):
+            raise ValueError(f"{name}: parameter {k} must be finite and "
+                             f"{'> 0' if k in positive else '>= 0'}, got {v}")
+        params[k] = float(v)
+    return params
+
+
 class ClosedFormCBF:
     """Generated PD + projection CBF filter (eqs. 5, 11–15) with its runtime parameters.
 
@@ -47,25 +74,12 @@ class ClosedFormCBF:
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):
-        manifest = load_manifest(folder)
-        key = f"{name}/{dim}d"
-        if key not in manifest["controllers"]:
-            have = ", ".join(sorted(manifest["controllers"]))
-            raise ValueError(f"no controller {name!r} for a {dim}D scenario (have: {have})")
-        cfg = manifest["controllers"][key]
+        cfg = controller_config(load_manifest(folder), name, dim)
         self.name, self.dim, self.period_s = name, dim, cfg["control_period_s"]
         self.plant_name = cfg["plant"]
         self.fn = CompiledFunction(cfg["function"], folder)
         self.slots = self.fn.meta["baked"]["slots"]
-        self.params = dict(cfg["p"])
-        for k, v in (overrides or {}).items():
-            if k not in self.params:
-                raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(self.params)})")
-            low = v > 0 if k in _STRICTLY_POSITIVE else v >= 0
-            if not (math.isfinite(v) and low):
-                sign = "> 0" if k in _STRICTLY_POSITIVE else ">= 0"
-                raise ValueError(f"{name}: parameter {k} must be finite and {sign}, got {v}")
-            self.params[k] = float(v)
+        self.params = with_overrides(name, cfg["p"], overrides, positive=_CBF_POSITIVE)
         self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
         self.outputs = self.fn.outputs
         self._obs = self.fn.inputs["obs"].reshape(self.slots, -1)
@@ -147,13 +161,9 @@ class NMPC:
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  solver: str = "sqp", prediction: str = "euler", folder: Path = GENERATED):
         manifest = load_manifest(folder)
-        key = f"{name}/{dim}d"
-        if key not in manifest["controllers"]:
-            have = ", ".join(sorted(manifest["controllers"]))
-            raise ValueError(f"no controller {name!r} for a {dim}D scenario (have: {have})")
+        cfg = controller_config(manifest, name, dim)
         if solver not in MPC_SOLVERS:
             raise ValueError(f"{name}: solver must be one of {', '.join(MPC_SOLVERS)}, got {solver!r}")
-        cfg = manifest["controllers"][key]
         if prediction not in PREDICTIONS:
             raise ValueError(f"{name}: prediction must be euler or rk4, got {prediction!r}")
         if prediction == "rk4" and (solver not in ("sqp", "rti") or not cfg["rk4_function"]):
@@ -169,25 +179,16 @@ class NMPC:
         self.fn = _IpoptFromPython(fn, cfg["safety"]) if solver == "ipopt" else fn
         mpc = manifest["parameters"]["mpc"]
         self.horizon, self.status_names = mpc["horizon"], fn.meta["baked"]["status"]
-        self.params = dict(cfg["p"])
-        for k, v in (overrides or {}).items():
-            if k not in self.params:
-                raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(self.params)})")
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}: parameter {k} must be finite and >= 0, got {v}")
-            if k == "gamma" and not 0 < v <= 1:
-                raise ValueError(f"{name}: gamma is a per-step decay rate in (0, 1], got {v}")
-            self.params[k] = float(v)
+        self.params = with_overrides(name, cfg["p"], overrides, unit_interval={"gamma"})
         vehicle = manifest["parameters"]["vehicle"]
-        hover = np.array([0.0, vehicle["mass_kg"] * vehicle["gravity_m_s2"]])
-        self.hover = hover
+        self.hover = np.array([0.0, vehicle["mass_kg"] * vehicle["gravity_m_s2"]])
         ins = self.fn.inputs
         ins["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
         ins["max_iter"][0] = 1 if solver == "rti" else mpc["sqp_max_iter"]
-        self.plan = np.concatenate([np.tile(hover, self.horizon),
+        self.plan = np.concatenate([np.tile(self.hover, self.horizon),
                                     np.zeros(len(ins["w_prev"]) - 2 * self.horizon)])
         self.plan_left = 0  # inputs of the plan not yet flown (0: hover)
-        self.u_prev = hover.copy()
+        self.u_prev = self.hover.copy()
         self._obs = ins["obs"].reshape(mpc["obstacle_slots"], -1)
         self.outputs = {"u": np.zeros(2), "status": np.zeros(1), "iterations": np.zeros(1),
                         "fallback": np.zeros(1), "cost": np.zeros(1), "slack": np.zeros(1)}

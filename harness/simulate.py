@@ -77,12 +77,10 @@ def _check_start(scenario: Scenario, ctrl) -> None:
 
 def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = None,
              solver: str | None = None, prediction: str | None = None, refine: int = 1,
-             record_inputs: bool = False, progress=None,
-             folder: Path = GENERATED) -> SimResult:
+             record_inputs: bool = False, folder: Path = GENERATED) -> SimResult:
     """Fly `scenario` with `controller`; `refine` divides the plant substep (convergence
     check). `record_inputs` keeps every call's generated-function inputs in
-    info["in.<name>"] (for timing on realistic warm starts). `progress`, if given, is
-    called with the fraction of the run done."""
+    info["in.<name>"] (for timing on realistic warm starts)."""
     ctrl = make_controller(controller, scenario.dim, overrides, solver, prediction, folder)
     plant = CompiledFunction(ctrl.plant_name, folder)
     baked = plant.meta["baked"]
@@ -144,8 +142,6 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
                                       f"{(j + 1) * physics_period:.3f} s (plant state "
                                       f"non-finite or beyond {DIVERGED:g})")
             x = x.copy()
-        if progress is not None and (i % 500 == 0 or i == m - 1):
-            progress((i + 1) / m)
     record(n - 1)
     execution = time.perf_counter() - t_run
     control_index = np.minimum(np.arange(n) // per_control, m - 1)

@@ -99,7 +99,7 @@ def test_unknown_solver_and_parameter():
         NMPC("mpc-dc", 2, solver="qpoases")
     with pytest.raises(ValueError, match="unknown parameter 'kp'"):
         NMPC("mpc-dc", 2, {"kp": 1.0})
-    with pytest.raises(ValueError, match="gamma is a per-step decay rate"):
+    with pytest.raises(ValueError, match=r"gamma must be in \(0, 1\]"):
         NMPC("mpc-cbf", 2, {"gamma": 1.5})
     with pytest.raises(ValueError, match="no IPOPT C solver"):
         NMPC("mpc-cbf-cont", 2, solver="ipopt-c")
