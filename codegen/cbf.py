@@ -11,7 +11,8 @@ import casadi as ca
 
 from codegen.attitude import gain_fields, plant_input, setpoint_fields
 from codegen.layout import (Signal, cbf_param_fields, input_fields, obstacle_fields,
-                            obstacle_slot_fields, reference_fields, state_fields)
+                            obstacle_slot_fields, position_velocity_indices, reference_fields,
+                            state_fields)
 from codegen.models import translational_acceleration
 from codegen.params import Vehicle
 
@@ -124,7 +125,8 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
     p = ca.SX.sym("p", len(spar))
     P = dict(zip(spar, ca.vertsplit(p)))
 
-    pos, vel = (x[[0, 2]], x[[1, 3]]) if dim == 2 else (x[0:3], x[3:6])
+    pos_i, vel_i = position_velocity_indices(dim)
+    pos, vel = x[pos_i], x[vel_i]
     k_pos = ca.vertcat(*([P["kp"]] * (dim - 1)), P["kzp"])
     k_vel = ca.vertcat(*([P["kd"]] * (dim - 1)), P["kzd"])
     acc_nominal = pd_law(pos, vel, ref[0:dim], ref[dim:2 * dim], ref[2 * dim:], k_pos, k_vel)
@@ -152,7 +154,6 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
     acc_now = translational_acceleration(thrust, *angles, vehicle)
     acc_now = acc_now[[0, 2]] if dim == 2 else acc_now
     x_rate = ca.SX.zeros(x.shape)
-    pos_i, vel_i = ([0, 2], [1, 3]) if dim == 2 else (list(range(3)), list(range(3, 6)))
     x_rate[pos_i], x_rate[vel_i] = vel, acc_now
     ref_rate = ca.vertcat(ref[dim:], ca.SX.zeros(dim))
     obs_rate = ca.vertcat(*(ca.vertcat(oi[dim:3 * dim], ca.SX.zeros(dim + 2)) for oi in o))
@@ -172,7 +173,8 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
                      for k in ("acc", "acc_safe", "acc_nominal")),
                    Signal("h1", ("h1",)), Signal("active", ("active",)),
                    Signal("closest", ("closest",)))
-    fn = ca.Function(name, [x, ref, obs, p], [setpoint, u, acc, acc_safe, acc_nominal, h1, active, closest],
+    fn = ca.Function(name, [x, ref, obs, p],
+                     [setpoint, u, acc, acc_safe, acc_nominal, h1, active, closest],
                      [s.name for s in signals_in], [s.name for s in signals_out])
     return fn, signals_in, signals_out, {"slots": slots, "h1_none": H1_NONE}
 

@@ -30,6 +30,11 @@ def state_fields(dim: int) -> tuple[str, ...]:
             "phi_dot", "theta_dot", "psi_dot")
 
 
+def position_velocity_indices(dim: int) -> tuple[list[int], list[int]]:
+    """Where the position and the velocity sit in state_fields(dim)."""
+    return ([0, 2], [1, 3]) if dim == 2 else ([0, 1, 2], [3, 4, 5])
+
+
 def input_fields(dim: int) -> tuple[str, ...]:
     """Planar: u = [U1 pitch torque, U2 thrust] (paper §III-B); 3D: [T, τφ, τθ, τψ]."""
     if dim == 2:

@@ -163,7 +163,8 @@ class NMPC:
         manifest = load_manifest(folder)
         cfg = controller_config(manifest, name, dim)
         if solver not in MPC_SOLVERS:
-            raise ValueError(f"{name}: solver must be one of {', '.join(MPC_SOLVERS)}, got {solver!r}")
+            raise ValueError(f"{name}: solver must be one of {', '.join(MPC_SOLVERS)}, "
+                             f"got {solver!r}")
         if prediction not in PREDICTIONS:
             raise ValueError(f"{name}: prediction must be euler or rk4, got {prediction!r}")
         if prediction == "rk4" and (solver not in ("sqp", "rti") or not cfg["rk4_function"]):

@@ -144,7 +144,8 @@ def _figures(r: dict, out: Path) -> None:
     trj, clr = report.plot_trajectories, report.plot_clearance
     trj([r["eb"], r["cb"]], out / "fig1_trajectory_eb_cb.png",
         "Fig. 1 — static-2d: EB and CB vs desired path")
-    clr([r["eb"], r["cb"]], out / "fig2_clearance_eb_cb.png", "Fig. 2 — static-2d: minimum clearance")
+    clr([r["eb"], r["cb"]], out / "fig2_clearance_eb_cb.png",
+        "Fig. 2 — static-2d: minimum clearance")
     trj([r["eb3d"]], out / "fig3_trajectory_3d.png", "Fig. 3 — cluttered-3d: EB tracking")
     clr([r["eb3d"]], out / "fig4_clearance_3d.png", "Fig. 4 — cluttered-3d: minimum clearance",
         threshold=DELTA_3D_M)
@@ -171,12 +172,14 @@ def _markdown(s: dict) -> str:
                  f"{t1['ours']['cb'][q]:.3f} | {t1['paper']['cb'][q]:.2f} |")
     L += ["", "# Table II — closed form (EB) vs MPC-DC vs MPC-CBF, scenario static-2d", "",
           "MPCs: generated Gauss–Newton SQP to convergence, Euler prediction.", "",
-          "| metric | CBF ours | CBF paper | MPC-DC ours | MPC-DC paper | MPC-CBF ours | MPC-CBF paper |",
+          "| metric | CBF ours | CBF paper | MPC-DC ours | MPC-DC paper | MPC-CBF ours | "
+          "MPC-CBF paper |",
           "|---|---|---|---|---|---|---|"]
     for q, label, f in (("mae", "MAE (m)", ".3f"), ("mse", "MSE (m²)", ".3f"),
                         ("decision_s", "decision time, median (s)", ".2e"),
                         ("execution_s", "execution time (s)", ".2f")):
-        cells = [f"{t2['ours'][c][q]:{f}} | {t2['paper'][c][q]:g}" for c in ("cbf", "mpc-dc", "mpc-cbf")]
+        cells = [f"{t2['ours'][c][q]:{f}} | {t2['paper'][c][q]:g}"
+                 for c in ("cbf", "mpc-dc", "mpc-cbf")]
         L.append(f"| {label} | " + " | ".join(cells) + " |")
     L += ["", "## Claims", ""]
     for c in s["claims"]:

@@ -103,7 +103,8 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     u = np.empty((m, len(ctrl.outputs["u"])))
     decision = np.empty(m)
     info = {k: np.empty((m, len(v))) for k, v in ctrl.outputs.items() if k != "u"}
-    recorded = {k: np.empty((m, len(v))) for k, v in ctrl.fn.inputs.items()} if record_inputs else {}
+    recorded = ({k: np.empty((m, len(v))) for k, v in ctrl.fn.inputs.items()}
+                if record_inputs else {})
 
     plant.inputs["h"][0] = baked["h_default_s"] / refine
     # Plant inputs the controller outputs each step (u or an attitude setpoint); the rest

@@ -23,7 +23,8 @@ def test_obstacle_round_trip():
         123456, 1, 1, 2, 1, 6.0, 0.0, -1.8, 0.0, 0.0, 0.3, 0, 0, 0, 0.25)
     (got,) = vehicle.decode(gcs.encode(msg))
     assert got.get_type() == "QUADCBF_OBSTACLE" and got.slot == 2
-    np.testing.assert_allclose([got.x, got.z, got.vz, got.radius], [6.0, -1.8, 0.3, 0.25], rtol=1e-6)
+    np.testing.assert_allclose([got.x, got.z, got.vz, got.radius], [6.0, -1.8, 0.3, 0.25],
+                               rtol=1e-6)
     assert got.get_srcSystem() == 255
 
 

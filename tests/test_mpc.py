@@ -57,8 +57,9 @@ def test_converged_sqp_reaches_the_ipopt_solution(kind):
     assert s["feasible"] >= 40
     assert s["agree"] >= 0.9 * s["feasible"]
     for r in s["disagreements"]:
-        distinct_optimum = (r["sqp_violation"] <= 1e-6 and r["ipopt_violation"] <= 1e-6 and
-                            abs(r["sqp_cost"] - r["ipopt_cost"]) > 1e-6 * (1 + abs(r["ipopt_cost"])))
+        costs_differ = abs(r["sqp_cost"] - r["ipopt_cost"]) > 1e-6 * (1 + abs(r["ipopt_cost"]))
+        distinct_optimum = (r["sqp_violation"] <= 1e-6 and r["ipopt_violation"] <= 1e-6
+                            and costs_differ)
         assert distinct_optimum or r["sqp_status"] != "converged", r
 
 
