@@ -18,6 +18,7 @@ import numpy as np
 
 from harness import metrics, report, scenario
 from harness.controllers import NMPC, ClosedFormCBF
+from harness.embedded import all_figures, print_figures
 from harness.reproduce import PAPER_TABLE_II
 from harness.simulate import simulate
 
@@ -129,6 +130,8 @@ def bench(samples: int = 2000, repeat: int = 200, json_path=None) -> dict:
                 for s in range(len(rows["x0"]))]))
     print("static workspace (bytes): " + ", ".join(
         f"{k} {v['static_workspace_bytes']}" for k, v in results.items()))
+    results["embedded"] = all_figures()
+    print_figures(results["embedded"])
     if json_path:
         report.write_json(results, json_path)
     return results
