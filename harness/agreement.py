@@ -40,6 +40,7 @@ def study(kind: str, n: int, seed: int = 3) -> list[dict]:
     """One row per problem: both first inputs, objectives, violations, statuses."""
     from codegen.mpc import Problem, ipopt_nlpsol
     from codegen.params import DEFAULT
+    from harness.controllers import hover_input, shifted_plan
     from harness.generated import CompiledFunction
     manifest = load_manifest()
     mpc = manifest["parameters"]["mpc"]
@@ -47,8 +48,7 @@ def study(kind: str, n: int, seed: int = 3) -> list[dict]:
     ipopt = ipopt_nlpsol(prob, max_iter=500, tol=1e-10)
     sqp = CompiledFunction(manifest["controllers"][f"mpc-{kind.replace('_', '-')}/2d"]["function"])
     names = sqp.meta["baked"]["status"]
-    veh = manifest["parameters"]["vehicle"]
-    hover = np.array([0.0, veh["mass_kg"] * veh["gravity_m_s2"]])
+    hover = hover_input(manifest)
     lbg, ubg = np.asarray(prob.lbg).ravel(), np.asarray(prob.ubg).ravel()
     rng = np.random.default_rng(seed)
     rows = []
@@ -56,9 +56,8 @@ def study(kind: str, n: int, seed: int = 3) -> list[dict]:
         a = random_problem(rng, mpc, hover)
         out = sqp.evaluate(**a, max_iter=[mpc["sqp_max_iter"]])
         P = np.concatenate([a[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
-        u = a["w_prev"][:2 * mpc["horizon"]]
-        w0 = np.concatenate([u[2:], u[-2:], np.zeros(mpc["obstacle_slots"])])
-        sol = ipopt(x0=w0, p=P, lbx=prob.lbw, ubx=prob.ubw, lbg=lbg, ubg=ubg)
+        sol = ipopt(x0=shifted_plan(a["w_prev"], 2 * mpc["horizon"]), p=P, lbx=prob.lbw,
+                    ubx=prob.ubw, lbg=lbg, ubg=ubg)
         w = np.asarray(sol["x"]).ravel()
         g = np.asarray(sol["g"]).ravel()
         rows.append({

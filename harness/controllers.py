@@ -110,6 +110,19 @@ class ClosedFormCBF:
         return np.array(out)
 
 
+def hover_input(manifest: dict) -> np.ndarray:
+    """u = [U1, U2] that holds the planar vehicle still: no torque, thrust m g."""
+    v = manifest["parameters"]["vehicle"]
+    return np.array([0.0, v["mass_kg"] * v["gravity_m_s2"]])
+
+
+def shifted_plan(w: np.ndarray, n_u: int) -> np.ndarray:
+    """A plan [u_0 … u_{N−1}, s] advanced one step, its last input repeated, slacks 0:
+    the warm start the generated solvers compute themselves (codegen.mpc.Problem.shifted)."""
+    u = w[:n_u]
+    return np.concatenate([u[2:], u[-2:], np.zeros(len(w) - n_u)])
+
+
 class _IpoptFromPython:
     """IPOPT called by CasADi from Python on the same NLP, behind CompiledFunction's API."""
 
@@ -129,9 +142,8 @@ class _IpoptFromPython:
     def call(self) -> None:
         pb, i = self.problem, self.inputs
         P = np.concatenate([i[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
-        u = i["w_prev"][:self.n_u]
-        w0 = np.concatenate([u[2:], u[-2:], np.zeros(len(i["w_prev"]) - self.n_u)])
-        sol = self.solver(x0=w0, p=P, lbx=pb.lbw, ubx=pb.ubw, lbg=pb.lbg, ubg=pb.ubg)
+        sol = self.solver(x0=shifted_plan(i["w_prev"], self.n_u), p=P, lbx=pb.lbw,
+                          ubx=pb.ubw, lbg=pb.lbg, ubg=pb.ubg)
         stats = self.solver.stats()
         w = np.asarray(sol["x"]).ravel()
         g = np.asarray(sol["g"]).ravel()
@@ -181,8 +193,7 @@ class NMPC:
         mpc = manifest["parameters"]["mpc"]
         self.horizon, self.status_names = mpc["horizon"], fn.meta["baked"]["status"]
         self.params = with_overrides(name, cfg["p"], overrides, unit_interval={"gamma"})
-        vehicle = manifest["parameters"]["vehicle"]
-        self.hover = np.array([0.0, vehicle["mass_kg"] * vehicle["gravity_m_s2"]])
+        self.hover = hover_input(manifest)
         ins = self.fn.inputs
         ins["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
         ins["max_iter"][0] = 1 if solver == "rti" else mpc["sqp_max_iter"]
@@ -214,8 +225,7 @@ class NMPC:
             self.plan_left = self.horizon
             u = out["w"][:2]
         else:  # the shifted previous plan, then hover
-            n = 2 * self.horizon
-            self.plan[:n] = np.concatenate([self.plan[2:n], self.plan[n - 2:n]])
+            self.plan[:] = shifted_plan(self.plan, 2 * self.horizon)
             self.plan_left -= 1
             u = self.plan[:2] if self.plan_left > 0 else self.hover
         o = self.outputs

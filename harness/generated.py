@@ -26,10 +26,6 @@ ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
 CSRC = Path(__file__).resolve().parent / "csrc"
 CFLAGS = ("-O2", "-std=c11")
-# Link groups: functions that need nothing, or DAQP (static, heap calls routed to the
-# arena of csrc/arena.c), go in one module; those that link IPOPT in another, whose
-# allocations stay on the heap.
-GROUPS = ("core", "ipopt")
 
 
 def _casadi_dir() -> Path:
@@ -41,6 +37,9 @@ def _casadi_dir() -> Path:
 
 
 def group_of(meta: dict) -> str:
+    """Link group: functions that need nothing, or DAQP (static, heap calls routed to the
+    arena of csrc/arena.c), go in "core"; those that link IPOPT, whose allocations stay on
+    the heap, in "ipopt"."""
     return "ipopt" if "ipopt" in meta["baked"].get("links", []) else "core"
 _SZ_DEFINE = re.compile(r"#define \w+_SZ_(ARG|RES|IW|W) \d+$")
 
@@ -168,11 +167,15 @@ class CompiledFunction:
         self._res = ffi.new("double*[]", max(work["sz_res"], 1))
         self._iw = ffi.new("int[]", max(work["sz_iw"], 1))
         self._w = ffi.new("double[]", max(work["sz_w"], 1))
-        for i, a in enumerate(self.inputs.values()):
-            self._arg[i] = ffi.cast("double*", ffi.from_buffer(a))
+        self._bind_inputs()
         for i, r in enumerate(self.outputs.values()):
             self._res[i] = ffi.cast("double*", ffi.from_buffer(r))
         self.lib = lib
+
+    def _bind_inputs(self) -> None:
+        """Point the function's argument array at the input buffers."""
+        for i, a in enumerate(self.inputs.values()):
+            self._arg[i] = self.ffi.cast("double*", self.ffi.from_buffer(a))
 
     def call(self) -> None:
         if self._fn(self._arg, self._res, self._iw, self._w, 0):
@@ -200,8 +203,7 @@ class CompiledFunction:
         status = self.lib.quadcbf_time_calls(
             ffi.cast("quadcbf_casadi_fn", self._fn), len(names), argv, n, repeat, self._arg,
             self._res, self._iw, self._w, ffi.cast("double*", ffi.from_buffer(ns)))
-        for i, a in enumerate(self.inputs.values()):  # point the arguments back at inputs
-            self._arg[i] = ffi.cast("double*", ffi.from_buffer(a))
+        self._bind_inputs()  # the timing loop pointed them at the recorded samples
         if status:
             raise RuntimeError(f"{self.name} returned a non-zero status in the timing loop")
         return ns

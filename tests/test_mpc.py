@@ -8,13 +8,13 @@ import pytest
 from codegen.mpc import SAFETY_KINDS
 from harness import agreement, metrics, scenario
 from harness.cli import main
-from harness.controllers import NMPC, NonFiniteInputError
+from harness.controllers import NMPC, NonFiniteInputError, hover_input
 from harness.generated import CompiledFunction, load_manifest
 from harness.simulate import simulate
 
 MANIFEST = load_manifest()
 MPC = MANIFEST["parameters"]["mpc"]
-HOVER = np.array([0.0, MANIFEST["parameters"]["vehicle"]["mass_kg"] * 9.81])
+HOVER = hover_input(MANIFEST)
 CONTROLLERS = [f"mpc-{k.replace('_', '-')}" for k in SAFETY_KINDS]
 
 
