@@ -83,6 +83,33 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_fly(args) -> int:
+    from harness import report, scenario
+    from harness.fly import fly
+    sc = scenario.load(args.scenario)
+    res, run = fly(sc, args.controller, args.out, connect=args.connect,
+                   lockstep=not args.realtime, speed=args.speed, overrides=_overrides(args.set),
+                   solver=args.solver, sign=args.sign)
+    m = run["metrics"]
+    print(f"{sc.name} / {args.controller} over MAVLink ({'real time' if args.realtime else 'lockstep'}): "
+          f"MAE {m['mae']:.4f} m  MSE {m['mse']:.4f} m²  MSM {m['msm']:.4f} m  "
+          f"OS {m['os']:.4f} m  collisions {run['collisions']}")
+    d = m["decision_time_s"]
+    print(f"onboard decision time [µs]: median {d['median'] * 1e6:.2f}  p99 "
+          f"{d['p99'] * 1e6:.2f}  max {d['max'] * 1e6:.2f}; deadline misses "
+          f"{run['sitl']['deadline_misses']}")
+    stem = Path(args.out) / f"{sc.name}_{args.controller}_sitl"
+    print(f"wrote {stem}.json, {stem}.csv and {stem}.tlog")
+    if args.json:
+        report.write_json(run, args.json)
+    return 0
+
+
+def cmd_sitl(args) -> int:
+    from firmware_sim.cli import main as sitl_main
+    return sitl_main(args.sitl_args)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="quadcbf", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -120,15 +147,37 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--json", type=Path)
     b.set_defaults(fn=cmd_bench)
 
+    v = sub.add_parser("sitl", help="start a MAVLink SITL vehicle (options: quadcbf sitl -h)",
+                       add_help=False)
+    v.add_argument("sitl_args", nargs=argparse.REMAINDER)
+    v.set_defaults(fn=cmd_sitl)
+
+    f = sub.add_parser("fly", help="fly a scenario through the SITL vehicle over MAVLink")
+    f.add_argument("--scenario", required=True, help="TOML file, or a shipped scenario's name")
+    f.add_argument("--controller", required=True, choices=CONTROLLERS)
+    f.add_argument("--solver", choices=("sqp", "rti", "ipopt-c"), help="MPC solver onboard")
+    f.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a runtime controller parameter (repeatable)")
+    f.add_argument("--connect", metavar="udpin:HOST:PORT",
+                   help="use a running vehicle (sending to HOST:PORT) instead of spawning one")
+    f.add_argument("--realtime", action="store_true",
+                   help="real-time vehicle (default: lockstep, deterministic)")
+    f.add_argument("--speed", type=float, default=1.0, help="real-time speed factor")
+    f.add_argument("--sign", metavar="PASSPHRASE", help="MAVLink 2 signing on the link")
+    f.add_argument("--out", default="results", help="folder for .tlog, CSV and JSON records")
+    f.add_argument("--json", type=Path, help="also write the metrics JSON here")
+    f.set_defaults(fn=cmd_fly)
+
     args = ap.parse_args(argv)
     from harness.controllers import NonFiniteInputError
     from harness.generated import GeneratedCodeError
     from harness.scenario import ScenarioError
+    from harness.ground import GroundError
     from harness.simulate import SimulationError
     try:
         return args.fn(args)
     except (ScenarioError, SimulationError, NonFiniteInputError, GeneratedCodeError,
-            ValueError) as e:
+            GroundError, ValueError) as e:
         print(f"quadcbf {args.command}: error: {e}", file=sys.stderr)
         return 2
 

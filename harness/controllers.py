@@ -12,7 +12,6 @@ from harness.generated import GENERATED, CompiledFunction, load_manifest
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
 MPC_SOLVERS = ("sqp", "rti", "ipopt-c", "ipopt")  # converged SQP, one QP, IPOPT C, IPOPT Python
 PREDICTIONS = ("euler", "rk4")  # the MPC's prediction model: eq. 20 as published, or RK4
-_CBF_POSITIVE = frozenset({"a", "b", "c", "delta", "mu", "tilt_max"})  # divided by, or a level
 
 
 class NonFiniteInputError(ValueError):
@@ -65,12 +64,30 @@ def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, f
     return params
 
 
-class ClosedFormCBF:
+class _Generated:
+    """A generated controller's runtime parameter vector ``p``, validated on every change."""
+
+    positive: frozenset = frozenset()
+    unit_interval: frozenset = frozenset()
+
+    def _init_params(self, defaults: dict[str, float], overrides) -> None:
+        self.params = with_overrides(self.name, defaults, overrides, self.positive,
+                                     self.unit_interval)
+        self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
+
+    def set_params(self, overrides: dict[str, float]) -> None:
+        """Change parameters between steps; on a bad value nothing changes."""
+        self._init_params(self.params, overrides)
+
+
+class ClosedFormCBF(_Generated):
     """Generated PD + projection CBF filter (eqs. 5, 11–15) with its runtime parameters.
 
     Obstacles are set once per step with :meth:`set_obstacles`; :meth:`step` returns the
     plant input. ``outputs`` holds the last call's diagnostics (h1, active, closest, …).
     """
+
+    positive = frozenset({"a", "b", "c", "delta", "mu", "tilt_max"})  # divided by, or a level
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):
@@ -79,8 +96,7 @@ class ClosedFormCBF:
         self.plant_name = cfg["plant"]
         self.fn = CompiledFunction(cfg["function"], folder)
         self.slots = self.fn.meta["baked"]["slots"]
-        self.params = with_overrides(name, cfg["p"], overrides, positive=_CBF_POSITIVE)
-        self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
+        self._init_params(cfg["p"], overrides)
         self.outputs = self.fn.outputs
         self._obs = self.fn.inputs["obs"].reshape(self.slots, -1)
 
@@ -160,7 +176,7 @@ class _IpoptFromPython:
         o["slack"][0], o["cost"][0] = slack, float(sol["f"])
 
 
-class NMPC:
+class NMPC(_Generated):
     """MPC-DC / MPC-CBF (paper §III-B) with a selectable solver and a defined fallback.
 
     Solvers: "sqp" (generated Gauss–Newton SQP to tolerance), "rti" (the same, one QP per
@@ -169,6 +185,8 @@ class NMPC:
     applied: the controller flies the next input of its previous plan instead (the
     shifted previous plan) and counts a fallback; with no plan left it commands hover.
     """
+
+    unit_interval = frozenset({"gamma"})
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  solver: str = "sqp", prediction: str = "euler", folder: Path = GENERATED):
@@ -192,16 +210,16 @@ class NMPC:
         self.fn = _IpoptFromPython(fn, cfg["safety"]) if solver == "ipopt" else fn
         mpc = manifest["parameters"]["mpc"]
         self.horizon, self.status_names = mpc["horizon"], fn.meta["baked"]["status"]
-        self.params = with_overrides(name, cfg["p"], overrides, unit_interval={"gamma"})
+        self._init_params(cfg["p"], overrides)
         self.hover = hover_input(manifest)
         ins = self.fn.inputs
-        ins["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
         ins["max_iter"][0] = 1 if solver == "rti" else mpc["sqp_max_iter"]
         self.plan = np.concatenate([np.tile(self.hover, self.horizon),
                                     np.zeros(len(ins["w_prev"]) - 2 * self.horizon)])
         self.plan_left = 0  # inputs of the plan not yet flown (0: hover)
         self.u_prev = self.hover.copy()
-        self._obs = ins["obs"].reshape(mpc["obstacle_slots"], -1)
+        self.slots = mpc["obstacle_slots"]
+        self._obs = ins["obs"].reshape(self.slots, -1)
         self.outputs = {"u": np.zeros(2), "status": np.zeros(1), "iterations": np.zeros(1),
                         "fallback": np.zeros(1), "cost": np.zeros(1), "slack": np.zeros(1)}
 

@@ -122,7 +122,9 @@ def library(folder: Path = GENERATED, group: str = "core"):
     """(ffi, lib, manifest) of one link group of generated/, built on first use.
 
     Cached by content: the hashes of the group's sources and headers, the code-generation
-    options, the harness C, the flags and the interpreter.
+    options, the harness C, the flags, the interpreter and the casadi install linked
+    against (the ipopt group's rpath names it: a build from another checkout's venv
+    would not load).
     """
     manifest = load_manifest(folder)
     h = hashlib.sha256(group.encode())
@@ -133,6 +135,7 @@ def library(folder: Path = GENERATED, group: str = "core"):
     for src in sorted(CSRC.iterdir()):
         h.update(src.read_bytes())
     h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())
+    h.update(str(_casadi_dir()).encode())
     key = h.hexdigest()[:20]
     found = list((cache_dir() / key).glob(f"_quadcbf_{key}*.so"))
     path = found[0] if found else _build(folder, manifest, group, key)

@@ -50,11 +50,16 @@ class LineReference(_Strict):
 
 
 class WaypointReference(_Strict):
-    """Rest-to-rest quintic segments through `points_m`, one duration per segment."""
+    """Segments through `points_m`, one duration per segment, held at the last point.
+
+    profile "quintic": rest to rest at every point; "linear": constant speed along each
+    segment (a mission flown by the SITL vehicle, or a line reference made into one).
+    """
 
     kind: Literal["waypoints"]
     points_m: list[Vec] = Field(min_length=2)
     segment_duration_s: list[Positive]
+    profile: Literal["quintic", "linear"] = "quintic"
 
     @model_validator(mode="after")
     def _segments(self):
@@ -68,10 +73,15 @@ class WaypointReference(_Strict):
 
     def evaluate(self, t: float, dim: int):
         ends = np.cumsum(self.segment_duration_s)
-        k = int(min(np.searchsorted(ends, t, side="right"), len(ends) - 1))
+        if t >= ends[-1]:
+            return np.asarray(self.points_m[-1], dtype=float), np.zeros(dim), np.zeros(dim)
+        k = int(np.searchsorted(ends, t, side="right"))
         T = self.segment_duration_s[k]
-        tau = float(np.clip((t - (ends[k] - T)) / T, 0.0, 1.0))
+        tau = max((t - (ends[k] - T)) / T, 0.0)
         p0, p1 = np.asarray(self.points_m[k]), np.asarray(self.points_m[k + 1])
+        if self.profile == "linear":  # as a line evaluates: start + velocity · time
+            v = (p1 - p0) / T
+            return p0 + v * (t - (ends[k] - T)), v, np.zeros(dim)
         s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
         ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
         dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
@@ -136,6 +146,20 @@ class Scenario(_Strict):
         """Positions, velocities and accelerations of every obstacle, each (n, dim)."""
         p0, v, _ = self._obstacle_arrays
         return p0 + v * t, v, np.zeros_like(v)
+
+    def as_waypoints(self, beyond_s: float = 0.0) -> WaypointReference | None:
+        """The reference as waypoint segments (what a mission can carry), or None when it
+        has none: a line with a sinusoid is not piecewise linear. A line is carried
+        `beyond_s` past the run's end, as far as a predictive controller looks ahead."""
+        ref = self.reference
+        if isinstance(ref, WaypointReference):
+            return ref
+        if ref.amplitude_m and any(ref.amplitude_m):
+            return None
+        span = self.duration_s + beyond_s
+        end = np.asarray(ref.start_m) + np.asarray(ref.velocity_m_s) * span
+        return WaypointReference(kind="waypoints", points_m=[ref.start_m, end.tolist()],
+                                 segment_duration_s=[span], profile="linear")
 
     def initial_state(self, state_fields: tuple[str, ...]) -> np.ndarray:
         """Hover at the initial position: zero attitude and rates."""

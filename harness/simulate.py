@@ -20,8 +20,18 @@ from harness.scenario import Scenario
 DIVERGED = 1e6  # |state component| beyond which a run is declared diverged (m, m/s, rad)
 
 
+def seconds(t_us: int) -> float:
+    """Time on the one simulation clock (integer µs), in seconds: the offline loop and the
+    SITL vehicle convert it the same way, so both hand controllers the same floats."""
+    return t_us * 1e-6
+
+
 class SimulationError(RuntimeError):
     """The closed loop cannot start or went wrong (diverged, obstacle inside boundary)."""
+
+
+class Diverged(SimulationError):
+    """The plant state left the finite region (non-finite or beyond DIVERGED)."""
 
 
 @dataclass
@@ -75,26 +85,84 @@ def _check_start(scenario: Scenario, ctrl) -> None:
             f"{ctrl.params['delta']}); move them or the initial position")
 
 
+class Airframe:
+    """A generated controller over the generated plant it flies: the one step code path
+    of the offline simulator and of the SITL vehicle (firmware_sim), so that the two
+    agree to rounding.
+
+    :meth:`decide` runs one control step and latches its command into the plant;
+    :meth:`advance` integrates one physics period under the latched command.
+    """
+
+    def __init__(self, controller: str, dim: int, overrides: dict | None = None,
+                 solver: str | None = None, prediction: str | None = None,
+                 folder: Path = GENERATED):
+        self.ctrl = make_controller(controller, dim, overrides, solver, prediction, folder)
+        self.plant = CompiledFunction(self.ctrl.plant_name, folder)
+        baked = self.plant.meta["baked"]
+        self.physics_period_s = baked["substeps"] * baked["h_default_s"]
+        per_control = self.ctrl.period_s / self.physics_period_s
+        if abs(per_control - round(per_control)) > 1e-9 or round(per_control) < 1:
+            raise SimulationError(f"control period {self.ctrl.period_s} s is not a whole "
+                                  f"multiple of the physics period {self.physics_period_s} s")
+        self.per_control = round(per_control)
+        self.physics_period_us = round(self.physics_period_s * 1e6)
+        self.state_fields = self.plant.fields["x"]
+        self.set_substep_division(1)
+        # Plant inputs the controller outputs each step (u or an attitude setpoint); the
+        # rest (the inner loop's gains) are the controller's runtime parameters.
+        self.commanded = [k for k in self.plant.inputs if k in self.ctrl.outputs]
+        self.gains = sorted(self.plant.inputs.keys() - {"x", "h", *self.commanded})
+        self._latch_gains()
+
+    def _latch_gains(self) -> None:
+        for k in self.gains:
+            self.plant.inputs[k][:] = [self.ctrl.params[f] for f in self.plant.fields[k]]
+
+    def set_params(self, overrides: dict[str, float]) -> None:
+        """Change runtime parameters in flight (validated; nothing changes on error)."""
+        self.ctrl.set_params(overrides)
+        self._latch_gains()
+
+    def set_substep_division(self, refine: int) -> None:
+        self.refine = refine
+        self.plant.inputs["h"][0] = self.plant.meta["baked"]["h_default_s"] / refine
+
+    def decide(self, t: float, x: np.ndarray, reference_at, pos, vel, acc, radii) -> int:
+        """One control step at time t [s]; returns its decision time [ns]."""
+        t0 = time.perf_counter_ns()
+        self.ctrl.set_obstacles(pos, vel, acc, radii)
+        self.ctrl.step(t, x, reference_at)
+        decision = time.perf_counter_ns() - t0
+        for k in self.commanded:
+            self.plant.inputs[k][:] = self.ctrl.outputs[k]
+        return decision
+
+    def advance(self, x: np.ndarray) -> np.ndarray:
+        """The state one physics period on; Diverged if it is non-finite or beyond DIVERGED."""
+        for _ in range(self.refine):
+            self.plant.inputs["x"][:] = x
+            self.plant.call()
+            x = self.plant.outputs["x_next"]
+        if not np.all(np.abs(x) < DIVERGED):  # also catches NaN
+            raise Diverged(f"plant state non-finite or beyond {DIVERGED:g}")
+        return x.copy()
+
+
 def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = None,
              solver: str | None = None, prediction: str | None = None, refine: int = 1,
              record_inputs: bool = False, folder: Path = GENERATED) -> SimResult:
     """Fly `scenario` with `controller`; `refine` divides the plant substep (convergence
     check). `record_inputs` keeps every call's generated-function inputs in
     info["in.<name>"] (for timing on realistic warm starts)."""
-    ctrl = make_controller(controller, scenario.dim, overrides, solver, prediction, folder)
-    plant = CompiledFunction(ctrl.plant_name, folder)
-    baked = plant.meta["baked"]
-    physics_period = baked["substeps"] * baked["h_default_s"]
-    per_control = ctrl.period_s / physics_period
-    if abs(per_control - round(per_control)) > 1e-9 or round(per_control) < 1:
-        raise SimulationError(f"control period {ctrl.period_s} s is not a whole multiple of "
-                              f"the physics period {physics_period} s")
-    per_control = round(per_control)
+    air = Airframe(controller, scenario.dim, overrides, solver, prediction, folder)
+    ctrl, plant, per_control = air.ctrl, air.plant, air.per_control
+    air.set_substep_division(refine)
     _check_start(scenario, ctrl)
 
     m = int(round(scenario.duration_s / ctrl.period_s))  # control steps
     n = m * per_control + 1  # physics samples, both ends included
-    sf = plant.fields["x"]
+    sf = air.state_fields
     x = scenario.initial_state(sf)
     radii = scenario.obstacle_radii
     state = np.empty((n, len(sf)))
@@ -106,54 +174,41 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     recorded = ({k: np.empty((m, len(v))) for k, v in ctrl.fn.inputs.items()}
                 if record_inputs else {})
 
-    plant.inputs["h"][0] = baked["h_default_s"] / refine
-    # Plant inputs the controller outputs each step (u or an attitude setpoint); the rest
-    # (the inner loop's gains) are the controller's runtime parameters, set once.
-    commanded = [k for k in plant.inputs if k in ctrl.outputs]
-    for k in plant.inputs.keys() - {"x", "h", *commanded}:
-        plant.inputs[k][:] = [ctrl.params[f] for f in plant.fields[k]]
-
     def record(j: int) -> None:
-        t = j * physics_period
+        t = seconds(j * air.physics_period_us)
         state[j], ref[j], obstacles[j] = x, scenario.reference_at(t), scenario.obstacles_at(t)[0]
 
-    held = {k: np.empty((m, plant.inputs[k].size)) for k in commanded}
+    held = {k: np.empty((m, plant.inputs[k].size)) for k in air.commanded}
     t_run = time.perf_counter()
     for i in range(m):
-        t = i * ctrl.period_s
-        pos, vel, acc = scenario.obstacles_at(t)
-        t0 = time.perf_counter_ns()
-        ctrl.set_obstacles(pos, vel, acc, radii)
-        u[i] = ctrl.step(t, x, scenario.reference_at)
-        decision[i] = (time.perf_counter_ns() - t0) * 1e-9
+        t = seconds(i * per_control * air.physics_period_us)
+        decision[i] = air.decide(t, x, scenario.reference_at, *scenario.obstacles_at(t),
+                                 radii) * 1e-9
+        u[i] = ctrl.outputs["u"]
         for k in info:
             info[k][i] = ctrl.outputs[k]
         for k in recorded:
             recorded[k][i] = ctrl.fn.inputs[k]
-        for k in commanded:
-            plant.inputs[k][:] = held[k][i] = ctrl.outputs[k]
+        for k in air.commanded:
+            held[k][i] = plant.inputs[k]
         for j in range(i * per_control, (i + 1) * per_control):
             record(j)
-            for _ in range(refine):
-                plant.inputs["x"][:] = x
-                plant.call()
-                x = plant.outputs["x_next"]
-            if not np.all(np.abs(x) < DIVERGED):  # also catches NaN
+            try:
+                x = air.advance(x)
+            except Diverged as e:
                 raise SimulationError(f"{scenario.name}/{controller}: diverged at t = "
-                                      f"{(j + 1) * physics_period:.3f} s (plant state "
-                                      f"non-finite or beyond {DIVERGED:g})")
-            x = x.copy()
+                                      f"{(j + 1) * air.physics_period_s:.3f} s ({e})") from None
     record(n - 1)
     execution = time.perf_counter() - t_run
     control_index = np.minimum(np.arange(n) // per_control, m - 1)
-    return SimResult(scenario, controller, dict(ctrl.params), sf, np.arange(n) * physics_period,
+    return SimResult(scenario, controller, dict(ctrl.params), sf,
+                     np.arange(n) * air.physics_period_us * 1e-6,
                      state, ref, obstacles, control_index, u, decision, execution,
                      {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in info.items()}
                      | {f"in.{k}": v for k, v in recorded.items()},
                      plant.inputs["h"][0], getattr(ctrl, "solver", None),
                      getattr(ctrl, "status_names", None), ctrl.plant_name,
-                     held | {k: plant.inputs[k].copy() for k in plant.inputs.keys()
-                             - {"x", "h", *commanded}})
+                     held | {k: plant.inputs[k].copy() for k in air.gains})
 
 
 def replay(res: SimResult, refine: int, folder: Path = GENERATED) -> np.ndarray:

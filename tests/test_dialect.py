@@ -10,8 +10,8 @@ from firmware_sim.codec import Codec, dialect
 
 def test_dialect_ids_are_in_our_block_and_free_in_all_xml():
     mav = dialect()
-    ours = {m.id for m in (mav.MAVLink_quadcbf_obstacle_message,
-                           mav.MAVLink_quadcbf_controller_status_message)}
+    ours = {i for i, m in mav.mavlink_map.items() if m.msgname.startswith("QUADCBF_")}
+    assert len(ours) == 3  # obstacle, controller status, lockstep
     assert all(FIRST_ID <= i <= LAST_ID for i in ours)
     assert not ours & set(mavlink_all.mavlink_map)
     assert set(mav.mavlink_map) - ours <= set(mavlink_all.mavlink_map)  # the rest is common.xml
@@ -53,3 +53,20 @@ def test_bad_crc_and_unknown_ids_are_dropped_and_counted():
     assert vehicle.dropped == {"bad_crc": 1, "unknown_id": 1}
     (cmd,) = vehicle.decode(bytes(good))
     assert cmd.command == 400
+
+
+def test_signed_codec_refuses_unsigned_and_forged_frames_without_locking_out_the_sender():
+    key = bytes(range(32))
+    vehicle, gcs = Codec(1, 1, signing_key=key), Codec(255, 190, signing_key=key)
+    cmd = gcs.mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+    (got,) = vehicle.decode(gcs.encode(cmd))
+    assert got.get_signed()
+    assert vehicle.decode(Codec(255, 190).encode(cmd)) == []  # unsigned
+    v1 = vehicle.mav.MAVLink(None, srcSystem=255, srcComponent=190)
+    assert vehicle.decode(cmd.pack(v1, force_mavlink1=True)) == []  # MAVLink 1
+    forger = Codec(255, 190, signing_key=bytes(32))
+    forger.signing.timestamp += 10**9  # far ahead of the real sender's clock
+    assert vehicle.decode(forger.encode(cmd)) == []
+    assert vehicle.dropped == {"unsigned": 3}
+    (again,) = vehicle.decode(gcs.encode(cmd))  # the real sender still gets through
+    assert again.command == 400

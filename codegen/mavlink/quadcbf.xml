@@ -51,6 +51,13 @@
       <field type="uint8_t" name="solver_status" enum="QUADCBF_SOLVER_STATUS">Status of the step.</field>
       <field type="uint8_t" name="solver_iterations">SQP iterations of the step.</field>
       <field type="uint32_t" name="fallback_count">Fallbacks flown since arming.</field>
+      <field type="uint32_t" name="deadline_misses">Real-time mode: physics periods started late since boot (0 in lockstep).</field>
+    </message>
+    <message id="44002" name="QUADCBF_LOCKSTEP">
+      <description>Lockstep clock grant. Ground to vehicle: run the simulation clock up to time_usec as fast as the controllers allow, then pause. Vehicle to ground: the clock has reached time_usec and is paused. Ignored in real-time mode.</description>
+      <field type="uint64_t" name="time_usec" units="us">Simulation time granted, or reached.</field>
+      <field type="uint8_t" name="target_system">System ID (0: broadcast).</field>
+      <field type="uint8_t" name="target_component">Component ID (0: broadcast).</field>
     </message>
   </messages>
 </mavlink>

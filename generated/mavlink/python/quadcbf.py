@@ -6348,6 +6348,7 @@ MAVLINK_MSG_ID_BAD_DATA = -1
 MAVLINK_MSG_ID_UNKNOWN = -2
 MAVLINK_MSG_ID_QUADCBF_OBSTACLE = 44000
 MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS = 44001
+MAVLINK_MSG_ID_QUADCBF_LOCKSTEP = 44002
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6621,22 +6622,22 @@ class MAVLink_quadcbf_controller_status_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS
     msgname = "QUADCBF_CONTROLLER_STATUS"
-    fieldnames = ["time_usec", "decision_time_us", "h1", "controller", "filter_active", "solver_status", "solver_iterations", "fallback_count"]
-    ordered_fieldnames = ["time_usec", "decision_time_us", "h1", "fallback_count", "controller", "filter_active", "solver_status", "solver_iterations"]
-    fieldtypes = ["uint64_t", "float", "float", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint32_t"]
+    fieldnames = ["time_usec", "decision_time_us", "h1", "controller", "filter_active", "solver_status", "solver_iterations", "fallback_count", "deadline_misses"]
+    ordered_fieldnames = ["time_usec", "decision_time_us", "h1", "fallback_count", "deadline_misses", "controller", "filter_active", "solver_status", "solver_iterations"]
+    fieldtypes = ["uint64_t", "float", "float", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint32_t", "uint32_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {"controller": "QUADCBF_CONTROLLER", "solver_status": "QUADCBF_SOLVER_STATUS"}
     fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "decision_time_us": "us"}
-    native_format = bytearray(b"<QffIBBBB")
-    orders = [0, 1, 2, 4, 5, 6, 7, 3]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0]
-    crc_extra = 24
-    unpacker = struct.Struct("<QffIBBBB")
+    native_format = bytearray(b"<QffIIBBBB")
+    orders = [0, 1, 2, 5, 6, 7, 8, 3, 4]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 117
+    unpacker = struct.Struct("<QffIIBBBB")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int):
+    def __init__(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int):
         MAVLink_message.__init__(self, MAVLink_quadcbf_controller_status_message.id, MAVLink_quadcbf_controller_status_message.msgname)
         self._fieldnames = MAVLink_quadcbf_controller_status_message.fieldnames
         self._instance_field = MAVLink_quadcbf_controller_status_message.instance_field
@@ -6649,14 +6650,58 @@ class MAVLink_quadcbf_controller_status_message(MAVLink_message):
         self.solver_status = solver_status
         self.solver_iterations = solver_iterations
         self.fallback_count = fallback_count
+        self.deadline_misses = deadline_misses
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.decision_time_us, self.h1, self.fallback_count, self.controller, self.filter_active, self.solver_status, self.solver_iterations), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.decision_time_us, self.h1, self.fallback_count, self.deadline_misses, self.controller, self.filter_active, self.solver_status, self.solver_iterations), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_quadcbf_controller_status_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_quadcbf_lockstep_message(MAVLink_message):
+    """
+    Lockstep clock grant. Ground to vehicle: run the simulation clock
+    up to time_usec as fast as the controllers allow, then pause.
+    Vehicle to ground: the clock has reached time_usec and is paused.
+    Ignored in real-time mode.
+    """
+
+    id = MAVLINK_MSG_ID_QUADCBF_LOCKSTEP
+    msgname = "QUADCBF_LOCKSTEP"
+    fieldnames = ["time_usec", "target_system", "target_component"]
+    ordered_fieldnames = ["time_usec", "target_system", "target_component"]
+    fieldtypes = ["uint64_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us"}
+    native_format = bytearray(b"<QBB")
+    orders = [0, 1, 2]
+    lengths = [1, 1, 1]
+    array_lengths = [0, 0, 0]
+    crc_extra = 239
+    unpacker = struct.Struct("<QBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_usec: int, target_system: int, target_component: int):
+        MAVLink_message.__init__(self, MAVLink_quadcbf_lockstep_message.id, MAVLink_quadcbf_lockstep_message.msgname)
+        self._fieldnames = MAVLink_quadcbf_lockstep_message.fieldnames
+        self._instance_field = MAVLink_quadcbf_lockstep_message.instance_field
+        self._instance_offset = MAVLink_quadcbf_lockstep_message.instance_offset
+        self.time_usec = time_usec
+        self.target_system = target_system
+        self.target_component = target_component
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.target_system, self.target_component), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_quadcbf_lockstep_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -16734,6 +16779,7 @@ setattr(MAVLink_heartbeat_message, "name", mavlink_msg_deprecated_name_property(
 mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_QUADCBF_OBSTACLE: MAVLink_quadcbf_obstacle_message,
     MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS: MAVLink_quadcbf_controller_status_message,
+    MAVLINK_MSG_ID_QUADCBF_LOCKSTEP: MAVLink_quadcbf_lockstep_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17390,7 +17436,7 @@ class MAVLink(object):
         """
         self.send(self.quadcbf_obstacle_encode(time_usec, target_system, target_component, slot, active, x, y, z, vx, vy, vz, ax, ay, az, radius), force_mavlink1=force_mavlink1)
 
-    def quadcbf_controller_status_encode(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int) -> MAVLink_quadcbf_controller_status_message:
+    def quadcbf_controller_status_encode(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int) -> MAVLink_quadcbf_controller_status_message:
         """
         Onboard status of one controller step.
 
@@ -17402,11 +17448,12 @@ class MAVLink(object):
         solver_status             : Status of the step. (type:uint8_t, values:QUADCBF_SOLVER_STATUS)
         solver_iterations         : SQP iterations of the step. (type:uint8_t)
         fallback_count            : Fallbacks flown since arming. (type:uint32_t)
+        deadline_misses           : Real-time mode: physics periods started late since boot (0 in lockstep). (type:uint32_t)
 
         """
-        return MAVLink_quadcbf_controller_status_message(time_usec, decision_time_us, h1, controller, filter_active, solver_status, solver_iterations, fallback_count)
+        return MAVLink_quadcbf_controller_status_message(time_usec, decision_time_us, h1, controller, filter_active, solver_status, solver_iterations, fallback_count, deadline_misses)
 
-    def quadcbf_controller_status_send(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, force_mavlink1: bool = False) -> None:
+    def quadcbf_controller_status_send(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int, force_mavlink1: bool = False) -> None:
         """
         Onboard status of one controller step.
 
@@ -17418,9 +17465,38 @@ class MAVLink(object):
         solver_status             : Status of the step. (type:uint8_t, values:QUADCBF_SOLVER_STATUS)
         solver_iterations         : SQP iterations of the step. (type:uint8_t)
         fallback_count            : Fallbacks flown since arming. (type:uint32_t)
+        deadline_misses           : Real-time mode: physics periods started late since boot (0 in lockstep). (type:uint32_t)
 
         """
-        self.send(self.quadcbf_controller_status_encode(time_usec, decision_time_us, h1, controller, filter_active, solver_status, solver_iterations, fallback_count), force_mavlink1=force_mavlink1)
+        self.send(self.quadcbf_controller_status_encode(time_usec, decision_time_us, h1, controller, filter_active, solver_status, solver_iterations, fallback_count, deadline_misses), force_mavlink1=force_mavlink1)
+
+    def quadcbf_lockstep_encode(self, time_usec: int, target_system: int, target_component: int) -> MAVLink_quadcbf_lockstep_message:
+        """
+        Lockstep clock grant. Ground to vehicle: run the simulation clock up
+        to time_usec as fast as the controllers allow, then pause.
+        Vehicle to ground: the clock has reached time_usec and is
+        paused. Ignored in real-time mode.
+
+        time_usec                 : Simulation time granted, or reached. [us] (type:uint64_t)
+        target_system             : System ID (0: broadcast). (type:uint8_t)
+        target_component          : Component ID (0: broadcast). (type:uint8_t)
+
+        """
+        return MAVLink_quadcbf_lockstep_message(time_usec, target_system, target_component)
+
+    def quadcbf_lockstep_send(self, time_usec: int, target_system: int, target_component: int, force_mavlink1: bool = False) -> None:
+        """
+        Lockstep clock grant. Ground to vehicle: run the simulation clock up
+        to time_usec as fast as the controllers allow, then pause.
+        Vehicle to ground: the clock has reached time_usec and is
+        paused. Ignored in real-time mode.
+
+        time_usec                 : Simulation time granted, or reached. [us] (type:uint64_t)
+        target_system             : System ID (0: broadcast). (type:uint8_t)
+        target_component          : Component ID (0: broadcast). (type:uint8_t)
+
+        """
+        self.send(self.quadcbf_lockstep_encode(time_usec, target_system, target_component), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

@@ -11,19 +11,20 @@ typedef struct __mavlink_quadcbf_controller_status_t {
  float decision_time_us; /*< [us] Wall time of the controller call.*/
  float h1; /*<  Barrier h1 of the closest obstacle (closed form; NaN for the MPCs).*/
  uint32_t fallback_count; /*<  Fallbacks flown since arming.*/
+ uint32_t deadline_misses; /*<  Real-time mode: physics periods started late since boot (0 in lockstep).*/
  uint8_t controller; /*<  Controller flown.*/
  uint8_t filter_active; /*<  1 while the CBF filter modifies the command.*/
  uint8_t solver_status; /*<  Status of the step.*/
  uint8_t solver_iterations; /*<  SQP iterations of the step.*/
 } mavlink_quadcbf_controller_status_t;
 
-#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN 24
-#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN 24
-#define MAVLINK_MSG_ID_44001_LEN 24
-#define MAVLINK_MSG_ID_44001_MIN_LEN 24
+#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN 28
+#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN 28
+#define MAVLINK_MSG_ID_44001_LEN 28
+#define MAVLINK_MSG_ID_44001_MIN_LEN 28
 
-#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC 24
-#define MAVLINK_MSG_ID_44001_CRC 24
+#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC 117
+#define MAVLINK_MSG_ID_44001_CRC 117
 
 
 
@@ -31,29 +32,31 @@ typedef struct __mavlink_quadcbf_controller_status_t {
 #define MAVLINK_MESSAGE_INFO_QUADCBF_CONTROLLER_STATUS { \
     44001, \
     "QUADCBF_CONTROLLER_STATUS", \
-    8, \
+    9, \
     {  { "time_usec", NULL, MAVLINK_TYPE_UINT64_T, 0, 0, offsetof(mavlink_quadcbf_controller_status_t, time_usec) }, \
          { "decision_time_us", NULL, MAVLINK_TYPE_FLOAT, 0, 8, offsetof(mavlink_quadcbf_controller_status_t, decision_time_us) }, \
          { "h1", NULL, MAVLINK_TYPE_FLOAT, 0, 12, offsetof(mavlink_quadcbf_controller_status_t, h1) }, \
-         { "controller", NULL, MAVLINK_TYPE_UINT8_T, 0, 20, offsetof(mavlink_quadcbf_controller_status_t, controller) }, \
-         { "filter_active", NULL, MAVLINK_TYPE_UINT8_T, 0, 21, offsetof(mavlink_quadcbf_controller_status_t, filter_active) }, \
-         { "solver_status", NULL, MAVLINK_TYPE_UINT8_T, 0, 22, offsetof(mavlink_quadcbf_controller_status_t, solver_status) }, \
-         { "solver_iterations", NULL, MAVLINK_TYPE_UINT8_T, 0, 23, offsetof(mavlink_quadcbf_controller_status_t, solver_iterations) }, \
+         { "controller", NULL, MAVLINK_TYPE_UINT8_T, 0, 24, offsetof(mavlink_quadcbf_controller_status_t, controller) }, \
+         { "filter_active", NULL, MAVLINK_TYPE_UINT8_T, 0, 25, offsetof(mavlink_quadcbf_controller_status_t, filter_active) }, \
+         { "solver_status", NULL, MAVLINK_TYPE_UINT8_T, 0, 26, offsetof(mavlink_quadcbf_controller_status_t, solver_status) }, \
+         { "solver_iterations", NULL, MAVLINK_TYPE_UINT8_T, 0, 27, offsetof(mavlink_quadcbf_controller_status_t, solver_iterations) }, \
          { "fallback_count", NULL, MAVLINK_TYPE_UINT32_T, 0, 16, offsetof(mavlink_quadcbf_controller_status_t, fallback_count) }, \
+         { "deadline_misses", NULL, MAVLINK_TYPE_UINT32_T, 0, 20, offsetof(mavlink_quadcbf_controller_status_t, deadline_misses) }, \
          } \
 }
 #else
 #define MAVLINK_MESSAGE_INFO_QUADCBF_CONTROLLER_STATUS { \
     "QUADCBF_CONTROLLER_STATUS", \
-    8, \
+    9, \
     {  { "time_usec", NULL, MAVLINK_TYPE_UINT64_T, 0, 0, offsetof(mavlink_quadcbf_controller_status_t, time_usec) }, \
          { "decision_time_us", NULL, MAVLINK_TYPE_FLOAT, 0, 8, offsetof(mavlink_quadcbf_controller_status_t, decision_time_us) }, \
          { "h1", NULL, MAVLINK_TYPE_FLOAT, 0, 12, offsetof(mavlink_quadcbf_controller_status_t, h1) }, \
-         { "controller", NULL, MAVLINK_TYPE_UINT8_T, 0, 20, offsetof(mavlink_quadcbf_controller_status_t, controller) }, \
-         { "filter_active", NULL, MAVLINK_TYPE_UINT8_T, 0, 21, offsetof(mavlink_quadcbf_controller_status_t, filter_active) }, \
-         { "solver_status", NULL, MAVLINK_TYPE_UINT8_T, 0, 22, offsetof(mavlink_quadcbf_controller_status_t, solver_status) }, \
-         { "solver_iterations", NULL, MAVLINK_TYPE_UINT8_T, 0, 23, offsetof(mavlink_quadcbf_controller_status_t, solver_iterations) }, \
+         { "controller", NULL, MAVLINK_TYPE_UINT8_T, 0, 24, offsetof(mavlink_quadcbf_controller_status_t, controller) }, \
+         { "filter_active", NULL, MAVLINK_TYPE_UINT8_T, 0, 25, offsetof(mavlink_quadcbf_controller_status_t, filter_active) }, \
+         { "solver_status", NULL, MAVLINK_TYPE_UINT8_T, 0, 26, offsetof(mavlink_quadcbf_controller_status_t, solver_status) }, \
+         { "solver_iterations", NULL, MAVLINK_TYPE_UINT8_T, 0, 27, offsetof(mavlink_quadcbf_controller_status_t, solver_iterations) }, \
          { "fallback_count", NULL, MAVLINK_TYPE_UINT32_T, 0, 16, offsetof(mavlink_quadcbf_controller_status_t, fallback_count) }, \
+         { "deadline_misses", NULL, MAVLINK_TYPE_UINT32_T, 0, 20, offsetof(mavlink_quadcbf_controller_status_t, deadline_misses) }, \
          } \
 }
 #endif
@@ -72,10 +75,11 @@ typedef struct __mavlink_quadcbf_controller_status_t {
  * @param solver_status  Status of the step.
  * @param solver_iterations  SQP iterations of the step.
  * @param fallback_count  Fallbacks flown since arming.
+ * @param deadline_misses  Real-time mode: physics periods started late since boot (0 in lockstep).
  * @return length of the message in bytes (excluding serial stream start sign)
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_pack(uint8_t system_id, uint8_t component_id, mavlink_message_t* msg,
-                               uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count)
+                               uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char buf[MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN];
@@ -83,10 +87,11 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack(uint8_t system
     _mav_put_float(buf, 8, decision_time_us);
     _mav_put_float(buf, 12, h1);
     _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint8_t(buf, 20, controller);
-    _mav_put_uint8_t(buf, 21, filter_active);
-    _mav_put_uint8_t(buf, 22, solver_status);
-    _mav_put_uint8_t(buf, 23, solver_iterations);
+    _mav_put_uint32_t(buf, 20, deadline_misses);
+    _mav_put_uint8_t(buf, 24, controller);
+    _mav_put_uint8_t(buf, 25, filter_active);
+    _mav_put_uint8_t(buf, 26, solver_status);
+    _mav_put_uint8_t(buf, 27, solver_iterations);
 
         memcpy(_MAV_PAYLOAD_NON_CONST(msg), buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN);
 #else
@@ -95,6 +100,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack(uint8_t system
     packet.decision_time_us = decision_time_us;
     packet.h1 = h1;
     packet.fallback_count = fallback_count;
+    packet.deadline_misses = deadline_misses;
     packet.controller = controller;
     packet.filter_active = filter_active;
     packet.solver_status = solver_status;
@@ -122,10 +128,11 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack(uint8_t system
  * @param solver_status  Status of the step.
  * @param solver_iterations  SQP iterations of the step.
  * @param fallback_count  Fallbacks flown since arming.
+ * @param deadline_misses  Real-time mode: physics periods started late since boot (0 in lockstep).
  * @return length of the message in bytes (excluding serial stream start sign)
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_status(uint8_t system_id, uint8_t component_id, mavlink_status_t *_status, mavlink_message_t* msg,
-                               uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count)
+                               uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char buf[MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN];
@@ -133,10 +140,11 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_status(uint8_t
     _mav_put_float(buf, 8, decision_time_us);
     _mav_put_float(buf, 12, h1);
     _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint8_t(buf, 20, controller);
-    _mav_put_uint8_t(buf, 21, filter_active);
-    _mav_put_uint8_t(buf, 22, solver_status);
-    _mav_put_uint8_t(buf, 23, solver_iterations);
+    _mav_put_uint32_t(buf, 20, deadline_misses);
+    _mav_put_uint8_t(buf, 24, controller);
+    _mav_put_uint8_t(buf, 25, filter_active);
+    _mav_put_uint8_t(buf, 26, solver_status);
+    _mav_put_uint8_t(buf, 27, solver_iterations);
 
         memcpy(_MAV_PAYLOAD_NON_CONST(msg), buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN);
 #else
@@ -145,6 +153,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_status(uint8_t
     packet.decision_time_us = decision_time_us;
     packet.h1 = h1;
     packet.fallback_count = fallback_count;
+    packet.deadline_misses = deadline_misses;
     packet.controller = controller;
     packet.filter_active = filter_active;
     packet.solver_status = solver_status;
@@ -175,11 +184,12 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_status(uint8_t
  * @param solver_status  Status of the step.
  * @param solver_iterations  SQP iterations of the step.
  * @param fallback_count  Fallbacks flown since arming.
+ * @param deadline_misses  Real-time mode: physics periods started late since boot (0 in lockstep).
  * @return length of the message in bytes (excluding serial stream start sign)
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_chan(uint8_t system_id, uint8_t component_id, uint8_t chan,
                                mavlink_message_t* msg,
-                                   uint64_t time_usec,float decision_time_us,float h1,uint8_t controller,uint8_t filter_active,uint8_t solver_status,uint8_t solver_iterations,uint32_t fallback_count)
+                                   uint64_t time_usec,float decision_time_us,float h1,uint8_t controller,uint8_t filter_active,uint8_t solver_status,uint8_t solver_iterations,uint32_t fallback_count,uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char buf[MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN];
@@ -187,10 +197,11 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_chan(uint8_t s
     _mav_put_float(buf, 8, decision_time_us);
     _mav_put_float(buf, 12, h1);
     _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint8_t(buf, 20, controller);
-    _mav_put_uint8_t(buf, 21, filter_active);
-    _mav_put_uint8_t(buf, 22, solver_status);
-    _mav_put_uint8_t(buf, 23, solver_iterations);
+    _mav_put_uint32_t(buf, 20, deadline_misses);
+    _mav_put_uint8_t(buf, 24, controller);
+    _mav_put_uint8_t(buf, 25, filter_active);
+    _mav_put_uint8_t(buf, 26, solver_status);
+    _mav_put_uint8_t(buf, 27, solver_iterations);
 
         memcpy(_MAV_PAYLOAD_NON_CONST(msg), buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN);
 #else
@@ -199,6 +210,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_chan(uint8_t s
     packet.decision_time_us = decision_time_us;
     packet.h1 = h1;
     packet.fallback_count = fallback_count;
+    packet.deadline_misses = deadline_misses;
     packet.controller = controller;
     packet.filter_active = filter_active;
     packet.solver_status = solver_status;
@@ -221,7 +233,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_chan(uint8_t s
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_encode(uint8_t system_id, uint8_t component_id, mavlink_message_t* msg, const mavlink_quadcbf_controller_status_t* quadcbf_controller_status)
 {
-    return mavlink_msg_quadcbf_controller_status_pack(system_id, component_id, msg, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count);
+    return mavlink_msg_quadcbf_controller_status_pack(system_id, component_id, msg, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
 }
 
 /**
@@ -235,7 +247,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_encode(uint8_t syst
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_chan(uint8_t system_id, uint8_t component_id, uint8_t chan, mavlink_message_t* msg, const mavlink_quadcbf_controller_status_t* quadcbf_controller_status)
 {
-    return mavlink_msg_quadcbf_controller_status_pack_chan(system_id, component_id, chan, msg, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count);
+    return mavlink_msg_quadcbf_controller_status_pack_chan(system_id, component_id, chan, msg, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
 }
 
 /**
@@ -249,7 +261,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_chan(uint8_t
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_status(uint8_t system_id, uint8_t component_id, mavlink_status_t* _status, mavlink_message_t* msg, const mavlink_quadcbf_controller_status_t* quadcbf_controller_status)
 {
-    return mavlink_msg_quadcbf_controller_status_pack_status(system_id, component_id, _status, msg,  quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count);
+    return mavlink_msg_quadcbf_controller_status_pack_status(system_id, component_id, _status, msg,  quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
 }
 
 /**
@@ -264,10 +276,11 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_status(uint8
  * @param solver_status  Status of the step.
  * @param solver_iterations  SQP iterations of the step.
  * @param fallback_count  Fallbacks flown since arming.
+ * @param deadline_misses  Real-time mode: physics periods started late since boot (0 in lockstep).
  */
 #ifdef MAVLINK_USE_CONVENIENCE_FUNCTIONS
 
-static inline void mavlink_msg_quadcbf_controller_status_send(mavlink_channel_t chan, uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count)
+static inline void mavlink_msg_quadcbf_controller_status_send(mavlink_channel_t chan, uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char buf[MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN];
@@ -275,10 +288,11 @@ static inline void mavlink_msg_quadcbf_controller_status_send(mavlink_channel_t 
     _mav_put_float(buf, 8, decision_time_us);
     _mav_put_float(buf, 12, h1);
     _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint8_t(buf, 20, controller);
-    _mav_put_uint8_t(buf, 21, filter_active);
-    _mav_put_uint8_t(buf, 22, solver_status);
-    _mav_put_uint8_t(buf, 23, solver_iterations);
+    _mav_put_uint32_t(buf, 20, deadline_misses);
+    _mav_put_uint8_t(buf, 24, controller);
+    _mav_put_uint8_t(buf, 25, filter_active);
+    _mav_put_uint8_t(buf, 26, solver_status);
+    _mav_put_uint8_t(buf, 27, solver_iterations);
 
     _mav_finalize_message_chan_send(chan, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS, buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC);
 #else
@@ -287,6 +301,7 @@ static inline void mavlink_msg_quadcbf_controller_status_send(mavlink_channel_t 
     packet.decision_time_us = decision_time_us;
     packet.h1 = h1;
     packet.fallback_count = fallback_count;
+    packet.deadline_misses = deadline_misses;
     packet.controller = controller;
     packet.filter_active = filter_active;
     packet.solver_status = solver_status;
@@ -304,7 +319,7 @@ static inline void mavlink_msg_quadcbf_controller_status_send(mavlink_channel_t 
 static inline void mavlink_msg_quadcbf_controller_status_send_struct(mavlink_channel_t chan, const mavlink_quadcbf_controller_status_t* quadcbf_controller_status)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
-    mavlink_msg_quadcbf_controller_status_send(chan, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count);
+    mavlink_msg_quadcbf_controller_status_send(chan, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
 #else
     _mav_finalize_message_chan_send(chan, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS, (const char *)quadcbf_controller_status, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC);
 #endif
@@ -318,7 +333,7 @@ static inline void mavlink_msg_quadcbf_controller_status_send_struct(mavlink_cha
   is usually the receive buffer for the channel, and allows a reply to an
   incoming message with minimum stack space usage.
  */
-static inline void mavlink_msg_quadcbf_controller_status_send_buf(mavlink_message_t *msgbuf, mavlink_channel_t chan,  uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count)
+static inline void mavlink_msg_quadcbf_controller_status_send_buf(mavlink_message_t *msgbuf, mavlink_channel_t chan,  uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char *buf = (char *)msgbuf;
@@ -326,10 +341,11 @@ static inline void mavlink_msg_quadcbf_controller_status_send_buf(mavlink_messag
     _mav_put_float(buf, 8, decision_time_us);
     _mav_put_float(buf, 12, h1);
     _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint8_t(buf, 20, controller);
-    _mav_put_uint8_t(buf, 21, filter_active);
-    _mav_put_uint8_t(buf, 22, solver_status);
-    _mav_put_uint8_t(buf, 23, solver_iterations);
+    _mav_put_uint32_t(buf, 20, deadline_misses);
+    _mav_put_uint8_t(buf, 24, controller);
+    _mav_put_uint8_t(buf, 25, filter_active);
+    _mav_put_uint8_t(buf, 26, solver_status);
+    _mav_put_uint8_t(buf, 27, solver_iterations);
 
     _mav_finalize_message_chan_send(chan, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS, buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC);
 #else
@@ -338,6 +354,7 @@ static inline void mavlink_msg_quadcbf_controller_status_send_buf(mavlink_messag
     packet->decision_time_us = decision_time_us;
     packet->h1 = h1;
     packet->fallback_count = fallback_count;
+    packet->deadline_misses = deadline_misses;
     packet->controller = controller;
     packet->filter_active = filter_active;
     packet->solver_status = solver_status;
@@ -390,7 +407,7 @@ static inline float mavlink_msg_quadcbf_controller_status_get_h1(const mavlink_m
  */
 static inline uint8_t mavlink_msg_quadcbf_controller_status_get_controller(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint8_t(msg,  20);
+    return _MAV_RETURN_uint8_t(msg,  24);
 }
 
 /**
@@ -400,7 +417,7 @@ static inline uint8_t mavlink_msg_quadcbf_controller_status_get_controller(const
  */
 static inline uint8_t mavlink_msg_quadcbf_controller_status_get_filter_active(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint8_t(msg,  21);
+    return _MAV_RETURN_uint8_t(msg,  25);
 }
 
 /**
@@ -410,7 +427,7 @@ static inline uint8_t mavlink_msg_quadcbf_controller_status_get_filter_active(co
  */
 static inline uint8_t mavlink_msg_quadcbf_controller_status_get_solver_status(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint8_t(msg,  22);
+    return _MAV_RETURN_uint8_t(msg,  26);
 }
 
 /**
@@ -420,7 +437,7 @@ static inline uint8_t mavlink_msg_quadcbf_controller_status_get_solver_status(co
  */
 static inline uint8_t mavlink_msg_quadcbf_controller_status_get_solver_iterations(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint8_t(msg,  23);
+    return _MAV_RETURN_uint8_t(msg,  27);
 }
 
 /**
@@ -431,6 +448,16 @@ static inline uint8_t mavlink_msg_quadcbf_controller_status_get_solver_iteration
 static inline uint32_t mavlink_msg_quadcbf_controller_status_get_fallback_count(const mavlink_message_t* msg)
 {
     return _MAV_RETURN_uint32_t(msg,  16);
+}
+
+/**
+ * @brief Get field deadline_misses from quadcbf_controller_status message
+ *
+ * @return  Real-time mode: physics periods started late since boot (0 in lockstep).
+ */
+static inline uint32_t mavlink_msg_quadcbf_controller_status_get_deadline_misses(const mavlink_message_t* msg)
+{
+    return _MAV_RETURN_uint32_t(msg,  20);
 }
 
 /**
@@ -446,6 +473,7 @@ static inline void mavlink_msg_quadcbf_controller_status_decode(const mavlink_me
     quadcbf_controller_status->decision_time_us = mavlink_msg_quadcbf_controller_status_get_decision_time_us(msg);
     quadcbf_controller_status->h1 = mavlink_msg_quadcbf_controller_status_get_h1(msg);
     quadcbf_controller_status->fallback_count = mavlink_msg_quadcbf_controller_status_get_fallback_count(msg);
+    quadcbf_controller_status->deadline_misses = mavlink_msg_quadcbf_controller_status_get_deadline_misses(msg);
     quadcbf_controller_status->controller = mavlink_msg_quadcbf_controller_status_get_controller(msg);
     quadcbf_controller_status->filter_active = mavlink_msg_quadcbf_controller_status_get_filter_active(msg);
     quadcbf_controller_status->solver_status = mavlink_msg_quadcbf_controller_status_get_solver_status(msg);

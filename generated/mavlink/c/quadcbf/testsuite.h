@@ -110,7 +110,7 @@ static void mavlink_test_quadcbf_controller_status(uint8_t system_id, uint8_t co
         uint8_t buffer[MAVLINK_MAX_PACKET_LEN];
         uint16_t i;
     mavlink_quadcbf_controller_status_t packet_in = {
-        93372036854775807ULL,73.0,101.0,963498296,65,132,199,10
+        93372036854775807ULL,73.0,101.0,963498296,963498504,77,144,211,22
     };
     mavlink_quadcbf_controller_status_t packet1, packet2;
         memset(&packet1, 0, sizeof(packet1));
@@ -118,6 +118,7 @@ static void mavlink_test_quadcbf_controller_status(uint8_t system_id, uint8_t co
         packet1.decision_time_us = packet_in.decision_time_us;
         packet1.h1 = packet_in.h1;
         packet1.fallback_count = packet_in.fallback_count;
+        packet1.deadline_misses = packet_in.deadline_misses;
         packet1.controller = packet_in.controller;
         packet1.filter_active = packet_in.filter_active;
         packet1.solver_status = packet_in.solver_status;
@@ -136,12 +137,12 @@ static void mavlink_test_quadcbf_controller_status(uint8_t system_id, uint8_t co
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
 
         memset(&packet2, 0, sizeof(packet2));
-    mavlink_msg_quadcbf_controller_status_pack(system_id, component_id, &msg , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count );
+    mavlink_msg_quadcbf_controller_status_pack(system_id, component_id, &msg , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
     mavlink_msg_quadcbf_controller_status_decode(&msg, &packet2);
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
 
         memset(&packet2, 0, sizeof(packet2));
-    mavlink_msg_quadcbf_controller_status_pack_chan(system_id, component_id, MAVLINK_COMM_0, &msg , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count );
+    mavlink_msg_quadcbf_controller_status_pack_chan(system_id, component_id, MAVLINK_COMM_0, &msg , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
     mavlink_msg_quadcbf_controller_status_decode(&msg, &packet2);
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
 
@@ -154,7 +155,7 @@ static void mavlink_test_quadcbf_controller_status(uint8_t system_id, uint8_t co
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
         
         memset(&packet2, 0, sizeof(packet2));
-    mavlink_msg_quadcbf_controller_status_send(MAVLINK_COMM_1 , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count );
+    mavlink_msg_quadcbf_controller_status_send(MAVLINK_COMM_1 , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
     mavlink_msg_quadcbf_controller_status_decode(last_msg, &packet2);
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
 
@@ -164,10 +165,72 @@ static void mavlink_test_quadcbf_controller_status(uint8_t system_id, uint8_t co
 #endif
 }
 
+static void mavlink_test_quadcbf_lockstep(uint8_t system_id, uint8_t component_id, mavlink_message_t *last_msg)
+{
+#ifdef MAVLINK_STATUS_FLAG_OUT_MAVLINK1
+    mavlink_status_t *status = mavlink_get_channel_status(MAVLINK_COMM_0);
+        if ((status->flags & MAVLINK_STATUS_FLAG_OUT_MAVLINK1) && MAVLINK_MSG_ID_QUADCBF_LOCKSTEP >= 256) {
+            return;
+        }
+#endif
+    mavlink_message_t msg;
+        uint8_t buffer[MAVLINK_MAX_PACKET_LEN];
+        uint16_t i;
+    mavlink_quadcbf_lockstep_t packet_in = {
+        93372036854775807ULL,29,96
+    };
+    mavlink_quadcbf_lockstep_t packet1, packet2;
+        memset(&packet1, 0, sizeof(packet1));
+        packet1.time_usec = packet_in.time_usec;
+        packet1.target_system = packet_in.target_system;
+        packet1.target_component = packet_in.target_component;
+        
+        
+#ifdef MAVLINK_STATUS_FLAG_OUT_MAVLINK1
+        if (status->flags & MAVLINK_STATUS_FLAG_OUT_MAVLINK1) {
+           // cope with extensions
+           memset(MAVLINK_MSG_ID_QUADCBF_LOCKSTEP_MIN_LEN + (char *)&packet1, 0, sizeof(packet1)-MAVLINK_MSG_ID_QUADCBF_LOCKSTEP_MIN_LEN);
+        }
+#endif
+        memset(&packet2, 0, sizeof(packet2));
+    mavlink_msg_quadcbf_lockstep_encode(system_id, component_id, &msg, &packet1);
+    mavlink_msg_quadcbf_lockstep_decode(&msg, &packet2);
+        MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
+
+        memset(&packet2, 0, sizeof(packet2));
+    mavlink_msg_quadcbf_lockstep_pack(system_id, component_id, &msg , packet1.time_usec , packet1.target_system , packet1.target_component );
+    mavlink_msg_quadcbf_lockstep_decode(&msg, &packet2);
+        MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
+
+        memset(&packet2, 0, sizeof(packet2));
+    mavlink_msg_quadcbf_lockstep_pack_chan(system_id, component_id, MAVLINK_COMM_0, &msg , packet1.time_usec , packet1.target_system , packet1.target_component );
+    mavlink_msg_quadcbf_lockstep_decode(&msg, &packet2);
+        MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
+
+        memset(&packet2, 0, sizeof(packet2));
+        mavlink_msg_to_send_buffer(buffer, &msg);
+        for (i=0; i<mavlink_msg_get_send_buffer_length(&msg); i++) {
+            comm_send_ch(MAVLINK_COMM_0, buffer[i]);
+        }
+    mavlink_msg_quadcbf_lockstep_decode(last_msg, &packet2);
+        MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
+        
+        memset(&packet2, 0, sizeof(packet2));
+    mavlink_msg_quadcbf_lockstep_send(MAVLINK_COMM_1 , packet1.time_usec , packet1.target_system , packet1.target_component );
+    mavlink_msg_quadcbf_lockstep_decode(last_msg, &packet2);
+        MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
+
+#ifdef MAVLINK_HAVE_GET_MESSAGE_INFO
+    MAVLINK_ASSERT(mavlink_get_message_info_by_name("QUADCBF_LOCKSTEP") != NULL);
+    MAVLINK_ASSERT(mavlink_get_message_info_by_id(MAVLINK_MSG_ID_QUADCBF_LOCKSTEP) != NULL);
+#endif
+}
+
 static void mavlink_test_quadcbf(uint8_t system_id, uint8_t component_id, mavlink_message_t *last_msg)
 {
     mavlink_test_quadcbf_obstacle(system_id, component_id, last_msg);
     mavlink_test_quadcbf_controller_status(system_id, component_id, last_msg);
+    mavlink_test_quadcbf_lockstep(system_id, component_id, last_msg);
 }
 
 #ifdef __cplusplus

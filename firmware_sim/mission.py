@@ -1,0 +1,240 @@
+"""The MAVLink mission protocol (upload, download, clear; mission, fence and rally lists)
+and the reference trajectory a mission becomes.
+
+Transfers are timed on the wall clock: they are link business, and must work while a
+lockstep clock is paused. An upload is checked item by item and replaces the stored list
+only when complete, so a rejected or abandoned upload leaves the old mission in place.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from harness.scenario import WaypointReference
+
+RETRY_S = 0.25  # re-request an item not received after this long
+ABORT_S = 5.0  # abandon a transfer that makes no progress for this long
+EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial; flat-earth projection about home
+MIN_SEGMENT_M = 1e-6  # shorter segments are dropped (a mission starting where the vehicle is)
+
+
+@dataclass(frozen=True)
+class Home:
+    lat_deg: float = 47.397742  # PX4 SITL's default home (Zürich)
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0  # AMSL
+
+    def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """North, east [m] of a point, flat earth about home."""
+        north = math.radians(lat_deg - self.lat_deg) * EARTH_RADIUS_M
+        east = (math.radians(lon_deg - self.lon_deg) * EARTH_RADIUS_M
+                * math.cos(math.radians(self.lat_deg)))
+        return north, east
+
+    def to_global(self, north: float, east: float) -> tuple[float, float]:
+        lat = self.lat_deg + math.degrees(north / EARTH_RADIUS_M)
+        lon = self.lon_deg + math.degrees(
+            east / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))))
+        return lat, lon
+
+
+class MissionItemError(ValueError):
+    """An item the vehicle cannot fly; carries the MAV_MISSION_RESULT to answer with."""
+
+    def __init__(self, result: int, text: str):
+        super().__init__(text)
+        self.result = result
+
+
+def item_position(mav, item, home: Home) -> np.ndarray:
+    """Local NED [m] of a MISSION_ITEM_INT (or legacy MISSION_ITEM) position."""
+    F = mav
+    integer = item.get_type() == "MISSION_ITEM_INT"
+    if item.frame == F.MAV_FRAME_LOCAL_NED:
+        scale = 1e-4 if integer else 1.0  # MISSION_ITEM_INT local x, y are m · 1e4
+        return np.array([item.x * scale, item.y * scale, item.z])
+    relative = {F.MAV_FRAME_GLOBAL_RELATIVE_ALT, F.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+    amsl = {F.MAV_FRAME_GLOBAL, F.MAV_FRAME_GLOBAL_INT}
+    if item.frame in relative | amsl:
+        scale = 1e-7 if integer else 1.0
+        north, east = home.to_local(item.x * scale, item.y * scale)
+        up = item.z if item.frame in relative else item.z - home.alt_m
+        return np.array([north, east, -up])
+    raise MissionItemError(F.MAV_MISSION_UNSUPPORTED_FRAME,
+                           f"mission item {item.seq}: frame {item.frame} not supported")
+
+
+def check_item(mav, item, home: Home) -> None:
+    """Raise MissionItemError unless `item` is one this vehicle flies."""
+    flown = {mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_CMD_NAV_LAND}
+    if item.command == mav.MAV_CMD_DO_CHANGE_SPEED:
+        if not (math.isfinite(item.param2) and item.param2 > 0):
+            raise MissionItemError(mav.MAV_MISSION_INVALID_PARAM2,
+                                   f"mission item {item.seq}: speed must be > 0 m/s")
+        return
+    if item.command not in flown:
+        raise MissionItemError(mav.MAV_MISSION_UNSUPPORTED,
+                               f"mission item {item.seq}: command {item.command} not supported")
+    p = item_position(mav, item, home)
+    if not np.isfinite(p).all():
+        raise MissionItemError(mav.MAV_MISSION_INVALID,
+                               f"mission item {item.seq}: position is not finite")
+
+
+def mission_reference(mav, items, start: np.ndarray, home: Home, cruise_m_s: float,
+                      profile: str, dim: int) -> WaypointReference | None:
+    """The reference the vehicle flies a mission on: from `start` through every NAV item's
+    position, each segment at the speed of the last DO_CHANGE_SPEED before it (else
+    `cruise_m_s`), with the segment `profile` ("linear": constant speed; "quintic":
+    rest to rest). A planar (2D) vehicle drops the east coordinate. None if the mission
+    holds no segment."""
+    axes = [0, 2] if dim == 2 else [0, 1, 2]
+    points, durations, speed = [np.asarray(start, dtype=float)], [], cruise_m_s
+    for item in items:
+        if item.command == mav.MAV_CMD_DO_CHANGE_SPEED:
+            speed = float(item.param2)
+            continue
+        p = item_position(mav, item, home)[axes]
+        length = float(np.linalg.norm(p - points[-1]))
+        if length < MIN_SEGMENT_M:
+            continue
+        points.append(p)
+        durations.append(length / speed)
+    if not durations:
+        return None
+    return WaypointReference(kind="waypoints", points_m=[list(p) for p in points],
+                             segment_duration_s=durations, profile=profile)
+
+
+@dataclass
+class _Transfer:
+    peer: tuple  # (link, system, component) the transfer talks to
+    mission_type: int
+    count: int
+    items: list = field(default_factory=list)
+    last_progress: float = field(default_factory=time.monotonic)
+    last_request: float = 0.0
+
+
+class MissionStore:
+    """Stored lists per mission type and the one upload in progress.
+
+    The owner supplies `send(peer, msg)` and `say(severity, text)`; `committed(type)` is
+    called when an upload replaces a list.
+    """
+
+    def __init__(self, mav, home: Home, send, say, committed):
+        self.mav, self.home = mav, home
+        self.lists: dict[int, list] = {t: [] for t in (mav.MAV_MISSION_TYPE_MISSION,
+                                                       mav.MAV_MISSION_TYPE_FENCE,
+                                                       mav.MAV_MISSION_TYPE_RALLY)}
+        self.upload: _Transfer | None = None
+        self._send, self._say, self._committed = send, say, committed
+        self.locked = False  # True while the vehicle flies the mission: uploads refused
+
+    def _ack(self, peer, mission_type: int, result: int) -> None:
+        _, system, component = peer
+        self._send(peer, self.mav.MAVLink_mission_ack_message(system, component, result,
+                                                              mission_type))
+
+    def _request(self, t: _Transfer) -> None:
+        _, system, component = t.peer
+        self._send(t.peer, self.mav.MAVLink_mission_request_int_message(
+            system, component, len(t.items), t.mission_type))
+        t.last_request = time.monotonic()
+
+    def handle(self, peer, msg) -> None:
+        kind = msg.get_type()
+        mission_type = getattr(msg, "mission_type", 0)
+        if mission_type not in self.lists and kind != "MISSION_ACK":
+            self._ack(peer, mission_type, self.mav.MAV_MISSION_UNSUPPORTED)
+            return
+        if kind == "MISSION_COUNT":
+            self._count(peer, msg)
+        elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            self._item(peer, msg)
+        elif kind == "MISSION_REQUEST_LIST":
+            _, system, component = peer
+            self._send(peer, self.mav.MAVLink_mission_count_message(
+                system, component, len(self.lists[mission_type]), mission_type))
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            stored = self.lists[mission_type]
+            if msg.seq >= len(stored):
+                self._ack(peer, mission_type, self.mav.MAV_MISSION_INVALID_SEQUENCE)
+                return
+            item = stored[msg.seq]
+            _, item.target_system, item.target_component = peer
+            self._send(peer, item)
+        elif kind == "MISSION_CLEAR_ALL":
+            if self._refuse_while_flying(peer, mission_type):
+                return
+            self.lists[mission_type] = []
+            self._ack(peer, mission_type, self.mav.MAV_MISSION_ACCEPTED)
+            self._committed(mission_type)
+
+    def _refuse_while_flying(self, peer, mission_type: int) -> bool:
+        if self.locked and mission_type == self.mav.MAV_MISSION_TYPE_MISSION:
+            self._say(self.mav.MAV_SEVERITY_WARNING,
+                      "mission change refused: the mission is being flown")
+            self._ack(peer, mission_type, self.mav.MAV_MISSION_DENIED)
+            return True
+        return False
+
+    def _count(self, peer, msg) -> None:
+        if self._refuse_while_flying(peer, msg.mission_type):
+            return
+        if self.upload is not None and self.upload.peer != peer:
+            self._ack(peer, msg.mission_type, self.mav.MAV_MISSION_DENIED)  # one at a time
+            return
+        if msg.count == 0:
+            self.upload = None
+            self.lists[msg.mission_type] = []
+            self._ack(peer, msg.mission_type, self.mav.MAV_MISSION_ACCEPTED)
+            self._committed(msg.mission_type)
+            return
+        self.upload = _Transfer(peer, msg.mission_type, msg.count)
+        self._request(self.upload)
+
+    def _item(self, peer, msg) -> None:
+        t = self.upload
+        if t is None or t.peer != peer or msg.mission_type != t.mission_type:
+            return  # a stray or late item: PX4 ignores these too
+        if msg.seq != len(t.items):
+            self._request(t)  # out of order: ask again for the one we need
+            return
+        try:
+            if t.mission_type == self.mav.MAV_MISSION_TYPE_MISSION:
+                check_item(self.mav, msg, self.home)
+        except MissionItemError as e:
+            self.upload = None
+            self._say(self.mav.MAV_SEVERITY_WARNING, f"mission upload rejected: {e}")
+            self._ack(peer, t.mission_type, e.result)
+            return
+        t.items.append(msg)
+        t.last_progress = time.monotonic()
+        if len(t.items) < t.count:
+            self._request(t)
+            return
+        self.upload = None
+        self.lists[t.mission_type] = t.items
+        self._ack(peer, t.mission_type, self.mav.MAV_MISSION_ACCEPTED)
+        self._committed(t.mission_type)
+
+    def service(self) -> None:
+        """Re-request a late item; abandon a stalled upload (old list kept)."""
+        t = self.upload
+        if t is None:
+            return
+        now = time.monotonic()
+        if now - t.last_progress > ABORT_S:
+            self.upload = None
+            self._say(self.mav.MAV_SEVERITY_WARNING,
+                      f"mission upload abandoned at item {len(t.items)} of {t.count}: "
+                      f"no progress for {ABORT_S:g} s")
+            self._ack(t.peer, t.mission_type, self.mav.MAV_MISSION_OPERATION_CANCELLED)
+        elif now - t.last_request > RETRY_S:
+            self._request(t)

@@ -1,0 +1,75 @@
+"""The vehicle's MAVLink parameters: one table, fixed at boot, indexed as clients expect.
+
+Every value is sent as MAV_PARAM_TYPE_REAL32, integers included: the bytewise (PX4) and
+C-cast (ArduPilot) encodings of integer parameters differ between clients, and every
+integer we carry (an enum index, a count) is exact in a float. Names follow PX4 where PX4
+has the parameter (COM_OF_LOSS_T, COM_DL_LOSS_T, NAV_DLL_ACT, MIS_TAKEOFF_ALT); the
+controllers' runtime parameters are `<PREFIX>_<NAME>`, one block per controller.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+NAME_MAX = 16  # PARAM_VALUE.param_id is char[16]
+
+
+class ParameterError(ValueError):
+    """A PARAM_SET the vehicle refuses; the message goes out as STATUSTEXT."""
+
+
+@dataclass
+class Parameter:
+    name: str
+    value: float
+    minimum: float = -math.inf
+    maximum: float = math.inf
+    integer: bool = False
+    # Called with the new value before it is stored; raises ParameterError to refuse.
+    check: Callable[[float], None] | None = None
+
+
+class ParameterTable:
+    def __init__(self, params: list[Parameter]):
+        for p in params:
+            if len(p.name) > NAME_MAX:
+                raise ValueError(f"parameter name {p.name!r} is longer than {NAME_MAX}")
+        self._params = {p.name: p for p in params}
+        if len(self._params) != len(params):
+            raise ValueError("duplicate parameter names")
+        self.names = list(self._params)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, name: str) -> float:
+        return self._params[name].value
+
+    def lookup(self, name: str, index: int) -> Parameter | None:
+        """By name, or by index when the name is empty (PARAM_REQUEST_READ semantics)."""
+        if name:
+            return self._params.get(name)
+        return self._params[self.names[index]] if 0 <= index < len(self.names) else None
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def set(self, name: str, value: float) -> Parameter:
+        """Validate and store; on ParameterError nothing changes."""
+        p = self._params.get(name)
+        if p is None:
+            raise ParameterError(f"no parameter {name}")
+        if not math.isfinite(value):
+            raise ParameterError(f"{name}: {value} is not finite")
+        if p.integer:
+            if value != round(value):
+                raise ParameterError(f"{name} takes whole numbers, got {value}")
+            value = float(round(value))
+        if not p.minimum <= value <= p.maximum:
+            raise ParameterError(f"{name}: {value:g} outside [{p.minimum:g}, {p.maximum:g}]")
+        if p.check is not None:
+            p.check(value)
+        p.value = value
+        return p

@@ -1,0 +1,287 @@
+"""The SITL vehicle over MAVLink, spawned on loopback with ephemeral ports.
+
+Every wait is bounded (harness.ground raises GroundError on a timeout). Vehicles run in
+lockstep unless a test is about real time, so what they do between two ground messages
+is fixed by the simulation clock, not by how busy the machine is.
+"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from firmware_sim.codec import Codec
+from firmware_sim.mission import Home, item_position
+from harness import metrics, report, scenario
+from harness.fly import fly, wire_rounded
+from harness.ground import GroundError, mission_item, spawn_vehicle, spawned, stop_vehicle
+from harness.simulate import simulate
+
+# Telemetry is float32: |x| ≤ 20 m is sent to within 0.95e-6 m. Lockstep flights whose
+# obstacles are sent once (the vehicle predicts them) must match the offline simulation
+# of the wire-rounded scenario to that resolution.
+EQUIVALENCE_TOL_M = 2e-6
+EQUIVALENCE_CASES = [("static-2d", "cbf-eb"), ("moving-2d", "cbf-cb"),
+                     ("static-2d", "mpc-dc"), ("moving-2d", "mpc-cbf")]
+
+
+def mode_of(hb) -> str:
+    return mavutil.interpret_px4_mode(hb.base_mode, hb.custom_mode)
+
+
+def heartbeat(gs, accept=lambda hb: True, timeout_s=3.0):
+    return gs.wait(lambda m: m.get_type() == "HEARTBEAT" and m.type != gs.mav.MAV_TYPE_GCS
+                   and accept(m), "vehicle HEARTBEAT", timeout_s)
+
+
+def statustext(gs, fragment: str, timeout_s=3.0) -> str:
+    """The first STATUSTEXT (chunks joined) containing fragment, waiting for it."""
+    def found():
+        return next((s for s in gs.statustexts if fragment in s), None)
+    if found() is None:
+        gs.wait(lambda m: found() is not None, f"STATUSTEXT with {fragment!r}", timeout_s)
+    return found()
+
+
+def test_heartbeat_identity_and_px4_mode_encoding():
+    with spawned("--lockstep") as gs:
+        hb = heartbeat(gs)
+        mav = gs.mav
+        assert gs.target == (1, 1)
+        assert (hb.type, hb.autopilot) == (mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4)
+        assert hb.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        assert hb.system_status == mav.MAV_STATE_STANDBY
+        assert mode_of(hb) == "LOITER"
+        gs.set_mode("MISSION")
+        assert mode_of(heartbeat(gs, lambda hb: mode_of(hb) != "LOITER")) == "MISSION"
+
+
+def test_commands_arm_disarm_retry_and_unknown():
+    with spawned("--lockstep") as gs:
+        mav = gs.mav
+        assert gs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+        hb = heartbeat(gs, lambda hb: hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        assert hb.system_status == mav.MAV_STATE_ACTIVE
+        # a retry of the same command is idempotent: accepted again, still armed
+        assert gs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+        assert gs.command(31337) == mav.MAV_RESULT_UNSUPPORTED
+        gs.require(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        av = gs.wait(lambda m: m.get_type() == "AUTOPILOT_VERSION", "AUTOPILOT_VERSION")
+        assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        gs.arm(False)
+        heartbeat(gs, lambda hb: not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def test_unsupported_modes_are_denied_with_a_reason():
+    with spawned("--lockstep") as gs:
+        mav = gs.mav
+        base, main, sub = mavutil.px4_map["MANUAL"]
+        assert gs.command(mav.MAV_CMD_DO_SET_MODE, base, main, sub) == mav.MAV_RESULT_DENIED
+        statustext(gs, "not supported")
+        base, main, sub = mavutil.px4_map["OFFBOARD"]
+        assert gs.command(mav.MAV_CMD_DO_SET_MODE, base, main, sub) == mav.MAV_RESULT_DENIED
+        statustext(gs, "stream setpoints")
+
+
+def test_parameter_list_set_refuse_and_read_by_index():
+    with spawned("--lockstep") as gs:
+        table = gs.param_list()
+        assert {"QC_CTRL", "COM_OF_LOSS_T", "NAV_DLL_ACT", "EB_DELTA", "DC_GAMMA"} <= set(table)
+        assert gs.param_set("EB_DELTA", 0.3) == pytest.approx(0.3, rel=1e-7)
+        assert gs.param_set("EB_DELTA", -1.0) == pytest.approx(0.3, rel=1e-7)  # refused
+        statustext(gs, "PARAM_SET refused")
+        gs.arm()
+        assert gs.param_set("QC_CTRL", 2.0) == 0.0  # no controller change in flight
+        statustext(gs, "only change while disarmed")
+        index = list(table).index("EB_DELTA")
+        gs.send(gs.mav.MAVLink_param_request_read_message(*gs.target, b"", index))
+        got = gs.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == index,
+                      "PARAM_VALUE by index")
+        assert got.param_id == "EB_DELTA" and got.param_count == len(table)
+
+
+def test_mission_round_trip_rejection_keeps_the_old_mission_and_clear():
+    with spawned("--lockstep") as gs:
+        mav = gs.mav
+        items = [mission_item(mav, 0, mav.MAV_CMD_DO_CHANGE_SPEED, speed=0.5),
+                 mission_item(mav, 1, mav.MAV_CMD_NAV_WAYPOINT, (2.0, 0.0, -1.0)),
+                 mission_item(mav, 2, mav.MAV_CMD_NAV_WAYPOINT, (4.0, 0.0, -1.5))]
+        assert gs.upload_mission(items) == mav.MAV_MISSION_ACCEPTED
+        down = gs.download_mission()
+        assert [(i.command, i.x, i.z) for i in down] == [(i.command, i.x, i.z) for i in items]
+        bad = items[:2] + [mission_item(mav, 2, mav.MAV_CMD_NAV_LOITER_UNLIM, (1, 0, -1))]
+        assert gs.upload_mission(bad) == mav.MAV_MISSION_UNSUPPORTED
+        statustext(gs, "mission upload rejected")
+        assert len(gs.download_mission()) == 3
+        assert gs.upload_mission([]) == mav.MAV_MISSION_ACCEPTED
+        assert gs.download_mission() == []
+
+
+def test_mission_items_in_global_frames_become_local_ned():
+    mav = Codec().mav
+    home = Home()
+    item = mav.MAVLink_mission_item_int_message(
+        1, 1, 0, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
+        0, 0, 0, 0, round((home.lat_deg + 1e-4) * 1e7), round(home.lon_deg * 1e7), 3.0)
+    north, east, down = item_position(mav, item, home)
+    assert north == pytest.approx(11.13, abs=0.01) and abs(east) < 0.01 and down == -3.0
+
+
+def test_offboard_setpoint_loss_falls_back_to_hold():
+    with spawned("--lockstep") as gs:
+        mav = gs.mav
+        gs.send(mav.MAVLink_set_position_target_local_ned_message(
+            0, *gs.target, mav.MAV_FRAME_LOCAL_NED, 0b110111111000, 1.0, 0, -0.5, 0, 0, 0,
+            0, 0, 0, 0, 0))
+        gs.arm()
+        gs.set_mode("OFFBOARD")
+        gs.lockstep_to(900_000)  # 0.9 s of silence: still offboard
+        assert mode_of(heartbeat(gs)) == "OFFBOARD"
+        gs.lockstep_to(1_200_000)
+        assert "offboard setpoints lost" in statustext(gs, "failsafe")
+        assert mode_of(heartbeat(gs, lambda hb: mode_of(hb) != "OFFBOARD")) == "LOITER"
+
+
+def test_gcs_heartbeat_loss_runs_the_configured_action():
+    with spawned("--lockstep") as gs:
+        gs.param_set("COM_DL_LOSS_T", 1.0)
+        gs.param_set("NAV_DLL_ACT", 3.0)  # land
+        gs.arm()
+        gs.send_heartbeat = False
+        gs.lockstep_to(2_000_000)
+        assert "no GCS heartbeat" in statustext(gs, "failsafe")
+        hb = heartbeat(gs, lambda hb: mode_of(hb) == "LAND")
+        assert hb.system_status == gs.mav.MAV_STATE_CRITICAL
+
+
+@pytest.mark.parametrize("junk", [b"\xfd\x09\x00\x00\x00\xff", bytes(range(256)), b"\xfd" * 300,
+                                  b"\xfe\x21" + b"\x00" * 40])
+def test_junk_datagrams_never_lose_the_next_command(junk):
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    raw.bind(("127.0.0.1", 0))
+    raw.settimeout(2.0)
+    proc, ready = spawn_vehicle("--lockstep", "--no-api", "--gcs-bind", "127.0.0.1:0",
+                                "--gcs-remote", f"127.0.0.1:{raw.getsockname()[1]}")
+    try:
+        vehicle = ("127.0.0.1", ready["ports"]["gcs"])
+        codec = Codec(255, 190)
+        arm = codec.encode(codec.mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0,
+                                                                  0, 0, 0))
+        for _ in range(3):
+            raw.sendto(junk, vehicle)
+        raw.sendto(arm, vehicle)
+        for _ in range(200):  # heartbeats may come first; the ack must come
+            msgs = codec.decode(raw.recv(65535))
+            if any(m.get_type() == "COMMAND_ACK" and m.command == 400 for m in msgs):
+                break
+        else:
+            pytest.fail("no COMMAND_ACK after the junk")
+    finally:
+        raw.close()
+        stop = stop_vehicle(proc)
+    assert sum(stop["dropped"]["gcs"].values()) >= 1  # counted, by reason
+
+
+def test_signed_link_refuses_unsigned_and_mavlink1_commands():
+    with spawned("--lockstep", sign="correct horse") as gs:
+        mav = gs.mav
+        vehicle = ("127.0.0.1", gs.vehicle_ready["ports"]["gcs"])
+        raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            unsigned = Codec(255, 190)
+            cmd = unsigned.mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+            raw.sendto(unsigned.encode(cmd), vehicle)
+            v1 = unsigned.mav.MAVLink(None, srcSystem=255, srcComponent=190)
+            v1.WIRE_PROTOCOL_VERSION = "1.0"
+            raw.sendto(cmd.pack(v1, force_mavlink1=True), vehicle)
+            wrong = Codec(255, 190, signing_key=bytes(32))
+            raw.sendto(wrong.encode(cmd), vehicle)
+        finally:
+            raw.close()
+        assert "refused 3 unsigned" in statustext(gs, "link is signed")  # and no more
+        hb = heartbeat(gs)
+        assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+        gs.arm()  # the signed station is obeyed
+        heartbeat(gs, lambda hb: hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def test_malformed_obstacles_and_setpoints_are_refused_with_a_reason():
+    with spawned("--lockstep") as gs:
+        mav = gs.mav
+        nan = float("nan")
+        gs.send(mav.MAVLink_quadcbf_obstacle_message(0, *gs.target, 0, 1, nan, 0, 0, 0, 0, 0,
+                                                     0, 0, 0, 0.2))
+        statustext(gs, "non-finite state")
+        gs.send(mav.MAVLink_quadcbf_obstacle_message(0, *gs.target, 99, 1, 0, 0, 0, 0, 0, 0,
+                                                     0, 0, 0, 0.2))
+        statustext(gs, "slot 99 refused")
+        gs.send(mav.MAVLink_set_position_target_local_ned_message(
+            0, *gs.target, mav.MAV_FRAME_BODY_NED, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+        statustext(gs, "only LOCAL_NED")
+
+
+def test_real_time_mode_paces_and_reports_deadline_misses():
+    with spawned("--speed", "4") as gs:
+        gs.arm()
+        gs.set_interval("QUADCBF_CONTROLLER_STATUS", 100_000)
+        first = gs.wait(lambda m: m.get_type() == "QUADCBF_CONTROLLER_STATUS", "status")
+        t_wall = time.monotonic()
+        last = gs.wait(lambda m: m.get_type() == "QUADCBF_CONTROLLER_STATUS" and
+                       m.time_usec >= first.time_usec + 1_000_000, "status 1 s later", 10.0)
+        wall = time.monotonic() - t_wall
+        # paced: never ahead of speed × wall time (plus one status period)
+        assert (last.time_usec - first.time_usec) * 1e-6 <= 4 * wall + 0.2
+        assert last.deadline_misses >= 0 and last.decision_time_us > 0
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fly")
+    return {(s, c): fly(scenario.load(s), c, out, obstacle_period_s=0.0)
+            for s, c in EQUIVALENCE_CASES}
+
+
+@pytest.mark.parametrize("case", EQUIVALENCE_CASES, ids="/".join)
+def test_lockstep_flight_matches_the_offline_simulation(flights, case):
+    sc_name, controller = case
+    res, run = flights[case]
+    off = simulate(wire_rounded(scenario.load(sc_name)), controller)
+    assert run["sitl"]["samples_lost"] == 0
+    assert len(res.t) == len(off.t)
+    np.testing.assert_allclose(res.t, off.t, atol=1e-9)
+    assert np.abs(res.position - off.position).max() <= EQUIVALENCE_TOL_M
+    assert run["metrics"]["mae"] == pytest.approx(metrics.summary(off)["mae"], abs=1e-6)
+    assert run["collisions"] == metrics.collisions(off)
+    assert set(report.run_json(off)) <= set(run)  # the same metrics JSON as `simulate`
+
+
+def test_flight_record_tlog_is_readable_by_pymavlink(flights):
+    res, run = flights[("static-2d", "cbf-eb")]
+    mavutil.mavlink = Codec().mav  # our dialect, for QUADCBF_* messages
+    log = mavutil.mavlink_connection(run["sitl"]["tlog"])
+    kinds = {}
+    while (m := log.recv_match()) is not None:
+        kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
+    assert kinds["LOCAL_POSITION_NED"] >= len(res.t)
+    assert kinds["QUADCBF_CONTROLLER_STATUS"] >= len(res.decision_s)
+
+
+def test_mpc_solver_failures_fly_the_fallback_and_are_announced(flights):
+    res, run = flights[("static-2d", "mpc-dc")]
+    assert run["metrics"]["fallbacks"] > 0
+    assert any("flying the shifted previous" in s for s in run["sitl"]["statustext"])
+
+
+def test_bad_vehicle_options_exit_with_a_message():
+    r = subprocess.run([sys.executable, "-m", "firmware_sim", "--dim", "2", "--start", "1,2,3"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "start position needs 2 coordinates" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "firmware_sim", "--gcs-bind", "nonsense"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "HOST:PORT" in r.stderr
