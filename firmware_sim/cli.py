@@ -87,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         vehicle.stopped = True
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    print(json.dumps({"ready": True, "ports": {l.config.name: l.port for l in vehicle.links},
+    ports = {link.config.name: link.port for link in vehicle.links}
+    print(json.dumps({"ready": True, "ports": ports,
                       "controller": vehicle.controller, "lockstep": args.lockstep}),
           flush=True)
     try:
@@ -95,8 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         print(json.dumps({"stopped": True, "time_us": vehicle.t_us,
                           "deadline_misses": vehicle.clock.deadline_misses,
-                          "dropped": {l.config.name: dict(l.codec.dropped)
-                                      for l in vehicle.links}}), flush=True)
+                          "dropped": {link.config.name: dict(link.codec.dropped)
+                                      for link in vehicle.links}}), flush=True)
         vehicle.close()
     return 0
 

@@ -91,9 +91,10 @@ def cmd_fly(args) -> int:
                    lockstep=not args.realtime, speed=args.speed, overrides=_overrides(args.set),
                    solver=args.solver, sign=args.sign)
     m = run["metrics"]
-    print(f"{sc.name} / {args.controller} over MAVLink ({'real time' if args.realtime else 'lockstep'}): "
-          f"MAE {m['mae']:.4f} m  MSE {m['mse']:.4f} m²  MSM {m['msm']:.4f} m  "
-          f"OS {m['os']:.4f} m  collisions {run['collisions']}")
+    clock = "real time" if args.realtime else "lockstep"
+    print(f"{sc.name} / {args.controller} over MAVLink ({clock}): MAE {m['mae']:.4f} m  "
+          f"MSE {m['mse']:.4f} m²  MSM {m['msm']:.4f} m  OS {m['os']:.4f} m  "
+          f"collisions {run['collisions']}")
     d = m["decision_time_s"]
     print(f"onboard decision time [µs]: median {d['median'] * 1e6:.2f}  p99 "
           f"{d['p99'] * 1e6:.2f}  max {d['max'] * 1e6:.2f}; deadline misses "
@@ -102,6 +103,19 @@ def cmd_fly(args) -> int:
     print(f"wrote {stem}.json, {stem}.csv and {stem}.tlog")
     if args.json:
         report.write_json(run, args.json)
+    return 0
+
+
+def cmd_check_clients(args) -> int:
+    import json
+    from harness.clients import check_mavproxy, check_mavsdk
+    checks = {"mavsdk": check_mavsdk,
+              "mavproxy": lambda: check_mavproxy(Path(args.out) / "mavproxy")}
+    unknown = set(args.clients) - set(checks)
+    if unknown:
+        raise ValueError(f"unknown client(s) {', '.join(sorted(unknown))} (have: mavsdk, mavproxy)")
+    for name in args.clients or list(checks):
+        print(f"{name}: {json.dumps(checks[name](), default=str)}")
     return 0
 
 
@@ -168,7 +182,15 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--json", type=Path, help="also write the metrics JSON here")
     f.set_defaults(fn=cmd_fly)
 
+    c = sub.add_parser("check-clients",
+                       help="drive a SITL vehicle with MAVSDK and MAVProxy, unmodified")
+    c.add_argument("clients", nargs="*", metavar="CLIENT",
+                   help="mavsdk and/or mavproxy (default: both)")
+    c.add_argument("--out", default="results", help="MAVProxy's state folder goes here")
+    c.set_defaults(fn=cmd_check_clients)
+
     args = ap.parse_args(argv)
+    from harness.clients import ClientCheckError
     from harness.controllers import NonFiniteInputError
     from harness.generated import GeneratedCodeError
     from harness.scenario import ScenarioError
@@ -177,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.fn(args)
     except (ScenarioError, SimulationError, NonFiniteInputError, GeneratedCodeError,
-            GroundError, ValueError) as e:
+            GroundError, ClientCheckError, ValueError) as e:
         print(f"quadcbf {args.command}: error: {e}", file=sys.stderr)
         return 2
 

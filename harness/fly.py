@@ -214,8 +214,9 @@ def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
         if connect is not None:
             gs.wait_heartbeat()
         if _probe_lockstep(gs) != lockstep:
-            raise GroundError(f"the vehicle does not run in {'lockstep' if lockstep else 'real time'}"
-                              f" mode (fly --realtime selects real time)")
+            mode = "lockstep" if lockstep else "real time"
+            raise GroundError(f"the vehicle does not run in {mode} mode "
+                              f"(fly --realtime selects real time)")
         mission = _upload(gs, sc, controller, overrides or {}, solver)
         _check_start(gs, sc)
         for name in ("LOCAL_POSITION_NED", "ATTITUDE", "QUADCBF_CONTROLLER_STATUS"):

@@ -20,7 +20,7 @@ from firmware_sim.codec import Codec
 from firmware_sim.mission import Home, item_position
 from harness import metrics, report, scenario
 from harness.fly import fly, wire_rounded
-from harness.ground import GroundError, mission_item, spawn_vehicle, spawned, stop_vehicle
+from harness.ground import mission_item, spawn_vehicle, spawned, stop_vehicle
 from harness.simulate import simulate
 
 # Telemetry is float32: |x| ≤ 20 m is sent to within 0.95e-6 m. Lockstep flights whose
