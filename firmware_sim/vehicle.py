@@ -159,7 +159,7 @@ class Vehicle:
         self.gcs_lost = False
         self.fallbacks = 0
         self.in_fallback = False
-        self.decision_us = math.nan
+        self.decision_us = self.step_us = math.nan
         self.control_status = mav.QUADCBF_SOLVER_STATUS_CONVERGED
         self.control_iterations = 0
         self.next_control_us = 0
@@ -358,13 +358,15 @@ class Vehicle:
 
     def _control(self) -> None:
         t_rel = seconds(self.t_us - self.trajectory_t0_us)
+        t0 = time.perf_counter_ns()
         try:
-            ns = self.air.decide(t_rel, self.x, self._reference_at, *self._obstacles_now())
+            self.air.decide(t_rel, self.x, self._reference_at, *self._obstacles_now())
         except NonFiniteInputError as e:
             self._terminate(f"controller refused its input: {e}")
             return
+        self.step_us = (time.perf_counter_ns() - t0) * 1e-3
+        self.decision_us = self.air.ctrl.call_ns * 1e-3
         out = self.air.ctrl.outputs
-        self.decision_us = ns * 1e-3
         if "fallback" in out:
             self.control_status = int(out["status"][0])
             self.control_iterations = int(out["iterations"][0])
@@ -382,8 +384,8 @@ class Vehicle:
         h1 = float(out["h1"][0]) if "h1" in out else math.nan
         active = int(out["active"][0] > 0.5) if "active" in out else 0
         msg = self.mav.MAVLink_quadcbf_controller_status_message(
-            self.t_us, self.decision_us, h1, CONTROLLERS.index(self.controller), active,
-            self.control_status, min(self.control_iterations, 255), self.fallbacks,
+            self.t_us, self.decision_us, self.step_us, h1, CONTROLLERS.index(self.controller),
+            active, self.control_status, min(self.control_iterations, 255), self.fallbacks,
             self.clock.deadline_misses)
         for link in self.links:  # every control step, or at the link's interval
             s = link.streams.get("QUADCBF_CONTROLLER_STATUS")

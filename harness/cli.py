@@ -95,9 +95,10 @@ def cmd_fly(args) -> int:
     print(f"{sc.name} / {args.controller} over MAVLink ({clock}): MAE {m['mae']:.4f} m  "
           f"MSE {m['mse']:.4f} m²  MSM {m['msm']:.4f} m  OS {m['os']:.4f} m  "
           f"collisions {run['collisions']}")
-    d = m["decision_time_s"]
-    print(f"onboard decision time [µs]: median {d['median'] * 1e6:.2f}  p99 "
-          f"{d['p99'] * 1e6:.2f}  max {d['max'] * 1e6:.2f}; deadline misses "
+    d, c = m["decision_time_s"], run["sitl"]["call_time_s"]
+    print(f"onboard control step [µs]: median {d['median'] * 1e6:.2f}  p99 "
+          f"{d['p99'] * 1e6:.2f}  max {d['max'] * 1e6:.2f}; of it the generated call: median "
+          f"{c['median'] * 1e6:.2f}  p99 {c['p99'] * 1e6:.2f}; deadline misses "
           f"{run['sitl']['deadline_misses']}")
     stem = Path(args.out) / f"{sc.name}_{args.controller}_sitl"
     print(f"wrote {stem}.json, {stem}.csv and {stem}.tlog")

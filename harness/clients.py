@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import asyncio
 import math
+import os
 import shutil
 import socket
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -38,6 +40,13 @@ def _free_udp_port() -> int:
 def _vehicle_for(port: int):
     return spawn_vehicle("--gcs-bind", "127.0.0.1:0", "--gcs-remote", f"127.0.0.1:{port}",
                          "--no-api")
+
+
+def mavproxy_executable() -> str | None:
+    """mavproxy.py beside this interpreter (an unactivated venv), else on PATH."""
+    here = Path(sys.executable).parent
+    return shutil.which("mavproxy.py",
+                        path=os.pathsep.join([str(here), os.environ.get("PATH", "")]))
 
 
 def _expect(ok: bool, what: str) -> None:
@@ -108,7 +117,7 @@ def check_mavsdk(timeout_s: float = 10.0) -> dict:
 
 def check_mavproxy(workdir: Path, timeout_s: float = 15.0) -> dict:
     """MAVProxy's console: parameters, waypoint upload and download, arm, mode, disarm."""
-    exe = shutil.which("mavproxy.py")
+    exe = mavproxy_executable()
     if exe is None:
         raise ClientCheckError("mavproxy.py not found: pip install --no-deps mavproxy "
                                "pyserial fastcrc lxml (docs/sitl.md)")

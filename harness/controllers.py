@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -65,8 +66,10 @@ def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, f
 
 
 class _Generated:
-    """A generated controller's runtime parameter vector ``p``, validated on every change."""
+    """A generated controller's runtime parameter vector ``p``, validated on every change,
+    and the wall time of its last generated-function call (``call_ns``, through cffi)."""
 
+    call_ns = 0
     positive: frozenset = frozenset()
     unit_interval: frozenset = frozenset()
 
@@ -112,7 +115,9 @@ class ClosedFormCBF(_Generated):
         require_finite("reference", ref, self.fn.fields["ref"])
         self.fn.inputs["x"][:] = x
         self.fn.inputs["ref"][:] = ref
+        t0 = time.perf_counter_ns()
         self.fn.call()
+        self.call_ns = time.perf_counter_ns() - t0
         return self.outputs["u"]
 
     def h1_each(self, x: np.ndarray, ref: np.ndarray, pos, vel, acc, radius) -> np.ndarray:
@@ -235,7 +240,9 @@ class NMPC(_Generated):
             ref[k, :2] = reference_at(t + (k + 1) * self.period_s)[:2]
         require_finite("reference", ins["ref"], self.fn.fields["ref"])
         ins["x0"][:], ins["u_prev"][:], ins["w_prev"][:] = x, self.u_prev, self.plan
+        t0 = time.perf_counter_ns()
         self.fn.call()
+        self.call_ns = time.perf_counter_ns() - t0
         status = int(out["status"][0])
         ok = status in (0, 1) and np.isfinite(out["w"]).all()
         if ok:

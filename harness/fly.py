@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness import report
+from harness import metrics, report
 from firmware_sim.vehicle import PREFIX, PROFILES, VEHICLE_SOLVERS
 from harness.controllers import CONTROLLERS, controller_config
 from harness.generated import load_manifest
@@ -178,7 +178,7 @@ def _result(sc: Scenario, controller: str, rec: _Record, t0_us: int, params: dic
         names = manifest["functions"][cfg["function"]]["baked"]["status"]
     return SimResult(sc, controller, params, fields, t, state, ref, obstacles, control_index,
                      np.empty((len(status), 0)),
-                     np.array([m.decision_time_us for m in status]) * 1e-6, execution_s, info,
+                     np.array([m.step_time_us for m in status]) * 1e-6, execution_s, info,
                      solver=solver, status_names=names, plant_name=cfg["plant"])
 
 
@@ -248,6 +248,8 @@ def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
         "lockstep": lockstep, "speed": speed, "reference": "mission" if mission else "offboard",
         "samples": len(res.t), "control_steps": len(res.decision_s),
         "samples_lost": round(sc.duration_s * 1e3) + 1 - len(res.t),
+        "call_time_s": metrics.timing_stats(
+            [m.decision_time_us * 1e-6 for m in rec.status if m.time_usec >= t0_us]),
         "deadline_misses": int(rec.status[-1].deadline_misses) if rec.status else None,
         "statustext": gs.statustexts, "vehicle": stopped, "tlog": str(stem.with_suffix(".tlog"))}}
     report.write_json(run, stem.with_suffix(".json"))

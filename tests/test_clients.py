@@ -5,11 +5,9 @@ dependency set is ~1.3 GB; docs/sitl.md gives the headless one): this check runs
 is installed and says so where it is not.
 """
 
-import shutil
-
 import pytest
 
-from harness.clients import MISSION_LOCAL, check_mavproxy, check_mavsdk
+from harness.clients import MISSION_LOCAL, check_mavproxy, check_mavsdk, mavproxy_executable
 
 
 def test_mavsdk_params_mission_arm_offboard():
@@ -21,7 +19,7 @@ def test_mavsdk_params_mission_arm_offboard():
     assert seen["down_m"] == pytest.approx(-1.0, abs=0.3)
 
 
-@pytest.mark.skipif(shutil.which("mavproxy.py") is None,
+@pytest.mark.skipif(mavproxy_executable() is None,
                     reason="MAVProxy not installed (docs/sitl.md: the scripted MAVProxy check)")
 def test_mavproxy_params_waypoints_arm_mode(tmp_path):
     seen = check_mavproxy(tmp_path)

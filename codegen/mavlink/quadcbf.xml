@@ -44,7 +44,8 @@
     <message id="44001" name="QUADCBF_CONTROLLER_STATUS">
       <description>Onboard status of one controller step.</description>
       <field type="uint64_t" name="time_usec" units="us">Time of the step (simulation clock).</field>
-      <field type="float" name="decision_time_us" units="us">Wall time of the controller call.</field>
+      <field type="float" name="decision_time_us" units="us">Wall time of the generated controller's call (the C function, entered through cffi).</field>
+      <field type="float" name="step_time_us" units="us">Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command).</field>
       <field type="float" name="h1">Barrier h1 of the closest obstacle (closed form; NaN for the MPCs).</field>
       <field type="uint8_t" name="controller" enum="QUADCBF_CONTROLLER">Controller flown.</field>
       <field type="uint8_t" name="filter_active">1 while the CBF filter modifies the command.</field>

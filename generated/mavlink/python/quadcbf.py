@@ -6622,28 +6622,29 @@ class MAVLink_quadcbf_controller_status_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS
     msgname = "QUADCBF_CONTROLLER_STATUS"
-    fieldnames = ["time_usec", "decision_time_us", "h1", "controller", "filter_active", "solver_status", "solver_iterations", "fallback_count", "deadline_misses"]
-    ordered_fieldnames = ["time_usec", "decision_time_us", "h1", "fallback_count", "deadline_misses", "controller", "filter_active", "solver_status", "solver_iterations"]
-    fieldtypes = ["uint64_t", "float", "float", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint32_t", "uint32_t"]
+    fieldnames = ["time_usec", "decision_time_us", "step_time_us", "h1", "controller", "filter_active", "solver_status", "solver_iterations", "fallback_count", "deadline_misses"]
+    ordered_fieldnames = ["time_usec", "decision_time_us", "step_time_us", "h1", "fallback_count", "deadline_misses", "controller", "filter_active", "solver_status", "solver_iterations"]
+    fieldtypes = ["uint64_t", "float", "float", "float", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint32_t", "uint32_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {"controller": "QUADCBF_CONTROLLER", "solver_status": "QUADCBF_SOLVER_STATUS"}
-    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "decision_time_us": "us"}
-    native_format = bytearray(b"<QffIIBBBB")
-    orders = [0, 1, 2, 5, 6, 7, 8, 3, 4]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0]
-    crc_extra = 117
-    unpacker = struct.Struct("<QffIIBBBB")
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "decision_time_us": "us", "step_time_us": "us"}
+    native_format = bytearray(b"<QfffIIBBBB")
+    orders = [0, 1, 2, 3, 6, 7, 8, 9, 4, 5]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 227
+    unpacker = struct.Struct("<QfffIIBBBB")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int):
+    def __init__(self, time_usec: int, decision_time_us: float, step_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int):
         MAVLink_message.__init__(self, MAVLink_quadcbf_controller_status_message.id, MAVLink_quadcbf_controller_status_message.msgname)
         self._fieldnames = MAVLink_quadcbf_controller_status_message.fieldnames
         self._instance_field = MAVLink_quadcbf_controller_status_message.instance_field
         self._instance_offset = MAVLink_quadcbf_controller_status_message.instance_offset
         self.time_usec = time_usec
         self.decision_time_us = decision_time_us
+        self.step_time_us = step_time_us
         self.h1 = h1
         self.controller = controller
         self.filter_active = filter_active
@@ -6653,7 +6654,7 @@ class MAVLink_quadcbf_controller_status_message(MAVLink_message):
         self.deadline_misses = deadline_misses
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.decision_time_us, self.h1, self.fallback_count, self.deadline_misses, self.controller, self.filter_active, self.solver_status, self.solver_iterations), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.decision_time_us, self.step_time_us, self.h1, self.fallback_count, self.deadline_misses, self.controller, self.filter_active, self.solver_status, self.solver_iterations), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17436,12 +17437,13 @@ class MAVLink(object):
         """
         self.send(self.quadcbf_obstacle_encode(time_usec, target_system, target_component, slot, active, x, y, z, vx, vy, vz, ax, ay, az, radius), force_mavlink1=force_mavlink1)
 
-    def quadcbf_controller_status_encode(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int) -> MAVLink_quadcbf_controller_status_message:
+    def quadcbf_controller_status_encode(self, time_usec: int, decision_time_us: float, step_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int) -> MAVLink_quadcbf_controller_status_message:
         """
         Onboard status of one controller step.
 
         time_usec                 : Time of the step (simulation clock). [us] (type:uint64_t)
-        decision_time_us          : Wall time of the controller call. [us] (type:float)
+        decision_time_us          : Wall time of the generated controller's call (the C function, entered through cffi). [us] (type:float)
+        step_time_us              : Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command). [us] (type:float)
         h1                        : Barrier h1 of the closest obstacle (closed form; NaN for the MPCs). (type:float)
         controller                : Controller flown. (type:uint8_t, values:QUADCBF_CONTROLLER)
         filter_active             : 1 while the CBF filter modifies the command. (type:uint8_t)
@@ -17451,14 +17453,15 @@ class MAVLink(object):
         deadline_misses           : Real-time mode: physics periods started late since boot (0 in lockstep). (type:uint32_t)
 
         """
-        return MAVLink_quadcbf_controller_status_message(time_usec, decision_time_us, h1, controller, filter_active, solver_status, solver_iterations, fallback_count, deadline_misses)
+        return MAVLink_quadcbf_controller_status_message(time_usec, decision_time_us, step_time_us, h1, controller, filter_active, solver_status, solver_iterations, fallback_count, deadline_misses)
 
-    def quadcbf_controller_status_send(self, time_usec: int, decision_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int, force_mavlink1: bool = False) -> None:
+    def quadcbf_controller_status_send(self, time_usec: int, decision_time_us: float, step_time_us: float, h1: float, controller: int, filter_active: int, solver_status: int, solver_iterations: int, fallback_count: int, deadline_misses: int, force_mavlink1: bool = False) -> None:
         """
         Onboard status of one controller step.
 
         time_usec                 : Time of the step (simulation clock). [us] (type:uint64_t)
-        decision_time_us          : Wall time of the controller call. [us] (type:float)
+        decision_time_us          : Wall time of the generated controller's call (the C function, entered through cffi). [us] (type:float)
+        step_time_us              : Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command). [us] (type:float)
         h1                        : Barrier h1 of the closest obstacle (closed form; NaN for the MPCs). (type:float)
         controller                : Controller flown. (type:uint8_t, values:QUADCBF_CONTROLLER)
         filter_active             : 1 while the CBF filter modifies the command. (type:uint8_t)
@@ -17468,7 +17471,7 @@ class MAVLink(object):
         deadline_misses           : Real-time mode: physics periods started late since boot (0 in lockstep). (type:uint32_t)
 
         """
-        self.send(self.quadcbf_controller_status_encode(time_usec, decision_time_us, h1, controller, filter_active, solver_status, solver_iterations, fallback_count, deadline_misses), force_mavlink1=force_mavlink1)
+        self.send(self.quadcbf_controller_status_encode(time_usec, decision_time_us, step_time_us, h1, controller, filter_active, solver_status, solver_iterations, fallback_count, deadline_misses), force_mavlink1=force_mavlink1)
 
     def quadcbf_lockstep_encode(self, time_usec: int, target_system: int, target_component: int) -> MAVLink_quadcbf_lockstep_message:
         """

@@ -8,7 +8,8 @@
 
 typedef struct __mavlink_quadcbf_controller_status_t {
  uint64_t time_usec; /*< [us] Time of the step (simulation clock).*/
- float decision_time_us; /*< [us] Wall time of the controller call.*/
+ float decision_time_us; /*< [us] Wall time of the generated controller's call (the C function, entered through cffi).*/
+ float step_time_us; /*< [us] Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command).*/
  float h1; /*<  Barrier h1 of the closest obstacle (closed form; NaN for the MPCs).*/
  uint32_t fallback_count; /*<  Fallbacks flown since arming.*/
  uint32_t deadline_misses; /*<  Real-time mode: physics periods started late since boot (0 in lockstep).*/
@@ -18,13 +19,13 @@ typedef struct __mavlink_quadcbf_controller_status_t {
  uint8_t solver_iterations; /*<  SQP iterations of the step.*/
 } mavlink_quadcbf_controller_status_t;
 
-#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN 28
-#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN 28
-#define MAVLINK_MSG_ID_44001_LEN 28
-#define MAVLINK_MSG_ID_44001_MIN_LEN 28
+#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN 32
+#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN 32
+#define MAVLINK_MSG_ID_44001_LEN 32
+#define MAVLINK_MSG_ID_44001_MIN_LEN 32
 
-#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC 117
-#define MAVLINK_MSG_ID_44001_CRC 117
+#define MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC 227
+#define MAVLINK_MSG_ID_44001_CRC 227
 
 
 
@@ -32,31 +33,33 @@ typedef struct __mavlink_quadcbf_controller_status_t {
 #define MAVLINK_MESSAGE_INFO_QUADCBF_CONTROLLER_STATUS { \
     44001, \
     "QUADCBF_CONTROLLER_STATUS", \
-    9, \
+    10, \
     {  { "time_usec", NULL, MAVLINK_TYPE_UINT64_T, 0, 0, offsetof(mavlink_quadcbf_controller_status_t, time_usec) }, \
          { "decision_time_us", NULL, MAVLINK_TYPE_FLOAT, 0, 8, offsetof(mavlink_quadcbf_controller_status_t, decision_time_us) }, \
-         { "h1", NULL, MAVLINK_TYPE_FLOAT, 0, 12, offsetof(mavlink_quadcbf_controller_status_t, h1) }, \
-         { "controller", NULL, MAVLINK_TYPE_UINT8_T, 0, 24, offsetof(mavlink_quadcbf_controller_status_t, controller) }, \
-         { "filter_active", NULL, MAVLINK_TYPE_UINT8_T, 0, 25, offsetof(mavlink_quadcbf_controller_status_t, filter_active) }, \
-         { "solver_status", NULL, MAVLINK_TYPE_UINT8_T, 0, 26, offsetof(mavlink_quadcbf_controller_status_t, solver_status) }, \
-         { "solver_iterations", NULL, MAVLINK_TYPE_UINT8_T, 0, 27, offsetof(mavlink_quadcbf_controller_status_t, solver_iterations) }, \
-         { "fallback_count", NULL, MAVLINK_TYPE_UINT32_T, 0, 16, offsetof(mavlink_quadcbf_controller_status_t, fallback_count) }, \
-         { "deadline_misses", NULL, MAVLINK_TYPE_UINT32_T, 0, 20, offsetof(mavlink_quadcbf_controller_status_t, deadline_misses) }, \
+         { "step_time_us", NULL, MAVLINK_TYPE_FLOAT, 0, 12, offsetof(mavlink_quadcbf_controller_status_t, step_time_us) }, \
+         { "h1", NULL, MAVLINK_TYPE_FLOAT, 0, 16, offsetof(mavlink_quadcbf_controller_status_t, h1) }, \
+         { "controller", NULL, MAVLINK_TYPE_UINT8_T, 0, 28, offsetof(mavlink_quadcbf_controller_status_t, controller) }, \
+         { "filter_active", NULL, MAVLINK_TYPE_UINT8_T, 0, 29, offsetof(mavlink_quadcbf_controller_status_t, filter_active) }, \
+         { "solver_status", NULL, MAVLINK_TYPE_UINT8_T, 0, 30, offsetof(mavlink_quadcbf_controller_status_t, solver_status) }, \
+         { "solver_iterations", NULL, MAVLINK_TYPE_UINT8_T, 0, 31, offsetof(mavlink_quadcbf_controller_status_t, solver_iterations) }, \
+         { "fallback_count", NULL, MAVLINK_TYPE_UINT32_T, 0, 20, offsetof(mavlink_quadcbf_controller_status_t, fallback_count) }, \
+         { "deadline_misses", NULL, MAVLINK_TYPE_UINT32_T, 0, 24, offsetof(mavlink_quadcbf_controller_status_t, deadline_misses) }, \
          } \
 }
 #else
 #define MAVLINK_MESSAGE_INFO_QUADCBF_CONTROLLER_STATUS { \
     "QUADCBF_CONTROLLER_STATUS", \
-    9, \
+    10, \
     {  { "time_usec", NULL, MAVLINK_TYPE_UINT64_T, 0, 0, offsetof(mavlink_quadcbf_controller_status_t, time_usec) }, \
          { "decision_time_us", NULL, MAVLINK_TYPE_FLOAT, 0, 8, offsetof(mavlink_quadcbf_controller_status_t, decision_time_us) }, \
-         { "h1", NULL, MAVLINK_TYPE_FLOAT, 0, 12, offsetof(mavlink_quadcbf_controller_status_t, h1) }, \
-         { "controller", NULL, MAVLINK_TYPE_UINT8_T, 0, 24, offsetof(mavlink_quadcbf_controller_status_t, controller) }, \
-         { "filter_active", NULL, MAVLINK_TYPE_UINT8_T, 0, 25, offsetof(mavlink_quadcbf_controller_status_t, filter_active) }, \
-         { "solver_status", NULL, MAVLINK_TYPE_UINT8_T, 0, 26, offsetof(mavlink_quadcbf_controller_status_t, solver_status) }, \
-         { "solver_iterations", NULL, MAVLINK_TYPE_UINT8_T, 0, 27, offsetof(mavlink_quadcbf_controller_status_t, solver_iterations) }, \
-         { "fallback_count", NULL, MAVLINK_TYPE_UINT32_T, 0, 16, offsetof(mavlink_quadcbf_controller_status_t, fallback_count) }, \
-         { "deadline_misses", NULL, MAVLINK_TYPE_UINT32_T, 0, 20, offsetof(mavlink_quadcbf_controller_status_t, deadline_misses) }, \
+         { "step_time_us", NULL, MAVLINK_TYPE_FLOAT, 0, 12, offsetof(mavlink_quadcbf_controller_status_t, step_time_us) }, \
+         { "h1", NULL, MAVLINK_TYPE_FLOAT, 0, 16, offsetof(mavlink_quadcbf_controller_status_t, h1) }, \
+         { "controller", NULL, MAVLINK_TYPE_UINT8_T, 0, 28, offsetof(mavlink_quadcbf_controller_status_t, controller) }, \
+         { "filter_active", NULL, MAVLINK_TYPE_UINT8_T, 0, 29, offsetof(mavlink_quadcbf_controller_status_t, filter_active) }, \
+         { "solver_status", NULL, MAVLINK_TYPE_UINT8_T, 0, 30, offsetof(mavlink_quadcbf_controller_status_t, solver_status) }, \
+         { "solver_iterations", NULL, MAVLINK_TYPE_UINT8_T, 0, 31, offsetof(mavlink_quadcbf_controller_status_t, solver_iterations) }, \
+         { "fallback_count", NULL, MAVLINK_TYPE_UINT32_T, 0, 20, offsetof(mavlink_quadcbf_controller_status_t, fallback_count) }, \
+         { "deadline_misses", NULL, MAVLINK_TYPE_UINT32_T, 0, 24, offsetof(mavlink_quadcbf_controller_status_t, deadline_misses) }, \
          } \
 }
 #endif
@@ -68,7 +71,8 @@ typedef struct __mavlink_quadcbf_controller_status_t {
  * @param msg The MAVLink message to compress the data into
  *
  * @param time_usec [us] Time of the step (simulation clock).
- * @param decision_time_us [us] Wall time of the controller call.
+ * @param decision_time_us [us] Wall time of the generated controller's call (the C function, entered through cffi).
+ * @param step_time_us [us] Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command).
  * @param h1  Barrier h1 of the closest obstacle (closed form; NaN for the MPCs).
  * @param controller  Controller flown.
  * @param filter_active  1 while the CBF filter modifies the command.
@@ -79,25 +83,27 @@ typedef struct __mavlink_quadcbf_controller_status_t {
  * @return length of the message in bytes (excluding serial stream start sign)
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_pack(uint8_t system_id, uint8_t component_id, mavlink_message_t* msg,
-                               uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
+                               uint64_t time_usec, float decision_time_us, float step_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char buf[MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN];
     _mav_put_uint64_t(buf, 0, time_usec);
     _mav_put_float(buf, 8, decision_time_us);
-    _mav_put_float(buf, 12, h1);
-    _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint32_t(buf, 20, deadline_misses);
-    _mav_put_uint8_t(buf, 24, controller);
-    _mav_put_uint8_t(buf, 25, filter_active);
-    _mav_put_uint8_t(buf, 26, solver_status);
-    _mav_put_uint8_t(buf, 27, solver_iterations);
+    _mav_put_float(buf, 12, step_time_us);
+    _mav_put_float(buf, 16, h1);
+    _mav_put_uint32_t(buf, 20, fallback_count);
+    _mav_put_uint32_t(buf, 24, deadline_misses);
+    _mav_put_uint8_t(buf, 28, controller);
+    _mav_put_uint8_t(buf, 29, filter_active);
+    _mav_put_uint8_t(buf, 30, solver_status);
+    _mav_put_uint8_t(buf, 31, solver_iterations);
 
         memcpy(_MAV_PAYLOAD_NON_CONST(msg), buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN);
 #else
     mavlink_quadcbf_controller_status_t packet;
     packet.time_usec = time_usec;
     packet.decision_time_us = decision_time_us;
+    packet.step_time_us = step_time_us;
     packet.h1 = h1;
     packet.fallback_count = fallback_count;
     packet.deadline_misses = deadline_misses;
@@ -121,7 +127,8 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack(uint8_t system
  * @param msg The MAVLink message to compress the data into
  *
  * @param time_usec [us] Time of the step (simulation clock).
- * @param decision_time_us [us] Wall time of the controller call.
+ * @param decision_time_us [us] Wall time of the generated controller's call (the C function, entered through cffi).
+ * @param step_time_us [us] Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command).
  * @param h1  Barrier h1 of the closest obstacle (closed form; NaN for the MPCs).
  * @param controller  Controller flown.
  * @param filter_active  1 while the CBF filter modifies the command.
@@ -132,25 +139,27 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack(uint8_t system
  * @return length of the message in bytes (excluding serial stream start sign)
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_status(uint8_t system_id, uint8_t component_id, mavlink_status_t *_status, mavlink_message_t* msg,
-                               uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
+                               uint64_t time_usec, float decision_time_us, float step_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char buf[MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN];
     _mav_put_uint64_t(buf, 0, time_usec);
     _mav_put_float(buf, 8, decision_time_us);
-    _mav_put_float(buf, 12, h1);
-    _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint32_t(buf, 20, deadline_misses);
-    _mav_put_uint8_t(buf, 24, controller);
-    _mav_put_uint8_t(buf, 25, filter_active);
-    _mav_put_uint8_t(buf, 26, solver_status);
-    _mav_put_uint8_t(buf, 27, solver_iterations);
+    _mav_put_float(buf, 12, step_time_us);
+    _mav_put_float(buf, 16, h1);
+    _mav_put_uint32_t(buf, 20, fallback_count);
+    _mav_put_uint32_t(buf, 24, deadline_misses);
+    _mav_put_uint8_t(buf, 28, controller);
+    _mav_put_uint8_t(buf, 29, filter_active);
+    _mav_put_uint8_t(buf, 30, solver_status);
+    _mav_put_uint8_t(buf, 31, solver_iterations);
 
         memcpy(_MAV_PAYLOAD_NON_CONST(msg), buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN);
 #else
     mavlink_quadcbf_controller_status_t packet;
     packet.time_usec = time_usec;
     packet.decision_time_us = decision_time_us;
+    packet.step_time_us = step_time_us;
     packet.h1 = h1;
     packet.fallback_count = fallback_count;
     packet.deadline_misses = deadline_misses;
@@ -177,7 +186,8 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_status(uint8_t
  * @param chan The MAVLink channel this message will be sent over
  * @param msg The MAVLink message to compress the data into
  * @param time_usec [us] Time of the step (simulation clock).
- * @param decision_time_us [us] Wall time of the controller call.
+ * @param decision_time_us [us] Wall time of the generated controller's call (the C function, entered through cffi).
+ * @param step_time_us [us] Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command).
  * @param h1  Barrier h1 of the closest obstacle (closed form; NaN for the MPCs).
  * @param controller  Controller flown.
  * @param filter_active  1 while the CBF filter modifies the command.
@@ -189,25 +199,27 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_status(uint8_t
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_chan(uint8_t system_id, uint8_t component_id, uint8_t chan,
                                mavlink_message_t* msg,
-                                   uint64_t time_usec,float decision_time_us,float h1,uint8_t controller,uint8_t filter_active,uint8_t solver_status,uint8_t solver_iterations,uint32_t fallback_count,uint32_t deadline_misses)
+                                   uint64_t time_usec,float decision_time_us,float step_time_us,float h1,uint8_t controller,uint8_t filter_active,uint8_t solver_status,uint8_t solver_iterations,uint32_t fallback_count,uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char buf[MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN];
     _mav_put_uint64_t(buf, 0, time_usec);
     _mav_put_float(buf, 8, decision_time_us);
-    _mav_put_float(buf, 12, h1);
-    _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint32_t(buf, 20, deadline_misses);
-    _mav_put_uint8_t(buf, 24, controller);
-    _mav_put_uint8_t(buf, 25, filter_active);
-    _mav_put_uint8_t(buf, 26, solver_status);
-    _mav_put_uint8_t(buf, 27, solver_iterations);
+    _mav_put_float(buf, 12, step_time_us);
+    _mav_put_float(buf, 16, h1);
+    _mav_put_uint32_t(buf, 20, fallback_count);
+    _mav_put_uint32_t(buf, 24, deadline_misses);
+    _mav_put_uint8_t(buf, 28, controller);
+    _mav_put_uint8_t(buf, 29, filter_active);
+    _mav_put_uint8_t(buf, 30, solver_status);
+    _mav_put_uint8_t(buf, 31, solver_iterations);
 
         memcpy(_MAV_PAYLOAD_NON_CONST(msg), buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN);
 #else
     mavlink_quadcbf_controller_status_t packet;
     packet.time_usec = time_usec;
     packet.decision_time_us = decision_time_us;
+    packet.step_time_us = step_time_us;
     packet.h1 = h1;
     packet.fallback_count = fallback_count;
     packet.deadline_misses = deadline_misses;
@@ -233,7 +245,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_pack_chan(uint8_t s
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_encode(uint8_t system_id, uint8_t component_id, mavlink_message_t* msg, const mavlink_quadcbf_controller_status_t* quadcbf_controller_status)
 {
-    return mavlink_msg_quadcbf_controller_status_pack(system_id, component_id, msg, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
+    return mavlink_msg_quadcbf_controller_status_pack(system_id, component_id, msg, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->step_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
 }
 
 /**
@@ -247,7 +259,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_encode(uint8_t syst
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_chan(uint8_t system_id, uint8_t component_id, uint8_t chan, mavlink_message_t* msg, const mavlink_quadcbf_controller_status_t* quadcbf_controller_status)
 {
-    return mavlink_msg_quadcbf_controller_status_pack_chan(system_id, component_id, chan, msg, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
+    return mavlink_msg_quadcbf_controller_status_pack_chan(system_id, component_id, chan, msg, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->step_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
 }
 
 /**
@@ -261,7 +273,7 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_chan(uint8_t
  */
 static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_status(uint8_t system_id, uint8_t component_id, mavlink_status_t* _status, mavlink_message_t* msg, const mavlink_quadcbf_controller_status_t* quadcbf_controller_status)
 {
-    return mavlink_msg_quadcbf_controller_status_pack_status(system_id, component_id, _status, msg,  quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
+    return mavlink_msg_quadcbf_controller_status_pack_status(system_id, component_id, _status, msg,  quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->step_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
 }
 
 /**
@@ -269,7 +281,8 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_status(uint8
  * @param chan MAVLink channel to send the message
  *
  * @param time_usec [us] Time of the step (simulation clock).
- * @param decision_time_us [us] Wall time of the controller call.
+ * @param decision_time_us [us] Wall time of the generated controller's call (the C function, entered through cffi).
+ * @param step_time_us [us] Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command).
  * @param h1  Barrier h1 of the closest obstacle (closed form; NaN for the MPCs).
  * @param controller  Controller flown.
  * @param filter_active  1 while the CBF filter modifies the command.
@@ -280,25 +293,27 @@ static inline uint16_t mavlink_msg_quadcbf_controller_status_encode_status(uint8
  */
 #ifdef MAVLINK_USE_CONVENIENCE_FUNCTIONS
 
-static inline void mavlink_msg_quadcbf_controller_status_send(mavlink_channel_t chan, uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
+static inline void mavlink_msg_quadcbf_controller_status_send(mavlink_channel_t chan, uint64_t time_usec, float decision_time_us, float step_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char buf[MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN];
     _mav_put_uint64_t(buf, 0, time_usec);
     _mav_put_float(buf, 8, decision_time_us);
-    _mav_put_float(buf, 12, h1);
-    _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint32_t(buf, 20, deadline_misses);
-    _mav_put_uint8_t(buf, 24, controller);
-    _mav_put_uint8_t(buf, 25, filter_active);
-    _mav_put_uint8_t(buf, 26, solver_status);
-    _mav_put_uint8_t(buf, 27, solver_iterations);
+    _mav_put_float(buf, 12, step_time_us);
+    _mav_put_float(buf, 16, h1);
+    _mav_put_uint32_t(buf, 20, fallback_count);
+    _mav_put_uint32_t(buf, 24, deadline_misses);
+    _mav_put_uint8_t(buf, 28, controller);
+    _mav_put_uint8_t(buf, 29, filter_active);
+    _mav_put_uint8_t(buf, 30, solver_status);
+    _mav_put_uint8_t(buf, 31, solver_iterations);
 
     _mav_finalize_message_chan_send(chan, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS, buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC);
 #else
     mavlink_quadcbf_controller_status_t packet;
     packet.time_usec = time_usec;
     packet.decision_time_us = decision_time_us;
+    packet.step_time_us = step_time_us;
     packet.h1 = h1;
     packet.fallback_count = fallback_count;
     packet.deadline_misses = deadline_misses;
@@ -319,7 +334,7 @@ static inline void mavlink_msg_quadcbf_controller_status_send(mavlink_channel_t 
 static inline void mavlink_msg_quadcbf_controller_status_send_struct(mavlink_channel_t chan, const mavlink_quadcbf_controller_status_t* quadcbf_controller_status)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
-    mavlink_msg_quadcbf_controller_status_send(chan, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
+    mavlink_msg_quadcbf_controller_status_send(chan, quadcbf_controller_status->time_usec, quadcbf_controller_status->decision_time_us, quadcbf_controller_status->step_time_us, quadcbf_controller_status->h1, quadcbf_controller_status->controller, quadcbf_controller_status->filter_active, quadcbf_controller_status->solver_status, quadcbf_controller_status->solver_iterations, quadcbf_controller_status->fallback_count, quadcbf_controller_status->deadline_misses);
 #else
     _mav_finalize_message_chan_send(chan, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS, (const char *)quadcbf_controller_status, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC);
 #endif
@@ -333,25 +348,27 @@ static inline void mavlink_msg_quadcbf_controller_status_send_struct(mavlink_cha
   is usually the receive buffer for the channel, and allows a reply to an
   incoming message with minimum stack space usage.
  */
-static inline void mavlink_msg_quadcbf_controller_status_send_buf(mavlink_message_t *msgbuf, mavlink_channel_t chan,  uint64_t time_usec, float decision_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
+static inline void mavlink_msg_quadcbf_controller_status_send_buf(mavlink_message_t *msgbuf, mavlink_channel_t chan,  uint64_t time_usec, float decision_time_us, float step_time_us, float h1, uint8_t controller, uint8_t filter_active, uint8_t solver_status, uint8_t solver_iterations, uint32_t fallback_count, uint32_t deadline_misses)
 {
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     char *buf = (char *)msgbuf;
     _mav_put_uint64_t(buf, 0, time_usec);
     _mav_put_float(buf, 8, decision_time_us);
-    _mav_put_float(buf, 12, h1);
-    _mav_put_uint32_t(buf, 16, fallback_count);
-    _mav_put_uint32_t(buf, 20, deadline_misses);
-    _mav_put_uint8_t(buf, 24, controller);
-    _mav_put_uint8_t(buf, 25, filter_active);
-    _mav_put_uint8_t(buf, 26, solver_status);
-    _mav_put_uint8_t(buf, 27, solver_iterations);
+    _mav_put_float(buf, 12, step_time_us);
+    _mav_put_float(buf, 16, h1);
+    _mav_put_uint32_t(buf, 20, fallback_count);
+    _mav_put_uint32_t(buf, 24, deadline_misses);
+    _mav_put_uint8_t(buf, 28, controller);
+    _mav_put_uint8_t(buf, 29, filter_active);
+    _mav_put_uint8_t(buf, 30, solver_status);
+    _mav_put_uint8_t(buf, 31, solver_iterations);
 
     _mav_finalize_message_chan_send(chan, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS, buf, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_MIN_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_LEN, MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS_CRC);
 #else
     mavlink_quadcbf_controller_status_t *packet = (mavlink_quadcbf_controller_status_t *)msgbuf;
     packet->time_usec = time_usec;
     packet->decision_time_us = decision_time_us;
+    packet->step_time_us = step_time_us;
     packet->h1 = h1;
     packet->fallback_count = fallback_count;
     packet->deadline_misses = deadline_misses;
@@ -383,11 +400,21 @@ static inline uint64_t mavlink_msg_quadcbf_controller_status_get_time_usec(const
 /**
  * @brief Get field decision_time_us from quadcbf_controller_status message
  *
- * @return [us] Wall time of the controller call.
+ * @return [us] Wall time of the generated controller's call (the C function, entered through cffi).
  */
 static inline float mavlink_msg_quadcbf_controller_status_get_decision_time_us(const mavlink_message_t* msg)
 {
     return _MAV_RETURN_float(msg,  8);
+}
+
+/**
+ * @brief Get field step_time_us from quadcbf_controller_status message
+ *
+ * @return [us] Wall time of the whole control step in the vehicle loop (obstacle prediction, input checks, the call, latching the command).
+ */
+static inline float mavlink_msg_quadcbf_controller_status_get_step_time_us(const mavlink_message_t* msg)
+{
+    return _MAV_RETURN_float(msg,  12);
 }
 
 /**
@@ -397,7 +424,7 @@ static inline float mavlink_msg_quadcbf_controller_status_get_decision_time_us(c
  */
 static inline float mavlink_msg_quadcbf_controller_status_get_h1(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_float(msg,  12);
+    return _MAV_RETURN_float(msg,  16);
 }
 
 /**
@@ -407,7 +434,7 @@ static inline float mavlink_msg_quadcbf_controller_status_get_h1(const mavlink_m
  */
 static inline uint8_t mavlink_msg_quadcbf_controller_status_get_controller(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint8_t(msg,  24);
+    return _MAV_RETURN_uint8_t(msg,  28);
 }
 
 /**
@@ -417,7 +444,7 @@ static inline uint8_t mavlink_msg_quadcbf_controller_status_get_controller(const
  */
 static inline uint8_t mavlink_msg_quadcbf_controller_status_get_filter_active(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint8_t(msg,  25);
+    return _MAV_RETURN_uint8_t(msg,  29);
 }
 
 /**
@@ -427,7 +454,7 @@ static inline uint8_t mavlink_msg_quadcbf_controller_status_get_filter_active(co
  */
 static inline uint8_t mavlink_msg_quadcbf_controller_status_get_solver_status(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint8_t(msg,  26);
+    return _MAV_RETURN_uint8_t(msg,  30);
 }
 
 /**
@@ -437,7 +464,7 @@ static inline uint8_t mavlink_msg_quadcbf_controller_status_get_solver_status(co
  */
 static inline uint8_t mavlink_msg_quadcbf_controller_status_get_solver_iterations(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint8_t(msg,  27);
+    return _MAV_RETURN_uint8_t(msg,  31);
 }
 
 /**
@@ -447,7 +474,7 @@ static inline uint8_t mavlink_msg_quadcbf_controller_status_get_solver_iteration
  */
 static inline uint32_t mavlink_msg_quadcbf_controller_status_get_fallback_count(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint32_t(msg,  16);
+    return _MAV_RETURN_uint32_t(msg,  20);
 }
 
 /**
@@ -457,7 +484,7 @@ static inline uint32_t mavlink_msg_quadcbf_controller_status_get_fallback_count(
  */
 static inline uint32_t mavlink_msg_quadcbf_controller_status_get_deadline_misses(const mavlink_message_t* msg)
 {
-    return _MAV_RETURN_uint32_t(msg,  20);
+    return _MAV_RETURN_uint32_t(msg,  24);
 }
 
 /**
@@ -471,6 +498,7 @@ static inline void mavlink_msg_quadcbf_controller_status_decode(const mavlink_me
 #if MAVLINK_NEED_BYTE_SWAP || !MAVLINK_ALIGNED_FIELDS
     quadcbf_controller_status->time_usec = mavlink_msg_quadcbf_controller_status_get_time_usec(msg);
     quadcbf_controller_status->decision_time_us = mavlink_msg_quadcbf_controller_status_get_decision_time_us(msg);
+    quadcbf_controller_status->step_time_us = mavlink_msg_quadcbf_controller_status_get_step_time_us(msg);
     quadcbf_controller_status->h1 = mavlink_msg_quadcbf_controller_status_get_h1(msg);
     quadcbf_controller_status->fallback_count = mavlink_msg_quadcbf_controller_status_get_fallback_count(msg);
     quadcbf_controller_status->deadline_misses = mavlink_msg_quadcbf_controller_status_get_deadline_misses(msg);

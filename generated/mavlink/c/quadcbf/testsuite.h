@@ -110,12 +110,13 @@ static void mavlink_test_quadcbf_controller_status(uint8_t system_id, uint8_t co
         uint8_t buffer[MAVLINK_MAX_PACKET_LEN];
         uint16_t i;
     mavlink_quadcbf_controller_status_t packet_in = {
-        93372036854775807ULL,73.0,101.0,963498296,963498504,77,144,211,22
+        93372036854775807ULL,73.0,101.0,129.0,963498504,963498712,89,156,223,34
     };
     mavlink_quadcbf_controller_status_t packet1, packet2;
         memset(&packet1, 0, sizeof(packet1));
         packet1.time_usec = packet_in.time_usec;
         packet1.decision_time_us = packet_in.decision_time_us;
+        packet1.step_time_us = packet_in.step_time_us;
         packet1.h1 = packet_in.h1;
         packet1.fallback_count = packet_in.fallback_count;
         packet1.deadline_misses = packet_in.deadline_misses;
@@ -137,12 +138,12 @@ static void mavlink_test_quadcbf_controller_status(uint8_t system_id, uint8_t co
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
 
         memset(&packet2, 0, sizeof(packet2));
-    mavlink_msg_quadcbf_controller_status_pack(system_id, component_id, &msg , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
+    mavlink_msg_quadcbf_controller_status_pack(system_id, component_id, &msg , packet1.time_usec , packet1.decision_time_us , packet1.step_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
     mavlink_msg_quadcbf_controller_status_decode(&msg, &packet2);
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
 
         memset(&packet2, 0, sizeof(packet2));
-    mavlink_msg_quadcbf_controller_status_pack_chan(system_id, component_id, MAVLINK_COMM_0, &msg , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
+    mavlink_msg_quadcbf_controller_status_pack_chan(system_id, component_id, MAVLINK_COMM_0, &msg , packet1.time_usec , packet1.decision_time_us , packet1.step_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
     mavlink_msg_quadcbf_controller_status_decode(&msg, &packet2);
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
 
@@ -155,7 +156,7 @@ static void mavlink_test_quadcbf_controller_status(uint8_t system_id, uint8_t co
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
         
         memset(&packet2, 0, sizeof(packet2));
-    mavlink_msg_quadcbf_controller_status_send(MAVLINK_COMM_1 , packet1.time_usec , packet1.decision_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
+    mavlink_msg_quadcbf_controller_status_send(MAVLINK_COMM_1 , packet1.time_usec , packet1.decision_time_us , packet1.step_time_us , packet1.h1 , packet1.controller , packet1.filter_active , packet1.solver_status , packet1.solver_iterations , packet1.fallback_count , packet1.deadline_misses );
     mavlink_msg_quadcbf_controller_status_decode(last_msg, &packet2);
         MAVLINK_ASSERT(memcmp(&packet1, &packet2, sizeof(packet1)) == 0);
 
