@@ -77,9 +77,10 @@ def cmd_reproduce(args) -> int:
     return 0 if all(c["held"] for c in s["claims"]) or not args.strict else 1
 
 
-def cmd_bench(args) -> int:
-    from harness.bench import bench
-    bench(samples=args.samples, repeat=args.repeat, json_path=args.json)
+def cmd_profile(args) -> int:
+    from harness.profile import profile
+    profile(args.out, samples=args.samples, repeat=args.repeat, sitl=not args.no_sitl,
+            embedded=not args.no_embedded, json_path=args.json)
     return 0
 
 
@@ -156,11 +157,19 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--strict", action="store_true", help="exit 1 if a paper claim is not held")
     r.set_defaults(fn=cmd_reproduce)
 
-    b = sub.add_parser("bench", help="decision time of the generated controllers (C and cffi)")
-    b.add_argument("--samples", type=int, default=2000, help="recorded inputs to time")
+    b = sub.add_parser("profile", help="decision times against Table II: C loop, cffi, "
+                                       "onboard SITL, peers; embedded build figures")
+    b.add_argument("--samples", type=int, default=2000,
+                   help="recorded closed-form inputs to time (MPCs: every step)")
     b.add_argument("--repeat", type=int, default=200, help="calls per sample in the C loop")
+    b.add_argument("--no-sitl", action="store_true",
+                   help="skip the onboard timings (real-time SITL flights, ~3 min)")
+    b.add_argument("--no-embedded", action="store_true",
+                   help="skip the embedded build figures (~2 min of compiling)")
+    b.add_argument("--out", type=Path, default=Path("results"),
+                   help="folder for profile.md, profile_cdf.png and the SITL records")
     b.add_argument("--json", type=Path)
-    b.set_defaults(fn=cmd_bench)
+    b.set_defaults(fn=cmd_profile)
 
     v = sub.add_parser("sitl", help="start a MAVLink SITL vehicle (options: quadcbf sitl -h)",
                        add_help=False)

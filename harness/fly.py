@@ -176,6 +176,7 @@ def _result(sc: Scenario, controller: str, rec: _Record, t0_us: int, params: dic
         info["status"] = np.array([m.solver_status for m in status], dtype=float)
         info["iterations"] = np.array([m.solver_iterations for m in status], dtype=float)
         names = manifest["functions"][cfg["function"]]["baked"]["status"]
+    info["call_s"] = np.array([m.decision_time_us for m in status]) * 1e-6
     return SimResult(sc, controller, params, fields, t, state, ref, obstacles, control_index,
                      np.empty((len(status), 0)),
                      np.array([m.step_time_us for m in status]) * 1e-6, execution_s, info,
@@ -185,12 +186,14 @@ def _result(sc: Scenario, controller: str, rec: _Record, t0_us: int, params: dic
 def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
         lockstep: bool = True, speed: float = 1.0, overrides: dict | None = None,
         solver: str | None = None, sign: str | None = None,
-        obstacle_period_s: float = OBSTACLE_PERIOD_S,
+        obstacle_period_s: float = OBSTACLE_PERIOD_S, record_interval_us: int = 1000,
         timeout_s: float = 600.0) -> tuple[SimResult, dict]:
     """Fly `sc` with `controller` through a SITL vehicle; (result, run record).
 
     Moving obstacles are re-sent every `obstacle_period_s` of simulation time (0: only
-    their initial state, which the vehicle predicts at constant acceleration).
+    their initial state, which the vehicle predicts at constant acceleration). Position
+    and attitude are recorded every `record_interval_us` (default: every physics period);
+    the controller status at every control step.
 
     `connect` ("udpin:HOST:PORT") uses a running vehicle instead of spawning one (it must
     be disarmed near the scenario's start); a spawned vehicle starts there.
@@ -219,8 +222,9 @@ def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
                               f"(fly --realtime selects real time)")
         mission = _upload(gs, sc, controller, overrides or {}, solver)
         _check_start(gs, sc)
-        for name in ("LOCAL_POSITION_NED", "ATTITUDE", "QUADCBF_CONTROLLER_STATUS"):
-            gs.set_interval(name, 1000)  # every physics period; the status every control step
+        for name in ("LOCAL_POSITION_NED", "ATTITUDE"):
+            gs.set_interval(name, record_interval_us)
+        gs.set_interval("QUADCBF_CONTROLLER_STATUS", 1000)  # sent at control steps only
         gs.listeners.append(rec.listen)
         t_run = time.perf_counter()
         t0_us = gs.vehicle_time_us()
@@ -247,9 +251,8 @@ def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
     run = report.run_json(res) | {"sitl": {
         "lockstep": lockstep, "speed": speed, "reference": "mission" if mission else "offboard",
         "samples": len(res.t), "control_steps": len(res.decision_s),
-        "samples_lost": round(sc.duration_s * 1e3) + 1 - len(res.t),
-        "call_time_s": metrics.timing_stats(
-            [m.decision_time_us * 1e-6 for m in rec.status if m.time_usec >= t0_us]),
+        "samples_lost": round(sc.duration_s * 1e6) // record_interval_us + 1 - len(res.t),
+        "call_time_s": metrics.timing_stats(res.info["call_s"]),
         "deadline_misses": int(rec.status[-1].deadline_misses) if rec.status else None,
         "statustext": gs.statustexts, "vehicle": stopped, "tlog": str(stem.with_suffix(".tlog"))}}
     report.write_json(run, stem.with_suffix(".json"))

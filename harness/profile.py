@@ -1,0 +1,276 @@
+"""`quadcbf profile`: decision times of the generated controllers as a flight computer
+sees them, against the paper's Table II, with the alternatives timed in the same run.
+
+Every controller is timed on the inputs it saw in a closed-loop run of a shipped scenario
+(states, references, obstacles and, for the MPCs, the warm start), so the filter is active
+and the solvers iterate as in flight. Per controller:
+  c       the C loop of csrc/timing.c, no Python in the loop;
+  cffi    the bare call from Python with preallocated buffers;
+  sitl    onboard: the SITL vehicle flying the same scenario in real time, each control
+          step's generated call as its QUADCBF_CONTROLLER_STATUS reports it (and the
+          whole control step, and the loop's deadline misses);
+baselines, in the same run:
+  casadi  the same expression evaluated by CasADi in Python (closed form);
+  ipopt-c / ipopt   IPOPT as generated C and from Python on the same NLP (MPCs);
+  acados  acados SQP-RTI on the same OCP, when the optional extra is installed (MPCs).
+Ratios are against the paper's Table II and against the in-run baseline.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from harness import metrics, report, scenario
+from harness.controllers import NMPC, ClosedFormCBF
+from harness.embedded import all_figures, print_figures
+from harness.reproduce import PAPER_TABLE_II
+from harness.simulate import simulate
+
+PAPER_DECISION_S = {k: v["decision_s"] for k, v in PAPER_TABLE_II.items()}
+# (key, scenario, controller, MPC solver)
+CASES = (("cbf-eb/2d", "static-2d", "cbf-eb", None), ("cbf-cb/2d", "static-2d", "cbf-cb", None),
+         ("cbf-eb/3d", "cluttered-3d", "cbf-eb", None),
+         ("mpc-dc/rti", "moving-2d", "mpc-dc", "rti"), ("mpc-dc/sqp", "moving-2d", "mpc-dc", "sqp"),
+         ("mpc-cbf/rti", "moving-2d", "mpc-cbf", "rti"),
+         ("mpc-cbf/sqp", "moving-2d", "mpc-cbf", "sqp"))
+SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status is the point
+
+
+def recorded_inputs(scenario_name: str, controller: str, samples: int | None = None,
+                    solver: str | None = None) -> dict[str, np.ndarray]:
+    """The generated-function inputs of every control step of one closed-loop run
+    (`samples` evenly spaced ones if given)."""
+    res = simulate(scenario.load(scenario_name), controller, solver=solver, record_inputs=True)
+    rows = {k[3:]: v for k, v in res.info.items() if k.startswith("in.")}
+    if samples:
+        idx = np.linspace(0, len(res.decision_s) - 1, samples).astype(int)
+        rows = {k: v[idx] for k, v in rows.items()}
+    return rows
+
+
+def time_calls(fn, rows, repeat: int) -> np.ndarray:
+    """ns per call of a wrapped function (CompiledFunction or an adapter) from Python."""
+    out = np.empty(len(next(iter(rows.values()))))
+    for s in range(len(out)):
+        for k, buf in fn.inputs.items():
+            buf[:] = rows[k][s]
+        call = fn.call
+        t0 = time.perf_counter_ns()
+        for _ in range(repeat):
+            call()
+        out[s] = (time.perf_counter_ns() - t0) / repeat
+    return out
+
+
+def _time_casadi(casadi_fn, rows, count: int) -> np.ndarray:
+    out = np.empty(count)
+    names = casadi_fn.name_in()
+    for s in range(count):
+        args = [rows[k][s] for k in names]
+        t0 = time.perf_counter_ns()
+        casadi_fn(*args)
+        out[s] = time.perf_counter_ns() - t0
+    return out
+
+
+def workspace_bytes(fn) -> int:
+    """Static work memory of a generated function: w, iw and the argument pointers, plus
+    the QP solver's arena high-water mark where it has one."""
+    ws = fn.meta["work"]
+    total = 8 * ws["sz_w"] + 4 * ws["sz_iw"] + 8 * (ws["sz_arg"] + ws["sz_res"])
+    if hasattr(fn.lib, "quadcbf_arena_stats"):
+        hw, fb, cap = (fn.ffi.new("size_t*") for _ in range(3))
+        fn.lib.quadcbf_arena_stats(hw, fb, cap)
+        total += hw[0]
+    return int(total)
+
+
+def machine() -> dict:
+    """What the numbers were measured on."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        cpu = next(ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text()
+                   .splitlines() if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    cc = subprocess.run(["cc", "--version"], capture_output=True, text=True).stdout
+    import casadi
+    return {"cpu": cpu, "cores": os.cpu_count(), "os": platform.platform(),
+            "python": platform.python_version(), "casadi": casadi.__version__,
+            "compiler": cc.splitlines()[0] if cc else "unknown",
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+
+
+def _stats(seconds, paper_s: float, base_s: float | None) -> dict:
+    st = metrics.timing_stats(np.asarray(seconds))
+    st["speedup_vs_paper"] = paper_s / st["median"]
+    if base_s is not None:
+        st["speedup_vs_baseline"] = base_s / st["median"]
+    st["samples"] = len(seconds)
+    return st
+
+
+def _sitl(sc_name: str, controller: str, solver: str | None, out: Path) -> dict:
+    """The scenario flown by a real-time SITL vehicle; its onboard timings."""
+    from harness.fly import fly
+    sc = scenario.load(sc_name)
+    res, run = fly(sc, controller, out, lockstep=False, solver=solver,
+                   record_interval_us=SITL_RECORD_US)
+    return {"call_s": res.info["call_s"], "step_s": res.decision_s,
+            "deadline_misses": run["sitl"]["deadline_misses"],
+            "physics_periods": round(sc.duration_s * 1e3)}
+
+
+def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
+            sitl: bool = True, embedded: bool = True, json_path: Path | None = None,
+            cases=CASES) -> dict:
+    """Time `cases` (all controllers by default); `sitl` adds the onboard timings,
+    `embedded` the build figures (about 2 minutes of compiling)."""
+    from codegen.params import DEFAULT
+    from codegen.problems import specs  # CasADi's own evaluator, the closed-form baseline
+    from harness import acados_rti
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    reference = {s.function.name(): s.function for s in specs(DEFAULT)}
+    acados = acados_rti.availability()
+    results: dict = {"machine": machine(), "paper_decision_s": PAPER_DECISION_S,
+                     "acados": acados, "controllers": {}}
+    raw: dict[str, dict[str, np.ndarray]] = {}
+    for key, sc_name, name, solver in tqdm(cases, desc="profile", unit="controller"):
+        paper = PAPER_DECISION_S["cbf" if name.startswith("cbf") else name]
+        dim = scenario.load(sc_name).dim
+        if solver is None:
+            rows = recorded_inputs(sc_name, name, samples)
+            fn = ClosedFormCBF(name, dim).fn
+            times = {"c": fn.time_in_c(rows, repeat), "cffi": time_calls(fn, rows, max(
+                1, repeat // 10)), "casadi": _time_casadi(reference[fn.name], rows,
+                                                          min(samples, 500))}
+            base = "casadi"
+        else:
+            rows = recorded_inputs(sc_name, name, solver=solver)
+            fn = NMPC(name, 2, solver=solver).fn
+            times = {"c": fn.time_in_c(rows, 5), "cffi": time_calls(fn, rows, 5),
+                     "ipopt-c": time_calls(NMPC(name, 2, solver="ipopt-c").fn, rows, 1),
+                     "ipopt": time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1)}
+            if solver == "rti" and acados["available"]:
+                times["acados-rti"] = acados_rti.time_rti(name, rows)
+            base = "ipopt-c"
+        secs = {k: v * 1e-9 for k, v in times.items()}
+        entry = {}
+        if sitl:
+            onboard = _sitl(sc_name, name, solver, out / "sitl")
+            secs["sitl"], secs["sitl-step"] = onboard["call_s"], onboard["step_s"]
+            entry["sitl_deadline_misses"] = onboard["deadline_misses"]
+            entry["sitl_physics_periods"] = onboard["physics_periods"]
+        b = float(np.median(secs[base]))
+        entry |= {where: _stats(v, paper, b) for where, v in secs.items()}
+        entry["baseline"] = base
+        entry["static_workspace_bytes"] = workspace_bytes(fn)
+        results["controllers"][key] = entry
+        raw[key] = secs
+    results["embedded"] = all_figures() if embedded else {}
+    _print(results)
+    if results["embedded"]:
+        print_figures(results["embedded"])
+    plot_cdf(raw, out / "profile_cdf.png")
+    (out / "profile.md").write_text(markdown(results))
+    if json_path:
+        report.write_json(results, json_path)
+    print(f"wrote {out / 'profile.md'} and {out / 'profile_cdf.png'}"
+          + (f" and {json_path}" if json_path else ""))
+    return results
+
+
+def _print(results: dict) -> None:
+    print(f"{'controller':<14}{'where':<11}{'median':>10}{'p90':>10}{'p99':>10}{'max':>10}"
+          f"{'mean':>10}{'×baseline':>10}{'×paper':>9}   (µs per decision)")
+    for key, entry in results["controllers"].items():
+        for where, st in entry.items():
+            if not isinstance(st, dict):
+                continue
+            print(f"{key:<14}{where:<11}" + "".join(
+                f"{st[q] * 1e6:>10.2f}" for q in ("median", "p90", "p99", "max", "mean"))
+                + f"{st['speedup_vs_baseline']:>10.1f}{st['speedup_vs_paper']:>9.0f}")
+        if "sitl_deadline_misses" in entry:
+            print(f"{key:<14}{'sitl':<11}deadline misses in real time: "
+                  f"{entry['sitl_deadline_misses']}")
+
+
+def plot_cdf(raw: dict[str, dict[str, np.ndarray]], path: Path) -> None:
+    """Empirical CDF of every controller's decision time, one panel per controller."""
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7), sharey=True)
+    for ax, (key, secs) in zip(axes.flat, raw.items()):
+        for where, s in secs.items():
+            x = np.sort(np.asarray(s)) * 1e6
+            ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=where)
+        paper = PAPER_DECISION_S["cbf" if key.startswith("cbf") else key.split("/")[0]]
+        ax.axvline(paper * 1e6, color="k", ls="--", lw=1, label="paper (Table II)")
+        ax.set_xscale("log")
+        ax.set_title(key)
+        ax.set_xlabel("decision time [µs]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes.flat[len(raw):]:
+        ax.axis("off")
+    axes[0, 0].set_ylabel("fraction of decisions ≤ x")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def markdown(results: dict) -> str:
+    """The report: machine, Table II beside ours, peers, embedded figures."""
+    m = results["machine"]
+    lines = ["# Decision-time profile (`quadcbf profile`)", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores, {m['os']}; Python {m['python']}, "
+             f"CasADi {m['casadi']}, {m['compiler']}; {m['date']}.", "",
+             "Medians in µs (p99 in parentheses); × = the paper's Table II decision time "
+             "over our median. `c`: C timing loop; `cffi`: one call from Python; `sitl`: "
+             "the generated call inside the real-time SITL vehicle loop; `sitl-step`: the "
+             "whole control step there (Python included).", "",
+             "| controller | paper | c | cffi | sitl | sitl-step | × paper (c) | "
+             "workspace [B] | baselines (median, p99) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+
+    def cell(st):
+        return f"{st['median'] * 1e6:.2f} ({st['p99'] * 1e6:.2f})" if st else "—"
+    for key, e in results["controllers"].items():
+        paper = results["paper_decision_s"]["cbf" if key.startswith("cbf") else
+                                            key.split("/")[0]]
+        peers = [f"{w} {cell(e[w])}: c is {e[w]['median'] / e['c']['median']:.0f}× faster"
+                 for w in ("casadi", "ipopt-c", "ipopt", "acados-rti") if w in e]
+        lines.append(f"| {key} | {paper * 1e6:.0f} | {cell(e['c'])} | {cell(e['cffi'])} | "
+                     f"{cell(e.get('sitl'))} | {cell(e.get('sitl-step'))} | "
+                     f"{e['c']['speedup_vs_paper']:.0f} | {e['static_workspace_bytes']} | "
+                     f"{'; '.join(peers)} |")
+    misses = [f"{k} {e['sitl_deadline_misses']} of {e['sitl_physics_periods']}"
+              for k, e in results["controllers"].items() if "sitl_deadline_misses" in e]
+    if misses:
+        lines += ["", "Real-time SITL deadline misses (physics periods started more than one "
+                  "period late): " + ", ".join(misses) + "."]
+    a = results["acados"]
+    lines += ["", "acados: " + (f"SQP-RTI on the same OCP, {a['version']}." if a["available"]
+                                else f"not measured: {a['reason']}.")]
+    if not results["embedded"]:
+        return "\n".join(lines) + "\n"
+    lines += ["", "## Embedded build figures", "",
+              "| generated function | host .text [B] | Cortex-M4F .text / .data / .bss [B] "
+              "| M4F image, malloc |", "|---|---|---|---|"]
+    for name, f in results["embedded"].items():
+        m4 = f["cortex_m4f"]
+        m4s = f"{m4['text']} / {m4['data']} / {m4['bss']}" if isinstance(m4, dict) else m4
+        link = f.get("cortex_m4f_link", "")
+        if isinstance(link, dict):
+            im = link["image"]
+            link = f"{im['text'] + im['data'] + im['bss']} B, malloc: {link['malloc_in_image']}"
+        lines.append(f"| {name} | {f['host']['text']} | {m4s} | {link} |")
+    return "\n".join(lines) + "\n"

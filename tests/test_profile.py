@@ -1,0 +1,27 @@
+"""`quadcbf profile` end to end on one controller: C loop, cffi, onboard SITL, baseline,
+report and figure. (The full profile flies seven real-time SITL runs: a user job.)"""
+
+import json
+
+import pytest
+
+from harness.profile import CASES, PAPER_DECISION_S, profile
+
+
+def test_profile_one_controller_end_to_end(tmp_path):
+    out = profile(tmp_path, samples=50, repeat=5, json_path=tmp_path / "p.json",
+                  cases=[CASES[0]], embedded=False)  # tests/test_embedded.py has those
+    entry = out["controllers"]["cbf-eb/2d"]
+    for where in ("c", "cffi", "casadi", "sitl", "sitl-step"):
+        st = entry[where]
+        assert 0 < st["median"] <= st["p90"] <= st["p99"] <= st["max"]
+        assert st["speedup_vs_paper"] == pytest.approx(PAPER_DECISION_S["cbf"] / st["median"])
+    assert entry["sitl"]["samples"] == 24000  # every control step of the flight, onboard
+    assert entry["sitl_deadline_misses"] >= 0 and entry["static_workspace_bytes"] > 0
+    assert out["acados"]["available"] in (True, False) and (
+        out["acados"]["available"] or out["acados"]["reason"])
+    saved = json.loads((tmp_path / "p.json").read_text())
+    assert saved["machine"]["cores"] >= 1
+    report = (tmp_path / "profile.md").read_text()
+    assert "| cbf-eb/2d | 300 |" in report and "deadline misses" in report
+    assert (tmp_path / "profile_cdf.png").stat().st_size > 10_000
