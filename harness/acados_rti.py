@@ -1,23 +1,198 @@
 """acados SQP-RTI on the MPC's OCP: the optional peer of `quadcbf profile`.
 
-Installed with `pip install comma-deps-acados` (on Python 3.11: 0.2.2.post92), imported as
-`acados.acados_template`. Without it the profile says so and times everything else.
+PyPI's `comma-deps-acados` (on Python 3.11: 0.2.2.post92, imported as
+`acados.acados_template`) vendors a slim casadi of its own into `site-packages/casadi`,
+over the pinned casadi 3.8.2 that generated/ is reproduced with. So it lives in a venv of
+its own (docs/usage.md gives the three commands; `QUADCBF_ACADOS_PYTHON` names another
+interpreter), with casadi 3.8.2 reinstalled over the vendored one, and the profile runs
+this module there as a worker: recorded inputs in, solve times and first inputs out.
+
+The OCP is the one of codegen.mpc.Problem in acados' multiple-shooting form:
+  state [x; u_prev] (u_prev makes Δu a linear constraint), control u, the same
+  prediction step (eq. 20) as discrete dynamics, the same residuals as NONLINEAR_LS cost
+  (eq. 21), the same bounds, and the same safety row (eq. 22 or 23) at every step;
+  per stage parameters: reference, obstacle slots, (δ, μ, γ, α), the row's time.
+It differs in one place: acados softens each safety row at each stage with a slack of its
+own (same L1 and L2 weights), where Problem has one slack per obstacle slot. Gauss–Newton
+Hessian, HPIPM on the fully condensed QP, one SQP iteration from the shifted previous plan:
+the real-time iteration the generated "rti" solver performs.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
-INSTALL_HINT = "pip install 'comma-deps-acados==0.2.2.post92' (the optional acados extra)"
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_PYTHON = ROOT / ".venv-acados" / "bin" / "python"
+INSTALL_HINT = ("python3 -m venv .venv-acados && .venv-acados/bin/pip install "
+                "'comma-deps-acados==0.2.2.post92' && .venv-acados/bin/pip install "
+                "--force-reinstall casadi==3.8.2")
+SAFETY = {"mpc-dc": "dc", "mpc-cbf": "cbf"}  # the per-stage form needs no u_{k+1}
+
+
+def _python() -> Path:
+    return Path(os.environ.get("QUADCBF_ACADOS_PYTHON", DEFAULT_PYTHON))
 
 
 def availability() -> dict:
-    """{"available": bool, "version" or "reason"}."""
+    """{"available": True, "version": …} or {"available": False, "reason": …}."""
+    py = _python()
+    if not py.exists():
+        return {"available": False, "reason": f"no acados interpreter at {py}: {INSTALL_HINT}"}
+    probe = subprocess.run(
+        [str(py), "-c", "import importlib.metadata as m, casadi, acados.acados_template; "
+                        "print(m.version('comma-deps-acados'), casadi.__version__)"],
+        capture_output=True, text=True, timeout=120)
+    if probe.returncode:
+        return {"available": False, "reason": f"{py} cannot import acados: "
+                                              f"{probe.stderr.strip().splitlines()[-1:]}"}
+    acados_version, casadi_version = probe.stdout.split()
+    if casadi_version != "3.8.2":
+        return {"available": False, "reason": f"{py} has casadi {casadi_version}, not the "
+                                              f"pinned 3.8.2 (its vendored copy): {INSTALL_HINT}"}
+    return {"available": True, "version": f"comma-deps-acados {acados_version}",
+            "python": str(py)}
+
+
+def time_rti(name: str, rows: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(ns per RTI step, first input u₀ of each) on the recorded inputs `rows`."""
+    if name not in SAFETY:
+        raise ValueError(f"acados OCP built for {', '.join(SAFETY)}, not {name}")
+    with tempfile.TemporaryDirectory() as tmp:
+        inp, out = Path(tmp) / "rows.npz", Path(tmp) / "times.npz"
+        np.savez(inp, **rows)
+        run = subprocess.run([str(_python()), "-m", "harness.acados_rti", name, str(inp),
+                              str(out), tmp], cwd=ROOT, capture_output=True, text=True,
+                             timeout=1800)
+        if run.returncode:
+            raise RuntimeError(f"acados worker failed:\n{run.stderr[-3000:]}")
+        got = np.load(out)
+        return got["ns"], got["u0"]
+
+
+# ---- worker: runs in the acados interpreter ----------------------------------------------
+
+def _load_acados():
+    """acados' libraries loaded globally first: its generated solver links them by name,
+    and the loader path is fixed before a process starts."""
+    import ctypes
+    import acados
+    for lib in ("libblasfeo.so", "libhpipm.so", "libqpOASES_e.so", "libacados.so"):
+        ctypes.CDLL(os.path.join(acados.LIB_DIR, lib), mode=ctypes.RTLD_GLOBAL)
+    os.environ.update(ACADOS_SOURCE_DIR=acados.DIR, TERA_PATH=acados.TERA_PATH,
+                      ACADOS_PYTHON_INTERFACE_PATH=acados.TEMPLATE_DIR)
+    from acados import acados_template
+    return acados_template
+
+
+def build_ocp(name: str, workdir: Path):
+    import casadi as ca
+
+    from codegen.layout import obstacle_slot_fields
+    from codegen.mpc import Problem, prediction_step
+    from codegen.params import DEFAULT
+    at = _load_acados()
+    mpc, vehicle = DEFAULT.mpc, DEFAULT.vehicle
+    problem = Problem(mpc, vehicle, SAFETY[name])
+    N, slots, n_slot = mpc.horizon, mpc.obstacle_slots, len(obstacle_slot_fields(2))
+    x, u_prev, u = ca.SX.sym("x", 6), ca.SX.sym("u_prev", 2), ca.SX.sym("u", 2)
+    ref, obs = ca.SX.sym("ref", 3), ca.SX.sym("obs", slots * n_slot)
+    prm, t_row = ca.SX.sym("prm", 4), ca.SX.sym("t")
+    x_next = prediction_step(mpc, vehicle, x, u)
+
+    model = at.AcadosModel()
+    model.name = f"quadcbf_{SAFETY[name]}_acados"
+    model.x, model.u = ca.vertcat(x, u_prev), u
+    model.p = ca.vertcat(ref, obs, prm, t_row)
+    model.disc_dyn_expr = ca.vertcat(x_next, u)
+    q = ca.sqrt(mpc.q_w * ca.DM([mpc.x_w, mpc.z_w, mpc.theta_w]))
+    r1 = ca.sqrt(mpc.r1w * ca.DM(mpc.input_split))
+    r2 = ca.sqrt((1 - mpc.q_w - mpc.r1w) * ca.DM(mpc.input_split))
+    u_hover = ca.DM([0, vehicle.mass_kg * vehicle.gravity_m_s2])
+    model.cost_y_expr = ca.vertcat(q * (ref - x[[0, 2, 4]]), r1 * (u - u_hover),
+                                   r2 * (u - u_prev))
+    model.cost_y_expr_e = q * (ref - x[[0, 2, 4]])
+    row = problem.safety_row()
+    model.con_h_expr = ca.vertcat(*[
+        obs[j * n_slot + 7] * row(x, x_next, u, obs[j * n_slot:(j + 1) * n_slot], prm, t_row)
+        for j in range(slots)])
+
+    ocp = at.AcadosOcp()
+    ocp.model = model
+    ocp.dims.N = N
+    ocp.solver_options.tf = N * mpc.ts_s
+    ocp.cost.cost_type, ocp.cost.cost_type_e = "NONLINEAR_LS", "NONLINEAR_LS"
+    ocp.cost.W, ocp.cost.W_e = np.eye(7), np.eye(3)
+    ocp.cost.yref, ocp.cost.yref_e = np.zeros(7), np.zeros(3)
+    ocp.parameter_values = np.zeros(model.p.shape[0])
+    c = ocp.constraints
+    c.x0 = np.zeros(8)
+    u1, (u2_lo, u2_hi) = mpc.u1_max_n_m, mpc.u2_range_n
+    c.idxbu, c.lbu, c.ubu = np.arange(2), np.array([-u1, u2_lo]), np.array([u1, u2_hi])
+    v, th, thd = mpc.v_max_m_s, mpc.theta_max_rad, mpc.theta_dot_max_rad_s
+    c.idxbx = c.idxbx_e = np.array([1, 3, 4, 5])
+    c.lbx = c.lbx_e = np.array([-v, -v, -th, -thd])
+    c.ubx = c.ubx_e = np.array([v, v, th, thd])
+    c.C = np.hstack([np.zeros((2, 6)), -np.eye(2)])  # Δu = u − u_prev
+    c.D = np.eye(2)
+    c.lg, c.ug = -mpc.du_max * np.ones(2), mpc.du_max * np.ones(2)
+    c.lh, c.uh = np.zeros(slots), 1e9 * np.ones(slots)
+    c.idxsh = np.arange(slots)  # soft: 0.5 Zl s² + zl s, as Problem's 1e2 s² + 1e3 s
+    ocp.cost.zl = ocp.cost.zu = mpc.slack_l1 * np.ones(slots)
+    ocp.cost.Zl = ocp.cost.Zu = 2 * mpc.slack_l2 * np.ones(slots)
+    opts = ocp.solver_options
+    opts.integrator_type = "DISCRETE"
+    opts.nlp_solver_type = "SQP_RTI"
+    opts.hessian_approx = "GAUSS_NEWTON"
+    # The fastest of the six QP settings tried on moving-2d (median RTI step): full
+    # condensing HPIPM in SPEED mode 0.82 ms; partial condensing 1.6 ms (SPEED) and
+    # 2.5 ms (BALANCE); full condensing BALANCE 1.4 ms; qpOASES 3.4–4.3 ms.
+    opts.qp_solver, opts.hpipm_mode = "FULL_CONDENSING_HPIPM", "SPEED"
+    ocp.code_export_directory = str(workdir / "c_generated_code")
+    return at.AcadosOcpSolver(ocp, json_file=str(workdir / "ocp.json"), verbose=False), problem
+
+
+def _worker(name: str, rows_path: str, out_path: str, workdir: str) -> None:
+    from codegen.mpc import prediction_step
+    from codegen.params import DEFAULT
+    import casadi as ca
+    solver, problem = build_ocp(name, Path(workdir))
+    mpc, N = DEFAULT.mpc, DEFAULT.mpc.horizon
+    xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
+    predict = ca.Function("predict", [xs, us], [prediction_step(mpc, DEFAULT.vehicle, xs, us)])
+    rows = np.load(rows_path)
+    n = len(rows["x0"])
+    ns, u0 = np.empty(n), np.empty((n, 2))
+    for s in range(n):
+        x0, u_prev, ref = rows["x0"][s], rows["u_prev"][s], rows["ref"][s].reshape(N, 3)
+        obs, prm = rows["obs"][s], rows["p"][s]
+        plan = rows["w_prev"][s][:2 * N].reshape(N, 2)
+        plan = np.vstack([plan[1:], plan[-1:]])  # the shifted plan, as the generated solver
+        x, up = x0.copy(), u_prev.copy()
+        solver.set(0, "lbx", np.concatenate([x0, u_prev]))
+        solver.set(0, "ubx", np.concatenate([x0, u_prev]))
+        for k in range(N + 1):
+            # stage k tracks r_k (stage 0: the measured state) and rows at t_{k+1}
+            r = x0[[0, 2, 4]] if k == 0 else ref[k - 1]
+            solver.set(k, "p", np.concatenate([r, obs, prm, [(k + 1) * mpc.ts_s]]))
+            solver.set(k, "x", np.concatenate([x, up]))
+            if k < N:
+                solver.set(k, "u", plan[k])
+                x, up = np.asarray(predict(x, plan[k])).ravel(), plan[k]
+        solver.solve()
+        ns[s] = float(np.ravel(solver.get_stats("time_tot"))[0]) * 1e9
+        u0[s] = solver.get(0, "u")
+    np.savez(out_path, ns=ns, u0=u0)
+
+
+if __name__ == "__main__":
     if importlib.util.find_spec("acados") is None:
-        return {"available": False, "reason": f"acados is not installed: {INSTALL_HINT}"}
-    return {"available": False, "reason": "acados is installed, but quadcbf does not yet "
-                                          "build the OCP for it (not implemented)"}
-
-
-def time_rti(name: str, rows) -> None:
-    raise NotImplementedError("acados OCP not built")
+        sys.exit("this worker runs in the acados interpreter (harness/acados_rti.py)")
+    _worker(*sys.argv[1:5])

@@ -161,7 +161,11 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
                      "ipopt-c": time_calls(NMPC(name, 2, solver="ipopt-c").fn, rows, 1),
                      "ipopt": time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1)}
             if solver == "rti" and acados["available"]:
-                times["acados-rti"] = acados_rti.time_rti(name, rows)
+                times["acados-rti"], u0 = acados_rti.time_rti(name, rows)
+                ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["w"][:2]
+                                 for s in range(len(u0))])
+                acados["median_abs_du0_vs_ours"] = acados.get("median_abs_du0_vs_ours", {}) | {
+                    name: float(np.median(np.abs(ours - u0).max(axis=1)))}
             base = "ipopt-c"
         secs = {k: v * 1e-9 for k, v in times.items()}
         entry = {}
@@ -258,8 +262,12 @@ def markdown(results: dict) -> str:
         lines += ["", "Real-time SITL deadline misses (physics periods started more than one "
                   "period late): " + ", ".join(misses) + "."]
     a = results["acados"]
-    lines += ["", "acados: " + (f"SQP-RTI on the same OCP, {a['version']}." if a["available"]
-                                else f"not measured: {a['reason']}.")]
+    if a["available"]:
+        agree = ", ".join(f"{k} {v:.1e}" for k, v in a.get("median_abs_du0_vs_ours", {}).items())
+        lines += ["", f"acados: SQP-RTI on the same OCP ({a['version']}; per-stage slacks, "
+                  f"HPIPM, harness/acados_rti.py). Median |Δu₀| against our RTI: {agree}."]
+    else:
+        lines += ["", f"acados: not measured: {a['reason']}."]
     if not results["embedded"]:
         return "\n".join(lines) + "\n"
     lines += ["", "## Embedded build figures", "",

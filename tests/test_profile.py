@@ -3,9 +3,12 @@ report and figure. (The full profile flies seven real-time SITL runs: a user job
 
 import json
 
+import numpy as np
 import pytest
 
-from harness.profile import CASES, PAPER_DECISION_S, profile
+from harness import acados_rti
+from harness.controllers import NMPC
+from harness.profile import CASES, PAPER_DECISION_S, profile, recorded_inputs
 
 
 def test_profile_one_controller_end_to_end(tmp_path):
@@ -25,3 +28,17 @@ def test_profile_one_controller_end_to_end(tmp_path):
     report = (tmp_path / "profile.md").read_text()
     assert "| cbf-eb/2d | 300 |" in report and "deadline misses" in report
     assert (tmp_path / "profile_cdf.png").stat().st_size > 10_000
+
+
+@pytest.mark.skipif(not acados_rti.availability()["available"],
+                    reason="acados extra not installed (docs/usage.md: quadcbf profile)")
+@pytest.mark.parametrize("name", ["mpc-dc", "mpc-cbf"])
+def test_acados_rti_solves_the_same_ocp(name):
+    rows = recorded_inputs("moving-2d", name, samples=40, solver="rti")
+    ns, u0 = acados_rti.time_rti(name, rows)
+    fn = NMPC(name, 2, solver="rti").fn
+    ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["w"][:2]
+                     for s in range(len(u0))])
+    assert (ns > 0).all()
+    # one RTI step each, IPM vs active set, per-stage vs per-slot slacks: close, not equal
+    assert np.median(np.abs(ours - u0).max(axis=1)) < 1e-2
