@@ -86,14 +86,15 @@ def check_item(mav, item, home: Home) -> None:
 
 
 def mission_reference(mav, items, start: np.ndarray, home: Home, cruise_m_s: float,
-                      profile: str, dim: int) -> WaypointReference | None:
+                      profile: str, dim: int) -> tuple[WaypointReference | None, list[int]]:
     """The reference the vehicle flies a mission on: from `start` through every NAV item's
     position, each segment at the speed of the last DO_CHANGE_SPEED before it (else
     `cruise_m_s`), with the segment `profile` ("linear": constant speed; "quintic":
-    rest to rest). A planar (2D) vehicle drops the east coordinate. None if the mission
-    holds no segment."""
+    rest to rest). A planar (2D) vehicle drops the east coordinate. Returns the reference
+    (None if the mission holds no segment) and the seq of the item each segment ends at."""
     axes = [0, 2] if dim == 2 else [0, 1, 2]
     points, durations, speed = [np.asarray(start, dtype=float)], [], cruise_m_s
+    ends: list[int] = []
     for item in items:
         if item.command == mav.MAV_CMD_DO_CHANGE_SPEED:
             speed = float(item.param2)
@@ -104,10 +105,11 @@ def mission_reference(mav, items, start: np.ndarray, home: Home, cruise_m_s: flo
             continue
         points.append(p)
         durations.append(length / speed)
+        ends.append(item.seq)
     if not durations:
-        return None
+        return None, []
     return WaypointReference(kind="waypoints", points_m=[list(p) for p in points],
-                             segment_duration_s=durations, profile=profile)
+                             segment_duration_s=durations, profile=profile), ends
 
 
 @dataclass

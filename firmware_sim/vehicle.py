@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from firmware_sim import telemetry
+from firmware_sim.telemetry import MODE_OF, MODES
 from firmware_sim.links import Clock, Link, LinkConfig
 from firmware_sim.mission import Home, MissionStore, mission_reference
 from firmware_sim.parameters import Parameter, ParameterError, ParameterTable
@@ -25,13 +27,6 @@ from harness.generated import load_manifest
 from harness.scenario import WaypointReference
 from harness.simulate import Airframe, Diverged, seconds
 
-# PX4 custom modes: custom_mode = main << 16 | sub << 24 (px4_custom_mode.h).
-MAIN_AUTO, MAIN_OFFBOARD = 4, 6
-SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 2, 3, 4, 5, 6
-MODES = {(MAIN_AUTO, SUB_TAKEOFF): "TAKEOFF", (MAIN_AUTO, SUB_LOITER): "LOITER",
-         (MAIN_AUTO, SUB_MISSION): "MISSION", (MAIN_AUTO, SUB_RTL): "RTL",
-         (MAIN_AUTO, SUB_LAND): "LAND", (MAIN_OFFBOARD, 0): "OFFBOARD"}
-MODE_OF = {name: key for key, name in MODES.items()}
 FORCE_ARM = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips checks
 OFFBOARD_ENTRY_S = 0.5  # OFFBOARD needs a setpoint this fresh (setpoints streamed ≥ 2 Hz)
 LANDED_Z_M = -0.05  # NED z above which (and slow) a landing vehicle is on the ground
@@ -313,7 +308,7 @@ class Vehicle:
             now = time.monotonic()  # a paused clock still shows itself to clients
             if now - self._wall_heartbeat >= 1.0:
                 self._wall_heartbeat = now
-                self.broadcast(self.heartbeat())
+                self.broadcast(telemetry.heartbeat(self))
 
     def _announce_refusals(self, link: Link) -> None:
         """STATUSTEXT for frames a signed link refused, at most every REFUSAL_NOTICE_S."""
@@ -407,7 +402,7 @@ class Vehicle:
                 seq = self.mission_segments[self.mission_reached]
                 self.broadcast(mav.MAVLink_mission_item_reached_message(seq))
                 self.mission_reached += 1
-                self.mission_seq = min(seq + 1, len(self._mission_items()) - 1)
+                self.mission_seq = min(seq + 1, len(self.mission_items()) - 1)
             if self.mission_reached == len(ends):
                 self.missions.locked = False
                 self.say(mav.MAV_SEVERITY_INFO, "mission complete")
@@ -488,20 +483,17 @@ class Vehicle:
                 MODE_OF["OFFBOARD"], sp, sp.received_us)
         return None
 
-    def _mission_items(self) -> list:
+    def mission_items(self) -> list:
         return self.missions.lists[self.mav.MAV_MISSION_TYPE_MISSION]
 
     def _start_mission(self) -> str | None:
         mav = self.mav
-        items = self._mission_items()
-        ref = mission_reference(mav, items, self.x[self.axes], self.opts.home,
-                                self.params["QC_CRUISE"],
-                                PROFILES[int(self.params["QC_WP_PROFILE"])], self.dim)
+        items = self.mission_items()
+        ref, self.mission_segments = mission_reference(
+            mav, items, self.x[self.axes], self.opts.home, self.params["QC_CRUISE"],
+            PROFILES[int(self.params["QC_WP_PROFILE"])], self.dim)
         if ref is None:
             return "MISSION refused: no mission waypoint away from here"
-        nav = [it.seq for it in items if it.command != mav.MAV_CMD_DO_CHANGE_SPEED]
-        # Segments end at NAV items, except those dropped for zero length (mission_reference).
-        self.mission_segments = nav[len(nav) - len(ref.segment_duration_s):]
         self.mission_reached = 0
         self.missions.locked = True
         self.landed_state = mav.MAV_LANDED_STATE_IN_AIR
@@ -665,9 +657,9 @@ class Vehicle:
             self.trajectory, self.trajectory_t0_us = self.setpoint, self.t_us
 
     def _mission_set_current(self, link, peer, msg) -> None:
-        if 0 <= msg.seq < max(1, len(self._mission_items())):
+        if 0 <= msg.seq < max(1, len(self.mission_items())):
             self.mission_seq = msg.seq
-        link.send(self.mission_current())
+        link.send(telemetry.mission_current(self))
 
     # ---- commands ---------------------------------------------------------------------
 
@@ -706,11 +698,11 @@ class Vehicle:
         elif cmd in (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
             msg_id = int(p[0]) if cmd == mav.MAV_CMD_REQUEST_MESSAGE else \
                 mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION
-            builder = self._builders().get(self._message_name(msg_id))
+            builder = telemetry.BUILDERS.get(self._message_name(msg_id))
             if builder is None:
                 result = mav.MAV_RESULT_UNSUPPORTED
             else:
-                reply = builder()
+                reply = builder(self)
         else:
             result = mav.MAV_RESULT_UNSUPPORTED
         if why is not None:
@@ -772,138 +764,13 @@ class Vehicle:
     # ---- telemetry --------------------------------------------------------------------
 
     def _telemetry(self) -> None:
-        builders = self._builders()
         for link in self.links:
             for name, s in link.streams.items():
                 if name == "QUADCBF_CONTROLLER_STATUS" or s.interval_us <= 0:
                     continue
                 if self.t_us >= s.next_us:
                     s.next_us = self.t_us + s.interval_us
-                    link.send(builders[name]())
-
-    def _builders(self):
-        return {"HEARTBEAT": self.heartbeat, "SYS_STATUS": self.sys_status,
-                "EXTENDED_SYS_STATE": self.extended_sys_state,
-                "SYSTEM_TIME": self.system_time, "ATTITUDE": self.attitude,
-                "ATTITUDE_QUATERNION": self.attitude_quaternion,
-                "LOCAL_POSITION_NED": self.local_position_ned,
-                "GLOBAL_POSITION_INT": self.global_position_int,
-                "GPS_RAW_INT": self.gps_raw_int, "BATTERY_STATUS": self.battery_status,
-                "HOME_POSITION": self.home_position, "VFR_HUD": self.vfr_hud,
-                "MISSION_CURRENT": self.mission_current,
-                "POSITION_TARGET_LOCAL_NED": self.position_target,
-                "AUTOPILOT_VERSION": self.autopilot_version}
-
-    def heartbeat(self):
-        mav = self.mav
-        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
-            mav.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-        main, sub = self.mode
-        status = (mav.MAV_STATE_CRITICAL if self.gcs_lost else
-                  mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY)
-        return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, self.autopilot, base,
-                                             (main << 16) | (sub << 24), status, 3)
-
-    def sys_status(self):
-        mav = self.mav
-        sensors = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                   | mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_AHRS
-                   | mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-                   | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-                   | mav.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-                   | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_BATTERY
-                   | mav.MAV_SYS_STATUS_PREARM_CHECK)
-        dropped = sum(sum(link.codec.dropped.values()) for link in self.links)
-        return mav.MAVLink_sys_status_message(sensors, sensors, sensors, 0, 12600, -1, 100,
-                                              0, min(dropped, 65535), 0, 0, 0, 0)
-
-    def extended_sys_state(self):
-        return self.mav.MAVLink_extended_sys_state_message(0, self.landed_state)
-
-    def system_time(self):
-        return self.mav.MAVLink_system_time_message(0, self.boot_ms)
-
-    def attitude(self):
-        ang, rate = self.euler()
-        return self.mav.MAVLink_attitude_message(self.boot_ms, *ang, *rate)
-
-    def attitude_quaternion(self):
-        (r, p, y), rate = self.euler()
-        cr, sr, cp, sp, cy, sy = (np.cos(r / 2), np.sin(r / 2), np.cos(p / 2), np.sin(p / 2),
-                                  np.cos(y / 2), np.sin(y / 2))
-        q = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-        return self.mav.MAVLink_attitude_quaternion_message(self.boot_ms, *q, *rate)
-
-    def local_position_ned(self):
-        return self.mav.MAVLink_local_position_ned_message(
-            self.boot_ms, *self.position_ned(), *self.velocity_ned())
-
-    def _global(self):
-        n, e, d = self.position_ned()
-        lat, lon = self.opts.home.to_global(n, e)
-        return round(lat * 1e7), round(lon * 1e7), round((self.opts.home.alt_m - d) * 1e3)
-
-    def global_position_int(self):
-        lat, lon, alt = self._global()
-        v = self.velocity_ned()
-        return self.mav.MAVLink_global_position_int_message(
-            self.boot_ms, lat, lon, alt, round(-self.position_ned()[2] * 1e3),
-            *(int(np.clip(round(c * 100), -32768, 32767)) for c in v), 0)
-
-    def gps_raw_int(self):
-        lat, lon, alt = self._global()
-        speed = float(np.linalg.norm(self.velocity_ned()[:2]))
-        return self.mav.MAVLink_gps_raw_int_message(self.t_us, 3, lat, lon, alt, 50, 80,
-                                                    min(round(speed * 100), 65534), 0, 12)
-
-    def battery_status(self):
-        mav = self.mav
-        return mav.MAVLink_battery_status_message(
-            0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 2500,
-            [4200, 4200, 4200] + [65535] * 7, -1, -1, -1, 100)
-
-    def home_position(self):
-        h = self.opts.home
-        return self.mav.MAVLink_home_position_message(
-            round(h.lat_deg * 1e7), round(h.lon_deg * 1e7), round(h.alt_m * 1e3),
-            0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.t_us)
-
-    def vfr_hud(self):
-        v = self.velocity_ned()
-        return self.mav.MAVLink_vfr_hud_message(
-            0.0, float(np.linalg.norm(v[:2])), 0, 50 if self.armed else 0,
-            float(self.opts.home.alt_m - self.position_ned()[2]), float(-v[2]))
-
-    def mission_current(self):
-        mav = self.mav
-        n = len(self._mission_items())
-        state = (mav.MISSION_STATE_NO_MISSION if n == 0 else
-                 mav.MISSION_STATE_ACTIVE if self.mission_segments else
-                 mav.MISSION_STATE_NOT_STARTED)
-        return mav.MAVLink_mission_current_message(self.mission_seq, n, state,
-                                                   int(self.mode == MODE_OF["MISSION"]))
-
-    def position_target(self):
-        t_rel = (self.t_us - self.trajectory_t0_us) * 1e-6
-        p, v, a = (np.zeros(3) for _ in range(3))
-        idx = [0, 2] if self.dim == 2 else [0, 1, 2]
-        p[idx], v[idx], a[idx] = self.trajectory.evaluate(t_rel, self.dim)
-        mask = 0b110000000000  # yaw and yaw rate ignored
-        return self.mav.MAVLink_position_target_local_ned_message(
-            self.boot_ms, self.mav.MAV_FRAME_LOCAL_NED, mask, *p, *v, *a, 0.0, 0.0)
-
-    def autopilot_version(self):
-        mav = self.mav
-        caps = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
-        version = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, release
-        return mav.MAVLink_autopilot_version_message(
-            caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
-            self.opts.system_id)
+                    link.send(telemetry.BUILDERS[name](self))
 
     def close(self) -> None:
         for link in self.links:

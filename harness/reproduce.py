@@ -197,7 +197,7 @@ def _markdown(s: dict) -> str:
     for k, e in s["failed_runs"].items():
         L.append(f"| {k} | failed: {e} |||||||||")
     L += ["", "Decision time is one controller call from Python (packing, checks, the cffi "
-          "call); `quadcbf bench` times the C alone. `-literal` runs fly the paper's cascade "
+          "call); `quadcbf profile` times the C alone. `-literal` runs fly the paper's cascade "
           "with no tilt limit (and, in 3D, no attitude-rate feed-forward).", "",
           "## Plant integration check (substep halved)", "",
           "Open loop: the recorded commands flown again with half the substep (integration "

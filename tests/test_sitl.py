@@ -17,7 +17,7 @@ import pytest
 from pymavlink import mavutil
 
 from firmware_sim.codec import Codec
-from firmware_sim.mission import Home, item_position
+from firmware_sim.mission import Home, item_position, mission_reference
 from harness import metrics, report, scenario
 from harness.fly import fly, wire_rounded
 from harness.ground import mission_item, spawn_vehicle, spawned, stop_vehicle
@@ -131,6 +131,23 @@ def test_mission_items_in_global_frames_become_local_ned():
         0, 0, 0, 0, round((home.lat_deg + 1e-4) * 1e7), round(home.lon_deg * 1e7), 3.0)
     north, east, down = item_position(mav, item, home)
     assert north == pytest.approx(11.13, abs=0.01) and abs(east) < 0.01 and down == -3.0
+
+
+def test_a_mission_becomes_timed_segments_at_its_speeds():
+    mav = Codec().mav
+    items = [mission_item(mav, 0, mav.MAV_CMD_NAV_WAYPOINT, (0.0, 0.0, -1.0)),  # here: dropped
+             mission_item(mav, 1, mav.MAV_CMD_DO_CHANGE_SPEED, speed=0.5),
+             mission_item(mav, 2, mav.MAV_CMD_NAV_WAYPOINT, (2.0, 0.0, -1.0)),
+             mission_item(mav, 3, mav.MAV_CMD_NAV_WAYPOINT, (2.0, 5.0, -2.5))]
+    ref, ends = mission_reference(mav, items, np.array([0.0, -1.0]), Home(), 1.0, "linear", 2)
+    assert ends == [2, 3]  # MISSION_ITEM_REACHED seqs; the east offset is dropped in 2D
+    np.testing.assert_allclose(ref.segment_duration_s, [4.0, 3.0])
+    p, v, a = ref.evaluate(2.0, 2)
+    np.testing.assert_allclose(p, [1.0, -1.0])
+    np.testing.assert_allclose(v, [0.5, 0.0])
+    np.testing.assert_allclose(ref.evaluate(10.0, 2)[0], [2.0, -2.5])  # held at the end
+    assert mission_reference(mav, items[:1], np.array([0.0, -1.0]), Home(), 1.0,
+                             "linear", 2) == (None, [])
 
 
 def test_offboard_setpoint_loss_falls_back_to_hold():
