@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from firmware_sim import telemetry
+from firmware_sim.codec import dialect
 from firmware_sim.telemetry import MODE_OF, MODES
 from firmware_sim.links import Clock, Link, LinkConfig
 from firmware_sim.mission import Home, MissionStore, mission_reference
@@ -50,10 +51,6 @@ API_RATES = GCS_RATES | {"ATTITUDE": 50, "ATTITUDE_QUATERNION": 50,
                          "POSITION_TARGET_LOCAL_NED": 50, "QUADCBF_CONTROLLER_STATUS": 1000}
 
 
-def kind_long(msg) -> bool:
-    return msg.get_type() == "COMMAND_LONG"
-
-
 class Hold:
     """A reference that stays at one point."""
 
@@ -73,7 +70,6 @@ class Setpoint:
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
-    type_mask: int
     received_us: int
 
     def evaluate(self, t: float, dim: int):
@@ -105,8 +101,10 @@ class Options:
 
 
 class Vehicle:
+    """One simulated vehicle: state machine (armed, mode, failsafes), the airframe it flies,
+    its links and the MAVLink services on them. :meth:`run` is the whole loop."""
+
     def __init__(self, opts: Options):
-        from firmware_sim.codec import dialect
         self.mav = mav = dialect()
         self.opts = opts
         self.dim = opts.dim
@@ -652,7 +650,7 @@ class Vehicle:
         if not np.isfinite([*p, *v, *a]).all():
             self.say(mav.MAV_SEVERITY_WARNING, "setpoint refused: not finite")
             return
-        self.setpoint = Setpoint(p, v, a, m, self.t_us)
+        self.setpoint = Setpoint(p, v, a, self.t_us)
         if self.armed and self.mode == MODE_OF["OFFBOARD"]:
             self.trajectory, self.trajectory_t0_us = self.setpoint, self.t_us
 
@@ -666,8 +664,9 @@ class Vehicle:
     def _command(self, link, peer, msg) -> None:
         mav = self.mav
         cmd = msg.command
-        p = [msg.param1, msg.param2, msg.param3, msg.param4,
-             *((msg.param5, msg.param6, msg.param7) if kind_long(msg) else (msg.x, msg.y, msg.z))]
+        tail = ((msg.param5, msg.param6, msg.param7) if msg.get_type() == "COMMAND_LONG"
+                else (msg.x, msg.y, msg.z))  # COMMAND_INT
+        p = [msg.param1, msg.param2, msg.param3, msg.param4, *tail]
         result, why, reply = mav.MAV_RESULT_ACCEPTED, None, None
         if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             why = self.arm(p[0] > 0.5, p[1] == FORCE_ARM)

@@ -41,6 +41,7 @@ CASES = (("cbf-eb/2d", "static-2d", "cbf-eb", None), ("cbf-cb/2d", "static-2d", 
          ("mpc-dc/rti", "moving-2d", "mpc-dc", "rti"), ("mpc-dc/sqp", "moving-2d", "mpc-dc", "sqp"),
          ("mpc-cbf/rti", "moving-2d", "mpc-cbf", "rti"),
          ("mpc-cbf/sqp", "moving-2d", "mpc-cbf", "sqp"))
+WHERE = ("c", "cffi", "sitl", "sitl-step", "casadi", "ipopt-c", "ipopt", "acados-rti")
 SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status is the point
 
 
@@ -215,7 +216,8 @@ def plot_cdf(raw: dict[str, dict[str, np.ndarray]], path: Path) -> None:
     for ax, (key, secs) in zip(axes.flat, raw.items()):
         for where, s in secs.items():
             x = np.sort(np.asarray(s)) * 1e6
-            ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=where)
+            ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=where,
+                    color=f"C{WHERE.index(where)}")  # one colour per timing in every panel
         paper = PAPER_DECISION_S["cbf" if key.startswith("cbf") else key.split("/")[0]]
         ax.axvline(paper * 1e6, color="k", ls="--", lw=1, label="paper (Table II)")
         ax.set_xscale("log")
