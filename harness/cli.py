@@ -121,12 +121,11 @@ def cmd_check_clients(args) -> int:
     return 0
 
 
-def cmd_sitl(args) -> int:
-    from firmware_sim.cli import main as sitl_main
-    return sitl_main(args.sitl_args)
-
-
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["sitl"]:  # the vehicle's own parser takes every option after it
+        from firmware_sim.cli import main as sitl_main
+        return sitl_main(argv[1:])
     ap = argparse.ArgumentParser(prog="quadcbf", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
 
@@ -171,10 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--json", type=Path)
     b.set_defaults(fn=cmd_profile)
 
-    v = sub.add_parser("sitl", help="start a MAVLink SITL vehicle (options: quadcbf sitl -h)",
-                       add_help=False)
-    v.add_argument("sitl_args", nargs=argparse.REMAINDER)
-    v.set_defaults(fn=cmd_sitl)
+    sub.add_parser("sitl", help="start a MAVLink SITL vehicle (options: quadcbf sitl -h)")
 
     f = sub.add_parser("fly", help="fly a scenario through the SITL vehicle over MAVLink")
     f.add_argument("--scenario", required=True, help="TOML file, or a shipped scenario's name")

@@ -18,7 +18,7 @@ from pymavlink import mavutil
 
 from firmware_sim.codec import Codec
 from firmware_sim.mission import Home, item_position, mission_reference
-from harness import metrics, report, scenario
+from harness import cli, metrics, report, scenario
 from harness.fly import fly, wire_rounded
 from harness.ground import mission_item, spawn_vehicle, spawned, stop_vehicle
 from harness.simulate import simulate
@@ -302,3 +302,4 @@ def test_bad_vehicle_options_exit_with_a_message():
     r = subprocess.run([sys.executable, "-m", "firmware_sim", "--gcs-bind", "nonsense"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "HOST:PORT" in r.stderr
+    assert cli.main(["sitl", "--lockstep", "--dim", "3", "--controller", "mpc-dc"]) == 2
