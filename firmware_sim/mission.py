@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from harness.scenario import WaypointReference
+from harness.scenario import WaypointReference, ned_index
 
 RETRY_S = 0.25  # re-request an item not received after this long
 ABORT_S = 5.0  # abandon a transfer that makes no progress for this long
@@ -92,7 +92,7 @@ def mission_reference(mav, items, start: np.ndarray, home: Home, cruise_m_s: flo
     `cruise_m_s`), with the segment `profile` ("linear": constant speed; "quintic":
     rest to rest). A planar (2D) vehicle drops the east coordinate. Returns the reference
     (None if the mission holds no segment) and the seq of the item each segment ends at."""
-    axes = [0, 2] if dim == 2 else [0, 1, 2]
+    axes = ned_index(dim)
     points, durations, speed = [np.asarray(start, dtype=float)], [], cruise_m_s
     ends: list[int] = []
     for item in items:

@@ -47,6 +47,9 @@ class ParameterTable:
     def __getitem__(self, name: str) -> float:
         return self._params[name].value
 
+    def values(self) -> dict[str, float]:
+        return {n: p.value for n, p in self._params.items()}
+
     def lookup(self, name: str, index: int) -> Parameter | None:
         """By name, or by index when the name is empty (PARAM_REQUEST_READ semantics)."""
         if name:

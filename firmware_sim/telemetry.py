@@ -123,8 +123,7 @@ def mission_current(v):
 def position_target(v):
     t_rel = seconds(v.t_us - v.trajectory_t0_us)
     p, vel, a = (np.zeros(3) for _ in range(3))
-    idx = [0, 2] if v.dim == 2 else [0, 1, 2]
-    p[idx], vel[idx], a[idx] = v.trajectory.evaluate(t_rel, v.dim)
+    p[v.ned], vel[v.ned], a[v.ned] = v.trajectory.evaluate(t_rel, v.dim)
     mask = 0b110000000000  # yaw and yaw rate ignored
     return v.mav.MAVLink_position_target_local_ned_message(
         v.boot_ms, v.mav.MAV_FRAME_LOCAL_NED, mask, *p, *vel, *a, 0.0, 0.0)

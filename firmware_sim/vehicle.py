@@ -13,6 +13,7 @@ import math
 import select
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from firmware_sim.parameters import Parameter, ParameterError, ParameterTable
 from harness.controllers import (CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInputError,
                                  with_overrides)
 from harness.generated import load_manifest
-from harness.scenario import WaypointReference
+from harness.scenario import AXES, WaypointReference, ned_index
 from harness.simulate import Airframe, Diverged, seconds
 
 FORCE_ARM = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips checks
@@ -49,6 +50,17 @@ GCS_RATES = {"HEARTBEAT": 1, "SYS_STATUS": 1, "EXTENDED_SYS_STATE": 1, "SYSTEM_T
 API_RATES = GCS_RATES | {"ATTITUDE": 50, "ATTITUDE_QUATERNION": 50,
                          "LOCAL_POSITION_NED": 50, "GLOBAL_POSITION_INT": 50,
                          "POSITION_TARGET_LOCAL_NED": 50, "QUADCBF_CONTROLLER_STATUS": 1000}
+
+
+def param_name(controller: str, name: str) -> str:
+    """The MAVLink parameter of a controller's runtime parameter: EB_DELTA, MCBF_GAMMA, …"""
+    return f"{PREFIX[controller]}_{name.upper()}"
+
+
+def controller_params(table: dict[str, float], controller: str) -> dict[str, float]:
+    """A controller's runtime parameters, by their own names, from a parameter table."""
+    prefix = PREFIX[controller] + "_"
+    return {n[len(prefix):].lower(): v for n, v in table.items() if n.startswith(prefix)}
 
 
 class Hold:
@@ -134,7 +146,8 @@ class Vehicle:
         self.missions = MissionStore(mav, opts.home, self._send_to, self.say,
                                      self._mission_committed)
         sf = self.air.state_fields
-        self.axes = [sf.index(a) for a in (("x", "z") if opts.dim == 2 else ("x", "y", "z"))]
+        self.axes = [sf.index(a) for a in AXES[opts.dim]]  # position in the state
+        self.ned = ned_index(opts.dim)  # position in a NED vector
         self.x = np.zeros(len(sf))
         self.x[self.axes] = opts.start_m
         self.armed = False
@@ -192,7 +205,7 @@ class Vehicle:
         for c in self.controllers:
             defaults = manifest["controllers"][f"{c}/{self.dim}d"]["p"]
             for name, value in defaults.items():
-                params.append(Parameter(f"{PREFIX[c]}_{name.upper()}", float(value),
+                params.append(Parameter(param_name(c, name), float(value),
                                         check=self._controller_check(c, name)))
         return ParameterTable(params)
 
@@ -205,17 +218,13 @@ class Vehicle:
                 if controller == self.controller:
                     self.air.set_params(update)
                 else:  # validate now, apply when selected
-                    with_overrides(controller, self.params_of(controller), update,
-                                   kind.positive, kind.unit_interval)
+                    current = controller_params(self.params.values(), controller)
+                    with_overrides(controller, current, update, kind.positive,
+                                   kind.unit_interval)
             except ValueError as e:
                 raise ParameterError(str(e)) from None
             self.overrides[controller][name] = value
         return check
-
-    def params_of(self, controller: str) -> dict[str, float]:
-        prefix = PREFIX[controller] + "_"
-        return {n[len(prefix):].lower(): self.params[n] for n in self.params.names
-                if n.startswith(prefix)}
 
     def _switch(self, controller: str, solver: str) -> None:
         mpc = controller.startswith("mpc-")
@@ -261,7 +270,7 @@ class Vehicle:
 
     def position_ned(self) -> np.ndarray:
         p = np.zeros(3)
-        p[[0, 2] if self.dim == 2 else [0, 1, 2]] = self.x[self.axes]
+        p[self.ned] = self.x[self.axes]
         return p
 
     def velocity_ned(self) -> np.ndarray:
@@ -311,8 +320,10 @@ class Vehicle:
     def _announce_refusals(self, link: Link) -> None:
         """STATUSTEXT for frames a signed link refused, at most every REFUSAL_NOTICE_S."""
         refused = link.codec.dropped["unsigned"]
+        if refused == link.refusals_announced:  # the usual case, every tick
+            return
         now = time.monotonic()
-        if refused > link.refusals_announced and now - link.refusal_notice >= REFUSAL_NOTICE_S:
+        if now - link.refusal_notice >= REFUSAL_NOTICE_S:
             self.say(self.mav.MAV_SEVERITY_WARNING,
                      f"{link.config.name} link is signed: refused "
                      f"{refused - link.refusals_announced} unsigned or MAVLink 1 frame(s)")
@@ -580,13 +591,15 @@ class Vehicle:
         if not self._addressed(msg):
             return
         peer = (link, msg.get_srcSystem(), msg.get_srcComponent())
-        handler = self._handlers().get(kind)
+        handler = self._handlers.get(kind)
         if handler is not None:
             handler(link, peer, msg)
         elif kind.startswith("MISSION_"):
             self.missions.handle(peer, msg)
 
+    @cached_property
     def _handlers(self):
+        """Message type → handler, for messages addressed to this vehicle."""
         return {"COMMAND_LONG": self._command, "COMMAND_INT": self._command,
                 "PARAM_REQUEST_LIST": self._param_list, "PARAM_REQUEST_READ": self._param_read,
                 "PARAM_SET": self._param_set, "SET_POSITION_TARGET_LOCAL_NED": self._setpoint,
@@ -611,10 +624,9 @@ class Vehicle:
                 self._report_lockstep()
 
     def _obstacle(self, link, peer, msg) -> None:
-        axes = [0, 2] if self.dim == 2 else [0, 1, 2]
-        p = np.array([msg.x, msg.y, msg.z])[axes]
-        v = np.array([msg.vx, msg.vy, msg.vz])[axes]
-        a = np.array([msg.ax, msg.ay, msg.az])[axes]
+        p = np.array([msg.x, msg.y, msg.z])[self.ned]
+        v = np.array([msg.vx, msg.vy, msg.vz])[self.ned]
+        a = np.array([msg.ax, msg.ay, msg.az])[self.ned]
         slots = self.air.ctrl.slots
         if msg.slot >= slots:
             self.say(self.mav.MAV_SEVERITY_WARNING,
@@ -635,13 +647,12 @@ class Vehicle:
             self.say(mav.MAV_SEVERITY_WARNING,
                      f"setpoint refused: frame {msg.coordinate_frame}, only LOCAL_NED (1)")
             return
-        axes = [0, 2] if self.dim == 2 else [0, 1, 2]
         m = msg.type_mask
 
         def part(values, first_bit):
             ignored = [(m >> (first_bit + i)) & 1 for i in range(3)]
             out = np.array([0.0 if ig else v for v, ig in zip(values, ignored)])
-            return out[axes], np.array(ignored, bool)[axes]
+            return out[self.ned], np.array(ignored, bool)[self.ned]
 
         p, p_ignored = part([msg.x, msg.y, msg.z], 0)
         v, _ = part([msg.vx, msg.vy, msg.vz], 3)

@@ -24,11 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from harness import metrics, report
-from firmware_sim.vehicle import PREFIX, PROFILES, VEHICLE_SOLVERS
+from firmware_sim.vehicle import (PROFILES, VEHICLE_SOLVERS, controller_params,
+                                  param_name)
 from harness.controllers import CONTROLLERS, controller_config
 from harness.generated import load_manifest
 from harness.ground import GroundError, GroundStation, mission_item, spawned
-from harness.scenario import Scenario
+from harness.scenario import Scenario, ned_index
 from harness.simulate import SimResult, seconds
 
 OBSTACLE_PERIOD_S = 0.1  # moving obstacles re-sent at 10 Hz
@@ -78,9 +79,8 @@ def _obstacle_messages(gs: GroundStation, sc: Scenario, t_scn: float, stamp_us: 
         if moving_only and not any(o.velocity_m_s or []):
             continue
         full = [np.zeros(3) for _ in range(3)]
-        idx = [0, 2] if sc.dim == 2 else [0, 1, 2]
         for f, v in zip(full, (pos[i], vel[i], acc[i])):
-            f[idx] = v
+            f[ned_index(sc.dim)] = v
         out.append(gs.mav.MAVLink_quadcbf_obstacle_message(
             stamp_us, *gs.target, i, 1, *full[0], *full[1], *full[2], o.radius_m))
     return out
@@ -89,7 +89,7 @@ def _obstacle_messages(gs: GroundStation, sc: Scenario, t_scn: float, stamp_us: 
 def _setpoint(gs: GroundStation, sc: Scenario, t_scn: float):
     ref = sc.reference_at(t_scn).reshape(3, sc.dim)
     full = np.zeros((3, 3))
-    full[:, [0, 2] if sc.dim == 2 else [0, 1, 2]] = ref
+    full[:, ned_index(sc.dim)] = ref
     mask = 0b110000000000  # position, velocity, acceleration used; yaw ignored
     return gs.mav.MAVLink_set_position_target_local_ned_message(
         0, *gs.target, gs.mav.MAV_FRAME_LOCAL_NED, mask, *full[0], *full[1], *full[2], 0, 0)
@@ -100,15 +100,16 @@ def _upload(gs: GroundStation, sc: Scenario, controller: str, overrides: dict[st
     """Parameters and mission; True if the scenario flies as a mission."""
     mav = gs.mav
     table = gs.param_list()
-    ctrl_index = [c for c in CONTROLLERS if f"{PREFIX[c]}_DELTA" in table]  # QC_CTRL order
+    ctrl_index = [c for c in CONTROLLERS if param_name(c, "delta") in table]  # QC_CTRL order
     if controller not in ctrl_index:
         raise GroundError(f"the vehicle has no {controller} (it has {', '.join(ctrl_index)})")
     settings = {"QC_CTRL": ctrl_index.index(controller)}
     if solver is not None:
         settings["QC_SOLVER"] = VEHICLE_SOLVERS.index(solver)
-    settings |= {f"{PREFIX[controller]}_{k.upper()}": v for k, v in overrides.items()}
-    cfg = controller_config(load_manifest(), controller, sc.dim)
-    horizon_s = cfg["control_period_s"] * load_manifest()["parameters"]["mpc"]["horizon"] \
+    settings |= {param_name(controller, k): v for k, v in overrides.items()}
+    manifest = load_manifest()
+    cfg = controller_config(manifest, controller, sc.dim)
+    horizon_s = cfg["control_period_s"] * manifest["parameters"]["mpc"]["horizon"] \
         if cfg["kind"] == "mpc" else 0.0
     waypoints = sc.as_waypoints(beyond_s=horizon_s)
     if waypoints is not None:
@@ -123,11 +124,10 @@ def _upload(gs: GroundStation, sc: Scenario, controller: str, overrides: dict[st
     if waypoints is None:
         return False
     items = []
-    axes = [0, 2] if sc.dim == 2 else [0, 1, 2]
     for k, (p0, p1) in enumerate(zip(waypoints.points_m, waypoints.points_m[1:])):
         length = float(np.linalg.norm(np.subtract(p1, p0)))
         point = np.zeros(3)
-        point[axes] = p1
+        point[ned_index(sc.dim)] = p1
         if length > 0:
             items.append(mission_item(mav, len(items), mav.MAV_CMD_DO_CHANGE_SPEED,
                                       speed=length / waypoints.segment_duration_s[k]))
@@ -198,7 +198,8 @@ def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
     `connect` ("udpin:HOST:PORT") uses a running vehicle instead of spawning one (it must
     be disarmed near the scenario's start); a spawned vehicle starts there.
     """
-    if round(obstacle_period_s * 1e6) < 0 or round(obstacle_period_s * 1e6) % round(SLICE_S * 1e6):
+    obstacle_us = round(obstacle_period_s * 1e6)
+    if obstacle_us < 0 or obstacle_us % round(SLICE_S * 1e6):
         raise ValueError(f"obstacle period must be a multiple of {SLICE_S} s (or 0), got "
                          f"{obstacle_period_s}")
     out = Path(out)
@@ -241,11 +242,10 @@ def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
             t0_us = _first_status_time(gs, rec)
             for msg in _obstacle_messages(gs, sc, 0.0, t0_us, moving_only=False):
                 gs.send(msg)
-        _fly_until(gs, sc, t0_us, lockstep, mission, obstacle_period_s, timeout_s)
+        _fly_until(gs, sc, t0_us, lockstep, mission, obstacle_us, timeout_s)
         execution = time.perf_counter() - t_run
         gs.arm(False)
-        params = {k[len(PREFIX[controller]) + 1:].lower(): v
-                  for k, v in gs.param_list().items() if k.startswith(PREFIX[controller] + "_")}
+        params = controller_params(gs.param_list(), controller)
     stopped = gs.vehicle_stop
     res = _result(sc, controller, rec, t0_us, params, execution, solver)
     run = report.run_json(res) | {"sitl": {
@@ -273,7 +273,7 @@ def _probe_lockstep(gs: GroundStation) -> bool:
 def _check_start(gs: GroundStation, sc: Scenario) -> None:
     gs.require(gs.mav.MAV_CMD_REQUEST_MESSAGE, gs.mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
     m = gs.wait(lambda m: m.get_type() == "LOCAL_POSITION_NED", "LOCAL_POSITION_NED", 5.0)
-    here = np.array([m.x, m.y, m.z])[[0, 2] if sc.dim == 2 else [0, 1, 2]]
+    here = np.array([m.x, m.y, m.z])[ned_index(sc.dim)]
     gap = float(np.linalg.norm(here - np.asarray(sc.initial.position_m)))
     if gap > START_TOLERANCE_M:
         raise GroundError(f"the vehicle is {gap:.2f} m from the scenario's start "
@@ -285,11 +285,10 @@ def _first_status_time(gs: GroundStation, rec: _Record) -> int:
     return rec.status[0].time_usec
 
 
-def _fly_until(gs, sc, t0_us, lockstep, mission, obstacle_period_s, timeout_s) -> None:
+def _fly_until(gs, sc, t0_us, lockstep, mission, obstacle_us, timeout_s) -> None:
     """Fly to the scenario's end in slices, re-sending moving obstacles and offboard
     setpoints at slice boundaries (in lockstep the clock is paused there)."""
     slice_us = round(SLICE_S * 1e6)
-    obstacle_us = round(obstacle_period_s * 1e6)
     duration_us = round(sc.duration_s * 1e6)
     deadline = time.monotonic() + timeout_s
     for at_us in range(0, duration_us, slice_us):

@@ -209,7 +209,8 @@ class GroundStation:
         return echo.param_value
 
     def param_list(self, timeout_s: float = 10.0) -> dict[str, float]:
-        """Every parameter, by PARAM_REQUEST_LIST; missing indices read one by one."""
+        """Every parameter, by index order, from PARAM_REQUEST_LIST (asked again halfway
+        through the timeout if the count is not complete)."""
         got: dict[int, tuple[str, float]] = {}
         count = None
 
@@ -283,11 +284,13 @@ class GroundStation:
 
 
 def mission_item(mav, seq: int, command: int, position=(math.nan,) * 3, speed: float = 0.0):
-    """A MISSION_ITEM_INT in local NED (x, y in m · 1e4, as the message defines)."""
-    x, y, z = position
-    local = command != mav.MAV_CMD_DO_CHANGE_SPEED
+    """A MISSION_ITEM_INT: a DO_CHANGE_SPEED to `speed` (ground speed, m/s), or a NAV item
+    at `position` in local NED (x, y in m · 1e4, as the message defines)."""
+    if command == mav.MAV_CMD_DO_CHANGE_SPEED:
+        frame, params, (x, y, z) = mav.MAV_FRAME_MISSION, (1.0, speed), (0, 0, 0.0)
+    else:
+        frame, params = mav.MAV_FRAME_LOCAL_NED, (0.0, 0.0)
+        x, y, z = round(position[0] * 1e4), round(position[1] * 1e4), position[2]
     return mav.MAVLink_mission_item_int_message(
-        0, 0, seq, mav.MAV_FRAME_LOCAL_NED if local else mav.MAV_FRAME_MISSION, command, 0, 1,
-        1.0 if not local else 0.0, speed if not local else 0.0, 0.0, math.nan,
-        round(x * 1e4) if local else 0, round(y * 1e4) if local else 0,
-        z if local else 0.0, mav.MAV_MISSION_TYPE_MISSION)
+        0, 0, seq, frame, command, 0, 1, *params, 0.0, math.nan, x, y, z,
+        mav.MAV_MISSION_TYPE_MISSION)

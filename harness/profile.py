@@ -45,6 +45,12 @@ WHERE = ("c", "cffi", "sitl", "sitl-step", "casadi", "ipopt-c", "ipopt", "acados
 SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status is the point
 
 
+def paper_decision_s(controller: str) -> float:
+    """Table II's decision time of a controller ("cbf-eb", "mpc-dc/rti", …)."""
+    name = controller.split("/")[0]
+    return PAPER_DECISION_S["cbf" if name.startswith("cbf") else name]
+
+
 def recorded_inputs(scenario_name: str, controller: str, samples: int | None = None,
                     solver: str | None = None) -> dict[str, np.ndarray]:
     """The generated-function inputs of every control step of one closed-loop run
@@ -146,7 +152,7 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
                      "acados": acados, "controllers": {}}
     raw: dict[str, dict[str, np.ndarray]] = {}
     for key, sc_name, name, solver in tqdm(cases, desc="profile", unit="controller"):
-        paper = PAPER_DECISION_S["cbf" if name.startswith("cbf") else name]
+        paper = paper_decision_s(name)
         dim = scenario.load(sc_name).dim
         if solver is None:
             rows = recorded_inputs(sc_name, name, samples)
@@ -218,7 +224,7 @@ def plot_cdf(raw: dict[str, dict[str, np.ndarray]], path: Path) -> None:
             x = np.sort(np.asarray(s)) * 1e6
             ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=where,
                     color=f"C{WHERE.index(where)}")  # one colour per timing in every panel
-        paper = PAPER_DECISION_S["cbf" if key.startswith("cbf") else key.split("/")[0]]
+        paper = paper_decision_s(key)
         ax.axvline(paper * 1e6, color="k", ls="--", lw=1, label="paper (Table II)")
         ax.set_xscale("log")
         ax.set_title(key)
@@ -250,8 +256,7 @@ def markdown(results: dict) -> str:
     def cell(st):
         return f"{st['median'] * 1e6:.2f} ({st['p99'] * 1e6:.2f})" if st else "—"
     for key, e in results["controllers"].items():
-        paper = results["paper_decision_s"]["cbf" if key.startswith("cbf") else
-                                            key.split("/")[0]]
+        paper = paper_decision_s(key)
         peers = [f"{w} {cell(e[w])}: c is {e[w]['median'] / e['c']['median']:.0f}× faster"
                  for w in ("casadi", "ipopt-c", "ipopt", "acados-rti") if w in e]
         lines.append(f"| {key} | {paper * 1e6:.0f} | {cell(e['c'])} | {cell(e['cffi'])} | "

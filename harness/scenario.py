@@ -17,8 +17,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 SCENARIOS = Path(__file__).resolve().parent / "scenarios"
 
+AXES = {2: ("x", "z"), 3: ("x", "y", "z")}  # the position axes of a scenario, by dim
 Vec = list[float]
 Positive = Annotated[float, Field(gt=0)]
+
+
+def ned_index(dim: int) -> list[int]:
+    """Where a dim-D position sits in a full NED (x, y, z) vector: [0, 2] or [0, 1, 2]."""
+    return ["xyz".index(a) for a in AXES[dim]]
 
 
 class ScenarioError(ValueError):
@@ -164,9 +170,8 @@ class Scenario(_Strict):
     def initial_state(self, state_fields: tuple[str, ...]) -> np.ndarray:
         """Hover at the initial position: zero attitude and rates."""
         x = dict.fromkeys(state_fields, 0.0)
-        axes = ("x", "z") if self.dim == 2 else ("x", "y", "z")
         vel = self.initial.velocity_m_s or [0.0] * self.dim
-        for a, p, v in zip(axes, self.initial.position_m, vel):
+        for a, p, v in zip(AXES[self.dim], self.initial.position_m, vel):
             x[a], x[f"v{a}"] = p, v
         return np.array([x[f] for f in state_fields])
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from harness.controllers import ClosedFormCBF, NMPC
 from harness.generated import GENERATED, CompiledFunction
-from harness.scenario import Scenario
+from harness.scenario import AXES, Scenario
 
 DIVERGED = 1e6  # |state component| beyond which a run is declared diverged (m, m/s, rad)
 
@@ -57,8 +57,7 @@ class SimResult:
 
     @property
     def position(self) -> np.ndarray:
-        axes = ("x", "z") if self.scenario.dim == 2 else ("x", "y", "z")
-        return self.state[:, [self.state_fields.index(a) for a in axes]]
+        return self.state[:, [self.state_fields.index(a) for a in AXES[self.scenario.dim]]]
 
 
 def make_controller(name: str, dim: int, overrides=None, solver: str | None = None,
@@ -220,8 +219,7 @@ def replay(res: SimResult, refine: int, folder: Path = GENERATED) -> np.ndarray:
     plant.inputs["h"][0] = baked["h_default_s"] / refine
     per_control = (len(res.t) - 1) // len(res.u)
     x = res.state[0].copy()
-    axes = [res.state_fields.index(a) for a in (("x", "z") if res.scenario.dim == 2
-                                                else ("x", "y", "z"))]
+    axes = [res.state_fields.index(a) for a in AXES[res.scenario.dim]]
     out = np.empty((len(res.t), len(axes)))
     for i in range(len(res.u)):
         for k, v in res.plant_inputs.items():
