@@ -2,14 +2,20 @@
 
 Prints one JSON line when its links are bound ({"ready": …, "ports": {link: port}}),
 and one when it stops ({"stopped": …, counters}), so a parent process can use
-ephemeral ports (bind port 0) and read what it got.
+ephemeral ports (bind port 0) and read what it got. The stop record goes to stderr when
+stdout is gone (a parent that closed its pipe), and is lost only if both are.
+
+`--parent-pid PID` ties the vehicle's life to that process: on Linux the kernel sends
+SIGTERM when the parent dies, even by SIGKILL (prctl PR_SET_PDEATHSIG).
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
+import ctypes
 import json
+import math
+import os
 import signal
 import sys
 
@@ -17,18 +23,19 @@ from firmware_sim.links import LinkConfig, parse_address
 from firmware_sim.mission import Home
 from firmware_sim.vehicle import API_RATES, GCS_RATES, Options, Vehicle
 from harness.controllers import CONTROLLERS
+from harness.protocol import signing_key
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def signing_key(passphrase: str | None) -> bytes | None:
-    """The 32-byte key of a passphrase: SHA-256, as MAVProxy's `signing setup` makes it."""
-    return None if passphrase is None else hashlib.sha256(passphrase.encode()).digest()
-
-
-def _floats(text: str, what: str) -> tuple[float, ...]:
+def _floats(text: str, what: str, count: int | None = None) -> tuple[float, ...]:
     try:
-        return tuple(float(v) for v in text.split(","))
+        values = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise ValueError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if count is not None and len(values) != count:
+        raise ValueError(f"{what}: expected {count} numbers, got {text!r}")
+    return values
 
 
 def parser() -> argparse.ArgumentParser:
@@ -57,14 +64,41 @@ def parser() -> argparse.ArgumentParser:
                     help="HEARTBEAT.autopilot; both encode modes the PX4 way")
     ap.add_argument("--home", default=None, help="LAT,LON,ALT of the local origin "
                                                   "(default PX4 SITL's home)")
+    ap.add_argument("--parent-pid", type=int, default=None,
+                    help="exit (SIGTERM) when this process dies, even by SIGKILL (Linux)")
     return ap
+
+
+def die_with_parent(pid: int) -> None:
+    """Have the kernel send SIGTERM when our parent dies; refuse if it is already gone."""
+    if not sys.platform.startswith("linux"):
+        raise ValueError("--parent-pid needs Linux (prctl PR_SET_PDEATHSIG)")
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+    if os.getppid() != pid:  # the parent died before the death signal was armed
+        raise ValueError(f"parent process {pid} is gone")
+
+
+def _record(line: str) -> None:
+    """A JSON record on stdout, else stderr (a parent that closed stdout)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            print(line, file=stream, flush=True)
+            return
+        except (OSError, ValueError):  # broken pipe, or closed: never write there again
+            if stream is sys.stdout:
+                sys.stdout = open(os.devnull, "w")
 
 
 def options(args) -> Options:
     if not 1 <= args.sysid <= 255 or not 1 <= args.compid <= 255:
         raise ValueError("--sysid and --compid must be in 1..255")
     start = _floats(args.start, "--start") if args.start else (0.0,) * args.dim
-    home = Home(*_floats(args.home, "--home")) if args.home else Home()
+    home = Home(*_floats(args.home, "--home", 3)) if args.home else Home()
+    if not (-90 <= home.lat_deg <= 90 and -180 <= home.lon_deg <= 180
+            and math.isfinite(home.alt_m)):
+        raise ValueError(f"--home: not a place on earth: {args.home}")
     links = [LinkConfig("gcs", parse_address(args.gcs_bind), parse_address(args.gcs_remote),
                         GCS_RATES, signing_key(args.sign_gcs))]
     if not args.no_api:
@@ -78,6 +112,8 @@ def options(args) -> Options:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
+        if args.parent_pid is not None:
+            die_with_parent(args.parent_pid)
         vehicle = Vehicle(options(args))
     except (ValueError, OSError) as e:
         print(f"quadcbf sitl: error: {e}", file=sys.stderr)
@@ -88,17 +124,18 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     ports = {link.config.name: link.port for link in vehicle.links}
-    print(json.dumps({"ready": True, "ports": ports,
-                      "controller": vehicle.controller, "lockstep": args.lockstep}),
-          flush=True)
+    _record(json.dumps({"ready": True, "ports": ports,
+                        "controller": vehicle.controller, "lockstep": args.lockstep}))
     try:
         vehicle.run()
     finally:
-        print(json.dumps({"stopped": True, "time_us": vehicle.t_us,
-                          "deadline_misses": vehicle.clock.deadline_misses,
-                          "dropped": {link.config.name: dict(link.codec.dropped)
-                                      for link in vehicle.links}}), flush=True)
         vehicle.close()
+        _record(json.dumps({"stopped": True, "time_us": vehicle.t_us,
+                            "deadline_misses": vehicle.clock.deadline_misses,
+                            "clock_slips": vehicle.clock.slips,
+                            "internal_errors": vehicle.internal_errors,
+                            "dropped": {link.config.name: dict(link.codec.dropped)
+                                        for link in vehicle.links}}))
     return 0
 
 

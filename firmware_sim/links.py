@@ -1,21 +1,24 @@
-"""UDP links and the simulation clock of the SITL vehicle.
+"""UDP links of the SITL vehicle: its transport.
 
 A link binds a local port and sends to a remote one, PX4 style, and then replies to
 whoever last sent it a valid message. Every datagram goes through its own codec (fresh
-parser state, signing policy of the link); the socket is drained on every call.
+parser state, signing policy of the link). Work per call is bounded (datagrams read,
+frames decoded) so a flood delays the loop by at most one budget per physics period; the
+kernel buffer holds the rest.
 """
 
 from __future__ import annotations
 
 import math
 import socket
-import time
 from dataclasses import dataclass, field
 
 from firmware_sim.codec import Codec
+from harness.protocol import RECEIVE_BUFFER_B
 
-RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed the default (MAVLINK.md)
 DATAGRAM_MAX_B = 65535
+DATAGRAMS_PER_TICK = 16  # read per link per physics period (16k datagrams/s at 1 kHz)
+FRAMES_PER_TICK = 32  # decoded per link per physics period; a datagram's rest is dropped
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -61,9 +64,12 @@ class Link:
     send_errors: int = 0
     refusals_announced: int = 0  # unsigned frames already reported by STATUSTEXT
     refusal_notice: float = -math.inf  # wall time of the last such report
+    param_cursor: int | None = None  # next index of a PARAM_REQUEST_LIST being answered
+    saturated: bool = False  # the last receive used its whole budget: more may wait
 
     @classmethod
-    def open(cls, config: LinkConfig, system_id: int, component_id: int, link_id: int):
+    def open(cls, config: LinkConfig, system_id: int, component_id: int, link_id: int,
+             replay_table: dict | None = None):
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_B)
         try:
@@ -73,7 +79,7 @@ class Link:
             raise OSError(f"{config.name} link: cannot bind {config.bind[0]}:"
                           f"{config.bind[1]}: {e.strerror}") from None
         sock.setblocking(False)
-        codec = Codec(system_id, component_id, config.signing_key, link_id)
+        codec = Codec(system_id, component_id, config.signing_key, link_id, replay_table)
         link = cls(config, codec, sock, config.remote)
         link.reset_streams()
         return link
@@ -87,19 +93,25 @@ class Link:
                         for name, hz in self.config.rates_hz.items()}
 
     def receive(self) -> list:
-        """Every valid message waiting on the socket (drained to empty)."""
+        """The valid messages of at most DATAGRAMS_PER_TICK waiting datagrams, at most
+        FRAMES_PER_TICK of them."""
         out = []
-        while True:
+        self.saturated = True
+        for _ in range(DATAGRAMS_PER_TICK):
             try:
                 data, addr = self.sock.recvfrom(DATAGRAM_MAX_B)
             except (BlockingIOError, InterruptedError):
-                return out
+                self.saturated = False
+                break
             except OSError:  # ICMP port unreachable from a departed peer, on Linux
                 continue
-            msgs = self.codec.decode(data)
+            msgs = self.codec.decode(data, FRAMES_PER_TICK - len(out))
             if msgs:
                 self.remote = addr
                 out.extend(msgs)
+            if len(out) >= FRAMES_PER_TICK:
+                break
+        return out
 
     def send(self, msg) -> None:
         if self.remote is None:
@@ -112,47 +124,3 @@ class Link:
 
     def close(self) -> None:
         self.sock.close()
-
-
-class Clock:
-    """The one simulation clock, integer microseconds since boot.
-
-    Lockstep: the clock advances only up to the time granted by QUADCBF_LOCKSTEP, as
-    fast as the loop runs. Real time: physics period k is due at wall time
-    start + k·period / speed; a period started more than one period late is a deadline
-    miss (counted; the clock is never skipped, so the simulation stays the same).
-    """
-
-    def __init__(self, period_us: int, lockstep: bool, speed: float = 1.0):
-        if not speed > 0:
-            raise ValueError(f"speed factor must be > 0, got {speed}")
-        self.period_us, self.lockstep, self.speed = period_us, lockstep, speed
-        self.now_us = 0
-        self.granted_us = 0
-        self.deadline_misses = 0
-        self._wall0 = time.monotonic()
-
-    def start(self) -> None:
-        """Pin simulation time now_us to the wall clock now (real-time mode)."""
-        self._wall0 = time.monotonic() - self.now_us * 1e-6 / self.speed
-
-    def _due_wall(self) -> float:
-        return self._wall0 + self.now_us * 1e-6 / self.speed
-
-    def ready(self) -> bool:
-        """May the next physics period run now?"""
-        if self.lockstep:
-            return self.now_us < self.granted_us
-        return time.monotonic() >= self._due_wall()
-
-    def wait_s(self) -> float:
-        """How long the loop may sleep on its sockets before the clock needs it."""
-        if self.lockstep:
-            return 0.05
-        return max(0.0, self._due_wall() - time.monotonic())
-
-    def tick(self) -> None:
-        if not self.lockstep and time.monotonic() > self._due_wall() + (
-                self.period_us * 1e-6 / self.speed):
-            self.deadline_misses += 1
-        self.now_us += self.period_us

@@ -14,12 +14,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from firmware_sim.envelope import MAX_SPEED_M_S, EnvelopeError, check_position
 from harness.scenario import WaypointReference, ned_index
 
 RETRY_S = 0.25  # re-request an item not received after this long
 ABORT_S = 5.0  # abandon a transfer that makes no progress for this long
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial; flat-earth projection about home
 MIN_SEGMENT_M = 1e-6  # shorter segments are dropped (a mission starting where the vehicle is)
+MAX_ITEMS = 500  # per list; a longer MISSION_COUNT is answered MAV_MISSION_NO_SPACE
 
 
 @dataclass(frozen=True)
@@ -72,17 +74,18 @@ def check_item(mav, item, home: Home) -> None:
     """Raise MissionItemError unless `item` is one this vehicle flies."""
     flown = {mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_CMD_NAV_LAND}
     if item.command == mav.MAV_CMD_DO_CHANGE_SPEED:
-        if not (math.isfinite(item.param2) and item.param2 > 0):
+        if not 0 < item.param2 <= MAX_SPEED_M_S:  # also NaN
             raise MissionItemError(mav.MAV_MISSION_INVALID_PARAM2,
-                                   f"mission item {item.seq}: speed must be > 0 m/s")
+                                   f"mission item {item.seq}: speed must be in "
+                                   f"(0, {MAX_SPEED_M_S:g}] m/s")
         return
     if item.command not in flown:
         raise MissionItemError(mav.MAV_MISSION_UNSUPPORTED,
                                f"mission item {item.seq}: command {item.command} not supported")
-    p = item_position(mav, item, home)
-    if not np.isfinite(p).all():
-        raise MissionItemError(mav.MAV_MISSION_INVALID,
-                               f"mission item {item.seq}: position is not finite")
+    try:
+        check_position(item_position(mav, item, home), f"mission item {item.seq}")
+    except EnvelopeError as e:
+        raise MissionItemError(mav.MAV_MISSION_INVALID, str(e)) from None
 
 
 def mission_reference(mav, items, start: np.ndarray, home: Home, cruise_m_s: float,
@@ -126,17 +129,17 @@ class MissionStore:
     """Stored lists per mission type and the one upload in progress.
 
     The owner supplies `send(peer, msg)` and `say(severity, text)`; `committed(type)` is
-    called when an upload replaces a list.
+    called when an upload replaces a list; `flying()` is true while the mission list is
+    being flown (its changes refused), so a failsafe that leaves the mission unlocks it.
     """
 
-    def __init__(self, mav, home: Home, send, say, committed):
+    def __init__(self, mav, home: Home, send, say, committed, flying):
         self.mav, self.home = mav, home
         self.lists: dict[int, list] = {t: [] for t in (mav.MAV_MISSION_TYPE_MISSION,
                                                        mav.MAV_MISSION_TYPE_FENCE,
                                                        mav.MAV_MISSION_TYPE_RALLY)}
         self.upload: _Transfer | None = None
-        self._send, self._say, self._committed = send, say, committed
-        self.locked = False  # True while the vehicle flies the mission: uploads refused
+        self._send, self._say, self._committed, self._flying = send, say, committed, flying
 
     def _ack(self, peer, mission_type: int, result: int) -> None:
         _, system, component = peer
@@ -179,7 +182,7 @@ class MissionStore:
             self._committed(mission_type)
 
     def _refuse_while_flying(self, peer, mission_type: int) -> bool:
-        if self.locked and mission_type == self.mav.MAV_MISSION_TYPE_MISSION:
+        if mission_type == self.mav.MAV_MISSION_TYPE_MISSION and self._flying():
             self._say(self.mav.MAV_SEVERITY_WARNING,
                       "mission change refused: the mission is being flown")
             self._ack(peer, mission_type, self.mav.MAV_MISSION_DENIED)
@@ -191,6 +194,11 @@ class MissionStore:
             return
         if self.upload is not None and self.upload.peer != peer:
             self._ack(peer, msg.mission_type, self.mav.MAV_MISSION_DENIED)  # one at a time
+            return
+        if msg.count > MAX_ITEMS:
+            self._say(self.mav.MAV_SEVERITY_WARNING,
+                      f"mission upload refused: {msg.count} items, at most {MAX_ITEMS}")
+            self._ack(peer, msg.mission_type, self.mav.MAV_MISSION_NO_SPACE)
             return
         if msg.count == 0:
             self.upload = None

@@ -5,16 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from harness.protocol import MODE_OF
 from harness.simulate import seconds
-
-# PX4 custom modes: custom_mode = main << 16 | sub << 24 (px4_custom_mode.h).
-MAIN_AUTO, MAIN_OFFBOARD = 4, 6
-SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 2, 3, 4, 5, 6
-MODES = {(MAIN_AUTO, SUB_TAKEOFF): "TAKEOFF", (MAIN_AUTO, SUB_LOITER): "LOITER",
-         (MAIN_AUTO, SUB_MISSION): "MISSION", (MAIN_AUTO, SUB_RTL): "RTL",
-         (MAIN_AUTO, SUB_LAND): "LAND", (MAIN_OFFBOARD, 0): "OFFBOARD"}
-MODE_OF = {name: key for key, name in MODES.items()}
-
 
 def heartbeat(v):
     mav = v.mav

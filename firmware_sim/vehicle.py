@@ -1,10 +1,15 @@
 """The SITL vehicle: the generated plant and controller of the offline harness
 (harness.simulate.Airframe) behind MAVLink links, one simulation clock in microseconds.
 
-One loop, one thread: drain every link, serve the protocols, and when the clock allows,
-run one physics period (1 ms) — a control step first when one is due, then the
+This module is the vehicle loop, which owns time and state; the roles PX4 gives separate
+modules are separate here too: transport (links, codec), clock, message handlers
+(handlers: one function per message, in a dispatch table), commander (arming, modes,
+failsafes), navigator (missions, offboard, envelope checks), telemetry builders.
+
+One loop, one thread: serve the links within a bounded budget, and when the clock
+allows, run one physics period (1 ms) — a control step first when one is due, then the
 telemetry due at that instant (so a sample stamped t carries the state at t), then the
-plant. Modes, commands and encoding follow PX4 (../shared/MAVLINK.md).
+plant. Modes, commands and encoding follow PX4.
 """
 
 from __future__ import annotations
@@ -13,32 +18,36 @@ import math
 import select
 import time
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
-from firmware_sim import telemetry
+from firmware_sim import commander, handlers, telemetry
+from firmware_sim.clock import Clock
 from firmware_sim.codec import dialect
-from firmware_sim.telemetry import MODE_OF, MODES
-from firmware_sim.links import Clock, Link, LinkConfig
-from firmware_sim.mission import Home, MissionStore, mission_reference
+from firmware_sim.links import Link, LinkConfig
+from firmware_sim.mission import Home, MissionStore
+from firmware_sim.navigator import Hold, ObstacleState
 from firmware_sim.parameters import Parameter, ParameterError, ParameterTable
 from harness.controllers import (CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInputError,
                                  with_overrides)
 from harness.generated import load_manifest
-from harness.scenario import AXES, WaypointReference, ned_index
-from harness.simulate import Airframe, Diverged, seconds
+from harness.protocol import (DLL_ACTIONS, MODE_OF, PROFILES, VEHICLE_SOLVERS,
+                              controller_params, param_name)
+from harness.scenario import AXES, ned_index
+from harness.simulate import Airframe, Diverged, SimulationError, seconds
 
-FORCE_ARM = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips checks
-OFFBOARD_ENTRY_S = 0.5  # OFFBOARD needs a setpoint this fresh (setpoints streamed ≥ 2 Hz)
-LANDED_Z_M = -0.05  # NED z above which (and slow) a landing vehicle is on the ground
-PREFIX = {"cbf-eb": "EB", "cbf-cb": "CB", "mpc-dc": "DC", "mpc-cbf": "MCBF",
-          "mpc-cbf-cont": "MCC"}
-VEHICLE_SOLVERS = ("sqp", "rti", "ipopt-c")  # the MPC solvers a vehicle can carry (C only)
-DLL_ACTIONS = ("none", "hold", "return", "land")  # NAV_DLL_ACT, PX4 numbering 0–3
-PROFILES = ("linear", "quintic")  # QC_WP_PROFILE
 STATUSTEXT_MAX = 50
 REFUSAL_NOTICE_S = 5.0  # wall time between notices of refused unsigned frames
+NOTICE_BURST = 10  # STATUSTEXT below CRITICAL: a burst of this many, then …
+NOTICE_RATE_HZ = 5.0  # … this many per second of wall time; the rest counted
+PARAMS_PER_PASS = 4  # PARAM_VALUEs of a list request sent per loop pass and link
+# Controller parameters: [0, RANGE_FACTOR × default] unless CONTROLLER_RANGES says
+# otherwise; the positive ones (harness.controllers) exclude 0.
+RANGE_FACTOR = 5.0
+CONTROLLER_RANGES = {"gamma": (0.0, 1.0), "tilt_max": (0.0, math.pi / 2),
+                     "att_rate_ff": (0.0, 1.0)}
+# Changing these in flight is refused: the inner attitude loop's gains and the limits.
+DISARMED_ONLY = frozenset({"k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d", "tilt_max", "up_min"})
 
 # Default stream rates [Hz, simulation time]. The API link carries what an onboard
 # companion or a logging ground tool needs fast.
@@ -50,52 +59,6 @@ GCS_RATES = {"HEARTBEAT": 1, "SYS_STATUS": 1, "EXTENDED_SYS_STATE": 1, "SYSTEM_T
 API_RATES = GCS_RATES | {"ATTITUDE": 50, "ATTITUDE_QUATERNION": 50,
                          "LOCAL_POSITION_NED": 50, "GLOBAL_POSITION_INT": 50,
                          "POSITION_TARGET_LOCAL_NED": 50, "QUADCBF_CONTROLLER_STATUS": 1000}
-
-
-def param_name(controller: str, name: str) -> str:
-    """The MAVLink parameter of a controller's runtime parameter: EB_DELTA, MCBF_GAMMA, …"""
-    return f"{PREFIX[controller]}_{name.upper()}"
-
-
-def controller_params(table: dict[str, float], controller: str) -> dict[str, float]:
-    """A controller's runtime parameters, by their own names, from a parameter table."""
-    prefix = PREFIX[controller] + "_"
-    return {n[len(prefix):].lower(): v for n, v in table.items() if n.startswith(prefix)}
-
-
-class Hold:
-    """A reference that stays at one point."""
-
-    def __init__(self, point):
-        self.point = np.asarray(point, dtype=float)
-
-    def evaluate(self, t: float, dim: int):
-        return self.point, np.zeros(dim), np.zeros(dim)
-
-
-@dataclass
-class Setpoint:
-    """One SET_POSITION_TARGET_LOCAL_NED, extrapolated at constant acceleration from its
-    receipt; fields the type mask ignores are 0 (velocity, acceleration) or the position
-    at receipt."""
-
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    received_us: int
-
-    def evaluate(self, t: float, dim: int):
-        return (self.position + self.velocity * t + 0.5 * self.acceleration * t * t,
-                self.velocity + self.acceleration * t, self.acceleration)
-
-
-@dataclass
-class ObstacleState:
-    position: np.ndarray  # (dim,), at stamp_us
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    radius: float
-    stamp_us: int
 
 
 @dataclass
@@ -112,9 +75,27 @@ class Options:
     links: list[LinkConfig] = field(default_factory=list)
 
 
+class Notices:
+    """The STATUSTEXT rate limit: a token bucket on the wall clock. Held-back texts are
+    counted, and the count is said with the next text that passes."""
+
+    def __init__(self):
+        self.tokens, self.stamp, self.suppressed = float(NOTICE_BURST), time.monotonic(), 0
+
+    def admit(self) -> bool:
+        now = time.monotonic()
+        self.tokens = min(NOTICE_BURST, self.tokens + (now - self.stamp) * NOTICE_RATE_HZ)
+        self.stamp = now
+        if self.tokens < 1:
+            self.suppressed += 1
+            return False
+        self.tokens -= 1
+        return True
+
+
 class Vehicle:
-    """One simulated vehicle: state machine (armed, mode, failsafes), the airframe it flies,
-    its links and the MAVLink services on them. :meth:`run` is the whole loop."""
+    """One simulated vehicle: its state (armed, mode, trajectory, obstacles), the airframe
+    it flies, its links and parameters. :meth:`run` is the whole loop."""
 
     def __init__(self, opts: Options):
         self.mav = mav = dialect()
@@ -141,10 +122,15 @@ class Vehicle:
         self.controller = opts.controller
         self.clock = Clock(round(self.air.physics_period_s * 1e6), opts.lockstep, opts.speed)
         self.params = self._parameter_table(manifest)
-        self.links = [Link.open(cfg, opts.system_id, opts.component_id, i)
+        replay: dict[bytes, dict] = {}  # one replay table per signing key, across links
+        self.links = [Link.open(cfg, opts.system_id, opts.component_id, i,
+                                replay.setdefault(cfg.signing_key, {})
+                                if cfg.signing_key is not None else None)
                       for i, cfg in enumerate(opts.links)]
-        self.missions = MissionStore(mav, opts.home, self._send_to, self.say,
-                                     self._mission_committed)
+        self.missions = MissionStore(mav, opts.home, lambda peer, msg: peer[0].send(msg),
+                                     self.say, self._mission_committed,
+                                     lambda: self.armed and self.mode == MODE_OF["MISSION"])
+        self.commands = handlers.command_table(mav)
         sf = self.air.state_fields
         self.axes = [sf.index(a) for a in AXES[opts.dim]]  # position in the state
         self.ned = ned_index(opts.dim)  # position in a NED vector
@@ -159,7 +145,7 @@ class Vehicle:
         self.mission_reached = 0
         self.mission_seq = 0
         self.land_after = False  # the trajectory ends in a landing
-        self.setpoint: Setpoint | None = None
+        self.setpoint = None  # the last valid offboard setpoint (navigator.Setpoint)
         self.obstacles: dict[int, ObstacleState] = {}
         self.last_gcs_heartbeat_us: int | None = None
         self.gcs_lost = False
@@ -170,8 +156,11 @@ class Vehicle:
         self.control_iterations = 0
         self.next_control_us = 0
         self.lockstep_peer: Link | None = None
+        self.internal_errors = 0  # handler exceptions caught (a bug if ever non-zero)
+        self.notices = Notices()
         self._wall_heartbeat = 0.0
         self._text_id = 0
+        self._busy = False  # the last service pass left work waiting
         self.stopped = False
 
     # ---- parameters -------------------------------------------------------------------
@@ -205,7 +194,8 @@ class Vehicle:
         for c in self.controllers:
             defaults = manifest["controllers"][f"{c}/{self.dim}d"]["p"]
             for name, value in defaults.items():
-                params.append(Parameter(param_name(c, name), float(value),
+                low, high = CONTROLLER_RANGES.get(name, (0.0, RANGE_FACTOR * value))
+                params.append(Parameter(param_name(c, name), float(value), low, high,
                                         check=self._controller_check(c, name)))
         return ParameterTable(params)
 
@@ -213,6 +203,9 @@ class Vehicle:
         kind = NMPC if controller.startswith("mpc-") else ClosedFormCBF
 
         def check(value: float) -> None:
+            if self.armed and controller == self.controller and name in DISARMED_ONLY:
+                raise ParameterError(f"{param_name(controller, name)} can only change "
+                                     f"while disarmed")
             update = {name: value}
             try:
                 if controller == self.controller:
@@ -231,24 +224,34 @@ class Vehicle:
         try:
             air = Airframe(controller, self.dim, self.overrides[controller],
                            solver if mpc else None)
-        except ValueError as e:
+        except (ValueError, SimulationError) as e:
             raise ParameterError(str(e)) from None
         if air.state_fields != self.air.state_fields:
             raise ParameterError(f"{controller} flies another state")
         self.air, self.controller, self.solver = air, controller, solver
+        self.obstacles = {s: o for s, o in self.obstacles.items() if s < air.ctrl.slots}
         self.next_control_us = self.clock.now_us
 
-    # ---- output -----------------------------------------------------------------------
+    def param_value(self, name: str):
+        return self.mav.MAVLink_param_value_message(
+            name.encode(), self.params[name], self.mav.MAV_PARAM_TYPE_REAL32,
+            len(self.params), self.params.index(name))
 
-    def _send_to(self, peer, msg) -> None:
-        peer[0].send(msg)
+    # ---- output -----------------------------------------------------------------------
 
     def broadcast(self, msg) -> None:
         for link in self.links:
             link.send(msg)
 
     def say(self, severity: int, text: str) -> None:
-        """STATUSTEXT on every link, split in 50-character chunks."""
+        """STATUSTEXT on every link, split in 50-character chunks; below CRITICAL, rate
+        limited (Notices)."""
+        if severity > self.mav.MAV_SEVERITY_CRITICAL:
+            if not self.notices.admit():
+                return
+            if self.notices.suppressed:
+                text += f" ({self.notices.suppressed} more notice(s) suppressed)"
+                self.notices.suppressed = 0
         data = text.encode()[:STATUSTEXT_MAX * 4]
         chunks = [data[i:i + STATUSTEXT_MAX] for i in range(0, len(data), STATUSTEXT_MAX)]
         ident = 0  # 0: a single-chunk text
@@ -290,6 +293,35 @@ class Vehicle:
                 ang[i], rate[i] = self.x[sf.index(a)], self.x[sf.index(f"{a}_dot")]
         return ang, rate
 
+    def mission_items(self) -> list:
+        return self.missions.lists[self.mav.MAV_MISSION_TYPE_MISSION]
+
+    def _mission_committed(self, mission_type: int) -> None:
+        if mission_type == self.mav.MAV_MISSION_TYPE_MISSION:
+            self.mission_seq = 0
+
+    def set_obstacle(self, slot: int, obstacle: ObstacleState) -> None:
+        """Store an obstacle; announce it if the vehicle is inside its safety boundary
+        (there the closed form's filter holds the vehicle: documented in docs/sitl.md)."""
+        self.obstacles[slot] = obstacle
+        dt = seconds(self.t_us - obstacle.stamp_us)
+        centre = obstacle.position + obstacle.velocity * dt + 0.5 * obstacle.acceleration * dt * dt
+        here = self.x[self.axes]
+        ctrl = self.air.ctrl
+        if isinstance(ctrl, ClosedFormCBF):
+            h1 = ctrl.h1_each(self.x, self._reference_at(seconds(self.t_us -
+                                                                 self.trajectory_t0_us)),
+                              centre[None], obstacle.velocity[None],
+                              obstacle.acceleration[None], np.array([obstacle.radius]))[0]
+            inside, margin = h1 < ctrl.params["delta"], f"h1 = {h1:.3g} < delta"
+        else:
+            gap = float(np.linalg.norm(here - centre)) - obstacle.radius
+            inside, margin = gap < ctrl.params["delta"], f"clearance {gap:.3g} m < delta"
+        if inside:
+            self.say(self.mav.MAV_SEVERITY_WARNING,
+                     f"obstacle slot {slot} is inside the safety boundary ({margin}): "
+                     f"the filter will hold the vehicle against it")
+
     # ---- the loop ---------------------------------------------------------------------
 
     def run(self, until_us: int | None = None) -> None:
@@ -301,21 +333,44 @@ class Vehicle:
             if self.clock.ready():
                 self.step()
                 if self.clock.lockstep and self.t_us >= self.clock.granted_us:
-                    self._report_lockstep()
-            else:
+                    self.report_lockstep()
+            elif not self._busy:
                 select.select(socks, [], [], min(self.clock.wait_s(), 0.05))
 
     def service(self) -> None:
+        """One bounded pass over the links: receive (Link.receive's budget), answer,
+        and send the next few PARAM_VALUEs of a list request."""
+        busy = False
         for link in self.links:
-            for msg in link.receive():
-                self.handle(link, msg)
+            msgs = link.receive()
+            busy |= link.saturated
+            for msg in msgs:
+                try:
+                    handlers.handle(self, link, msg)
+                except Exception as e:  # noqa: BLE001 — a handler bug must not stop the flight
+                    self.internal_errors += 1
+                    self.say(self.mav.MAV_SEVERITY_ERROR,
+                             f"internal error on {msg.get_type()}: {type(e).__name__}: {e}")
             self._announce_refusals(link)
+            busy |= self._send_params(link)
+        self._busy = busy
         self.missions.service()
         if self.clock.lockstep and not self.clock.ready():
             now = time.monotonic()  # a paused clock still shows itself to clients
             if now - self._wall_heartbeat >= 1.0:
                 self._wall_heartbeat = now
                 self.broadcast(telemetry.heartbeat(self))
+
+    def _send_params(self, link: Link) -> bool:
+        """The next PARAMS_PER_PASS values of a list request; True while more remain."""
+        if link.param_cursor is None:
+            return False
+        names = self.params.names
+        end = min(link.param_cursor + PARAMS_PER_PASS, len(names))
+        for name in names[link.param_cursor:end]:
+            link.send(self.param_value(name))
+        link.param_cursor = end if end < len(names) else None
+        return link.param_cursor is not None
 
     def _announce_refusals(self, link: Link) -> None:
         """STATUSTEXT for frames a signed link refused, at most every REFUSAL_NOTICE_S."""
@@ -333,7 +388,7 @@ class Vehicle:
         """One physics period."""
         t = self.t_us
         if self.armed and t >= self.next_control_us:
-            self._failsafes()
+            commander.failsafes(self)
             self._control()
             self.next_control_us = t + round(self.air.ctrl.period_s * 1e6)
         self._telemetry()
@@ -341,10 +396,10 @@ class Vehicle:
             try:
                 self.x = self.air.advance(self.x)
             except Diverged as e:
-                self._terminate(f"plant diverged: {e}")
+                commander.terminate(self, f"plant diverged: {e}")
         self.clock.tick()
         if self.armed:
-            self._progress()
+            commander.progress(self)
 
     def _reference_at(self, t: float) -> np.ndarray:
         return np.concatenate(self.trajectory.evaluate(t, self.dim))
@@ -366,7 +421,7 @@ class Vehicle:
         try:
             self.air.decide(t_rel, self.x, self._reference_at, *self._obstacles_now())
         except NonFiniteInputError as e:
-            self._terminate(f"controller refused its input: {e}")
+            commander.terminate(self, f"controller refused its input: {e}")
             return
         self.step_us = (time.perf_counter_ns() - t0) * 1e-3
         self.decision_us = self.air.ctrl.call_ns * 1e-3
@@ -397,381 +452,10 @@ class Vehicle:
                 s.next_us = self.t_us + s.interval_us
                 link.send(msg)
 
-    def _terminate(self, why: str) -> None:
-        self.say(self.mav.MAV_SEVERITY_EMERGENCY, f"terminated: {why}")
-        self.armed = False
-
-    def _progress(self) -> None:
-        """Mission items reached, landings completed."""
-        mav = self.mav
-        t_rel = (self.t_us - self.trajectory_t0_us) * 1e-6
-        if self.mode == MODE_OF["MISSION"] and self.mission_segments:
-            ends = np.cumsum(self.trajectory.segment_duration_s)
-            while self.mission_reached < len(ends) and t_rel >= ends[self.mission_reached]:
-                seq = self.mission_segments[self.mission_reached]
-                self.broadcast(mav.MAVLink_mission_item_reached_message(seq))
-                self.mission_reached += 1
-                self.mission_seq = min(seq + 1, len(self.mission_items()) - 1)
-            if self.mission_reached == len(ends):
-                self.missions.locked = False
-                self.say(mav.MAV_SEVERITY_INFO, "mission complete")
-                self.mission_segments = []
-                if self.land_after:
-                    self._begin("LAND")
-                else:
-                    self._hold_here("LOITER", at=self.trajectory.points_m[-1])
-        if self.mode == MODE_OF["TAKEOFF"] and t_rel >= self._trajectory_end():
-            self.landed_state = mav.MAV_LANDED_STATE_IN_AIR
-            self._hold_here("LOITER", at=self.trajectory.points_m[-1])
-        if self.mode in (MODE_OF["LAND"], MODE_OF["RTL"]) and t_rel >= self._trajectory_end():
-            if self.mode == MODE_OF["RTL"]:
-                self._begin("LAND")
-            elif self.position_ned()[2] > LANDED_Z_M and np.linalg.norm(
-                    self.velocity_ned()) < 0.2:
-                self.armed = False
-                self.landed_state = mav.MAV_LANDED_STATE_ON_GROUND
-                self.say(mav.MAV_SEVERITY_INFO, "landed, disarmed")
-
-    def _trajectory_end(self) -> float:
-        d = getattr(self.trajectory, "segment_duration_s", None)
-        return float(sum(d)) if d else 0.0
-
-    def _report_lockstep(self) -> None:
+    def report_lockstep(self) -> None:
         if self.lockstep_peer is not None:
             self.lockstep_peer.send(self.mav.MAVLink_quadcbf_lockstep_message(self.t_us, 0, 0))
             self.lockstep_peer = None
-
-    # ---- modes, trajectories ----------------------------------------------------------
-
-    def _fly(self, mode: str, trajectory, land_after: bool = False) -> None:
-        self.mode = MODE_OF[mode]
-        self.trajectory, self.trajectory_t0_us = trajectory, self.t_us
-        self.land_after = land_after
-
-    def _hold_here(self, mode: str = "LOITER", at=None) -> None:
-        point = self.x[self.axes] if at is None else at
-        self._fly(mode, Hold(np.array(point, dtype=float)))
-
-    def _segment(self, target) -> WaypointReference | Hold:
-        """Rest-to-rest from here to target at QC_CRUISE (a hold if already there)."""
-        here = self.x[self.axes].copy()
-        length = float(np.linalg.norm(np.asarray(target) - here))
-        if length < 1e-6:
-            return Hold(here)
-        return WaypointReference(kind="waypoints", points_m=[list(here), list(target)],
-                                 segment_duration_s=[length / self.params["QC_CRUISE"]])
-
-    def _begin(self, mode: str, altitude_amsl: float = math.nan) -> str | None:
-        """Enter `mode` while armed; returns why not, or None."""
-        here = self.x[self.axes].copy()
-        if mode == "LOITER":
-            self._hold_here()
-        elif mode == "TAKEOFF":
-            up = (altitude_amsl - self.opts.home.alt_m if math.isfinite(altitude_amsl)
-                  else self.params["MIS_TAKEOFF_ALT"])
-            target = here.copy()
-            target[-1] = -up
-            self.landed_state = self.mav.MAV_LANDED_STATE_TAKEOFF
-            self._fly("TAKEOFF", self._segment(target))
-        elif mode == "LAND":
-            target = here.copy()
-            target[-1] = 0.0
-            self.landed_state = self.mav.MAV_LANDED_STATE_LANDING
-            self._fly("LAND", self._segment(target))
-        elif mode == "RTL":
-            target = here.copy()
-            target[:-1] = 0.0
-            self._fly("RTL", self._segment(target))
-        elif mode == "MISSION":
-            return self._start_mission()
-        elif mode == "OFFBOARD":
-            sp = self.setpoint
-            if sp is None or (self.t_us - sp.received_us) * 1e-6 > OFFBOARD_ENTRY_S:
-                return "OFFBOARD refused: stream setpoints (>= 2 Hz) first"
-            self.mode, self.trajectory, self.trajectory_t0_us = (
-                MODE_OF["OFFBOARD"], sp, sp.received_us)
-        return None
-
-    def mission_items(self) -> list:
-        return self.missions.lists[self.mav.MAV_MISSION_TYPE_MISSION]
-
-    def _start_mission(self) -> str | None:
-        mav = self.mav
-        items = self.mission_items()
-        ref, self.mission_segments = mission_reference(
-            mav, items, self.x[self.axes], self.opts.home, self.params["QC_CRUISE"],
-            PROFILES[int(self.params["QC_WP_PROFILE"])], self.dim)
-        if ref is None:
-            return "MISSION refused: no mission waypoint away from here"
-        self.mission_reached = 0
-        self.missions.locked = True
-        self.landed_state = mav.MAV_LANDED_STATE_IN_AIR
-        self._fly("MISSION", ref,
-                  land_after=bool(items) and items[-1].command == mav.MAV_CMD_NAV_LAND)
-        self.say(mav.MAV_SEVERITY_INFO, f"mission started: {len(ref.segment_duration_s)} "
-                                        f"segment(s), {self._trajectory_end():.1f} s")
-        return None
-
-    def _mission_committed(self, mission_type: int) -> None:
-        if mission_type == self.mav.MAV_MISSION_TYPE_MISSION:
-            self.mission_seq = 0
-
-    def set_mode(self, mode: str) -> str | None:
-        """Switch mode (armed: at once; disarmed: on arming). Returns why not, or None."""
-        if self.mode == MODE_OF["MISSION"] and mode != "MISSION":
-            self.missions.locked = False
-            self.mission_segments = []
-        if not self.armed:
-            if mode == "OFFBOARD" and self.setpoint is None:
-                return "OFFBOARD refused: stream setpoints (>= 2 Hz) first"
-            self.mode = MODE_OF[mode]
-            return None
-        return self._begin(mode)
-
-    def arm(self, arm: bool, force: bool) -> str | None:
-        mav = self.mav
-        if not arm:
-            self.armed = False
-            self.missions.locked = False
-            self.say(mav.MAV_SEVERITY_INFO, "disarmed")
-            return None
-        if self.armed:
-            return None
-        if not force and not np.isfinite(self.x).all():
-            return "arming refused: state not finite"
-        self.armed = True
-        self.fallbacks = 0
-        self.in_fallback = False
-        self.next_control_us = self.t_us
-        self.say(mav.MAV_SEVERITY_INFO, f"armed, controller {self.controller}")
-        why = self._begin(MODES[self.mode])
-        if why is not None:
-            self._hold_here()
-            self.say(mav.MAV_SEVERITY_WARNING, why)
-        return None
-
-    # ---- failsafes --------------------------------------------------------------------
-
-    def _failsafes(self) -> None:
-        mav = self.mav
-        if self.mode == MODE_OF["OFFBOARD"]:
-            age = (self.t_us - self.setpoint.received_us) * 1e-6
-            if age > self.params["COM_OF_LOSS_T"]:
-                self._hold_here()
-                self.say(mav.MAV_SEVERITY_CRITICAL,
-                         f"failsafe: offboard setpoints lost for {age:.2f} s, holding")
-        if self.last_gcs_heartbeat_us is None:
-            return
-        silent = (self.t_us - self.last_gcs_heartbeat_us) * 1e-6
-        if not self.gcs_lost and silent > self.params["COM_DL_LOSS_T"]:
-            self.gcs_lost = True
-            action = DLL_ACTIONS[int(self.params["NAV_DLL_ACT"])]
-            self.say(mav.MAV_SEVERITY_CRITICAL,
-                     f"failsafe: no GCS heartbeat for {silent:.1f} s, action: {action}")
-            if action != "none":
-                self._begin({"hold": "LOITER", "return": "RTL", "land": "LAND"}[action])
-
-    # ---- receive ----------------------------------------------------------------------
-
-    def _addressed(self, msg) -> bool:
-        ts = getattr(msg, "target_system", 0)
-        tc = getattr(msg, "target_component", 0)
-        return ts in (0, self.opts.system_id) and tc in (0, self.opts.component_id)
-
-    def handle(self, link: Link, msg) -> None:
-        kind = msg.get_type()
-        if kind == "HEARTBEAT":
-            if msg.type == self.mav.MAV_TYPE_GCS:
-                self._gcs_alive()
-            return
-        if kind == "TIMESYNC":
-            if msg.tc1 == 0:
-                link.send(self.mav.MAVLink_timesync_message(self.t_us * 1000, msg.ts1))
-            return
-        if not self._addressed(msg):
-            return
-        peer = (link, msg.get_srcSystem(), msg.get_srcComponent())
-        handler = self._handlers.get(kind)
-        if handler is not None:
-            handler(link, peer, msg)
-        elif kind.startswith("MISSION_"):
-            self.missions.handle(peer, msg)
-
-    @cached_property
-    def _handlers(self):
-        """Message type → handler, for messages addressed to this vehicle."""
-        return {"COMMAND_LONG": self._command, "COMMAND_INT": self._command,
-                "PARAM_REQUEST_LIST": self._param_list, "PARAM_REQUEST_READ": self._param_read,
-                "PARAM_SET": self._param_set, "SET_POSITION_TARGET_LOCAL_NED": self._setpoint,
-                "QUADCBF_OBSTACLE": self._obstacle, "QUADCBF_LOCKSTEP": self._lockstep,
-                "MISSION_SET_CURRENT": self._mission_set_current,
-                "REQUEST_DATA_STREAM": lambda *a: None}  # legacy: streams are on already
-
-    def _gcs_alive(self) -> None:
-        self.last_gcs_heartbeat_us = self.t_us
-        if self.gcs_lost:
-            self.gcs_lost = False
-            self.say(self.mav.MAV_SEVERITY_INFO, "GCS heartbeat regained")
-
-    def _lockstep(self, link, peer, msg) -> None:
-        """A grant is also a sign of life: the ground's 1 Hz heartbeat is wall time,
-        which a lockstep clock may outrun many times over."""
-        if self.clock.lockstep:
-            self._gcs_alive()
-            self.clock.granted_us = max(self.clock.granted_us, int(msg.time_usec))
-            self.lockstep_peer = link
-            if not self.clock.ready():
-                self._report_lockstep()
-
-    def _obstacle(self, link, peer, msg) -> None:
-        p = np.array([msg.x, msg.y, msg.z])[self.ned]
-        v = np.array([msg.vx, msg.vy, msg.vz])[self.ned]
-        a = np.array([msg.ax, msg.ay, msg.az])[self.ned]
-        slots = self.air.ctrl.slots
-        if msg.slot >= slots:
-            self.say(self.mav.MAV_SEVERITY_WARNING,
-                     f"obstacle slot {msg.slot} refused: {self.controller} has {slots}")
-            return
-        if not msg.active:
-            self.obstacles.pop(msg.slot, None)
-            return
-        if not (np.isfinite([*p, *v, *a, msg.radius]).all() and msg.radius >= 0):
-            self.say(self.mav.MAV_SEVERITY_WARNING,
-                     f"obstacle slot {msg.slot} refused: non-finite state or negative radius")
-            return
-        self.obstacles[msg.slot] = ObstacleState(p, v, a, float(msg.radius), int(msg.time_usec))
-
-    def _setpoint(self, link, peer, msg) -> None:
-        mav = self.mav
-        if msg.coordinate_frame != mav.MAV_FRAME_LOCAL_NED:
-            self.say(mav.MAV_SEVERITY_WARNING,
-                     f"setpoint refused: frame {msg.coordinate_frame}, only LOCAL_NED (1)")
-            return
-        m = msg.type_mask
-
-        def part(values, first_bit):
-            ignored = [(m >> (first_bit + i)) & 1 for i in range(3)]
-            out = np.array([0.0 if ig else v for v, ig in zip(values, ignored)])
-            return out[self.ned], np.array(ignored, bool)[self.ned]
-
-        p, p_ignored = part([msg.x, msg.y, msg.z], 0)
-        v, _ = part([msg.vx, msg.vy, msg.vz], 3)
-        a, _ = part([msg.afx, msg.afy, msg.afz], 6)
-        p = np.where(p_ignored, self.x[self.axes], p)
-        if not np.isfinite([*p, *v, *a]).all():
-            self.say(mav.MAV_SEVERITY_WARNING, "setpoint refused: not finite")
-            return
-        self.setpoint = Setpoint(p, v, a, self.t_us)
-        if self.armed and self.mode == MODE_OF["OFFBOARD"]:
-            self.trajectory, self.trajectory_t0_us = self.setpoint, self.t_us
-
-    def _mission_set_current(self, link, peer, msg) -> None:
-        if 0 <= msg.seq < max(1, len(self.mission_items())):
-            self.mission_seq = msg.seq
-        link.send(telemetry.mission_current(self))
-
-    # ---- commands ---------------------------------------------------------------------
-
-    def _command(self, link, peer, msg) -> None:
-        mav = self.mav
-        cmd = msg.command
-        tail = ((msg.param5, msg.param6, msg.param7) if msg.get_type() == "COMMAND_LONG"
-                else (msg.x, msg.y, msg.z))  # COMMAND_INT
-        p = [msg.param1, msg.param2, msg.param3, msg.param4, *tail]
-        result, why, reply = mav.MAV_RESULT_ACCEPTED, None, None
-        if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-            why = self.arm(p[0] > 0.5, p[1] == FORCE_ARM)
-        elif cmd == mav.MAV_CMD_DO_SET_MODE:
-            name = MODES.get((int(p[1]), int(p[2])))
-            if not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or name is None:
-                why = f"mode {int(p[1])}.{int(p[2])} not supported"
-            else:
-                why = self.set_mode(name)
-        elif cmd in (mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_CMD_NAV_LAND,
-                     mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, mav.MAV_CMD_MISSION_START):
-            mode = {mav.MAV_CMD_NAV_TAKEOFF: "TAKEOFF", mav.MAV_CMD_NAV_LAND: "LAND",
-                    mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: "RTL",
-                    mav.MAV_CMD_MISSION_START: "MISSION"}[cmd]
-            if not self.armed and mode != "MISSION":
-                why = f"{mode} refused: disarmed"
-            elif mode == "TAKEOFF":
-                why = self._begin("TAKEOFF", p[6])
-            else:
-                why = self.set_mode(mode)
-        elif cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            why = self._set_interval(link, int(p[0]), p[1])
-        elif cmd == mav.MAV_CMD_GET_MESSAGE_INTERVAL:
-            name = self._message_name(int(p[0]))
-            s = link.streams.get(name)
-            reply = mav.MAVLink_message_interval_message(
-                int(p[0]), (s.interval_us if s and s.interval_us > 0 else -1) if name else 0)
-        elif cmd in (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            msg_id = int(p[0]) if cmd == mav.MAV_CMD_REQUEST_MESSAGE else \
-                mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION
-            builder = telemetry.BUILDERS.get(self._message_name(msg_id))
-            if builder is None:
-                result = mav.MAV_RESULT_UNSUPPORTED
-            else:
-                reply = builder(self)
-        else:
-            result = mav.MAV_RESULT_UNSUPPORTED
-        if why is not None:
-            result = mav.MAV_RESULT_DENIED
-            self.say(mav.MAV_SEVERITY_WARNING, why)
-        link.send(mav.MAVLink_command_ack_message(cmd, result, 0, 0, peer[1], peer[2]))
-        if reply is not None:  # after the ACK, as the command protocol orders it
-            link.send(reply)
-
-    def _message_name(self, msg_id: int) -> str | None:
-        cls = self.mav.mavlink_map.get(msg_id)
-        return cls.msgname if cls is not None else None
-
-    def _set_interval(self, link, msg_id: int, interval_us: float) -> str | None:
-        name = self._message_name(msg_id)
-        if name not in link.config.rates_hz:
-            return f"message {msg_id} is not streamed by this vehicle"
-        if interval_us == 0:
-            hz = link.config.rates_hz[name]
-            link.streams[name].interval_us = round(1e6 / hz) if hz > 0 else 0
-        elif interval_us < 0:
-            link.streams[name].interval_us = 0
-        else:
-            link.streams[name].interval_us = max(int(interval_us), self.clock.period_us)
-        link.streams[name].next_us = self.t_us
-        return None
-
-    # ---- parameters over MAVLink ------------------------------------------------------
-
-    def _param_value(self, name: str):
-        return self.mav.MAVLink_param_value_message(
-            name.encode(), self.params[name], self.mav.MAV_PARAM_TYPE_REAL32,
-            len(self.params), self.params.index(name))
-
-    def _param_list(self, link, peer, msg) -> None:
-        for name in self.params.names:
-            link.send(self._param_value(name))
-
-    def _param_read(self, link, peer, msg) -> None:
-        name = msg.param_id.rstrip("\0") if isinstance(msg.param_id, str) else \
-            msg.param_id.decode(errors="replace").rstrip("\0")
-        p = self.params.lookup(name, msg.param_index)
-        if p is None:
-            self.say(self.mav.MAV_SEVERITY_WARNING, f"no parameter {name or msg.param_index}")
-            return
-        link.send(self._param_value(p.name))
-
-    def _param_set(self, link, peer, msg) -> None:
-        name = msg.param_id.rstrip("\0") if isinstance(msg.param_id, str) else \
-            msg.param_id.decode(errors="replace").rstrip("\0")
-        try:
-            self.params.set(name, float(msg.param_value))
-        except ParameterError as e:
-            self.say(self.mav.MAV_SEVERITY_WARNING, f"PARAM_SET refused: {e}")
-            if self.params.lookup(name, -1) is None:
-                return
-        link.send(self._param_value(name))  # the echo is the ack (old value if refused)
-
-    # ---- telemetry --------------------------------------------------------------------
 
     def _telemetry(self) -> None:
         for link in self.links:

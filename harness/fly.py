@@ -24,11 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from harness import metrics, report
-from firmware_sim.vehicle import (PROFILES, VEHICLE_SOLVERS, controller_params,
-                                  param_name)
 from harness.controllers import CONTROLLERS, controller_config
 from harness.generated import load_manifest
 from harness.ground import GroundError, GroundStation, mission_item, spawned
+from harness.protocol import PROFILES, VEHICLE_SOLVERS, controller_params, param_name
 from harness.scenario import Scenario, ned_index
 from harness.simulate import SimResult, seconds
 
@@ -244,7 +243,7 @@ def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
                 gs.send(msg)
         _fly_until(gs, sc, t0_us, lockstep, mission, obstacle_us, timeout_s)
         execution = time.perf_counter() - t_run
-        gs.arm(False)
+        gs.arm(False, force=True)  # the scenario ends in the air
         params = controller_params(gs.param_list(), controller)
     stopped = gs.vehicle_stop
     res = _result(sc, controller, rec, t0_us, params, execution, solver)

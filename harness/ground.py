@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import select
 import socket
 import struct
@@ -23,9 +24,7 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
-from firmware_sim.codec import dialect
-from firmware_sim.cli import signing_key
-from firmware_sim.links import RECEIVE_BUFFER_B
+from harness.protocol import FORCE_ARM, RECEIVE_BUFFER_B, dialect, signing_key
 
 ROOT = Path(__file__).resolve().parent.parent
 COMMAND_RETRY_S = 0.5  # MAVSDK's retry period
@@ -37,8 +36,10 @@ class GroundError(RuntimeError):
 
 
 def spawn_vehicle(*args: str, timeout_s: float = 60.0) -> tuple[subprocess.Popen, dict]:
-    """Start `python -m firmware_sim ARGS` and return (process, its ready record)."""
-    proc = subprocess.Popen([sys.executable, "-m", "firmware_sim", *args], cwd=ROOT,
+    """Start `python -m firmware_sim ARGS` and return (process, its ready record). The
+    vehicle dies with this process, even if it is killed (--parent-pid)."""
+    proc = subprocess.Popen([sys.executable, "-m", "firmware_sim", *args,
+                             "--parent-pid", str(os.getpid())], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -192,8 +193,10 @@ class GroundStation:
         base, main, sub = mavutil.px4_map[name]
         self.require(self.mav.MAV_CMD_DO_SET_MODE, base, main, sub)
 
-    def arm(self, arm: bool = True) -> None:
-        self.require(self.mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
+    def arm(self, arm: bool = True, force: bool = False) -> None:
+        """Arm or disarm; a disarm in the air must be forced (the vehicle refuses it)."""
+        self.require(self.mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0,
+                     FORCE_ARM if force else 0.0)
 
     def set_interval(self, name: str, interval_us: float) -> None:
         msg_id = getattr(self.mav, f"MAVLINK_MSG_ID_{name}")

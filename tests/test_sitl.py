@@ -234,7 +234,7 @@ def test_malformed_obstacles_and_setpoints_are_refused_with_a_reason():
         nan = float("nan")
         gs.send(mav.MAVLink_quadcbf_obstacle_message(0, *gs.target, 0, 1, nan, 0, 0, 0, 0, 0,
                                                      0, 0, 0, 0.2))
-        statustext(gs, "non-finite state")
+        statustext(gs, "slot 0 refused: position not finite")
         gs.send(mav.MAVLink_quadcbf_obstacle_message(0, *gs.target, 99, 1, 0, 0, 0, 0, 0, 0,
                                                      0, 0, 0, 0.2))
         statustext(gs, "slot 99 refused")

@@ -1,0 +1,60 @@
+"""The one simulation clock of the SITL vehicle, integer microseconds since boot."""
+
+from __future__ import annotations
+
+import math
+import time
+
+MAX_LAG_PERIODS = 20  # real time: a loop further behind re-pins the clock (no catch-up burst)
+
+
+class Clock:
+    """The one simulation clock, integer microseconds since boot.
+
+    Lockstep: the clock advances only up to the time granted by QUADCBF_LOCKSTEP, as
+    fast as the loop runs. Real time: physics period k is due at wall time
+    start + k·period / speed; a period started more than one period late is a deadline
+    miss (counted; the clock is never skipped, so the simulation stays the same). A loop
+    more than MAX_LAG_PERIODS behind does not race to catch up: the clock is re-pinned to
+    the wall clock (counted in `slips`), so simulated time falls behind instead.
+    """
+
+    def __init__(self, period_us: int, lockstep: bool, speed: float = 1.0):
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed factor must be finite and > 0, got {speed}")
+        self.period_us, self.lockstep, self.speed = period_us, lockstep, speed
+        self.now_us = 0
+        self.granted_us = 0
+        self.deadline_misses = 0
+        self.slips = 0
+        self._wall0 = time.monotonic()
+
+    def start(self) -> None:
+        """Pin simulation time now_us to the wall clock now (real-time mode)."""
+        self._wall0 = time.monotonic() - self.now_us * 1e-6 / self.speed
+
+    def _due_wall(self) -> float:
+        return self._wall0 + self.now_us * 1e-6 / self.speed
+
+    def ready(self) -> bool:
+        """May the next physics period run now?"""
+        if self.lockstep:
+            return self.now_us < self.granted_us
+        return time.monotonic() >= self._due_wall()
+
+    def wait_s(self) -> float:
+        """How long the loop may sleep on its sockets before the clock needs it."""
+        if self.lockstep:
+            return 0.05
+        return max(0.0, self._due_wall() - time.monotonic())
+
+    def tick(self) -> None:
+        if not self.lockstep:
+            late = time.monotonic() - self._due_wall()
+            period_s = self.period_us * 1e-6 / self.speed
+            if late > period_s:
+                self.deadline_misses += 1
+            if late > MAX_LAG_PERIODS * period_s:
+                self.slips += 1
+                self.start()
+        self.now_us += self.period_us

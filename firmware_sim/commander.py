@@ -1,0 +1,153 @@
+"""The commander of the SITL vehicle: arming and its interlocks, mode transitions and the
+failsafes, after PX4's commander. Functions take the vehicle `v`; each transition that can
+be refused returns why (a text for STATUSTEXT), or None."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from firmware_sim import navigator
+from firmware_sim.envelope import MAX_ALTITUDE_M
+from harness.protocol import DLL_ACTIONS, MODE_OF, MODES
+
+OFFBOARD_ENTRY_S = 0.5  # OFFBOARD needs a setpoint this fresh (setpoints streamed ≥ 2 Hz)
+MIN_TAKEOFF_M = 0.1  # a takeoff target lower than this above home is refused
+
+
+def in_air(v) -> bool:
+    return v.armed and not navigator.on_ground(v)
+
+
+def begin(v, mode: str, altitude_amsl: float = math.nan) -> str | None:
+    """Enter `mode` while armed; returns why not, or None."""
+    here = v.x[v.axes].copy()
+    mav = v.mav
+    if mode == "LOITER":
+        navigator.hold_here(v)
+    elif mode == "TAKEOFF":
+        up = (altitude_amsl - v.opts.home.alt_m if math.isfinite(altitude_amsl)
+              else v.params["MIS_TAKEOFF_ALT"])
+        if not MIN_TAKEOFF_M <= up <= MAX_ALTITUDE_M:
+            return (f"TAKEOFF refused: {up:g} m above home outside "
+                    f"[{MIN_TAKEOFF_M:g}, {MAX_ALTITUDE_M:g}] m")
+        target = here.copy()
+        target[-1] = -up
+        trajectory = navigator.segment(v, target)
+        if isinstance(trajectory, navigator.Hold):  # already there: airborne, holding
+            v.landed_state = mav.MAV_LANDED_STATE_IN_AIR
+            navigator.fly(v, "LOITER", trajectory)
+        else:
+            v.landed_state = mav.MAV_LANDED_STATE_TAKEOFF
+            navigator.fly(v, "TAKEOFF", trajectory)
+    elif mode == "LAND":
+        target = here.copy()
+        target[-1] = 0.0
+        v.landed_state = mav.MAV_LANDED_STATE_LANDING
+        navigator.fly(v, "LAND", navigator.segment(v, target))
+    elif mode == "RTL":
+        target = here.copy()
+        target[:-1] = 0.0
+        navigator.fly(v, "RTL", navigator.segment(v, target))
+    elif mode == "MISSION":
+        return navigator.start_mission(v)
+    elif mode == "OFFBOARD":
+        sp = v.setpoint
+        if sp is None or (v.t_us - sp.received_us) * 1e-6 > OFFBOARD_ENTRY_S:
+            return "OFFBOARD refused: stream setpoints (>= 2 Hz) first"
+        v.mode, v.trajectory, v.trajectory_t0_us = MODE_OF["OFFBOARD"], sp, sp.received_us
+    return None
+
+
+def set_mode(v, mode: str) -> str | None:
+    """Switch mode (armed: at once; disarmed: on arming). Returns why not, or None."""
+    if not v.armed:
+        if mode == "OFFBOARD" and v.setpoint is None:
+            return "OFFBOARD refused: stream setpoints (>= 2 Hz) first"
+        v.mode = MODE_OF[mode]
+        return None
+    return begin(v, mode)
+
+
+def arm(v, want_armed: bool, force: bool) -> str | None:
+    """Arm or disarm. As on PX4, a disarm that is not forced is refused in the air."""
+    mav = v.mav
+    if not want_armed:
+        if in_air(v) and not force:
+            return "disarm refused: not landed (force it with param2 = 21196)"
+        if v.armed:
+            v.armed = False
+            v.say(mav.MAV_SEVERITY_INFO, "disarmed")
+        return None
+    if v.armed:
+        return None
+    if not force and not np.isfinite(v.x).all():
+        return "arming refused: state not finite"
+    v.armed = True
+    v.fallbacks = 0
+    v.in_fallback = False
+    v.next_control_us = v.t_us
+    v.say(mav.MAV_SEVERITY_INFO, f"armed, controller {v.controller}")
+    why = begin(v, MODES[v.mode])
+    if why is not None:
+        navigator.hold_here(v)
+        v.say(mav.MAV_SEVERITY_WARNING, why)
+    return None
+
+
+def gcs_alive(v) -> None:
+    v.last_gcs_heartbeat_us = v.t_us
+    if v.gcs_lost:
+        v.gcs_lost = False
+        v.say(v.mav.MAV_SEVERITY_INFO, "GCS heartbeat regained")
+
+
+def failsafes(v) -> None:
+    """Offboard setpoint loss and GCS loss, checked at every control step."""
+    mav = v.mav
+    if v.mode == MODE_OF["OFFBOARD"]:
+        age = (v.t_us - v.setpoint.received_us) * 1e-6
+        if age > v.params["COM_OF_LOSS_T"]:
+            navigator.hold_here(v)
+            v.say(mav.MAV_SEVERITY_CRITICAL,
+                  f"failsafe: offboard setpoints lost for {age:.2f} s, holding")
+    if v.last_gcs_heartbeat_us is None:
+        return
+    silent = (v.t_us - v.last_gcs_heartbeat_us) * 1e-6
+    if not v.gcs_lost and silent > v.params["COM_DL_LOSS_T"]:
+        v.gcs_lost = True
+        action = DLL_ACTIONS[int(v.params["NAV_DLL_ACT"])]
+        v.say(mav.MAV_SEVERITY_CRITICAL,
+              f"failsafe: no GCS heartbeat for {silent:.1f} s, action: {action}")
+        if action != "none":
+            begin(v, {"hold": "LOITER", "return": "RTL", "land": "LAND"}[action])
+
+
+def progress(v) -> None:
+    """After a physics period: mission items reached, takeoffs and landings completed."""
+    mav = v.mav
+    t_rel = (v.t_us - v.trajectory_t0_us) * 1e-6
+    if v.mode == MODE_OF["MISSION"] and v.mission_segments:
+        if navigator.mission_progress(v):
+            v.say(mav.MAV_SEVERITY_INFO, "mission complete")
+            v.mission_segments = []
+            if v.land_after:
+                begin(v, "LAND")
+            else:
+                navigator.hold_here(v, at=navigator.end_point(v.trajectory))
+    done = t_rel >= navigator.duration_s(v.trajectory)
+    if v.mode == MODE_OF["TAKEOFF"] and done:
+        v.landed_state = mav.MAV_LANDED_STATE_IN_AIR
+        navigator.hold_here(v, at=navigator.end_point(v.trajectory))
+    elif v.mode == MODE_OF["RTL"] and done:
+        begin(v, "LAND")
+    elif v.mode == MODE_OF["LAND"] and done and navigator.on_ground(v):
+        v.armed = False
+        v.landed_state = mav.MAV_LANDED_STATE_ON_GROUND
+        v.say(mav.MAV_SEVERITY_INFO, "landed, disarmed")
+
+
+def terminate(v, why: str) -> None:
+    v.say(v.mav.MAV_SEVERITY_EMERGENCY, f"terminated: {why}")
+    v.armed = False

@@ -1,0 +1,148 @@
+"""The navigator of the SITL vehicle: the reference trajectory each mode flies (hold,
+segment, mission, offboard setpoint, each checked against the flight envelope), mission
+progress and the land detector.
+
+Functions take the vehicle `v` (firmware_sim.vehicle.Vehicle), as PX4's navigator reads
+the vehicle status; the commander decides which of them runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from firmware_sim.envelope import EnvelopeError, check_motion, check_position
+from firmware_sim.mission import mission_reference
+from harness.protocol import MODE_OF, PROFILES
+from harness.scenario import WaypointReference
+
+LANDED_Z_M = -0.05  # NED z above which (and slow) the vehicle is on the ground
+LANDED_SPEED_M_S = 0.2
+
+
+class Hold:
+    """A reference that stays at one point."""
+
+    def __init__(self, point):
+        self.point = np.asarray(point, dtype=float)
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.point
+
+    def evaluate(self, t: float, dim: int):
+        return self.point, np.zeros(dim), np.zeros(dim)
+
+
+@dataclass
+class Setpoint:
+    """One SET_POSITION_TARGET_LOCAL_NED, extrapolated at constant acceleration from its
+    receipt; fields the type mask ignores are 0 (velocity, acceleration) or the position
+    at receipt."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    received_us: int
+
+    def evaluate(self, t: float, dim: int):
+        return (self.position + self.velocity * t + 0.5 * self.acceleration * t * t,
+                self.velocity + self.acceleration * t, self.acceleration)
+
+
+@dataclass
+class ObstacleState:
+    position: np.ndarray  # (dim,), at stamp_us
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    radius: float
+    stamp_us: int
+
+
+def end_point(trajectory) -> np.ndarray:
+    """Where a hold or waypoint reference ends (the last point)."""
+    if isinstance(trajectory, Hold):
+        return trajectory.end
+    return np.asarray(trajectory.points_m[-1], dtype=float)
+
+
+def duration_s(trajectory) -> float:
+    d = getattr(trajectory, "segment_duration_s", None)
+    return float(sum(d)) if d else 0.0
+
+
+def fly(v, mode: str, trajectory, land_after: bool = False) -> None:
+    if mode != "MISSION":
+        v.mission_segments = []  # leaving a mission (a failsafe included) ends it
+    v.mode = MODE_OF[mode]
+    v.trajectory, v.trajectory_t0_us = trajectory, v.t_us
+    v.land_after = land_after
+
+
+def hold_here(v, mode: str = "LOITER", at=None) -> None:
+    fly(v, mode, Hold(np.array(v.x[v.axes] if at is None else at, dtype=float)))
+
+
+def segment(v, target) -> WaypointReference | Hold:
+    """Rest-to-rest from here to target at QC_CRUISE (a hold if already there)."""
+    here = v.x[v.axes].copy()
+    length = float(np.linalg.norm(np.asarray(target) - here))
+    if length < 1e-6:
+        return Hold(here)
+    return WaypointReference(kind="waypoints", points_m=[list(here), list(target)],
+                             segment_duration_s=[length / v.params["QC_CRUISE"]])
+
+
+def setpoint_of(v, msg) -> Setpoint:
+    """The Setpoint a SET_POSITION_TARGET_LOCAL_NED asks for; EnvelopeError if refused."""
+    if msg.coordinate_frame != v.mav.MAV_FRAME_LOCAL_NED:
+        raise EnvelopeError(f"setpoint refused: frame {msg.coordinate_frame}, "
+                            f"only LOCAL_NED (1)")
+    m = msg.type_mask
+    ignored = np.array([(m >> bit) & 1 for bit in range(9)], bool).reshape(3, 3)
+    values = np.array([[msg.x, msg.y, msg.z], [msg.vx, msg.vy, msg.vz],
+                       [msg.afx, msg.afy, msg.afz]], dtype=float)
+    values[ignored] = 0.0
+    here = v.position_ned()
+    values[0] = np.where(ignored[0], here, values[0])
+    check_position(values[0], "setpoint refused")
+    check_motion(values[1], values[2], "setpoint refused")
+    p, vel, a = (row[v.ned] for row in values)
+    return Setpoint(p, vel, a, v.t_us)
+
+
+def start_mission(v) -> str | None:
+    """Fly the stored mission from here; returns why not, or None."""
+    mav = v.mav
+    items = v.mission_items()
+    ref, v.mission_segments = mission_reference(
+        mav, items, v.x[v.axes], v.opts.home, v.params["QC_CRUISE"],
+        PROFILES[int(v.params["QC_WP_PROFILE"])], v.dim)
+    if ref is None:
+        return "MISSION refused: no mission waypoint away from here"
+    v.mission_reached = 0
+    v.landed_state = mav.MAV_LANDED_STATE_IN_AIR
+    fly(v, "MISSION", ref,
+        land_after=bool(items) and items[-1].command == mav.MAV_CMD_NAV_LAND)
+    v.say(mav.MAV_SEVERITY_INFO, f"mission started: {len(ref.segment_duration_s)} "
+                                 f"segment(s), {duration_s(ref):.1f} s")
+    return None
+
+
+def mission_progress(v) -> bool:
+    """MISSION_ITEM_REACHED for the segments completed; True when the mission is done."""
+    t_rel = (v.t_us - v.trajectory_t0_us) * 1e-6
+    ends = np.cumsum(v.trajectory.segment_duration_s)
+    while v.mission_reached < len(ends) and t_rel >= ends[v.mission_reached]:
+        seq = v.mission_segments[v.mission_reached]
+        v.broadcast(v.mav.MAVLink_mission_item_reached_message(seq))
+        v.mission_reached += 1
+        v.mission_seq = min(seq + 1, len(v.mission_items()) - 1)
+    return v.mission_reached == len(ends)
+
+
+def on_ground(v) -> bool:
+    """The land detector: at ground level and slow."""
+    return bool(v.position_ned()[2] > LANDED_Z_M
+                and np.linalg.norm(v.velocity_ned()) < LANDED_SPEED_M_S)

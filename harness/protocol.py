@@ -1,0 +1,46 @@
+"""What the ground side and the SITL vehicle agree on: the dialect, the PX4 mode encoding,
+the parameter names and enums, the signing key of a passphrase, the UDP buffer size.
+
+Both harness.ground / harness.fly and firmware_sim import this module; neither imports
+the other's implementation for it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+from firmware_sim.codec import dialect  # noqa: F401  (re-exported: the one dialect loader)
+
+FORCE_ARM = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips checks (PX4)
+RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed the default buffer
+
+# PX4 custom modes: custom_mode = main << 16 | sub << 24 (px4_custom_mode.h).
+MAIN_AUTO, MAIN_OFFBOARD = 4, 6
+SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 2, 3, 4, 5, 6
+MODES = {(MAIN_AUTO, SUB_TAKEOFF): "TAKEOFF", (MAIN_AUTO, SUB_LOITER): "LOITER",
+         (MAIN_AUTO, SUB_MISSION): "MISSION", (MAIN_AUTO, SUB_RTL): "RTL",
+         (MAIN_AUTO, SUB_LAND): "LAND", (MAIN_OFFBOARD, 0): "OFFBOARD"}
+MODE_OF = {name: key for key, name in MODES.items()}
+
+# Parameter enums, by index.
+VEHICLE_SOLVERS = ("sqp", "rti", "ipopt-c")  # QC_SOLVER: the MPC solvers a vehicle carries
+DLL_ACTIONS = ("none", "hold", "return", "land")  # NAV_DLL_ACT, PX4 numbering 0–3
+PROFILES = ("linear", "quintic")  # QC_WP_PROFILE
+PREFIX = {"cbf-eb": "EB", "cbf-cb": "CB", "mpc-dc": "DC", "mpc-cbf": "MCBF",
+          "mpc-cbf-cont": "MCC"}
+
+
+def param_name(controller: str, name: str) -> str:
+    """The MAVLink parameter of a controller's runtime parameter: EB_DELTA, MCBF_GAMMA, …"""
+    return f"{PREFIX[controller]}_{name.upper()}"
+
+
+def controller_params(table: dict[str, float], controller: str) -> dict[str, float]:
+    """A controller's runtime parameters, by their own names, from a parameter table."""
+    prefix = PREFIX[controller] + "_"
+    return {n[len(prefix):].lower(): v for n, v in table.items() if n.startswith(prefix)}
+
+
+def signing_key(passphrase: str | None) -> bytes | None:
+    """The 32-byte key of a passphrase: SHA-256, as MAVProxy's `signing setup` makes it."""
+    return None if passphrase is None else hashlib.sha256(passphrase.encode()).digest()

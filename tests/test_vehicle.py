@@ -1,0 +1,263 @@
+"""The SITL vehicle against bad and unsafe input, in this process (tests/conftest.py's
+VehicleBench): every refusal in protocol terms, the safety interlocks, the signing gaps,
+bounded work per pass."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from firmware_sim import clock as clock_module
+from firmware_sim.clock import MAX_LAG_PERIODS, Clock
+from firmware_sim.codec import Codec
+from firmware_sim.links import FRAMES_PER_TICK
+from firmware_sim.vehicle import NOTICE_BURST
+from harness.ground import mission_item
+from harness.protocol import FORCE_ARM, MODE_OF, signing_key
+
+NAN, INF = math.nan, math.inf
+FLT_MAX = 3.4028234663852886e38
+
+
+def texts(b, msgs) -> list[str]:
+    """STATUSTEXTs, chunks of one text (the same non-zero id) joined."""
+    out, last_id = [], 0
+    for m in msgs:
+        if m.get_type() == "STATUSTEXT":
+            if m.id and m.id == last_id:
+                out[-1] += m.text
+            else:
+                out.append(m.text)
+            last_id = m.id
+    return out
+
+
+@pytest.mark.parametrize("command, params", [
+    (176, (1, NAN, 3)), (176, (INF, 4, 3)), (511, (NAN, 1000)), (511, (32, INF)),
+    (510, (NAN,)), (512, (INF,)), (512, (-FLT_MAX,)), (400, (NAN,)), (22, (0, 0, 0, 0, 0, 0, INF))])
+def test_non_finite_command_parameters_are_denied_not_fatal(bench, command, params):
+    b = bench()
+    b.command(400, 1)  # armed, so takeoff reaches its altitude check
+    assert b.command(command, *params) == b.mav.MAV_RESULT_DENIED
+    assert b.v.internal_errors == 0
+    assert b.command(512, b.mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == b.mav.MAV_RESULT_ACCEPTED
+
+
+def test_takeoff_to_the_current_altitude_holds_there(bench):
+    b = bench(start=(0.0, -2.0))  # spawned at the default takeoff altitude, 2 m
+    assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
+    assert b.command(22, 0, 0, 0, 0, 0, 0, NAN) == b.mav.MAV_RESULT_ACCEPTED
+    b.run(periods=50)
+    assert b.v.mode == MODE_OF["LOITER"] and b.v.armed
+    assert b.v.landed_state == b.mav.MAV_LANDED_STATE_IN_AIR
+
+
+@pytest.mark.parametrize("field, value", [("x", FLT_MAX), ("vx", 3.4e38), ("afz", -FLT_MAX),
+                                          ("vz", 25.0), ("z", 1.0), ("x", 2000.0)])
+def test_setpoints_outside_the_envelope_are_refused(bench, field, value):
+    b = bench()
+    values = dict(x=0.0, y=0.0, z=-1.0, vx=0.0, vy=0.0, vz=0.0, afx=0.0, afy=0.0, afz=0.0)
+    values[field] = value
+    b.send(b.mav.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, b.mav.MAV_FRAME_LOCAL_NED, 0b110000000000, *values.values(), 0, 0))
+    b.run(periods=2)
+    assert any("setpoint refused" in t for t in texts(b, b.received()))
+    assert b.v.setpoint is None
+    b.command(511, b.mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 1000)  # echo every period
+    b.run(periods=5)
+    assert any(m.get_type() == "POSITION_TARGET_LOCAL_NED" for m in b.received())
+
+
+def test_disarm_in_the_air_is_refused_unless_forced(bench):
+    b = bench(start=(0.0, -2.0))
+    b.command(400, 1)
+    b.run(periods=10)
+    assert b.command(400, 0) == b.mav.MAV_RESULT_DENIED
+    assert b.v.armed
+    assert b.command(400, 0, FORCE_ARM) == b.mav.MAV_RESULT_ACCEPTED
+    assert not b.v.armed
+
+
+def param_echo(b, name: str, value: float, param_type: int = 9) -> float:
+    b.send(b.mav.MAVLink_param_set_message(1, 1, name.encode(), value, param_type))
+    return b.until(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name,
+                   f"PARAM_VALUE {name}").param_value
+
+
+def test_gains_are_bounded_and_the_attitude_loop_is_locked_in_flight(bench):
+    b = bench(start=(0.0, -2.0))
+    kp = b.v.params["EB_KP"]
+    assert param_echo(b, "EB_KP", 1e30) == kp  # outside [0, 5 × default]: the old value
+    assert param_echo(b, "EB_KP", NAN) == kp
+    assert param_echo(b, "EB_KP", 2 * kp, param_type=6) == kp  # INT32: not this table's type
+    b.command(400, 1)
+    assert param_echo(b, "EB_K_ATT_P", 40.0) == 35.0  # the inner loop: disarmed only
+    assert param_echo(b, "EB_KP", 2 * kp) == 2 * kp  # bounded outer gains may change
+    assert b.v.air.ctrl.params["kp"] == 2 * kp
+
+
+def test_an_obstacle_on_the_vehicle_is_announced(bench):
+    b = bench(start=(0.0, -2.0))
+    b.send(b.mav.MAVLink_quadcbf_obstacle_message(0, 1, 1, 0, 1, 0.1, 0, -2.0, 0, 0, 0,
+                                                  0, 0, 0, 0.5))
+    b.run()
+    assert any("inside the safety boundary" in t for t in texts(b, b.received()))
+    assert 0 in b.v.obstacles  # kept: the filter's handling is documented
+
+
+def upload(b, items, mission_type: int = 0) -> int:
+    """The mission protocol from the ground side, to the MISSION_ACK."""
+    b.send(b.mav.MAVLink_mission_count_message(1, 1, len(items), mission_type))
+    for _ in range(len(items) + 1):
+        m = b.until(lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK"),
+                    "MISSION_REQUEST_INT or MISSION_ACK")
+        if m.get_type() == "MISSION_ACK":
+            return m.type
+        b.send(items[m.seq])
+    raise AssertionError("upload did not end")
+
+
+@pytest.mark.parametrize("bad, result", [
+    ("far", "MAV_MISSION_INVALID"), ("underground", "MAV_MISSION_INVALID"),
+    ("fast", "MAV_MISSION_INVALID_PARAM2"), ("nan", "MAV_MISSION_INVALID")])
+def test_absurd_missions_are_refused_with_a_mission_result(bench, bad, result):
+    b = bench()
+    mav = b.mav
+    item = {"far": mission_item(mav, 0, 16, (1e5, 0.0, -2.0)),
+            "underground": mission_item(mav, 0, 16, (1.0, 0.0, 3.0)),
+            "fast": mission_item(mav, 0, mav.MAV_CMD_DO_CHANGE_SPEED, speed=1e3),
+            "nan": mission_item(mav, 0, 16, (1.0, 0.0, NAN))}[bad]
+    assert upload(b, [item]) == getattr(mav, result)
+
+
+def test_an_oversized_mission_count_is_refused(bench):
+    b = bench()
+    b.send(b.mav.MAVLink_mission_count_message(1, 1, 60000, 0))
+    ack = b.until(lambda m: m.get_type() == "MISSION_ACK", "MISSION_ACK")
+    assert ack.type == b.mav.MAV_MISSION_NO_SPACE
+
+
+def test_the_mission_can_change_in_hold_after_a_gcs_loss(bench):
+    b = bench(start=(0.0, -2.0))
+    mav = b.mav
+    items = [mission_item(mav, 0, 16, (20.0, 0.0, -2.0))]
+    assert upload(b, items) == mav.MAV_MISSION_ACCEPTED
+    b.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, 8, 0, 0, 0, 3))
+    b.run()
+    b.command(176, 1, 4, 4)  # AUTO.MISSION
+    b.command(400, 1)
+    assert b.v.mode == MODE_OF["MISSION"]
+    assert upload(b, items) == mav.MAV_MISSION_DENIED  # while it is flown
+    b.run(periods=10_500)  # COM_DL_LOSS_T = 10 s without a GCS heartbeat
+    assert b.v.gcs_lost and b.v.mode == MODE_OF["LOITER"]
+    assert upload(b, items[:0]) == mav.MAV_MISSION_ACCEPTED  # cleared in the hold
+    assert upload(b, items) == mav.MAV_MISSION_ACCEPTED
+
+
+def test_refusal_notices_are_rate_limited(bench):
+    b = bench()
+    for _ in range(100):
+        b.send(b.mav.MAVLink_command_long_message(1, 1, 176, 0, NAN, 0, 0, 0, 0, 0, 0))
+    for _ in range(20):
+        b.run()
+    got = b.received()
+    acks = [m for m in got if m.get_type() == "COMMAND_ACK"]
+    assert len(acks) == 100 and {m.result for m in acks} == {b.mav.MAV_RESULT_DENIED}
+    assert len(texts(b, got)) == NOTICE_BURST
+    b.v.notices.tokens = 1.0  # as after a quiet while
+    b.command(176, NAN)
+    assert any("more notice(s) suppressed" in t for t in texts(b, b.received()))
+
+
+def test_one_flood_datagram_costs_one_bounded_pass(bench):
+    b = bench()
+    frame = b.codec.encode(b.mav.MAVLink_param_request_list_message(1, 1))
+    flood = frame * (65000 // len(frame))  # ~4600 list requests in one datagram
+    b.sendraw(flood)
+    b.run(passes=1, periods=0)
+    assert b.v.links[0].codec.dropped["overflow"] == 1  # the rest of it never parsed
+    assert b.command(512, b.mav.MAVLINK_MSG_ID_HEARTBEAT) == b.mav.MAV_RESULT_ACCEPTED
+    values = {m.param_index for m in b.received() if m.get_type() == "PARAM_VALUE"}
+    b.run(passes=len(b.v.params))
+    values |= {m.param_index for m in b.received() if m.get_type() == "PARAM_VALUE"}
+    assert values == set(range(len(b.v.params)))  # one paced list, complete
+    assert FRAMES_PER_TICK < len(flood) // len(frame)
+
+
+def test_frames_replayed_on_another_link_with_the_same_key_are_refused(bench):
+    key = signing_key("shared")
+    b = bench(sign=key, links=2)
+    arm = b.codec.encode(b.mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    disarm = b.codec.encode(b.mav.MAVLink_command_long_message(1, 1, 400, 0, 0, 0, 0, 0, 0,
+                                                               0, 0))
+    b.sendraw(arm, link=0)
+    b.run()
+    assert b.v.armed
+    b.sendraw(disarm, link=0)
+    b.run()
+    assert not b.v.armed
+    b.sendraw(arm, link=1)  # the captured ARM, replayed to the other port
+    b.run()
+    assert not b.v.armed
+    assert b.v.links[1].codec.dropped["unsigned"] == 1
+
+
+def test_the_vehicles_own_frames_are_refused(bench):
+    key = signing_key("own")
+    b = bench(sign=key, links=2)
+    b.run(periods=1)  # the vehicle sends its HEARTBEAT to the ground
+    ours = next(m for m in b.received() if m.get_type() == "HEARTBEAT")
+    b.sendraw(ours.get_msgbuf(), link=1)  # its own frame, sent back from another port
+    mirror = Codec(1, 1, key)  # the vehicle's identity and key, with a fresh timestamp
+    mirror.signing.timestamp = b.v.links[0].codec.signing.timestamp + 1000
+    b.sendraw(mirror.encode(b.mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0,
+                                                               0, 0)), link=1)
+    b.run()
+    assert not b.v.armed
+    assert b.v.links[1].codec.dropped["own_system"] == 2
+    assert b.v.links[1].remote == b.v.links[0].remote  # telemetry not redirected
+
+
+def test_a_forged_frame_cannot_advance_the_senders_stream(bench):
+    key = signing_key("forge")
+    b = bench(sign=key)
+    cmd = b.mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+    legit = b.codec.encode(cmd)
+    forger = Codec(255, 190, bytes(32))  # wrong key, same stream, far-future timestamp
+    forger.signing.timestamp = b.codec.signing.timestamp + 10**9
+    b.sendraw(legit + forger.encode(cmd))  # in one datagram, after the real frame
+    b.run()
+    assert b.v.armed
+    b.command(400, 0)
+    assert not b.v.armed  # the real sender's next frame is still accepted
+
+
+def test_the_clock_re_pins_instead_of_racing_after_an_overrun(monkeypatch):
+    now = [100.0]
+    monkeypatch.setattr(clock_module.time, "monotonic", lambda: now[0])
+    c = Clock(1000, lockstep=False)
+    c.start()
+    now[0] += 1.0  # one second stalled
+    c.tick()
+    assert c.slips == 1 and c.deadline_misses == 1
+    ready = 0
+    while c.ready() and ready < 10:  # no burst of catch-up periods
+        c.tick()
+        ready += 1
+    assert ready <= 1
+    now[0] += (MAX_LAG_PERIODS - 1) * 1e-3  # a smaller lag is still caught up, not slipped
+    c.tick()
+    assert c.slips == 1
+
+
+def test_handler_state_survives_a_burst_of_valid_commands(bench):
+    b = bench(start=(0.0, -2.0))
+    mav = b.mav
+    for mode in (4, 6):  # AUTO then OFFBOARD (no setpoint: refused), interleaved with arms
+        b.send(mav.MAVLink_command_long_message(1, 1, 176, 0, 1, mode, 3, 0, 0, 0, 0),
+               mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    b.run(periods=5)
+    assert b.v.armed and b.v.internal_errors == 0
+    assert np.isfinite(b.v.x).all()
