@@ -20,10 +20,9 @@ import signal
 import sys
 
 from firmware_sim.links import LinkConfig, parse_address
-from firmware_sim.mission import Home
 from firmware_sim.vehicle import API_RATES, GCS_RATES, Options, Vehicle
 from harness.controllers import CONTROLLERS
-from harness.protocol import signing_key
+from harness.protocol import Home, signing_key
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 

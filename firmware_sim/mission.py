@@ -8,40 +8,19 @@ only when complete, so a rejected or abandoned upload leaves the old mission in 
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from firmware_sim.envelope import MAX_SPEED_M_S, EnvelopeError, check_position
+from harness.protocol import Home
 from harness.scenario import WaypointReference, ned_index
 
 RETRY_S = 0.25  # re-request an item not received after this long
 ABORT_S = 5.0  # abandon a transfer that makes no progress for this long
-EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial; flat-earth projection about home
 MIN_SEGMENT_M = 1e-6  # shorter segments are dropped (a mission starting where the vehicle is)
 MAX_ITEMS = 500  # per list; a longer MISSION_COUNT is answered MAV_MISSION_NO_SPACE
-
-
-@dataclass(frozen=True)
-class Home:
-    lat_deg: float = 47.397742  # PX4 SITL's default home (Zürich)
-    lon_deg: float = 8.545594
-    alt_m: float = 488.0  # AMSL
-
-    def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        """North, east [m] of a point, flat earth about home."""
-        north = math.radians(lat_deg - self.lat_deg) * EARTH_RADIUS_M
-        east = (math.radians(lon_deg - self.lon_deg) * EARTH_RADIUS_M
-                * math.cos(math.radians(self.lat_deg)))
-        return north, east
-
-    def to_global(self, north: float, east: float) -> tuple[float, float]:
-        lat = self.lat_deg + math.degrees(north / EARTH_RADIUS_M)
-        lon = self.lon_deg + math.degrees(
-            east / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))))
-        return lat, lon
 
 
 class MissionItemError(ValueError):

@@ -2,8 +2,9 @@
 native, in the test extra) and MAVProxy (PyPI `mavproxy`, installed by hand: see
 docs/sitl.md). Each check spawns a real-time vehicle on loopback, drives it through the
 client's own API or console — connect, list and set parameters, upload and download a
-mission, arm, fly offboard setpoints (MAVSDK) or switch modes (MAVProxy), disarm — and
-returns what it saw, raising ClientCheckError on the first thing that is wrong.
+mission, arm, fly offboard setpoints and land (MAVSDK) or switch modes and, since a plain
+disarm in the air is refused, force one (MAVProxy) — and returns what it saw, raising
+ClientCheckError on the first thing that is wrong.
 
 `quadcbf check-clients` runs them from the command line.
 """
@@ -22,6 +23,7 @@ import time
 from pathlib import Path
 
 from harness.ground import spawn_vehicle, stop_vehicle
+from harness.protocol import Home
 
 MISSION_LOCAL = [(2.0, -2.0), (4.0, -2.0)]  # (north, down) [m] of the check's mission
 
@@ -54,8 +56,15 @@ def _expect(ok: bool, what: str) -> None:
         raise ClientCheckError(what)
 
 
+async def _disarmed(telemetry) -> bool:
+    async for armed in telemetry.subscribe_armed():
+        if not armed:
+            return True
+    return False
+
+
 def check_mavsdk(timeout_s: float = 10.0) -> dict:
-    """MAVSDK: discovery, parameters, mission_raw, arm, offboard position setpoint."""
+    """MAVSDK: discovery, parameters, mission_raw, arm, offboard position setpoint, land."""
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
@@ -103,7 +112,10 @@ def check_mavsdk(timeout_s: float = 10.0) -> dict:
             _expect(abs(pv.position.down_m + 1.0) < 0.3,
                     f"offboard setpoint down = -1 m not tracked: at {pv.position.down_m:.3f} m")
             await offboard.stop()
-            await action.disarm()
+            # PX4 refuses a disarm in the air: land, and the vehicle disarms on touchdown
+            await action.land()
+            seen["landed_disarmed"] = await asyncio.wait_for(_disarmed(telemetry), timeout_s)
+            await action.disarm()  # accepted on the ground
         return seen
 
     port = _free_udp_port()
@@ -124,8 +136,12 @@ def check_mavproxy(workdir: Path, timeout_s: float = 15.0) -> dict:
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     wp = workdir / "check.waypoints"
-    rows = ["QGC WPL 110"] + [f"{i}\t{int(i == 0)}\t1\t16\t0\t0\t0\t0\t{n}\t0\t{d}\t1"
-                              for i, (n, d) in enumerate(MISSION_LOCAL)]
+    # Global frame (3: relative altitude) about the vehicle's home: MAVProxy scales every
+    # MISSION_ITEM_INT x, y by 1e7, so a local-frame file would put the points 2 km away.
+    home = Home()
+    rows = ["QGC WPL 110"] + [
+        f"{i}\t{int(i == 0)}\t3\t16\t0\t0\t0\t0\t{lat:.8f}\t{lon:.8f}\t{-d}\t1"
+        for i, (n, d) in enumerate(MISSION_LOCAL) for lat, lon in [home.to_global(n, 0.0)]]
     wp.write_text("\n".join(rows) + "\n")
     port = _free_udp_port()
     proc, _ = _vehicle_for(port)
@@ -168,7 +184,9 @@ def check_mavproxy(workdir: Path, timeout_s: float = 15.0) -> dict:
         # the console's `long` command sends the same DO_SET_MODE (AUTO.MISSION).
         console("long DO_SET_MODE 1 4 4", "DO_SET_MODE: ACCEPTED")
         seen["mission_mode"] = console(None, "MISSION>")
-        seen["disarm"] = console("disarm", "DISARMED")
+        # in the air a plain disarm is refused, as PX4 refuses it; `disarm force` is obeyed
+        seen["disarm_refused"] = console("disarm", "disarm refused: not landed")
+        seen["disarm"] = console("disarm force", "DISARMED")
     finally:
         mp.stdin.close()
         mp.terminate()

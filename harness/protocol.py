@@ -1,5 +1,6 @@
-"""What the ground side and the SITL vehicle agree on: the dialect, the PX4 mode encoding,
-the parameter names and enums, the signing key of a passphrase, the UDP buffer size.
+"""What the ground side and the SITL vehicle agree on: the dialect, home and its local
+frame, the PX4 mode encoding, the parameter names and enums, the signing key of a
+passphrase, the UDP buffer size.
 
 Both harness.ground / harness.fly and firmware_sim import this module; neither imports
 the other's implementation for it.
@@ -8,11 +9,34 @@ the other's implementation for it.
 from __future__ import annotations
 
 import hashlib
+import math
+from dataclasses import dataclass
 
 from firmware_sim.codec import dialect  # noqa: F401  (re-exported: the one dialect loader)
 
 FORCE_ARM = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips checks (PX4)
 RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed the default buffer
+EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial; flat-earth projection about home
+
+@dataclass(frozen=True)
+class Home:
+    lat_deg: float = 47.397742  # PX4 SITL's default home (Zürich)
+    lon_deg: float = 8.545594
+    alt_m: float = 488.0  # AMSL
+
+    def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """North, east [m] of a point, flat earth about home."""
+        north = math.radians(lat_deg - self.lat_deg) * EARTH_RADIUS_M
+        east = (math.radians(lon_deg - self.lon_deg) * EARTH_RADIUS_M
+                * math.cos(math.radians(self.lat_deg)))
+        return north, east
+
+    def to_global(self, north: float, east: float) -> tuple[float, float]:
+        lat = self.lat_deg + math.degrees(north / EARTH_RADIUS_M)
+        lon = self.lon_deg + math.degrees(
+            east / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))))
+        return lat, lon
+
 
 # PX4 custom modes: custom_mode = main << 16 | sub << 24 (px4_custom_mode.h).
 MAIN_AUTO, MAIN_OFFBOARD = 4, 6

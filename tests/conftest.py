@@ -1,7 +1,18 @@
+import os
+
 import pytest
+from hypothesis import settings
+
 
 from codegen.params import DEFAULT
 from codegen.problems import specs
+
+# Fuzzing (tests/test_fuzz.py): bounded by default; the long run is
+# `--hypothesis-profile=quadcbf-long` (its examples per test: QUADCBF_FUZZ_EXAMPLES).
+settings.register_profile("quadcbf", max_examples=100, deadline=None, derandomize=True)
+settings.register_profile("quadcbf-long", max_examples=int(os.environ.get(
+    "QUADCBF_FUZZ_EXAMPLES", "1000")), deadline=None)
+settings.load_profile("quadcbf")
 
 
 @pytest.fixture(scope="session")

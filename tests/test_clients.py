@@ -17,6 +17,7 @@ def test_mavsdk_params_mission_arm_offboard():
     assert seen["mission"] == MISSION_LOCAL
     assert seen["flight_mode"] == "OFFBOARD"
     assert seen["down_m"] == pytest.approx(-1.0, abs=0.3)
+    assert seen["landed_disarmed"]
 
 
 @pytest.mark.skipif(mavproxy_executable() is None,
@@ -26,3 +27,4 @@ def test_mavproxy_params_waypoints_arm_mode(tmp_path):
     assert "0.3000000" in seen["EB_DELTA"]
     assert "ACCEPTED" in seen["upload"]
     assert "MISSION" in seen["mission_mode"]
+    assert "not landed" in seen["disarm_refused"]

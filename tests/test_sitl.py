@@ -17,10 +17,11 @@ import pytest
 from pymavlink import mavutil
 
 from firmware_sim.codec import Codec
-from firmware_sim.mission import Home, item_position, mission_reference
+from firmware_sim.mission import item_position, mission_reference
 from harness import cli, metrics, report, scenario
 from harness.fly import fly, wire_rounded
 from harness.ground import mission_item, spawn_vehicle, spawned, stop_vehicle
+from harness.protocol import Home
 from harness.simulate import simulate
 
 # Telemetry is float32: |x| ≤ 20 m is sent to within 0.95e-6 m. Lockstep flights whose
