@@ -22,6 +22,14 @@ def _overrides(pairs: list[str]) -> dict[str, float]:
     return out
 
 
+def cmd_bench_flood(args) -> int:
+    from harness.flood import bench_flood
+    if not (args.seconds > 0 and args.rate > 0):
+        raise ValueError("--seconds and --rate must be > 0")
+    bench_flood(args.seconds, args.rate, args.controller)
+    return 0
+
+
 def cmd_generate(args) -> int:
     from codegen.emit import drift, generate
     if args.check:
@@ -194,6 +202,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="mavsdk and/or mavproxy (default: both)")
     c.add_argument("--out", default="results", help="MAVProxy's state folder goes here")
     c.set_defaults(fn=cmd_check_clients)
+
+    n = sub.add_parser("bench-flood", help="command latency, telemetry gaps and deadline "
+                                          "misses of a real-time vehicle under a UDP flood")
+    n.add_argument("--seconds", type=float, default=5.0, help="length of each run")
+    n.add_argument("--rate", type=float, default=20_000, help="flood datagrams per second")
+    n.add_argument("--controller", choices=CONTROLLERS, default="cbf-eb")
+    n.set_defaults(fn=cmd_bench_flood)
 
     args = ap.parse_args(argv)
     from harness.clients import ClientCheckError

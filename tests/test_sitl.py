@@ -7,6 +7,8 @@ is fixed by the simulation clock, not by how busy the machine is.
 
 from __future__ import annotations
 
+import json
+import select
 import socket
 import subprocess
 import sys
@@ -20,7 +22,7 @@ from firmware_sim.codec import Codec
 from firmware_sim.mission import item_position, mission_reference
 from harness import cli, metrics, report, scenario
 from harness.fly import fly, wire_rounded
-from harness.ground import mission_item, spawn_vehicle, spawned, stop_vehicle
+from harness.ground import ROOT, mission_item, spawn_vehicle, spawned, stop_vehicle
 from harness.protocol import Home
 from harness.simulate import simulate
 
@@ -304,3 +306,44 @@ def test_bad_vehicle_options_exit_with_a_message():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "HOST:PORT" in r.stderr
     assert cli.main(["sitl", "--lockstep", "--dim", "3", "--controller", "mpc-dc"]) == 2
+
+
+def _gone(pid: int) -> bool:
+    """The process has exited (a zombie not yet reaped by its new parent counts)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux")
+def test_a_spawned_vehicle_dies_with_its_parent_even_on_sigkill():
+    code = ("import time; from harness.ground import spawn_vehicle; "
+            "p, _ = spawn_vehicle('--lockstep', '--no-api', '--gcs-bind', '127.0.0.1:0', "
+            "'--gcs-remote', '127.0.0.1:9'); print(p.pid, flush=True); time.sleep(120)")
+    parent = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        ready, _, _ = select.select([parent.stdout], [], [], 60)
+        assert ready, "the parent did not spawn its vehicle"
+        vehicle = int(parent.stdout.readline())
+        assert not _gone(vehicle)
+    finally:
+        parent.kill()
+        parent.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while not _gone(vehicle) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _gone(vehicle)
+
+
+def test_sigterm_writes_the_stop_record_even_when_stdout_is_closed():
+    proc, _ = spawn_vehicle("--lockstep", "--no-api", "--gcs-bind", "127.0.0.1:0",
+                            "--gcs-remote", "127.0.0.1:9")
+    proc.stdout.close()  # a parent that stopped listening
+    proc.terminate()
+    _, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0
+    record = json.loads(next(ln for ln in err.splitlines() if ln.startswith("{")))
+    assert record["stopped"] and record["internal_errors"] == 0
