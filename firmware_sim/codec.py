@@ -8,26 +8,10 @@ a CRC-checked message of the dialect is dropped and counted by reason.
 
 from __future__ import annotations
 
-import importlib.util
 import time
 from collections import Counter
-from functools import cache
-from pathlib import Path
 
-GENERATED_DIALECT = (Path(__file__).resolve().parent.parent / "generated" / "mavlink" /
-                     "python" / "quadcbf.py")
-
-
-@cache
-def dialect():
-    """The generated Python module of the quadcbf dialect (common.xml included)."""
-    if not GENERATED_DIALECT.is_file():
-        raise FileNotFoundError(f"{GENERATED_DIALECT} not found: run `quadcbf generate`")
-    spec = importlib.util.spec_from_file_location("quadcbf_mavlink", GENERATED_DIALECT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
+from harness.protocol import dialect
 
 # MAVLink 2 signing timestamps count 10 µs units from 2015-01-01 00:00 UTC.
 SIGNING_EPOCH_S = 1420070400

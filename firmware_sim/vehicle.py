@@ -23,7 +23,6 @@ import numpy as np
 
 from firmware_sim import commander, handlers, telemetry
 from firmware_sim.clock import Clock
-from firmware_sim.codec import dialect
 from firmware_sim.links import Link, LinkConfig
 from firmware_sim.mission import MissionStore
 from firmware_sim.navigator import Hold, ObstacleState
@@ -31,8 +30,8 @@ from firmware_sim.parameters import Parameter, ParameterError, ParameterTable
 from harness.controllers import (CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInputError,
                                  with_overrides)
 from harness.generated import load_manifest
-from harness.protocol import (DLL_ACTIONS, MODE_OF, Home, PROFILES, VEHICLE_SOLVERS,
-                              controller_params, param_name)
+from harness.protocol import (DLL_ACTIONS, MODE_OF, PROFILES, VEHICLE_SOLVERS, Home,
+                              controller_params, dialect, param_name)
 from harness.scenario import AXES, ned_index
 from harness.simulate import Airframe, Diverged, SimulationError, seconds
 

@@ -2,21 +2,38 @@
 frame, the PX4 mode encoding, the parameter names and enums, the signing key of a
 passphrase, the UDP buffer size.
 
-Both harness.ground / harness.fly and firmware_sim import this module; neither imports
-the other's implementation for it.
+harness.ground, harness.fly and firmware_sim all import this module; the ground side
+imports nothing else of the vehicle.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import math
 from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
 
-from firmware_sim.codec import dialect  # noqa: F401  (re-exported: the one dialect loader)
+GENERATED_DIALECT = (Path(__file__).resolve().parent.parent / "generated" / "mavlink" /
+                     "python" / "quadcbf.py")
+
+
+@cache
+def dialect():
+    """The generated Python module of the quadcbf dialect (common.xml included)."""
+    if not GENERATED_DIALECT.is_file():
+        raise FileNotFoundError(f"{GENERATED_DIALECT} not found: run `quadcbf generate`")
+    spec = importlib.util.spec_from_file_location("quadcbf_mavlink", GENERATED_DIALECT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
 
 FORCE_ARM = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips checks (PX4)
 RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed the default buffer
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial; flat-earth projection about home
+
 
 @dataclass(frozen=True)
 class Home:
