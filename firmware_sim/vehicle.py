@@ -6,14 +6,18 @@ modules are separate here too: transport (links, codec), clock, message handlers
 (handlers: one function per message, in a dispatch table), commander (arming, modes,
 failsafes), navigator (missions, offboard, envelope checks), telemetry builders.
 
-One loop, one thread: serve the links within a bounded budget, and when the clock
-allows, run one physics period (1 ms) — a control step first when one is due, then the
-telemetry due at that instant (so a sample stamped t carries the state at t), then the
-plant. Modes, commands and encoding follow PX4.
+The loop serves the links within a bounded budget and, when the clock allows, runs one
+physics period (1 ms): a control step when one is due, then the telemetry due at that
+instant (so a sample stamped t carries the state at t), then the plant. In lockstep the
+control step runs in the period itself, so a flight is the offline simulation bit for
+bit. In real time it runs in its own task (control_task) at the controller's rate, and
+the physics never waits for it: the latest finished command is applied at the period
+after it finished. Modes, commands and encoding follow PX4.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import select
 import time
@@ -23,6 +27,7 @@ import numpy as np
 
 from firmware_sim import commander, handlers, telemetry
 from firmware_sim.clock import Clock
+from firmware_sim.control_task import ControlTask
 from firmware_sim.links import Link, LinkConfig
 from firmware_sim.mission import MissionStore
 from firmware_sim.navigator import Hold, ObstacleState
@@ -58,6 +63,17 @@ GCS_RATES = {"HEARTBEAT": 1, "SYS_STATUS": 1, "EXTENDED_SYS_STATE": 1, "SYSTEM_T
 API_RATES = GCS_RATES | {"ATTITUDE": 50, "ATTITUDE_QUATERNION": 50,
                          "LOCAL_POSITION_NED": 50, "GLOBAL_POSITION_INT": 50,
                          "POSITION_TARGET_LOCAL_NED": 50, "QUADCBF_CONTROLLER_STATUS": 1000}
+
+
+@dataclass
+class ControlResult:
+    """One finished control step: for the state at t_us, the controller's outputs."""
+
+    air: Airframe  # the airframe it was computed for (a controller switch discards it)
+    t_us: int
+    outputs: dict  # name → array, copied out of the generated function
+    call_ns: int
+    step_us: float
 
 
 @dataclass
@@ -156,6 +172,7 @@ class Vehicle:
         self.next_control_us = 0
         self.lockstep_peer: Link | None = None
         self.internal_errors = 0  # handler exceptions caught (a bug if ever non-zero)
+        self.task = None if opts.lockstep else ControlTask()
         self.notices = Notices()
         self._wall_heartbeat = 0.0
         self._text_id = 0
@@ -208,7 +225,8 @@ class Vehicle:
             update = {name: value}
             try:
                 if controller == self.controller:
-                    self.air.set_params(update)
+                    with self.controller_lock():
+                        self.air.set_params(update)
                 else:  # validate now, apply when selected
                     current = controller_params(self.params.values(), controller)
                     with_overrides(controller, current, update, kind.positive,
@@ -222,7 +240,7 @@ class Vehicle:
         mpc = controller.startswith("mpc-")
         try:
             air = Airframe(controller, self.dim, self.overrides[controller],
-                           solver if mpc else None)
+                           solver if mpc else None)  # a running step keeps the old one
         except (ValueError, SimulationError) as e:
             raise ParameterError(str(e)) from None
         if air.state_fields != self.air.state_fields:
@@ -230,6 +248,10 @@ class Vehicle:
         self.air, self.controller, self.solver = air, controller, solver
         self.obstacles = {s: o for s, o in self.obstacles.items() if s < air.ctrl.slots}
         self.next_control_us = self.clock.now_us
+
+    def controller_lock(self):
+        """Held while the controller is used outside its task (no step runs meanwhile)."""
+        return self.task.lock if self.task is not None else contextlib.nullcontext()
 
     def param_value(self, name: str):
         return self.mav.MAVLink_param_value_message(
@@ -308,10 +330,11 @@ class Vehicle:
         here = self.x[self.axes]
         ctrl = self.air.ctrl
         if isinstance(ctrl, ClosedFormCBF):
-            h1 = ctrl.h1_each(self.x, self._reference_at(seconds(self.t_us -
-                                                                 self.trajectory_t0_us)),
-                              centre[None], obstacle.velocity[None],
-                              obstacle.acceleration[None], np.array([obstacle.radius]))[0]
+            with self.controller_lock():
+                    h1 = ctrl.h1_each(self.x, self._reference_at(seconds(self.t_us -
+                                                                     self.trajectory_t0_us)),
+                                  centre[None], obstacle.velocity[None],
+                                  obstacle.acceleration[None], np.array([obstacle.radius]))[0]
             inside, margin = h1 < ctrl.params["delta"], f"h1 = {h1:.3g} < delta"
         else:
             gap = float(np.linalg.norm(here - centre)) - obstacle.radius
@@ -386,6 +409,8 @@ class Vehicle:
     def step(self) -> None:
         """One physics period."""
         t = self.t_us
+        if self.task is not None and (done := self.task.take()) is not None:
+            self._apply(done)
         if self.armed and t >= self.next_control_us:
             commander.failsafes(self)
             self._control()
@@ -403,6 +428,22 @@ class Vehicle:
     def _reference_at(self, t: float) -> np.ndarray:
         return np.concatenate(self.trajectory.evaluate(t, self.dim))
 
+    def _step_of(self, trajectory):
+        """A control step on a snapshot of now: state, reference, obstacles."""
+        air, t_us, x = self.air, self.t_us, self.x.copy()
+        t_rel = seconds(t_us - self.trajectory_t0_us)
+        obstacles = self._obstacles_now()
+        dim = self.dim
+
+        def run() -> ControlResult:
+            t0 = time.perf_counter_ns()
+            air.ctrl.set_obstacles(*obstacles)
+            air.ctrl.step(t_rel, x, lambda t: np.concatenate(trajectory.evaluate(t, dim)))
+            outputs = {k: v.copy() for k, v in air.ctrl.outputs.items()}
+            return ControlResult(air, t_us, outputs, air.ctrl.call_ns,
+                                 (time.perf_counter_ns() - t0) * 1e-3)
+        return run
+
     def _obstacles_now(self):
         live = [o for s, o in sorted(self.obstacles.items()) if s < self.air.ctrl.slots]
         n = len(live)
@@ -415,16 +456,30 @@ class Vehicle:
         return pos, vel, acc, np.array([o.radius for o in live])
 
     def _control(self) -> None:
-        t_rel = seconds(self.t_us - self.trajectory_t0_us)
-        t0 = time.perf_counter_ns()
-        try:
-            self.air.decide(t_rel, self.x, self._reference_at, *self._obstacles_now())
-        except NonFiniteInputError as e:
-            commander.terminate(self, f"controller refused its input: {e}")
+        """Lockstep: the step now, applied now. Real time: handed to the task."""
+        step = self._step_of(self.trajectory)
+        if self.task is not None:
+            self.task.submit(step)
             return
-        self.step_us = (time.perf_counter_ns() - t0) * 1e-3
-        self.decision_us = self.air.ctrl.call_ns * 1e-3
-        out = self.air.ctrl.outputs
+        try:
+            self._apply(step())
+        except NonFiniteInputError as e:
+            self._apply(e)
+
+    def _apply(self, done: ControlResult | Exception) -> None:
+        """Latch a finished step's command into the plant; report it."""
+        if isinstance(done, Exception):
+            if self.armed:
+                commander.terminate(self, f"controller refused its input: {done}"
+                                    if isinstance(done, NonFiniteInputError) else
+                                    f"controller failed: {type(done).__name__}: {done}")
+            return
+        if not self.armed or done.air is not self.air:  # disarmed or switched meanwhile
+            return
+        for k in self.air.commanded:
+            self.air.plant.inputs[k][:] = done.outputs[k]
+        self.step_us, self.decision_us = done.step_us, done.call_ns * 1e-3
+        out = done.outputs
         if "fallback" in out:
             self.control_status = int(out["status"][0])
             self.control_iterations = int(out["iterations"][0])
@@ -435,14 +490,14 @@ class Vehicle:
                 self.say(self.mav.MAV_SEVERITY_WARNING,
                          f"MPC solver {name}: flying the shifted previous plan")
             self.in_fallback = fallback
-        self._send_status()
+        self._send_status(done)
 
-    def _send_status(self) -> None:
-        out = self.air.ctrl.outputs
+    def _send_status(self, done: ControlResult) -> None:
+        out = done.outputs
         h1 = float(out["h1"][0]) if "h1" in out else math.nan
         active = int(out["active"][0] > 0.5) if "active" in out else 0
         msg = self.mav.MAVLink_quadcbf_controller_status_message(
-            self.t_us, self.decision_us, self.step_us, h1, CONTROLLERS.index(self.controller),
+            done.t_us, self.decision_us, self.step_us, h1, CONTROLLERS.index(self.controller),
             active, self.control_status, min(self.control_iterations, 255), self.fallbacks,
             self.clock.deadline_misses)
         for link in self.links:  # every control step, or at the link's interval
@@ -466,5 +521,7 @@ class Vehicle:
                     link.send(telemetry.BUILDERS[name](self))
 
     def close(self) -> None:
+        if self.task is not None:
+            self.task.close()
         for link in self.links:
             link.close()
