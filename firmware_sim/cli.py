@@ -63,6 +63,9 @@ def parser() -> argparse.ArgumentParser:
                     help="HEARTBEAT.autopilot; both encode modes the PX4 way")
     ap.add_argument("--home", default=None, help="LAT,LON,ALT of the local origin "
                                                   "(default PX4 SITL's home)")
+    ap.add_argument("--inline-control", action="store_true",
+                    help="real time: run the control step inside the physics period (the "
+                         "lockstep way) instead of in its own task; for comparison")
     ap.add_argument("--parent-pid", type=int, default=None,
                     help="exit (SIGTERM) when this process dies, even by SIGKILL (Linux)")
     return ap
@@ -105,7 +108,7 @@ def options(args) -> Options:
                                 parse_address(args.api_remote), API_RATES,
                                 signing_key(args.sign_api)))
     return Options(args.controller, args.dim, start, args.lockstep, args.speed, args.sysid,
-                   args.compid, args.autopilot, home, links)
+                   args.compid, args.autopilot, home, links, not args.inline_control)
 
 
 def main(argv: list[str] | None = None) -> int:

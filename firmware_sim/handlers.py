@@ -20,7 +20,7 @@ from firmware_sim.parameters import ParameterError
 from harness.protocol import FORCE_ARM, MODE_OF, MODES
 from harness.simulate import seconds
 
-MSG_ID_MAX = (1 << 24) - 1  # MAVLink 2 message ids are 24 bits
+MSG_ID_MAX = 65535  # MESSAGE_INTERVAL carries message ids as uint16 (found by the fuzzer)
 INTERVAL_MAX_US = 100e6  # SET_MESSAGE_INTERVAL: at most one message per 100 s
 
 

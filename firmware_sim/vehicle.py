@@ -88,6 +88,7 @@ class Options:
     autopilot: str = "px4"  # or "generic": MAVSDK decodes both the PX4 way
     home: Home = field(default_factory=Home)
     links: list[LinkConfig] = field(default_factory=list)
+    control_task: bool = True  # real time: the controller in its own task (else in-period)
 
 
 class Notices:
@@ -172,7 +173,7 @@ class Vehicle:
         self.next_control_us = 0
         self.lockstep_peer: Link | None = None
         self.internal_errors = 0  # handler exceptions caught (a bug if ever non-zero)
-        self.task = None if opts.lockstep else ControlTask()
+        self.task = ControlTask() if opts.control_task and not opts.lockstep else None
         self.notices = Notices()
         self._wall_heartbeat = 0.0
         self._text_id = 0

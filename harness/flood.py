@@ -1,9 +1,11 @@
 """`quadcbf bench-flood`: how a real-time SITL vehicle holds up under a bounded loopback
 flood. A benchmark that prints numbers, not a test.
 
-Three runs of the same length on one spawned, armed, real-time vehicle each:
+Four runs of the same length on one spawned, armed, real-time vehicle each:
 
 - baseline: no flood;
+- inline: no flood, the control step run inside the physics period (`--inline-control`)
+  instead of in the controller's own task: what the task buys;
 - junk: a second process sends `rate` datagrams/s of bad-CRC frames and junk at the
   vehicle's GCS port (parsed and dropped; they cannot redirect its telemetry);
 - param-bombs: the ground itself sends, every 100 ms, one 65 KB datagram of ~4600
@@ -49,6 +51,7 @@ print(sent)
 
 
 def _run(kind: str, seconds: float, rate: float, controller: str) -> dict:
+    """One run; kind: baseline, inline, junk or param-bombs."""
     mav = dialect()
     encoder = mav.MAVLink(None, srcSystem=255, srcComponent=190)
 
@@ -60,6 +63,7 @@ def _run(kind: str, seconds: float, rate: float, controller: str) -> dict:
     sock.bind(("127.0.0.1", 0))
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
     proc, ready = spawn_vehicle("--controller", controller, "--no-api",
+                                *(["--inline-control"] if kind == "inline" else []),
                                 "--gcs-bind", "127.0.0.1:0",
                                 "--gcs-remote", f"127.0.0.1:{sock.getsockname()[1]}")
     vehicle = ("127.0.0.1", ready["ports"]["gcs"])
@@ -130,7 +134,7 @@ def _run(kind: str, seconds: float, rate: float, controller: str) -> dict:
 
 def bench_flood(seconds: float = 5.0, rate: float = 20_000, controller: str = "cbf-eb"):
     runs = [_run(kind, seconds, rate, controller)
-            for kind in ("baseline", "junk", "param-bombs")]
+            for kind in ("baseline", "inline", "junk", "param-bombs")]
     base = runs[0]
     print(f"{controller}, real time, {seconds:g} s per run; junk flood {rate:g} datagrams/s")
     print(f"{'run':<12} {'cmds':>5} {'lost':>4} {'p50 ms':>8} {'p99 ms':>8} {'gap ms':>8} "

@@ -121,8 +121,9 @@ def test_adversarial_frames_never_stop_the_vehicle(state, data):
         else:
             b.send(*burst)
         b.run(periods=data.draw(st.integers(1, 150), label="periods"))
-        assert b.v.internal_errors == 0
-        b.received()
+        errors = [m.text for m in b.received() if m.get_type() == "STATUSTEXT"
+                  and m.severity == MAV.MAV_SEVERITY_ERROR]
+        assert b.v.internal_errors == 0, (errors, burst)
         obeys_one_valid_command(b)
         assert b.v.internal_errors == 0
     finally:

@@ -36,7 +36,8 @@ def texts(b, msgs) -> list[str]:
 
 @pytest.mark.parametrize("command, params", [
     (176, (1, NAN, 3)), (176, (INF, 4, 3)), (511, (NAN, 1000)), (511, (32, INF)),
-    (510, (NAN,)), (512, (INF,)), (512, (-FLT_MAX,)), (400, (NAN,)), (22, (0, 0, 0, 0, 0, 0, INF))])
+    (510, (NAN,)), (510, (1e7,)), (512, (INF,)), (512, (-FLT_MAX,)), (400, (NAN,)),
+    (22, (0, 0, 0, 0, 0, 0, INF))])
 def test_non_finite_command_parameters_are_denied_not_fatal(bench, command, params):
     b = bench()
     b.command(400, 1)  # armed, so takeoff reaches its altitude check
