@@ -477,8 +477,7 @@ class Vehicle:
             return
         if not self.armed or done.air is not self.air:  # disarmed or switched meanwhile
             return
-        for k in self.air.commanded:
-            self.air.plant.inputs[k][:] = done.outputs[k]
+        self.air.latch(done.outputs)
         self.step_us, self.decision_us = done.step_us, done.call_ns * 1e-3
         out = done.outputs
         if "fallback" in out:

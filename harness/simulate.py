@@ -133,9 +133,13 @@ class Airframe:
         self.ctrl.set_obstacles(pos, vel, acc, radii)
         self.ctrl.step(t, x, reference_at)
         decision = time.perf_counter_ns() - t0
-        for k in self.commanded:
-            self.plant.inputs[k][:] = self.ctrl.outputs[k]
+        self.latch(self.ctrl.outputs)
         return decision
+
+    def latch(self, outputs: dict) -> None:
+        """Hold a control step's command (`outputs` of the controller) in the plant."""
+        for k in self.commanded:
+            self.plant.inputs[k][:] = outputs[k]
 
     def advance(self, x: np.ndarray) -> np.ndarray:
         """The state one physics period on; Diverged if it is non-finite or beyond DIVERGED."""
