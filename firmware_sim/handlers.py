@@ -1,5 +1,6 @@
 """The SITL vehicle's MAVLink message handlers: one function per message, in the dispatch
-table MESSAGES, and one per command, in COMMANDS.
+table MESSAGES (BROADCAST for the unaddressed ones), and one per command, in the table
+command_table() builds.
 
 Every numeric field is validated before use (NaN, ±Inf, float32 extremes, ranges, enums),
 and a refusal answers in protocol terms: COMMAND_ACK with a result, the PARAM_VALUE echo
