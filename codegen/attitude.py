@@ -1,4 +1,4 @@
-"""Attitude loop: the inner loop of the closed-form cascade (READING.md item 2).
+"""Attitude loop: the inner loop of the closed-form cascade (pitch gains read as torques).
 
 With the paper's torque gains the loop's fast pole sits at −k_d/I (−2·10⁴ 1/s in 2D): no
 sampled loop below ~20 kHz realises it (a 1 kHz zero-order hold diverges within 0.1 s).
@@ -8,7 +8,7 @@ torques it implies at the sampling instant.
 
 The derivative term acts on the error rate θ̇d − θ̇, as eq. 5 does for position; the
 controller scales its θ̇d by the runtime parameter att_rate_ff. With att_rate_ff = 0 the
-law is READING.md's τ = k_p (θd − θ) − k_d θ̇, whose attitude response is a lag of
+law is the literal τ = k_p (θd − θ) − k_d θ̇, whose attitude response is a lag of
 k_d/k_p: 0.057 s in 2D (stable), 0.3 s with the 3D gains, where the position loop over it
 (0.3 s³ + s² + 10 s + 60) fails Routh's test and diverges. The 3D default is therefore 1.
 """

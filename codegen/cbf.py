@@ -1,8 +1,9 @@
 """Closed-form CBF controller (paper §II-A eq. 5, §III-A eqs. 10–15) and its cascade.
 
 Obstacles are handled in relative coordinates d = O − P, ḋ = Ȯ − Ṗ (vehicle minus
-obstacle, READING.md item 6): for a static obstacle this is exactly eqs. 11–13, and for a
-moving one the filter acts on the relative acceleration d̈ = Ö − P̈.
+obstacle; the paper writes eqs. 11–13 for a static one): for a static obstacle this is
+exactly eqs. 11–13, and for a moving one the filter acts on the relative acceleration
+d̈ = Ö − P̈.
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ def projection_filter(d, d_dot, d_ddot_nominal, M, mu):
 
 
 def select_closest(h_values, active_flags, candidates):
-    """READING.md item 7: filter against the active obstacle with the smallest h1.
+    """Several obstacles (the filter is derived for one): filter against the active one
+    with the smallest h1.
 
     Returns (h1_min, index, chosen) where chosen[k] is candidates[k] of that obstacle;
     index is −1 and h1_min is H1_NONE when no slot is active.
@@ -88,7 +90,7 @@ def limit_tilt(acc, tilt_max, up_min, vehicle: Vehicle):
 
 
 def thrust_and_attitude(acc, vehicle: Vehicle):
-    """READING.md item 3: thrust and attitude that realise acceleration `acc` (NED), yaw 0.
+    """Thrust and attitude (not given in the paper) that realise acceleration `acc` (NED), yaw 0.
 
     T = m ‖(aₓ, a_y, g − a_z)‖, θd = atan2(−aₓ, g − a_z), φd = asin(a_y m / T);
     in 2D acc = (aₓ, a_z) and only θd is returned.

@@ -1,7 +1,8 @@
 """Writes generated/: one C file and header per function, the MAVLink dialect
-(mavlink/), and manifest.json.
+(mavlink/), manifest.json, and the package's __init__.py.
 
-Output is byte-reproducible: pinned CasADi, no timestamps, no absolute paths, sorted JSON.
+Output is byte-reproducible: pinned CasADi, no timestamps (mavgen's build date is pinned
+in codegen.dialect), no absolute paths, sorted JSON.
 Files are generated into a temporary folder first and only then moved into place, so a
 failed generation leaves the previous generated/ intact.
 """
@@ -22,6 +23,13 @@ from codegen.params import DEFAULT, Parameters
 from codegen.problems import controllers, specs
 
 MANIFEST = "manifest.json"
+# generated/ is a package, so that a wheel ships it beside harness and firmware_sim and the
+# import system finds it wherever quadcbf is installed (harness.generated.GENERATED).
+PACKAGE_INIT = '''"""C and MAVLink dialect written by `quadcbf generate`: never edit by hand.
+
+manifest.json lists and hashes every file; harness.generated checks them before use.
+"""
+'''
 
 
 def _sha256(path: Path) -> str:
@@ -29,7 +37,9 @@ def _sha256(path: Path) -> str:
 
 
 def _files(folder: Path) -> list[str]:
-    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
+    """Every file under folder, less Python's bytecode caches (written by importing)."""
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*")
+                  if p.is_file() and "__pycache__" not in p.parts)
 
 
 def _write_all(folder: Path, params: Parameters) -> None:
@@ -51,6 +61,7 @@ def _write_all(folder: Path, params: Parameters) -> None:
             "baked": spec.baked,
         }
     dialect.generate(folder)
+    (folder / "__init__.py").write_text(PACKAGE_INIT)
     manifest = {
         "casadi_version": ca.__version__,
         "codegen_options": opts,

@@ -43,7 +43,7 @@ def obstacle_at(slot, t):
 
 
 def distance_constraint(pos, obs_pos, radius, delta):
-    """Eq. 22 in smooth form (READING.md item 10): ‖p − p_obs‖² − (δ + r)² ≥ 0 [m²]."""
+    """Eq. 22 in smooth form, with the obstacle radius r: ‖p − p_obs‖² − (δ + r)² ≥ 0 [m²]."""
     d = pos - obs_pos
     return ca.dot(d, d) - (delta + radius) ** 2
 
@@ -52,7 +52,7 @@ def cbf_barrier(pos, vel, obs_pos, obs_vel, radius, delta, mu, shape):
     """Velocity-aware barrier of the MPC-CBF: h = dᵀMd + μ dᵀMḋ − 1.
 
     M = diag(1/ρ²), ρ = (δ + r)·shape: at rest, h ≥ 0 is MPC-DC's clearance stretched to
-    the EB's aspect ratio (READING.md items 8, 11).
+    the EB's aspect ratio (δ in metres, as in MPC-DC; docs/deviations.md).
     """
     d, d_dot = pos - obs_pos, vel - obs_vel
     M = ca.diag(1 / ((delta + radius) * ca.DM(shape)) ** 2)
@@ -60,7 +60,8 @@ def cbf_barrier(pos, vel, obs_pos, obs_vel, radius, delta, mu, shape):
 
 
 def discrete_cbf_constraint(h_next, h_now, gamma):
-    """Eq. 23 corrected (READING.md item 11, the paper's ref. [2]): h_{k+1} − (1 − γ) h_k ≥ 0."""
+    """Eq. 23 corrected (the discrete-time CBF of the paper's ref. [2]):
+    h_{k+1} − (1 − γ) h_k ≥ 0."""
     return h_next - (1 - gamma) * h_now
 
 
@@ -101,10 +102,11 @@ class Layout:
 class Problem:
     """The NLP min f(w; P) s.t. lbg ≤ g(w; P) ≤ ubg, lbw ≤ w ≤ ubw.
 
-    f = ‖r(w; P)‖² + ρ₁ Σ s, with r the least-squares residual of eq. 21 mapped as
-    READING.md item 9, so a Gauss–Newton Hessian 2 JᵣᵀJᵣ is exact up to curvature. Built
-    in MX over two small SX functions (prediction step, safety row) so that derivatives
-    are calls, not expanded expressions: the generated C stays small.
+    f = ‖r(w; P)‖² + ρ₁ Σ s, with r the least-squares residual of eq. 21 mapped as in
+    docs/deviations.md (u − u_hover, R1, R2), so a Gauss–Newton Hessian 2 JᵣᵀJᵣ is exact
+    up to curvature. Built in MX over two small SX functions (prediction step, safety
+    row) so that derivatives are calls, not expanded expressions: the generated C stays
+    small.
     """
 
     def __init__(self, mpc: MPC, vehicle: Vehicle, safety: str):
@@ -157,7 +159,7 @@ class Problem:
 
     def tracking_residual(self, X, U, u_prev, ref):
         """Eq. 21 as residuals: √Q (r_i − x_i) on (x, z, θ), i = 1…N; √R1 (u − u_hover);
-        √R2 Δu (READING.md item 9: R1 = r1w·split, R2 = (1 − q_w − r1w)·split)."""
+        √R2 Δu (R1 = r1w·split, R2 = (1 − q_w − r1w)·split)."""
         m = self.mpc
         q = ca.sqrt(m.q_w * ca.DM([m.x_w, m.z_w, m.theta_w]))
         r1 = ca.sqrt(m.r1w * ca.DM(m.input_split))

@@ -7,7 +7,7 @@ inputs, so EB and CB are one generated function flown with two parameter vectors
 SITL vehicle can change them as MAVLink parameters.
 
 Frame: local NED (x north, y east, z down); the planar model is the x–z plane
-(READING.md item 1).
+(z̈ = g − T cos φ cos θ / m in eqs. 1–3: z points down).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Literal
 
 @dataclass(frozen=True)
 class Vehicle:
-    """Quadrotor constants (paper §IV-A; Ix, Iz are our reading, READING.md item 5)."""
+    """Quadrotor constants (paper §IV-A; only Iy is given: Ix = Iy, Iz = 2 Iy are ours)."""
 
     mass_kg: float = 0.3
     gravity_m_s2: float = 9.81
@@ -35,8 +35,9 @@ class ClosedFormCBF:
     """PD tracking law (eq. 5) + projection CBF filter (eqs. 11–15) + attitude cascade.
 
     Position gains act on acceleration [1/s², 1/s]; attitude gains are read as torque
-    gains [N·m/rad, N·m·s/rad] (READING.md item 2) unless ``attitude_gain_reading`` is
-    ``"inertia_scaled"``, which multiplies them by the axis inertia.
+    gains [N·m/rad, N·m·s/rad] (the reading that flies; docs/deviations.md) unless
+    ``attitude_gain_reading`` is ``"inertia_scaled"``, which multiplies them by the axis
+    inertia.
     """
 
     kp: float = 60.0  # 1/s², x (and y)
@@ -45,12 +46,12 @@ class ClosedFormCBF:
     kzd: float = 5.0  # 1/s
     k_att_p: float = 35.0  # N·m/rad, pitch (and roll)
     k_att_d: float = 2.0  # N·m·s/rad
-    k_yaw_p: float = 35.0  # N·m/rad, 3D only: yaw held at 0 (READING.md item 3)
+    k_yaw_p: float = 35.0  # N·m/rad, 3D only: yaw held at 0 (the paper gives no yaw law)
     k_yaw_d: float = 2.0  # N·m·s/rad
     att_rate_ff: float = 0.0  # 1, scale of θ̇d in the attitude loop (codegen.attitude)
     tilt_max: float = 0.5236  # rad (30°), thrust-vector tilt limit; ≥ π/2 disables it
     up_min: float = 1.0  # m/s², least upward specific force while the tilt limit is on
-    delta: float = 0.2  # level of the dimensionless h1 (READING.md item 8)
+    delta: float = 0.2  # level of the dimensionless h1 (not metres, unlike MPC.delta_m)
     mu: float = 0.1  # s, velocity weight in h1 (eq. 11)
     boundaries_m: dict[str, tuple[float, ...]] = field(
         default_factory=lambda: {"eb": (5.0, 3.0), "cb": (5.0, 5.0)}
@@ -101,7 +102,7 @@ class Simulation:
 
 @dataclass(frozen=True)
 class MPC:
-    """NMPC of paper §III-B (eqs. 19–23) with the readings of READING.md items 9–12.
+    """NMPC of paper §III-B (eqs. 19–23) with our readings of its gaps (docs/deviations.md).
 
     Baked into the generated solvers, except δ, μ and the CBF decay rates, which are
     runtime parameters (so a SITL vehicle can set them).
@@ -122,9 +123,9 @@ class MPC:
     u1_max_n_m: float = 0.5  # |U1|, pitch torque
     u2_range_n: tuple[float, float] = (-4.0, 20.0)  # U2, thrust
     du_max: float = 0.1  # |Δu| per step, both inputs
-    delta_m: float = 0.4  # clearance beyond the obstacle radius (READING.md item 8)
+    delta_m: float = 0.4  # m beyond the obstacle radius (the closed form's δ is a level of h1)
     mu_s: float = 0.6  # velocity weight of the CBF barrier
-    gamma: float = 0.3  # discrete CBF: h(x_{k+1}) ≥ (1 − γ) h(x_k), per step (item 11)
+    gamma: float = 0.3  # discrete CBF: h(x_{k+1}) ≥ (1 − γ) h(x_k), per step (eq. 23 corrected)
     alpha_1_s: float = 3.0  # continuous variant: ḣ + α h ≥ 0
     cbf_shape: tuple[float, float] = (5.0 / 3.0, 1.0)  # EB aspect (a/c, 1): M ∝ EB matrix
     obstacle_slots: int = 3

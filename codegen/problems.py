@@ -13,7 +13,7 @@ from codegen.mpc import SAFETY_KINDS, Problem, ipopt_solver, sqp_solver
 from codegen.params import ClosedFormCBF, Parameters, Vehicle
 
 IPOPT_C_KINDS = ("dc", "cbf")  # IPOPT as C for the two controllers of Table II
-RK4_KINDS = ("dc", "cbf")  # RK4-prediction variants beside the paper's Euler (READING item 12)
+RK4_KINDS = ("dc", "cbf")  # RK4-prediction variants beside the paper's Euler
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ def cbf_runtime_params(cbf: ClosedFormCBF, vehicle: Vehicle, dim: int,
                        boundary: str) -> dict[str, float]:
     """The runtime vector `p` of the closed-form controller, by field name.
 
-    Attitude gains become torque gains here: as given (READING.md item 2), or multiplied
+    Attitude gains become torque gains here: as given (the reading that flies), or multiplied
     by the axis inertia under the "inertia_scaled" reading (roll/pitch by Iy, yaw by Iz).
     """
     scaled = cbf.attitude_gain_reading == "inertia_scaled"

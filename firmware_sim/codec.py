@@ -2,8 +2,8 @@
 
 pymavlink's stream parser keeps state across datagrams: one junk datagram cost ~1.2 of
 the following valid packets on average, and unknown message ids skip the CRC check
-(../shared/MAVLINK.md). So every datagram is parsed by a fresh parser, and whatever is not
-a CRC-checked message of the dialect is dropped and counted by reason.
+(docs/sitl.md, "Fresh parsing"). So every datagram is parsed by a fresh parser, and whatever is
+not a CRC-checked message of the dialect is dropped and counted by reason.
 """
 
 from __future__ import annotations
@@ -12,18 +12,17 @@ import importlib.util
 import time
 from collections import Counter
 from functools import cache
-from pathlib import Path
 
-GENERATED_DIALECT = (Path(__file__).resolve().parent.parent / "generated" / "mavlink" /
-                     "python" / "quadcbf.py")
+from harness.generated import GENERATED, load_manifest
 
 
 @cache
 def dialect():
-    """The generated Python module of the quadcbf dialect (common.xml included)."""
-    if not GENERATED_DIALECT.is_file():
-        raise FileNotFoundError(f"{GENERATED_DIALECT} not found: run `quadcbf generate`")
-    spec = importlib.util.spec_from_file_location("quadcbf_mavlink", GENERATED_DIALECT)
+    """The generated Python module of the quadcbf dialect (common.xml included), once
+    generated/ has been checked against its manifest."""
+    load_manifest(GENERATED)
+    path = GENERATED / "mavlink" / "python" / "quadcbf.py"
+    spec = importlib.util.spec_from_file_location("quadcbf_mavlink", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 from firmware_sim.codec import Codec
 
-RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed the default (MAVLINK.md)
+RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed Linux's default (about 200 KiB)
 DATAGRAM_MAX_B = 65535
 
 

@@ -4,7 +4,7 @@
 One loop, one thread: drain every link, serve the protocols, and when the clock allows,
 run one physics period (1 ms) — a control step first when one is due, then the
 telemetry due at that instant (so a sample stamped t carries the state at t), then the
-plant. Modes, commands and encoding follow PX4 (../shared/MAVLINK.md).
+plant. Modes, commands and encoding follow PX4 (docs/sitl.md).
 """
 
 from __future__ import annotations

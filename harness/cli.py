@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from harness.controllers import CONTROLLERS, MPC_SOLVERS, PREDICTIONS
+from harness.generated import GENERATED
 
 
 def _overrides(pairs: list[str]) -> dict[str, float]:
@@ -24,6 +25,8 @@ def _overrides(pairs: list[str]) -> dict[str, float]:
 
 def cmd_generate(args) -> int:
     from codegen.emit import drift, generate
+    if args.out is None:
+        raise ValueError("the generated package is not installed: give --out generated")
     if args.check:
         differ = drift(args.out)
         if differ:
@@ -130,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     sub = ap.add_subparsers(dest="command", required=True)
 
     g = sub.add_parser("generate", help="write the CasADi-generated C into generated/")
-    g.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "generated")
+    g.add_argument("--out", type=Path, default=GENERATED,
+                   help="the folder to write (default: the installed generated package)")
     g.add_argument("--check", action="store_true", help="only compare with a fresh generation")
     g.set_defaults(fn=cmd_generate)
 

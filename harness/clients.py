@@ -93,14 +93,18 @@ def check_mavsdk(timeout_s: float = 10.0) -> dict:
             await action.arm()
             await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -1.0, 0.0))
             await offboard.start()
-            await asyncio.sleep(3.0)
-            mode = await telemetry.flight_mode()
-            seen["flight_mode"] = FlightMode(mode).name
+            deadline = time.monotonic() + 3 * timeout_s  # the condition, not a fixed sleep
+            while True:
+                mode = await telemetry.flight_mode()
+                pv = await telemetry.position_velocity_ned()
+                tracked = abs(pv.position.down_m + 1.0) < 0.3
+                if (mode == FlightMode.OFFBOARD and tracked) or time.monotonic() > deadline:
+                    break
+                await asyncio.sleep(0.2)
+            seen["flight_mode"], seen["down_m"] = FlightMode(mode).name, pv.position.down_m
             _expect(mode == FlightMode.OFFBOARD,
                     f"flight mode {seen['flight_mode']}, not OFFBOARD")
-            pv = await telemetry.position_velocity_ned()
-            seen["down_m"] = pv.position.down_m
-            _expect(abs(pv.position.down_m + 1.0) < 0.3,
+            _expect(tracked,
                     f"offboard setpoint down = -1 m not tracked: at {pv.position.down_m:.3f} m")
             await offboard.stop()
             await action.disarm()

@@ -22,8 +22,16 @@ from pathlib import Path
 import cffi
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-GENERATED = ROOT / "generated"
+
+
+def _locate() -> Path | None:
+    """Where the `generated` package is: the checkout, an editable install or a wheel's
+    site-packages. The one place that says where generated/ is; None if it is missing."""
+    spec = importlib.util.find_spec("generated")
+    return Path(spec.origin).parent if spec is not None and spec.origin else None
+
+
+GENERATED = _locate()
 CSRC = Path(__file__).resolve().parent / "csrc"
 CFLAGS = ("-O2", "-std=c11")
 
@@ -54,8 +62,11 @@ def cache_dir() -> Path:
 
 
 @cache
-def load_manifest(folder: Path = GENERATED) -> dict:
+def load_manifest(folder: Path | None = GENERATED) -> dict:
     """manifest.json of `folder`, after checking every file against its hash (once)."""
+    if folder is None:
+        raise GeneratedCodeError("the generated package is not installed: run "
+                                 "`quadcbf generate --out generated` in the checkout")
     path = folder / "manifest.json"
     if not path.is_file():
         raise GeneratedCodeError(f"{path} not found: run `quadcbf generate`")
@@ -117,15 +128,12 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     return next(target.glob(f"{module}*.so"))
 
 
-@cache
-def library(folder: Path = GENERATED, group: str = "core"):
-    """(ffi, lib, manifest) of one link group of generated/, built on first use.
-
-    Cached by content: the hashes of the group's sources and headers, the code-generation
-    options, the harness C, the flags, the interpreter and the casadi install linked
-    against (the ipopt group's rpath names it: a build from another checkout's venv
-    would not load).
-    """
+def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
+    """The build cache's key of one link group: the hashes of the group's sources and
+    headers, the code-generation options, the harness C, the flags, the interpreter and
+    the casadi install linked against (the ipopt group's rpath names it: a build from
+    another checkout's venv would not load). Not the folder: a checkout and a wheel of the
+    same code share one build."""
     manifest = load_manifest(folder)
     h = hashlib.sha256(group.encode())
     for name, meta in sorted(manifest["functions"].items()):
@@ -136,7 +144,15 @@ def library(folder: Path = GENERATED, group: str = "core"):
         h.update(src.read_bytes())
     h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())
     h.update(str(_casadi_dir()).encode())
-    key = h.hexdigest()[:20]
+    return h.hexdigest()[:20]
+
+
+@cache
+def library(folder: Path | None = GENERATED, group: str = "core"):
+    """(ffi, lib, manifest) of one link group of generated/, built on first use and cached
+    under build_key."""
+    manifest = load_manifest(folder)
+    key = build_key(folder, group)
     found = list((cache_dir() / key).glob(f"_quadcbf_{key}*.so"))
     path = found[0] if found else _build(folder, manifest, group, key)
     loader = importlib.machinery.ExtensionFileLoader(f"_quadcbf_{key}", str(path))

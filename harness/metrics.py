@@ -1,4 +1,4 @@
-"""The paper's metrics (READING.md item 13), pure functions of a SimResult."""
+"""The paper's metrics (defined in docs/deviations.md), pure functions of a SimResult."""
 
 from __future__ import annotations
 

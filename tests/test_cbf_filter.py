@@ -24,7 +24,7 @@ def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim):
         x = np.zeros(len(x_fields))
         x[pos_i], x[vel_i] = rng.uniform(-1, 1, dim), rng.uniform(-2, 2, dim)
         ref = rng.uniform(-2, 2, 3 * dim)
-        # offsets up to 1.5× the boundary's position-only semi-axes a√δ (READING.md item 8)
+        # offsets up to 1.5× the boundary's position-only semi-axes a√δ (δ is a level of h1)
         o = x[pos_i] - rng.uniform(-1.5, 1.5, (1, dim)) * axes * np.sqrt(ctrl.params["delta"])
         ov, oa = rng.uniform(-1, 1, (1, dim)), rng.uniform(-1, 1, (1, dim))
         ctrl.set_obstacles(o, ov, oa, np.zeros(1))
@@ -36,7 +36,12 @@ def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim):
         _, h1_dot = barrier(d, d_dot, d_ddot, axes, mu)
         expected = mu * d_dot @ M @ d_dot
         assert float(h1_dot) == pytest.approx(expected, rel=1e-9, abs=1e-12)
-        assert expected >= 0
+        # eq. 13 keeps the nominal command's component along the boundary (Π_M⊥ d̈*)
+        Md = M @ d
+        pi_perp = np.eye(dim) - np.outer(Md, Md) / (Md @ Md)
+        d_ddot_nominal = ctrl.outputs["acc_nominal"] - oa[0]
+        np.testing.assert_allclose(pi_perp @ d_ddot, pi_perp @ d_ddot_nominal,
+                                   rtol=1e-9, atol=1e-9 * np.abs(d_ddot_nominal).max())
         checked += 1
     assert checked > 200, "too few samples fell in D⊥ to test eq. 18"
 
@@ -51,7 +56,7 @@ def test_filter_is_off_without_active_obstacles():
 
 
 def test_filter_acts_on_closest_obstacle():
-    """READING.md item 7: with several obstacles, the one with the smallest h1 is filtered."""
+    """With several obstacles, the one with the smallest h1 is filtered."""
     ctrl = ClosedFormCBF("cbf-eb", 2)
     far, near = [5.0, 0.0], [0.8, 0.1]
     ctrl.set_obstacles(np.array([far, near]), np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2))

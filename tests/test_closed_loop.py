@@ -12,7 +12,7 @@ CASES = [(p.stem, c) for p in scenario.shipped()
 
 # The filter keeps h1 ≥ δ for the acceleration it commands, in continuous time. Flown at
 # 1 kHz it loses O(Tc) (measured ≤ 1.4e-3, cluttered-3d; halves with Tc, tested below),
-# and where two barriers sit at δ together the single-barrier filter (READING.md item 7)
+# and where two barriers sit at δ together the single-barrier filter (smallest h1 wins)
 # chatters between them and both drift down (measured 3.2e-3, moving-2d with CB).
 SAMPLED_H1_TOL = 5e-3
 # Flown through the thrust/attitude cascade, the realised acceleration lags the command

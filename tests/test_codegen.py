@@ -1,6 +1,11 @@
 """generated/ is reproducible, matches its manifest, and computes what CasADi computes."""
 
+import getpass
+import re
 import shutil
+import socket
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +22,47 @@ REL_TOL = 1e-12
 
 def test_generated_is_in_sync_with_codegen():
     assert drift(GENERATED) == [], "run `quadcbf generate` and commit generated/"
+
+
+def test_generation_does_not_depend_on_day_zone_user_or_folder(monkeypatch, tmp_path):
+    """Regenerated on another day (in July 2031), in a zone 14 h ahead of UTC,
+    as another user, from another working folder: no drift. drift() itself generates into
+    a fresh temporary folder."""
+    real_localtime, real_strftime = time.localtime, time.strftime
+    fake_now = time.mktime((2031, 7, 4, 23, 30, 0, 0, 0, -1))
+    monkeypatch.setattr(time, "time", lambda: fake_now)
+    monkeypatch.setattr(time, "time_ns", lambda: int(fake_now * 1e9))
+    monkeypatch.setattr(time, "localtime", lambda t=None: real_localtime(
+        fake_now if t is None else t))
+    monkeypatch.setattr(time, "gmtime", lambda t=None: real_localtime(
+        fake_now if t is None else t))
+    monkeypatch.setattr(time, "strftime", lambda fmt, t=None: real_strftime(
+        fmt, real_localtime(fake_now) if t is None else t))
+    monkeypatch.setenv("TZ", "Pacific/Kiritimati")
+    for var in ("USER", "LOGNAME"):
+        monkeypatch.setenv(var, "someone-else")
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    time.tzset()
+    try:
+        assert time.strftime("%b %Y") == "Jul 2031"  # the clock mavgen reads
+        assert drift(GENERATED) == []
+    finally:
+        monkeypatch.undo()
+        time.tzset()
+
+
+def test_generated_names_no_date_host_user_or_checkout_path():
+    date = re.compile(rb"(Mon|Tue|Wed|Thu|Fri|Sat|Sun) (Jan|Feb|Mar|Apr|May|Jun|Jul|Aug|Sep"
+                      rb"|Oct|Nov|Dec) [0-3][0-9] 20[0-9]{2}|20[0-9]{2}-[01][0-9]-[0-3][0-9]")
+    here = [str(GENERATED.parent), str(Path.home()), socket.gethostname(), getpass.getuser()]
+    here = [w.encode() for w in here if len(w) >= 5]  # "root" is an English word too
+    files = [f for f in GENERATED.rglob("*") if f.is_file() and "__pycache__" not in f.parts]
+    assert len(files) == len(load_manifest()["files"]) + 1  # and manifest.json
+    for f in sorted(files):
+        text = f.read_bytes()
+        assert not date.search(text), f"{f} carries a date"
+        assert not [w for w in here if w in text], f"{f} names this machine, user or folder"
 
 
 def test_manifest_describes_every_function(casadi_functions):
@@ -46,7 +92,7 @@ def _random_inputs(name: str, fields: dict, rng) -> dict[str, np.ndarray]:
     dim = 3 if "3d" in name else 2
     base = controllers(DEFAULT)[f"cbf-eb/{dim}d"]["p"]
     semi_axes = np.array([base[a] for a in (("a", "c") if dim == 2 else ("a", "b", "c"))])
-    semi_axes *= np.sqrt(base["delta"])  # the position-only boundary (READING.md item 8)
+    semi_axes *= np.sqrt(base["delta"])  # the position-only boundary: δ is a level of h1
     pos = [0, 2] if dim == 2 else [0, 1, 2]  # layout.state_fields
     out = {}
     for sig, names in fields.items():

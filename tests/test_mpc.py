@@ -135,4 +135,7 @@ def test_cli_simulate_mpc_json(tmp_path):
     assert run["solver"] == "rti"
     assert set(run["metrics"]["solver_status"]) <= {"converged", "iteration_limit",
                                                      "infeasible", "numerical_failure"}
-    assert isinstance(run["metrics"]["fallbacks"], int)
+    status = run["metrics"]["solver_status"]
+    assert run["metrics"]["fallbacks"] == status.get("infeasible", 0) + status.get(
+        "numerical_failure", 0)
+    assert sum(status.values()) == 240  # one solve per 0.1 s control period of the 24 s run

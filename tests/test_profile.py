@@ -2,6 +2,7 @@
 report and figure. (The full profile flies seven real-time SITL runs: a user job.)"""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -20,13 +21,19 @@ def test_profile_one_controller_end_to_end(tmp_path):
         assert 0 < st["median"] <= st["p90"] <= st["p99"] <= st["max"]
         assert st["speedup_vs_paper"] == pytest.approx(PAPER_DECISION_S["cbf"] / st["median"])
     assert entry["sitl"]["samples"] == 24000  # every control step of the flight, onboard
-    assert entry["sitl_deadline_misses"] >= 0 and entry["static_workspace_bytes"] > 0
-    assert out["acados"]["available"] in (True, False) and (
-        out["acados"]["available"] or out["acados"]["reason"])
+    assert entry["sitl_physics_periods"] == 24000  # 24 s at 1 kHz
+    assert entry["sitl_deadline_misses"] <= entry["sitl_physics_periods"]
+    assert entry["static_workspace_bytes"] > 0
     saved = json.loads((tmp_path / "p.json").read_text())
-    assert saved["machine"]["cores"] >= 1
+    assert saved["machine"]["cores"] == os.cpu_count()
     report = (tmp_path / "profile.md").read_text()
     assert "| cbf-eb/2d | 300 |" in report and "deadline misses" in report
+    assert f"cbf-eb/2d {entry['sitl_deadline_misses']} of 24000" in report
+    acados = out["acados"]
+    if acados["available"]:
+        assert acados["version"].startswith("comma-deps-acados")
+    else:  # said why, in the report too
+        assert acados["reason"] and f"acados: not measured: {acados['reason']}." in report
     assert (tmp_path / "profile_cdf.png").stat().st_size > 10_000
 
 

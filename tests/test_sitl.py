@@ -7,6 +7,7 @@ is fixed by the simulation clock, not by how busy the machine is.
 
 from __future__ import annotations
 
+import re
 import socket
 import subprocess
 import sys
@@ -41,7 +42,8 @@ def heartbeat(gs, accept=lambda hb: True, timeout_s=3.0):
 
 
 def statustext(gs, fragment: str, timeout_s=3.0) -> str:
-    """The first STATUSTEXT (chunks joined) containing fragment, waiting for it."""
+    """The first STATUSTEXT (chunks joined) containing fragment, waiting for it: name the
+    fragment the test asserts, not a prefix that another text may share."""
     def found():
         return next((s for s in gs.statustexts if fragment in s), None)
     if found() is None:
@@ -161,7 +163,7 @@ def test_offboard_setpoint_loss_falls_back_to_hold():
         gs.lockstep_to(900_000)  # 0.9 s of silence: still offboard
         assert mode_of(heartbeat(gs)) == "OFFBOARD"
         gs.lockstep_to(1_200_000)
-        assert "offboard setpoints lost" in statustext(gs, "failsafe")
+        assert "failsafe" in statustext(gs, "offboard setpoints lost")
         assert mode_of(heartbeat(gs, lambda hb: mode_of(hb) != "OFFBOARD")) == "LOITER"
 
 
@@ -172,7 +174,7 @@ def test_gcs_heartbeat_loss_runs_the_configured_action():
         gs.arm()
         gs.send_heartbeat = False
         gs.lockstep_to(2_000_000)
-        assert "no GCS heartbeat" in statustext(gs, "failsafe")
+        assert "failsafe" in statustext(gs, "no GCS heartbeat")
         hb = heartbeat(gs, lambda hb: mode_of(hb) == "LAND")
         assert hb.system_status == gs.mav.MAV_STATE_CRITICAL
 
@@ -221,11 +223,16 @@ def test_signed_link_refuses_unsigned_and_mavlink1_commands():
             raw.sendto(wrong.encode(cmd), vehicle)
         finally:
             raw.close()
-        assert "refused 3 unsigned" in statustext(gs, "link is signed")  # and no more
+        # the count may arrive split over rate-limited notices (REFUSAL_NOTICE_S apart)
+        def refused():
+            return sum(int(n) for t in gs.statustexts
+                       for n in re.findall(r"link is signed: refused (\d+) unsigned", t))
+        gs.wait(lambda m: refused() >= 3, "notices of 3 refused frames", 15.0)
         hb = heartbeat(gs)
         assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
         gs.arm()  # the signed station is obeyed
         heartbeat(gs, lambda hb: hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert refused() == 3 and gs.vehicle_stop["dropped"]["gcs"]["unsigned"] == 3
 
 
 def test_malformed_obstacles_and_setpoints_are_refused_with_a_reason():
@@ -244,17 +251,20 @@ def test_malformed_obstacles_and_setpoints_are_refused_with_a_reason():
 
 
 def test_real_time_mode_paces_and_reports_deadline_misses():
+    # Wall time from before the spawn to after the receipt bounds the vehicle's own wall
+    # time from above, however late the ground station reads: pacing holds iff sim time
+    # ≤ speed × this (plus one physics period).
+    t_wall = time.monotonic()
     with spawned("--speed", "4") as gs:
         gs.arm()
         gs.set_interval("QUADCBF_CONTROLLER_STATUS", 100_000)
-        first = gs.wait(lambda m: m.get_type() == "QUADCBF_CONTROLLER_STATUS", "status")
-        t_wall = time.monotonic()
         last = gs.wait(lambda m: m.get_type() == "QUADCBF_CONTROLLER_STATUS" and
-                       m.time_usec >= first.time_usec + 1_000_000, "status 1 s later", 10.0)
+                       m.time_usec >= 1_000_000, "status at t ≥ 1 s", 10.0)
         wall = time.monotonic() - t_wall
-        # paced: never ahead of speed × wall time (plus one status period)
-        assert (last.time_usec - first.time_usec) * 1e-6 <= 4 * wall + 0.2
-        assert last.deadline_misses >= 0 and last.decision_time_us > 0
+        assert last.time_usec * 1e-6 <= 4 * wall + 1e-3
+        assert last.decision_time_us > 0
+    # the status reports the vehicle's running count, which only grows until its stop
+    assert last.deadline_misses <= gs.vehicle_stop["deadline_misses"]
 
 
 @pytest.fixture(scope="module")
