@@ -2,8 +2,8 @@
 
 pymavlink's stream parser keeps state across datagrams: one junk datagram cost ~1.2 of
 the following valid packets on average, and unknown message ids skip the CRC check
-(../shared/MAVLINK.md). So every datagram is parsed by a fresh parser, and whatever is not
-a CRC-checked message of the dialect is dropped and counted by reason.
+(docs/sitl.md, "Fresh parsing"). So every datagram is parsed by a fresh parser, and whatever is
+not a CRC-checked message of the dialect is dropped and counted by reason.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ instant (so a sample stamped t carries the state at t), then the plant. In locks
 control step runs in the period itself, so a flight is the offline simulation bit for
 bit. In real time it runs in its own task (control_task) at the controller's rate, and
 the physics never waits for it: the latest finished command is applied at the period
-after it finished. Modes, commands and encoding follow PX4.
+after it finished. Modes, commands and encoding follow PX4 (docs/sitl.md).
 """
 
 from __future__ import annotations

@@ -13,25 +13,23 @@ import importlib.util
 import math
 from dataclasses import dataclass
 from functools import cache
-from pathlib import Path
 
-GENERATED_DIALECT = (Path(__file__).resolve().parent.parent / "generated" / "mavlink" /
-                     "python" / "quadcbf.py")
-
+from harness.generated import GENERATED, load_manifest
 
 @cache
 def dialect():
-    """The generated Python module of the quadcbf dialect (common.xml included)."""
-    if not GENERATED_DIALECT.is_file():
-        raise FileNotFoundError(f"{GENERATED_DIALECT} not found: run `quadcbf generate`")
-    spec = importlib.util.spec_from_file_location("quadcbf_mavlink", GENERATED_DIALECT)
+    """The generated Python module of the quadcbf dialect (common.xml included), once
+    generated/ has been checked against its manifest."""
+    load_manifest(GENERATED)
+    path = GENERATED / "mavlink" / "python" / "quadcbf.py"
+    spec = importlib.util.spec_from_file_location("quadcbf_mavlink", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
 FORCE_ARM = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips checks (PX4)
-RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed the default buffer
+RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed Linux's default (about 200 KiB)
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial; flat-earth projection about home
 
 
