@@ -8,7 +8,8 @@ and the solvers iterate as in flight. Per controller:
   cffi    the bare call from Python with preallocated buffers;
   sitl    onboard: the SITL vehicle flying the same scenario in real time, each control
           step's generated call as its QUADCBF_CONTROLLER_STATUS reports it (and the
-          whole control step, and the loop's deadline misses);
+          whole control step in the controller's task, the control instants it skipped
+          because the previous step still ran, and the physics loop's deadline misses);
 baselines, in the same run:
   casadi  the same expression evaluated by CasADi in Python (closed form);
   ipopt-c / ipopt   IPOPT as generated C and from Python on the same NLP (MPCs);
@@ -133,6 +134,7 @@ def _sitl(sc_name: str, controller: str, solver: str | None, out: Path) -> dict:
                    record_interval_us=SITL_RECORD_US)
     return {"call_s": res.info["call_s"], "step_s": res.decision_s,
             "deadline_misses": run["sitl"]["deadline_misses"],
+            "control_skipped": run["sitl"]["vehicle"].get("control_skipped"),
             "physics_periods": round(sc.duration_s * 1e3)}
 
 
@@ -181,6 +183,7 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
             secs["sitl"], secs["sitl-step"] = onboard["call_s"], onboard["step_s"]
             entry["sitl_deadline_misses"] = onboard["deadline_misses"]
             entry["sitl_physics_periods"] = onboard["physics_periods"]
+            entry["sitl_control_skipped"] = onboard["control_skipped"]
         b = float(np.median(secs[base]))
         entry |= {where: _stats(v, paper, b) for where, v in secs.items()}
         entry["baseline"] = base
@@ -212,7 +215,8 @@ def _print(results: dict) -> None:
                 + f"{st['speedup_vs_baseline']:>10.1f}{st['speedup_vs_paper']:>9.0f}")
         if "sitl_deadline_misses" in entry:
             print(f"{key:<14}{'sitl':<11}deadline misses in real time: "
-                  f"{entry['sitl_deadline_misses']}")
+                  f"{entry['sitl_deadline_misses']}, control instants skipped: "
+                  f"{entry['sitl_control_skipped']}")
 
 
 def plot_cdf(raw: dict[str, dict[str, np.ndarray]], path: Path) -> None:

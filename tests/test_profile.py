@@ -20,7 +20,10 @@ def test_profile_one_controller_end_to_end(tmp_path):
         st = entry[where]
         assert 0 < st["median"] <= st["p90"] <= st["p99"] <= st["max"]
         assert st["speedup_vs_paper"] == pytest.approx(PAPER_DECISION_S["cbf"] / st["median"])
-    assert entry["sitl"]["samples"] == 24000  # every control step of the flight, onboard
+    # every control instant of the flight ran in the controller's task, or was skipped
+    # while the previous step still ran (counted over the whole armed time)
+    done, skipped = entry["sitl"]["samples"], entry["sitl_control_skipped"]
+    assert done <= 24000 and done + skipped >= 24000 and done >= 12000
     assert entry["sitl_physics_periods"] == 24000  # 24 s at 1 kHz
     assert entry["sitl_deadline_misses"] <= entry["sitl_physics_periods"]
     assert entry["static_workspace_bytes"] > 0
