@@ -16,6 +16,7 @@ from functools import cache
 
 from harness.generated import GENERATED, load_manifest
 
+
 @cache
 def dialect():
     """The generated Python module of the quadcbf dialect (common.xml included), once
