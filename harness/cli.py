@@ -78,9 +78,15 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_profile(args) -> int:
-    from harness.profile import profile
+    from harness.embedded import missing_tools
+    from harness.profile import TARGETS, profile
+    targets = tuple(args.target or TARGETS)
+    if args.target and set(targets) - {"host"} and missing_tools():
+        print(f"quadcbf profile --target {' '.join(args.target)}: {missing_tools()}",
+              file=sys.stderr)
+        return 2
     profile(args.out, samples=args.samples, repeat=args.repeat, sitl=not args.no_sitl,
-            embedded=not args.no_embedded, json_path=args.json)
+            targets=targets, json_path=args.json)
     return 0
 
 
@@ -157,14 +163,19 @@ def main(argv: list[str] | None = None) -> int:
     r.set_defaults(fn=cmd_reproduce)
 
     b = sub.add_parser("profile", help="decision times against Table II: C loop, cffi, "
-                                       "onboard SITL, peers; embedded build figures")
+                                       "onboard SITL, peers; on emulated flight-controller "
+                                       "cores")
     b.add_argument("--samples", type=int, default=2000,
                    help="recorded closed-form inputs to time (MPCs: every step)")
     b.add_argument("--repeat", type=int, default=200, help="calls per sample in the C loop")
     b.add_argument("--no-sitl", action="store_true",
                    help="skip the onboard timings (real-time SITL flights, ~3 min)")
-    b.add_argument("--no-embedded", action="store_true",
-                   help="skip the embedded build figures (~2 min of compiling)")
+    from harness.embedded import TARGETS as EMULATED
+    b.add_argument("--target", action="append", choices=("host", *EMULATED),
+                   help="where to run (repeatable; default: all, the emulated cores where "
+                        "their toolchain is installed): host timings, or the generated "
+                        "controllers built for and run on a QEMU Cortex-M7 (all) or "
+                        "Cortex-M4F (closed form)")
     b.add_argument("--out", type=Path, default=Path("results"),
                    help="folder for profile.md, profile_cdf.png and the SITL records")
     b.add_argument("--json", type=Path)

@@ -1,102 +1,259 @@
-"""Embedded build figures of the generated functions: object sizes on the host and, where
-arm-none-eabi-gcc is installed (Debian gcc-arm-none-eabi), on a Cortex-M4F.
+"""The generated controllers on flight-controller cores: `quadcbf profile --target cortex-m7`.
 
-The M4 build is -Os, hard float, freestanding. A self-contained function (no linked
-solver library) is also linked against newlib's nosys stubs with a one-line main, and the
-image is searched for malloc: none may appear. The MPC solvers compile for the M4, but
-their DAQP library ships only for the host in the casadi wheel, so they are not linked.
-Note that casadi_real is double, which a Cortex-M4F's single-precision FPU emulates in
-software.
+Each generated function is built freestanding (-Os, hard float, Debian's arm-none-eabi-gcc
+and newlib) into a bare-metal image for QEMU's mps2 boards: harness/target/ holds the
+start-up code, the linker script, the driver that feeds it recorded inputs over
+semihosting, and the instruction-counting QEMU plugin; the MPCs link DAQP compiled from its
+vendored sources, their malloc/free served by the static arena of csrc/arena.c (no heap:
+the linker script refuses an image that pulls in the C library's allocator or printf).
+Per call the plugin counts retired instructions exactly; a Cortex-M7 retires about one to
+two per cycle, so the implied time at CLOCK_HZ is given for both. The outputs are compared
+with the host build's on the same inputs.
 """
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 import subprocess
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
-from harness.generated import GENERATED, _casadi_dir, load_manifest
+import numpy as np
 
-M4_FLAGS = ("-Os", "-std=c11", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",
-            "-mfpu=fpv4-sp-d16", "-ffreestanding", "-ffunction-sections", "-fdata-sections")
-HOST_FLAGS = ("-Os", "-std=c11", "-ffunction-sections", "-fdata-sections")
-_MAIN = "int main(void) {{ return {name}(0, 0, 0, 0, 0); }}\n"
+from harness.generated import CSRC, GENERATED, cache_dir, load_manifest
 
-
-def m4_toolchain() -> bool:
-    return all(shutil.which(t) for t in ("arm-none-eabi-gcc", "arm-none-eabi-size",
-                                         "arm-none-eabi-nm"))
-
-
-def _sizes(size_tool: str, obj: Path) -> dict[str, int]:
-    out = subprocess.run([size_tool, str(obj)], check=True, capture_output=True, text=True)
-    text, data, bss = (int(v) for v in out.stdout.splitlines()[1].split()[:3])
-    return {"text": text, "data": data, "bss": bss}
-
-
-def _compile(cc: str, flags, source: Path, obj: Path, folder: Path) -> None:
-    subprocess.run([cc, *flags, f"-I{folder}", f"-I{_casadi_dir() / 'include'}", "-c",
-                    str(source), "-o", str(obj)], check=True, capture_output=True, text=True)
+TARGET_SRC = Path(__file__).resolve().parent / "target"
+DAQP_SRC = TARGET_SRC / "daqp"
+CLOCK_HZ = 480e6  # STM32H7, the Cortex-M7 of Pixhawk 6-class flight controllers
+IPC = (1, 2)  # instructions per cycle bracketing a Cortex-M7 on this code
+INSTALL = "apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm")
+COMMON_FLAGS = ("-Os", "-std=c11", "-mthumb", "-mfloat-abi=hard", "-ffunction-sections",
+                "-fdata-sections")
+QEMU_TIMEOUT_S = 1200  # a whole run; exceeded only by a call that never returns
+EXIT_CODES = {2: "fault (CPU exception)", 3: "the generated function returned non-zero",
+              4: "the QP solver needed more than the static arena",
+              5: "stack overflow", 6: "semihosting I/O error"}  # harness/target/target.h
 
 
-def image_has_malloc(elf: Path) -> bool:
-    """Whether a linked image defines or calls malloc (newlib's malloc or _malloc_r)."""
-    nm = subprocess.run(["arm-none-eabi-nm", str(elf)], check=True, capture_output=True,
-                        text=True).stdout
-    return any(ln.split()[-1] in ("malloc", "_malloc_r") for ln in nm.splitlines() if ln.strip())
+@dataclass(frozen=True)
+class Target:
+    name: str
+    cpu_flags: tuple[str, ...]
+    machine: str  # QEMU board
 
 
-def link_m4(sources: list[Path], elf: Path, include: Path) -> None:
-    """Link C sources into a freestanding Cortex-M4F image with newlib's nosys stubs."""
-    subprocess.run(["arm-none-eabi-gcc", *M4_FLAGS, "--specs=nosys.specs", "-Wl,--gc-sections",
-                    f"-I{include}", *map(str, sources), "-lm", "-o", str(elf)],
-                   check=True, capture_output=True, text=True)
+TARGETS = {t.name: t for t in (
+    Target("cortex-m7", ("-mcpu=cortex-m7", "-mfpu=fpv5-d16"), "mps2-an500"),
+    # single-precision FPU: every double operation is a library call
+    Target("cortex-m4f", ("-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16"), "mps2-an386"))}
 
 
-def build_figures(name: str, folder: Path = GENERATED) -> dict:
-    """Sizes of one generated function: host object, M4 object, M4 link check."""
-    meta = load_manifest(folder)["functions"][name]
-    source = folder / meta["source"]
-    result: dict = {"links": meta["baked"].get("links", [])}
+class ImageFailed(RuntimeError):
+    """An image faulted, overran or misbehaved on the emulator; `sample` is the input."""
+
+    def __init__(self, message: str, sample: int):
+        super().__init__(message)
+        self.sample = sample
+
+
+def missing_tools() -> str | None:
+    """None when the cross toolchain and QEMU are installed, else what to install."""
+    missing = [t for t in TOOLS if not shutil.which(t)]
+    return f"{', '.join(missing)} not installed: {INSTALL}" if missing else None
+
+
+def _run(cmd, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([str(c) for c in cmd], check=True, capture_output=True, text=True,
+                          **kw)
+
+
+def _digest(*parts) -> str:
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(p.read_bytes() if isinstance(p, Path) else str(p).encode())
+    return h.hexdigest()[:20]
+
+
+def _cached_object(source: Path, flags: tuple[str, ...], includes: tuple[Path, ...]) -> Path:
+    """arm-none-eabi-gcc -c, cached by content: a generated MPC takes about a minute."""
+    headers = sorted({p for d in (*includes, DAQP_SRC) for p in d.glob("*.h")})
+    obj = cache_dir() / "target" / f"{source.stem}-{_digest(source, *headers, *flags)}.o"
+    if not obj.exists():
+        obj.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=obj.parent) as tmp:
+            _run(["arm-none-eabi-gcc", *flags, *(f"-I{d}" for d in includes), "-c", source,
+                  "-o", Path(tmp) / "o.o"])
+            (Path(tmp) / "o.o").rename(obj)  # atomic against a concurrent build
+    return obj
+
+
+def plugin() -> Path:
+    """The instruction-counting QEMU plugin (harness/target/icount.c), built on first use."""
+    src = TARGET_SRC / "icount.c"
+    lib = cache_dir() / "target" / f"icount-{_digest(src)}.so"
+    if not lib.exists():
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
+            _run(["cc", "-O2", "-shared", "-fPIC", src, "-o", Path(tmp) / "p.so"])
+            (Path(tmp) / "p.so").rename(lib)
+    return lib
+
+
+def link_image(target: Target, objects: list[Path], elf: Path, wrap_heap: bool = False) -> None:
+    """Link objects with the start-up code into a bare-metal image; fails, naming the
+    cause, if the C library's heap or printf is pulled in."""
+    flags = (*COMMON_FLAGS, *target.cpu_flags)
+    start = _cached_object(TARGET_SRC / "startup.c", flags, (TARGET_SRC,))
+    wrap = ["-Wl,--wrap=malloc,--wrap=free"] if wrap_heap else []
+    _run(["arm-none-eabi-gcc", *flags, "-nostartfiles", f"-T{TARGET_SRC / 'mps2.ld'}",
+          "-Wl,--gc-sections", *wrap, start, *objects, "-lm", "-lc", "-lgcc", "-o", elf])
+
+
+def build_image(function: str, target: Target, arena_bytes: int, elf: Path,
+                folder: Path = GENERATED) -> None:
+    """The image running generated `function` under harness/target/driver.c."""
+    meta = load_manifest(folder)["functions"][function]
+    flags = (*COMMON_FLAGS, *target.cpu_flags)
+    sizes = {d: [len(s["fields"]) for s in meta[f"{d}puts"]] for d in ("in", "out")}
+    driver_flags = (*flags, f"-DQUADCBF_FN={function}", f"-include{folder / meta['header']}",
+                    *(f"-DQUADCBF_{d.upper()}_SIZES={{{','.join(map(str, s))}}}"
+                      for d, s in sizes.items()),
+                    *(f"-DQUADCBF_N_{d.upper()}={sum(s)}" for d, s in sizes.items()))
+    objects = [_cached_object(TARGET_SRC / "driver.c", driver_flags, (TARGET_SRC, folder)),
+               _cached_object(folder / meta["source"], flags, (TARGET_SRC, folder))]
+    links = meta["baked"].get("links", [])
+    if links and links != ["daqp"]:
+        raise ValueError(f"{function} links {', '.join(links)}: no bare-metal build of it")
+    if links:
+        objects.append(_cached_object(CSRC / "arena.c", (*flags, "-DQUADCBF_ARENA_NO_HEAP",
+                                                         f"-DQUADCBF_ARENA_BYTES={arena_bytes}"),
+                                      (CSRC,)))
+        objects += [_cached_object(c, flags, (DAQP_SRC,)) for c in sorted(DAQP_SRC.glob(
+            "src/*.c"))]
+    link_image(target, objects, elf, wrap_heap=bool(links))
+
+
+def section_sizes(elf: Path) -> dict[str, int]:
+    """.text (code and constants), .data and .bss of an image [B]; the driver's sample
+    buffers and the stack region are sections of their own and not counted."""
+    sections = {}
+    for line in _run(["arm-none-eabi-size", "-A", elf]).stdout.splitlines()[2:]:
+        parts = line.split()
+        if len(parts) == 3 and parts[1].isdigit():
+            sections[parts[0]] = int(parts[1])
+    return {"text_B": sections[".text"] + sections.get(".ARM.exidx", 0),
+            "data_B": sections.get(".data", 0), "bss_B": sections.get(".bss", 0)}
+
+
+def run_image(elf: Path, target: Target, inputs: np.ndarray, n_out: int) -> dict:
+    """Run the image on `inputs` (one row of argument doubles per call): outputs,
+    instructions per call, stack and arena high-water marks. Raises ImageFailed."""
+    nm = _run(["arm-none-eabi-nm", elf]).stdout.split()
+    mark = int(nm[nm.index("quadcbf_mark") - 2], 16)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        _compile("cc", HOST_FLAGS, source, tmp / "host.o", folder)
-        result["host"] = _sizes("size", tmp / "host.o")
-        if not m4_toolchain():
-            result["cortex_m4f"] = "arm-none-eabi-gcc not installed"
-            return result
-        _compile("arm-none-eabi-gcc", M4_FLAGS, source, tmp / "m4.o", folder)
-        result["cortex_m4f"] = _sizes("arm-none-eabi-size", tmp / "m4.o")
-        if result["links"]:
-            result["cortex_m4f_link"] = (f"not linked: {', '.join(result['links'])} has no "
-                                         f"M4 build here")
-            return result
-        (tmp / "main.c").write_text(f'#include "{meta["header"]}"\n' + _MAIN.format(name=name))
-        elf = tmp / "image.elf"
-        link_m4([tmp / "main.c", source], elf, folder)
-        result["cortex_m4f_link"] = {"image": _sizes("arm-none-eabi-size", elf),
-                                     "malloc_in_image": image_has_malloc(elf)}
-    return result
+        np.ascontiguousarray(inputs, dtype="<f8").tofile(tmp / "in.bin")
+        cmd = ["qemu-system-arm", "-M", target.machine, "-nographic", "-semihosting-config",
+               "enable=on,target=native", "-plugin", f"{plugin()},mark={mark:#x}",
+               "-d", "plugin", "-D", tmp / "icount.log", "-kernel", elf]
+        try:
+            run = subprocess.run([str(c) for c in cmd], cwd=tmp, capture_output=True,
+                                 text=True, timeout=QEMU_TIMEOUT_S)
+            code = run.returncode
+        except subprocess.TimeoutExpired:
+            code = None
+        marks = np.array([int(ln.split()[1]) for ln in (tmp / "icount.log").read_text()
+                          .splitlines() if ln.startswith("mark ")], dtype=np.int64)
+        out = np.fromfile(tmp / "out.bin").reshape(-1, n_out) if (tmp / "out.bin").exists() \
+            else np.zeros((0, n_out))
+        done = len(out)
+        if code is None:
+            raise ImageFailed(f"overrun: call {len(marks) // 2} did not return within "
+                              f"{QEMU_TIMEOUT_S} s of emulation", len(marks) // 2)
+        if code != 0 or done != len(inputs):
+            why = EXIT_CODES.get(code, f"exit status {code}: {run.stderr.strip()[-300:]}")
+            raise ImageFailed(f"{why} on call {done}", done)
+        stack_b, arena_b = np.fromfile(tmp / "stats.bin", dtype="<u4")
+    calls = marks[1::2] - marks[0::2]
+    return {"outputs": out, "instructions": calls, "stack_B": int(stack_b),
+            "arena_B": int(arena_b)}
 
 
-def all_figures(folder: Path = GENERATED) -> dict[str, dict]:
-    """Figures of every generated controller the manifest names (the IPOPT references and
-    the RK4 variants aside), and of the plants."""
-    functions = load_manifest(folder)["functions"]
-    controllers = {c["function"] for c in load_manifest(folder)["controllers"].values()}
-    names = controllers | {n for n in functions if "plant" in n}
-    return {n: build_figures(n, folder) for n in sorted(names)}
+def _instruction_stats(calls: np.ndarray, period_s: float) -> dict:
+    st = {q: float(v) for q, v in (("median", np.median(calls)), ("p99",
+                                                                   np.percentile(calls, 99)),
+                                   ("max", calls.max()))}
+    implied = {f"{ipc}ipc": {q: v / (ipc * CLOCK_HZ) for q, v in st.items()} for ipc in IPC}
+    for ipc, t in implied.items():
+        t["margin_s"] = period_s - t["max"]  # of the slowest call, against the period
+    return {"instructions": st, "implied_s": implied,
+            "calls_over_period_at_1ipc": int((calls > period_s * CLOCK_HZ).sum())}
 
 
-def print_figures(figures: dict[str, dict]) -> None:
-    print(f"\n{'generated function':<24}{'host .text':>11}{'M4F .text':>11}{'.data':>7}"
-          f"{'.bss':>6}  M4F image (text+data+bss), malloc")
-    for name, f in figures.items():
-        m4, link = f["cortex_m4f"], f.get("cortex_m4f_link", "")
-        if isinstance(link, dict):
-            im = link["image"]
-            link = f"{im['text'] + im['data'] + im['bss']} B, malloc {link['malloc_in_image']}"
-        cells = (f"{m4['text']:>11}{m4['data']:>7}{m4['bss']:>6}" if isinstance(m4, dict)
-                 else f"  {m4}")
-        print(f"{name:<24}{f['host']['text']:>11}{cells}  {link}")
+def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: float,
+            host_fn, folder: Path = GENERATED) -> dict:
+    """Build `function` for `target`, run it over the recorded `rows` (the host profile's
+    inputs), and report sizes, stack, instructions per call, implied times against the
+    control period and the largest difference from the host build `host_fn`'s outputs.
+    A fault or overrun is reported as `failed` with its input, and no time."""
+    tgt = TARGETS[target]
+    names = list(host_fn.inputs)
+    inputs = np.hstack([np.asarray(rows[k], dtype=float).reshape(len(rows[k]), -1)
+                        for k in names])
+    host = np.array([np.concatenate(list(host_fn.evaluate(
+        **{k: rows[k][s] for k in names}).values())) for s in range(len(inputs))])
+    arena = _host_arena_high_water(host_fn)
+    with tempfile.TemporaryDirectory() as tmp:
+        elf = Path(tmp) / "image.elf"
+        build_image(function, tgt, max(arena, 16), elf, folder)
+        entry: dict = {"function": function, "board": tgt.machine, **section_sizes(elf),
+                       "samples": len(inputs)}
+        try:
+            got = run_image(elf, tgt, inputs, host.shape[1])
+        except ImageFailed as e:
+            entry["failed"] = {"reason": str(e), "sample": e.sample,
+                               "input": dict(zip(names, (rows[k][e.sample].tolist()
+                                                         for k in names)))}
+            return entry
+    entry["stack_B"], entry["arena_B"] = got["stack_B"], got["arena_B"]
+    entry["ram_B"] = entry["data_B"] + entry["bss_B"] + entry["stack_B"]
+    entry |= _instruction_stats(got["instructions"], period_s)
+    diff = np.abs(got["outputs"] - host)
+    entry["max_abs_diff"] = float(np.nanmax(diff)) if diff.size else 0.0
+    entry["bit_identical"] = bool(np.array_equal(got["outputs"].view(np.int64),
+                                                 host.view(np.int64)))
+    return entry
+
+
+def _host_arena_high_water(fn) -> int:
+    """The host build's arena high-water mark [B] (0 without a QP solver): the target's
+    pointers are half the size, so its need is at most this."""
+    if not fn.meta["baked"].get("links"):
+        return 0
+    hw, fb, cap = (fn.ffi.new("size_t*") for _ in range(3))
+    fn.lib.quadcbf_arena_stats(hw, fb, cap)
+    return int(hw[0])
+
+
+def print_table(embedded: dict) -> None:
+    for target, entries in embedded.items():
+        if isinstance(entries, str):
+            print(f"\n{target}: not measured: {entries}")
+            continue
+        print(f"\n{target} (QEMU, instructions per call; µs at {CLOCK_HZ / 1e6:.0f} MHz, "
+              f"1–2 IPC)")
+        print(f"{'controller':<14}{'.text':>9}{'.data':>7}{'.bss':>8}{'stack':>7}"
+              f"{'median':>11}{'p99':>11}{'max':>11}{'max µs':>15}  max |Δ| vs host")
+        for key, e in entries.items():
+            sizes = f"{key:<14}{e['text_B']:>9}{e['data_B']:>7}{e['bss_B']:>8}"
+            if "failed" in e:
+                print(f"{sizes}  FAILED: {e['failed']['reason']}")
+                continue
+            i, t = e["instructions"], e["implied_s"]
+            print(f"{sizes}{e['stack_B']:>7}" + "".join(f"{i[q]:>11.0f}" for q in
+                                                        ("median", "p99", "max"))
+                  + f"{t['2ipc']['max'] * 1e6:>7.0f}–{t['1ipc']['max'] * 1e6:<7.0f}"
+                  + f"  {e['max_abs_diff']:.1e}")

@@ -28,9 +28,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from harness import metrics, report, scenario
+from harness import embedded, metrics, report, scenario
 from harness.controllers import NMPC, ClosedFormCBF
-from harness.embedded import all_figures, print_figures
 from harness.reproduce import PAPER_TABLE_II
 from harness.simulate import simulate
 
@@ -41,6 +40,7 @@ CASES = (("cbf-eb/2d", "static-2d", "cbf-eb", None), ("cbf-cb/2d", "static-2d", 
          ("mpc-dc/rti", "moving-2d", "mpc-dc", "rti"), ("mpc-dc/sqp", "moving-2d", "mpc-dc", "sqp"),
          ("mpc-cbf/rti", "moving-2d", "mpc-cbf", "rti"),
          ("mpc-cbf/sqp", "moving-2d", "mpc-cbf", "sqp"))
+TARGETS = ("host", *embedded.TARGETS)
 WHERE = ("c", "cffi", "sitl", "sitl-step", "casadi", "ipopt-c", "ipopt", "acados-rti")
 SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status is the point
 
@@ -136,11 +136,38 @@ def _sitl(sc_name: str, controller: str, solver: str | None, out: Path) -> dict:
             "physics_periods": round(sc.duration_s * 1e3)}
 
 
+def _host_times(fn, name, solver, rows, samples, repeat, reference, acados) -> tuple:
+    """ns per call on the host, by where, and the in-run baseline's name."""
+    from harness import acados_rti
+    if solver is None:
+        return {"c": fn.time_in_c(rows, repeat), "cffi": time_calls(fn, rows, max(
+            1, repeat // 10)), "casadi": _time_casadi(reference[fn.name], rows,
+                                                      min(samples, 500))}, "casadi"
+    times = {"c": fn.time_in_c(rows, 5), "cffi": time_calls(fn, rows, 5),
+             "ipopt-c": time_calls(NMPC(name, 2, solver="ipopt-c").fn, rows, 1),
+             "ipopt": time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1)}
+    if solver == "rti" and acados["available"]:
+        times["acados-rti"], u0 = acados_rti.time_rti(name, rows)
+        ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["w"][:2]
+                         for s in range(len(u0))])
+        acados["median_abs_du0_vs_ours"] = acados.get("median_abs_du0_vs_ours", {}) | {
+            name: float(np.median(np.abs(ours - u0).max(axis=1)))}
+    return times, "ipopt-c"
+
+
+def embedded_targets(targets) -> dict[str, str | None]:
+    """Each requested emulator target, with None if it can run here or what to install."""
+    missing = embedded.missing_tools()
+    return {t: missing for t in targets if t != "host"}
+
+
 def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
-            sitl: bool = True, embedded: bool = True, json_path: Path | None = None,
+            sitl: bool = True, targets=TARGETS, json_path: Path | None = None,
             cases=CASES) -> dict:
-    """Time `cases` (all controllers by default); `sitl` adds the onboard timings,
-    `embedded` the build figures (about 2 minutes of compiling)."""
+    """Time `cases` (all controllers by default) on `targets`: "host" (C loop, cffi, the
+    baselines and, with `sitl`, onboard) and the emulated flight-controller cores of
+    harness/embedded.py (the MPCs on the Cortex-M7 only; skipped, saying what to install,
+    where the toolchain is missing), all on the same recorded inputs."""
     from codegen.params import DEFAULT
     from codegen.problems import specs  # CasADi's own evaluator, the closed-form baseline
     from harness import acados_rti
@@ -148,32 +175,26 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
     out.mkdir(parents=True, exist_ok=True)
     reference = {s.function.name(): s.function for s in specs(DEFAULT)}
     acados = acados_rti.availability()
+    emulated = embedded_targets(targets)
     results: dict = {"machine": machine(), "paper_decision_s": PAPER_DECISION_S,
-                     "acados": acados, "controllers": {}}
+                     "acados": acados, "controllers": {},
+                     "embedded": {t: why if why else {} for t, why in emulated.items()}}
+    for t, why in emulated.items():
+        if why:
+            print(f"{t}: not measured: {why}")
     raw: dict[str, dict[str, np.ndarray]] = {}
     for key, sc_name, name, solver in tqdm(cases, desc="profile", unit="controller"):
-        paper = paper_decision_s(name)
         dim = scenario.load(sc_name).dim
-        if solver is None:
-            rows = recorded_inputs(sc_name, name, samples)
-            fn = ClosedFormCBF(name, dim).fn
-            times = {"c": fn.time_in_c(rows, repeat), "cffi": time_calls(fn, rows, max(
-                1, repeat // 10)), "casadi": _time_casadi(reference[fn.name], rows,
-                                                          min(samples, 500))}
-            base = "casadi"
-        else:
-            rows = recorded_inputs(sc_name, name, solver=solver)
-            fn = NMPC(name, 2, solver=solver).fn
-            times = {"c": fn.time_in_c(rows, 5), "cffi": time_calls(fn, rows, 5),
-                     "ipopt-c": time_calls(NMPC(name, 2, solver="ipopt-c").fn, rows, 1),
-                     "ipopt": time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1)}
-            if solver == "rti" and acados["available"]:
-                times["acados-rti"], u0 = acados_rti.time_rti(name, rows)
-                ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["w"][:2]
-                                 for s in range(len(u0))])
-                acados["median_abs_du0_vs_ours"] = acados.get("median_abs_du0_vs_ours", {}) | {
-                    name: float(np.median(np.abs(ours - u0).max(axis=1)))}
-            base = "ipopt-c"
+        ctrl = ClosedFormCBF(name, dim) if solver is None else NMPC(name, dim, solver=solver)
+        rows = recorded_inputs(sc_name, name, samples if solver is None else None, solver)
+        for t, why in emulated.items():
+            if not why and (solver is None or t == "cortex-m7"):
+                results["embedded"][t][key] = embedded.measure(ctrl.fn.name, t, rows,
+                                                               ctrl.period_s, ctrl.fn)
+        if "host" not in targets:
+            continue
+        times, base = _host_times(ctrl.fn, name, solver, rows, samples, repeat, reference,
+                                  acados)
         secs = {k: v * 1e-9 for k, v in times.items()}
         entry = {}
         if sitl:
@@ -181,22 +202,23 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
             secs["sitl"], secs["sitl-step"] = onboard["call_s"], onboard["step_s"]
             entry["sitl_deadline_misses"] = onboard["deadline_misses"]
             entry["sitl_physics_periods"] = onboard["physics_periods"]
-        b = float(np.median(secs[base]))
+        paper, b = paper_decision_s(name), float(np.median(secs[base]))
         entry |= {where: _stats(v, paper, b) for where, v in secs.items()}
         entry["baseline"] = base
-        entry["static_workspace_bytes"] = workspace_bytes(fn)
+        entry["static_workspace_bytes"] = workspace_bytes(ctrl.fn)
         results["controllers"][key] = entry
         raw[key] = secs
-    results["embedded"] = all_figures() if embedded else {}
     _print(results)
-    if results["embedded"]:
-        print_figures(results["embedded"])
-    plot_cdf(raw, out / "profile_cdf.png")
+    embedded.print_table(results["embedded"])
+    written = [out / "profile.md"]
+    if raw:
+        plot_cdf(raw, out / "profile_cdf.png")
+        written.append(out / "profile_cdf.png")
     (out / "profile.md").write_text(markdown(results))
     if json_path:
         report.write_json(results, json_path)
-    print(f"wrote {out / 'profile.md'} and {out / 'profile_cdf.png'}"
-          + (f" and {json_path}" if json_path else ""))
+        written.append(json_path)
+    print(f"wrote {', '.join(map(str, written))}")
     return results
 
 
@@ -239,13 +261,9 @@ def plot_cdf(raw: dict[str, dict[str, np.ndarray]], path: Path) -> None:
     plt.close(fig)
 
 
-def markdown(results: dict) -> str:
-    """The report: machine, Table II beside ours, peers, embedded figures."""
-    m = results["machine"]
-    lines = ["# Decision-time profile (`quadcbf profile`)", "",
-             f"Machine: {m['cpu']}, {m['cores']} cores, {m['os']}; Python {m['python']}, "
-             f"CasADi {m['casadi']}, {m['compiler']}; {m['date']}.", "",
-             "Medians in µs (p99 in parentheses); × = the paper's Table II decision time "
+def _host_markdown(results: dict) -> list[str]:
+    """The host timings: Table II beside ours, SITL deadline misses, the acados peer."""
+    lines = ["Medians in µs (p99 in parentheses); × = the paper's Table II decision time "
              "over our median. `c`: C timing loop; `cffi`: one call from Python; `sitl`: "
              "the generated call inside the real-time SITL vehicle loop; `sitl-step`: the "
              "whole control step there (Python included).", "",
@@ -275,17 +293,50 @@ def markdown(results: dict) -> str:
                   f"HPIPM, harness/acados_rti.py). Median |Δu₀| against our RTI: {agree}."]
     else:
         lines += ["", f"acados: not measured: {a['reason']}."]
-    if not results["embedded"]:
-        return "\n".join(lines) + "\n"
-    lines += ["", "## Embedded build figures", "",
-              "| generated function | host .text [B] | Cortex-M4F .text / .data / .bss [B] "
-              "| M4F image, malloc |", "|---|---|---|---|"]
-    for name, f in results["embedded"].items():
-        m4 = f["cortex_m4f"]
-        m4s = f"{m4['text']} / {m4['data']} / {m4['bss']}" if isinstance(m4, dict) else m4
-        link = f.get("cortex_m4f_link", "")
-        if isinstance(link, dict):
-            im = link["image"]
-            link = f"{im['text'] + im['data'] + im['bss']} B, malloc: {link['malloc_in_image']}"
-        lines.append(f"| {name} | {f['host']['text']} | {m4s} | {link} |")
+    return lines
+
+
+def markdown(results: dict) -> str:
+    """The report: machine, Table II beside ours, peers, embedded figures."""
+    m = results["machine"]
+    lines = ["# Decision-time profile (`quadcbf profile`)", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores, {m['os']}; Python {m['python']}, "
+             f"CasADi {m['casadi']}, {m['compiler']}; {m['date']}."]
+    if results["controllers"]:
+        lines += ["", *_host_markdown(results)]
+    for target, entries in results["embedded"].items():
+        lines += ["", f"## {target} (QEMU, `quadcbf profile --target {target}`)", ""]
+        if isinstance(entries, str):
+            lines.append(f"Not measured: {entries}.")
+            continue
+        lines += embedded_markdown(entries)
     return "\n".join(lines) + "\n"
+
+
+def embedded_markdown(entries: dict) -> list[str]:
+    """The emulator table of one target: sizes, stack, instructions, implied time."""
+    clock = embedded.CLOCK_HZ / 1e6
+    lines = [f"Freestanding -Os image (harness/embedded.py), outputs compared with the host "
+             f"build's on the same recorded inputs. Instructions per call are exact (QEMU "
+             f"plugin); the time is what they imply at {clock:.0f} MHz at 2 and 1 "
+             f"instructions per cycle, and the margin is the control period less the slowest "
+             f"call at 1 per cycle. RAM = .data + .bss + measured stack.", "",
+             "| controller | .text [B] | .data [B] | .bss [B] | stack [B] | RAM [B] | "
+             "instructions median / p99 / max | slowest call [ms] at 2–1 IPC | margin [ms] | "
+             "max abs diff vs host |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for key, e in entries.items():
+        sizes = f"| {key} | {e['text_B']} | {e['data_B']} | {e['bss_B']} |"
+        if "failed" in e:
+            f = e["failed"]
+            lines.append(f"{sizes} — | — | **failed**: {f['reason']} (input: sample "
+                         f"{f['sample']}, in the JSON) | — | — | — |")
+            continue
+        i, t = e["instructions"], e["implied_s"]
+        over = e["calls_over_period_at_1ipc"]
+        margin = f"{t['1ipc']['margin_s'] * 1e3:.2f}" + (
+            f" (**{over} of {e['samples']} calls over the period**)" if over else "")
+        lines.append(f"{sizes} {e['stack_B']} | {e['ram_B']} | {i['median']:,.0f} / "
+                     f"{i['p99']:,.0f} / {i['max']:,.0f} | {t['2ipc']['max'] * 1e3:.3f}–"
+                     f"{t['1ipc']['max'] * 1e3:.3f} | {margin} | {e['max_abs_diff']:.1e}"
+                     f"{'' if e['bit_identical'] else ' (not bit-identical)'} |")
+    return lines

@@ -1,22 +1,68 @@
-"""Embedded build of the generated controllers (needs Debian's gcc-arm-none-eabi)."""
+"""The generated controllers built for and run on emulated flight-controller cores (needs
+Debian's gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm; .ci/run installs
+them). A few recorded inputs each: the MPC image takes about a minute to compile once."""
 
+import subprocess
+
+import numpy as np
 import pytest
 
 from harness import embedded
+from harness.controllers import NMPC, ClosedFormCBF
+from harness.profile import recorded_inputs
 
-pytestmark = pytest.mark.skipif(not embedded.m4_toolchain(),
-                                reason="arm-none-eabi-gcc not installed")
+pytestmark = pytest.mark.skipif(embedded.missing_tools() is not None,
+                                reason=str(embedded.missing_tools()))
+
+# newlib's sin/cos/atan2 differ from glibc's in the last bit on some arguments (3–20 % of
+# them, measured): an output may differ from the host's by that rounding, amplified by
+# the solver, and by nothing else.
+LAST_BIT = {"closed form": 1e-14, "mpc": 1e-9}
 
 
-@pytest.mark.parametrize("name", ["quadcbf_cbf2d", "quadcbf_cbf3d", "quadcbf_plant2d_att"])
-def test_closed_form_builds_for_cortex_m4f_without_heap_or_static_state(name):
-    f = embedded.build_figures(name)
-    assert f["cortex_m4f"]["data"] == 0 and f["cortex_m4f"]["bss"] == 0
-    assert f["cortex_m4f_link"]["malloc_in_image"] is False
+@pytest.mark.parametrize("target", ["cortex-m7", "cortex-m4f"])
+def test_closed_form_runs_on_the_emulator_as_on_the_host(target):
+    ctrl = ClosedFormCBF("cbf-eb", 2)
+    rows = recorded_inputs("static-2d", "cbf-eb", samples=8)
+    e = embedded.measure(ctrl.fn.name, target, rows, ctrl.period_s, ctrl.fn)
+    assert "failed" not in e, e.get("failed")
+    assert e["samples"] == 8 and e["bss_B"] < 1024 and 0 < e["stack_B"] < 4096
+    assert e["max_abs_diff"] <= LAST_BIT["closed form"]
+    i = e["instructions"]
+    assert 500 < i["median"] <= i["p99"] <= i["max"]
+    assert e["implied_s"]["1ipc"]["max"] == pytest.approx(2 * e["implied_s"]["2ipc"]["max"])
+    assert e["implied_s"]["1ipc"]["margin_s"] == pytest.approx(
+        ctrl.period_s - i["max"] / embedded.CLOCK_HZ)
 
 
-def test_malloc_detection_sees_a_malloc(tmp_path):
+def test_mpc_rti_runs_on_the_cortex_m7_as_on_the_host():
+    ctrl = NMPC("mpc-cbf", 2, solver="rti")
+    rows = recorded_inputs("moving-2d", "mpc-cbf", samples=4, solver="rti")
+    e = embedded.measure(ctrl.fn.name, "cortex-m7", rows, ctrl.period_s, ctrl.fn)
+    assert "failed" not in e, e.get("failed")
+    assert e["max_abs_diff"] <= LAST_BIT["mpc"]
+    assert 0 < e["arena_B"] and e["instructions"]["median"] > 1e5  # DAQP ran, on the arena
+    assert e["ram_B"] == e["data_B"] + e["bss_B"] + e["stack_B"]
+
+
+def test_an_image_that_calls_malloc_does_not_link(tmp_path):
     src = tmp_path / "uses_heap.c"
     src.write_text("#include <stdlib.h>\nint main(void) { return malloc(8) != 0; }\n")
-    embedded.link_m4([src], tmp_path / "image.elf", tmp_path)
-    assert embedded.image_has_malloc(tmp_path / "image.elf")
+    target = embedded.TARGETS["cortex-m7"]
+    obj = embedded._cached_object(src, (*embedded.COMMON_FLAGS, *target.cpu_flags), ())
+    with pytest.raises(subprocess.CalledProcessError) as err:
+        embedded.link_image(target, [obj], tmp_path / "image.elf")
+    assert "the image pulls in the C library's heap or printf" in err.value.stderr
+
+
+def test_a_faulting_image_is_reported_with_its_input(tmp_path):
+    """A call that faults is reported as failed at that input, never as a time."""
+    src = tmp_path / "faults.c"
+    src.write_text('__attribute__((noinline)) void quadcbf_mark(void) { __asm__ volatile(""); }\n'
+                   "int main(void) { quadcbf_mark(); __builtin_trap(); }\n")  # UsageFault
+    target = embedded.TARGETS["cortex-m7"]
+    obj = embedded._cached_object(src, (*embedded.COMMON_FLAGS, *target.cpu_flags), ())
+    embedded.link_image(target, [obj], tmp_path / "image.elf")
+    with pytest.raises(embedded.ImageFailed) as err:
+        embedded.run_image(tmp_path / "image.elf", target, np.zeros((3, 2)), 1)
+    assert err.value.sample == 0 and "fault" in str(err.value)

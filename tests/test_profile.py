@@ -13,7 +13,7 @@ from harness.profile import CASES, PAPER_DECISION_S, profile, recorded_inputs
 
 def test_profile_one_controller_end_to_end(tmp_path):
     out = profile(tmp_path, samples=50, repeat=5, json_path=tmp_path / "p.json",
-                  cases=[CASES[0]], embedded=False)  # tests/test_embedded.py has those
+                  cases=[CASES[0]], targets=("host",))  # tests/test_embedded.py: the rest
     entry = out["controllers"]["cbf-eb/2d"]
     for where in ("c", "cffi", "casadi", "sitl", "sitl-step"):
         st = entry[where]

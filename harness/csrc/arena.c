@@ -5,8 +5,17 @@
 #define QUADCBF_ARENA_BYTES (256 * 1024)
 #endif
 
+/* What a request that does not fit falls back on: the heap, or with QUADCBF_ARENA_NO_HEAP
+ * (the bare-metal images of harness/embedded.py, which have none) a failed allocation. */
+#ifdef QUADCBF_ARENA_NO_HEAP
+#define heap_malloc(n) ((void)(n), (void*)0)
+#define heap_free(p) ((void)(p))
+#else
 void* __real_malloc(size_t n);
 void __real_free(void* p);
+#define heap_malloc __real_malloc
+#define heap_free __real_free
+#endif
 
 static _Alignas(16) unsigned char arena[QUADCBF_ARENA_BYTES];
 static size_t top, live, high, fallbacks;
@@ -23,7 +32,7 @@ void* __wrap_malloc(size_t n) {
     return p;
   }
   fallbacks++;
-  return __real_malloc(n);
+  return heap_malloc(n);
 }
 
 void __wrap_free(void* p) {
@@ -31,7 +40,7 @@ void __wrap_free(void* p) {
   if (c >= arena && c < arena + QUADCBF_ARENA_BYTES) {
     if (--live == 0) top = 0;
   } else {
-    __real_free(p);
+    heap_free(p);
   }
 }
 

@@ -1,0 +1,24 @@
+/* The emulator images' start-up services (startup.c) and exit codes, read by
+ * harness/embedded.py. */
+#ifndef QUADCBF_TARGET_H
+#define QUADCBF_TARGET_H
+
+#define EXIT_OK 0
+#define EXIT_FAULT 2         /* a CPU exception: bad memory access, undefined instruction… */
+#define EXIT_STATUS 3        /* the generated function returned non-zero */
+#define EXIT_ARENA 4         /* the QP solver asked for more than the static arena */
+#define EXIT_STACK 5         /* the stack ran past its region */
+#define EXIT_IO 6            /* semihosting file error, or a buffer too small */
+#define STACK_PAINT 0x5AC3A55Au
+
+int sh_open(const char* name, int mode);  /* mode 1 "rb", 5 "wb" */
+int sh_read(int fd, void* buf, unsigned n);
+int sh_write(int fd, const void* buf, unsigned n);
+int sh_flen(int fd);
+void sh_close(int fd);
+void sh_exit(int code) __attribute__((noreturn));
+void stack_paint(void);
+unsigned stack_used_bytes(void);
+int stack_overflowed(void);
+
+#endif
