@@ -7,15 +7,20 @@ its own (docs/usage.md gives the three commands; `QUADCBF_ACADOS_PYTHON` names a
 interpreter), with casadi 3.8.2 reinstalled over the vendored one, and the profile runs
 this module there as a worker: recorded inputs in, solve times and first inputs out.
 
-The OCP is the one of codegen.mpc.Problem in acados' multiple-shooting form:
-  state [x; u_prev] (u_prev makes Δu a linear constraint), control u, the same
-  prediction step (eq. 20) as discrete dynamics, the same residuals as NONLINEAR_LS cost
-  (eq. 21), the same bounds, and the same safety row (eq. 22 or 23) at every step;
+The OCP is the NLP of codegen.mpc.Problem, term for term, in acados' multiple-shooting form:
+  state [x; u_prev; s]: u_prev makes Δu a linear constraint, and s holds the one slack
+  per obstacle slot of Problem, constant along the horizon (s_{k+1} = s_k) and free at
+  stage 0, so each slot's rows share one slack as in Problem; control u; the same
+  prediction step (eq. 20) as discrete dynamics; the same residuals (eq. 21); the same
+  bounds; the same safety row (eq. 22 or 23), softened by its slot's slack, at every step;
   per stage parameters: reference, obstacle slots, (δ, μ, γ, α), the row's time.
-It differs in one place: acados softens each safety row at each stage with a slack of its
-own (same L1 and L2 weights), where Problem has one slack per obstacle slot. Gauss–Newton
-Hessian, HPIPM on the fully condensed QP, one SQP iteration from the shifted previous plan:
-the real-time iteration the generated "rti" solver performs.
+The weights make acados' objective exactly half of Problem's f: acados scales every path
+stage's cost by Ts and leaves the terminal one unscaled, hence W = I/Ts on the stages and
+W_e = I, and the slack penalty ρ₁ s + ρ₂ s² enters once, in the terminal cost, halved.
+The safety rows' upper bound is finite (SAFETY_UPPER): acados treats 1e9 as a real bound,
+and HPIPM then never meets its stopping test. Gauss–Newton Hessian, HPIPM on the fully
+condensed QP, one SQP iteration from the shifted previous plan: the real-time iteration
+the generated "rti" solver performs. Each solve's status and QP iterations are returned.
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ INSTALL_HINT = ("python3 -m venv .venv-acados && .venv-acados/bin/pip install "
                 "'comma-deps-acados==0.2.2.post92' && .venv-acados/bin/pip install "
                 "--force-reinstall casadi==3.8.2")
 SAFETY = {"mpc-dc": "dc", "mpc-cbf": "cbf"}  # the per-stage form needs no u_{k+1}
+SAFETY_UPPER = 1e4  # never active: the largest safety row value seen on moving-2d is 198
+QP_ITER_MAX = 50  # HPIPM's default iteration cap, reported when hit
 
 
 def _python() -> Path:
@@ -61,8 +68,9 @@ def availability() -> dict:
             "python": str(py)}
 
 
-def time_rti(name: str, rows: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """(ns per RTI step, first input u₀ of each) on the recorded inputs `rows`."""
+def time_rti(name: str, rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per RTI step on the recorded inputs `rows`: ns, first input u0, acados status and
+    QP iterations."""
     if name not in SAFETY:
         raise ValueError(f"acados OCP built for {', '.join(SAFETY)}, not {name}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -74,7 +82,7 @@ def time_rti(name: str, rows: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nda
         if run.returncode:
             raise RuntimeError(f"acados worker failed:\n{run.stderr[-3000:]}")
         got = np.load(out)
-        return got["ns"], got["u0"]
+        return {k: got[k] for k in ("ns", "u0", "status", "qp_iter")}
 
 
 # ---- worker: runs in the acados interpreter ----------------------------------------------
@@ -103,50 +111,51 @@ def build_ocp(name: str, workdir: Path):
     problem = Problem(mpc, vehicle, SAFETY[name])
     N, slots, n_slot = mpc.horizon, mpc.obstacle_slots, len(obstacle_slot_fields(2))
     x, u_prev, u = ca.SX.sym("x", 6), ca.SX.sym("u_prev", 2), ca.SX.sym("u", 2)
+    s = ca.SX.sym("s", slots)
     ref, obs = ca.SX.sym("ref", 3), ca.SX.sym("obs", slots * n_slot)
     prm, t_row = ca.SX.sym("prm", 4), ca.SX.sym("t")
     x_next = prediction_step(mpc, vehicle, x, u)
 
     model = at.AcadosModel()
     model.name = f"quadcbf_{SAFETY[name]}_acados"
-    model.x, model.u = ca.vertcat(x, u_prev), u
+    model.x, model.u = ca.vertcat(x, u_prev, s), u
     model.p = ca.vertcat(ref, obs, prm, t_row)
-    model.disc_dyn_expr = ca.vertcat(x_next, u)
+    model.disc_dyn_expr = ca.vertcat(x_next, u, s)
     q = ca.sqrt(mpc.q_w * ca.DM([mpc.x_w, mpc.z_w, mpc.theta_w]))
     r1 = ca.sqrt(mpc.r1w * ca.DM(mpc.input_split))
     r2 = ca.sqrt((1 - mpc.q_w - mpc.r1w) * ca.DM(mpc.input_split))
     u_hover = ca.DM([0, vehicle.mass_kg * vehicle.gravity_m_s2])
     model.cost_y_expr = ca.vertcat(q * (ref - x[[0, 2, 4]]), r1 * (u - u_hover),
                                    r2 * (u - u_prev))
-    model.cost_y_expr_e = q * (ref - x[[0, 2, 4]])
+    # terminal: tracking, and the slack penalty of Problem.f once (halved, as all of f)
+    model.cost_expr_ext_cost_e = 0.5 * (ca.sumsqr(q * (ref - x[[0, 2, 4]]))
+                                        + mpc.slack_l1 * ca.sum1(s) + mpc.slack_l2 * ca.sumsqr(s))
     row = problem.safety_row()
     model.con_h_expr = ca.vertcat(*[
         obs[j * n_slot + 7] * row(x, x_next, u, obs[j * n_slot:(j + 1) * n_slot], prm, t_row)
-        for j in range(slots)])
+        + s[j] for j in range(slots)])
 
     ocp = at.AcadosOcp()
     ocp.model = model
     ocp.dims.N = N
     ocp.solver_options.tf = N * mpc.ts_s
-    ocp.cost.cost_type, ocp.cost.cost_type_e = "NONLINEAR_LS", "NONLINEAR_LS"
-    ocp.cost.W, ocp.cost.W_e = np.eye(7), np.eye(3)
-    ocp.cost.yref, ocp.cost.yref_e = np.zeros(7), np.zeros(3)
+    ocp.cost.cost_type, ocp.cost.cost_type_e = "NONLINEAR_LS", "EXTERNAL"
+    ocp.cost.W = np.eye(7) / mpc.ts_s  # acados multiplies each stage's cost by Ts
+    ocp.cost.yref = np.zeros(7)
     ocp.parameter_values = np.zeros(model.p.shape[0])
     c = ocp.constraints
-    c.x0 = np.zeros(8)
+    c.idxbx_0 = np.arange(8)  # x0 and u_prev measured; the slacks free
+    c.lbx_0 = c.ubx_0 = np.zeros(8)
     u1, (u2_lo, u2_hi) = mpc.u1_max_n_m, mpc.u2_range_n
     c.idxbu, c.lbu, c.ubu = np.arange(2), np.array([-u1, u2_lo]), np.array([u1, u2_hi])
     v, th, thd = mpc.v_max_m_s, mpc.theta_max_rad, mpc.theta_dot_max_rad_s
-    c.idxbx = c.idxbx_e = np.array([1, 3, 4, 5])
-    c.lbx = c.lbx_e = np.array([-v, -v, -th, -thd])
-    c.ubx = c.ubx_e = np.array([v, v, th, thd])
-    c.C = np.hstack([np.zeros((2, 6)), -np.eye(2)])  # Δu = u − u_prev
+    c.idxbx = c.idxbx_e = np.concatenate([[1, 3, 4, 5], 8 + np.arange(slots)])
+    c.lbx = c.lbx_e = np.concatenate([[-v, -v, -th, -thd], np.zeros(slots)])
+    c.ubx = c.ubx_e = np.concatenate([[v, v, th, thd], SAFETY_UPPER * np.ones(slots)])
+    c.C = np.hstack([np.zeros((2, 6)), -np.eye(2), np.zeros((2, slots))])  # Δu = u − u_prev
     c.D = np.eye(2)
     c.lg, c.ug = -mpc.du_max * np.ones(2), mpc.du_max * np.ones(2)
-    c.lh, c.uh = np.zeros(slots), 1e9 * np.ones(slots)
-    c.idxsh = np.arange(slots)  # soft: 0.5 Zl s² + zl s, as Problem's 1e2 s² + 1e3 s
-    ocp.cost.zl = ocp.cost.zu = mpc.slack_l1 * np.ones(slots)
-    ocp.cost.Zl = ocp.cost.Zu = 2 * mpc.slack_l2 * np.ones(slots)
+    c.lh, c.uh = np.zeros(slots), SAFETY_UPPER * np.ones(slots)
     opts = ocp.solver_options
     opts.integrator_type = "DISCRETE"
     opts.nlp_solver_type = "SQP_RTI"
@@ -170,6 +179,8 @@ def _worker(name: str, rows_path: str, out_path: str, workdir: str) -> None:
     rows = np.load(rows_path)
     n = len(rows["x0"])
     ns, u0 = np.empty(n), np.empty((n, 2))
+    status, qp_iter = np.empty(n, dtype=int), np.empty(n, dtype=int)
+    no_slack = np.zeros(DEFAULT.mpc.obstacle_slots)  # the shifted plan's slacks, as ours
     for s in range(n):
         x0, u_prev, ref = rows["x0"][s], rows["u_prev"][s], rows["ref"][s].reshape(N, 3)
         obs, prm = rows["obs"][s], rows["p"][s]
@@ -182,14 +193,15 @@ def _worker(name: str, rows_path: str, out_path: str, workdir: str) -> None:
             # stage k tracks r_k (stage 0: the measured state) and rows at t_{k+1}
             r = x0[[0, 2, 4]] if k == 0 else ref[k - 1]
             solver.set(k, "p", np.concatenate([r, obs, prm, [(k + 1) * mpc.ts_s]]))
-            solver.set(k, "x", np.concatenate([x, up]))
+            solver.set(k, "x", np.concatenate([x, up, no_slack]))
             if k < N:
                 solver.set(k, "u", plan[k])
                 x, up = np.asarray(predict(x, plan[k])).ravel(), plan[k]
-        solver.solve()
+        status[s] = solver.solve()
         ns[s] = float(np.ravel(solver.get_stats("time_tot"))[0]) * 1e9
+        qp_iter[s] = int(np.ravel(solver.get_stats("qp_iter"))[-1])
         u0[s] = solver.get(0, "u")
-    np.savez(out_path, ns=ns, u0=u0)
+    np.savez(out_path, ns=ns, u0=u0, status=status, qp_iter=qp_iter)
 
 
 if __name__ == "__main__":

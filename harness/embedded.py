@@ -6,9 +6,9 @@ start-up code, the linker script, the driver that feeds it recorded inputs over
 semihosting, and the instruction-counting QEMU plugin; the MPCs link DAQP compiled from its
 vendored sources, their malloc/free served by the static arena of csrc/arena.c (no heap:
 the linker script refuses an image that pulls in the C library's allocator or printf).
-Per call the plugin counts retired instructions exactly; a Cortex-M7 retires about one to
-two per cycle, so the implied time at CLOCK_HZ is given for both. The outputs are compared
-with the host build's on the same inputs.
+Per call the plugin counts retired instructions exactly; these cores retire about one to
+two per cycle, so the time implied at the core's usual clock is given for both. The outputs
+are compared with the host build's on the same inputs.
 """
 
 from __future__ import annotations
@@ -26,8 +26,7 @@ from harness.generated import CSRC, GENERATED, cache_dir, load_manifest
 
 TARGET_SRC = Path(__file__).resolve().parent / "target"
 DAQP_SRC = TARGET_SRC / "daqp"
-CLOCK_HZ = 480e6  # STM32H7, the Cortex-M7 of Pixhawk 6-class flight controllers
-IPC = (1, 2)  # instructions per cycle bracketing a Cortex-M7 on this code
+IPC = (1, 2)  # instructions per cycle bracketing these cores on this code
 INSTALL = "apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm")
 COMMON_FLAGS = ("-Os", "-std=c11", "-mthumb", "-mfloat-abi=hard", "-ffunction-sections",
@@ -43,12 +42,14 @@ class Target:
     name: str
     cpu_flags: tuple[str, ...]
     machine: str  # QEMU board
+    clock_hz: float  # of the flight controllers that use the core
 
 
 TARGETS = {t.name: t for t in (
-    Target("cortex-m7", ("-mcpu=cortex-m7", "-mfpu=fpv5-d16"), "mps2-an500"),
-    # single-precision FPU: every double operation is a library call
-    Target("cortex-m4f", ("-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16"), "mps2-an386"))}
+    # STM32H7 of Pixhawk 6-class flight controllers
+    Target("cortex-m7", ("-mcpu=cortex-m7", "-mfpu=fpv5-d16"), "mps2-an500", 480e6),
+    # STM32F4 of Pixhawk 1–4; single-precision FPU: every double operation is a library call
+    Target("cortex-m4f", ("-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16"), "mps2-an386", 168e6))}
 
 
 class ImageFailed(RuntimeError):
@@ -182,15 +183,15 @@ def run_image(elf: Path, target: Target, inputs: np.ndarray, n_out: int) -> dict
             "arena_B": int(arena_b)}
 
 
-def _instruction_stats(calls: np.ndarray, period_s: float) -> dict:
+def _instruction_stats(calls: np.ndarray, period_s: float, clock_hz: float) -> dict:
     st = {q: float(v) for q, v in (("median", np.median(calls)), ("p99",
                                                                    np.percentile(calls, 99)),
                                    ("max", calls.max()))}
-    implied = {f"{ipc}ipc": {q: v / (ipc * CLOCK_HZ) for q, v in st.items()} for ipc in IPC}
+    implied = {f"{ipc}ipc": {q: v / (ipc * clock_hz) for q, v in st.items()} for ipc in IPC}
     for ipc, t in implied.items():
         t["margin_s"] = period_s - t["max"]  # of the slowest call, against the period
     return {"instructions": st, "implied_s": implied,
-            "calls_over_period_at_1ipc": int((calls > period_s * CLOCK_HZ).sum())}
+            "calls_over_period_at_1ipc": int((calls > period_s * clock_hz).sum())}
 
 
 def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: float,
@@ -209,7 +210,8 @@ def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: f
     with tempfile.TemporaryDirectory() as tmp:
         elf = Path(tmp) / "image.elf"
         build_image(function, tgt, max(arena, 16), elf, folder)
-        entry: dict = {"function": function, "board": tgt.machine, **section_sizes(elf),
+        entry: dict = {"function": function, "board": tgt.machine, "clock_hz": tgt.clock_hz,
+                       **section_sizes(elf),
                        "samples": len(inputs)}
         try:
             got = run_image(elf, tgt, inputs, host.shape[1])
@@ -220,7 +222,7 @@ def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: f
             return entry
     entry["stack_B"], entry["arena_B"] = got["stack_B"], got["arena_B"]
     entry["ram_B"] = entry["data_B"] + entry["bss_B"] + entry["stack_B"]
-    entry |= _instruction_stats(got["instructions"], period_s)
+    entry |= _instruction_stats(got["instructions"], period_s, tgt.clock_hz)
     diff = np.abs(got["outputs"] - host)
     entry["max_abs_diff"] = float(np.nanmax(diff)) if diff.size else 0.0
     entry["bit_identical"] = bool(np.array_equal(got["outputs"].view(np.int64),
@@ -243,8 +245,8 @@ def print_table(embedded: dict) -> None:
         if isinstance(entries, str):
             print(f"\n{target}: not measured: {entries}")
             continue
-        print(f"\n{target} (QEMU, instructions per call; µs at {CLOCK_HZ / 1e6:.0f} MHz, "
-              f"1–2 IPC)")
+        print(f"\n{target} (QEMU, instructions per call; µs at "
+              f"{TARGETS[target].clock_hz / 1e6:.0f} MHz, 2–1 IPC)")
         print(f"{'controller':<14}{'.text':>9}{'.data':>7}{'.bss':>8}{'stack':>7}"
               f"{'median':>11}{'p99':>11}{'max':>11}{'max µs':>15}  max |Δ| vs host")
         for key, e in entries.items():

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from harness import embedded, metrics, report, scenario
+from harness import acados_rti, embedded, metrics, report, scenario
 from harness.controllers import NMPC, ClosedFormCBF
 from harness.reproduce import PAPER_TABLE_II
 from harness.simulate import simulate
@@ -138,7 +138,6 @@ def _sitl(sc_name: str, controller: str, solver: str | None, out: Path) -> dict:
 
 def _host_times(fn, name, solver, rows, samples, repeat, reference, acados) -> tuple:
     """ns per call on the host, by where, and the in-run baseline's name."""
-    from harness import acados_rti
     if solver is None:
         return {"c": fn.time_in_c(rows, repeat), "cffi": time_calls(fn, rows, max(
             1, repeat // 10)), "casadi": _time_casadi(reference[fn.name], rows,
@@ -147,12 +146,26 @@ def _host_times(fn, name, solver, rows, samples, repeat, reference, acados) -> t
              "ipopt-c": time_calls(NMPC(name, 2, solver="ipopt-c").fn, rows, 1),
              "ipopt": time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1)}
     if solver == "rti" and acados["available"]:
-        times["acados-rti"], u0 = acados_rti.time_rti(name, rows)
-        ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["w"][:2]
-                         for s in range(len(u0))])
-        acados["median_abs_du0_vs_ours"] = acados.get("median_abs_du0_vs_ours", {}) | {
-            name: float(np.median(np.abs(ours - u0).max(axis=1)))}
+        peer = acados_rti.time_rti(name, rows)
+        times["acados-rti"] = peer["ns"]
+        acados.setdefault("vs_ours", {})[name] = acados_agreement(fn, rows, peer)
     return times, "ipopt-c"
+
+
+def acados_agreement(fn, rows, peer: dict) -> dict:
+    """How acados' RTI step compares with ours on the same inputs: |Δu₀| (the largest of
+    the two inputs) median/p90/max, its status counts and QP iterations."""
+    ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["u"]
+                     for s in range(len(peer["u0"]))])
+    du0 = np.abs(ours - peer["u0"]).max(axis=1)
+    it = peer["qp_iter"]
+    return {"du0": {"median": float(np.median(du0)), "p90": float(np.percentile(du0, 90)),
+                    "max": float(du0.max())},
+            "status": {int(k): int(v) for k, v in zip(*np.unique(peer["status"],
+                                                                 return_counts=True))},
+            "qp_iter": {"median": float(np.median(it)), "max": int(it.max()),
+                        "at_cap": int((it >= acados_rti.QP_ITER_MAX).sum())},
+            "samples": len(du0)}
 
 
 def embedded_targets(targets) -> dict[str, str | None]:
@@ -170,7 +183,6 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
     where the toolchain is missing), all on the same recorded inputs."""
     from codegen.params import DEFAULT
     from codegen.problems import specs  # CasADi's own evaluator, the closed-form baseline
-    from harness import acados_rti
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     reference = {s.function.name(): s.function for s in specs(DEFAULT)}
@@ -288,9 +300,14 @@ def _host_markdown(results: dict) -> list[str]:
                   "period late): " + ", ".join(misses) + "."]
     a = results["acados"]
     if a["available"]:
-        agree = ", ".join(f"{k} {v:.1e}" for k, v in a.get("median_abs_du0_vs_ours", {}).items())
-        lines += ["", f"acados: SQP-RTI on the same OCP ({a['version']}; per-stage slacks, "
-                  f"HPIPM, harness/acados_rti.py). Median |Δu₀| against our RTI: {agree}."]
+        agree = "; ".join(
+            f"{k}: |Δu₀| median {v['du0']['median']:.1e}, p90 {v['du0']['p90']:.1e}, max "
+            f"{v['du0']['max']:.1e}; status {v['status']} (0 = success); QP iterations "
+            f"median {v['qp_iter']['median']:.0f}, max {v['qp_iter']['max']}, "
+            f"{v['qp_iter']['at_cap']} of {v['samples']} at the cap"
+            for k, v in a.get("vs_ours", {}).items())
+        lines += ["", f"acados: SQP-RTI on the identical NLP ({a['version']}; one slack per "
+                  f"obstacle slot, HPIPM, harness/acados_rti.py). Against our RTI: {agree}."]
     else:
         lines += ["", f"acados: not measured: {a['reason']}."]
     return lines
@@ -309,13 +326,13 @@ def markdown(results: dict) -> str:
         if isinstance(entries, str):
             lines.append(f"Not measured: {entries}.")
             continue
-        lines += embedded_markdown(entries)
+        lines += embedded_markdown(target, entries)
     return "\n".join(lines) + "\n"
 
 
-def embedded_markdown(entries: dict) -> list[str]:
+def embedded_markdown(target: str, entries: dict) -> list[str]:
     """The emulator table of one target: sizes, stack, instructions, implied time."""
-    clock = embedded.CLOCK_HZ / 1e6
+    clock = embedded.TARGETS[target].clock_hz / 1e6
     lines = [f"Freestanding -Os image (harness/embedded.py), outputs compared with the host "
              f"build's on the same recorded inputs. Instructions per call are exact (QEMU "
              f"plugin); the time is what they imply at {clock:.0f} MHz at 2 and 1 "

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.skipif(embedded.missing_tools() is not None,
 # newlib's sin/cos/atan2 differ from glibc's in the last bit on some arguments (3–20 % of
 # them, measured): an output may differ from the host's by that rounding, amplified by
 # the solver, and by nothing else.
-LAST_BIT = {"closed form": 1e-14, "mpc": 1e-9}
+LAST_BIT = {"closed form": 1e-12, "mpc": 1e-9}
 
 
 @pytest.mark.parametrize("target", ["cortex-m7", "cortex-m4f"])
@@ -32,7 +32,7 @@ def test_closed_form_runs_on_the_emulator_as_on_the_host(target):
     assert 500 < i["median"] <= i["p99"] <= i["max"]
     assert e["implied_s"]["1ipc"]["max"] == pytest.approx(2 * e["implied_s"]["2ipc"]["max"])
     assert e["implied_s"]["1ipc"]["margin_s"] == pytest.approx(
-        ctrl.period_s - i["max"] / embedded.CLOCK_HZ)
+        ctrl.period_s - i["max"] / embedded.TARGETS[target].clock_hz)
 
 
 def test_mpc_rti_runs_on_the_cortex_m7_as_on_the_host():

@@ -3,12 +3,12 @@ report and figure. (The full profile flies seven real-time SITL runs: a user job
 
 import json
 
-import numpy as np
 import pytest
 
 from harness import acados_rti
 from harness.controllers import NMPC
-from harness.profile import CASES, PAPER_DECISION_S, profile, recorded_inputs
+from harness.profile import (CASES, PAPER_DECISION_S, acados_agreement, profile,
+                             recorded_inputs)
 
 
 def test_profile_one_controller_end_to_end(tmp_path):
@@ -35,10 +35,11 @@ def test_profile_one_controller_end_to_end(tmp_path):
 @pytest.mark.parametrize("name", ["mpc-dc", "mpc-cbf"])
 def test_acados_rti_solves_the_same_ocp(name):
     rows = recorded_inputs("moving-2d", name, samples=40, solver="rti")
-    ns, u0 = acados_rti.time_rti(name, rows)
-    fn = NMPC(name, 2, solver="rti").fn
-    ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["w"][:2]
-                     for s in range(len(u0))])
-    assert (ns > 0).all()
-    # one RTI step each, IPM vs active set, per-stage vs per-slot slacks: close, not equal
-    assert np.median(np.abs(ours - u0).max(axis=1)) < 1e-2
+    peer = acados_rti.time_rti(name, rows)
+    a = acados_agreement(NMPC(name, 2, solver="rti").fn, rows, peer)
+    assert (peer["ns"] > 0).all() and a["status"] == {0: 40}
+    # finite bounds: HPIPM meets its stopping test (with 1e9 it hit the cap on every step)
+    assert a["qp_iter"]["at_cap"] <= 4 and a["qp_iter"]["median"] < 30
+    # the identical NLP, one Gauss-Newton step from the same point: the same first input
+    # up to the QP solvers' tolerances (interior point vs active set)
+    assert a["du0"]["median"] < 1e-8 and a["du0"]["p90"] < 1e-6 and a["du0"]["max"] < 1e-3
