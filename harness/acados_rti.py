@@ -42,6 +42,10 @@ INSTALL_HINT = ("python3 -m venv .venv-acados && .venv-acados/bin/pip install "
 SAFETY = {"mpc-dc": "dc", "mpc-cbf": "cbf"}  # the per-stage form needs no u_{k+1}
 SAFETY_UPPER = 1e4  # never active: the largest safety row value seen on moving-2d is 198
 QP_ITER_MAX = 50  # HPIPM's default iteration cap, reported when hit
+QP_MODES = ("FULL_CONDENSING_HPIPM:SPEED", "FULL_CONDENSING_HPIPM:BALANCE",
+            "PARTIAL_CONDENSING_HPIPM:SPEED", "PARTIAL_CONDENSING_HPIPM:BALANCE",
+            "FULL_CONDENSING_QPOASES:-")  # QP solver : HPIPM mode
+QP_MODE = QP_MODES[0]  # the fastest here (docs/reproduction.md)
 
 
 def _python() -> Path:
@@ -68,16 +72,19 @@ def availability() -> dict:
             "python": str(py)}
 
 
-def time_rti(name: str, rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+def time_rti(name: str, rows: dict[str, np.ndarray], qp_mode: str = QP_MODE
+             ) -> dict[str, np.ndarray]:
     """Per RTI step on the recorded inputs `rows`: ns, first input u0, acados status and
     QP iterations."""
+    if qp_mode not in QP_MODES:
+        raise ValueError(f"qp_mode must be one of {', '.join(QP_MODES)}, got {qp_mode!r}")
     if name not in SAFETY:
         raise ValueError(f"acados OCP built for {', '.join(SAFETY)}, not {name}")
     with tempfile.TemporaryDirectory() as tmp:
         inp, out = Path(tmp) / "rows.npz", Path(tmp) / "times.npz"
         np.savez(inp, **rows)
         run = subprocess.run([str(_python()), "-m", "harness.acados_rti", name, str(inp),
-                              str(out), tmp], cwd=ROOT, capture_output=True, text=True,
+                              str(out), tmp, qp_mode], cwd=ROOT, capture_output=True, text=True,
                              timeout=1800)
         if run.returncode:
             raise RuntimeError(f"acados worker failed:\n{run.stderr[-3000:]}")
@@ -100,7 +107,7 @@ def _load_acados():
     return acados_template
 
 
-def build_ocp(name: str, workdir: Path):
+def build_ocp(name: str, workdir: Path, qp_mode: str = QP_MODE):
     import casadi as ca
 
     from codegen.layout import obstacle_slot_fields
@@ -160,19 +167,18 @@ def build_ocp(name: str, workdir: Path):
     opts.integrator_type = "DISCRETE"
     opts.nlp_solver_type = "SQP_RTI"
     opts.hessian_approx = "GAUSS_NEWTON"
-    # The fastest of the six QP settings tried on moving-2d (median RTI step): full
-    # condensing HPIPM in SPEED mode 0.82 ms; partial condensing 1.6 ms (SPEED) and
-    # 2.5 ms (BALANCE); full condensing BALANCE 1.4 ms; qpOASES 3.4–4.3 ms.
-    opts.qp_solver, opts.hpipm_mode = "FULL_CONDENSING_HPIPM", "SPEED"
+    opts.qp_solver, mode = qp_mode.split(":")
+    if mode != "-":
+        opts.hpipm_mode = mode
     ocp.code_export_directory = str(workdir / "c_generated_code")
     return at.AcadosOcpSolver(ocp, json_file=str(workdir / "ocp.json"), verbose=False), problem
 
 
-def _worker(name: str, rows_path: str, out_path: str, workdir: str) -> None:
+def _worker(name: str, rows_path: str, out_path: str, workdir: str, qp_mode: str) -> None:
     from codegen.mpc import prediction_step
     from codegen.params import DEFAULT
     import casadi as ca
-    solver, problem = build_ocp(name, Path(workdir))
+    solver, problem = build_ocp(name, Path(workdir), qp_mode)
     mpc, N = DEFAULT.mpc, DEFAULT.mpc.horizon
     xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
     predict = ca.Function("predict", [xs, us], [prediction_step(mpc, DEFAULT.vehicle, xs, us)])
@@ -207,4 +213,4 @@ def _worker(name: str, rows_path: str, out_path: str, workdir: str) -> None:
 if __name__ == "__main__":
     if importlib.util.find_spec("acados") is None:
         sys.exit("this worker runs in the acados interpreter (harness/acados_rti.py)")
-    _worker(*sys.argv[1:5])
+    _worker(*sys.argv[1:6])
