@@ -194,12 +194,22 @@ def _instruction_stats(calls: np.ndarray, period_s: float, clock_hz: float) -> d
             "calls_over_period_at_1ipc": int((calls > period_s * clock_hz).sum())}
 
 
+def _overruns(calls: np.ndarray, period_s: float, clock_hz: float, rows, names) -> list:
+    """The calls that would overrun the control period at 1 instruction per cycle, with
+    their inputs."""
+    return [{"sample": int(s), "instructions": int(calls[s]),
+             "input": {k: np.asarray(rows[k][s]).tolist() for k in names}}
+            for s in np.flatnonzero(calls > period_s * clock_hz)]
+
+
 def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: float,
             host_fn, folder: Path = GENERATED) -> dict:
     """Build `function` for `target`, run it over the recorded `rows` (the host profile's
     inputs), and report sizes, stack, instructions per call, implied times against the
     control period and the largest difference from the host build `host_fn`'s outputs.
-    A fault or overrun is reported as `failed` with its input, and no time."""
+    A fault, or a call that does not return, is reported as `failed` with its input and no
+    time; a call that would overrun the period at 1 instruction per cycle is listed in
+    `overruns` with its input."""
     tgt = TARGETS[target]
     names = list(host_fn.inputs)
     inputs = np.hstack([np.asarray(rows[k], dtype=float).reshape(len(rows[k]), -1)
@@ -217,12 +227,13 @@ def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: f
             got = run_image(elf, tgt, inputs, host.shape[1])
         except ImageFailed as e:
             entry["failed"] = {"reason": str(e), "sample": e.sample,
-                               "input": dict(zip(names, (rows[k][e.sample].tolist()
-                                                         for k in names)))}
+                               "input": {k: np.asarray(rows[k][e.sample]).tolist()
+                                         for k in names}}
             return entry
     entry["stack_B"], entry["arena_B"] = got["stack_B"], got["arena_B"]
     entry["ram_B"] = entry["data_B"] + entry["bss_B"] + entry["stack_B"]
     entry |= _instruction_stats(got["instructions"], period_s, tgt.clock_hz)
+    entry["overruns"] = _overruns(got["instructions"], period_s, tgt.clock_hz, rows, names)
     diff = np.abs(got["outputs"] - host)
     entry["max_abs_diff"] = float(np.nanmax(diff)) if diff.size else 0.0
     entry["bit_identical"] = bool(np.array_equal(got["outputs"].view(np.int64),

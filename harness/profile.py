@@ -349,9 +349,10 @@ def embedded_markdown(target: str, entries: dict) -> list[str]:
                          f"{f['sample']}, in the JSON) | — | — | — |")
             continue
         i, t = e["instructions"], e["implied_s"]
-        over = e["calls_over_period_at_1ipc"]
+        over = [o["sample"] for o in e["overruns"]]
         margin = f"{t['1ipc']['margin_s'] * 1e3:.2f}" + (
-            f" (**{over} of {e['samples']} calls over the period**)" if over else "")
+            f" (**{len(over)} of {e['samples']} calls over the period**: samples "
+            f"{', '.join(map(str, over))}, inputs in the JSON)" if over else "")
         lines.append(f"{sizes} {e['stack_B']} | {e['ram_B']} | {i['median']:,.0f} / "
                      f"{i['p99']:,.0f} / {i['max']:,.0f} | {t['2ipc']['max'] * 1e3:.3f}–"
                      f"{t['1ipc']['max'] * 1e3:.3f} | {margin} | {e['max_abs_diff']:.1e}"

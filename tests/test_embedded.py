@@ -36,13 +36,14 @@ def test_closed_form_runs_on_the_emulator_as_on_the_host(target):
 
 
 def test_mpc_rti_runs_on_the_cortex_m7_as_on_the_host():
-    ctrl = NMPC("mpc-cbf", 2, solver="rti")
-    rows = recorded_inputs("moving-2d", "mpc-cbf", samples=4, solver="rti")
+    ctrl = NMPC("mpc-dc", 2, solver="rti")  # the smaller MPC: about a minute to compile
+    rows = recorded_inputs("moving-2d", "mpc-dc", samples=4, solver="rti")
     e = embedded.measure(ctrl.fn.name, "cortex-m7", rows, ctrl.period_s, ctrl.fn)
     assert "failed" not in e, e.get("failed")
     assert e["max_abs_diff"] <= LAST_BIT["mpc"]
     assert 0 < e["arena_B"] and e["instructions"]["median"] > 1e5  # DAQP ran, on the arena
     assert e["ram_B"] == e["data_B"] + e["bss_B"] + e["stack_B"]
+    assert e["overruns"] == []  # an RTI step is far inside the 100 ms period
 
 
 def test_an_image_that_calls_malloc_does_not_link(tmp_path):
