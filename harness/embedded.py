@@ -31,6 +31,9 @@ INSTALL = "apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-sys
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm")
 COMMON_FLAGS = ("-Os", "-std=c11", "-mthumb", "-mfloat-abi=hard", "-ffunction-sections",
                 "-fdata-sections")
+# DAQP is about 90 % of an MPC step's instructions in 30 KB of code: built for speed, the
+# generated code (the bulk of the flash) for size. docs/mpc.md has the measurements.
+DAQP_FLAGS = ("-O2",)
 QEMU_TIMEOUT_S = 1200  # a whole run; exceeded only by a call that never returns
 EXIT_CODES = {2: "fault (CPU exception)", 3: "the generated function returned non-zero",
               4: "the QP solver needed more than the static arena",
@@ -132,8 +135,8 @@ def build_image(function: str, target: Target, arena_bytes: int, elf: Path,
         objects.append(_cached_object(CSRC / "arena.c", (*flags, "-DQUADCBF_ARENA_NO_HEAP",
                                                          f"-DQUADCBF_ARENA_BYTES={arena_bytes}"),
                                       (CSRC,)))
-        objects += [_cached_object(c, flags, (DAQP_SRC,)) for c in sorted(DAQP_SRC.glob(
-            "src/*.c"))]
+        objects += [_cached_object(c, (*flags, *DAQP_FLAGS), (DAQP_SRC,))
+                    for c in sorted(DAQP_SRC.glob("src/*.c"))]
     link_image(target, objects, elf, wrap_heap=bool(links))
 
 
