@@ -50,3 +50,17 @@ def test_acados_rti_solves_the_same_ocp(name):
     # the identical NLP, one Gauss-Newton step from the same point: the same first input
     # up to the QP solvers' tolerances (interior point vs active set)
     assert a["du0"]["median"] < 1e-8 and a["du0"]["p90"] < 1e-6 and a["du0"]["max"] < 1e-3
+
+
+def test_a_missing_toolchain_is_named_and_the_rest_of_the_profile_runs(tmp_path, monkeypatch):
+    from harness import cli, embedded
+    monkeypatch.setattr(embedded.shutil, "which",
+                        lambda tool: None if tool == "qemu-system-arm" else f"/usr/bin/{tool}")
+    out = profile(tmp_path, samples=20, repeat=2, sitl=False, cases=[CASES[0]],
+                  targets=("host", "cortex-m7"))
+    why = out["embedded"]["cortex-m7"]
+    assert why == f"qemu-system-arm not installed: {embedded.INSTALL}"
+    assert out["controllers"]["cbf-eb/2d"]["c"]["median"] > 0  # the host part still ran
+    assert f"Not measured: {why}." in (tmp_path / "profile.md").read_text()
+    # asked for explicitly, the emulator part refuses with the same message
+    assert cli.main(["profile", "--target", "cortex-m7", "--out", str(tmp_path)]) == 2
