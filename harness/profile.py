@@ -12,8 +12,10 @@ and the solvers iterate as in flight. Per controller:
 baselines, in the same run:
   casadi  the same expression evaluated by CasADi in Python (closed form);
   ipopt-c / ipopt   IPOPT as generated C and from Python on the same NLP (MPCs);
-  acados  acados SQP-RTI on the same OCP, when the optional extra is installed (MPCs).
-Ratios are against the paper's Table II and against the in-run baseline.
+  acados  acados SQP-RTI on the identical NLP, when its venv is installed (MPCs).
+Ratios are against the paper's Table II and against the in-run baseline. On the same
+inputs, the emulated flight-controller targets of harness/embedded.py ("cortex-m7",
+"cortex-m4f") give instructions per call, sizes and stack instead of host times.
 """
 
 from __future__ import annotations
