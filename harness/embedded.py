@@ -169,7 +169,8 @@ def run_image(elf: Path, target: Target, inputs: np.ndarray, n_out: int) -> dict
             code = run.returncode
         except subprocess.TimeoutExpired:
             code = None
-        marks = np.array([int(ln.split()[1]) for ln in (tmp / "icount.log").read_text()
+        log = tmp / "icount.log"  # absent if QEMU did not start: its stderr says why
+        marks = np.array([int(ln.split()[1]) for ln in (log.read_text() if log.exists() else "")
                           .splitlines() if ln.startswith("mark ")], dtype=np.int64)
         out = np.fromfile(tmp / "out.bin").reshape(-1, n_out) if (tmp / "out.bin").exists() \
             else np.zeros((0, n_out))
@@ -191,10 +192,9 @@ def _instruction_stats(calls: np.ndarray, period_s: float, clock_hz: float) -> d
                                                                    np.percentile(calls, 99)),
                                    ("max", calls.max()))}
     implied = {f"{ipc}ipc": {q: v / (ipc * clock_hz) for q, v in st.items()} for ipc in IPC}
-    for ipc, t in implied.items():
+    for t in implied.values():
         t["margin_s"] = period_s - t["max"]  # of the slowest call, against the period
-    return {"instructions": st, "implied_s": implied,
-            "calls_over_period_at_1ipc": int((calls > period_s * clock_hz).sum())}
+    return {"instructions": st, "implied_s": implied}
 
 
 def _overruns(calls: np.ndarray, period_s: float, clock_hz: float, rows, names) -> list:
