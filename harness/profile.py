@@ -13,8 +13,10 @@ and the solvers iterate as in flight. Per controller:
 baselines, in the same run:
   casadi  the same expression evaluated by CasADi in Python (closed form);
   ipopt-c / ipopt   IPOPT as generated C and from Python on the same NLP (MPCs);
-  acados  acados SQP-RTI on the same OCP, when the optional extra is installed (MPCs).
-Ratios are against the paper's Table II and against the in-run baseline.
+  acados  acados SQP-RTI on the identical NLP, when its venv is installed (MPCs).
+Ratios are against the paper's Table II and against the in-run baseline. On the same
+inputs, the emulated flight-controller targets of harness/embedded.py ("cortex-m7",
+"cortex-m4f") give instructions per call, sizes and stack instead of host times.
 """
 
 from __future__ import annotations
@@ -29,9 +31,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from harness import metrics, report, scenario
+from harness import acados_rti, embedded, metrics, report, scenario
 from harness.controllers import NMPC, ClosedFormCBF
-from harness.embedded import all_figures, print_figures
 from harness.reproduce import PAPER_TABLE_II
 from harness.simulate import simulate
 
@@ -42,6 +43,7 @@ CASES = (("cbf-eb/2d", "static-2d", "cbf-eb", None), ("cbf-cb/2d", "static-2d", 
          ("mpc-dc/rti", "moving-2d", "mpc-dc", "rti"), ("mpc-dc/sqp", "moving-2d", "mpc-dc", "sqp"),
          ("mpc-cbf/rti", "moving-2d", "mpc-cbf", "rti"),
          ("mpc-cbf/sqp", "moving-2d", "mpc-cbf", "sqp"))
+TARGETS = ("host", *embedded.TARGETS)
 WHERE = ("c", "cffi", "sitl", "sitl-step", "casadi", "ipopt-c", "ipopt", "acados-rti")
 SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status is the point
 
@@ -138,44 +140,77 @@ def _sitl(sc_name: str, controller: str, solver: str | None, out: Path) -> dict:
             "physics_periods": round(sc.duration_s * 1e3)}
 
 
+def _host_times(fn, name, solver, rows, samples, repeat, reference, acados) -> tuple:
+    """ns per call on the host, by where, and the in-run baseline's name."""
+    if solver is None:
+        return {"c": fn.time_in_c(rows, repeat), "cffi": time_calls(fn, rows, max(
+            1, repeat // 10)), "casadi": _time_casadi(reference[fn.name], rows,
+                                                      min(samples, 500))}, "casadi"
+    times = {"c": fn.time_in_c(rows, 5), "cffi": time_calls(fn, rows, 5),
+             "ipopt-c": time_calls(NMPC(name, 2, solver="ipopt-c").fn, rows, 1),
+             "ipopt": time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1)}
+    if solver == "rti" and acados["available"]:
+        peer = acados_rti.time_rti(name, rows)
+        times["acados-rti"] = peer["ns"]
+        acados.setdefault("vs_ours", {})[name] = acados_agreement(fn, rows, peer)
+    return times, "ipopt-c"
+
+
+def acados_agreement(fn, rows, peer: dict) -> dict:
+    """How acados' RTI step compares with ours on the same inputs: |Δu₀| (the largest of
+    the two inputs) median/p90/max, its status counts and QP iterations."""
+    ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["u"]
+                     for s in range(len(peer["u0"]))])
+    du0 = np.abs(ours - peer["u0"]).max(axis=1)
+    it = peer["qp_iter"]
+    return {"du0": {"median": float(np.median(du0)), "p90": float(np.percentile(du0, 90)),
+                    "max": float(du0.max())},
+            "status": {int(k): int(v) for k, v in zip(*np.unique(peer["status"],
+                                                                 return_counts=True))},
+            "qp_iter": {"median": float(np.median(it)), "max": int(it.max()),
+                        "at_cap": int((it >= acados_rti.QP_ITER_MAX).sum())},
+            "samples": len(du0)}
+
+
+def embedded_targets(targets) -> dict[str, str | None]:
+    """Each requested emulator target, with None if it can run here or what to install."""
+    missing = embedded.missing_tools()
+    return {t: missing for t in targets if t != "host"}
+
+
 def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
-            sitl: bool = True, embedded: bool = True, json_path: Path | None = None,
+            sitl: bool = True, targets=TARGETS, json_path: Path | None = None,
             cases=CASES) -> dict:
-    """Time `cases` (all controllers by default); `sitl` adds the onboard timings,
-    `embedded` the build figures (about 2 minutes of compiling)."""
+    """Time `cases` (all controllers by default) on `targets`: "host" (C loop, cffi, the
+    baselines and, with `sitl`, onboard) and the emulated flight-controller cores of
+    harness/embedded.py (the MPCs on the Cortex-M7 only; skipped, saying what to install,
+    where the toolchain is missing), all on the same recorded inputs."""
     from codegen.params import DEFAULT
     from codegen.problems import specs  # CasADi's own evaluator, the closed-form baseline
-    from harness import acados_rti
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     reference = {s.function.name(): s.function for s in specs(DEFAULT)}
     acados = acados_rti.availability()
+    emulated = embedded_targets(targets)
     results: dict = {"machine": machine(), "paper_decision_s": PAPER_DECISION_S,
-                     "acados": acados, "controllers": {}}
+                     "acados": acados, "controllers": {},
+                     "embedded": {t: why if why else {} for t, why in emulated.items()}}
+    for t, why in emulated.items():
+        if why:
+            print(f"{t}: not measured: {why}")
     raw: dict[str, dict[str, np.ndarray]] = {}
     for key, sc_name, name, solver in tqdm(cases, desc="profile", unit="controller"):
-        paper = paper_decision_s(name)
         dim = scenario.load(sc_name).dim
-        if solver is None:
-            rows = recorded_inputs(sc_name, name, samples)
-            fn = ClosedFormCBF(name, dim).fn
-            times = {"c": fn.time_in_c(rows, repeat), "cffi": time_calls(fn, rows, max(
-                1, repeat // 10)), "casadi": _time_casadi(reference[fn.name], rows,
-                                                          min(samples, 500))}
-            base = "casadi"
-        else:
-            rows = recorded_inputs(sc_name, name, solver=solver)
-            fn = NMPC(name, 2, solver=solver).fn
-            times = {"c": fn.time_in_c(rows, 5), "cffi": time_calls(fn, rows, 5),
-                     "ipopt-c": time_calls(NMPC(name, 2, solver="ipopt-c").fn, rows, 1),
-                     "ipopt": time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1)}
-            if solver == "rti" and acados["available"]:
-                times["acados-rti"], u0 = acados_rti.time_rti(name, rows)
-                ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["w"][:2]
-                                 for s in range(len(u0))])
-                acados["median_abs_du0_vs_ours"] = acados.get("median_abs_du0_vs_ours", {}) | {
-                    name: float(np.median(np.abs(ours - u0).max(axis=1)))}
-            base = "ipopt-c"
+        ctrl = ClosedFormCBF(name, dim) if solver is None else NMPC(name, dim, solver=solver)
+        rows = recorded_inputs(sc_name, name, samples if solver is None else None, solver)
+        for t, why in emulated.items():
+            if not why and (solver is None or t == "cortex-m7"):
+                results["embedded"][t][key] = embedded.measure(ctrl.fn.name, t, rows,
+                                                               ctrl.period_s, ctrl.fn)
+        if "host" not in targets:
+            continue
+        times, base = _host_times(ctrl.fn, name, solver, rows, samples, repeat, reference,
+                                  acados)
         secs = {k: v * 1e-9 for k, v in times.items()}
         entry = {}
         if sitl:
@@ -184,22 +219,23 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
             entry["sitl_deadline_misses"] = onboard["deadline_misses"]
             entry["sitl_physics_periods"] = onboard["physics_periods"]
             entry["sitl_control_skipped"] = onboard["control_skipped"]
-        b = float(np.median(secs[base]))
+        paper, b = paper_decision_s(name), float(np.median(secs[base]))
         entry |= {where: _stats(v, paper, b) for where, v in secs.items()}
         entry["baseline"] = base
-        entry["static_workspace_bytes"] = workspace_bytes(fn)
+        entry["static_workspace_bytes"] = workspace_bytes(ctrl.fn)
         results["controllers"][key] = entry
         raw[key] = secs
-    results["embedded"] = all_figures() if embedded else {}
     _print(results)
-    if results["embedded"]:
-        print_figures(results["embedded"])
-    plot_cdf(raw, out / "profile_cdf.png")
+    embedded.print_table(results["embedded"])
+    written = [out / "profile.md"]
+    if raw:
+        plot_cdf(raw, out / "profile_cdf.png")
+        written.append(out / "profile_cdf.png")
     (out / "profile.md").write_text(markdown(results))
     if json_path:
         report.write_json(results, json_path)
-    print(f"wrote {out / 'profile.md'} and {out / 'profile_cdf.png'}"
-          + (f" and {json_path}" if json_path else ""))
+        written.append(json_path)
+    print(f"wrote {', '.join(map(str, written))}")
     return results
 
 
@@ -243,13 +279,9 @@ def plot_cdf(raw: dict[str, dict[str, np.ndarray]], path: Path) -> None:
     plt.close(fig)
 
 
-def markdown(results: dict) -> str:
-    """The report: machine, Table II beside ours, peers, embedded figures."""
-    m = results["machine"]
-    lines = ["# Decision-time profile (`quadcbf profile`)", "",
-             f"Machine: {m['cpu']}, {m['cores']} cores, {m['os']}; Python {m['python']}, "
-             f"CasADi {m['casadi']}, {m['compiler']}; {m['date']}.", "",
-             "Medians in µs (p99 in parentheses); × = the paper's Table II decision time "
+def _host_markdown(results: dict) -> list[str]:
+    """The host timings: Table II beside ours, SITL deadline misses, the acados peer."""
+    lines = ["Medians in µs (p99 in parentheses); × = the paper's Table II decision time "
              "over our median. `c`: C timing loop; `cffi`: one call from Python; `sitl`: "
              "the generated call inside the real-time SITL vehicle loop; `sitl-step`: the "
              "whole control step there (Python included).", "",
@@ -274,22 +306,61 @@ def markdown(results: dict) -> str:
                   "period late): " + ", ".join(misses) + "."]
     a = results["acados"]
     if a["available"]:
-        agree = ", ".join(f"{k} {v:.1e}" for k, v in a.get("median_abs_du0_vs_ours", {}).items())
-        lines += ["", f"acados: SQP-RTI on the same OCP ({a['version']}; per-stage slacks, "
-                  f"HPIPM, harness/acados_rti.py). Median |Δu₀| against our RTI: {agree}."]
+        agree = "; ".join(
+            f"{k}: |Δu₀| median {v['du0']['median']:.1e}, p90 {v['du0']['p90']:.1e}, max "
+            f"{v['du0']['max']:.1e}; status {v['status']} (0 = success); QP iterations "
+            f"median {v['qp_iter']['median']:.0f}, max {v['qp_iter']['max']}, "
+            f"{v['qp_iter']['at_cap']} of {v['samples']} at the cap"
+            for k, v in a.get("vs_ours", {}).items())
+        lines += ["", f"acados: SQP-RTI on the identical NLP ({a['version']}; one slack per "
+                  f"obstacle slot, HPIPM, harness/acados_rti.py). Against our RTI: {agree}."]
     else:
         lines += ["", f"acados: not measured: {a['reason']}."]
-    if not results["embedded"]:
-        return "\n".join(lines) + "\n"
-    lines += ["", "## Embedded build figures", "",
-              "| generated function | host .text [B] | Cortex-M4F .text / .data / .bss [B] "
-              "| M4F image, malloc |", "|---|---|---|---|"]
-    for name, f in results["embedded"].items():
-        m4 = f["cortex_m4f"]
-        m4s = f"{m4['text']} / {m4['data']} / {m4['bss']}" if isinstance(m4, dict) else m4
-        link = f.get("cortex_m4f_link", "")
-        if isinstance(link, dict):
-            im = link["image"]
-            link = f"{im['text'] + im['data'] + im['bss']} B, malloc: {link['malloc_in_image']}"
-        lines.append(f"| {name} | {f['host']['text']} | {m4s} | {link} |")
+    return lines
+
+
+def markdown(results: dict) -> str:
+    """The report: machine, Table II beside ours, peers, embedded figures."""
+    m = results["machine"]
+    lines = ["# Decision-time profile (`quadcbf profile`)", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores, {m['os']}; Python {m['python']}, "
+             f"CasADi {m['casadi']}, {m['compiler']}; {m['date']}."]
+    if results["controllers"]:
+        lines += ["", *_host_markdown(results)]
+    for target, entries in results["embedded"].items():
+        lines += ["", f"## {target} (QEMU, `quadcbf profile --target {target}`)", ""]
+        if isinstance(entries, str):
+            lines.append(f"Not measured: {entries}.")
+            continue
+        lines += embedded_markdown(target, entries)
     return "\n".join(lines) + "\n"
+
+
+def embedded_markdown(target: str, entries: dict) -> list[str]:
+    """The emulator table of one target: sizes, stack, instructions, implied time."""
+    clock = embedded.TARGETS[target].clock_hz / 1e6
+    lines = [f"Freestanding -Os image (harness/embedded.py), outputs compared with the host "
+             f"build's on the same recorded inputs. Instructions per call are exact (QEMU "
+             f"plugin); the time is what they imply at {clock:.0f} MHz at 2 and 1 "
+             f"instructions per cycle, and the margin is the control period less the slowest "
+             f"call at 1 per cycle. RAM = .data + .bss + measured stack.", "",
+             "| controller | .text [B] | .data [B] | .bss [B] | stack [B] | RAM [B] | "
+             "instructions median / p99 / max | slowest call [ms] at 2–1 IPC | margin [ms] | "
+             "max abs diff vs host |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for key, e in entries.items():
+        sizes = f"| {key} | {e['text_B']} | {e['data_B']} | {e['bss_B']} |"
+        if "failed" in e:
+            f = e["failed"]
+            lines.append(f"{sizes} — | — | **failed**: {f['reason']} (input: sample "
+                         f"{f['sample']}, in the JSON) | — | — | — |")
+            continue
+        i, t = e["instructions"], e["implied_s"]
+        over = [o["sample"] for o in e["overruns"]]
+        margin = f"{t['1ipc']['margin_s'] * 1e3:.2f}" + (
+            f" (**{len(over)} of {e['samples']} calls over the period**: samples "
+            f"{', '.join(map(str, over))}, inputs in the JSON)" if over else "")
+        lines.append(f"{sizes} {e['stack_B']} | {e['ram_B']} | {i['median']:,.0f} / "
+                     f"{i['p99']:,.0f} / {i['max']:,.0f} | {t['2ipc']['max'] * 1e3:.3f}–"
+                     f"{t['1ipc']['max'] * 1e3:.3f} | {margin} | {e['max_abs_diff']:.1e}"
+                     f"{'' if e['bit_identical'] else ' (not bit-identical)'} |")
+    return lines
