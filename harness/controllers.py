@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.layout import position_velocity_indices
 from harness.generated import GENERATED, CompiledFunction, load_manifest
 
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
@@ -25,17 +26,54 @@ def require_finite(what: str, values: np.ndarray, names) -> None:
         raise NonFiniteInputError(f"{what} is not finite in {', '.join(bad)}")
 
 
-def fill_obstacle_slots(slots: np.ndarray, pos, vel, acc, radius) -> None:
-    """Write obstacles into a (slots, 3·dim + 2) buffer; the slots left over are inactive."""
-    n = len(pos)
-    if n > len(slots):
-        raise ValueError(f"{n} obstacles, but the generated controller has {len(slots)} slots")
-    block = np.hstack([pos, vel, acc, np.reshape(radius, (-1, 1)), np.ones((n, 1))])
-    if not np.isfinite(block).all():
-        bad = sorted({int(i) for i in np.argwhere(~np.isfinite(block))[:, 0]})
-        raise NonFiniteInputError(f"obstacle state is not finite for obstacle(s) {bad}")
-    slots[:n] = block
-    slots[n:] = 0.0
+def closest_approach(p, v, pos, vel, radius, horizon_s: float) -> np.ndarray:
+    """Least clearance [m] (centre distance − obstacle radius) of each obstacle over the
+    next horizon_s seconds, vehicle and obstacles held at their present velocities."""
+    d, w = np.asarray(pos) - p, np.asarray(vel) - v
+    ww = np.einsum("ij,ij->i", w, w)
+    tau = np.clip(-np.einsum("ij,ij->i", d, w) / np.where(ww > 0, ww, 1.0), 0.0, horizon_s)
+    return np.linalg.norm(d + tau[:, None] * w, axis=1) - np.reshape(radius, -1)
+
+
+class ObstacleSlots:
+    """The generated controller's obstacle slots, filled each step with the K most
+    relevant obstacles of any number: those of least closest approach (above) within the
+    look-ahead, where relevance is what a predictive controller sees over its horizon
+    and the closed form sees once the obstacle is near. Kept in their given order, so an
+    obstacle keeps its slot while the selection is unchanged."""
+
+    def __init__(self, slots: np.ndarray, dim: int, horizon_s: float):
+        self.slots, self.horizon_s = slots, horizon_s
+        self.p_idx, self.v_idx = position_velocity_indices(dim)
+        self._pending = None
+
+    def set(self, pos, vel, acc, radius) -> None:
+        """Obstacles of this step; more than the slots are selected at :meth:`fill`."""
+        block = np.hstack([np.reshape(pos, (len(pos), -1)), np.reshape(vel, (len(pos), -1)),
+                           np.reshape(acc, (len(pos), -1)), np.reshape(radius, (-1, 1)),
+                           np.ones((len(pos), 1))])
+        if not np.isfinite(block).all():
+            bad = sorted({int(i) for i in np.argwhere(~np.isfinite(block))[:, 0]})
+            raise NonFiniteInputError(f"obstacle state is not finite for obstacle(s) {bad}")
+        if len(block) <= len(self.slots):
+            self._write(block)
+            self._pending = None
+        else:
+            self._pending = block
+
+    def fill(self, x: np.ndarray) -> None:
+        """Select the K most relevant of the pending obstacles for the vehicle state x."""
+        if self._pending is None:
+            return
+        block, dim = self._pending, len(self.p_idx)
+        near = closest_approach(x[self.p_idx], x[self.v_idx], block[:, :dim],
+                                block[:, dim:2 * dim], block[:, 3 * dim], self.horizon_s)
+        keep = np.sort(np.argsort(near, kind="stable")[:len(self.slots)])
+        self._write(block[keep])
+
+    def _write(self, block: np.ndarray) -> None:
+        self.slots[:len(block)] = block
+        self.slots[len(block):] = 0.0
 
 
 def controller_config(manifest: dict, name: str, dim: int) -> dict:
@@ -101,10 +139,11 @@ class ClosedFormCBF(_Generated):
         self.slots = self.fn.meta["baked"]["slots"]
         self._init_params(cfg["p"], overrides)
         self.outputs = self.fn.outputs
-        self._obs = self.fn.inputs["obs"].reshape(self.slots, -1)
+        self.obstacles = ObstacleSlots(self.fn.inputs["obs"].reshape(self.slots, -1), dim,
+                                       look_ahead_s(load_manifest(folder)))
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
-        fill_obstacle_slots(self._obs, pos, vel, acc, radius)
+        self.obstacles.set(pos, vel, acc, radius)
 
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
         """One control step at time t; reference_at(t) gives [O_d, Ȯ_d, Ö_d]."""
@@ -113,6 +152,7 @@ class ClosedFormCBF(_Generated):
     def step_ref(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
         require_finite("state", x, self.fn.fields["x"])
         require_finite("reference", ref, self.fn.fields["ref"])
+        self.obstacles.fill(x)
         self.fn.inputs["x"][:] = x
         self.fn.inputs["ref"][:] = ref
         t0 = time.perf_counter_ns()
@@ -129,6 +169,13 @@ class ClosedFormCBF(_Generated):
             out.append(float(self.outputs["h1"][0]))
         self.set_obstacles(pos, vel, acc, radius)
         return np.array(out)
+
+
+def look_ahead_s(manifest: dict) -> float:
+    """How far ahead obstacle relevance is judged: the MPC's horizon N·T (1.5 s), for the
+    closed form too, so both controllers rank obstacles alike."""
+    mpc = manifest["parameters"]["mpc"]
+    return mpc["horizon"] * mpc["ts_s"]
 
 
 def hover_input(manifest: dict) -> np.ndarray:
@@ -181,14 +228,49 @@ class _IpoptFromPython:
         o["slack"][0], o["cost"][0] = slack, float(sol["f"])
 
 
+CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
+# Bryson scales of the position-hold fallback: the largest acceptable excursion of each
+# state [m, m/s, m, m/s, rad, rad/s] and input [N·m, N] (LQR weights 1/scale²).
+HOLD_STATE_SCALE = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)
+HOLD_INPUT_SCALE = (0.01, 1.0)
+
+
+def hold_gain(manifest: dict, period_s: float, iterations: int = 2000) -> np.ndarray:
+    """Discrete LQR gain K (u = u_hover − K (x − x_hold)) of the planar vehicle linearised
+    at hover and held for one control period: the position-hold fallback of the MPCs.
+
+    The hover linearisation is a chain of integrators (A⁴ = 0), so one RK4 step of the
+    period (codegen.models) is its exact zero-order-hold discretisation.
+    """
+    import casadi as ca  # the linearisation only, once per controller
+
+    from codegen.models import planar_dynamics, rk4_step
+    from codegen.params import Vehicle
+    v = manifest["parameters"]["vehicle"]
+    vehicle = Vehicle(**v)
+    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
+    step = rk4_step(lambda x_, u_: planar_dynamics(x_, u_, vehicle), x, u, period_s)
+    jac = ca.Function("hold_jac", [x, u], [ca.jacobian(step, x), ca.jacobian(step, u)])
+    A, B = (np.array(m) for m in jac(np.zeros(6), hover_input(manifest)))
+    Q = np.diag(1 / np.square(HOLD_STATE_SCALE))
+    R = np.diag(1 / np.square(HOLD_INPUT_SCALE))
+    P = Q
+    for _ in range(iterations):  # Riccati recursion to its fixed point
+        K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+        P = Q + A.T @ P @ (A - B @ K)
+    return K
+
+
 class NMPC(_Generated):
     """MPC-DC / MPC-CBF (paper §III-B) with a selectable solver and a defined fallback.
 
     Solvers: "sqp" (generated Gauss–Newton SQP to tolerance), "rti" (the same, one QP per
     step), "ipopt-c" (IPOPT as generated C), "ipopt" (IPOPT from Python). A solve whose
-    status is infeasible or numerical_failure, or whose input is not finite, is not
-    applied: the controller flies the next input of its previous plan instead (the
-    shifted previous plan) and counts a fallback; with no plan left it commands hover.
+    status is infeasible or numerical_failure, whose generated call fails (call_failed),
+    or whose input is not finite, is not applied: the controller flies the next input of
+    its previous plan instead (the shifted previous plan) and counts a fallback; with no
+    plan left it holds its position by the LQR of :func:`hold_gain`. ``fallback_kind``
+    says which: 0 none, 1 previous plan, 2 position hold.
     """
 
     unit_interval = frozenset({"gamma"})
@@ -214,22 +296,38 @@ class NMPC(_Generated):
         fn = CompiledFunction(function, folder)
         self.fn = _IpoptFromPython(fn, cfg["safety"]) if solver == "ipopt" else fn
         mpc = manifest["parameters"]["mpc"]
-        self.horizon, self.status_names = mpc["horizon"], fn.meta["baked"]["status"]
+        self.horizon = mpc["horizon"]
+        self.status_names = {**fn.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}
         self._init_params(cfg["p"], overrides)
         self.hover = hover_input(manifest)
+        self.hold_k = hold_gain(manifest, self.period_s)
+        self.u_low = np.array([-mpc["u1_max_n_m"], mpc["u2_range_n"][0]])
+        self.u_high = np.array([mpc["u1_max_n_m"], mpc["u2_range_n"][1]])
+        self.hold_at = None  # the position held once the plan ran out
         ins = self.fn.inputs
         ins["max_iter"][0] = 1 if solver == "rti" else mpc["sqp_max_iter"]
         self.plan = np.concatenate([np.tile(self.hover, self.horizon),
                                     np.zeros(len(ins["w_prev"]) - 2 * self.horizon)])
-        self.plan_left = 0  # inputs of the plan not yet flown (0: hover)
+        self.plan_left = 0  # inputs of the plan not yet flown (0: position hold)
         self.u_prev = self.hover.copy()
         self.slots = mpc["obstacle_slots"]
-        self._obs = ins["obs"].reshape(self.slots, -1)
+        self.obstacles = ObstacleSlots(ins["obs"].reshape(self.slots, -1), dim,
+                                       look_ahead_s(manifest))
         self.outputs = {"u": np.zeros(2), "status": np.zeros(1), "iterations": np.zeros(1),
-                        "fallback": np.zeros(1), "cost": np.zeros(1), "slack": np.zeros(1)}
+                        "fallback": np.zeros(1), "fallback_kind": np.zeros(1),
+                        "cost": np.zeros(1), "slack": np.zeros(1)}
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
-        fill_obstacle_slots(self._obs, pos, vel, acc, radius)
+        self.obstacles.set(pos, vel, acc, radius)
+
+    def hold(self, x: np.ndarray) -> np.ndarray:
+        """Position-hold input at state x: LQR about hover at the held position, clipped to
+        the MPC's input bounds."""
+        if self.hold_at is None:
+            self.hold_at = x[[0, 2]].copy()
+        err = x.copy()
+        err[[0, 2]] -= self.hold_at
+        return np.clip(self.hover - self.hold_k @ err, self.u_low, self.u_high)
 
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
         """Solve at time t from state x; reference_at(t) gives [O_d, Ȯ_d, Ö_d]."""
@@ -240,22 +338,30 @@ class NMPC(_Generated):
             ref[k, :2] = reference_at(t + (k + 1) * self.period_s)[:2]
         require_finite("reference", ins["ref"], self.fn.fields["ref"])
         ins["x0"][:], ins["u_prev"][:], ins["w_prev"][:] = x, self.u_prev, self.plan
+        self.obstacles.fill(x)
         t0 = time.perf_counter_ns()
-        self.fn.call()
+        try:
+            self.fn.call()
+            status = int(out["status"][0])
+        except RuntimeError:  # the generated call failed (its QP solver gave up): no plan
+            status = CALL_FAILED
         self.call_ns = time.perf_counter_ns() - t0
-        status = int(out["status"][0])
         ok = status in (0, 1) and np.isfinite(out["w"]).all()
         if ok:
             self.plan[:] = out["w"]
             self.plan_left = self.horizon
-            u = out["w"][:2]
-        else:  # the shifted previous plan, then hover
+            self.hold_at = None
+            u, kind = out["w"][:2], 0
+        else:  # the shifted previous plan, then position hold
             self.plan[:] = shifted_plan(self.plan, 2 * self.horizon)
             self.plan_left -= 1
-            u = self.plan[:2] if self.plan_left > 0 else self.hover
+            u, kind = (self.plan[:2], 1) if self.plan_left > 0 else (self.hold(x), 2)
         o = self.outputs
         o["u"][:] = u
-        o["status"][0], o["iterations"][0] = status, out["iterations"][0]
-        o["fallback"][0], o["cost"][0], o["slack"][0] = (not ok), out["cost"][0], out["slack"][0]
+        o["status"][0] = status
+        o["iterations"][0] = out["iterations"][0] if status != CALL_FAILED else 0
+        o["fallback"][0], o["fallback_kind"][0] = (not ok), kind
+        o["cost"][0], o["slack"][0] = ((out["cost"][0], out["slack"][0])
+                                       if status != CALL_FAILED else (np.nan, np.nan))
         self.u_prev[:] = u
         return o["u"]
