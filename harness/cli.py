@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -67,6 +68,17 @@ def cmd_simulate(args) -> int:
     if args.json:
         report.write_json(run, args.json)
         print(f"wrote {args.json}")
+    return 0
+
+
+def cmd_campaign(args) -> int:
+    from harness.campaign import campaign
+    s = campaign(args.out, per_family=args.per_family, families=args.families.split(","),
+                 controllers=args.controllers.split(","), seed=args.seed,
+                 scenarios=args.scenarios, workers=args.workers, scheduler=args.scheduler,
+                 progress=not args.no_progress)
+    print((args.out / "summary.md").read_text())
+    print(f"{s['runs_finished']} of {s['runs_total']} runs in {args.out / 'runs.csv'}")
     return 0
 
 
@@ -151,6 +163,27 @@ def main(argv: list[str] | None = None) -> int:
                         "report the largest position change")
     s.set_defaults(fn=cmd_simulate)
 
+    from harness.campaign import CONTROLLERS as CAMPAIGN_CONTROLLERS, FAMILIES
+    cp = sub.add_parser("campaign", help="seeded Monte Carlo safety campaign over fair "
+                                         "random scenarios (local pool or Dask)")
+    cp.add_argument("--out", type=Path, default=Path("campaign"),
+                    help="folder for scenarios/, runs.csv, summary.json/.md and figures; "
+                         "a re-run into it resumes")
+    cp.add_argument("--per-family", type=int, default=20, help="scenarios per family")
+    cp.add_argument("--families", default=",".join(FAMILIES),
+                    help=f"comma-separated, of {', '.join(FAMILIES)}")
+    cp.add_argument("--controllers", default=",".join(CAMPAIGN_CONTROLLERS),
+                    help="comma-separated NAME[:SOLVER[:PREDICTION]], e.g. mpc-cbf:rti")
+    cp.add_argument("--seed", type=int, default=0)
+    cp.add_argument("--scenarios", type=Path,
+                    help="fly this folder's *.toml instead of generated scenarios")
+    cp.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="local worker processes (default: one per core)")
+    cp.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                    help="run on this Dask distributed scheduler instead")
+    cp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cp.set_defaults(fn=cmd_campaign)
+
     r = sub.add_parser("reproduce", help="Tables I–II and Figs. 1–9 beside the paper's values")
     r.add_argument("--out", type=Path, default=Path("results"))
     r.add_argument("--strict", action="store_true", help="exit 1 if a paper claim is not held")
@@ -196,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     c.set_defaults(fn=cmd_check_clients)
 
     args = ap.parse_args(argv)
+    from harness.campaign import CampaignError
     from harness.clients import ClientCheckError
     from harness.controllers import NonFiniteInputError
     from harness.generated import GeneratedCodeError
@@ -204,7 +238,10 @@ def main(argv: list[str] | None = None) -> int:
     from harness.simulate import SimulationError
     try:
         return args.fn(args)
-    except (ScenarioError, SimulationError, NonFiniteInputError, GeneratedCodeError,
+    except KeyboardInterrupt:
+        print(f"quadcbf {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (CampaignError, ScenarioError, SimulationError, NonFiniteInputError, GeneratedCodeError,
             GroundError, ClientCheckError, ValueError) as e:
         print(f"quadcbf {args.command}: error: {e}", file=sys.stderr)
         return 2

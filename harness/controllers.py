@@ -229,6 +229,11 @@ class _IpoptFromPython:
 
 
 CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
+# Steps of a failed solve on which the previous plan is flown open loop before the
+# position hold takes over: a short dropout rides on the plan, a long one must not (the
+# whole 15-step plan, flown open loop, was measured to carry a vehicle at 1.4 m/s into
+# an obstacle on a head-on campaign scenario).
+STALE_PLAN_STEPS = 2
 # Bryson scales of the position-hold fallback: the largest acceptable excursion of each
 # state [m, m/s, m, m/s, rad, rad/s] and input [N·m, N] (LQR weights 1/scale²).
 HOLD_STATE_SCALE = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)
@@ -268,9 +273,9 @@ class NMPC(_Generated):
     step), "ipopt-c" (IPOPT as generated C), "ipopt" (IPOPT from Python). A solve whose
     status is infeasible or numerical_failure, whose generated call fails (call_failed),
     or whose input is not finite, is not applied: the controller flies the next input of
-    its previous plan instead (the shifted previous plan) and counts a fallback; with no
-    plan left it holds its position by the LQR of :func:`hold_gain`. ``fallback_kind``
-    says which: 0 none, 1 previous plan, 2 position hold.
+    its previous plan instead (the shifted previous plan) and counts a fallback; after
+    STALE_PLAN_STEPS such steps it holds its position by the LQR of :func:`hold_gain`.
+    ``fallback_kind`` says which: 0 none, 1 previous plan, 2 position hold.
     """
 
     unit_interval = frozenset({"gamma"})
@@ -308,7 +313,7 @@ class NMPC(_Generated):
         ins["max_iter"][0] = 1 if solver == "rti" else mpc["sqp_max_iter"]
         self.plan = np.concatenate([np.tile(self.hover, self.horizon),
                                     np.zeros(len(ins["w_prev"]) - 2 * self.horizon)])
-        self.plan_left = 0  # inputs of the plan not yet flown (0: position hold)
+        self.plan_left = 0  # failed steps the plan may still be flown + 1 (≤ 0: hold)
         self.u_prev = self.hover.copy()
         self.slots = mpc["obstacle_slots"]
         self.obstacles = ObstacleSlots(ins["obs"].reshape(self.slots, -1), dim,
@@ -349,7 +354,7 @@ class NMPC(_Generated):
         ok = status in (0, 1) and np.isfinite(out["w"]).all()
         if ok:
             self.plan[:] = out["w"]
-            self.plan_left = self.horizon
+            self.plan_left = STALE_PLAN_STEPS + 1
             self.hold_at = None
             u, kind = out["w"][:2], 0
         else:  # the shifted previous plan, then position hold

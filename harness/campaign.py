@@ -1,0 +1,670 @@
+"""`quadcbf campaign`: a seeded Monte Carlo safety campaign over fair random scenarios.
+
+Four families of scenarios are drawn from seeded generators; each draw is kept only if
+it is fair (the start is safe, obstacles stay apart, and a collision-free flight to the
+reference's end exists, found by a reachability search over the time-expanded free
+space) and is redrawn otherwise. Every scenario is written as a TOML file that
+`quadcbf simulate` flies again; every (scenario, controller) run is an independent task
+for a local process pool or a Dask cluster, appended to the run journal (runs.csv) the
+moment it finishes, so an interrupted campaign resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tomllib
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from harness.scenario import Scenario, ScenarioError, load
+
+FAMILIES = ("static-2d", "moving-2d", "head-on-2d", "static-3d")
+CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf:rti")
+
+# Scenario geometry [m, m/s, s], the issue's ranges.
+RADIUS_M = (0.15, 0.4)
+SPEED_2D_M_S = (0.5, 1.0)
+SPEED_3D_M_S = (0.5, 0.8)
+VEHICLE_RADIUS_M = {2: 0.15, 3: 0.1}  # as the shipped scenarios
+DURATION_S = {2: 24.0, 3: 25.0}
+OBSTACLE_SPACING_M = 1.2  # least centre distance between two obstacles, at all times
+START_CLEARANCE_M = 2.5  # least centre distance from the start to any obstacle at t = 0:
+# outside every controller's safety boundary at rest (closed form: a·√δ ≤ 2.24 m)
+
+# Fairness search: a vehicle whose speed along each axis is at most SEARCH_SPEED (below
+# the MPC's 1.5 m/s box limit) moves one grid cell per axis per step.
+GRID_M = 0.1
+SEARCH_SPEED_M_S = 1.2
+GOAL_RADIUS_M = 0.5  # the flight must end this close to the reference's end
+MAX_DRAWS = 200
+
+# Outcome thresholds of one run.
+STUCK_M = 1.0  # a run ending farther than this from the reference's end is stuck
+MPC_DELTA_TOL_M = 0.01  # an MPC run is "under δ" below δ − 1 cm of clearance (the target)
+
+RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", "collision",
+              "collision_samples", "min_clearance_m", "min_clearance_t_s", "msm_m", "min_h1",
+              "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
+              "hold_steps", "solver_status", "decision_median_s", "decision_p99_s",
+              "decision_max_s", "execution_s")
+TIMING_FIELDS = ("decision_median_s", "decision_p99_s", "decision_max_s", "execution_s")
+OUTCOMES = ("ok", "under δ", "stuck", "collision", "aborted")  # worst last
+
+
+class CampaignError(ValueError):
+    """A campaign that cannot run as asked (unknown family or controller, no scenarios)."""
+
+
+# ---------------------------------------------------------------------------- generators
+
+def _obstacle(rng, position, velocity=None) -> dict:
+    o = {"position_m": [float(v) for v in position],
+         "radius_m": float(rng.uniform(*RADIUS_M))}
+    if velocity is not None:
+        o["velocity_m_s"] = [float(v) for v in velocity]
+    return o
+
+
+def _level_flight(rng, name: str, description: str, obstacles) -> dict:
+    """A 2D scenario: level flight at 2 m altitude from x = 0 at speed v."""
+    return {"name": name, "description": description, "dim": 2, "duration_s": DURATION_S[2],
+            "vehicle_radius_m": VEHICLE_RADIUS_M[2], "initial": {"position_m": [0.0, -2.0]},
+            "reference": {"kind": "line", "start_m": [0.0, -2.0],
+                          "velocity_m_s": [float(rng.uniform(*SPEED_2D_M_S)), 0.0]},
+            "obstacles": obstacles}
+
+
+def draw_static_2d(rng, name: str) -> dict:
+    """1–4 static obstacles within 0.6 m of the path, anywhere along it."""
+    sc = _level_flight(rng, name, "2D level flight past static obstacles near the path", [])
+    v = sc["reference"]["velocity_m_s"][0]
+    for _ in range(rng.integers(1, 5)):
+        x = rng.uniform(START_CLEARANCE_M, 0.9 * v * DURATION_S[2])
+        sc["obstacles"].append(_obstacle(rng, [x, -2.0 + rng.uniform(-0.6, 0.6)]))
+    return sc
+
+
+def draw_moving_2d(rng, name: str) -> dict:
+    """1–3 obstacles, each crossing the path vertically as the reference passes it, or
+    flying head-on along it, offset by up to 0.4 m."""
+    sc = _level_flight(rng, name, "2D level flight; obstacles cross the path or come head-on",
+                       [])
+    v = sc["reference"]["velocity_m_s"][0]
+    for _ in range(rng.integers(1, 4)):
+        t_meet = rng.uniform(5.0, 20.0)
+        if rng.random() < 0.5:  # crossing at x = v·t_meet, at time t_meet
+            vz = rng.choice([-1, 1]) * rng.uniform(0.2, 0.5)
+            x = v * t_meet + rng.uniform(-0.3, 0.3)
+            sc["obstacles"].append(_obstacle(rng, [x, -2.0 - vz * t_meet], [0.0, vz]))
+        else:  # head-on, meeting the reference at t_meet
+            speed = rng.uniform(0.2, 0.6)
+            z = -2.0 + rng.choice([-1, 1]) * rng.uniform(0.05, 0.4)
+            sc["obstacles"].append(_obstacle(rng, [(v + speed) * t_meet, z], [-speed, 0.0]))
+    return sc
+
+
+def draw_head_on_2d(rng, name: str) -> dict:
+    """One static obstacle on the path, offset by 1–8 cm: the projection filter's
+    symmetric case."""
+    sc = _level_flight(rng, name, "2D level flight at a static obstacle on the path", [])
+    v = sc["reference"]["velocity_m_s"][0]
+    x = rng.uniform(max(4.0, START_CLEARANCE_M), v * 18.0)
+    z = -2.0 + rng.choice([-1, 1]) * rng.uniform(0.01, 0.08)
+    sc["obstacles"].append(_obstacle(rng, [x, z]))
+    return sc
+
+
+def draw_static_3d(rng, name: str) -> dict:
+    """A weaving climb (as cluttered-3d) past 2–6 static obstacles placed where the
+    reference passes, each offset by up to 0.3 m on every axis."""
+    ref = {"kind": "line", "start_m": [0.0, 0.0, -2.0],
+           "velocity_m_s": [float(rng.uniform(*SPEED_3D_M_S)), 0.0, 0.0],
+           "amplitude_m": [0.0, float(rng.uniform(0.5, 1.2)), float(rng.uniform(0.2, 0.6))],
+           "angular_rate_rad_s": [0.0, float(rng.uniform(0.25, 0.5)),
+                                  float(rng.uniform(0.15, 0.35))]}
+    sc = {"name": name, "description": "3D weaving path through static clutter", "dim": 3,
+          "duration_s": DURATION_S[3], "vehicle_radius_m": VEHICLE_RADIUS_M[3],
+          "initial": {"position_m": [0.0, 0.0, -2.0]}, "reference": ref, "obstacles": []}
+    path = Scenario.model_validate(sc)
+    for _ in range(rng.integers(2, 7)):
+        p = path.reference_at(rng.uniform(4.0, 22.0))[:3] + rng.uniform(-0.3, 0.3, 3)
+        sc["obstacles"].append(_obstacle(rng, p))
+    return sc
+
+
+DRAW: dict[str, Callable] = dict(zip(FAMILIES, (draw_static_2d, draw_moving_2d,
+                                                draw_head_on_2d, draw_static_3d)))
+
+
+# ------------------------------------------------------------------------------ fairness
+
+def _dilate(mask: np.ndarray) -> np.ndarray:
+    """Cells reachable in one step: at most one cell along each axis (Chebyshev)."""
+    out = mask.copy()
+    for ax in range(mask.ndim):
+        grown = out.copy()
+        lo, hi = [slice(None)] * mask.ndim, [slice(None)] * mask.ndim
+        lo[ax], hi[ax] = slice(1, None), slice(None, -1)
+        grown[tuple(lo)] |= out[tuple(hi)]
+        grown[tuple(hi)] |= out[tuple(lo)]
+        out = grown
+    return out
+
+
+def unfair_reason(sc: Scenario) -> str | None:
+    """Why `sc` is not a fair test (None if it is): a start inside an obstacle's reach,
+    obstacles closer than OBSTACLE_SPACING_M, or no collision-free flight to the end.
+
+    The flight search steps a grid of GRID_M cells every GRID_M / SEARCH_SPEED_M_S
+    seconds; a cell is blocked while any obstacle's centre is within radius + vehicle
+    radius + the cell's diagonal + the obstacle's travel in one step (conservative: a grid
+    path is a continuous collision-free flight). The flight must reach the reference's
+    end to within GOAL_RADIUS_M at the scenario's end time.
+    """
+    dim = sc.dim
+    dt = GRID_M / SEARCH_SPEED_M_S
+    steps = int(math.ceil(sc.duration_s / dt))
+    times = np.minimum(np.arange(steps + 1) * dt, sc.duration_s)
+    if not sc.obstacles:
+        return None
+    start = np.asarray(sc.initial.position_m)
+    p0, vel, _ = sc.obstacles_at(0.0)
+    radii = sc.obstacle_radii
+    tracks = np.stack([sc.obstacles_at(t)[0] for t in times])  # (T, n, dim)
+    if np.linalg.norm(p0 - start, axis=1).min() < START_CLEARANCE_M:
+        return f"an obstacle starts within {START_CLEARANCE_M} m of the vehicle"
+    if len(radii) > 1:
+        gaps = np.linalg.norm(tracks[:, :, None] - tracks[:, None, :], axis=3)
+        gaps[:, np.arange(len(radii)), np.arange(len(radii))] = np.inf
+        if gaps.min() < OBSTACLE_SPACING_M:
+            return f"two obstacles come within {gaps.min():.2f} m of each other"
+
+    ref_path = np.stack([sc.reference_at(t)[:dim] for t in times])
+    lo = np.minimum(ref_path.min(0), start) - 2.0
+    hi = np.maximum(ref_path.max(0), start) + 2.0
+    axes = [np.arange(lo[i], hi[i] + GRID_M, GRID_M) for i in range(dim)]
+    cells = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)  # (..., dim)
+    inflate = (radii + sc.vehicle_radius_m + GRID_M * math.sqrt(dim)
+               + np.linalg.norm(vel, axis=1) * dt)
+
+    static = not np.any(vel)
+    cache: dict[int, np.ndarray] = {}
+
+    def free(k: int) -> np.ndarray:
+        k = 0 if static else k
+        if k not in cache:
+            ok = np.ones(cells.shape[:-1], dtype=bool)
+            for j in range(len(radii)):
+                ok &= np.linalg.norm(cells - tracks[k, j], axis=-1) >= inflate[j]
+            cache.clear()
+            cache[k] = ok
+        return cache[k]
+
+    reach = np.zeros(cells.shape[:-1], dtype=bool)
+    reach[tuple(np.rint((start - lo) / GRID_M).astype(int))] = True
+    reach &= free(0)
+    for k in range(1, steps + 1):
+        reach = _dilate(reach) & free(k)
+        if not reach.any():
+            return f"no collision-free flight past t = {times[k]:.1f} s"
+    near_goal = np.linalg.norm(cells - ref_path[-1], axis=-1) <= GOAL_RADIUS_M
+    if not (reach & near_goal).any():
+        return "no collision-free flight reaches the reference's end"
+    return None
+
+
+def scenario_id(family: str, seed: int, index: int) -> str:
+    return f"{family}-s{seed}-{index:04d}"
+
+
+def generate(family: str, seed: int, index: int) -> tuple[Scenario, int]:
+    """Scenario `index` of `family` under `seed`, and how many draws were rejected as
+    unfair before it. The same (family, seed, index) always gives the same scenario."""
+    if family not in DRAW:
+        raise CampaignError(f"unknown family {family!r} (have: {', '.join(FAMILIES)})")
+    rng = np.random.default_rng([seed, FAMILIES.index(family), index])
+    name = scenario_id(family, seed, index)
+    for rejected in range(MAX_DRAWS):
+        sc = Scenario.model_validate(DRAW[family](rng, name))
+        if unfair_reason(sc) is None:
+            return sc, rejected
+    raise CampaignError(f"{name}: no fair draw in {MAX_DRAWS} attempts")
+
+
+def scenario_toml(sc: Scenario) -> str:
+    """The TOML text of a scenario, which :func:`harness.scenario.load` reads back equal."""
+    return tomli_w.dumps(sc.model_dump(exclude_none=True))
+
+
+# ----------------------------------------------------------------------------- one run
+
+def parse_controller(spec: str) -> tuple[str, str | None, str | None]:
+    """"name[:solver[:prediction]]" → (name, solver, prediction), e.g. mpc-cbf:rti:rk4."""
+    from harness.controllers import CONTROLLERS as NAMES, MPC_SOLVERS, PREDICTIONS
+    name, solver, prediction, *rest = spec.split(":") + [None, None]
+    if (rest and rest[0] is not None) or name not in NAMES:
+        raise CampaignError(f"controller {spec!r}: expected NAME[:SOLVER[:PREDICTION]] with "
+                            f"NAME one of {', '.join(NAMES)}")
+    if solver is not None and (not name.startswith("mpc-") or solver not in MPC_SOLVERS):
+        raise CampaignError(f"controller {spec!r}: solvers ({', '.join(MPC_SOLVERS)}) are "
+                            f"for the MPCs only")
+    if prediction is not None and prediction not in PREDICTIONS:
+        raise CampaignError(f"controller {spec!r}: prediction must be one of "
+                            f"{', '.join(PREDICTIONS)}")
+    return name, solver, prediction
+
+
+def flies(spec: str, dim: int) -> bool:
+    """Whether controller `spec` is generated for dim-D scenarios."""
+    from harness.generated import load_manifest
+    return f"{parse_controller(spec)[0]}/{dim}d" in load_manifest()["controllers"]
+
+
+def run_one(scenario_text: str, spec: str) -> dict:
+    """Fly one scenario (TOML text) with one controller spec; the run's record. Any
+    exception of the flight is caught and recorded: the run is aborted, not lost."""
+    from harness import metrics
+    from harness.simulate import simulate
+    sc = Scenario.model_validate(tomllib.loads(scenario_text))
+    name, solver, prediction = parse_controller(spec)
+    rec = dict.fromkeys(RUN_FIELDS, "")
+    rec.update(run_id=f"{sc.name}__{spec}", scenario=sc.name, controller=spec,
+               aborted=False, collision=False)
+    try:
+        res = simulate(sc, name, solver=solver, prediction=prediction)
+    except Exception as e:  # every failure of a flight is a result
+        rec.update(aborted=True, error=f"{type(e).__name__}: {e}".replace("\n", " "))
+        return rec
+    m = metrics.summary(res)
+    clear = metrics.clearance(res) - sc.vehicle_radius_m  # surface to surface
+    k = int(np.argmin(clear.min(axis=1))) if clear.size else 0
+    delta = res.params["delta"]
+    end_error = float(metrics.tracking_error(res)[-1])
+    if "h1" in res.info:  # closed form: the certificate h1 against its level δ
+        under = m["h1_min"] < delta
+    else:  # MPC: clearance beyond the radius against δ [m]
+        under = m["msm"] < delta - MPC_DELTA_TOL_M
+    rec.update(
+        collision=metrics.collisions(res) > 0, collision_samples=metrics.collisions(res),
+        min_clearance_m=float(clear.min()) if clear.size else math.inf,
+        min_clearance_t_s=float(res.t[k]), msm_m=m["msm"], min_h1=m.get("h1_min", ""),
+        delta=delta, under_delta=bool(under), end_error_m=end_error,
+        stuck=end_error > STUCK_M, mae_m=m["mae"], fallbacks=m.get("fallbacks", 0),
+        hold_steps=int((res.info["fallback_kind"] == 2).sum())
+        if "fallback_kind" in res.info else 0,
+        solver_status=json.dumps(m.get("solver_status", {}), sort_keys=True),
+        decision_median_s=m["decision_time_s"]["median"],
+        decision_p99_s=m["decision_time_s"]["p99"],
+        decision_max_s=m["decision_time_s"]["max"], execution_s=m["execution_time_s"])
+    return rec
+
+
+def failed_record(task: Task, why: str) -> dict:
+    """The record of a run whose worker died on it twice: aborted, with the reason."""
+    rec = dict.fromkeys(RUN_FIELDS, "")
+    rec.update(run_id=task.run_id, scenario=task.scenario, family=task.family,
+               controller=task.controller, aborted=True, collision=False, error=why)
+    return rec
+
+
+# ------------------------------------------------------------------------------ engines
+
+@dataclass(frozen=True)
+class Task:
+    scenario: str
+    family: str
+    controller: str
+    text: str  # the scenario's TOML
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.scenario}__{self.controller}"
+
+
+def _local(tasks: list[Task], fn, workers: int) -> Iterator[tuple[Task, dict]]:
+    """A concurrent.futures process pool. A dying worker breaks the whole pool, so the
+    runs it took down are run again in a fresh pool; those that break it again are run
+    one at a time, and a run that kills its own one-worker pool is counted as failed."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing import get_context
+
+    def rounds(todo: list[Task], width: int) -> Iterator[tuple[Task, dict | None]]:
+        with ProcessPoolExecutor(width, mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(fn, t.text, t.controller): t for t in todo}
+            try:
+                for f in as_completed(futures):
+                    try:
+                        yield futures[f], f.result()
+                    except BrokenProcessPool:
+                        yield futures[f], None
+            finally:  # Ctrl-C or the caller stopped: drop what has not started
+                pool.shutdown(wait=False, cancel_futures=True)
+
+    broken = tasks
+    for width in (workers, workers):  # the first round, then the retry of what broke
+        todo, broken = broken, []
+        for t, rec in rounds(todo, width) if todo else ():
+            if rec is None:
+                broken.append(t)
+            else:
+                yield t, rec
+    for t in broken:  # broke twice: alone, to tell the run that kills from its neighbours
+        [(_, rec)] = list(rounds([t], 1))
+        yield t, rec or failed_record(t, "worker process died on this run, twice")
+
+
+def _dask(tasks: list[Task], fn, scheduler) -> Iterator[tuple[Task, dict]]:
+    """A Dask distributed cluster (an address, or a Client). A task whose worker died is
+    resubmitted once (after the scheduler's own retries); a second loss is counted."""
+    from distributed import Client, as_completed
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        futures = {client.submit(fn, t.text, t.controller, pure=False): (t, 0) for t in tasks}
+        queue = as_completed(list(futures))
+        for f in queue:
+            t, attempt = futures.pop(f)
+            try:
+                yield t, f.result()
+            except Exception as e:  # run_one catches the flight's own errors
+                if attempt == 0:
+                    again = client.submit(fn, t.text, t.controller, pure=False)
+                    futures[again] = (t, 1)
+                    queue.add(again)
+                else:
+                    yield t, failed_record(t, f"worker lost twice: {type(e).__name__}: {e}")
+    finally:
+        for f in futures:
+            f.cancel()
+        if client is not scheduler:
+            client.close()
+
+
+def execute(tasks: list[Task], fn=run_one, workers: int = 1,
+            scheduler=None) -> Iterator[tuple[Task, dict]]:
+    """Run every task with fn(text, controller) → record; yield each as it finishes."""
+    if not tasks:
+        return iter(())
+    if scheduler is not None:
+        return _dask(tasks, fn, scheduler)
+    return _local(tasks, fn, max(1, workers))
+
+
+# ---------------------------------------------------------------------------- the journal
+
+class Journal:
+    """runs.csv: one row per finished run, appended and flushed as each finishes, so an
+    interrupted campaign keeps every finished run and resumes after the last."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        if path.exists():
+            text = path.read_bytes()
+            if text and not text.endswith(b"\n"):  # a row cut by a kill: drop it
+                path.write_bytes(text[:text.rfind(b"\n") + 1])
+        self.rows = self.read()
+        self._file = None
+
+    def read(self) -> list[dict]:
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            return []
+        with self.path.open(newline="") as f:
+            return list(csv.DictReader(f))
+
+    @property
+    def done(self) -> set[str]:
+        return {r["run_id"] for r in self.rows}
+
+    def append(self, rec: dict) -> None:
+        if self._file is None:
+            new = not self.path.exists() or self.path.stat().st_size == 0
+            self._file = self.path.open("a", newline="")
+            self._writer = csv.DictWriter(self._file, RUN_FIELDS)
+            if new:
+                self._writer.writeheader()
+        row = {k: rec.get(k, "") for k in RUN_FIELDS}
+        self._writer.writerow(row)
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self.rows.append({k: str(v) for k, v in row.items()})
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+# ---------------------------------------------------------------------------- summaries
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (95 % for the default z)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _flag(row: dict, key: str) -> bool:
+    return row[key] == "True"
+
+
+def _number(row: dict, key: str) -> float:
+    return float(row[key]) if row[key] not in ("", None) else math.nan
+
+
+def outcome(row: dict) -> int:
+    """Index into OUTCOMES of a run's worst outcome."""
+    for i, key in reversed(list(enumerate(("", "under_delta", "stuck", "collision",
+                                            "aborted")))):
+        if key and _flag(row, key):
+            return i
+    return 0
+
+
+def summarise(rows: list[dict]) -> dict:
+    """controllers.<controller>.<family | all>.{runs, collision_runs, aborted_runs,
+    under_delta_runs, stuck_runs, fallback_runs, min_clearance_m, …} with 95 % Wilson
+    intervals of every rate."""
+    out: dict = {}
+    groups: dict = {}
+    for r in rows:
+        for fam in (r["family"], "all"):
+            groups.setdefault(r["controller"], {}).setdefault(fam, []).append(r)
+    for ctrl, fams in sorted(groups.items()):
+        for fam, rs in sorted(fams.items()):
+            n = len(rs)
+            flown = [r for r in rs if not _flag(r, "aborted")]
+            s = {"runs": n, "flown_runs": len(flown)}
+            for key in ("collision", "aborted", "under_delta", "stuck"):
+                k = sum(_flag(r, key) for r in rs)
+                lo, hi = wilson(k, n)
+                s[f"{key}_runs"] = k
+                s[f"{key}_rate"] = {"rate": k / n, "ci95": [lo, hi]}
+            s["fallback_runs"] = sum(_number(r, "fallbacks") > 0 for r in flown)
+            clear = [_number(r, "min_clearance_m") for r in flown]
+            s["min_clearance_m"] = min(clear) if clear else None
+            s["clearance_p01_m"] = float(np.percentile(clear, 1)) if clear else None
+            s["mae_median_m"] = float(np.median([_number(r, "mae_m") for r in flown])) \
+                if flown else None
+            s["decision_p99_max_s"] = max((_number(r, "decision_p99_s") for r in flown),
+                                          default=None)
+            s["errors"] = sorted({r["error"].split(":")[0] for r in rs if r["error"]})
+            out.setdefault(ctrl, {})[fam] = s
+    return {"controllers": out}
+
+
+def summary_markdown(summary: dict, meta: dict) -> str:
+    def rate(s, key):
+        r = s[f"{key}_rate"]
+        return (f"{s[f'{key}_runs']} ({100 * r['rate']:.1f} %, "
+                f"{100 * r['ci95'][0]:.1f}–{100 * r['ci95'][1]:.1f})")
+    L = ["# quadcbf campaign", "",
+         f"Seed {meta['seed']}, {meta['per_family']} scenarios per family "
+         f"({', '.join(meta['families'])}), controllers {', '.join(meta['controllers'])}.",
+         "Counts with the rate and its 95 % Wilson interval. Clearance is surface to surface "
+         "(centre distance − obstacle radius − vehicle radius; < 0 is a collision). "
+         f"Under δ: closed form h1 < δ, MPC clearance beyond the radius < δ − "
+         f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: ended > {STUCK_M} m from the reference's end.",
+         "", "| controller | family | runs | collisions | aborted | under δ | stuck | "
+         "worst clearance (m) | median MAE (m) | fallback runs |", "|---" * 10 + "|"]
+    for ctrl, fams in summary["controllers"].items():
+        for fam, s in fams.items():
+            worst = "—" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.3f}"
+            mae = "—" if s["mae_median_m"] is None else f"{s['mae_median_m']:.3f}"
+            L.append(f"| {ctrl} | {fam} | {s['runs']} | {rate(s, 'collision')} | "
+                     f"{rate(s, 'aborted')} | {rate(s, 'under_delta')} | {rate(s, 'stuck')} "
+                     f"| {worst} | {mae} | {s['fallback_runs']} |")
+    if meta.get("skipped_files"):
+        L += ["", "Skipped scenario files:", ""]
+        L += [f"- `{k}`: {v}" for k, v in meta["skipped_files"].items()]
+    L += ["", "Figures: `clearance.png` (distribution of each run's worst clearance), "
+          "`failures.png` (each run's outcome, scenario by controller).", ""]
+    return "\n".join(L)
+
+
+def plot_figures(rows: list[dict], out: Path) -> None:
+    """clearance.png: the ECDF of each run's worst clearance per family and controller;
+    failures.png: each run's worst outcome, controllers × scenarios, per family."""
+    import harness.report  # noqa: F401 (it selects the Agg backend)
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    fams = sorted({r["family"] for r in rows})
+    ctrls = sorted({r["controller"] for r in rows})
+    fig, axes = plt.subplots(1, len(fams), figsize=(4.5 * len(fams), 3.6), squeeze=False)
+    for ax, fam in zip(axes[0], fams):
+        for c in ctrls:
+            v = np.sort([_number(r, "min_clearance_m") for r in rows
+                         if r["family"] == fam and r["controller"] == c
+                         and not _flag(r, "aborted")])
+            if v.size:
+                ax.step(v, np.arange(1, v.size + 1) / v.size, where="post", label=c)
+        ax.axvline(0, color="tab:red", lw=1, ls="--")
+        ax.set_title(fam)
+        ax.set_xlabel("worst clearance [m]")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("fraction of runs ≤")
+    axes[0][-1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out / "clearance.png", dpi=120)
+    plt.close(fig)
+
+    cmap = ListedColormap(["#d9f0d3", "#fee08b", "#fdae61", "#d73027", "#542788"])
+    fig, axes = plt.subplots(len(fams), 1, figsize=(11, 1.2 + 0.45 * len(ctrls) * len(fams)),
+                             squeeze=False)
+    for ax, fam in zip(axes[:, 0], fams):
+        scen = sorted({r["scenario"] for r in rows if r["family"] == fam})
+        grid = np.full((len(ctrls), len(scen)), np.nan)
+        for r in rows:
+            if r["family"] == fam:
+                grid[ctrls.index(r["controller"]), scen.index(r["scenario"])] = outcome(r)
+        ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, vmin=-0.5, vmax=len(OUTCOMES) - 0.5,
+                  aspect="auto", interpolation="nearest")
+        ax.set_yticks(range(len(ctrls)), ctrls, fontsize=7)
+        ax.set_xticks([])
+        ax.set_title(f"{fam}: {len(scen)} scenarios", fontsize=9)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(OUTCOMES))]
+    fig.legend(handles, OUTCOMES, loc="lower center", ncol=len(OUTCOMES), fontsize=8)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.savefig(out / "failures.png", dpi=120)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------- campaign
+
+def user_scenarios(folder: Path) -> tuple[list[Scenario], dict[str, str]]:
+    """Every valid *.toml in folder, and {file name: why} for the invalid ones."""
+    if not folder.is_dir():
+        raise CampaignError(f"{folder}: not a folder of scenario files")
+    good, bad = [], {}
+    for path in sorted(folder.glob("*.toml")):
+        try:
+            good.append(load(path))
+        except ScenarioError as e:
+            bad[path.name] = str(e).replace("\n", " ")
+    if not good:
+        raise CampaignError(f"{folder}: no valid scenario file"
+                            + (f" ({len(bad)} invalid)" if bad else ""))
+    return good, bad
+
+
+def campaign(out: Path, *, per_family: int = 20, families: Iterable[str] = FAMILIES,
+             controllers: Iterable[str] = CONTROLLERS, seed: int = 0,
+             scenarios: Path | None = None, workers: int = 1, scheduler=None,
+             fn=run_one, progress: bool = True, log=print) -> dict:
+    """Draw (or read) the scenarios, fly every applicable (scenario, controller) pair not
+    yet in out/runs.csv, and write summary.json, summary.md and the figures."""
+    from tqdm import tqdm
+    out = Path(out)
+    families, controllers = list(families), list(controllers)
+    if per_family < 1 or workers < 1:
+        raise CampaignError(f"--per-family and --workers must be ≥ 1, got {per_family} and "
+                            f"{workers}")
+    for c in controllers:
+        parse_controller(c)
+    unknown = set(families) - set(FAMILIES)
+    if unknown and scenarios is None:
+        raise CampaignError(f"unknown family {sorted(unknown)} (have: {', '.join(FAMILIES)})")
+    (out / "scenarios").mkdir(parents=True, exist_ok=True)
+    skipped: dict[str, str] = {}
+    chosen: list[tuple[str, Scenario]] = []
+    if scenarios is not None:
+        found, skipped = user_scenarios(Path(scenarios))
+        for name, why in skipped.items():
+            log(f"skipped {name}: {why}")
+        chosen = [("user", s) for s in found]
+        families = ["user"]
+    else:
+        for fam in families:
+            for i in range(per_family):
+                path = out / "scenarios" / fam / f"{scenario_id(fam, seed, i)}.toml"
+                chosen.append((fam, load(path) if path.exists() else generate(fam, seed, i)[0]))
+    tasks = []
+    for fam, sc in chosen:
+        path = out / "scenarios" / fam / f"{sc.name}.toml"
+        text = scenario_toml(sc)
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+        tasks += [Task(sc.name, fam, c, text) for c in controllers if flies(c, sc.dim)]
+    journal = Journal(out / "runs.csv")
+    done = journal.done
+    todo = [t for t in tasks if t.run_id not in done]
+    meta = {"seed": seed, "per_family": per_family if scenarios is None else len(chosen),
+            "families": families, "controllers": controllers, "skipped_files": skipped}
+    bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), disable=not progress,
+               unit="run", desc="campaign")
+    try:
+        for t, rec in execute(todo, fn, workers, scheduler):
+            journal.append({**rec, "family": t.family})
+            bar.update()
+    finally:  # also on Ctrl-C: what finished is in runs.csv; summarise it
+        bar.close()
+        journal.close()
+        wanted = {t.run_id for t in tasks}
+        rows = [r for r in journal.rows if r["run_id"] in wanted]
+        summary = {**summarise(rows), "meta": meta, "runs_total": len(tasks),
+                   "runs_finished": len(rows)}
+        from harness.report import write_json
+        write_json(summary, out / "summary.json")
+        (out / "summary.md").write_text(summary_markdown(summary, meta))
+        if rows:
+            plot_figures(rows, out)
+    return summary
+
+
+def same_results(a: list[dict], b: list[dict]) -> list[str]:
+    """Run ids whose records differ in anything but wall-clock timings."""
+    key = lambda rows: {r["run_id"]: {k: v for k, v in r.items() if k not in TIMING_FIELDS}  # noqa: E731
+                        for r in rows}
+    ka, kb = key(a), key(b)
+    return sorted(i for i in ka.keys() | kb.keys() if ka.get(i) != kb.get(i))
+
