@@ -587,9 +587,14 @@ def user_scenarios(folder: Path) -> tuple[list[Scenario], dict[str, str]]:
     good, bad = [], {}
     for path in sorted(folder.glob("*.toml")):
         try:
-            good.append(load(path))
+            sc = load(path)
         except ScenarioError as e:
             bad[path.name] = str(e).replace("\n", " ")
+            continue
+        if any(g.name == sc.name for g in good):  # runs are named by their scenario
+            bad[path.name] = f"a scenario named {sc.name!r} is already in {folder}"
+        else:
+            good.append(sc)
     if not good:
         raise CampaignError(f"{folder}: no valid scenario file"
                             + (f" ({len(bad)} invalid)" if bad else ""))

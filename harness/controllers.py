@@ -49,8 +49,9 @@ class ObstacleSlots:
 
     def set(self, pos, vel, acc, radius) -> None:
         """Obstacles of this step; more than the slots are selected at :meth:`fill`."""
-        block = np.hstack([np.reshape(pos, (len(pos), -1)), np.reshape(vel, (len(pos), -1)),
-                           np.reshape(acc, (len(pos), -1)), np.reshape(radius, (-1, 1)),
+        dim = len(self.p_idx)
+        block = np.hstack([np.reshape(pos, (-1, dim)), np.reshape(vel, (-1, dim)),
+                           np.reshape(acc, (-1, dim)), np.reshape(radius, (-1, 1)),
                            np.ones((len(pos), 1))])
         if not np.isfinite(block).all():
             bad = sorted({int(i) for i in np.argwhere(~np.isfinite(block))[:, 0]})

@@ -58,3 +58,16 @@ def test_filter_acts_on_closest_obstacle():
     ctrl.step_ref(np.zeros(6), np.zeros(6))
     assert ctrl.outputs["closest"][0] == 1
     assert ctrl.outputs["active"][0] == 1
+
+
+def test_more_obstacles_than_slots_keep_the_nearest():
+    """Ten static obstacles along a line, eight slots: the two farthest are left out."""
+    ctrl = ClosedFormCBF("cbf-eb", 2)
+    x = np.zeros(len(ctrl.fn.fields["x"]))
+    pos = np.column_stack([np.arange(10.0, 0.0, -1.0) + 2.0, np.zeros(10)])
+    zero = np.zeros_like(pos)
+    ctrl.set_obstacles(pos, zero, zero, np.full(10, 0.2))
+    ctrl.step_ref(x, np.zeros(len(ctrl.fn.fields["ref"])))
+    slots = ctrl.fn.inputs["obs"].reshape(ctrl.slots, -1)
+    np.testing.assert_array_equal(slots[:, 0], pos[2:, 0])
+    assert np.isfinite(ctrl.outputs["u"]).all()

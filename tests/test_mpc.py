@@ -8,7 +8,8 @@ import pytest
 from codegen.mpc import SAFETY_KINDS
 from harness import agreement, metrics, scenario
 from harness.cli import main
-from harness.controllers import NMPC, NonFiniteInputError, hover_input
+from harness.controllers import (CALL_FAILED, NMPC, STALE_PLAN_STEPS, NonFiniteInputError,
+                                 closest_approach, hover_input)
 from harness.generated import CompiledFunction, load_manifest
 from harness.simulate import simulate
 
@@ -123,7 +124,7 @@ def test_closed_loop_without_collisions(scenario_name, controller):
     m = metrics.summary(res)
     assert metrics.collisions(res) == 0
     assert m["fallbacks"] == sum(m["solver_status"].get(k, 0)
-                                 for k in ("infeasible", "numerical_failure"))
+                                 for k in ("infeasible", "numerical_failure", "call_failed"))
     assert m["mae"] < 0.5
 
 
@@ -134,5 +135,82 @@ def test_cli_simulate_mpc_json(tmp_path):
     run = json.loads(js.read_text())
     assert run["solver"] == "rti"
     assert set(run["metrics"]["solver_status"]) <= {"converged", "iteration_limit",
-                                                     "infeasible", "numerical_failure"}
+                                                     "infeasible", "numerical_failure",
+                                                     "call_failed"}
     assert isinstance(run["metrics"]["fallbacks"], int)
+
+
+def test_closest_approach_ranks_by_what_the_horizon_sees():
+    p, v = np.zeros(2), np.array([1.0, 0.0])
+    pos = np.array([[3.0, 0.0], [0.0, 1.0], [10.0, 0.0]])  # ahead, beside, far ahead
+    near = closest_approach(p, v, pos, np.zeros((3, 2)), [0.2, 0.2, 0.2], horizon_s=1.5)
+    np.testing.assert_allclose(near, [1.3, 0.8, 8.3])
+    coming = closest_approach(p, v, pos[2:], [[-6.0, 0.0]], [0.2], horizon_s=1.5)
+    np.testing.assert_allclose(coming, [-0.2])  # meets the vehicle within the horizon
+
+
+def test_more_obstacles_than_slots_fly_with_the_most_relevant():
+    """Seven obstacles, three slots: the three of least closest approach are handed on,
+    in their given order, and the flight goes on."""
+    sc = scenario.load("static-2d")
+    ctrl = NMPC("mpc-cbf", 2, solver="rti")
+    x = sc.initial_state(ctrl.fn.fields["x0"])
+    pos = np.array([[9.0, -2.0], [1.0, -1.0], [30.0, 0.0], [2.0, -2.0], [20.0, -2.0],
+                    [1.5, -3.0], [8.0, -5.0]])
+    zero = np.zeros_like(pos)
+    ctrl.set_obstacles(pos, zero, zero, np.full(7, 0.2))
+    ctrl.step(0.0, x, sc.reference_at)
+    slots = ctrl.fn.inputs["obs"].reshape(MPC["obstacle_slots"], -1)
+    np.testing.assert_array_equal(slots[:, :2], pos[[1, 3, 5]])
+    assert (slots[:, -1] == 1).all()
+    many = sc.model_copy(update={"obstacles": [
+        scenario.Obstacle(position_m=[4.0 + 1.5 * i, -2.4 + 0.8 * (i % 2)], radius_m=0.2)
+        for i in range(6)]})
+    res = simulate(many, "mpc-cbf", solver="rti")
+    assert metrics.collisions(res) == 0
+
+
+def test_a_failing_generated_call_is_a_counted_fallback():
+    """A non-zero return of the generated solver (DAQP giving up) is status call_failed:
+    the plan flies on for STALE_PLAN_STEPS steps, then the position hold; never raised."""
+    sc = scenario.load("static-2d")
+    ctrl = NMPC("mpc-dc", 2)
+    x = sc.initial_state(ctrl.fn.fields["x0"])
+    none = np.zeros((0, 2))
+    ctrl.set_obstacles(none, none, none, np.zeros(0))
+    ctrl.step(0.0, x, sc.reference_at)
+
+    def fail():
+        raise RuntimeError("quadcbf_mpc_dc returned a non-zero status")
+    ctrl.fn.call = fail
+    kinds = []
+    for k in range(STALE_PLAN_STEPS + 2):
+        ctrl.step(0.1 * (k + 1), x, sc.reference_at)
+        assert ctrl.outputs["status"][0] == CALL_FAILED and ctrl.outputs["fallback"][0] == 1
+        assert np.isfinite(ctrl.outputs["u"]).all()
+        kinds.append(int(ctrl.outputs["fallback_kind"][0]))
+    assert kinds == [1] * STALE_PLAN_STEPS + [2, 2]
+    assert ctrl.status_names[str(CALL_FAILED)] == "call_failed"
+
+
+def test_position_hold_stops_a_drifting_vehicle():
+    """The hold fallback, flown on the torque plant at the MPC's rate from a 0.4 m/s drift
+    (the drift that carried the old open-loop hover into an obstacle), stops the vehicle
+    within 0.15 m and holds it."""
+    ctrl = NMPC("mpc-dc", 2)
+    plant = CompiledFunction("quadcbf_plant2d")
+    plant.inputs["h"][0] = plant.meta["baked"]["h_default_s"]
+    baked = plant.meta["baked"]
+    per_step = round(MPC["ts_s"] / (baked["h_default_s"] * baked["substeps"]))
+    x = np.array([0.0, 0.4, -2.0, -0.3, 0.05, 0.0])
+    path = []
+    for _ in range(80):  # 8 s
+        plant.inputs["u"][:] = ctrl.hold(x)
+        for _ in range(per_step):
+            plant.inputs["x"][:] = x
+            plant.call()
+            x = plant.outputs["x_next"].copy()
+        path.append(x[[0, 2]])
+    drift = np.linalg.norm(np.array(path) - [0.0, -2.0], axis=1)
+    assert drift.max() < 0.15
+    assert drift[-1] < 1e-3 and np.abs(x[[1, 3]]).max() < 1e-3

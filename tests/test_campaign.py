@@ -1,0 +1,181 @@
+"""quadcbf campaign: fair seeded scenarios, run records, resume, engines, worker death."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from harness import campaign as C
+from harness.cli import main
+from harness.scenario import Scenario, load
+
+SPECS = ("cbf-eb", "mpc-cbf:rti")
+KILL_RUN = "head-on-2d-s5-0000__cbf-eb"  # the run on which dying_run kills its worker
+
+
+def dying_run(text: str, spec: str) -> dict:
+    """run_one, except that the worker process dies on KILL_RUN (a crash in C, an OOM)."""
+    if f'name = "{KILL_RUN.split("__")[0]}"' in text and spec == KILL_RUN.split("__")[1]:
+        os._exit(3)
+    return C.run_one(text, spec)
+
+
+def never_run(text: str, spec: str) -> dict:
+    raise AssertionError(f"{spec} on a finished run was flown again")
+
+
+def level_flight(obstacles, start=(0.0, -2.0)) -> Scenario:
+    return Scenario.model_validate({
+        "name": "t", "dim": 2, "duration_s": 12.0, "vehicle_radius_m": 0.15,
+        "initial": {"position_m": list(start)},
+        "reference": {"kind": "line", "start_m": [0.0, -2.0], "velocity_m_s": [0.75, 0.0]},
+        "obstacles": obstacles})
+
+
+@pytest.mark.parametrize("family", C.FAMILIES)
+def test_generators_are_seeded_fair_and_round_trip(family, tmp_path):
+    a, _ = C.generate(family, 7, 3)
+    assert C.generate(family, 7, 3)[0].model_dump() == a.model_dump()
+    assert C.generate(family, 7, 4)[0].model_dump()["obstacles"] != a.model_dump()["obstacles"]
+    assert C.unfair_reason(a) is None
+    r = a.obstacle_radii
+    assert ((r >= 0.15) & (r <= 0.4)).all()
+    low, high = {"static-2d": (1, 4), "moving-2d": (1, 3), "head-on-2d": (1, 1),
+                 "static-3d": (2, 6)}[family]
+    assert low <= len(r) <= high
+    path = tmp_path / "s.toml"
+    path.write_text(C.scenario_toml(a))
+    assert load(path).model_dump() == a.model_dump()
+
+
+def test_unfair_scenarios_are_named():
+    assert C.unfair_reason(level_flight([{"position_m": [6.0, -2.0], "radius_m": 0.2}])) \
+        is None
+    wall = level_flight([{"position_m": [6.0, -2.0], "radius_m": 3.5}])
+    assert "no collision-free flight" in C.unfair_reason(wall)
+    near = level_flight([{"position_m": [1.0, -2.0], "radius_m": 0.2}])
+    assert "starts within" in C.unfair_reason(near)
+    close = level_flight([{"position_m": [6.0, -2.5], "radius_m": 0.2},
+                          {"position_m": [6.0, -1.5], "radius_m": 0.2}])
+    assert "come within 1.00 m" in C.unfair_reason(close)
+    # a moving obstacle that sits on the reference's end when the flight ends
+    late = level_flight([{"position_m": [9.0, 4.0], "velocity_m_s": [0.0, -0.5],
+                          "radius_m": 0.4}])
+    assert C.unfair_reason(late) == "no collision-free flight reaches the reference's end"
+
+
+def test_wilson_interval():
+    np.testing.assert_allclose(C.wilson(0, 10), (0.0, 0.27753), atol=1e-5)
+    np.testing.assert_allclose(C.wilson(5, 10), (0.23659, 0.76341), atol=1e-5)
+    assert C.wilson(0, 0) == (0.0, 1.0)
+
+
+def test_controller_specs():
+    assert C.parse_controller("mpc-cbf:rti:rk4") == ("mpc-cbf", "rti", "rk4")
+    assert C.parse_controller("cbf-eb") == ("cbf-eb", None, None)
+    for bad, match in [("cbf-eb:rti", "MPCs only"), ("pid", "NAME one of"),
+                       ("mpc-dc:sqp:rk5", "prediction"), ("mpc-dc:sqp:rk4:x", "expected")]:
+        with pytest.raises(C.CampaignError, match=match):
+            C.parse_controller(bad)
+    assert C.flies("cbf-eb", 3) and not C.flies("mpc-dc", 3)
+
+
+def test_an_aborted_flight_is_a_record_with_its_message():
+    inside = level_flight([{"position_m": [0.5, -2.0], "radius_m": 0.2}])
+    rec = C.run_one(C.scenario_toml(inside), "cbf-eb")
+    assert rec["aborted"] is True and rec["collision"] is False
+    assert rec["error"].startswith("SimulationError:") and "safety boundary" in rec["error"]
+
+
+def test_journal_keeps_finished_rows_and_drops_a_cut_one(tmp_path):
+    j = C.Journal(tmp_path / "runs.csv")
+    for i in range(2):
+        j.append({"run_id": f"r{i}", "aborted": False})
+    j.close()
+    with (tmp_path / "runs.csv").open("a") as f:
+        f.write("r2,half a row")  # the process was killed mid-write
+    assert C.Journal(tmp_path / "runs.csv").done == {"r0", "r1"}
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """One scenario of each 2D family with two controllers on a local pool of 2."""
+    out = tmp_path_factory.mktemp("campaign")
+    s = C.campaign(out, per_family=1, families=("moving-2d", "head-on-2d"), controllers=SPECS,
+                   seed=5, workers=2, progress=False)
+    return out, s
+
+
+def test_campaign_writes_every_artefact(small):
+    out, s = small
+    assert s["runs_total"] == s["runs_finished"] == 4
+    on_disk = json.loads((out / "summary.json").read_text())
+    for spec in SPECS:
+        for fam in ("moving-2d", "head-on-2d", "all"):
+            cell = on_disk["controllers"][spec][fam]
+            assert {"runs", "collision_runs", "aborted_runs", "min_clearance_m",
+                    "under_delta_runs", "stuck_runs"} <= cell.keys()
+            lo, hi = cell["collision_rate"]["ci95"]
+            assert lo <= cell["collision_rate"]["rate"] <= hi
+        assert on_disk["controllers"][spec]["all"]["runs"] == 2
+    for f in ("summary.md", "clearance.png", "failures.png", "runs.csv"):
+        assert (out / f).stat().st_size > 0
+    files = sorted((out / "scenarios").rglob("*.toml"))
+    assert [f.stem for f in files] == ["head-on-2d-s5-0000", "moving-2d-s5-0000"]
+
+
+def test_a_scenario_file_flies_again_as_recorded(small, tmp_path):
+    out, _ = small
+    rows = {r["run_id"]: r for r in C.Journal(out / "runs.csv").rows}
+    rec = rows["moving-2d-s5-0000__cbf-eb"]
+    js = tmp_path / "run.json"
+    assert main(["simulate", "--scenario", str(out / "scenarios/moving-2d/moving-2d-s5-0000.toml"),
+                 "--controller", "cbf-eb", "--out", str(tmp_path), "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["metrics"]["mae"] == pytest.approx(float(rec["mae_m"]),
+                                                                        rel=1e-9)
+
+
+def test_resume_skips_finished_runs(small):
+    out, _ = small
+    s = C.campaign(out, per_family=1, families=("moving-2d", "head-on-2d"), controllers=SPECS,
+                   seed=5, workers=2, fn=never_run, progress=False)
+    assert s["runs_finished"] == 4
+
+
+def test_backends_agree_seed_for_seed_and_a_dying_worker_is_counted(small, tmp_path):
+    """The local pool (with one worker dying on one run), one process and a Dask cluster
+    give the same record for every run; the run that kills its worker twice is aborted."""
+    from distributed import Client, LocalCluster
+    out, _ = small
+    reference = C.Journal(out / "runs.csv").rows
+    s = C.campaign(tmp_path / "dying", per_family=1, families=("moving-2d", "head-on-2d"),
+                   controllers=SPECS, seed=5, workers=2, fn=dying_run, progress=False)
+    rows = C.Journal(tmp_path / "dying" / "runs.csv").rows
+    killed = {r["run_id"]: r for r in rows}[KILL_RUN]
+    assert killed["aborted"] == "True" and "died" in killed["error"]
+    assert C.same_results(reference, rows) == [KILL_RUN]
+    assert s["controllers"]["cbf-eb"]["head-on-2d"]["aborted_runs"] == 1
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        C.campaign(tmp_path / "dask", per_family=1, families=("moving-2d", "head-on-2d"),
+                   controllers=SPECS, seed=5, scheduler=client, progress=False)
+    assert C.same_results(reference, C.Journal(tmp_path / "dask" / "runs.csv").rows) == []
+
+
+def test_user_scenarios_skip_invalid_files_by_name(tmp_path, capsys):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "good.toml").write_text(C.scenario_toml(level_flight(
+        [{"position_m": [6.0, -1.8], "radius_m": 0.2}])))
+    (folder / "bad.toml").write_text("name = 'x'\ndim = 4\n")
+    (folder / "junk.toml").write_text("not toml [")
+    assert main(["campaign", "--scenarios", str(folder), "--controllers", "cbf-eb",
+                 "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "skipped bad.toml" in printed and "skipped junk.toml" in printed
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["controllers"]["cbf-eb"]["user"]["runs"] == 1
+    assert set(s["meta"]["skipped_files"]) == {"bad.toml", "junk.toml"}
+    assert main(["campaign", "--scenarios", str(tmp_path / "none"), "--out",
+                 str(tmp_path / "o2")]) == 2
