@@ -179,3 +179,31 @@ def test_user_scenarios_skip_invalid_files_by_name(tmp_path, capsys):
     assert set(s["meta"]["skipped_files"]) == {"bad.toml", "junk.toml"}
     assert main(["campaign", "--scenarios", str(tmp_path / "none"), "--out",
                  str(tmp_path / "o2")]) == 2
+
+
+def test_ctrl_c_keeps_every_finished_run_and_resumes(tmp_path):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) once a run has
+    landed: exit 130, every journalled run kept, a summary of them; a re-run completes."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    out = tmp_path / "c"
+    cmd = [sys.executable, "-m", "harness.cli", "campaign", "--out", str(out),
+           "--per-family", "5", "--families", "static-2d", "--controllers", "cbf-eb",
+           "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    journal = out / "runs.csv"
+    deadline = time.monotonic() + 240
+    while not (journal.exists() and journal.read_text().count("\n") >= 2):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout=120) == 130
+    kept = C.Journal(journal).rows
+    assert 1 <= len(kept) < 5
+    assert json.loads((out / "summary.json").read_text())["runs_finished"] == len(kept)
+    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    rows = C.Journal(journal).rows
+    assert len(rows) == 5 and rows[:len(kept)] == kept
