@@ -245,6 +245,18 @@ def scenario_toml(sc: Scenario) -> str:
 
 # ----------------------------------------------------------------------------- one run
 
+@dataclass(frozen=True)
+class Task:
+    scenario: str
+    family: str
+    controller: str
+    text: str  # the scenario's TOML
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.scenario}__{self.controller}"
+
+
 def parse_controller(spec: str) -> tuple[str, str | None, str | None]:
     """"name[:solver[:prediction]]" → (name, solver, prediction), e.g. mpc-cbf:rti:rk4."""
     from harness.controllers import CONTROLLERS as NAMES, MPC_SOLVERS, PREDICTIONS
@@ -315,18 +327,6 @@ def failed_record(task: Task, why: str) -> dict:
 
 
 # ------------------------------------------------------------------------------ engines
-
-@dataclass(frozen=True)
-class Task:
-    scenario: str
-    family: str
-    controller: str
-    text: str  # the scenario's TOML
-
-    @property
-    def run_id(self) -> str:
-        return f"{self.scenario}__{self.controller}"
-
 
 def _local(tasks: list[Task], fn, workers: int) -> Iterator[tuple[Task, dict]]:
     """A concurrent.futures process pool. A dying worker breaks the whole pool, so the
