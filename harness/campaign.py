@@ -362,24 +362,30 @@ def _local(tasks: list[Task], fn, workers: int) -> Iterator[tuple[Task, dict]]:
 
 
 def _dask(tasks: list[Task], fn, scheduler) -> Iterator[tuple[Task, dict]]:
-    """A Dask distributed cluster (an address, or a Client). A task whose worker died is
-    resubmitted once (after the scheduler's own retries); a second loss is counted."""
+    """A Dask distributed cluster (an address, or a Client). A task lost with its worker
+    (after the scheduler's own retries) is retried once at the end, alone on the cluster,
+    so that a run that kills its worker cannot take a neighbour down twice; a second loss
+    is counted."""
     from distributed import Client, as_completed
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    futures = {client.submit(fn, t.text, t.controller, pure=False): t for t in tasks}
+    lost = []
     try:
-        futures = {client.submit(fn, t.text, t.controller, pure=False): (t, 0) for t in tasks}
-        queue = as_completed(list(futures))
-        for f in queue:
-            t, attempt = futures.pop(f)
+        for f in as_completed(list(futures)):
+            t = futures.pop(f)
             try:
                 yield t, f.result()
-            except Exception as e:  # run_one catches the flight's own errors
-                if attempt == 0:
-                    again = client.submit(fn, t.text, t.controller, pure=False)
-                    futures[again] = (t, 1)
-                    queue.add(again)
-                else:
-                    yield t, failed_record(t, f"worker lost twice: {type(e).__name__}: {e}")
+            except Exception:  # run_one catches the flight's own errors: the worker died
+                lost.append(t)
+        for t in lost:
+            f = client.submit(fn, t.text, t.controller, pure=False)
+            futures[f] = t
+            try:
+                rec = f.result()
+            except Exception as e:
+                rec = failed_record(t, f"worker lost twice: {type(e).__name__}: {e}")
+            del futures[f]
+            yield t, rec
     finally:
         for f in futures:
             f.cancel()
@@ -552,7 +558,9 @@ def plot_figures(rows: list[dict], out: Path) -> None:
         ax.set_xlabel("worst clearance [m]")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("fraction of runs ≤")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
+    labelled = [ax for ax in axes[0] if ax.get_lines()[1:]]  # more than the zero line
+    if labelled:
+        labelled[-1].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(out / "clearance.png", dpi=120)
     plt.close(fig)

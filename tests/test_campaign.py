@@ -207,3 +207,24 @@ def test_ctrl_c_keeps_every_finished_run_and_resumes(tmp_path):
     assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
     rows = C.Journal(journal).rows
     assert len(rows) == 5 and rows[:len(kept)] == kept
+
+
+def test_a_dask_worker_dying_on_a_run_is_retried_then_counted(tmp_path):
+    """On a cluster of worker processes, the run that kills its worker is lost, resubmitted
+    once, lost again and recorded as aborted; the other runs land."""
+    import sys
+
+    import cloudpickle
+    import dask
+    from distributed import Client, LocalCluster
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                         dashboard_address=None) as cluster, Client(cluster) as client:
+        s = C.campaign(tmp_path, per_family=1, families=("head-on-2d",),
+                       controllers=("cbf-eb", "cbf-cb"), seed=5, scheduler=client,
+                       fn=dying_run, progress=False)
+    rows = {r["run_id"]: r for r in C.Journal(tmp_path / "runs.csv").rows}
+    assert rows[KILL_RUN]["aborted"] == "True" and "lost twice" in rows[KILL_RUN]["error"]
+    assert rows["head-on-2d-s5-0000__cbf-cb"]["aborted"] == "False"
+    assert s["controllers"]["cbf-eb"]["head-on-2d"]["aborted_runs"] == 1
