@@ -52,8 +52,8 @@ MPC_DELTA_TOL_M = 0.01  # an MPC run is "under δ" below δ − 1 cm of clearanc
 RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", "collision",
               "collision_samples", "min_clearance_m", "min_clearance_t_s", "msm_m", "min_h1",
               "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
-              "hold_steps", "solver_status", "decision_median_s", "decision_p99_s",
-              "decision_max_s", "execution_s")
+              "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
+              "decision_p99_s", "decision_max_s", "execution_s")
 TIMING_FIELDS = ("decision_median_s", "decision_p99_s", "decision_max_s", "execution_s")
 OUTCOMES = ("ok", "under δ", "stuck", "collision", "aborted")  # worst last
 
@@ -309,13 +309,22 @@ def run_one(scenario_text: str, spec: str) -> dict:
         min_clearance_t_s=float(res.t[k]), msm_m=m["msm"], min_h1=m.get("h1_min", ""),
         delta=delta, under_delta=bool(under), end_error_m=end_error,
         stuck=end_error > STUCK_M, mae_m=m["mae"], fallbacks=m.get("fallbacks", 0),
-        hold_steps=int((res.info["fallback_kind"] == 2).sum())
-        if "fallback_kind" in res.info else 0,
+        least_violation_steps=_kind_steps(res, "least_violation"),
+        hold_steps=_kind_steps(res, "hold"),
         solver_status=json.dumps(m.get("solver_status", {}), sort_keys=True),
         decision_median_s=m["decision_time_s"]["median"],
         decision_p99_s=m["decision_time_s"]["p99"],
         decision_max_s=m["decision_time_s"]["max"], execution_s=m["execution_time_s"])
     return rec
+
+
+def _kind_steps(res, kind: str) -> int:
+    """MPC steps on which fallback `kind` (controllers.FALLBACK_KINDS) flew."""
+    from harness.controllers import FALLBACK_KINDS
+    if "fallback_kind" not in res.info:
+        return 0
+    code = next(k for k, v in FALLBACK_KINDS.items() if v == kind)
+    return int((res.info["fallback_kind"] == code).sum())
 
 
 def failed_record(task: Task, why: str) -> dict:

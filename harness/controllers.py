@@ -230,11 +230,12 @@ class _IpoptFromPython:
 
 
 CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
-# Steps of a failed solve on which the previous plan is flown open loop before the
-# position hold takes over: a short dropout rides on the plan, a long one must not (the
-# whole 15-step plan, flown open loop, was measured to carry a vehicle at 1.4 m/s into
-# an obstacle on a head-on campaign scenario).
+# Failed solves on which the previous plan is flown open loop before a fresh fallback
+# takes over: a short dropout rides on the plan, a long one must not (the whole 15-step
+# plan, flown open loop, was measured to carry a vehicle at 1.4 m/s into an obstacle on a
+# head-on campaign scenario).
 STALE_PLAN_STEPS = 2
+FALLBACK_KINDS = {0: "none", 1: "previous_plan", 2: "least_violation", 3: "hold"}
 # Bryson scales of the position-hold fallback: the largest acceptable excursion of each
 # state [m, m/s, m, m/s, rad, rad/s] and input [N·m, N] (LQR weights 1/scale²).
 HOLD_STATE_SCALE = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)
@@ -274,9 +275,11 @@ class NMPC(_Generated):
     step), "ipopt-c" (IPOPT as generated C), "ipopt" (IPOPT from Python). A solve whose
     status is infeasible or numerical_failure, whose generated call fails (call_failed),
     or whose input is not finite, is not applied: the controller flies the next input of
-    its previous plan instead (the shifted previous plan) and counts a fallback; after
-    STALE_PLAN_STEPS such steps it holds its position by the LQR of :func:`hold_gain`.
-    ``fallback_kind`` says which: 0 none, 1 previous plan, 2 position hold.
+    its previous plan instead (the shifted previous plan) and counts a fallback. After
+    STALE_PLAN_STEPS such steps it flies the solve's own plan if the solve only needed
+    safety slack (the exact-penalty, least-violation plan: it steers out of the
+    violation), and otherwise holds its position by the LQR of :func:`hold_gain`.
+    ``fallback_kind`` says which (FALLBACK_KINDS).
     """
 
     unit_interval = frozenset({"gamma"})
@@ -358,10 +361,17 @@ class NMPC(_Generated):
             self.plan_left = STALE_PLAN_STEPS + 1
             self.hold_at = None
             u, kind = out["w"][:2], 0
-        else:  # the shifted previous plan, then position hold
+        else:  # the shifted previous plan, then the least-violation plan or position hold
             self.plan[:] = shifted_plan(self.plan, 2 * self.horizon)
             self.plan_left -= 1
-            u, kind = (self.plan[:2], 1) if self.plan_left > 0 else (self.hold(x), 2)
+            if self.plan_left > 0:
+                u, kind = self.plan[:2], 1
+            elif status == 2 and np.isfinite(out["w"]).all():  # solved, but needs slack
+                self.plan[:] = out["w"]
+                self.hold_at = None
+                u, kind = out["w"][:2], 2
+            else:
+                u, kind = self.hold(x), 3
         o = self.outputs
         o["u"][:] = u
         o["status"][0] = status

@@ -172,7 +172,8 @@ def test_more_obstacles_than_slots_fly_with_the_most_relevant():
 
 def test_a_failing_generated_call_is_a_counted_fallback():
     """A non-zero return of the generated solver (DAQP giving up) is status call_failed:
-    the plan flies on for STALE_PLAN_STEPS steps, then the position hold; never raised."""
+    the plan flies on for STALE_PLAN_STEPS steps, then the position hold; never raised.
+    A solve that only needs slack flies its least-violation plan after the stale steps."""
     sc = scenario.load("static-2d")
     ctrl = NMPC("mpc-dc", 2)
     x = sc.initial_state(ctrl.fn.fields["x0"])
@@ -189,8 +190,18 @@ def test_a_failing_generated_call_is_a_counted_fallback():
         assert ctrl.outputs["status"][0] == CALL_FAILED and ctrl.outputs["fallback"][0] == 1
         assert np.isfinite(ctrl.outputs["u"]).all()
         kinds.append(int(ctrl.outputs["fallback_kind"][0]))
-    assert kinds == [1] * STALE_PLAN_STEPS + [2, 2]
+    assert kinds == [1] * STALE_PLAN_STEPS + [3, 3]  # previous plan, then position hold
     assert ctrl.status_names[str(CALL_FAILED)] == "call_failed"
+    del ctrl.fn.call  # the compiled call again: an obstacle on the vehicle needs slack
+    ctrl.step(0.9, x, sc.reference_at)
+    ctrl.set_obstacles(np.array([[0.05, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
+    kinds = []
+    for k in range(STALE_PLAN_STEPS + 1):
+        ctrl.step(1.0 + 0.1 * k, x, sc.reference_at)
+        assert ctrl.outputs["status"][0] == 2
+        kinds.append(int(ctrl.outputs["fallback_kind"][0]))
+    assert kinds == [1] * STALE_PLAN_STEPS + [2]
+    np.testing.assert_array_equal(ctrl.outputs["u"], ctrl.fn.outputs["w"][:2])
 
 
 def test_position_hold_stops_a_drifting_vehicle():
