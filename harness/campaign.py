@@ -554,6 +554,7 @@ def plot_figures(rows: list[dict], out: Path) -> None:
     from matplotlib.colors import ListedColormap
     fams = sorted({r["family"] for r in rows})
     ctrls = sorted({r["controller"] for r in rows})
+    colour = {c: f"C{i}" for i, c in enumerate(ctrls)}  # one colour per controller
     fig, axes = plt.subplots(1, len(fams), figsize=(4.5 * len(fams), 3.6), squeeze=False)
     for ax, fam in zip(axes[0], fams):
         for c in ctrls:
@@ -561,16 +562,15 @@ def plot_figures(rows: list[dict], out: Path) -> None:
                          if r["family"] == fam and r["controller"] == c
                          and not _flag(r, "aborted")])
             if v.size:
-                ax.step(v, np.arange(1, v.size + 1) / v.size, where="post", label=c)
+                ax.step(v, np.arange(1, v.size + 1) / v.size, where="post", color=colour[c])
         ax.axvline(0, color="tab:red", lw=1, ls="--")
         ax.set_title(fam)
         ax.set_xlabel("worst clearance [m]")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("fraction of runs ≤")
-    labelled = [ax for ax in axes[0] if ax.get_lines()[1:]]  # more than the zero line
-    if labelled:
-        labelled[-1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    fig.legend([plt.Line2D([], [], color=colour[c]) for c in ctrls], ctrls, fontsize=8,
+               loc="lower center", ncol=len(ctrls))
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(out / "clearance.png", dpi=120)
     plt.close(fig)
 
@@ -578,14 +578,15 @@ def plot_figures(rows: list[dict], out: Path) -> None:
     fig, axes = plt.subplots(len(fams), 1, figsize=(11, 1.2 + 0.45 * len(ctrls) * len(fams)),
                              squeeze=False)
     for ax, fam in zip(axes[:, 0], fams):
-        scen = sorted({r["scenario"] for r in rows if r["family"] == fam})
-        grid = np.full((len(ctrls), len(scen)), np.nan)
-        for r in rows:
-            if r["family"] == fam:
-                grid[ctrls.index(r["controller"]), scen.index(r["scenario"])] = outcome(r)
+        mine = [r for r in rows if r["family"] == fam]
+        scen = sorted({r["scenario"] for r in mine})
+        flown = sorted({r["controller"] for r in mine})
+        grid = np.full((len(flown), len(scen)), np.nan)
+        for r in mine:
+            grid[flown.index(r["controller"]), scen.index(r["scenario"])] = outcome(r)
         ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, vmin=-0.5, vmax=len(OUTCOMES) - 0.5,
                   aspect="auto", interpolation="nearest")
-        ax.set_yticks(range(len(ctrls)), ctrls, fontsize=7)
+        ax.set_yticks(range(len(flown)), flown, fontsize=7)
         ax.set_xticks([])
         ax.set_title(f"{fam}: {len(scen)} scenarios", fontsize=9)
     handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i)) for i in range(len(OUTCOMES))]
