@@ -137,7 +137,10 @@ def test_cli_simulate_mpc_json(tmp_path):
     assert set(run["metrics"]["solver_status"]) <= {"converged", "iteration_limit",
                                                      "infeasible", "numerical_failure",
                                                      "call_failed"}
-    assert isinstance(run["metrics"]["fallbacks"], int)
+    status = run["metrics"]["solver_status"]
+    assert run["metrics"]["fallbacks"] == sum(status.get(k, 0) for k in (
+        "infeasible", "numerical_failure", "call_failed"))
+    assert sum(status.values()) == 240  # one solve per 0.1 s control period of the 24 s run
 
 
 def test_closest_approach_ranks_by_what_the_horizon_sees():
