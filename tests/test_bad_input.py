@@ -100,11 +100,15 @@ def test_bad_parameter_overrides():
         ClosedFormCBF("cbf-cb", 3)
 
 
-def test_too_many_obstacles_for_the_slots():
+def test_more_obstacles_than_slots_are_still_checked():
+    """More obstacles than slots are ranked, not refused (deviations: campaign fixes), but
+    a non-finite one is refused, named, wherever it sits in the list."""
     ctrl = ClosedFormCBF("cbf-eb", 2)
-    n = ctrl.slots + 1
-    with pytest.raises(ValueError, match=f"{n} obstacles, but .* {ctrl.slots} slots"):
-        ctrl.set_obstacles(np.ones((n, 2)), np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n))
+    n = ctrl.slots + 3
+    pos = np.ones((n, 2))
+    pos[n - 1, 1] = np.nan
+    with pytest.raises(NonFiniteInputError, match=f"obstacle\\(s\\) \\[{n - 1}\\]"):
+        ctrl.set_obstacles(pos, np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n))
 
 
 def test_cli_simulate_writes_record_and_json(tmp_path, capsys):
