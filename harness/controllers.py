@@ -36,11 +36,10 @@ def closest_approach(p, v, pos, vel, radius, horizon_s: float) -> np.ndarray:
 
 
 class ObstacleSlots:
-    """The generated controller's obstacle slots, filled each step with the K most
-    relevant obstacles of any number: those of least closest approach (above) within the
-    look-ahead, where relevance is what a predictive controller sees over its horizon
-    and the closed form sees once the obstacle is near. Kept in their given order, so an
-    obstacle keeps its slot while the selection is unchanged."""
+    """The generated controller's K obstacle slots, filled each step from any number of
+    obstacles: all of them when they fit, else the K of least :func:`closest_approach`
+    over the look-ahead (what the MPC's horizon can reach). The chosen ones keep their
+    given order, so an obstacle keeps its slot while the selection is unchanged."""
 
     def __init__(self, slots: np.ndarray, dim: int, horizon_s: float):
         self.slots, self.horizon_s = slots, horizon_s

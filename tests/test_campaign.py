@@ -192,15 +192,18 @@ def test_ctrl_c_keeps_every_finished_run_and_resumes(tmp_path):
     cmd = [sys.executable, "-m", "harness.cli", "campaign", "--out", str(out),
            "--per-family", "5", "--families", "static-2d", "--controllers", "cbf-eb",
            "--workers", "1", "--no-progress"]
+    # A shell's background job inherits SIGINT ignored (POSIX), and so would the campaign:
+    # give it the default disposition, so Python turns SIGINT into KeyboardInterrupt.
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
+                            stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     journal = out / "runs.csv"
     deadline = time.monotonic() + 240
     while not (journal.exists() and journal.read_text().count("\n") >= 2):
         assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
         time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGINT)
-    assert proc.wait(timeout=120) == 130
+    assert proc.wait(timeout=120) == 130, proc.stderr.read()
     kept = C.Journal(journal).rows
     assert 1 <= len(kept) < 5
     assert json.loads((out / "summary.json").read_text())["runs_finished"] == len(kept)
