@@ -135,6 +135,15 @@ class MPC:
     sqp_tol: float = 1e-6  # step ∞-norm and constraint violation for "converged"
     ipopt_max_iter: int = 20  # the paper's IPOPT settings
     ipopt_tol: float = 1e-8
+    # Fallback (harness.controllers.NMPC; not in the paper): failed solves on which the
+    # previous plan is flown open loop before a fresh fallback takes over. A short dropout
+    # rides on the plan, a long one must not: the whole 15-step plan, flown open loop,
+    # carried a vehicle at 1.4 m/s into an obstacle on a head-on campaign scenario.
+    stale_plan_steps: int = 2
+    # Bryson scales of the position-hold fallback's LQR (weights 1/scale²): the largest
+    # acceptable excursion of each state [m, m/s, m, m/s, rad, rad/s] and input [N·m, N].
+    hold_state_scale: tuple[float, ...] = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)
+    hold_input_scale: tuple[float, float] = (0.01, 1.0)
 
 
 @dataclass(frozen=True)

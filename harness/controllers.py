@@ -229,16 +229,7 @@ class _IpoptFromPython:
 
 
 CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
-# Failed solves on which the previous plan is flown open loop before a fresh fallback
-# takes over: a short dropout rides on the plan, a long one must not (the whole 15-step
-# plan, flown open loop, was measured to carry a vehicle at 1.4 m/s into an obstacle on a
-# head-on campaign scenario).
-STALE_PLAN_STEPS = 2
 FALLBACK_KINDS = {0: "none", 1: "previous_plan", 2: "least_violation", 3: "hold"}
-# Bryson scales of the position-hold fallback: the largest acceptable excursion of each
-# state [m, m/s, m, m/s, rad, rad/s] and input [N·m, N] (LQR weights 1/scale²).
-HOLD_STATE_SCALE = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)
-HOLD_INPUT_SCALE = (0.01, 1.0)
 
 
 def hold_gain(manifest: dict, period_s: float, iterations: int = 2000) -> np.ndarray:
@@ -258,8 +249,9 @@ def hold_gain(manifest: dict, period_s: float, iterations: int = 2000) -> np.nda
     step = rk4_step(lambda x_, u_: planar_dynamics(x_, u_, vehicle), x, u, period_s)
     jac = ca.Function("hold_jac", [x, u], [ca.jacobian(step, x), ca.jacobian(step, u)])
     A, B = (np.array(m) for m in jac(np.zeros(6), hover_input(manifest)))
-    Q = np.diag(1 / np.square(HOLD_STATE_SCALE))
-    R = np.diag(1 / np.square(HOLD_INPUT_SCALE))
+    mpc = manifest["parameters"]["mpc"]
+    Q = np.diag(1 / np.square(mpc["hold_state_scale"]))
+    R = np.diag(1 / np.square(mpc["hold_input_scale"]))
     P = Q
     for _ in range(iterations):  # Riccati recursion to its fixed point
         K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
@@ -275,9 +267,10 @@ class NMPC(_Generated):
     status is infeasible or numerical_failure, whose generated call fails (call_failed),
     or whose input is not finite, is not applied: the controller flies the next input of
     its previous plan instead (the shifted previous plan) and counts a fallback. After
-    STALE_PLAN_STEPS such steps it flies the solve's own plan if the solve only needed
-    safety slack (the exact-penalty, least-violation plan: it steers out of the
-    violation), and otherwise holds its position by the LQR of :func:`hold_gain`.
+    ``stale_plan_steps`` (codegen.params.MPC) such steps it flies the solve's own plan if
+    the solve only needed safety slack (the exact-penalty, least-violation plan: it steers
+    out of the violation), and otherwise holds its position by the LQR of
+    :func:`hold_gain`.
     ``fallback_kind`` says which (FALLBACK_KINDS).
     """
 
@@ -304,7 +297,7 @@ class NMPC(_Generated):
         fn = CompiledFunction(function, folder)
         self.fn = _IpoptFromPython(fn, cfg["safety"]) if solver == "ipopt" else fn
         mpc = manifest["parameters"]["mpc"]
-        self.horizon = mpc["horizon"]
+        self.horizon, self.stale_plan_steps = mpc["horizon"], mpc["stale_plan_steps"]
         self.status_names = {**fn.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}
         self._init_params(cfg["p"], overrides)
         self.hover = hover_input(manifest)
@@ -357,7 +350,7 @@ class NMPC(_Generated):
         ok = status in (0, 1) and np.isfinite(out["w"]).all()
         if ok:
             self.plan[:] = out["w"]
-            self.plan_left = STALE_PLAN_STEPS + 1
+            self.plan_left = self.stale_plan_steps + 1
             self.hold_at = None
             u, kind = out["w"][:2], 0
         else:  # the shifted previous plan, then the least-violation plan or position hold

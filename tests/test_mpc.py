@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from codegen.mpc import SAFETY_KINDS
+from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
-from harness.controllers import (CALL_FAILED, NMPC, STALE_PLAN_STEPS, NonFiniteInputError,
+from harness.controllers import (CALL_FAILED, NMPC, NonFiniteInputError,
                                  closest_approach, hover_input)
 from harness.generated import CompiledFunction, load_manifest
 from harness.simulate import simulate
@@ -173,9 +174,12 @@ def test_more_obstacles_than_slots_fly_with_the_most_relevant():
     assert metrics.collisions(res) == 0
 
 
+STALE = DEFAULT.mpc.stale_plan_steps  # failed steps flown on the previous plan
+
+
 def test_a_failing_generated_call_is_a_counted_fallback():
     """A non-zero return of the generated solver (DAQP giving up) is status call_failed:
-    the plan flies on for STALE_PLAN_STEPS steps, then the position hold; never raised.
+    the plan flies on for stale_plan_steps steps, then the position hold; never raised.
     A solve that only needs slack flies its least-violation plan after the stale steps."""
     sc = scenario.load("static-2d")
     ctrl = NMPC("mpc-dc", 2)
@@ -188,22 +192,22 @@ def test_a_failing_generated_call_is_a_counted_fallback():
         raise RuntimeError("quadcbf_mpc_dc returned a non-zero status")
     ctrl.fn.call = fail
     kinds = []
-    for k in range(STALE_PLAN_STEPS + 2):
+    for k in range(STALE + 2):
         ctrl.step(0.1 * (k + 1), x, sc.reference_at)
         assert ctrl.outputs["status"][0] == CALL_FAILED and ctrl.outputs["fallback"][0] == 1
         assert np.isfinite(ctrl.outputs["u"]).all()
         kinds.append(int(ctrl.outputs["fallback_kind"][0]))
-    assert kinds == [1] * STALE_PLAN_STEPS + [3, 3]  # previous plan, then position hold
+    assert kinds == [1] * STALE + [3, 3]  # previous plan, then position hold
     assert ctrl.status_names[str(CALL_FAILED)] == "call_failed"
     del ctrl.fn.call  # the compiled call again: an obstacle on the vehicle needs slack
     ctrl.step(0.9, x, sc.reference_at)
     ctrl.set_obstacles(np.array([[0.05, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
     kinds = []
-    for k in range(STALE_PLAN_STEPS + 1):
+    for k in range(STALE + 1):
         ctrl.step(1.0 + 0.1 * k, x, sc.reference_at)
         assert ctrl.outputs["status"][0] == 2
         kinds.append(int(ctrl.outputs["fallback_kind"][0]))
-    assert kinds == [1] * STALE_PLAN_STEPS + [2]
+    assert kinds == [1] * STALE + [2]
     np.testing.assert_array_equal(ctrl.outputs["u"], ctrl.fn.outputs["w"][:2])
 
 
