@@ -75,8 +75,17 @@ def _write_all(folder: Path, params: Parameters) -> None:
 
 
 def generate(out_dir: Path, params: Parameters = DEFAULT) -> Path:
-    """Regenerate every function into out_dir, replacing what was there."""
+    """Regenerate every function into out_dir, replacing what was there.
+
+    out_dir is a new or empty folder, or an earlier generation (it has a manifest.json):
+    a generation replaces a folder's whole content, so it refuses any other folder.
+    """
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"{out_dir} is not a folder")
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / MANIFEST).is_file():
+        raise ValueError(f"{out_dir} is neither empty nor an earlier generation (no "
+                         f"{MANIFEST}): refusing to replace what is in it")
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out_dir.parent) as tmp:
         _write_all(Path(tmp), params)

@@ -51,6 +51,8 @@ def cmd_simulate(args) -> int:
     from harness import report, scenario
     from harness.simulate import replay, simulate
     sc = scenario.load(args.scenario)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)  # before the flight: a bad --out fails at once
     kw = {"overrides": _overrides(args.set), "solver": args.solver,
           "prediction": args.prediction}
     res = simulate(sc, args.controller, **kw)
@@ -70,12 +72,11 @@ def cmd_simulate(args) -> int:
     if "integration_check_max_position_change_m" in run:
         print(f"plant substep halved: max position change "
               f"{run['integration_check_max_position_change_m']:.2e} m")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     stem = out / f"{sc.name}_{args.controller}"
     report.write_csv(res, stem.with_suffix(".csv"))
     report.plot_run(res, stem.with_suffix(".png"))
-    print(f"wrote {stem}.csv and {stem}.png")
+    figures = f"{stem}.png" + (f" and {stem}_clearance.png" if sc.obstacles else "")
+    print(f"wrote {stem}.csv, {figures}")
     if args.json:
         report.write_json(run, args.json)
         print(f"wrote {args.json}")
@@ -272,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"quadcbf {args.command}: interrupted", file=sys.stderr)
         return 130
     except (CampaignError, ScenarioError, SimulationError, NonFiniteInputError, GeneratedCodeError,
-            GroundError, ClientCheckError, ValueError) as e:
+            GroundError, ClientCheckError, ValueError, OSError) as e:  # OSError: a bad path
         print(f"quadcbf {args.command}: error: {e}", file=sys.stderr)
         return 2
 

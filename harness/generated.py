@@ -130,10 +130,11 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
 
 def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
     """The build cache's key of one link group: the hashes of the group's sources and
-    headers, the code-generation options, the harness C, the flags, the interpreter and
-    the casadi install linked against (the ipopt group's rpath names it: a build from
-    another checkout's venv would not load). Not the folder: a checkout and a wheel of the
-    same code share one build."""
+    headers, the code-generation options, the harness C, the flags, the interpreter, and
+    the DAQP library linked in (core) or the casadi install linked against (ipopt: its
+    rpath names it, so a build from another venv would not load). Not the folder: a
+    checkout and a wheel of the same code, in any venv with the same casadi, share one
+    core build."""
     manifest = load_manifest(folder)
     h = hashlib.sha256(group.encode())
     for name, meta in sorted(manifest["functions"].items()):
@@ -143,7 +144,10 @@ def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
     for src in sorted(CSRC.iterdir()):
         h.update(src.read_bytes())
     h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())
-    h.update(str(_casadi_dir()).encode())
+    cas = _casadi_dir()
+    # core links DAQP statically: its content counts. ipopt's rpath names the install.
+    h.update(hashlib.sha256((cas / "libdaqpstat.a").read_bytes()).digest() if group == "core"
+             else str(cas).encode())
     return h.hexdigest()[:20]
 
 

@@ -136,3 +136,24 @@ def test_cli_reports_errors_without_traceback(tmp_path, capsys):
     assert main(["simulate", "--scenario", "static-2d", "--controller", "cbf-eb",
                  "--set", "mu", "--out", str(tmp_path)]) == 2
     assert "--set expects NAME=NUMBER" in capsys.readouterr().err
+
+
+def test_generate_refuses_a_file_and_a_folder_it_did_not_write(tmp_path, capsys):
+    afile = write(tmp_path, "hello", "afile")
+    assert main(["generate", "--out", str(afile)]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("important")
+    assert main(["generate", "--out", str(mine)]) == 2
+    assert "neither empty nor an earlier generation" in capsys.readouterr().err
+    assert (mine / "notes.txt").read_text() == "important" and len(list(mine.iterdir())) == 1
+    assert afile.read_text() == "hello"
+
+
+def test_simulate_with_an_unusable_out_fails_before_flying(tmp_path, capsys):
+    afile = write(tmp_path, "hello", "afile")
+    assert main(["simulate", "--scenario", "static-2d", "--controller", "cbf-eb",
+                 "--out", str(afile)]) == 2
+    err = capsys.readouterr()
+    assert "File exists" in err.err and "MAE" not in err.out  # no flight was flown
