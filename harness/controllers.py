@@ -132,7 +132,8 @@ class ClosedFormCBF(_Generated):
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):
-        cfg = controller_config(load_manifest(folder), name, dim)
+        manifest = load_manifest(folder)
+        cfg = controller_config(manifest, name, dim)
         self.name, self.dim, self.period_s = name, dim, cfg["control_period_s"]
         self.plant_name = cfg["plant"]
         self.fn = CompiledFunction(cfg["function"], folder)
@@ -140,7 +141,7 @@ class ClosedFormCBF(_Generated):
         self._init_params(cfg["p"], overrides)
         self.outputs = self.fn.outputs
         self.obstacles = ObstacleSlots(self.fn.inputs["obs"].reshape(self.slots, -1), dim,
-                                       look_ahead_s(load_manifest(folder)))
+                                       look_ahead_s(manifest))
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
@@ -347,7 +348,8 @@ class NMPC(_Generated):
         except RuntimeError:  # the generated call failed (its QP solver gave up): no plan
             status = CALL_FAILED
         self.call_ns = time.perf_counter_ns() - t0
-        ok = status in (0, 1) and np.isfinite(out["w"]).all()
+        finite = bool(np.isfinite(out["w"]).all())
+        ok = status in (0, 1) and finite
         if ok:
             self.plan[:] = out["w"]
             self.plan_left = self.stale_plan_steps + 1
@@ -358,7 +360,7 @@ class NMPC(_Generated):
             self.plan_left -= 1
             if self.plan_left > 0:
                 u, kind = self.plan[:2], 1
-            elif status == 2 and np.isfinite(out["w"]).all():  # solved, but needs slack
+            elif status == 2 and finite:  # solved, but needs slack
                 self.plan[:] = out["w"]
                 self.hold_at = None
                 u, kind = out["w"][:2], 2
