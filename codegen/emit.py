@@ -42,6 +42,12 @@ def _files(folder: Path) -> list[str]:
                   if p.is_file() and "__pycache__" not in p.parts)
 
 
+def _signal(s) -> dict:
+    """A signal in the manifest: its fields, and its columns when it is a matrix."""
+    return {"name": s.name, "fields": list(s.fields)} | (
+        {"columns": s.columns} if s.columns > 1 else {})
+
+
 def _write_all(folder: Path, params: Parameters) -> None:
     opts = {"with_header": True, "casadi_int": params.codegen.casadi_int,
             "casadi_real": params.codegen.casadi_real}
@@ -54,8 +60,8 @@ def _write_all(folder: Path, params: Parameters) -> None:
         cg.generate(str(folder) + "/")
         functions[name] = {
             "source": f"{name}.c", "header": f"{name}.h",
-            "inputs": [{"name": s.name, "fields": list(s.fields)} for s in spec.inputs],
-            "outputs": [{"name": s.name, "fields": list(s.fields)} for s in spec.outputs],
+            "inputs": [_signal(s) for s in spec.inputs],
+            "outputs": [_signal(s) for s in spec.outputs],
             "work": {"sz_arg": fn.sz_arg(), "sz_res": fn.sz_res(),
                      "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()},
             "baked": spec.baked,

@@ -14,8 +14,12 @@ AXES = {2: ("x", "z"), 3: ("x", "y", "z")}
 
 @dataclass(frozen=True)
 class Signal:
+    """A named column (`columns` = 1), or a matrix whose every column has these fields
+    (one column per physics period in the generated closed loops)."""
+
     name: str
     fields: tuple[str, ...]
+    columns: int = 1
 
     @property
     def size(self) -> int:

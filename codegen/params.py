@@ -98,6 +98,7 @@ class Simulation:
 
     control_period_s: float = 1e-3  # closed-form CBF at 1 kHz (the paper gives no rate)
     obstacle_slots: int = 8  # obstacles one closed-form controller call sees
+    loop_chunk: int = 1000  # physics periods one generated closed-loop call flies (codegen.loop)
 
 
 @dataclass(frozen=True)

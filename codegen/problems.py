@@ -8,6 +8,7 @@ import casadi as ca
 
 from codegen.cbf import cbf_controller
 from codegen.layout import Signal, cbf_param_fields
+from codegen.loop import closed_loop, plant_periods
 from codegen.models import plant_function
 from codegen.mpc import SAFETY_KINDS, Problem, ipopt_solver, sqp_solver
 from codegen.params import ClosedFormCBF, Parameters, Vehicle
@@ -25,14 +26,21 @@ class Spec:
 
 
 def specs(params: Parameters) -> list[Spec]:
-    pre, v = params.codegen.symbol_prefix, params.vehicle
-    slots = params.simulation.obstacle_slots
+    pre, v, sim = params.codegen.symbol_prefix, params.vehicle, params.simulation
+    plant2d = plant_function(2, v, params.plant, pre + "plant2d", attitude_loop=False)
+    plant_att = {dim: plant_function(dim, v, params.plant, f"{pre}plant{dim}d_att",
+                                     attitude_loop=True) for dim in (2, 3)}
+    cbf = {dim: cbf_controller(dim, v, sim.obstacle_slots, f"{pre}cbf{dim}d") for dim in (2, 3)}
+    mpc_periods = round(params.mpc.ts_s / params.plant.physics_period_s)
     return [
-        Spec(*plant_function(2, v, params.plant, pre + "plant2d", attitude_loop=False)),
-        Spec(*plant_function(2, v, params.plant, pre + "plant2d_att", attitude_loop=True)),
-        Spec(*plant_function(3, v, params.plant, pre + "plant3d_att", attitude_loop=True)),
-        Spec(*cbf_controller(2, v, slots, pre + "cbf2d")),
-        Spec(*cbf_controller(3, v, slots, pre + "cbf3d")),
+        Spec(*plant2d),
+        *(Spec(*plant_att[dim]) for dim in (2, 3)),
+        *(Spec(*cbf[dim]) for dim in (2, 3)),
+        # The fast offline paths (codegen.loop): the closed form's closed loop, a chunk
+        # of periods per call, and one MPC control period of the plant per call.
+        *(Spec(*closed_loop(cbf[dim], plant_att[dim], sim.loop_chunk, f"{pre}loop{dim}d"))
+          for dim in (2, 3)),
+        Spec(*plant_periods(plant2d, mpc_periods, pre + "plant2d_periods")),
         *(Spec(*sqp_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}"))
           for kind in SAFETY_KINDS),
         *(Spec(*sqp_solver(Problem(replace(params.mpc, prediction="rk4"), v, kind),
@@ -73,7 +81,7 @@ def controllers(params: Parameters) -> dict[str, dict]:
         for boundary in cbf.boundaries_m:
             out[f"cbf-{boundary}/{dim}d"] = {
                 "dim": dim, "kind": "cbf", "function": f"{pre}cbf{dim}d",
-                "plant": f"{pre}plant{dim}d_att",
+                "plant": f"{pre}plant{dim}d_att", "loop": f"{pre}loop{dim}d",
                 "control_period_s": params.simulation.control_period_s,
                 "p": cbf_runtime_params(cbf, v, dim, boundary)}
     m = params.mpc
@@ -83,6 +91,7 @@ def controllers(params: Parameters) -> dict[str, dict]:
             "rk4_function": f"{pre}mpc_{kind}_rk4" if kind in RK4_KINDS else None,
             "ipopt_function": f"{pre}mpc_{kind}_ipopt" if kind in IPOPT_C_KINDS else None,
             "safety": kind,
-            "plant": f"{pre}plant2d", "control_period_s": m.ts_s,
+            "plant": f"{pre}plant2d", "plant_periods": f"{pre}plant2d_periods",
+            "control_period_s": m.ts_s,
             "p": {"delta": m.delta_m, "mu": m.mu_s, "gamma": m.gamma, "alpha": m.alpha_1_s}}
     return out

@@ -1,7 +1,9 @@
 """Campaign benchmark: `python -m harness.bench_campaign [--runs N] [--json PATH]`.
 
-Prints numbers, passes nothing: a 24 s closed-form flight's wall time against the issue's
-50 ms target, runs per second of every campaign controller in one process, and the
+Prints numbers, passes nothing: the wall time of a 24 s flight on the step path (one
+Python step per physics period) and on the fast path (the generated closed loop; an MPC's
+plant one control period per call), their ratio and the issue's 50 ms target for the
+closed form; runs per second of every campaign controller in one process; and the
 speed-up of 2 Dask workers over 1 on the same tasks, all measured in the same run.
 """
 
@@ -17,13 +19,24 @@ from pathlib import Path
 
 from harness import campaign as C
 
+TARGET_S = 0.05  # a 24 s closed-form flight (issue: ≥ 500× real time, one core)
+FLIGHTS = (("static-2d", "cbf-eb"), ("cluttered-3d", "cbf-eb"), ("static-2d", "mpc-dc"))
 
-def flight_time_s(repeat: int) -> list[float]:
-    """Wall time of the whole closed loop of static-2d with cbf-eb (24 s simulated)."""
+
+def flight_times_s(repeat: int) -> dict[str, dict[str, list[float]]]:
+    """Wall time of the whole closed loop of each of FLIGHTS (24 s simulated), on the
+    step path and on the fast path, `repeat` times each (the step path once in 3D: 4 s)."""
     from harness import scenario
     from harness.simulate import simulate
-    sc = scenario.load("static-2d")
-    return [simulate(sc, "cbf-eb").execution_s for _ in range(repeat)]
+    out = {}
+    for name, controller in FLIGHTS:
+        sc = scenario.load(name)
+        simulate(sc, controller)  # load the compiled code before the clock starts
+        out[f"{name}/{controller}"] = {
+            path: [simulate(sc, controller, fast=fast).execution_s
+                   for _ in range(1 if sc.dim == 3 and not fast else repeat)]
+            for path, fast in (("step", False), ("fast", True))}
+    return out
 
 
 def tasks(runs: int, controller: str) -> list[C.Task]:
@@ -80,16 +93,19 @@ def main(argv=None) -> int:
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
-    flights = flight_time_s(args.repeat)
-    med = statistics.median(flights)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
-    print(f"24 s closed-form flight (static-2d, cbf-eb): median {med * 1e3:.0f} ms of "
-          f"{len(flights)} = {24.0 / med:.1f}× real time; target 50 ms: {med / 0.05:.0f}× "
-          f"slower than the target")
+    flights = flight_times_s(args.repeat)
+    for key, paths in flights.items():
+        step, fast = (statistics.median(paths[p]) for p in ("step", "fast"))
+        target = (f"; target {TARGET_S * 1e3:.0f} ms: {fast / TARGET_S:.2f}× the target"
+                  if "cbf" in key else "")
+        print(f"24 s flight {key}: step path {step * 1e3:.0f} ms, fast path "
+              f"{fast * 1e3:.1f} ms (median of {len(paths['fast'])}) = {step / fast:.1f}× "
+              f"faster, {24.0 / fast:.0f}× real time{target}")
     rates = throughput(args.runs)
     for c, r in rates.items():
         print(f"throughput {c:>12}: {r:.3f} runs/s in one process ({args.runs} runs)")
-    out = {"flight_s": flights, "flight_median_s": med, "runs_per_s": rates}
+    out = {"flight_s": flights, "target_s": TARGET_S, "runs_per_s": rates}
     if not args.no_dask:
         d = dask_speedup(2 * args.runs)
         print(f"Dask LocalCluster, {d['runs']} cbf-eb runs: 1 worker {d['wall_1_worker_s']:.1f} s,"

@@ -35,6 +35,22 @@ def closest_approach(p, v, pos, vel, radius, horizon_s: float) -> np.ndarray:
     return np.linalg.norm(d + tau[:, None] * w, axis=1) - np.reshape(radius, -1)
 
 
+def slot_rows(pos, vel, acc, radius) -> np.ndarray:
+    """One slot row per obstacle (layout.obstacle_slot_fields: centre, velocity,
+    acceleration, radius, active = 1): (k, fields) for pos (k, dim), or (n, k, fields) for
+    pos (n, k, dim) at n times with the rest constant. Refuses non-finite values, naming
+    the obstacles."""
+    pos = np.asarray(pos, dtype=float)
+    dim, lead = pos.shape[-1], pos.shape[:-1]
+    block = np.concatenate([pos, *(np.broadcast_to(np.reshape(a, (-1, w)), lead + (w,))
+                                   for a, w in ((vel, dim), (acc, dim), (radius, 1))),
+                            np.ones(lead + (1,))], axis=-1)
+    if not np.isfinite(block).all():
+        bad = sorted({int(i) for i in np.argwhere(~np.isfinite(block))[:, -2]})
+        raise NonFiniteInputError(f"obstacle state is not finite for obstacle(s) {bad}")
+    return block
+
+
 class ObstacleSlots:
     """The generated controller's K obstacle slots, filled each step from any number of
     obstacles: all of them when they fit, else the K of least :func:`closest_approach`
@@ -49,12 +65,7 @@ class ObstacleSlots:
     def set(self, pos, vel, acc, radius) -> None:
         """Obstacles of this step; more than the slots are selected at :meth:`fill`."""
         dim = len(self.p_idx)
-        block = np.hstack([np.reshape(pos, (-1, dim)), np.reshape(vel, (-1, dim)),
-                           np.reshape(acc, (-1, dim)), np.reshape(radius, (-1, 1)),
-                           np.ones((len(pos), 1))])
-        if not np.isfinite(block).all():
-            bad = sorted({int(i) for i in np.argwhere(~np.isfinite(block))[:, 0]})
-            raise NonFiniteInputError(f"obstacle state is not finite for obstacle(s) {bad}")
+        block = slot_rows(np.reshape(pos, (-1, dim)), vel, acc, radius)
         if len(block) <= len(self.slots):
             self._write(block)
             self._pending = None

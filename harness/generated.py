@@ -180,9 +180,14 @@ class CompiledFunction:
         meta = manifest["functions"][name]
         self.ffi, lib, _ = library(folder, group_of(meta))
         self.name, self.meta = name, meta
-        self.fields = {s["name"]: tuple(s["fields"]) for s in meta["inputs"] + meta["outputs"]}
-        self.inputs = {s["name"]: np.zeros(len(s["fields"])) for s in meta["inputs"]}
-        self.outputs = {s["name"]: np.zeros(len(s["fields"])) for s in meta["outputs"]}
+        signals = meta["inputs"] + meta["outputs"]
+        self.fields = {s["name"]: tuple(s["fields"]) for s in signals}
+        # A matrix signal (codegen.layout.Signal.columns) is column-major in C: its flat
+        # buffer viewed as (columns, fields) has one row per column (see :meth:`rows`).
+        self.columns = {s["name"]: s.get("columns", 1) for s in signals}
+        size = {s["name"]: len(s["fields"]) * s.get("columns", 1) for s in signals}
+        self.inputs = {s["name"]: np.zeros(size[s["name"]]) for s in meta["inputs"]}
+        self.outputs = {s["name"]: np.zeros(size[s["name"]]) for s in meta["outputs"]}
         work = meta["work"]
         ffi = self.ffi
         self._fn = getattr(lib, name)
@@ -194,6 +199,11 @@ class CompiledFunction:
         for i, r in enumerate(self.outputs.values()):
             self._res[i] = ffi.cast("double*", ffi.from_buffer(r))
         self.lib = lib
+
+    def rows(self, name: str) -> np.ndarray:
+        """Input or output `name` as a (columns, fields) view: row k is column k."""
+        buf = self.inputs[name] if name in self.inputs else self.outputs[name]
+        return buf.reshape(self.columns[name], len(self.fields[name]))
 
     def _bind_inputs(self) -> None:
         """Point the function's argument array at the input buffers."""

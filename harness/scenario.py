@@ -47,7 +47,10 @@ class LineReference(_Strict):
     def vectors(self):
         return [self.start_m, self.velocity_m_s, self.amplitude_m, self.angular_rate_rad_s]
 
-    def evaluate(self, t: float, dim: int):
+    def evaluate(self, t, dim: int):
+        """Position, velocity, acceleration at time t [s]: each (dim,), or (n, dim) for an
+        array of n times (the same floats, element by element)."""
+        t = np.asarray(t, dtype=float)[..., None]
         s, v = np.asarray(self.start_m), np.asarray(self.velocity_m_s)
         amp = np.asarray(self.amplitude_m or [0.0] * dim)
         w = np.asarray(self.angular_rate_rad_s or [0.0] * dim)
@@ -77,21 +80,26 @@ class WaypointReference(_Strict):
     def vectors(self):
         return list(self.points_m)
 
-    def evaluate(self, t: float, dim: int):
-        ends = np.cumsum(self.segment_duration_s)
-        if t >= ends[-1]:
-            return np.asarray(self.points_m[-1], dtype=float), np.zeros(dim), np.zeros(dim)
-        k = int(np.searchsorted(ends, t, side="right"))
-        T = self.segment_duration_s[k]
-        tau = max((t - (ends[k] - T)) / T, 0.0)
-        p0, p1 = np.asarray(self.points_m[k]), np.asarray(self.points_m[k + 1])
+    def evaluate(self, t, dim: int):
+        """As LineReference.evaluate: (dim,) each, or (n, dim) for n times."""
+        t = np.asarray(t, dtype=float)
+        dur = np.asarray(self.segment_duration_s)
+        pts = np.asarray(self.points_m, dtype=float)
+        ends = np.cumsum(dur)
+        k = np.minimum(np.searchsorted(ends, t, side="right"), len(dur) - 1)
+        T, t0 = dur[k], ends[k] - dur[k]
+        p0, p1 = pts[k], pts[k + 1]
         if self.profile == "linear":  # as a line evaluates: start + velocity · time
-            v = (p1 - p0) / T
-            return p0 + v * (t - (ends[k] - T)), v, np.zeros(dim)
-        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-        ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
-        dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
-        return p0 + (p1 - p0) * s, (p1 - p0) * ds, (p1 - p0) * dds
+            v = (p1 - p0) / T[..., None]
+            p, a = p0 + v * (t - t0)[..., None], np.zeros_like(v)
+        else:
+            tau = np.maximum((t - t0) / T, 0.0)[..., None]
+            s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+            ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T[..., None]
+            dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T[..., None]**2
+            p, v, a = p0 + (p1 - p0) * s, (p1 - p0) * ds, (p1 - p0) * dds
+        held = (t >= ends[-1])[..., None]  # held at the last point
+        return np.where(held, pts[-1], p), np.where(held, 0.0, v), np.where(held, 0.0, a)
 
 
 class Obstacle(_Strict):
@@ -132,9 +140,9 @@ class Scenario(_Strict):
             check(f"obstacles[{i}].velocity_m_s", o.velocity_m_s)
         return self
 
-    def reference_at(self, t: float) -> np.ndarray:
-        """[O_d, Ȯ_d, Ö_d] at time t, NED."""
-        return np.concatenate(self.reference.evaluate(t, self.dim))
+    def reference_at(self, t) -> np.ndarray:
+        """[O_d, Ȯ_d, Ö_d] at time t, NED: (3·dim,), or (n, 3·dim) for n times."""
+        return np.concatenate(self.reference.evaluate(t, self.dim), axis=-1)
 
     @cached_property
     def _obstacle_arrays(self):
@@ -148,10 +156,11 @@ class Scenario(_Strict):
     def obstacle_radii(self) -> np.ndarray:
         return self._obstacle_arrays[2]
 
-    def obstacles_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Positions, velocities and accelerations of every obstacle, each (n, dim)."""
+    def obstacles_at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, velocities and accelerations of every obstacle, each (k, dim); for
+        n times the positions are (n, k, dim), the constant others still (k, dim)."""
         p0, v, _ = self._obstacle_arrays
-        return p0 + v * t, v, np.zeros_like(v)
+        return p0 + v * np.asarray(t, dtype=float)[..., None, None], v, np.zeros_like(v)
 
     def as_waypoints(self, beyond_s: float = 0.0) -> WaypointReference | None:
         """The reference as waypoint segments (what a mission can carry), or None when it

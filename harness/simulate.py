@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.controllers import ClosedFormCBF, NMPC
-from harness.generated import GENERATED, CompiledFunction
+from harness.controllers import (NMPC, ClosedFormCBF, controller_config, require_finite,
+                                  slot_rows)
+from harness.generated import GENERATED, CompiledFunction, load_manifest
 from harness.scenario import AXES, Scenario
 
 DIVERGED = 1e6  # |state component| beyond which a run is declared diverged (m, m/s, rad)
@@ -31,7 +32,21 @@ class SimulationError(RuntimeError):
 
 
 class Diverged(SimulationError):
-    """The plant state left the finite region (non-finite or beyond DIVERGED)."""
+    """The plant state left the finite region (non-finite or beyond DIVERGED) at the end
+    of physics period `period` (counted from the start of the flight, or of the block
+    flown)."""
+
+    def __init__(self, period: int = 0):
+        super().__init__(f"plant state non-finite or beyond {DIVERGED:g}")
+        self.period = period
+
+
+def check_states(states: np.ndarray, first_period: int = 0) -> None:
+    """Diverged at the first row of `states` (one per physics period) that is non-finite or
+    beyond DIVERGED."""
+    bad = ~np.all(np.abs(states) < DIVERGED, axis=-1)  # also catches NaN
+    if bad.any():
+        raise Diverged(first_period + int(np.argmax(bad)))
 
 
 @dataclass
@@ -46,7 +61,9 @@ class SimResult:
     obstacles: np.ndarray  # (n, n_obs, dim) obstacle centres
     control_index: np.ndarray  # (n,) the control step in force at each sample
     u: np.ndarray  # (m, nu) plant input commanded at each control step
-    decision_s: np.ndarray  # (m,) wall time of each controller call
+    # (m,) wall time of each control step; in the generated closed loop (fast path) the
+    # call's time per period, controller and plant together
+    decision_s: np.ndarray
     execution_s: float  # wall time of the whole closed loop
     info: dict[str, np.ndarray] = field(default_factory=dict)  # per control step
     plant_substep_s: float = 0.0
@@ -90,7 +107,8 @@ class Airframe:
     agree to rounding.
 
     :meth:`decide` runs one control step and latches its command into the plant;
-    :meth:`advance` integrates one physics period under the latched command.
+    :meth:`advance` integrates one physics period under the latched command, and
+    :meth:`fly_control_period` every period of one control step.
     """
 
     def __init__(self, controller: str, dim: int, overrides: dict | None = None,
@@ -107,6 +125,14 @@ class Airframe:
         self.per_control = round(per_control)
         self.physics_period_us = round(self.physics_period_s * 1e6)
         self.state_fields = self.plant.fields["x"]
+        self.config = controller_config(load_manifest(folder), controller, dim)
+        # The plant over a whole control period in one call (codegen.loop.plant_periods)
+        self.plant_periods = (CompiledFunction(self.config["plant_periods"], folder)
+                              if self.config.get("plant_periods") else None)
+        if self.plant_periods and self.plant_periods.columns["x_next"] != self.per_control:
+            raise SimulationError(f"{self.plant_periods.name} flies "
+                                  f"{self.plant_periods.columns['x_next']} periods, a control "
+                                  f"period has {self.per_control}")
         self.set_substep_division(1)
         # Plant inputs the controller outputs each step (u or an attitude setpoint); the
         # rest (the inner loop's gains) are the controller's runtime parameters.
@@ -141,73 +167,153 @@ class Airframe:
         for k in self.commanded:
             self.plant.inputs[k][:] = outputs[k]
 
-    def advance(self, x: np.ndarray) -> np.ndarray:
-        """The state one physics period on; Diverged if it is non-finite or beyond DIVERGED."""
+    def _integrate(self, x: np.ndarray) -> np.ndarray:
         for _ in range(self.refine):
             self.plant.inputs["x"][:] = x
             self.plant.call()
             x = self.plant.outputs["x_next"]
-        if not np.all(np.abs(x) < DIVERGED):  # also catches NaN
-            raise Diverged(f"plant state non-finite or beyond {DIVERGED:g}")
         return x.copy()
+
+    def advance(self, x: np.ndarray) -> np.ndarray:
+        """The state one physics period on; Diverged if it is non-finite or beyond DIVERGED."""
+        x = self._integrate(x)
+        check_states(x)
+        return x
+
+    def fly_control_period(self, x: np.ndarray) -> np.ndarray:
+        """The state after each physics period of one control step, (per_control, nx), under
+        the latched command: one generated call where the plant over a control period is
+        generated and the substep is not divided, else one call per period. Diverged at
+        the first bad period."""
+        if self.plant_periods is None or self.refine != 1:
+            states = np.empty((self.per_control, len(x)))
+            for j in range(self.per_control):
+                x = states[j] = self._integrate(x)
+                if not np.all(np.abs(x) < DIVERGED):
+                    break  # the rest is never read: Diverged is raised below
+        else:
+            ins = self.plant_periods.inputs
+            for k in ins:
+                ins[k][:] = self.plant.inputs[k]
+            ins["x"][:] = x
+            self.plant_periods.call()
+            states = self.plant_periods.rows("x_next").copy()
+        check_states(states)
+        return states
+
+
+class _ClosedLoop:
+    """The closed form flown by its generated closed loop (codegen.loop.closed_loop):
+    `periods` physics periods per call, the controller at each, given every period's
+    reference and obstacle slots at once (they depend on time only)."""
+
+    def __init__(self, air: Airframe, folder: Path):
+        self.air = air
+        self.fn = CompiledFunction(air.config["loop"], folder)
+        self.periods = self.fn.columns["x_next"]
+
+    @staticmethod
+    def applies(air: Airframe, scenario: Scenario) -> bool:
+        """The loop runs the controller at every physics period on the slots filled in
+        the given order: no closest-approach selection (more obstacles than slots)."""
+        return (isinstance(air.ctrl, ClosedFormCBF) and bool(air.config.get("loop"))
+                and air.per_control == 1 and air.refine == 1
+                and len(scenario.obstacles) <= air.ctrl.slots)
+
+    def fly(self, scenario: Scenario, t: np.ndarray, state: np.ndarray, out: dict,
+            decision: np.ndarray) -> None:
+        ctrl, fn, K = self.air.ctrl, self.fn, self.periods
+        m = len(decision)
+        refs = scenario.reference_at(t[:m])
+        bad = ~np.isfinite(refs).all(axis=1)
+        if bad.any():  # as the controller refuses it, at the first such period
+            require_finite("reference", refs[np.argmax(bad)], ctrl.fn.fields["ref"])
+        rows = slot_rows(*scenario.obstacles_at(t[:m]), scenario.obstacle_radii)
+        slots = np.zeros((m, ctrl.slots, rows.shape[-1]))
+        slots[:, :rows.shape[1]] = rows  # unused slots 0, inactive (ObstacleSlots)
+        fn.inputs["p"][:] = ctrl.fn.inputs["p"]
+        fn.inputs["h"][:] = self.air.plant.inputs["h"]
+        ref_in, obs_in = fn.rows("ref"), fn.rows("obs")
+        for j in range(0, m, K):
+            c = min(K, m - j)
+            fn.inputs["x"][:] = state[j]
+            ref_in[:c], obs_in[:c] = refs[j:j + c], slots[j:j + c].reshape(c, -1)
+            ref_in[c:], obs_in[c:] = ref_in[c - 1], obs_in[c - 1]  # padding, never read
+            t0 = time.perf_counter_ns()
+            fn.call()
+            decision[j:j + c] = (time.perf_counter_ns() - t0) * 1e-9 / c
+            states = fn.rows("x_next")[:c]
+            check_states(states, j)
+            state[j + 1:j + c + 1] = states
+            for k, v in out.items():
+                v[j:j + c] = fn.rows(k)[:c]
+
+
+def _fly_steps(air: Airframe, scenario: Scenario, state: np.ndarray, out: dict,
+               recorded: dict, decision: np.ndarray) -> None:
+    """The step path: Airframe.decide, then the plant over the control period."""
+    ctrl, per = air.ctrl, air.per_control
+    for i in range(len(decision)):
+        t, x = seconds(i * per * air.physics_period_us), state[i * per]
+        decision[i] = air.decide(t, x, scenario.reference_at, *scenario.obstacles_at(t),
+                                 scenario.obstacle_radii) * 1e-9
+        for k, v in out.items():
+            v[i] = ctrl.outputs[k]
+        for k, v in recorded.items():
+            v[i] = ctrl.fn.inputs[k]
+        try:
+            state[i * per + 1:(i + 1) * per + 1] = air.fly_control_period(x)
+        except Diverged as e:
+            raise Diverged(i * per + e.period) from None
 
 
 def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = None,
              solver: str | None = None, prediction: str | None = None, refine: int = 1,
-             record_inputs: bool = False, folder: Path = GENERATED) -> SimResult:
+             record_inputs: bool = False, fast: bool = True,
+             folder: Path = GENERATED) -> SimResult:
     """Fly `scenario` with `controller`; `refine` divides the plant substep (convergence
     check). `record_inputs` keeps every call's generated-function inputs in
-    info["in.<name>"] (for timing on realistic warm starts)."""
+    info["in.<name>"] (for timing on realistic warm starts).
+
+    `fast` flies the closed form by its generated closed loop where it applies
+    (_ClosedLoop.applies; not with refine or record_inputs) and an MPC's plant one control
+    period per call; fast=False flies the step path, one plant call per period, as the
+    SITL vehicle does. Both give the same result (tests/test_closed_loop.py).
+    """
     air = Airframe(controller, scenario.dim, overrides, solver, prediction, folder)
     ctrl, plant, per_control = air.ctrl, air.plant, air.per_control
     air.set_substep_division(refine)
+    if not fast:
+        air.plant_periods = None
     _check_start(scenario, ctrl)
 
     m = int(round(scenario.duration_s / ctrl.period_s))  # control steps
     n = m * per_control + 1  # physics samples, both ends included
     sf = air.state_fields
-    x = scenario.initial_state(sf)
-    radii = scenario.obstacle_radii
+    t = seconds(np.arange(n) * air.physics_period_us)
     state = np.empty((n, len(sf)))
-    ref = np.empty((n, 3 * scenario.dim))
-    obstacles = np.empty((n, len(radii), scenario.dim))
-    u = np.empty((m, len(ctrl.outputs["u"])))
+    state[0] = scenario.initial_state(sf)
     decision = np.empty(m)
-    info = {k: np.empty((m, len(v))) for k, v in ctrl.outputs.items() if k != "u"}
+    out = {k: np.empty((m, len(v))) for k, v in ctrl.outputs.items()}
     recorded = ({k: np.empty((m, len(v))) for k, v in ctrl.fn.inputs.items()}
                 if record_inputs else {})
-
-    def record(j: int) -> None:
-        t = seconds(j * air.physics_period_us)
-        state[j], ref[j], obstacles[j] = x, scenario.reference_at(t), scenario.obstacles_at(t)[0]
-
-    held = {k: np.empty((m, plant.inputs[k].size)) for k in air.commanded}
     t_run = time.perf_counter()
-    for i in range(m):
-        t = seconds(i * per_control * air.physics_period_us)
-        decision[i] = air.decide(t, x, scenario.reference_at, *scenario.obstacles_at(t),
-                                 radii) * 1e-9
-        u[i] = ctrl.outputs["u"]
-        for k in info:
-            info[k][i] = ctrl.outputs[k]
-        for k in recorded:
-            recorded[k][i] = ctrl.fn.inputs[k]
-        for k in air.commanded:
-            held[k][i] = plant.inputs[k]
-        for j in range(i * per_control, (i + 1) * per_control):
-            record(j)
-            try:
-                x = air.advance(x)
-            except Diverged as e:
-                raise SimulationError(f"{scenario.name}/{controller}: diverged at t = "
-                                      f"{(j + 1) * air.physics_period_s:.3f} s ({e})") from None
-    record(n - 1)
+    try:
+        if fast and not record_inputs and _ClosedLoop.applies(air, scenario):
+            _ClosedLoop(air, folder).fly(scenario, t, state, out, decision)
+        else:
+            _fly_steps(air, scenario, state, out, recorded, decision)
+    except Diverged as e:
+        raise SimulationError(f"{scenario.name}/{controller}: diverged at t = "
+                              f"{(e.period + 1) * air.physics_period_s:.3f} s ({e})") from None
     execution = time.perf_counter() - t_run
     control_index = np.minimum(np.arange(n) // per_control, m - 1)
-    return SimResult(scenario, controller, dict(ctrl.params), sf,
-                     np.arange(n) * air.physics_period_us * 1e-6,
-                     state, ref, obstacles, control_index, u, decision, execution,
-                     {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in info.items()}
+    u = out.pop("u")
+    held = {k: (u if k == "u" else out[k]).copy() for k in air.commanded}  # as latched
+    return SimResult(scenario, controller, dict(ctrl.params), sf, t, state,
+                     scenario.reference_at(t), scenario.obstacles_at(t)[0], control_index,
+                     u, decision, execution,
+                     {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in out.items()}
                      | {f"in.{k}": v for k, v in recorded.items()},
                      plant.inputs["h"][0], getattr(ctrl, "solver", None),
                      getattr(ctrl, "status_names", None), ctrl.plant_name,

@@ -5,7 +5,7 @@ import pytest
 
 from harness import metrics, scenario
 from harness.controllers import ClosedFormCBF
-from harness.simulate import replay, simulate
+from harness.simulate import Airframe, SimulationError, _ClosedLoop, replay, simulate
 
 CASES = [(p.stem, c) for p in scenario.shipped()
          for c in (("cbf-eb", "cbf-cb") if scenario.load(p).dim == 2 else ("cbf-eb",))]
@@ -95,3 +95,41 @@ def test_tracks_reference_without_obstacles():
     sc = scenario.load("static-2d").model_copy(update={"obstacles": []})
     res = simulate(sc, "cbf-eb")
     assert metrics.tracking_error(res)[len(res.t) // 2:].max() < 0.05
+
+
+# The fast paths against the step path: the generated closed loop (closed form, static and
+# moving obstacles, 2D and 3D) and the plant over a whole control period (MPC).
+FAST_CASES = [("static-2d", "cbf-eb"), ("moving-2d", "cbf-cb"), ("cluttered-3d", "cbf-eb"),
+              ("static-2d", "mpc-dc")]
+
+
+@pytest.mark.parametrize("scenario_name,controller", FAST_CASES)
+def test_fast_path_equals_step_path_bit_for_bit(runs, scenario_name, controller):
+    sc = scenario.load(scenario_name)
+    fast = runs.get((scenario_name, controller)) or simulate(sc, controller)
+    step = simulate(sc, controller, fast=False)
+    if controller.startswith("cbf"):
+        assert _ClosedLoop.applies(Airframe(controller, sc.dim), sc)
+    for what in ("t", "state", "ref", "obstacles", "control_index", "u"):
+        np.testing.assert_array_equal(getattr(fast, what), getattr(step, what), err_msg=what)
+    assert fast.info.keys() == step.info.keys()
+    assert fast.plant_inputs.keys() == step.plant_inputs.keys()
+    for k in step.info:
+        np.testing.assert_array_equal(fast.info[k], step.info[k], err_msg=k)
+    for k in step.plant_inputs:
+        np.testing.assert_array_equal(fast.plant_inputs[k], step.plant_inputs[k], err_msg=k)
+
+
+def test_divergence_is_reported_alike_on_both_paths():
+    """Without the tilt limit, a reference running away at 1e5 m/s drives the state
+    past the divergence bound; both paths stop at the same period, with one message."""
+    sc = scenario.load("static-2d")
+    ref = sc.reference.model_copy(update={"velocity_m_s": [1e5, 0.0]})
+    sc = sc.model_copy(update={"reference": ref, "obstacles": []})
+    messages = []
+    for fast in (True, False):
+        with pytest.raises(SimulationError, match=r"^static-2d/cbf-eb: diverged at t = "
+                           r"\d+\.\d{3} s \(plant state non-finite or beyond 1e\+06\)$") as err:
+            simulate(sc, "cbf-eb", overrides={"tilt_max": 2.0}, fast=fast)
+        messages.append(str(err.value))
+    assert messages[0] == messages[1]

@@ -76,6 +76,9 @@ def test_manifest_describes_every_function(casadi_functions):
         assert [s["name"] for s in meta["inputs"]] == fn.name_in()
         for i, s in enumerate(meta["inputs"]):
             assert len(s["fields"]) == fn.size1_in(i)
+            assert s.get("columns", 1) == fn.size2_in(i)
+        for i, s in enumerate(meta["outputs"]):
+            assert (len(s["fields"]), s.get("columns", 1)) == fn.size_out(i)
 
 
 def test_hand_edited_generated_file_is_refused(tmp_path):
@@ -121,8 +124,11 @@ def _random_inputs(name: str, fields: dict, rng) -> dict[str, np.ndarray]:
     return out
 
 
+# Not the solvers (tests/test_mpc.py) nor the chunked loops over many periods
+# (codegen.loop), compositions of these: tests/test_closed_loop.py flies them against the
+# step path, bit for bit.
 EXPLICIT = sorted(n for n, m in load_manifest()["functions"].items()
-                  if not m["baked"].get("links"))  # the solvers: tests/test_mpc.py
+                  if not m["baked"].get("links") and "periods" not in m["baked"])
 
 
 @pytest.mark.parametrize("name", EXPLICIT)

@@ -1,0 +1,101 @@
+"""Closed loops in generated C: many physics periods per call, for fast offline flights.
+
+The step path (harness.simulate.Airframe) calls the controller and the plant from Python
+once per period. The functions here compose the same generated CasADi functions (called,
+not re-derived, so a change to either flows through) in a CasADi ``mapaccum``: one call
+flies a chunk of periods and returns every state and every controller output. mapaccum
+generates a loop around the step function (nested by its ``base``, 10 calls per level),
+so the C stays small whatever the chunk.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from codegen.layout import Signal
+
+
+def _plant_inputs(plant_signals, x, h, commands: dict, p, p_fields) -> list:
+    """The plant's inputs in its order: state, substep, the controller's commands by name,
+    and the rest (the inner loop's gains) read from the controller's p by field name, as
+    harness.simulate.Airframe latches them."""
+    def value(sig):
+        if sig.name == "x":
+            return x
+        if sig.name == "h":
+            return h
+        if sig.name in commands:
+            return commands[sig.name]
+        return ca.vertcat(*(p[p_fields.index(f)] for f in sig.fields))
+    return [value(s) for s in plant_signals]
+
+
+def _fold_periods(step: ca.Function, periods: int, held: list[int], name: str,
+                  signals_in, signals_out) -> ca.Function:
+    """`periods` calls of step(x, …) → (x_next, …), x carried from call to call.
+
+    Inputs at indices `held` are the same for every period; they are stacked into one
+    column that the call repeats (a copy loop in the C). The others, and every output but
+    the carried state, take one column per period.
+    """
+    n_in = step.n_in()
+    sym = [ca.MX.sym(step.name_in(i), step.size_in(i)) for i in range(n_in)]
+    held_col = ca.vertcat(*(sym[i] for i in held))
+    offsets = [0]
+    for i in held:
+        offsets.append(offsets[-1] + step.size1_in(i))
+    parts = ca.vertsplit(held_col, offsets)
+    inner_args = [parts[held.index(i)] if i in held else sym[i] for i in range(n_in)]
+    mapped = [i for i in range(n_in) if i and i not in held]
+    inner = ca.Function(f"{name}_step", [sym[0], *(sym[i] for i in mapped), held_col],
+                        step.call(inner_args))
+    acc = inner.mapaccum(f"{name}_acc", periods)
+    outer = [ca.MX.sym(s.name, s.size, s.columns) for s in signals_in]
+    col = ca.vertcat(*(outer[i] for i in held))
+    res = acc.call([outer[0], *(outer[i] for i in mapped), col])
+    return ca.Function(name, outer, res, [s.name for s in signals_in],
+                       [s.name for s in signals_out])
+
+
+def closed_loop(controller, plant, chunk: int, name: str):
+    """`chunk` physics periods of controller then plant, the controller at every period
+    (the closed form's control period is the physics period).
+
+    controller, plant: (function, inputs, outputs, baked) as codegen.cbf.cbf_controller
+    and codegen.models.plant_function return them. Inputs: x (initial state), each
+    controller input but x and p with one column per period, p (the controller's
+    runtime parameters, by its layout) and h (the plant substep). Outputs: x_next, the state
+    after each period, and every controller output at each period.
+    """
+    c_fn, c_in, c_out, _ = controller
+    p_fn, p_in, p_out, _ = plant
+    p_fields = next(s for s in c_in if s.name == "p").fields
+    sym = {s.name: ca.MX.sym(s.name, s.size) for s in c_in}
+    h = ca.MX.sym("h")
+    out = c_fn.call(sym)
+    x_next = p_fn(*_plant_inputs(p_in, sym["x"], h, out, sym["p"], p_fields))
+    step_in = [s for s in c_in if s.name != "p"] + [s for s in c_in if s.name == "p"]
+    # Dense: a structural zero (the 3D yaw-rate setpoint) would otherwise drop out of the
+    # stacked columns and shift every period after the first.
+    step = ca.Function(f"{name}_period", [*(sym[s.name] for s in step_in), h],
+                       [ca.densify(x_next), *(ca.densify(out[s.name]) for s in c_out)])
+    per_period = [s for s in step_in if s.name not in ("x", "p")]
+    signals_in = (step_in[0], *(Signal(s.name, s.fields, chunk) for s in per_period),
+                  step_in[-1], next(s for s in p_in if s.name == "h"))
+    signals_out = (Signal(p_out[0].name, p_out[0].fields, chunk),
+                   *(Signal(s.name, s.fields, chunk) for s in c_out))
+    fn = _fold_periods(step, chunk, [len(step_in) - 1, len(step_in)], name, signals_in,
+                       signals_out)
+    return fn, signals_in, signals_out, {"periods": chunk, "controller": c_fn.name(),
+                                         "plant": p_fn.name()}
+
+
+def plant_periods(plant, periods: int, name: str):
+    """`periods` physics periods of the plant with its input held: one MPC control period
+    in one call. Inputs: the plant's; output x_next, the state after each period."""
+    p_fn, p_in, p_out, _ = plant
+    sym = [ca.MX.sym(s.name, s.size) for s in p_in]
+    step = ca.Function(f"{name}_period", sym, [ca.densify(p_fn(*sym))])
+    signals_out = (Signal(p_out[0].name, p_out[0].fields, periods),)
+    fn = _fold_periods(step, periods, list(range(1, len(p_in))), name, p_in, signals_out)
+    return fn, p_in, signals_out, {"periods": periods, "plant": p_fn.name()}
