@@ -220,15 +220,16 @@ class _ClosedLoop:
                 and air.per_control == 1 and air.refine == 1
                 and len(scenario.obstacles) <= air.ctrl.slots)
 
-    def fly(self, scenario: Scenario, t: np.ndarray, state: np.ndarray, out: dict,
-            decision: np.ndarray) -> None:
+    def fly(self, scenario: Scenario, refs: np.ndarray, obstacles: np.ndarray,
+            state: np.ndarray, out: dict, decision: np.ndarray) -> None:
+        """Fly len(decision) periods from state[0]; refs and obstacles (centres) at each."""
         ctrl, fn, K = self.air.ctrl, self.fn, self.periods
         m = len(decision)
-        refs = scenario.reference_at(t[:m])
-        bad = ~np.isfinite(refs).all(axis=1)
+        bad = ~np.isfinite(refs[:m]).all(axis=1)
         if bad.any():  # as the controller refuses it, at the first such period
             require_finite("reference", refs[np.argmax(bad)], ctrl.fn.fields["ref"])
-        rows = slot_rows(*scenario.obstacles_at(t[:m]), scenario.obstacle_radii)
+        _, vel, acc = scenario.obstacles_at(0.0)
+        rows = slot_rows(obstacles[:m], vel, acc, scenario.obstacle_radii)
         slots = np.zeros((m, ctrl.slots, rows.shape[-1]))
         slots[:, :rows.shape[1]] = rows  # unused slots 0, inactive (ObstacleSlots)
         fn.inputs["p"][:] = ctrl.fn.inputs["p"]
@@ -298,9 +299,10 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     recorded = ({k: np.empty((m, len(v))) for k, v in ctrl.fn.inputs.items()}
                 if record_inputs else {})
     t_run = time.perf_counter()
+    ref, obstacles = scenario.reference_at(t), scenario.obstacles_at(t)[0]
     try:
         if fast and not record_inputs and _ClosedLoop.applies(air, scenario):
-            _ClosedLoop(air, folder).fly(scenario, t, state, out, decision)
+            _ClosedLoop(air, folder).fly(scenario, ref, obstacles, state, out, decision)
         else:
             _fly_steps(air, scenario, state, out, recorded, decision)
     except Diverged as e:
@@ -310,9 +312,8 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     control_index = np.minimum(np.arange(n) // per_control, m - 1)
     u = out.pop("u")
     held = {k: (u if k == "u" else out[k]).copy() for k in air.commanded}  # as latched
-    return SimResult(scenario, controller, dict(ctrl.params), sf, t, state,
-                     scenario.reference_at(t), scenario.obstacles_at(t)[0], control_index,
-                     u, decision, execution,
+    return SimResult(scenario, controller, dict(ctrl.params), sf, t, state, ref, obstacles,
+                     control_index, u, decision, execution,
                      {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in out.items()}
                      | {f"in.{k}": v for k, v in recorded.items()},
                      plant.inputs["h"][0], getattr(ctrl, "solver", None),

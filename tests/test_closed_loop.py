@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from harness import metrics, scenario
-from harness.controllers import ClosedFormCBF
+from harness.controllers import ClosedFormCBF, NonFiniteInputError
 from harness.simulate import Airframe, SimulationError, _ClosedLoop, replay, simulate
 
 CASES = [(p.stem, c) for p in scenario.shipped()
@@ -131,5 +131,21 @@ def test_divergence_is_reported_alike_on_both_paths():
         with pytest.raises(SimulationError, match=r"^static-2d/cbf-eb: diverged at t = "
                            r"\d+\.\d{3} s \(plant state non-finite or beyond 1e\+06\)$") as err:
             simulate(sc, "cbf-eb", overrides={"tilt_max": 2.0}, fast=fast)
+        messages.append(str(err.value))
+    assert messages[0] == messages[1]
+
+
+def test_non_finite_reference_is_refused_alike_on_both_paths():
+    """Finite numbers whose acceleration overflows (amplitude · rate² = inf, times
+    sin 0 = NaN): both paths refuse the reference, naming the same fields."""
+    sc = scenario.load("static-2d")
+    ref = sc.reference.model_copy(update={"amplitude_m": [1e300, 0.0],
+                                          "angular_rate_rad_s": [1e10, 0.0]})
+    sc = sc.model_copy(update={"reference": ref, "obstacles": []})
+    messages = []
+    for fast in (True, False):
+        with (pytest.raises(NonFiniteInputError, match="reference is not finite in ") as err,
+              np.errstate(over="ignore", invalid="ignore")):
+            simulate(sc, "cbf-eb", fast=fast)
         messages.append(str(err.value))
     assert messages[0] == messages[1]
