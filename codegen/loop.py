@@ -69,19 +69,19 @@ def closed_loop(controller, plant, chunk: int, name: str):
     """
     c_fn, c_in, c_out, _ = controller
     p_fn, p_in, p_out, _ = plant
-    p_fields = next(s for s in c_in if s.name == "p").fields
+    by_name = {s.name: s for s in c_in}
+    per_period = [s for s in c_in if s.name not in ("x", "p")]
+    step_in = [by_name["x"], *per_period, by_name["p"]]
     sym = {s.name: ca.MX.sym(s.name, s.size) for s in c_in}
     h = ca.MX.sym("h")
     out = c_fn.call(sym)
-    x_next = p_fn(*_plant_inputs(p_in, sym["x"], h, out, sym["p"], p_fields))
-    step_in = [s for s in c_in if s.name != "p"] + [s for s in c_in if s.name == "p"]
+    x_next = p_fn(*_plant_inputs(p_in, sym["x"], h, out, sym["p"], by_name["p"].fields))
     # Dense: a structural zero (the 3D yaw-rate setpoint) would otherwise drop out of the
     # stacked columns and shift every period after the first.
     step = ca.Function(f"{name}_period", [*(sym[s.name] for s in step_in), h],
                        [ca.densify(x_next), *(ca.densify(out[s.name]) for s in c_out)])
-    per_period = [s for s in step_in if s.name not in ("x", "p")]
-    signals_in = (step_in[0], *(Signal(s.name, s.fields, chunk) for s in per_period),
-                  step_in[-1], next(s for s in p_in if s.name == "h"))
+    signals_in = (by_name["x"], *(Signal(s.name, s.fields, chunk) for s in per_period),
+                  by_name["p"], next(s for s in p_in if s.name == "h"))
     signals_out = (Signal(p_out[0].name, p_out[0].fields, chunk),
                    *(Signal(s.name, s.fields, chunk) for s in c_out))
     fn = _fold_periods(step, chunk, [len(step_in) - 1, len(step_in)], name, signals_in,
