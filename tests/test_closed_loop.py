@@ -149,3 +149,18 @@ def test_non_finite_reference_is_refused_alike_on_both_paths():
             simulate(sc, "cbf-eb", fast=fast)
         messages.append(str(err.value))
     assert messages[0] == messages[1]
+
+
+@pytest.mark.parametrize("profile", ["line", "quintic", "linear"])
+def test_reference_at_many_times_equals_one_at_a_time(profile):
+    """The fast path evaluates the reference and the obstacles at every period at once:
+    the same floats as the step path's one call per period, across segment ends and the
+    hold at the last point."""
+    sc = scenario.load("moving-2d")
+    if profile != "line":
+        sc = sc.model_copy(update={"reference": scenario.WaypointReference(
+            kind="waypoints", points_m=[[0.0, -2.0], [3.0, -2.5], [6.0, -1.0]],
+            segment_duration_s=[4.0, 7.5], profile=profile)})
+    t = np.arange(int(sc.duration_s * 1000) + 1) * 1000 * 1e-6
+    np.testing.assert_array_equal(sc.reference_at(t), [sc.reference_at(s) for s in t])
+    np.testing.assert_array_equal(sc.obstacles_at(t)[0], [sc.obstacles_at(s)[0] for s in t])
