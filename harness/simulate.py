@@ -284,7 +284,7 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     air = Airframe(controller, scenario.dim, overrides, solver, prediction, folder)
     ctrl, plant, per_control = air.ctrl, air.plant, air.per_control
     air.set_substep_division(refine)
-    if not fast:
+    if not fast:  # the SITL vehicle's path: one plant call per physics period
         air.plant_periods = None
     _check_start(scenario, ctrl)
 
