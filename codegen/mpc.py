@@ -1,9 +1,12 @@
 """NMPC of paper §III-B (eqs. 19–23): the parametric NLP and its embedded SQP solver.
 
-Single shooting: the decision vector is w = [u_0 … u_{N−1}, s], the planned inputs plus
-one slack per obstacle slot that softens that obstacle's safety constraints under an exact
-(L1) penalty, so the QP is always feasible and an unmeetable constraint is reported
-(status INFEASIBLE) instead of crashing the solver. The same NLP is solved by IPOPT (the
+Single shooting: the decision vector is w = [u_0 … u_{N−1}, s, σ], the planned inputs,
+one slack per obstacle slot that softens that obstacle's safety constraints, and one slack
+per state-limit kind (speed, pitch, pitch rate) that softens that kind's limits over the
+whole horizon, both under exact (L1 + quadratic) penalties. The inputs and their rates stay
+hard; they are met by holding the previous input, so every QP is feasible by construction.
+An unmeetable safety constraint is reported (status INFEASIBLE); a relaxed state limit is
+reported in the output limit_slack. The same NLP is solved by IPOPT (the
 reference, the paper's solver) and by the generated Gauss–Newton SQP (the embedded
 solver), so their answers can be compared one to one.
 """
@@ -22,6 +25,10 @@ from codegen.params import MPC, Vehicle
 SAFETY_KINDS = ("dc", "cbf", "cbf_cont")  # eq. 22; eq. 23 discrete (default); continuous
 STATUS = {0: "converged", 1: "iteration_limit", 2: "infeasible", 3: "numerical_failure"}
 _FEAS_TOL = 1e-6  # slack [m²] above which the plan is declared infeasible
+# The softened state limits: (name, indices in x, MPC attribute of the limit). One slack σ
+# per kind, relative to its limit (|x_i| ≤ (1 + σ) limit), so one penalty fits all kinds.
+LIMIT_KINDS = (("speed", (1, 3), "v_max_m_s"), ("theta", (4,), "theta_max_rad"),
+               ("theta_dot", (5,), "theta_dot_max_rad_s"))
 
 
 def euler_step(f, x, u, ts):
@@ -81,8 +88,13 @@ class Layout:
         return 2 * self.mpc.horizon
 
     @property
+    def n_s(self) -> int:
+        """Slacks: one per obstacle slot, then one per state-limit kind."""
+        return self.mpc.obstacle_slots + len(LIMIT_KINDS)
+
+    @property
     def n_w(self) -> int:
-        return self.n_u + self.mpc.obstacle_slots
+        return self.n_u + self.n_s
 
     def signals(self) -> tuple[Signal, ...]:
         N, slots = self.mpc.horizon, self.mpc.obstacle_slots
@@ -96,15 +108,16 @@ class Layout:
     def w_signal(self, name: str) -> Signal:
         N = self.mpc.horizon
         return Signal(name, tuple(f"u{k}.{f}" for k in range(N) for f in input_fields(2))
-                      + tuple(f"s{j}" for j in range(self.mpc.obstacle_slots)))
+                      + tuple(f"s{j}" for j in range(self.mpc.obstacle_slots))
+                      + tuple(f"sigma.{kind}" for kind, _, _ in LIMIT_KINDS))
 
 
 class Problem:
     """The NLP min f(w; P) s.t. lbg ≤ g(w; P) ≤ ubg, lbw ≤ w ≤ ubw.
 
-    f = ‖r(w; P)‖² + ρ₁ Σ s, with r the least-squares residual of eq. 21 mapped as in
-    docs/deviations.md (u − u_hover, R1, R2), so a Gauss–Newton Hessian 2 JᵣᵀJᵣ is exact
-    up to curvature. Built in MX over two small SX functions (prediction step, safety
+    f = ‖r(w; P)‖² + ρ₁ Σ s + ρ₁ᴸ Σ σ, with r the least-squares residual of eq. 21 mapped
+    as in docs/deviations.md (u − u_hover, R1, R2) and the slacks' quadratic penalties, so
+    a Gauss–Newton Hessian 2 JᵣᵀJᵣ is exact up to curvature. Built in MX over two small SX functions (prediction step, safety
     row) so that derivatives are calls, not expanded expressions: the generated C stays
     small.
     """
@@ -118,9 +131,14 @@ class Problem:
         sizes = [sig.size for sig in self.layout.signals()]
         self.P = ca.MX.sym("P", sum(sizes))  # x0, u_prev, ref, obs, p stacked
         x0, u_prev, ref, obs, p = ca.vertsplit(self.P, [0, *itertools.accumulate(sizes)])
+        u1, (u2_lo, u2_hi) = mpc.u1_max_n_m, mpc.u2_range_n
+        u_lo, u_hi = ca.DM([-u1, u2_lo]), ca.DM([u1, u2_hi])
+        # Δu₀ is taken against the last input clipped into the bounds, so u_k = u_prev meets
+        # the hard input and Δu rows whatever input the vehicle applied last.
+        u_prev = ca.fmin(ca.fmax(u_prev, u_lo), u_hi)
         self.w = ca.MX.sym("w", self.layout.n_w)
         U = ca.reshape(self.w[:2 * N], 2, N)
-        s = self.w[2 * N:]
+        s, sigma = self.w[2 * N:2 * N + slots], self.w[2 * N + slots:]
 
         xs, us = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
         predict = ca.Function("predict", [xs, us], [prediction_step(mpc, vehicle, xs, us)])
@@ -129,15 +147,17 @@ class Problem:
             X.append(predict(X[-1], U[:, k]))
 
         r = self.tracking_residual(X, U, u_prev, ref)
-        self.residual = ca.vertcat(r, ca.sqrt(mpc.slack_l2) * s)
-        self.f = ca.sumsqr(self.residual) + mpc.slack_l1 * ca.sum1(s)
+        self.residual = ca.vertcat(r, ca.sqrt(mpc.slack_l2) * s,
+                                   ca.sqrt(mpc.limit_slack_l2) * sigma)
+        self.f = (ca.sumsqr(self.residual) + mpc.slack_l1 * ca.sum1(s)
+                  + mpc.limit_slack_l1 * ca.sum1(sigma))
 
-        v, th, thd = mpc.v_max_m_s, mpc.theta_max_rad, mpc.theta_dot_max_rad_s
         g, lbg, ubg = [], [], []
         for k in range(1, N + 1):  # state limits on the predicted states (x_0 is measured)
-            g.append(X[k][[1, 3, 4, 5]])
-            lbg += [-v, -v, -th, -thd]
-            ubg += [v, v, th, thd]
+            c, lo, hi = self.state_limit_rows(X[k], sigma)
+            g.append(c)
+            lbg += lo
+            ubg += hi
         for k in range(N):  # Δu limits, Δu₀ against the input applied last step
             g.append(U[:, k] - (u_prev if k == 0 else U[:, k - 1]))
             lbg += [-mpc.du_max] * 2
@@ -153,9 +173,22 @@ class Problem:
                 ubg.append(ca.inf)
         self.g = ca.vertcat(*g)
         self.lbg, self.ubg = ca.DM(lbg), ca.DM(ubg)
-        u1, (u2_lo, u2_hi) = mpc.u1_max_n_m, mpc.u2_range_n
-        self.lbw = ca.DM([-u1, u2_lo] * N + [0] * slots)
-        self.ubw = ca.DM([u1, u2_hi] * N + [ca.inf] * slots)
+        n_s = self.layout.n_s
+        self.lbw = ca.vertcat(ca.repmat(u_lo, N, 1), ca.DM.zeros(n_s))
+        self.ubw = ca.vertcat(ca.repmat(u_hi, N, 1), ca.inf * ca.DM.ones(n_s))
+
+    def state_limit_rows(self, x, sigma):
+        """The paper's state limits on one predicted state, softened: |x_i| ≤ (1 + σ) l_i
+        as the one-sided rows x_i − l_i σ ≤ l_i and x_i + l_i σ ≥ −l_i (one row cannot
+        carry a slack in both directions). Returns (rows, lower bounds, upper bounds)."""
+        rows, lo, hi = [], [], []
+        for (_, idx, limit), sig in zip(LIMIT_KINDS, ca.vertsplit(sigma)):
+            lim = getattr(self.mpc, limit)
+            for i in idx:
+                rows += [x[i] - lim * sig, x[i] + lim * sig]
+                lo += [-ca.inf, -lim]
+                hi += [lim, ca.inf]
+        return ca.vertcat(*rows), lo, hi
 
     def tracking_residual(self, X, U, u_prev, ref):
         """Eq. 21 as residuals: √Q (r_i − x_i) on (x, z, θ), i = 1…N; √R1 (u − u_hover);
@@ -209,7 +242,7 @@ class Problem:
         """Warm start: the previous plan advanced one step, its last input repeated."""
         N = self.mpc.horizon
         u = w_prev[:2 * N]
-        return ca.vertcat(u[2:], u[-2:], ca.DM.zeros(self.mpc.obstacle_slots))
+        return ca.vertcat(u[2:], u[-2:], ca.DM.zeros(self.layout.n_s))
 
 
 def _violation(values, lower, upper):
@@ -231,8 +264,9 @@ def sqp_solver(problem: Problem, name: str):
     m, lay = problem.mpc, problem.layout
     w, P = problem.w, problem.P
     Jr = ca.jacobian(problem.residual, w)
-    grad = 2 * Jr.T @ problem.residual + ca.vertcat(ca.DM.zeros(lay.n_u),
-                                                    m.slack_l1 * ca.DM.ones(m.obstacle_slots))
+    grad = 2 * Jr.T @ problem.residual + ca.vertcat(
+        ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
+        m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
     H = ca.densify(2 * Jr.T @ Jr)
     Jg = ca.jacobian(problem.g, w)
     # Expanded to SX: measured 8 µs and 967 doubles of work, against 58 µs and 16 511 as MX,
@@ -285,7 +319,8 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
     viol = problem.violation()
     cost = ca.Function("cost", [problem.w, problem.P], [problem.f]).expand()
     violation = viol(wk, Pm)
-    slack = ca.mmax(wk[lay.n_u:])
+    slack = ca.mmax(wk[lay.n_u:lay.n_u + lay.mpc.obstacle_slots])
+    limit_slack = ca.mmax(wk[lay.n_u + lay.mpc.obstacle_slots:])
     finite = ca.mmax(ca.fabs(wk)) < 1e300
     converged = ca.logic_and(step_norm <= converged_tol, violation <= converged_tol)
     status = ca.if_else(ca.logic_or(bad, ca.logic_not(finite)), 3,
@@ -293,9 +328,11 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
     signals_in = (*lay.signals(), lay.w_signal("w_prev"), Signal("max_iter", ("max_iter",)))
     signals_out = (lay.w_signal("w"), Signal("u", input_fields(2)),
                    *(Signal(k, (k,)) for k in ("status", "iterations", "step_norm",
-                                                "violation", "slack", "cost")))
+                                                "violation", "slack", "limit_slack",
+                                                "cost")))
     fn = ca.Function(name, [*inputs, w_prev, max_iter],
-                     [wk, wk[:2], status, iters, step_norm, violation, slack, cost(wk, Pm)],
+                     [wk, wk[:2], status, iters, step_norm, violation, slack, limit_slack,
+                      cost(wk, Pm)],
                      [s.name for s in signals_in], [s.name for s in signals_out])
     m = problem.mpc
     return fn, signals_in, signals_out, {"status": STATUS, "ts_s": m.ts_s,

@@ -130,7 +130,12 @@ class MPC:
     cbf_shape: tuple[float, float] = (5.0 / 3.0, 1.0)  # EB aspect (a/c, 1): M ∝ EB matrix
     obstacle_slots: int = 3
     slack_l1: float = 1e3  # exact-penalty weight on safety-constraint slack (per m²)
-    slack_l2: float = 1e2
+    slack_l2: float = 1e2  # per m⁴
+    # Softened state limits (not in the paper, where they are hard and, with the hard Δu
+    # rows, can be jointly infeasible): one slack per limit kind, in units of that limit
+    # (σ = 0.1 allows 10 % over). Exact penalty: a plan within the limits is unchanged.
+    limit_slack_l1: float = 1e3  # per unit of relative excess
+    limit_slack_l2: float = 1e2
     sqp_max_iter: int = 20  # converged mode
     sqp_tol: float = 1e-6  # step ∞-norm and constraint violation for "converged"
     ipopt_max_iter: int = 20  # the paper's IPOPT settings

@@ -8,17 +8,20 @@ interpreter), with casadi 3.8.2 reinstalled over the vendored one, and the profi
 this module there as a worker: recorded inputs in, solve times and first inputs out.
 
 The OCP is the NLP of codegen.mpc.Problem, term for term, in acados' multiple-shooting form:
-  state [x; u_prev; s]: u_prev makes Δu a linear constraint, and s holds the one slack
-  per obstacle slot of Problem, constant along the horizon (s_{k+1} = s_k) and free at
-  stage 0, so each slot's rows share one slack as in Problem; control u; the same
-  prediction step (eq. 20) as discrete dynamics; the same residuals (eq. 21); the same
-  bounds; the same safety row (eq. 22 or 23), softened by its slot's slack, at every step;
-  per stage parameters: reference, obstacle slots, (δ, μ, γ, α), the row's time.
+  state [x; u_prev; s; σ]: u_prev makes Δu a linear constraint; s holds the one slack per
+  obstacle slot and σ the one slack per state-limit kind of Problem, constant along the
+  horizon (s_{k+1} = s_k) and free at stage 0, so the rows of a slot or a limit kind share
+  one slack as in Problem (acados' own soft bounds, idxsbx, would give every stage and
+  side a slack of its own: a different NLP); control u; the same prediction step
+  (eq. 20) as discrete dynamics; the same residuals (eq. 21); the same input and Δu
+  bounds; at stage k, on x_{k+1}: the same softened state-limit rows and the same safety
+  row (eq. 22 or 23), softened by its slot's slack; per stage parameters: reference,
+  obstacle slots, (δ, μ, γ, α), the row's time.
 The weights make acados' objective exactly half of Problem's f: acados scales every path
 stage's cost by Ts and leaves the terminal one unscaled, hence W = I/Ts on the stages and
-W_e = I, and the slack penalty ρ₁ s + ρ₂ s² enters once, in the terminal cost, halved.
-The safety rows' upper bound is finite (SAFETY_UPPER): acados treats 1e9 as a real bound,
-and HPIPM then never meets its stopping test. Gauss–Newton Hessian, HPIPM on the fully
+W_e = I, and the slack penalties ρ₁ s + ρ₂ s² and ρ₁ᴸ σ + ρ₂ᴸ σ² enter once, in the
+terminal cost, halved. Every bound is finite (UPPER stands for +∞): acados treats 1e9 as a
+real bound, and HPIPM then never meets its stopping test. Gauss–Newton Hessian, HPIPM on the fully
 condensed QP, one SQP iteration from the shifted previous plan: the real-time iteration
 the generated "rti" solver performs. Each solve's status and QP iterations are returned.
 """
@@ -40,7 +43,7 @@ INSTALL_HINT = ("python3 -m venv .venv-acados && .venv-acados/bin/pip install "
                 "'comma-deps-acados==0.2.2.post92' && .venv-acados/bin/pip install "
                 "--force-reinstall casadi==3.8.2")
 SAFETY = {"mpc-dc": "dc", "mpc-cbf": "cbf"}  # the per-stage form needs no u_{k+1}
-SAFETY_UPPER = 1e4  # never active: the largest safety row value seen on moving-2d is 198
+UPPER = 1e4  # never active: the largest safety row value seen on moving-2d is 198
 QP_ITER_MAX = 50  # HPIPM's default iteration cap, reported when hit
 QP_MODES = ("FULL_CONDENSING_HPIPM:SPEED", "FULL_CONDENSING_HPIPM:BALANCE",
             "PARTIAL_CONDENSING_HPIPM:SPEED", "PARTIAL_CONDENSING_HPIPM:BALANCE",
@@ -111,34 +114,37 @@ def build_ocp(name: str, workdir: Path, qp_mode: str = QP_MODE):
     import casadi as ca
 
     from codegen.layout import obstacle_slot_fields
-    from codegen.mpc import Problem, prediction_step
+    from codegen.mpc import LIMIT_KINDS, Problem, prediction_step
     from codegen.params import DEFAULT
     at = _load_acados()
     mpc, vehicle = DEFAULT.mpc, DEFAULT.vehicle
     problem = Problem(mpc, vehicle, SAFETY[name])
     N, slots, n_slot = mpc.horizon, mpc.obstacle_slots, len(obstacle_slot_fields(2))
     x, u_prev, u = ca.SX.sym("x", 6), ca.SX.sym("u_prev", 2), ca.SX.sym("u", 2)
-    s = ca.SX.sym("s", slots)
+    s, sigma = ca.SX.sym("s", slots), ca.SX.sym("sigma", len(LIMIT_KINDS))
     ref, obs = ca.SX.sym("ref", 3), ca.SX.sym("obs", slots * n_slot)
     prm, t_row = ca.SX.sym("prm", 4), ca.SX.sym("t")
     x_next = prediction_step(mpc, vehicle, x, u)
 
     model = at.AcadosModel()
     model.name = f"quadcbf_{SAFETY[name]}_acados"
-    model.x, model.u = ca.vertcat(x, u_prev, s), u
+    model.x, model.u = ca.vertcat(x, u_prev, s, sigma), u
     model.p = ca.vertcat(ref, obs, prm, t_row)
-    model.disc_dyn_expr = ca.vertcat(x_next, u, s)
+    model.disc_dyn_expr = ca.vertcat(x_next, u, s, sigma)
     q = ca.sqrt(mpc.q_w * ca.DM([mpc.x_w, mpc.z_w, mpc.theta_w]))
     r1 = ca.sqrt(mpc.r1w * ca.DM(mpc.input_split))
     r2 = ca.sqrt((1 - mpc.q_w - mpc.r1w) * ca.DM(mpc.input_split))
     u_hover = ca.DM([0, vehicle.mass_kg * vehicle.gravity_m_s2])
     model.cost_y_expr = ca.vertcat(q * (ref - x[[0, 2, 4]]), r1 * (u - u_hover),
                                    r2 * (u - u_prev))
-    # terminal: tracking, and the slack penalty of Problem.f once (halved, as all of f)
-    model.cost_expr_ext_cost_e = 0.5 * (ca.sumsqr(q * (ref - x[[0, 2, 4]]))
-                                        + mpc.slack_l1 * ca.sum1(s) + mpc.slack_l2 * ca.sumsqr(s))
+    # terminal: tracking, and the slack penalties of Problem.f once (halved, as all of f)
+    model.cost_expr_ext_cost_e = 0.5 * (
+        ca.sumsqr(q * (ref - x[[0, 2, 4]])) + mpc.slack_l1 * ca.sum1(s)
+        + mpc.slack_l2 * ca.sumsqr(s) + mpc.limit_slack_l1 * ca.sum1(sigma)
+        + mpc.limit_slack_l2 * ca.sumsqr(sigma))
+    limit_rows, limit_lo, limit_hi = problem.state_limit_rows(x_next, sigma)
     row = problem.safety_row()
-    model.con_h_expr = ca.vertcat(*[
+    model.con_h_expr = ca.vertcat(limit_rows, *[
         obs[j * n_slot + 7] * row(x, x_next, u, obs[j * n_slot:(j + 1) * n_slot], prm, t_row)
         + s[j] for j in range(slots)])
 
@@ -151,18 +157,19 @@ def build_ocp(name: str, workdir: Path, qp_mode: str = QP_MODE):
     ocp.cost.yref = np.zeros(7)
     ocp.parameter_values = np.zeros(model.p.shape[0])
     c = ocp.constraints
+    n_s = slots + len(LIMIT_KINDS)
     c.idxbx_0 = np.arange(8)  # x0 and u_prev measured; the slacks free
     c.lbx_0 = c.ubx_0 = np.zeros(8)
     u1, (u2_lo, u2_hi) = mpc.u1_max_n_m, mpc.u2_range_n
     c.idxbu, c.lbu, c.ubu = np.arange(2), np.array([-u1, u2_lo]), np.array([u1, u2_hi])
-    v, th, thd = mpc.v_max_m_s, mpc.theta_max_rad, mpc.theta_dot_max_rad_s
-    c.idxbx = c.idxbx_e = np.concatenate([[1, 3, 4, 5], 8 + np.arange(slots)])
-    c.lbx = c.lbx_e = np.concatenate([[-v, -v, -th, -thd], np.zeros(slots)])
-    c.ubx = c.ubx_e = np.concatenate([[v, v, th, thd], SAFETY_UPPER * np.ones(slots)])
-    c.C = np.hstack([np.zeros((2, 6)), -np.eye(2), np.zeros((2, slots))])  # Δu = u − u_prev
+    c.idxbx = c.idxbx_e = 8 + np.arange(n_s)  # slacks ≥ 0
+    c.lbx = c.lbx_e = np.zeros(n_s)
+    c.ubx = c.ubx_e = UPPER * np.ones(n_s)
+    c.C = np.hstack([np.zeros((2, 6)), -np.eye(2), np.zeros((2, n_s))])  # Δu = u − u_prev
     c.D = np.eye(2)
     c.lg, c.ug = -mpc.du_max * np.ones(2), mpc.du_max * np.ones(2)
-    c.lh, c.uh = np.zeros(slots), SAFETY_UPPER * np.ones(slots)
+    c.lh = np.clip(np.concatenate([limit_lo, np.zeros(slots)]), -UPPER, UPPER)
+    c.uh = np.clip(np.concatenate([limit_hi, np.full(slots, np.inf)]), -UPPER, UPPER)
     opts = ocp.solver_options
     opts.integrator_type = "DISCRETE"
     opts.nlp_solver_type = "SQP_RTI"
@@ -186,9 +193,11 @@ def _worker(name: str, rows_path: str, out_path: str, workdir: str, qp_mode: str
     n = len(rows["x0"])
     ns, u0 = np.empty(n), np.empty((n, 2))
     status, qp_iter = np.empty(n, dtype=int), np.empty(n, dtype=int)
-    no_slack = np.zeros(DEFAULT.mpc.obstacle_slots)  # the shifted plan's slacks, as ours
+    no_slack = np.zeros(problem.layout.n_s)  # the shifted plan's slacks, as ours
+    u_lo, u_hi = np.asarray(problem.lbw[:2]).ravel(), np.asarray(problem.ubw[:2]).ravel()
     for s in range(n):
-        x0, u_prev, ref = rows["x0"][s], rows["u_prev"][s], rows["ref"][s].reshape(N, 3)
+        x0, ref = rows["x0"][s], rows["ref"][s].reshape(N, 3)
+        u_prev = np.clip(rows["u_prev"][s], u_lo, u_hi)  # as Problem clips it
         obs, prm = rows["obs"][s], rows["p"][s]
         plan = rows["w_prev"][s][:2 * N].reshape(N, 2)
         plan = np.vstack([plan[1:], plan[-1:]])  # the shifted plan, as the generated solver

@@ -17,6 +17,7 @@ AGREE_U0 = 1e-4  # first-input agreement threshold [N·m, N]
 
 
 def random_problem(rng, mpc: dict, hover: np.ndarray) -> dict[str, np.ndarray]:
+    from codegen.mpc import LIMIT_KINDS
     N, slots = mpc["horizon"], mpc["obstacle_slots"]
     x0 = np.array([0, rng.uniform(-0.5, 0.5), -2, rng.uniform(-0.3, 0.3),
                    rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05)])
@@ -31,7 +32,7 @@ def random_problem(rng, mpc: dict, hover: np.ndarray) -> dict[str, np.ndarray]:
                 break
         obs[j] = [*p, *rng.uniform(-0.3, 0.3, 2), 0, 0, 0.2, 1]
     p = np.array([mpc["delta_m"], mpc["mu_s"], mpc["gamma"], mpc["alpha_1_s"]])
-    w_prev = np.concatenate([np.tile(hover, N), np.zeros(slots)])
+    w_prev = np.concatenate([np.tile(hover, N), np.zeros(slots + len(LIMIT_KINDS))])
     return {"x0": x0, "u_prev": u_prev, "ref": ref, "obs": obs.ravel(), "p": p,
             "w_prev": w_prev}
 
@@ -70,7 +71,7 @@ def study(kind: str, n: int, seed: int = 3) -> list[dict]:
             "sqp_status": names[str(int(out["status"][0]))],
             "sqp_iterations": int(out["iterations"][0]),
             "ipopt_status": ipopt.stats()["return_status"],
-            "infeasible": bool(w[2 * mpc["horizon"]:].max() > 1e-6),
+            "infeasible": bool(w[2 * mpc["horizon"]:][:mpc["obstacle_slots"]].max() > 1e-6),
         })
     return rows
 

@@ -207,6 +207,7 @@ class _IpoptFromPython:
         self.inputs = {k: np.zeros_like(v) for k, v in like.inputs.items()}
         self.outputs = {k: np.zeros_like(v) for k, v in like.outputs.items()}
         self.n_u = 2 * like.meta["baked"]["horizon"]
+        self.n_safety = self.n_u + like.meta["baked"]["slots"]  # end of the safety slacks
 
     def call(self) -> None:
         pb, i = self.problem, self.inputs
@@ -218,7 +219,7 @@ class _IpoptFromPython:
         g = np.asarray(sol["g"]).ravel()
         lbg, ubg = np.asarray(pb.lbg).ravel(), np.asarray(pb.ubg).ravel()
         viol = float(np.max(np.concatenate([lbg - g, g - ubg, [0.0]])))
-        slack = float(w[self.n_u:].max())
+        slack = float(w[self.n_u:self.n_safety].max())
         status = self.RETURN_STATUS.get(stats["return_status"], 3)
         if status in (0, 1) and slack > 1e-6:
             status = 2
@@ -227,6 +228,7 @@ class _IpoptFromPython:
         o["status"][0], o["iterations"][0] = status, stats["iter_count"]
         o["step_norm"][0], o["violation"][0] = np.nan, viol
         o["slack"][0], o["cost"][0] = slack, float(sol["f"])
+        o["limit_slack"][0] = float(w[self.n_safety:].max())
 
 
 CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
@@ -317,7 +319,7 @@ class NMPC(_Generated):
                                        look_ahead_s(manifest))
         self.outputs = {"u": np.zeros(2), "status": np.zeros(1), "iterations": np.zeros(1),
                         "fallback": np.zeros(1), "fallback_kind": np.zeros(1),
-                        "cost": np.zeros(1), "slack": np.zeros(1)}
+                        "cost": np.zeros(1), "slack": np.zeros(1), "limit_slack": np.zeros(1)}
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
@@ -371,7 +373,8 @@ class NMPC(_Generated):
         o["status"][0] = status
         o["iterations"][0] = out["iterations"][0] if status != CALL_FAILED else 0
         o["fallback"][0], o["fallback_kind"][0] = (not ok), kind
-        o["cost"][0], o["slack"][0] = ((out["cost"][0], out["slack"][0])
-                                       if status != CALL_FAILED else (np.nan, np.nan))
+        o["cost"][0], o["slack"][0], o["limit_slack"][0] = (
+            (out["cost"][0], out["slack"][0], out["limit_slack"][0])
+            if status != CALL_FAILED else (np.nan, np.nan, np.nan))
         self.u_prev[:] = u
         return o["u"]

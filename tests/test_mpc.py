@@ -1,6 +1,7 @@
 """MPC-DC / MPC-CBF: the generated solvers, their agreement with IPOPT, status, fallback."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -89,6 +90,59 @@ def test_unmeetable_constraint_is_reported_and_falls_back():
     assert ctrl.outputs["status"][0] == 2
     assert ctrl.outputs["fallback"][0] == 1
     np.testing.assert_array_equal(u, expected)
+
+
+HARD_LIMITS_INFEASIBLE = Path(__file__).parent / "data" / "hard_limits_infeasible_step.json"
+
+
+def _hard_limits(problem):
+    """Upper bounds on w that pin the state-limit slacks to 0: the paper's hard limits."""
+    ubw = np.asarray(problem.ubw).ravel().copy()
+    ubw[2 * MPC["horizon"] + MPC["obstacle_slots"]:] = 0
+    return ubw
+
+
+def test_a_step_infeasible_under_hard_limits_now_solves():
+    """A recorded campaign step (1.47 m/s while catching up; its hard-limit QP made DAQP
+    give up: call_failed): IPOPT finds the hard-limit NLP infeasible, and the generated
+    SQP, in both modes, solves the softened one, relaxing the speed limit a little."""
+    from codegen.mpc import Problem, ipopt_nlpsol
+    rec = json.loads(HARD_LIMITS_INFEASIBLE.read_text())
+    fn = CompiledFunction("quadcbf_mpc_dc")
+    a = {k: np.array(rec[k]) for k in ("x0", "u_prev", "ref", "obs", "p")}
+    n_w = len(fn.fields["w_prev"])
+    a["w_prev"] = np.concatenate([rec["w_prev"], np.zeros(n_w - len(rec["w_prev"]))])
+    problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, "dc")
+    ipopt = ipopt_nlpsol(problem, max_iter=500, tol=1e-10)
+    P = np.concatenate([a[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
+    ipopt(x0=a["w_prev"], p=P, lbx=problem.lbw, ubx=_hard_limits(problem), lbg=problem.lbg,
+          ubg=problem.ubg)
+    assert ipopt.stats()["return_status"] == "Infeasible_Problem_Detected"
+    for max_iter, status in ((MPC["sqp_max_iter"], "converged"), (1, "iteration_limit")):
+        out = fn.evaluate(**a, max_iter=[max_iter])  # raises if the call fails
+        assert fn.meta["baked"]["status"][str(int(out["status"][0]))] == status
+        assert out["slack"][0] == 0 and 1e-4 < out["limit_slack"][0] < 0.01
+        speed = fn.fields["w"].index("sigma.speed")
+        assert out["w"][speed] == out["limit_slack"][0]  # the speed limit, not the others
+
+
+@pytest.mark.parametrize("kind", ["dc", "cbf"])
+def test_softened_limits_are_exact(kind):
+    """Where the paper's hard limits can be met, the softened NLP has the same solution:
+    no state-limit slack, and the first input of IPOPT with the slacks pinned to 0."""
+    from codegen.mpc import Problem, ipopt_nlpsol
+    problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, kind)
+    ipopt = ipopt_nlpsol(problem, max_iter=500, tol=1e-10)
+    fn = CompiledFunction(f"quadcbf_mpc_{kind}")
+    hard = _hard_limits(problem)
+    for a in problems(10):
+        out = fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
+        assert out["limit_slack"][0] == 0
+        P = np.concatenate([a[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
+        sol = ipopt(x0=a["w_prev"], p=P, lbx=problem.lbw, ubx=hard, lbg=problem.lbg,
+                    ubg=problem.ubg)
+        if ipopt.stats()["return_status"] == "Solve_Succeeded" and out["status"][0] == 0:
+            np.testing.assert_allclose(out["u"], np.asarray(sol["x"]).ravel()[:2], atol=1e-6)
 
 
 def test_nan_state_is_refused():
