@@ -20,10 +20,10 @@ The OCP is the NLP of codegen.mpc.Problem, term for term, in acados' multiple-sh
 The weights make acados' objective exactly half of Problem's f: acados scales every path
 stage's cost by Ts and leaves the terminal one unscaled, hence W = I/Ts on the stages and
 W_e = I, and the slack penalties ρ₁ s + ρ₂ s² and ρ₁ᴸ σ + ρ₂ᴸ σ² enter once, in the
-terminal cost, halved. Every bound is finite (UPPER stands for +∞): acados treats 1e9 as a
-real bound, and HPIPM then never meets its stopping test. Gauss–Newton Hessian, HPIPM on the fully
-condensed QP, one SQP iteration from the shifted previous plan: the real-time iteration
-the generated "rti" solver performs. Each solve's status and QP iterations are returned.
+terminal cost, halved. Every bound is finite (UPPER stands for +∞): acados treats 1e9 as
+a real bound, and HPIPM then never meets its stopping test. Gauss–Newton Hessian, HPIPM on
+the fully condensed QP, one SQP iteration from the shifted previous plan: the real-time
+iteration the generated "rti" solver performs. Each solve's status and QP iterations are returned.
 """
 
 from __future__ import annotations
