@@ -3,7 +3,9 @@
 Obstacles are handled in relative coordinates d = O − P, ḋ = Ȯ − Ṗ (vehicle minus
 obstacle; the paper writes eqs. 11–13 for a static one): for a static obstacle this is
 exactly eqs. 11–13, and for a moving one the filter acts on the relative acceleration
-d̈ = Ö − P̈.
+d̈ = Ö − P̈. Each obstacle has its own constant M_i, the paper's M with the boundary
+inflated by the obstacle's and the vehicle's radii; in D⊥ a recovery and a tangential
+escape term are added to eq. 13 (docs/deviations.md, "Closed-form fixes").
 """
 
 from __future__ import annotations
@@ -19,6 +21,12 @@ from codegen.params import Vehicle
 
 H1_NONE = 1e30  # h1 reported when no obstacle slot is active (the filter is then off)
 _TINY = 1e-300  # guards the divisions at d = 0 and T = 0, points that are collisions already
+
+
+def _norm(v):
+    """‖v‖, with derivative 0 at v = 0 (the θ̇d sweep differentiates it; √ would give NaN)."""
+    vv = ca.dot(v, v)
+    return ca.if_else(vv > 0, ca.sqrt(vv), 0)
 
 
 def boundary_matrix(axes):
@@ -52,6 +60,62 @@ def projection_filter(d, d_dot, d_ddot_nominal, M, mu):
     """Eq. 13, D⊥ branch: d̈ = −(2/μ) Π_M ḋ + Π_M⊥ d̈*, which makes ḣ1 = μ ḋᵀMḋ (eq. 18)."""
     pi, pi_perp = projection(d, M)
     return -(2 / mu) * (pi @ d_dot) + pi_perp @ d_ddot_nominal
+
+
+def inflated_axes(axes, rho, delta):
+    """Not in the paper: semi-axes of an obstacle's own M_i (eq. 10's form) such that its rest
+    boundary dᵀM_i d = δ has semi-axes a√δ + ρ (ρ [m], the obstacle's and the vehicle's
+    radii), so that a point obstacle's ellipse is kept from the obstacle's surface."""
+    return axes + rho / ca.sqrt(delta)
+
+
+def recovery(n, h1, delta, kappa):
+    """Not in the paper: κ (δ − h1)₊ n along n = M d/‖M d‖, added to eq. 13 in D⊥.
+
+    dᵀM n = ‖M d‖, so ḣ1 = μ ḋᵀMḋ + μ κ (δ − h1)₊ ‖M d‖ > 0 below δ: eq. 18 alone only
+    keeps h1 from falling, this drives it back to δ. κ in m/s².
+    """
+    return kappa * ca.fmax(delta - h1, 0) * n
+
+
+def passing_side(n):
+    """A fixed turn of the outward normal n into the boundary's tangent space: about the
+    plane's normal y in 2D (−n_z, n_x), about the vertical in 3D (n × z = (n_y, −n_x, 0)).
+
+    Flying north at an obstacle, this is up (2D) or east, a turn to the right (3D). Two
+    vehicles meeting head-on with the same rule see opposite normals and so pass each other
+    on opposite sides, as ships do under the rule of turning to starboard.
+    """
+    if n.shape[0] == 2:
+        return ca.vertcat(-n[1], n[0])
+    return ca.vertcat(n[1], -n[0], 0)
+
+
+def tangential_escape(n, pi_perp, d_ddot_nominal, k_escape, bias):
+    """Not in the paper: a way out of eq. 13's dead-lock, in the tangent space only.
+
+    Eq. 13 removes b = (−nᵀ d̈*)₊, the part of the nominal command that points into the
+    obstacle, and keeps its tangent part Π_M⊥ d̈*; where the nominal points straight in,
+    nothing is left and the vehicle stops. This tops the tangent part up to k_escape·b,
+    along v = Π_M⊥ d̈* + bias·b·passing_side(n): the command's own way round if it has one,
+    else the fixed side. A command already k_escape·b or more along the boundary is left
+    as eq. 13 makes it. dᵀM v = 0, so eq. 18's ḣ1 is unchanged.
+    """
+    blocked = ca.fmax(-ca.dot(n, d_ddot_nominal), 0)
+    along = pi_perp @ d_ddot_nominal
+    v = along + bias * blocked * passing_side(n)
+    top_up = ca.fmax(k_escape * blocked - _norm(along), 0)
+    return top_up * v / ca.fmax(_norm(v), _TINY)
+
+
+def safe_acceleration(d, d_dot, d_ddot_nominal, h1, M, P):
+    """The filter flown in D⊥: eq. 13 + recovery + tangential escape (both not in the paper)."""
+    Md = M @ d
+    n = Md / ca.fmax(ca.norm_2(Md), _TINY)
+    _, pi_perp = projection(d, M)
+    return (projection_filter(d, d_dot, d_ddot_nominal, M, P["mu"])
+            + recovery(n, h1, P["delta"], P["kappa"])
+            + tangential_escape(n, pi_perp, d_ddot_nominal, P["k_escape"], P["escape_bias"]))
 
 
 def select_closest(h_values, active_flags, candidates):
@@ -115,9 +179,10 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
     """PD law + projection CBF filter + thrust/attitude cascade, one control step.
 
     Inputs: x (state), ref (O_d, Ȯ_d, Ö_d), obs (`slots` obstacle slots), p (runtime
-    gains, boundary axes, δ, μ, tilt limit). Outputs: setpoint (thrust and attitude for
-    the inner loop), u (the torques that loop applies now), acc (the command flown: acc_safe
-    after the tilt limit), acc_safe (eq. 13's output), acc_nominal (u* of eq. 5), h1
+    gains, boundary axes, δ, μ, radii, recovery and escape gains, tilt limit). Outputs:
+    setpoint (thrust and attitude for the inner loop), u (the torques that loop applies
+    now), acc (the command flown: acc_safe after the tilt limit), acc_safe (the filter's
+    output), acc_nominal (u* of eq. 5), h1
     (closest obstacle), active (1 in D⊥), closest (slot).
     """
     sx, sref = state_fields(dim), reference_fields(dim)
@@ -134,17 +199,19 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
     acc_nominal = pd_law(pos, vel, ref[0:dim], ref[dim:2 * dim], ref[2 * dim:], k_pos, k_vel)
 
     axes = ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
-    M = boundary_matrix(axes)
     n = len(sslot)
     o = [obs[i * n:(i + 1) * n] for i in range(slots)]
+    own_axes = [inflated_axes(axes, P["radius_scale"] * (oi[3 * dim] + P["r_vehicle"]),
+                              P["delta"]) for oi in o]
     d = [pos - oi[0:dim] for oi in o]
     d_dot = [vel - oi[dim:2 * dim] for oi in o]
-    h = [barrier_h1(di, vi, M, P["mu"]) for di, vi in zip(d, d_dot)]
-    h1, closest, (d_c, d_dot_c, o_acc) = select_closest(
-        h, [oi[-1] for oi in o], [d, d_dot, [oi[2 * dim:3 * dim] for oi in o]])
+    h = [barrier_h1(di, vi, boundary_matrix(ai), P["mu"]) for di, vi, ai in zip(d, d_dot, own_axes)]
+    h1, closest, (d_c, d_dot_c, o_acc, axes_c) = select_closest(
+        h, [oi[-1] for oi in o], [d, d_dot, [oi[2 * dim:3 * dim] for oi in o], own_axes])
 
     active = h1 < P["delta"]
-    filtered = projection_filter(d_c, d_dot_c, acc_nominal - o_acc, M, P["mu"]) + o_acc
+    filtered = safe_acceleration(d_c, d_dot_c, acc_nominal - o_acc, h1,
+                                 boundary_matrix(axes_c), P) + o_acc
     acc_safe = ca.if_else(active, filtered, acc_nominal)
     acc = limit_tilt(acc_safe, P["tilt_max"], P["up_min"], vehicle)
 

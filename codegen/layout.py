@@ -61,6 +61,11 @@ def cbf_param_fields(dim: int) -> tuple[str, ...]:
     """Runtime parameters of the closed-form controller (units in codegen.params)."""
     if dim == 2:
         return ("kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "att_rate_ff",
-                "a", "c", "delta", "mu", "tilt_max", "up_min")
+                "a", "c", "delta", "mu", "tilt_max", "up_min", *_CBF_SAFETY_FIELDS)
     return ("kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d",
-            "att_rate_ff", "a", "b", "c", "delta", "mu", "tilt_max", "up_min")
+            "att_rate_ff", "a", "b", "c", "delta", "mu", "tilt_max", "up_min",
+            *_CBF_SAFETY_FIELDS)
+
+
+# Not in the paper (docs/deviations.md): radius-aware boundary, recovery and escape.
+_CBF_SAFETY_FIELDS = ("r_vehicle", "radius_scale", "kappa", "k_escape", "escape_bias")

@@ -56,6 +56,13 @@ class ClosedFormCBF:
     boundaries_m: dict[str, tuple[float, ...]] = field(
         default_factory=lambda: {"eb": (5.0, 3.0), "cb": (5.0, 5.0)}
     )  # semi-axes of M (eq. 10), 2D: (a, c); 3D: (a, b, c)
+    # Not in the paper (docs/deviations.md, "Closed-form fixes"). Each obstacle gets its own
+    # M_i whose rest boundary h1 = δ has semi-axes a√δ + ρ_i, ρ_i = s (r_i + r_vehicle).
+    r_vehicle: float = 0.15  # m, vehicle radius; the harness sets the scenario's
+    radius_scale: float = 1.0  # s, 1: radius-aware boundary, 0: the paper's point obstacles
+    kappa: float = 20.0  # m/s², recovery κ(δ − h1)₊ along M d when h1 < δ
+    k_escape: float = 0.1  # 1, least tangential command per m/s² the filter blocks
+    escape_bias: float = 0.1  # 1, weight of the fixed passing side against the command's own
     attitude_gain_reading: AttitudeGainReading = "torque"
 
 
@@ -73,6 +80,7 @@ def cbf3d_defaults() -> ClosedFormCBF:
         k_yaw_d=30.0,
         att_rate_ff=1.0,
         delta=0.15,
+        r_vehicle=0.1,
         boundaries_m={"eb": (1.0, 2.0, 3.0)},
     )
 

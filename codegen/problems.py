@@ -60,7 +60,9 @@ def cbf_runtime_params(cbf: ClosedFormCBF, vehicle: Vehicle, dim: int,
               "k_att_p": cbf.k_att_p * i_rp, "k_att_d": cbf.k_att_d * i_rp,
               "k_yaw_p": cbf.k_yaw_p * i_yaw, "k_yaw_d": cbf.k_yaw_d * i_yaw,
               "att_rate_ff": cbf.att_rate_ff, "tilt_max": cbf.tilt_max, "up_min": cbf.up_min,
-              "delta": cbf.delta, "mu": cbf.mu}
+              "delta": cbf.delta, "mu": cbf.mu, "r_vehicle": cbf.r_vehicle,
+              "radius_scale": cbf.radius_scale, "kappa": cbf.kappa,
+              "k_escape": cbf.k_escape, "escape_bias": cbf.escape_bias}
     values.update(zip(("a", "c") if dim == 2 else ("a", "b", "c"), axes))
     return {f: float(values[f]) for f in cbf_param_fields(dim)}
 

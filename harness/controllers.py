@@ -103,6 +103,16 @@ def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, f
     return params
 
 
+def with_vehicle_radius(controller: str, vehicle_radius_m: float,
+                        overrides: dict[str, float] | None) -> dict[str, float]:
+    """The overrides a scenario's flight uses: a closed-form controller's ``r_vehicle``
+    [m] is the scenario's vehicle radius unless `overrides` set it (the MPCs have none)."""
+    out = dict(overrides or {})
+    if not controller.startswith("mpc-"):
+        out.setdefault("r_vehicle", float(vehicle_radius_m))
+    return out
+
+
 class _Generated:
     """A generated controller's runtime parameter vector ``p``, validated on every change,
     and the wall time of its last generated-function call (``call_ns``, through cffi)."""

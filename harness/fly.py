@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from harness import metrics, report
-from harness.controllers import CONTROLLERS, controller_config
+from harness.controllers import CONTROLLERS, controller_config, with_vehicle_radius
 from harness.generated import load_manifest
 from harness.ground import GroundError, GroundStation, mission_item, spawned
 from harness.protocol import PROFILES, VEHICLE_SOLVERS, controller_params, param_name
@@ -105,7 +105,8 @@ def _upload(gs: GroundStation, sc: Scenario, controller: str, overrides: dict[st
     settings = {"QC_CTRL": ctrl_index.index(controller)}
     if solver is not None:
         settings["QC_SOLVER"] = VEHICLE_SOLVERS.index(solver)
-    settings |= {param_name(controller, k): v for k, v in overrides.items()}
+    settings |= {param_name(controller, k): v for k, v in
+                 with_vehicle_radius(controller, sc.vehicle_radius_m, overrides).items()}
     manifest = load_manifest()
     cfg = controller_config(manifest, controller, sc.dim)
     horizon_s = cfg["control_period_s"] * manifest["parameters"]["mpc"]["horizon"] \

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.controllers import ClosedFormCBF, NMPC
+from harness.controllers import ClosedFormCBF, NMPC, with_vehicle_radius
 from harness.generated import GENERATED, CompiledFunction
 from harness.scenario import AXES, Scenario
 
@@ -69,19 +69,21 @@ def make_controller(name: str, dim: int, overrides=None, solver: str | None = No
     return ClosedFormCBF(name, dim, overrides, folder)
 
 
-def _check_start(scenario: Scenario, ctrl) -> None:
-    """Refuse a closed-form run whose obstacle starts inside the safety boundary."""
-    if not isinstance(ctrl, ClosedFormCBF) or not scenario.obstacles:
+def _check_start(scenario: Scenario) -> None:
+    """Refuse a run whose vehicle starts in contact with an obstacle. A start inside the
+    closed form's safety boundary but clear of the obstacle flies: its recovery term
+    pushes the vehicle out (docs/deviations.md, "Closed-form fixes")."""
+    if not scenario.obstacles:
         return
-    x = scenario.initial_state(ctrl.fn.fields["x"])
-    h1 = ctrl.h1_each(x, scenario.reference_at(0.0), *scenario.obstacles_at(0.0),
-                      scenario.obstacle_radii)
-    inside = np.flatnonzero(h1 < ctrl.params["delta"])
-    if inside.size:
+    pos, *_ = scenario.obstacles_at(0.0)
+    gap = (np.linalg.norm(pos - np.asarray(scenario.initial.position_m), axis=1)
+           - scenario.obstacle_radii - scenario.vehicle_radius_m)
+    touching = np.flatnonzero(gap < 0)
+    if touching.size:
         raise SimulationError(
-            f"{scenario.name}: obstacle(s) {inside.tolist()} start inside the safety boundary "
-            f"of {ctrl.name} (h1 = {np.round(h1[inside], 4).tolist()} < δ = "
-            f"{ctrl.params['delta']}); move them or the initial position")
+            f"{scenario.name}: obstacle(s) {touching.tolist()} start in contact with the "
+            f"vehicle (clearance {np.round(gap[touching], 4).tolist()} m); move them or the "
+            f"initial position")
 
 
 class Airframe:
@@ -158,10 +160,11 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     """Fly `scenario` with `controller`; `refine` divides the plant substep (convergence
     check). `record_inputs` keeps every call's generated-function inputs in
     info["in.<name>"] (for timing on realistic warm starts)."""
+    overrides = with_vehicle_radius(controller, scenario.vehicle_radius_m, overrides)
     air = Airframe(controller, scenario.dim, overrides, solver, prediction, folder)
     ctrl, plant, per_control = air.ctrl, air.plant, air.per_control
     air.set_substep_division(refine)
-    _check_start(scenario, ctrl)
+    _check_start(scenario)
 
     m = int(round(scenario.duration_s / ctrl.period_s))  # control steps
     n = m * per_control + 1  # physics samples, both ends included

@@ -84,10 +84,10 @@ def test_non_finite_inputs_are_refused(where, bad):
         ctrl.step_ref(x, np.zeros(6))
 
 
-def test_obstacle_inside_boundary_at_start(tmp_path):
-    text = GOOD.replace("position_m = [6.0, -1.8]", "position_m = [0.5, -2.1]")
+def test_obstacle_in_contact_at_start(tmp_path):
+    text = GOOD.replace("position_m = [6.0, -1.8]", "position_m = [0.3, -2.1]")
     sc = scenario.load(write(tmp_path, text))
-    with pytest.raises(SimulationError, match=r"obstacle\(s\) \[0\] start inside"):
+    with pytest.raises(SimulationError, match=r"obstacle\(s\) \[0\] start in contact"):
         simulate(sc, "cbf-eb")
 
 

@@ -82,10 +82,10 @@ def test_controller_specs():
 
 
 def test_an_aborted_flight_is_a_record_with_its_message():
-    inside = level_flight([{"position_m": [0.5, -2.0], "radius_m": 0.2}])
-    rec = C.run_one(C.scenario_toml(inside), "cbf-eb")
+    touching = level_flight([{"position_m": [0.3, -2.0], "radius_m": 0.2}])
+    rec = C.run_one(C.scenario_toml(touching), "cbf-eb")
     assert rec["aborted"] is True and rec["collision"] is False
-    assert rec["error"].startswith("SimulationError:") and "safety boundary" in rec["error"]
+    assert rec["error"].startswith("SimulationError:") and "in contact" in rec["error"]
 
 
 def test_journal_keeps_finished_rows_and_drops_a_cut_one(tmp_path):

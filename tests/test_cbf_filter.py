@@ -7,43 +7,133 @@ from codegen.cbf import barrier_function
 from harness.controllers import ClosedFormCBF
 
 
-@pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
-def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim):
-    """Wherever the filter is active, ḣ1 with the filtered input is μ ḋᵀMḋ ≥ 0 (eq. 18)."""
-    ctrl = ClosedFormCBF(name, dim)
-    barrier = barrier_function(dim, "h1")
-    axes = np.array([ctrl.params[a] for a in (("a", "c") if dim == 2 else ("a", "b", "c"))])
-    mu = ctrl.params["mu"]
-    M = np.diag(1 / axes**2)
-    rng = np.random.default_rng(18)
+AXES = {2: ("x", "z"), 3: ("x", "y", "z")}
+
+
+def own_axes(params, dim, radius):
+    """Semi-axes of an obstacle's M_i: the rest boundary h1 = δ inflated by s (r + r_v)."""
+    axes = np.array([params[a] for a in (("a", "c") if dim == 2 else ("a", "b", "c"))])
+    rho = params["radius_scale"] * (radius + params["r_vehicle"])
+    return axes + rho / np.sqrt(params["delta"])
+
+
+def safety_case(ctrl, dim, rng, speed=2.0):
+    """A random state beside one obstacle, up to 1.5× its boundary's rest semi-axes away."""
     x_fields = ctrl.fn.fields["x"]
-    pos_i = [x_fields.index(a) for a in (("x", "z") if dim == 2 else ("x", "y", "z"))]
-    vel_i = [x_fields.index(f"v{a}") for a in (("x", "z") if dim == 2 else ("x", "y", "z"))]
-    checked = 0
+    pos_i = [x_fields.index(a) for a in AXES[dim]]
+    vel_i = [x_fields.index(f"v{a}") for a in AXES[dim]]
+    x = np.zeros(len(x_fields))
+    x[pos_i], x[vel_i] = rng.uniform(-1, 1, dim), rng.uniform(-speed, speed, dim)
+    ref = rng.uniform(-2, 2, 3 * dim)
+    radius = rng.uniform(0, 0.4, 1)
+    rest = own_axes(ctrl.params, dim, radius[0]) * np.sqrt(ctrl.params["delta"])
+    o = x[pos_i] - rng.uniform(-1.5, 1.5, (1, dim)) * rest
+    ov, oa = rng.uniform(-1, 1, (1, dim)), rng.uniform(-1, 1, (1, dim))
+    ctrl.set_obstacles(o, ov, oa, radius)
+    ctrl.step_ref(x, ref)
+    return x[pos_i] - o[0], x[vel_i] - ov[0], oa[0], radius[0]
+
+
+@pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
+@pytest.mark.parametrize("terms", [{}, {"kappa": 0.0, "k_escape": 0.0}])
+def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim, terms):
+    """Wherever the filter is active, ḣ1 with the filtered input is μ ḋᵀMḋ (eq. 18) plus
+    the recovery's μ κ (δ − h1) ‖M d‖; the tangential escape adds nothing to ḣ1. Each
+    obstacle has its own radius, so its own M_i. With both terms off, the tangent part of
+    the command is the nominal's (eq. 13)."""
+    ctrl = ClosedFormCBF(name, dim, terms)
+    barrier = barrier_function(dim, "h1")
+    mu, delta, kappa = (ctrl.params[k] for k in ("mu", "delta", "kappa"))
+    rng = np.random.default_rng(18)
+    checked = recovering = 0
     for _ in range(2000):
-        x = np.zeros(len(x_fields))
-        x[pos_i], x[vel_i] = rng.uniform(-1, 1, dim), rng.uniform(-2, 2, dim)
-        ref = rng.uniform(-2, 2, 3 * dim)
-        # offsets up to 1.5× the boundary's position-only semi-axes a√δ (δ is a level of h1)
-        o = x[pos_i] - rng.uniform(-1.5, 1.5, (1, dim)) * axes * np.sqrt(ctrl.params["delta"])
-        ov, oa = rng.uniform(-1, 1, (1, dim)), rng.uniform(-1, 1, (1, dim))
-        ctrl.set_obstacles(o, ov, oa, np.zeros(1))
-        ctrl.step_ref(x, ref)
+        d, d_dot, oa, radius = safety_case(ctrl, dim, rng)
         if ctrl.outputs["active"][0] < 0.5:
             continue
-        d, d_dot = x[pos_i] - o[0], x[vel_i] - ov[0]
-        d_ddot = ctrl.outputs["acc_safe"] - oa[0]
-        _, h1_dot = barrier(d, d_dot, d_ddot, axes, mu)
-        expected = mu * d_dot @ M @ d_dot
-        assert float(h1_dot) == pytest.approx(expected, rel=1e-9, abs=1e-12)
-        # eq. 13 keeps the nominal command's component along the boundary (Π_M⊥ d̈*)
+        axes = own_axes(ctrl.params, dim, radius)
+        M = np.diag(1 / axes**2)
+        d_ddot = ctrl.outputs["acc_safe"] - oa
+        h1, h1_dot = (float(v) for v in barrier(d, d_dot, d_ddot, axes, mu))
+        assert h1 == pytest.approx(ctrl.outputs["h1"][0], rel=1e-12)
+        push = mu * kappa * max(delta - h1, 0.0) * np.linalg.norm(M @ d)
+        expected = mu * d_dot @ M @ d_dot + push
+        assert h1_dot == pytest.approx(expected, rel=1e-9, abs=1e-12)
+        recovering += push > 1e-6 * abs(expected)
         Md = M @ d
         pi_perp = np.eye(dim) - np.outer(Md, Md) / (Md @ Md)
-        d_ddot_nominal = ctrl.outputs["acc_nominal"] - oa[0]
-        np.testing.assert_allclose(pi_perp @ d_ddot, pi_perp @ d_ddot_nominal,
-                                   rtol=1e-9, atol=1e-9 * np.abs(d_ddot_nominal).max())
+        d_ddot_nominal = ctrl.outputs["acc_nominal"] - oa
+        blocked = max(-Md @ d_ddot_nominal / np.linalg.norm(Md), 0.0)
+        escape = pi_perp @ (d_ddot - d_ddot_nominal)
+        k_escape = ctrl.params["k_escape"]
+        scale = np.abs(d_ddot_nominal).max()
+        along = np.linalg.norm(pi_perp @ d_ddot_nominal)  # what eq. 13 keeps
+        np.testing.assert_allclose(np.linalg.norm(escape), max(k_escape * blocked - along, 0),
+                                   rtol=1e-9, atol=1e-9 * scale)
+        # it goes the command's own way round where that is more than the fixed side's bias
+        if along > ctrl.params["escape_bias"] * blocked:
+            assert escape @ (pi_perp @ d_ddot_nominal) >= -1e-9 * scale**2
         checked += 1
     assert checked > 200, "too few samples fell in D⊥ to test eq. 18"
+    assert (recovering > checked // 2) == (kappa > 0), "the recovery term was not exercised"
+
+
+def distance_to_ellipsoid(q, A):
+    """Euclidean distance from points q (rows, outside) to the ellipsoid with semi-axes A:
+    the foot point is A² q / (A² + t) with t ≥ 0 the root of Σ (A q / (A² + t))² = 1,
+    found by bisection (the sum falls monotonically in t)."""
+    lo, hi = np.zeros(len(q)), np.full(len(q), np.abs(q).max() * A.max())
+    for _ in range(200):
+        t = 0.5 * (lo + hi)
+        outside = ((A * q / (A**2 + t[:, None])) ** 2).sum(axis=1) > 1
+        lo, hi = np.where(outside, t, lo), np.where(outside, hi, t)
+    foot = A**2 * q / (A**2 + lo[:, None])
+    return np.linalg.norm(q - foot, axis=1)
+
+
+def test_inflated_boundary_against_the_neighbourhood_of_the_paper_ellipse():
+    """Semi-axes A + ρ (A = a√δ, …) versus the paper's ellipse E grown by ρ (the points
+    within ρ of E). Along the axes the two boundaries meet; elsewhere the inflated ellipse
+    lies inside the grown one: it does NOT contain the whole ρ-neighbourhood of E, only the
+    ball of radius ρ + min A about the centre, which is what keeps surfaces apart. Checked on
+    the 3D boundary (1, 2, 3)·√0.15 with ρ = 0.5 m."""
+    A, rho = np.array([1.0, 2.0, 3.0]) * np.sqrt(0.15), 0.5
+    u = np.random.default_rng(10).normal(size=(20000, 3))
+    inflated = u / np.linalg.norm(u / (A + rho), axis=1, keepdims=True)  # on the boundary
+    gap = distance_to_ellipsoid(inflated, A)
+    assert gap.max() <= rho + 1e-9
+    assert gap.min() < rho - 0.02  # measured 0.46 m: up to 0.04 m less than ρ off the axes
+    assert np.linalg.norm(inflated, axis=1).min() >= rho + A.min() - 1e-12
+    np.testing.assert_allclose(distance_to_ellipsoid(np.diag(A + rho), A), rho, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
+def test_boundary_keeps_surfaces_apart_at_rest(name, dim):
+    """At rest (ḋ = 0), h1 ≥ δ implies a surface gap of at least min(a, c)·√δ between vehicle
+    and obstacle, whatever the radii. The paper's point-obstacle boundary (radius_scale 0)
+    lets the surfaces overlap while h1 ≥ δ."""
+    rng = np.random.default_rng(3)
+    for scale, overlaps in ((1.0, False), (0.0, True)):
+        ctrl = ClosedFormCBF(name, dim, {"radius_scale": scale})
+        axes = np.array([ctrl.params[a] for a in (("a", "c") if dim == 2 else ("a", "b", "c"))])
+        least = axes.min() * np.sqrt(ctrl.params["delta"])
+        x = np.zeros(len(ctrl.fn.fields["x"]))
+        pos_i = [ctrl.fn.fields["x"].index(a) for a in AXES[dim]]
+        outside_overlapping, gaps = 0, []
+        for _ in range(3000):
+            radius = rng.uniform(0.15, 3 * least)
+            u = rng.normal(size=dim)
+            gap = rng.uniform(-0.3, 3 * least)
+            o = x[pos_i] - u / np.linalg.norm(u) * (radius + ctrl.params["r_vehicle"] + gap)
+            ctrl.set_obstacles(o[None], np.zeros((1, dim)), np.zeros((1, dim)), [radius])
+            ctrl.step_ref(x, np.zeros(3 * dim))
+            if ctrl.outputs["h1"][0] >= ctrl.params["delta"]:
+                gaps.append(gap)
+                outside_overlapping += gap < 0
+        assert len(gaps) > 100
+        if overlaps:
+            assert outside_overlapping > 0
+        else:
+            assert min(gaps) >= least - 1e-9
 
 
 def test_filter_is_off_without_active_obstacles():
@@ -76,3 +166,37 @@ def test_more_obstacles_than_slots_keep_the_nearest():
     slots = ctrl.fn.inputs["obs"].reshape(ctrl.slots, -1)
     np.testing.assert_array_equal(slots[:, 0], pos[2:, 0])
     assert np.isfinite(ctrl.outputs["u"]).all()
+
+
+@pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-eb", 3)])
+def test_vehicle_started_inside_the_boundary_is_pushed_out(name, dim):
+    """At rest inside the boundary, the nominal command pointing straight at the obstacle:
+    eq. 13 alone leaves the vehicle there (ḣ1 = μ ḋᵀMḋ = 0); the recovery term drives h1 back
+    towards δ, at the rate μ κ ‖M d‖ (about 0.1/s on the 2D boundary, 0.3/s in 3D). Ideal
+    double integrator, acc_safe realised exactly at the control period, 10 s."""
+    def fly(terms):
+        ctrl = ClosedFormCBF(name, dim, terms)
+        fields = ctrl.fn.fields["x"]
+        pi = [fields.index(a) for a in AXES[dim]]
+        vi = [fields.index(f"v{a}") for a in AXES[dim]]
+        x = np.zeros(len(fields))
+        rest = own_axes(ctrl.params, dim, 0.3)[0] * np.sqrt(ctrl.params["delta"])
+        obstacle = np.zeros((1, dim))
+        obstacle[0, 0] = 0.7 * rest  # straight ahead along x, h1 = 0.49 δ
+        ref = np.concatenate([obstacle[0], np.zeros(2 * dim)])
+        zero, dt = np.zeros((1, dim)), ctrl.period_s
+        h1 = []
+        for _ in range(10000):
+            ctrl.set_obstacles(obstacle, zero, zero, [0.3])
+            ctrl.step_ref(x, ref)
+            a = ctrl.outputs["acc_safe"]
+            x[pi] += x[vi] * dt + 0.5 * a * dt**2
+            x[vi] += a * dt
+            h1.append(ctrl.outputs["h1"][0])
+        return np.array(h1), ctrl.params["delta"]
+
+    h1, delta = fly({"k_escape": 0.0})
+    assert h1[0] == pytest.approx(0.49 * delta)
+    assert (np.diff(h1) > 0).all() and delta - h1[-1] < 0.5 * (delta - h1[0])
+    h1, _ = fly({"kappa": 0.0, "k_escape": 0.0})
+    np.testing.assert_allclose(h1, 0.49 * delta, rtol=1e-9)  # eq. 13 alone: trapped

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from harness import metrics, scenario
-from harness.controllers import ClosedFormCBF
+from harness.controllers import ClosedFormCBF, with_vehicle_radius
 from harness.simulate import replay, simulate
 
 CASES = [(p.stem, c) for p in scenario.shipped()
@@ -27,16 +27,18 @@ def runs():
     return {(s, c): simulate(scenario.load(s), c) for s, c in CASES}
 
 
-def point_mass_h1(sc, name: str, dt: float | None = None) -> tuple[np.ndarray, float]:
+def point_mass(sc, name: str, dt: float | None = None, overrides=None):
     """Fly the generated controller on an ideal double integrator (acc_safe realised
-    exactly, zero-order hold, exact integration) every dt seconds: h1 per step and δ."""
-    ctrl = ClosedFormCBF(name, sc.dim)
+    exactly, zero-order hold, exact integration) every dt seconds: positions and h1 per
+    step, and δ."""
+    ctrl = ClosedFormCBF(name, sc.dim, with_vehicle_radius(name, sc.vehicle_radius_m,
+                                                           overrides))
     fields = ctrl.fn.fields["x"]
     axes = ("x", "z") if sc.dim == 2 else ("x", "y", "z")
     pi, vi = [fields.index(a) for a in axes], [fields.index(f"v{a}") for a in axes]
     x = sc.initial_state(fields)
     dt = dt or ctrl.period_s
-    h1 = []
+    h1, pos = [], []
     for i in range(int(round(sc.duration_s / dt))):
         ctrl.set_obstacles(*sc.obstacles_at(i * dt), sc.obstacle_radii)
         ctrl.step_ref(x, sc.reference_at(i * dt))
@@ -44,7 +46,13 @@ def point_mass_h1(sc, name: str, dt: float | None = None) -> tuple[np.ndarray, f
         x[pi] += x[vi] * dt + 0.5 * a * dt**2
         x[vi] += a * dt
         h1.append(ctrl.outputs["h1"][0])
-    return np.array(h1), ctrl.params["delta"]
+        pos.append(x[pi].copy())
+    return np.array(pos), np.array(h1), ctrl.params["delta"]
+
+
+def point_mass_h1(sc, name: str, dt: float | None = None) -> tuple[np.ndarray, float]:
+    _, h1, delta = point_mass(sc, name, dt)
+    return h1, delta
 
 
 @pytest.mark.parametrize("scenario_name,controller", CASES)
@@ -95,3 +103,57 @@ def test_tracks_reference_without_obstacles():
     sc = scenario.load("static-2d").model_copy(update={"obstacles": []})
     res = simulate(sc, "cbf-eb")
     assert metrics.tracking_error(res)[len(res.t) // 2:].max() < 0.05
+
+
+def head_on(dim: int) -> scenario.Scenario:
+    """A level line at 0.75 m/s through a static obstacle exactly on it: the nominal command
+    points straight at the obstacle, eq. 13's dead-lock."""
+    start = [0.0, -2.0] if dim == 2 else [0.0, 0.0, -2.0]
+    obstacle = [6.0, -2.0] if dim == 2 else [6.0, 0.0, -2.0]
+    return scenario.Scenario.model_validate({
+        "name": f"head-on-{dim}d", "dim": dim, "duration_s": 24.0,
+        "vehicle_radius_m": 0.15 if dim == 2 else 0.1, "initial": {"position_m": start},
+        "reference": {"kind": "line", "start_m": start,
+                      "velocity_m_s": [0.75] + [0.0] * (dim - 1)},
+        "obstacles": [{"position_m": obstacle, "radius_m": 0.3}]})
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_head_on_static_obstacle_dead_locks_eq_13_and_the_escape_passes_it(dim):
+    """On an ideal double integrator the nominal command points exactly at the obstacle:
+    eq. 13 alone stops the vehicle in front of it for good; the escape takes it round on
+    the fixed side (over in 2D, to the right, east, in 3D) to the reference's end."""
+    sc = head_on(dim)
+    end = sc.reference_at(sc.duration_s)[:dim]
+    pos, _, _ = point_mass(sc, "cbf-eb", overrides={"k_escape": 0.0})
+    assert pos[-1, 0] < 6.0 and np.linalg.norm(pos[-1] - end) > 10
+    pos, _, _ = point_mass(sc, "cbf-eb")
+    assert np.linalg.norm(pos[-1] - end) < 0.05
+    lateral = pos[np.argmin(np.abs(pos[:, 0] - 6.0)), -1 if dim == 2 else 1]
+    assert (lateral < -2.3) if dim == 2 else (lateral > 0.3)  # NED: up is −z
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_head_on_static_obstacle_is_passed_in_the_cascade(dim):
+    """Through the attitude cascade (gravity, lag) the same flight reaches the end clear
+    of the obstacle, which the paper's point-obstacle barrier does not in 3D."""
+    res = simulate(head_on(dim), "cbf-eb")
+    assert metrics.collisions(res) == 0
+    assert metrics.tracking_error(res)[-1] < 0.05
+
+
+def test_start_inside_the_boundary_is_pushed_out():
+    """Hovering with an obstacle inside the boundary at t = 0 (h1 ≈ 0.3 δ): the cascade
+    flies the recovery term out, h1 rising towards δ, clear of the obstacle."""
+    sc = scenario.Scenario.model_validate({
+        "name": "inside", "dim": 2, "duration_s": 10.0, "vehicle_radius_m": 0.15,
+        "initial": {"position_m": [0.0, -2.0]},
+        "reference": {"kind": "line", "start_m": [0.0, -2.0], "velocity_m_s": [0.0, 0.0]},
+        "obstacles": [{"position_m": [1.5, -2.0], "radius_m": 0.3}]})
+    res = simulate(sc, "cbf-eb")
+    h1, delta = res.info["h1"], res.params["delta"]
+    assert h1[0] < 0.5 * delta
+    assert metrics.collisions(res) == 0
+    assert delta - h1[-1] < 0.5 * (delta - h1[0])
+    stays = simulate(sc, "cbf-eb", overrides={"kappa": 0.0, "k_escape": 0.0})
+    assert stays.info["h1"][-1] < h1[0] + 0.1 * (delta - h1[0])
