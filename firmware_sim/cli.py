@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import gc
 import json
 import math
 import os
@@ -120,6 +121,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         print(f"quadcbf sitl: error: {e}", file=sys.stderr)
         return 2
+    # Start-up made the long-lived objects (dialect, casadi, numpy, compiled controllers).
+    # Frozen, a full collection in flight no longer walks them: measured, one took 60–110
+    # ms (that many 1 ms physics periods late) unfrozen, 0.7 ms frozen.
+    gc.collect()
+    gc.freeze()
 
     def stop(*_):
         vehicle.stopped = True

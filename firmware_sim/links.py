@@ -17,7 +17,7 @@ from firmware_sim.codec import Codec
 from harness.protocol import RECEIVE_BUFFER_B
 
 DATAGRAM_MAX_B = 65535
-DATAGRAMS_PER_TICK = 16  # read per link per physics period (16k datagrams/s at 1 kHz)
+DATAGRAMS_PER_TICK = 32  # read per link per physics period (32k datagrams/s at 1 kHz)
 FRAMES_PER_TICK = 32  # decoded per link per physics period; a datagram's rest is dropped
 
 

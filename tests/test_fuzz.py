@@ -137,6 +137,22 @@ def _valid_datagram(codec: Codec) -> bytes:
 SIGNED_KEY = signing_key("fuzz")
 
 
+def pymavlink_decode(codec: Codec, datagram: bytes) -> list:
+    """What pymavlink's robust parser alone accepts of `datagram`, counted in
+    codec.dropped by the codec's reasons: the codec's CRC pre-check must change nothing."""
+    parser = codec.mav.MAVLink(None)
+    parser.robust_parsing = True
+    parser.signing = codec.signing or parser.signing
+    out, m = [], codec._verified(parser, datagram)
+    while m is not None:
+        if codec._accept(m):
+            out.append(m)
+        m = codec._verified(parser, b"")
+    if parser.buf_len() > 0:
+        codec.dropped["truncated"] += 1
+    return out
+
+
 @pytest.mark.parametrize("signed", [False, True], ids=["unsigned", "signed"])
 @settings(suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
@@ -160,6 +176,10 @@ def test_the_codec_survives_random_and_mutated_datagrams(signed, data):
                     base = bytearray(b"\xfd")
         datagram = bytes(base)
     msgs = receiver.decode(datagram)
+    reference = Codec(1, 1, key)
+    expected = pymavlink_decode(reference, datagram)
+    assert [m.get_msgbuf() for m in msgs] == [m.get_msgbuf() for m in expected]
+    assert receiver.dropped == reference.dropped
     assert all(m.get_msgId() in MAV.mavlink_map for m in msgs)
     assert all(m.get_srcSystem() != 1 for m in msgs)
     assert not signed or all(m.get_signed() for m in msgs)
