@@ -20,6 +20,7 @@ import os
 import signal
 import sys
 
+from firmware_sim.clock import FIFO_PRIORITIES, request_fifo
 from firmware_sim.links import LinkConfig, parse_address
 from firmware_sim.vehicle import API_RATES, GCS_RATES, Options, Vehicle
 from harness.controllers import CONTROLLERS
@@ -67,6 +68,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--inline-control", action="store_true",
                     help="real time: run the control step inside the physics period (the "
                          "lockstep way) instead of in its own task; for comparison")
+    ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                    help="real time: run the loop SCHED_FIFO at priority N (2..99) and the "
+                         "controller task at N-1 (needs root or CAP_SYS_NICE; 0: ordinary)")
     ap.add_argument("--parent-pid", type=int, default=None,
                     help="exit (SIGTERM) when this process dies, even by SIGKILL (Linux)")
     return ap
@@ -108,8 +112,12 @@ def options(args) -> Options:
         links.append(LinkConfig("api", parse_address(args.api_bind),
                                 parse_address(args.api_remote), API_RATES,
                                 signing_key(args.sign_api)))
+    if args.rt_priority and (args.lockstep or args.rt_priority not in FIFO_PRIORITIES):
+        raise ValueError("--rt-priority: a real-time SCHED_FIFO priority in 2..99 (not with "
+                         f"--lockstep), got {args.rt_priority}")
     return Options(args.controller, args.dim, start, args.lockstep, args.speed, args.sysid,
-                   args.compid, args.autopilot, home, links, not args.inline_control)
+                   args.compid, args.autopilot, home, links, not args.inline_control,
+                   args.rt_priority)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,7 +125,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.parent_pid is not None:
             die_with_parent(args.parent_pid)
-        vehicle = Vehicle(options(args))
+        opts = options(args)
+        # Before the vehicle starts its controller task, which sets its own priority.
+        if opts.rt_priority and (why := request_fifo(opts.rt_priority)) is not None:
+            print(f"quadcbf sitl: warning: {why}", file=sys.stderr)
+            opts.rt_priority = 0
+        vehicle = Vehicle(opts)
     except (ValueError, OSError) as e:
         print(f"quadcbf sitl: error: {e}", file=sys.stderr)
         return 2
@@ -132,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     ports = {link.config.name: link.port for link in vehicle.links}
-    _record(json.dumps({"ready": True, "ports": ports,
+    _record(json.dumps({"ready": True, "ports": ports, "rt_priority": opts.rt_priority,
                         "controller": vehicle.controller, "lockstep": args.lockstep}))
     try:
         vehicle.run()

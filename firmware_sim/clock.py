@@ -3,9 +3,21 @@
 from __future__ import annotations
 
 import math
+import os
 import time
 
 MAX_LAG_PERIODS = 20  # real time: a loop further behind re-pins the clock (no catch-up burst)
+FIFO_PRIORITIES = range(2, 100)  # --rt-priority: the loop's; the controller task's is one less
+
+
+def request_fifo(priority: int) -> str | None:
+    """Schedule the calling thread SCHED_FIFO at `priority` (Linux; root or CAP_SYS_NICE),
+    as a flight stack runs its tasks. None if granted, else why not."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as e:  # no SCHED_FIFO here, or not permitted
+        return f"SCHED_FIFO priority {priority} not granted ({e}); running unprioritised"
+    return None
 
 
 class Clock:

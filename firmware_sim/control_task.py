@@ -6,7 +6,9 @@ control instant and never waits for it: while a step is still running, the next
 instant is skipped and counted, and the physics goes on under the last command. A
 finished step is taken by the loop at its next physics period and applied there: the
 command in force is always the latest finished one. The generated code releases the GIL
-while it runs (cffi), so the physics periods go on meanwhile.
+while it runs (cffi), so the physics periods go on meanwhile. Under SCHED_FIFO
+(`priority`) the task runs one level below the loop, so that on a busy core an MPC step
+yields to the physics periods, as a flight stack's controller yields to its rate loop.
 """
 
 from __future__ import annotations
@@ -14,9 +16,12 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
+from firmware_sim.clock import request_fifo
+
 
 class ControlTask:
-    def __init__(self):
+    def __init__(self, priority: int = 0):
+        self.priority = priority  # SCHED_FIFO priority of the task's thread; 0: ordinary
         self.lock = threading.Lock()  # held while a step runs: parameter changes take it
         self._wake = threading.Condition()
         self._job: Callable | None = None
@@ -45,6 +50,8 @@ class ControlTask:
         return result
 
     def _work(self) -> None:
+        if self.priority and request_fifo(self.priority) is not None:
+            self.priority = 0
         while True:
             with self._wake:
                 while self._job is None and not self._closed:

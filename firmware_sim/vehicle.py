@@ -89,6 +89,7 @@ class Options:
     home: Home = field(default_factory=Home)
     links: list[LinkConfig] = field(default_factory=list)
     control_task: bool = True  # real time: the controller in its own task (else in-period)
+    rt_priority: int = 0  # real time: SCHED_FIFO priority of the loop (0: ordinary scheduling)
 
 
 class Notices:
@@ -173,7 +174,8 @@ class Vehicle:
         self.next_control_us = 0
         self.lockstep_peer: Link | None = None
         self.internal_errors = 0  # handler exceptions caught (a bug if ever non-zero)
-        self.task = ControlTask() if opts.control_task and not opts.lockstep else None
+        self.task = (ControlTask(max(opts.rt_priority - 1, 0))
+                     if opts.control_task and not opts.lockstep else None)
         self.notices = Notices()
         self._wall_heartbeat = 0.0
         self._text_id = 0

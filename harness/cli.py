@@ -28,7 +28,7 @@ def cmd_bench_flood(args) -> int:
     from harness.flood import bench_flood
     if not (args.seconds > 0 and args.rate > 0):
         raise ValueError("--seconds and --rate must be > 0")
-    bench_flood(args.seconds, args.rate, args.controller)
+    bench_flood(args.seconds, args.rate, args.controller, args.rt_priority)
     return 0
 
 
@@ -257,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     n.add_argument("--seconds", type=float, default=5.0, help="length of each run")
     n.add_argument("--rate", type=float, default=20_000, help="flood datagrams per second")
     n.add_argument("--controller", choices=CONTROLLERS, default="cbf-eb")
+    n.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="run the vehicle SCHED_FIFO at priority N (quadcbf sitl --rt-priority)")
     n.set_defaults(fn=cmd_bench_flood)
 
     args = ap.parse_args(argv)

@@ -50,7 +50,7 @@ print(sent)
 """
 
 
-def _run(kind: str, seconds: float, rate: float, controller: str) -> dict:
+def _run(kind: str, seconds: float, rate: float, controller: str, rt_priority: int) -> dict:
     """One run; kind: baseline, inline, junk or param-bombs."""
     mav = dialect()
     encoder = mav.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -64,6 +64,7 @@ def _run(kind: str, seconds: float, rate: float, controller: str) -> dict:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
     proc, ready = spawn_vehicle("--controller", controller, "--no-api",
                                 *(["--inline-control"] if kind == "inline" else []),
+                                *(["--rt-priority", str(rt_priority)] if rt_priority else []),
                                 "--gcs-bind", "127.0.0.1:0",
                                 "--gcs-remote", f"127.0.0.1:{sock.getsockname()[1]}")
     vehicle = ("127.0.0.1", ready["ports"]["gcs"])
@@ -123,7 +124,8 @@ def _run(kind: str, seconds: float, rate: float, controller: str) -> dict:
         sock.close()
     gaps = np.diff(attitude) if len(attitude) > 1 else np.array([np.inf])
     lat = np.array(latencies) if latencies else np.array([np.inf])
-    return {"kind": kind, "commands": len(latencies), "lost": lost,
+    return {"kind": kind, "rt_priority": ready.get("rt_priority", 0),
+            "commands": len(latencies), "lost": lost,
             "p50_ms": float(np.percentile(lat, 50) * 1e3),
             "p99_ms": float(np.percentile(lat, 99) * 1e3),
             "gap_ms": float(gaps.max() * 1e3), "samples": len(attitude),
@@ -132,11 +134,16 @@ def _run(kind: str, seconds: float, rate: float, controller: str) -> dict:
             "dropped": sum(stop.get("dropped", {}).get("gcs", {}).values())}
 
 
-def bench_flood(seconds: float = 5.0, rate: float = 20_000, controller: str = "cbf-eb"):
-    runs = [_run(kind, seconds, rate, controller)
+def bench_flood(seconds: float = 5.0, rate: float = 20_000, controller: str = "cbf-eb",
+                rt_priority: int = 0):
+    runs = [_run(kind, seconds, rate, controller, rt_priority)
             for kind in ("baseline", "inline", "junk", "param-bombs")]
     base = runs[0]
-    print(f"{controller}, real time, {seconds:g} s per run; junk flood {rate:g} datagrams/s")
+    granted = {r["rt_priority"] for r in runs}
+    sched = ("ordinary scheduling" if not rt_priority else f"SCHED_FIFO {rt_priority}"
+             if granted == {rt_priority} else f"SCHED_FIFO {rt_priority} NOT granted")
+    print(f"{controller}, real time, {sched}, {seconds:g} s per run; junk flood {rate:g} "
+          "datagrams/s")
     print(f"{'run':<12} {'cmds':>5} {'lost':>4} {'p50 ms':>8} {'p99 ms':>8} {'gap ms':>8} "
           f"{'misses':>7} {'slips':>5} {'periods':>8} {'sent':>7} {'dropped':>8}  ratio p99/gap")
     for r in runs:

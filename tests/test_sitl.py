@@ -8,6 +8,7 @@ is fixed by the simulation clock, not by how busy the machine is.
 from __future__ import annotations
 
 import json
+import os
 import re
 import select
 import socket
@@ -316,6 +317,34 @@ def test_bad_vehicle_options_exit_with_a_message():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "HOST:PORT" in r.stderr
     assert cli.main(["sitl", "--lockstep", "--dim", "3", "--controller", "mpc-dc"]) == 2
+    for bad in (["--rt-priority", "1"], ["--rt-priority", "100"],
+                ["--rt-priority", "10", "--lockstep"]):
+        r = subprocess.run([sys.executable, "-m", "firmware_sim", "--no-api", *bad],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and "SCHED_FIFO priority in 2..99" in r.stderr, bad
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SCHED_FIFO is Linux")
+def test_rt_priority_runs_the_loop_above_the_controller_task_or_says_why_not():
+    proc, ready = spawn_vehicle("--rt-priority", "10", "--no-api", "--gcs-bind", "127.0.0.1:0",
+                                "--gcs-remote", "127.0.0.1:9")
+    try:
+        if ready["rt_priority"] == 10:  # granted: root or CAP_SYS_NICE
+            assert os.sched_getscheduler(proc.pid) == os.SCHED_FIFO
+            assert os.sched_getparam(proc.pid).sched_priority == 10
+            deadline = time.monotonic() + 10.0  # the task sets its own as it starts
+
+            def task_priorities():
+                return sorted(os.sched_getparam(int(t)).sched_priority
+                              for t in os.listdir(f"/proc/{proc.pid}/task")
+                              if os.sched_getscheduler(int(t)) == os.SCHED_FIFO)
+            while 9 not in task_priorities() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert 9 in task_priorities()
+    finally:
+        stop = stop_vehicle(proc)
+    if ready["rt_priority"] == 0:
+        assert "SCHED_FIFO priority 10 not granted" in stop["stderr"]
 
 
 def _gone(pid: int) -> bool:
