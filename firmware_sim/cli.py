@@ -154,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         _record(json.dumps({"stopped": True, "time_us": vehicle.t_us,
                             "deadline_misses": vehicle.clock.deadline_misses,
                             "clock_slips": vehicle.clock.slips,
+                            "control_steps": vehicle.task.submitted if vehicle.task else 0,
                             "control_skipped": vehicle.task.skipped if vehicle.task else 0,
                             "internal_errors": vehicle.internal_errors,
                             "dropped": {link.config.name: dict(link.codec.dropped)

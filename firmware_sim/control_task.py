@@ -28,6 +28,7 @@ class ControlTask:
         self._result = None
         self._busy = False
         self._closed = False
+        self.submitted = 0  # control instants handed to the task
         self.skipped = 0  # control instants skipped because the previous step still ran
         self._thread = threading.Thread(target=self._work, name="controller", daemon=True)
         self._thread.start()
@@ -39,6 +40,7 @@ class ControlTask:
                 self.skipped += 1
                 return False
             self._job, self._busy = job, True
+            self.submitted += 1
             self._wake.notify()
         return True
 

@@ -136,6 +136,7 @@ def _sitl(sc_name: str, controller: str, solver: str | None, out: Path) -> dict:
                    record_interval_us=SITL_RECORD_US)
     return {"call_s": res.info["call_s"], "step_s": res.decision_s,
             "deadline_misses": run["sitl"]["deadline_misses"],
+            "control_steps": run["sitl"]["vehicle"].get("control_steps"),
             "control_skipped": run["sitl"]["vehicle"].get("control_skipped"),
             "physics_periods": round(sc.duration_s * 1e3)}
 
@@ -218,6 +219,7 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
             secs["sitl"], secs["sitl-step"] = onboard["call_s"], onboard["step_s"]
             entry["sitl_deadline_misses"] = onboard["deadline_misses"]
             entry["sitl_physics_periods"] = onboard["physics_periods"]
+            entry["sitl_control_steps"] = onboard["control_steps"]
             entry["sitl_control_skipped"] = onboard["control_skipped"]
         paper, b = paper_decision_s(name), float(np.median(secs[base]))
         entry |= {where: _stats(v, paper, b) for where, v in secs.items()}
