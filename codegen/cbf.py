@@ -242,8 +242,10 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
                      for k in ("acc", "acc_safe", "acc_nominal")),
                    Signal("h1", ("h1",)), Signal("active", ("active",)),
                    Signal("closest", ("closest",)))
+    # Dense outputs: θ̇d's yaw entry is a structural zero, which the C would leave out.
     fn = ca.Function(name, [x, ref, obs, p],
-                     [setpoint, u, acc, acc_safe, acc_nominal, h1, active, closest],
+                     [ca.densify(o) for o in
+                      (setpoint, u, acc, acc_safe, acc_nominal, h1, active, closest)],
                      [s.name for s in signals_in], [s.name for s in signals_out])
     return fn, signals_in, signals_out, {"slots": slots, "h1_none": H1_NONE}
 

@@ -55,6 +55,10 @@ def _write_all(folder: Path, params: Parameters) -> None:
     for spec in specs(params):
         fn = spec.function
         name = fn.name()
+        sparse = [fn.name_in(i) for i in range(fn.n_in()) if not fn.sparsity_in(i).is_dense()]
+        sparse += [fn.name_out(i) for i in range(fn.n_out()) if not fn.sparsity_out(i).is_dense()]
+        if sparse:  # the harness and the Cortex-M driver read every buffer as dense
+            raise ValueError(f"{name}: signal(s) {', '.join(sparse)} not dense; densify them")
         cg = ca.CodeGenerator(f"{name}.c", opts)
         cg.add(fn)
         cg.generate(str(folder) + "/")

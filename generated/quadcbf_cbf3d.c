@@ -90,14 +90,12 @@ static const casadi_int casadi_s0[3] = {12, 1, 1};
 static const casadi_int casadi_s1[3] = {9, 1, 1};
 static const casadi_int casadi_s2[3] = {88, 1, 1};
 static const casadi_int casadi_s3[3] = {21, 1, 1};
-static const casadi_int casadi_s4[10] = 
-  {7, 1, 0, 6, 0, 1, 2, 3,
-  4, 5};
+static const casadi_int casadi_s4[3] = {7, 1, 1};
 static const casadi_int casadi_s5[3] = {4, 1, 1};
 static const casadi_int casadi_s6[3] = {3, 1, 1};
 static const casadi_int casadi_s7[3] = {1, 1, 1};
 
-/* quadcbf_cbf3d:(x[12],ref[9],obs[88],p[21])->(setpoint[7x1,6nz],u[4],acc[3],acc_safe[3],acc_nominal[3],h1,active,closest) */
+/* quadcbf_cbf3d:(x[12],ref[9],obs[88],p[21])->(setpoint[7],u[4],acc[3],acc_safe[3],acc_nominal[3],h1,active,closest) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -1910,8 +1908,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129*a019);
   a229=(a229-a129);
   a129=(a225*a229);
-  a063=(a106*a025);
-  a129=(a129+a063);
+  a216=(a106*a025);
+  a129=(a129+a216);
   a241=(a241/a195);
   a195=(a152/a195);
   a195=(a195*a019);
@@ -2157,13 +2155,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a295=(a295*a003);
   a003=(-a295);
   if (res[0]!=0) res[0][5]=a003;
+  if (res[0]!=0) res[0][6]=a063;
   if (res[1]!=0) res[1][0]=a291;
   a291=arg[3]? arg[3][4] : 0;
   a293=(a293-a269);
   a293=(a291*a293);
   a269=arg[3]? arg[3][5] : 0;
-  a003=arg[0]? arg[0][9] : 0;
-  a304=(a304-a003);
+  a063=arg[0]? arg[0][9] : 0;
+  a304=(a304-a063);
   a304=(a269*a304);
   a293=(a293+a304);
   if (res[1]!=0) res[1][1]=a293;

@@ -29,9 +29,7 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
-#define casadi_clear CASADI_PREFIX(clear)
 #define casadi_copy CASADI_PREFIX(copy)
-#define casadi_densify CASADI_PREFIX(densify)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
@@ -48,7 +46,6 @@ extern "C" {
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
-#define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -106,39 +103,6 @@ void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
   }
 }
 
-void casadi_clear(casadi_real* x, casadi_int n) {
-  casadi_int i;
-  if (x) {
-    for (i=0; i<n; ++i) *x++ = 0;
-  }
-}
-
-#define CASADI_CAST(x,y) ((x) y)
-
-void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y, casadi_int tr) {
-  casadi_int nrow_x, ncol_x, i, el;
-  const casadi_int *colind_x, *row_x;
-  if (!y) return;
-  nrow_x = sp_x[0]; ncol_x = sp_x[1];
-  colind_x = sp_x+2; row_x = sp_x+ncol_x+3;
-  casadi_clear(y, nrow_x*ncol_x);
-  if (!x) return;
-  if (tr) {
-    for (i=0; i<ncol_x; ++i) {
-      for (el=colind_x[i]; el!=colind_x[i+1]; ++el) {
-        y[i + row_x[el]*ncol_x] = CASADI_CAST(casadi_real, *x++);
-      }
-    }
-  } else {
-    for (i=0; i<ncol_x; ++i) {
-      for (el=colind_x[i]; el!=colind_x[i+1]; ++el) {
-        y[row_x[el]] = CASADI_CAST(casadi_real, *x++);
-      }
-      y += nrow_x;
-    }
-  }
-}
-
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void quadcbf_loop3d_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -148,24 +112,21 @@ CASADI_SYMBOL_EXPORT void quadcbf_loop3d_casadi_version(int* major, int* minor, 
 CASADI_SYMBOL_EXPORT int quadcbf_loop3d_casadi_int_size(void) { return (int) sizeof(casadi_int); }
 CASADI_SYMBOL_EXPORT int quadcbf_loop3d_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
-static const casadi_int casadi_s0[10] = 
-  {7, 1, 0, 6, 0, 1, 2, 3,
-  4, 5};
-static const casadi_int casadi_s1[3] = {12, 1, 1};
-static const casadi_int casadi_s2[3] = {9, 1000, 1};
-static const casadi_int casadi_s3[3] = {88, 1000, 1};
-static const casadi_int casadi_s4[3] = {21, 1, 1};
-static const casadi_int casadi_s5[3] = {1, 1, 1};
-static const casadi_int casadi_s6[3] = {12, 1000, 1};
-static const casadi_int casadi_s7[3] = {7, 1000, 1};
-static const casadi_int casadi_s8[3] = {4, 1000, 1};
-static const casadi_int casadi_s9[3] = {3, 1000, 1};
-static const casadi_int casadi_s10[3] = {1, 1000, 1};
+static const casadi_int casadi_s0[3] = {12, 1, 1};
+static const casadi_int casadi_s1[3] = {9, 1000, 1};
+static const casadi_int casadi_s2[3] = {88, 1000, 1};
+static const casadi_int casadi_s3[3] = {21, 1, 1};
+static const casadi_int casadi_s4[3] = {1, 1, 1};
+static const casadi_int casadi_s5[3] = {12, 1000, 1};
+static const casadi_int casadi_s6[3] = {7, 1000, 1};
+static const casadi_int casadi_s7[3] = {4, 1000, 1};
+static const casadi_int casadi_s8[3] = {3, 1000, 1};
+static const casadi_int casadi_s9[3] = {1, 1000, 1};
 
 static const casadi_real casadi_zeros[88000] = 
   {0.};
 
-/* quadcbf_cbf3d:(x[12],ref[9],obs[88],p[21])->(setpoint[7x1,6nz],u[4],acc[3],acc_safe[3],acc_nominal[3],h1,active,closest) */
+/* quadcbf_cbf3d:(x[12],ref[9],obs[88],p[21])->(setpoint[7],u[4],acc[3],acc_safe[3],acc_nominal[3],h1,active,closest) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -1978,8 +1939,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129*a019);
   a229=(a229-a129);
   a129=(a225*a229);
-  a063=(a106*a025);
-  a129=(a129+a063);
+  a216=(a106*a025);
+  a129=(a129+a216);
   a241=(a241/a195);
   a195=(a152/a195);
   a195=(a195*a019);
@@ -2225,13 +2186,14 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a295=(a295*a003);
   a003=(-a295);
   if (res[0]!=0) res[0][5]=a003;
+  if (res[0]!=0) res[0][6]=a063;
   if (res[1]!=0) res[1][0]=a291;
   a291=arg[3]? arg[3][4] : 0;
   a293=(a293-a269);
   a293=(a291*a293);
   a269=arg[3]? arg[3][5] : 0;
-  a003=arg[0]? arg[0][9] : 0;
-  a304=(a304-a003);
+  a063=arg[0]? arg[0][9] : 0;
+  a304=(a304-a063);
   a304=(a269*a304);
   a293=(a293+a304);
   if (res[1]!=0) res[1][1]=a293;
@@ -2960,8 +2922,8 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 
 /* quadcbf_loop3d_period:(i0[12],i1[9],i2[88],i3[21],i4)->(o0[12],o1[7],o2[4],o3[3],o4[3],o5[3],o6,o7,o8) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+9, *rr, *w04=w+2886, *w05=w+2892, *w06=w+2896, *w07=w+2899, *w08=w+2902, w09, w10, w11, *w12=w+2905, w13;
-  casadi_real w14, w15, w16, *w17=w+2912, *w18=w+2916;
+  casadi_real **res1=res+9, *rr, *w04=w+2886, *w05=w+2893, *w06=w+2897, *w07=w+2900, *w08=w+2903, w09, w10, w11, w12, w13;
+  casadi_real w14, w15, *w16=w+2906, *w17=w+2910;
   const casadi_real **arg1=arg+5, *wr00, *wr01, *wr02, *wr03;
   /* #0: @0 = input[0][0] */
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -2985,57 +2947,53 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   res1[6]=(&w10);
   res1[7]=(&w11);
   if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
-  /* #5: @12 = dense(@4) */
-  casadi_densify(w04, casadi_s0, w12, 0);
-  /* #6: @13 = @3[4] */
-  w13 = wr03[4];
-  /* #7: @14 = @3[5] */
-  w14 = wr03[5];
-  /* #8: @15 = @3[6] */
-  w15 = wr03[6];
-  /* #9: @16 = @3[7] */
-  w16 = wr03[7];
-  /* #10: @17 = vertcat(@13, @14, @15, @16) */
-  rr=w17;
+  /* #5: @12 = @3[4] */
+  w12 = wr03[4];
+  /* #6: @13 = @3[5] */
+  w13 = wr03[5];
+  /* #7: @14 = @3[6] */
+  w14 = wr03[6];
+  /* #8: @15 = @3[7] */
+  w15 = wr03[7];
+  /* #9: @16 = vertcat(@12, @13, @14, @15) */
+  rr=w16;
+  *rr++ = w12;
   *rr++ = w13;
   *rr++ = w14;
   *rr++ = w15;
-  *rr++ = w16;
-  /* #11: @13 = input[4][0] */
-  w13 = arg[4] ? arg[4][0] : 0;
-  /* #12: @18 = quadcbf_plant3d_att(@0, @12, @17, @13) */
+  /* #10: @12 = input[4][0] */
+  w12 = arg[4] ? arg[4][0] : 0;
+  /* #11: @17 = quadcbf_plant3d_att(@0, @4, @16, @12) */
   arg1[0]=wr00;
-  arg1[1]=w12;
-  arg1[2]=w17;
-  arg1[3]=(&w13);
-  res1[0]=w18;
+  arg1[1]=w04;
+  arg1[2]=w16;
+  arg1[3]=(&w12);
+  res1[0]=w17;
   if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #13: output[0][0] = @18 */
-  casadi_copy(w18, 12, res[0]);
-  /* #14: @12 = dense(@4) */
-  casadi_densify(w04, casadi_s0, w12, 0);
-  /* #15: output[1][0] = @12 */
-  casadi_copy(w12, 7, res[1]);
-  /* #16: output[2][0] = @5 */
+  /* #12: output[0][0] = @17 */
+  casadi_copy(w17, 12, res[0]);
+  /* #13: output[1][0] = @4 */
+  casadi_copy(w04, 7, res[1]);
+  /* #14: output[2][0] = @5 */
   casadi_copy(w05, 4, res[2]);
-  /* #17: output[3][0] = @6 */
+  /* #15: output[3][0] = @6 */
   casadi_copy(w06, 3, res[3]);
-  /* #18: output[4][0] = @7 */
+  /* #16: output[4][0] = @7 */
   casadi_copy(w07, 3, res[4]);
-  /* #19: output[5][0] = @8 */
+  /* #17: output[5][0] = @8 */
   casadi_copy(w08, 3, res[5]);
-  /* #20: output[6][0] = @9 */
+  /* #18: output[6][0] = @9 */
   if (res[6]) res[6][0] = w09;
-  /* #21: output[7][0] = @10 */
+  /* #19: output[7][0] = @10 */
   if (res[7]) res[7][0] = w10;
-  /* #22: output[8][0] = @11 */
+  /* #20: output[8][0] = @11 */
   if (res[8]) res[8][0] = w11;
   return 0;
 }
 
 /* quadcbf_loop3d_step:(i0[12],i1[9],i2[88],i3[22])->(o0[12],o1[7],o2[4],o3[3],o4[3],o5[3],o6,o7,o8) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+9, w04, *w05=w+3065, *w06=w+3077, *w07=w+3084, *w08=w+3088, *w09=w+3091, *w10=w+3094, w11, w12, w13;
+  casadi_real **res1=res+9, w04, *w05=w+3059, *w06=w+3071, *w07=w+3078, *w08=w+3082, *w09=w+3085, *w10=w+3088, w11, w12, w13;
   const casadi_real **arg1=arg+4, *wr00, *wr01, *wr02, *wr03;
   /* #0: @0 = input[0][0] */
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -3086,13 +3044,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 
 /* quadcbf_loop3d_step_acc10:(i0[12],i1[9x10],i2[88x10],i3[22x10])->(o0[12x10],o1[7x10],o2[4x10],o3[3x10],o4[3x10],o5[3x10],o6[1x10],o7[1x10],o8[1x10]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+9, *w00=w+3231, *w04=w+3243, *w05=w+3255, *w06=w+3262, *w07=w+3266, *w08=w+3269, *w09=w+3272, w10, w11, w12, *w13=w+3275;
-  casadi_real *w14=w+3282, *w15=w+3286, *w16=w+3289, *w17=w+3292, w18, w19, w20, *w21=w+3295, *w22=w+3302, *w23=w+3306, *w24=w+3309, *w25=w+3312;
-  casadi_real w26, w27, w28, *w29=w+3315, *w30=w+3322, *w31=w+3326, *w32=w+3329, *w33=w+3332, w34, w35, w36, *w37=w+3335;
-  casadi_real *w38=w+3342, *w39=w+3346, *w40=w+3349, *w41=w+3352, w42, w43, w44, *w45=w+3355, *w46=w+3362, *w47=w+3366, *w48=w+3369, *w49=w+3372;
-  casadi_real w50, w51, w52, *w53=w+3375, *w54=w+3382, *w55=w+3386, *w56=w+3389, *w57=w+3392, w58, w59, w60, *w61=w+3395;
-  casadi_real *w62=w+3402, *w63=w+3406, *w64=w+3409, *w65=w+3412, w66, w67, w68, *w69=w+3415, *w70=w+3422, *w71=w+3426, *w72=w+3429, *w73=w+3432;
-  casadi_real w74, w75, w76, *w77=w+3435, *w78=w+3442, *w79=w+3446, *w80=w+3449, *w81=w+3452, w82, w83, w84;
+  casadi_real **res1=res+9, *w00=w+3225, *w04=w+3237, *w05=w+3249, *w06=w+3256, *w07=w+3260, *w08=w+3263, *w09=w+3266, w10, w11, w12, *w13=w+3269;
+  casadi_real *w14=w+3276, *w15=w+3280, *w16=w+3283, *w17=w+3286, w18, w19, w20, *w21=w+3289, *w22=w+3296, *w23=w+3300, *w24=w+3303, *w25=w+3306;
+  casadi_real w26, w27, w28, *w29=w+3309, *w30=w+3316, *w31=w+3320, *w32=w+3323, *w33=w+3326, w34, w35, w36, *w37=w+3329;
+  casadi_real *w38=w+3336, *w39=w+3340, *w40=w+3343, *w41=w+3346, w42, w43, w44, *w45=w+3349, *w46=w+3356, *w47=w+3360, *w48=w+3363, *w49=w+3366;
+  casadi_real w50, w51, w52, *w53=w+3369, *w54=w+3376, *w55=w+3380, *w56=w+3383, *w57=w+3386, w58, w59, w60, *w61=w+3389;
+  casadi_real *w62=w+3396, *w63=w+3400, *w64=w+3403, *w65=w+3406, w66, w67, w68, *w69=w+3409, *w70=w+3416, *w71=w+3420, *w72=w+3423, *w73=w+3426;
+  casadi_real w74, w75, w76, *w77=w+3429, *w78=w+3436, *w79=w+3440, *w80=w+3443, *w81=w+3446, w82, w83, w84;
   const casadi_real **arg1=arg+4, *wr00, *wr01, *wr02, *wr03;
   /* #0: @0 = input[0][0] */
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -3491,13 +3449,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 
 /* quadcbf_loop3d_step_acc10_acc10:(i0[12],i1[9x100],i2[88x100],i3[22x100])->(o0[12x100],o1[7x100],o2[4x100],o3[3x100],o4[3x100],o5[3x100],o6[1x100],o7[1x100],o8[1x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+9, *w00=w+3604, *w04=w+3616, *w05=w+3736, *w06=w+3806, *w07=w+3846, *w08=w+3876, *w09=w+3906, *w10=w+3936, *w11=w+3946, *w12=w+3956, *w13=w+3966;
-  casadi_real *w14=w+4036, *w15=w+4076, *w16=w+4106, *w17=w+4136, *w18=w+4166, *w19=w+4176, *w20=w+4186, *w21=w+4196, *w22=w+4266, *w23=w+4306, *w24=w+4336, *w25=w+4366;
-  casadi_real *w26=w+4396, *w27=w+4406, *w28=w+4416, *w29=w+4426, *w30=w+4496, *w31=w+4536, *w32=w+4566, *w33=w+4596, *w34=w+4626, *w35=w+4636, *w36=w+4646, *w37=w+4656;
-  casadi_real *w38=w+4726, *w39=w+4766, *w40=w+4796, *w41=w+4826, *w42=w+4856, *w43=w+4866, *w44=w+4876, *w45=w+4886, *w46=w+4956, *w47=w+4996, *w48=w+5026, *w49=w+5056;
-  casadi_real *w50=w+5086, *w51=w+5096, *w52=w+5106, *w53=w+5116, *w54=w+5186, *w55=w+5226, *w56=w+5256, *w57=w+5286, *w58=w+5316, *w59=w+5326, *w60=w+5336, *w61=w+5346;
-  casadi_real *w62=w+5416, *w63=w+5456, *w64=w+5486, *w65=w+5516, *w66=w+5546, *w67=w+5556, *w68=w+5566, *w69=w+5576, *w70=w+5646, *w71=w+5686, *w72=w+5716, *w73=w+5746;
-  casadi_real *w74=w+5776, *w75=w+5786, *w76=w+5796, *w77=w+5806, *w78=w+5876, *w79=w+5916, *w80=w+5946, *w81=w+5976, *w82=w+6006, *w83=w+6016, *w84=w+6026;
+  casadi_real **res1=res+9, *w00=w+3598, *w04=w+3610, *w05=w+3730, *w06=w+3800, *w07=w+3840, *w08=w+3870, *w09=w+3900, *w10=w+3930, *w11=w+3940, *w12=w+3950, *w13=w+3960;
+  casadi_real *w14=w+4030, *w15=w+4070, *w16=w+4100, *w17=w+4130, *w18=w+4160, *w19=w+4170, *w20=w+4180, *w21=w+4190, *w22=w+4260, *w23=w+4300, *w24=w+4330, *w25=w+4360;
+  casadi_real *w26=w+4390, *w27=w+4400, *w28=w+4410, *w29=w+4420, *w30=w+4490, *w31=w+4530, *w32=w+4560, *w33=w+4590, *w34=w+4620, *w35=w+4630, *w36=w+4640, *w37=w+4650;
+  casadi_real *w38=w+4720, *w39=w+4760, *w40=w+4790, *w41=w+4820, *w42=w+4850, *w43=w+4860, *w44=w+4870, *w45=w+4880, *w46=w+4950, *w47=w+4990, *w48=w+5020, *w49=w+5050;
+  casadi_real *w50=w+5080, *w51=w+5090, *w52=w+5100, *w53=w+5110, *w54=w+5180, *w55=w+5220, *w56=w+5250, *w57=w+5280, *w58=w+5310, *w59=w+5320, *w60=w+5330, *w61=w+5340;
+  casadi_real *w62=w+5410, *w63=w+5450, *w64=w+5480, *w65=w+5510, *w66=w+5540, *w67=w+5550, *w68=w+5560, *w69=w+5570, *w70=w+5640, *w71=w+5680, *w72=w+5710, *w73=w+5740;
+  casadi_real *w74=w+5770, *w75=w+5780, *w76=w+5790, *w77=w+5800, *w78=w+5870, *w79=w+5910, *w80=w+5940, *w81=w+5970, *w82=w+6000, *w83=w+6010, *w84=w+6020;
   const casadi_real **arg1=arg+4, *wr00, *wr01, *wr02, *wr03;
   /* #0: @0 = input[0][0] */
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -3914,13 +3872,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 
 /* quadcbf_loop3d_step_acc10_acc10_acc10:(i0[12],i1[9x1000],i2[88x1000],i3[22x1000])->(o0[12x1000],o1[7x1000],o2[4x1000],o3[3x1000],o4[3x1000],o5[3x1000],o6[1x1000],o7[1x1000],o8[1x1000]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+9, *w00=w+7226, *w04=w+7238, *w05=w+8438, *w06=w+9138, *w07=w+9538, *w08=w+9838, *w09=w+10138, *w10=w+10438, *w11=w+10538, *w12=w+10638, *w13=w+10738;
-  casadi_real *w14=w+11438, *w15=w+11838, *w16=w+12138, *w17=w+12438, *w18=w+12738, *w19=w+12838, *w20=w+12938, *w21=w+13038, *w22=w+13738, *w23=w+14138, *w24=w+14438, *w25=w+14738;
-  casadi_real *w26=w+15038, *w27=w+15138, *w28=w+15238, *w29=w+15338, *w30=w+16038, *w31=w+16438, *w32=w+16738, *w33=w+17038, *w34=w+17338, *w35=w+17438, *w36=w+17538, *w37=w+17638;
-  casadi_real *w38=w+18338, *w39=w+18738, *w40=w+19038, *w41=w+19338, *w42=w+19638, *w43=w+19738, *w44=w+19838, *w45=w+19938, *w46=w+20638, *w47=w+21038, *w48=w+21338, *w49=w+21638;
-  casadi_real *w50=w+21938, *w51=w+22038, *w52=w+22138, *w53=w+22238, *w54=w+22938, *w55=w+23338, *w56=w+23638, *w57=w+23938, *w58=w+24238, *w59=w+24338, *w60=w+24438, *w61=w+24538;
-  casadi_real *w62=w+25238, *w63=w+25638, *w64=w+25938, *w65=w+26238, *w66=w+26538, *w67=w+26638, *w68=w+26738, *w69=w+26838, *w70=w+27538, *w71=w+27938, *w72=w+28238, *w73=w+28538;
-  casadi_real *w74=w+28838, *w75=w+28938, *w76=w+29038, *w77=w+29138, *w78=w+29838, *w79=w+30238, *w80=w+30538, *w81=w+30838, *w82=w+31138, *w83=w+31238, *w84=w+31338;
+  casadi_real **res1=res+9, *w00=w+7220, *w04=w+7232, *w05=w+8432, *w06=w+9132, *w07=w+9532, *w08=w+9832, *w09=w+10132, *w10=w+10432, *w11=w+10532, *w12=w+10632, *w13=w+10732;
+  casadi_real *w14=w+11432, *w15=w+11832, *w16=w+12132, *w17=w+12432, *w18=w+12732, *w19=w+12832, *w20=w+12932, *w21=w+13032, *w22=w+13732, *w23=w+14132, *w24=w+14432, *w25=w+14732;
+  casadi_real *w26=w+15032, *w27=w+15132, *w28=w+15232, *w29=w+15332, *w30=w+16032, *w31=w+16432, *w32=w+16732, *w33=w+17032, *w34=w+17332, *w35=w+17432, *w36=w+17532, *w37=w+17632;
+  casadi_real *w38=w+18332, *w39=w+18732, *w40=w+19032, *w41=w+19332, *w42=w+19632, *w43=w+19732, *w44=w+19832, *w45=w+19932, *w46=w+20632, *w47=w+21032, *w48=w+21332, *w49=w+21632;
+  casadi_real *w50=w+21932, *w51=w+22032, *w52=w+22132, *w53=w+22232, *w54=w+22932, *w55=w+23332, *w56=w+23632, *w57=w+23932, *w58=w+24232, *w59=w+24332, *w60=w+24432, *w61=w+24532;
+  casadi_real *w62=w+25232, *w63=w+25632, *w64=w+25932, *w65=w+26232, *w66=w+26532, *w67=w+26632, *w68=w+26732, *w69=w+26832, *w70=w+27532, *w71=w+27932, *w72=w+28232, *w73=w+28532;
+  casadi_real *w74=w+28832, *w75=w+28932, *w76=w+29032, *w77=w+29132, *w78=w+29832, *w79=w+30232, *w80=w+30532, *w81=w+30832, *w82=w+31132, *w83=w+31232, *w84=w+31332;
   const casadi_real **arg1=arg+4, *wr00, *wr01, *wr02, *wr03;
   /* #0: @0 = input[0][0] */
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -4338,8 +4296,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* quadcbf_loop3d:(x[12],ref[9x1000],obs[88x1000],p[21],h)->(x_next[12x1000],setpoint[7x1000],u[4x1000],acc[3x1000],acc_safe[3x1000],acc_nominal[3x1000],h1[1x1000],active[1x1000],closest[1x1000]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, w04, *w05=w+43338, *w06=w+43360, *w07=w+65360, *w08=w+77360, *w09=w+84360, *w10=w+88360, *w11=w+91360, *w12=w+94360, *w13=w+97360;
-  casadi_real *w14=w+98360, *w15=w+99360;
+  casadi_real **res1=res+9, *rr, w04, *w05=w+43332, *w06=w+43354, *w07=w+65354, *w08=w+77354, *w09=w+84354, *w10=w+88354, *w11=w+91354, *w12=w+94354, *w13=w+97354;
+  casadi_real *w14=w+98354, *w15=w+99354;
   const casadi_real **arg1=arg+5, *cs, *wr00, *wr01, *wr02, *wr03;
   /* #0: @0 = input[0][0] */
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -4450,26 +4408,26 @@ CASADI_SYMBOL_EXPORT const char* quadcbf_loop3d_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_loop3d_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s2;
-    case 2: return casadi_s3;
-    case 3: return casadi_s4;
-    case 4: return casadi_s5;
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s4;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_loop3d_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s7;
-    case 2: return casadi_s8;
-    case 3: return casadi_s9;
-    case 4: return casadi_s9;
-    case 5: return casadi_s9;
-    case 6: return casadi_s10;
-    case 7: return casadi_s10;
-    case 8: return casadi_s10;
+    case 0: return casadi_s5;
+    case 1: return casadi_s6;
+    case 2: return casadi_s7;
+    case 3: return casadi_s8;
+    case 4: return casadi_s8;
+    case 5: return casadi_s8;
+    case 6: return casadi_s9;
+    case 7: return casadi_s9;
+    case 8: return casadi_s9;
     default: return 0;
   }
 }
@@ -4478,7 +4436,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_loop3d_work(casadi_int *sz_arg, casadi_int* sz_
   if (sz_arg) *sz_arg = 34;
   if (sz_res) *sz_res = 62;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 100360;
+  if (sz_w) *sz_w = 100354;
   return 0;
 }
 
@@ -4486,7 +4444,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_loop3d_work_bytes(casadi_int *sz_arg, casadi_in
   if (sz_arg) *sz_arg = 34*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 62*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 100360*sizeof(casadi_real);
+  if (sz_w) *sz_w = 100354*sizeof(casadi_real);
   return 0;
 }
 
