@@ -36,7 +36,8 @@ VEHICLE_RADIUS_M = {2: 0.15, 3: 0.1}  # as the shipped scenarios
 DURATION_S = {2: 24.0, 3: 25.0}
 OBSTACLE_SPACING_M = 1.2  # least centre distance between two obstacles, at all times
 START_CLEARANCE_M = 2.5  # least centre distance from the start to any obstacle at t = 0:
-# outside every controller's safety boundary at rest (closed form: a·√δ ≤ 2.24 m)
+# outside the paper's closed-form boundary at rest (a·√δ ≤ 2.24 m); the radius-inflated
+# one reaches 2.79 m, and a start inside it is flown out by the recovery term
 
 # Fairness search: a vehicle whose speed along each axis is at most SEARCH_SPEED (below
 # the MPC's 1.5 m/s box limit) moves one grid cell per axis per step.
