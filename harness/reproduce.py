@@ -54,8 +54,11 @@ RUNS = (
 
 
 def _fly(run: Run, refine: int = 1):
+    # The step path (one controller call per control period, as onboard): Table II's
+    # decision time is the controller's own call, which the generated closed loop, timing
+    # controller and plant together per period, does not measure. Same flight bit for bit.
     return simulate(scenario.load(run.scenario), run.controller, overrides=run.overrides or None,
-                    solver=run.solver, prediction=run.prediction, refine=refine)
+                    solver=run.solver, prediction=run.prediction, refine=refine, fast=False)
 
 
 def _claim(text: str, held: bool, evidence: str) -> dict:
