@@ -62,8 +62,9 @@ class Codec:
         return msg.pack(self._encoder)
 
     def decode(self, datagram: bytes, limit: int | None = None) -> list:
-        """The valid frames of one datagram, at most `limit`: the rest is left unparsed and
-        the datagram counted as "overflow"."""
+        """The valid frames among the first `limit` frames of one datagram (valid or not,
+        so the work per datagram is bounded): the rest is left unparsed and the datagram
+        counted as "overflow"."""
         frames = self._framed(datagram, limit)
         if not frames:
             return []
@@ -83,8 +84,8 @@ class Codec:
         return good
 
     def _framed(self, data: bytes, limit: int | None) -> bytes:
-        """The frames of `data` whose CRC checks, at most `limit` of them, concatenated;
-        the rest counted by reason. The framing is pymavlink's robust parser's: a run of
+        """The frames of `data` whose CRC checks, among its first `limit` frames,
+        concatenated; the rest counted by reason. The framing is pymavlink's robust parser's: a run of
         bytes that starts no frame is one "junk"; a frame is cut by its length byte; one
         that fails is skipped whole."""
         kept, n, i, end = [], 0, 0, len(data)
@@ -110,7 +111,7 @@ class Codec:
             if i + size > end:  # a frame cut short: its remainder will not come
                 self.dropped["truncated"] += 1
                 break
-            frame, i = data[i:i + size], i + size
+            frame, i, n = data[i:i + size], i + size, n + 1
             msg_id = (frame[7] | frame[8] << 8 | frame[9] << 16) if v2 else frame[5]
             if flags & ~IFLAG_SIGNED:
                 self.dropped["junk"] += 1
@@ -120,7 +121,6 @@ class Codec:
                 self.dropped["bad_crc"] += 1
             else:
                 kept.append(frame)
-                n += 1
         return b"".join(kept)
 
     @staticmethod

@@ -70,3 +70,12 @@ def test_signed_codec_refuses_unsigned_and_forged_frames_without_locking_out_the
     assert vehicle.dropped == {"unsigned": 3}
     (again,) = vehicle.decode(gcs.encode(cmd))  # the real sender still gets through
     assert again.command == 400
+
+
+def test_a_datagram_of_bad_frames_is_looked_at_only_up_to_the_limit():
+    gcs, vehicle = Codec(255, 190), Codec()
+    bad = bytearray(arm_command(gcs))
+    bad[-1] ^= 0xFF
+    flood = bytes(bad) * (65000 // len(bad))  # ~1500 bad-CRC frames in one datagram
+    assert vehicle.decode(flood + arm_command(gcs), limit=32) == []
+    assert vehicle.dropped == {"bad_crc": 32, "overflow": 1}  # the rest never examined
