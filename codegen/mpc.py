@@ -3,12 +3,14 @@
 Single shooting: the decision vector is w = [u_0 … u_{N−1}, s, σ], the planned inputs,
 one slack per obstacle slot that softens that obstacle's safety constraints, and one slack
 per state-limit kind (speed, pitch, pitch rate) that softens that kind's limits over the
-whole horizon, both under exact (L1 + quadratic) penalties. The inputs and their rates stay
-hard; they are met by holding the previous input, so every QP is feasible by construction.
-An unmeetable safety constraint is reported (status INFEASIBLE); a relaxed state limit is
-reported in the output limit_slack. The same NLP is solved by IPOPT (the
-reference, the paper's solver) and by the generated Gauss–Newton SQP (the embedded
-solver), so their answers can be compared one to one.
+whole horizon, both under L1 + quadratic penalties. The L1 weight makes a penalty exact
+only while it exceeds the constraints' multipliers (for one slack shared by a kind's
+rows, their sum): true on the problems tested (tests/test_mpc.py), not proved. The
+inputs and their rates stay hard; they are met by holding the previous input, so every
+QP is feasible by construction. An unmeetable safety constraint is reported (status
+INFEASIBLE); a relaxed state limit is reported in the output limit_slack. The same NLP is
+solved by IPOPT (the reference, the paper's solver) and by the generated Gauss–Newton SQP
+(the embedded solver), so their answers can be compared one to one.
 """
 
 from __future__ import annotations

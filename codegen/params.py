@@ -59,7 +59,7 @@ class ClosedFormCBF:
     # Not in the paper (docs/deviations.md, "Closed-form fixes"). Each obstacle gets its own
     # M_i whose rest boundary h1 = δ has semi-axes a√δ + ρ_i, ρ_i = s (r_i + r_vehicle).
     r_vehicle: float = 0.15  # m, vehicle radius; the harness sets the scenario's
-    radius_scale: float = 1.0  # s, 1: radius-aware boundary, 0: the paper's point obstacles
+    radius_scale: float = 1.0  # 1 (dimensionless): radius-aware boundary; 0: point obstacles
     kappa: float = 20.0  # m/s², recovery κ(δ − h1)₊ along M d when h1 < δ
     k_escape: float = 0.1  # 1, least tangential command per m/s² the filter blocks
     escape_bias: float = 0.1  # 1, weight of the fixed passing side against the command's own
@@ -144,7 +144,7 @@ class MPC:
     # rows, can be jointly infeasible): one slack per limit kind, in units of that limit
     # (σ = 0.1 allows 10 % over). Exact penalty: a plan within the limits is unchanged.
     limit_slack_l1: float = 1e3  # per unit of relative excess
-    limit_slack_l2: float = 1e2
+    limit_slack_l2: float = 1e2  # per (unit of relative excess)²
     sqp_max_iter: int = 20  # converged mode
     sqp_tol: float = 1e-6  # step ∞-norm and constraint violation for "converged"
     ipopt_max_iter: int = 20  # the paper's IPOPT settings

@@ -85,9 +85,9 @@ class Codec:
 
     def _framed(self, data: bytes, limit: int | None) -> bytes:
         """The frames of `data` whose CRC checks, among its first `limit` frames,
-        concatenated; the rest counted by reason. The framing is pymavlink's robust parser's: a run of
-        bytes that starts no frame is one "junk"; a frame is cut by its length byte; one
-        that fails is skipped whole."""
+        concatenated; the rest counted by reason. The framing is pymavlink's robust
+        parser's: a run of bytes that starts no frame is one "junk"; a frame is cut by its
+        length byte; one that fails is skipped whole."""
         kept, n, i, end = [], 0, 0, len(data)
         known = self.mav.mavlink_map
         while i < end:
