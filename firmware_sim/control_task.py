@@ -13,6 +13,7 @@ yields to the physics periods, as a flight stack's controller yields to its rate
 
 from __future__ import annotations
 
+import os
 import threading
 from collections.abc import Callable
 
@@ -53,7 +54,7 @@ class ControlTask:
 
     def _work(self) -> None:
         if self.priority and request_fifo(self.priority) is not None:
-            self.priority = 0
+            self.priority = os.sched_getparam(0).sched_priority  # as inherited, or 0
         while True:
             with self._wake:
                 while self._job is None and not self._closed:

@@ -135,6 +135,7 @@ def test_softened_limits_are_exact(kind):
     ipopt = ipopt_nlpsol(problem, max_iter=500, tol=1e-10)
     fn = CompiledFunction(f"quadcbf_mpc_{kind}")
     hard = _hard_limits(problem)
+    compared = 0
     for a in problems(10):
         out = fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
         assert out["limit_slack"][0] == 0
@@ -143,6 +144,8 @@ def test_softened_limits_are_exact(kind):
                     ubg=problem.ubg)
         if ipopt.stats()["return_status"] == "Solve_Succeeded" and out["status"][0] == 0:
             np.testing.assert_allclose(out["u"], np.asarray(sol["x"]).ravel()[:2], atol=1e-6)
+            compared += 1
+    assert compared >= 5  # the comparison ran, not only the slack check (cbf: 6 of 10)
 
 
 def test_nan_state_is_refused():
