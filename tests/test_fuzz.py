@@ -160,6 +160,9 @@ def test_the_codec_survives_random_and_mutated_datagrams(signed, data):
     key = SIGNED_KEY if signed else None
     sender, receiver = Codec(255, 190, key), Codec(1, 1, key)
     valid = _valid_datagram(sender)
+    if data.draw(st.booleans(), label="MAVLink 1 frame"):  # the other framing
+        valid = MAV.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(
+            MAV.MAVLink(None, srcSystem=255, srcComponent=190), force_mavlink1=True)
     kind = data.draw(st.sampled_from(["random", "mutated", "spliced"]), label="kind")
     if kind == "random":
         datagram = data.draw(st.binary(max_size=2048), label="bytes")
