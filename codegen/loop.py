@@ -76,10 +76,10 @@ def closed_loop(controller, plant, chunk: int, name: str):
     h = ca.MX.sym("h")
     out = c_fn.call(sym)
     x_next = p_fn(*_plant_inputs(p_in, sym["x"], h, out, sym["p"], by_name["p"].fields))
-    # Dense: a structural zero (the 3D yaw-rate setpoint) would otherwise drop out of the
-    # stacked columns and shift every period after the first.
+    # Every generated signal is dense (codegen.emit refuses others), so the outputs stack
+    # into one column per period.
     step = ca.Function(f"{name}_period", [*(sym[s.name] for s in step_in), h],
-                       [ca.densify(x_next), *(ca.densify(out[s.name]) for s in c_out)])
+                       [x_next, *(out[s.name] for s in c_out)])
     signals_in = (by_name["x"], *(Signal(s.name, s.fields, chunk) for s in per_period),
                   by_name["p"], next(s for s in p_in if s.name == "h"))
     signals_out = (Signal(p_out[0].name, p_out[0].fields, chunk),
@@ -95,7 +95,7 @@ def plant_periods(plant, periods: int, name: str):
     in one call. Inputs: the plant's; output x_next, the state after each period."""
     p_fn, p_in, p_out, _ = plant
     sym = [ca.MX.sym(s.name, s.size) for s in p_in]
-    step = ca.Function(f"{name}_period", sym, [ca.densify(p_fn(*sym))])
+    step = ca.Function(f"{name}_period", sym, [p_fn(*sym)])
     signals_out = (Signal(p_out[0].name, p_out[0].fields, periods),)
     fn = _fold_periods(step, periods, list(range(1, len(p_in))), name, p_in, signals_out)
     return fn, p_in, signals_out, {"periods": periods, "plant": p_fn.name()}

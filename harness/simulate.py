@@ -191,15 +191,14 @@ class Airframe:
             states = np.empty((self.per_control, len(x)))
             for j in range(self.per_control):
                 x = states[j] = self._integrate(x)
-                if not np.all(np.abs(x) < DIVERGED):
-                    break  # the rest is never read: Diverged is raised below
-        else:
-            ins = self.plant_periods.inputs
-            for k in ins:
-                ins[k][:] = self.plant.inputs[k]
-            ins["x"][:] = x
-            self.plant_periods.call()
-            states = self.plant_periods.rows("x_next").copy()
+                check_states(x, j)
+            return states
+        ins = self.plant_periods.inputs
+        for k in ins:
+            ins[k][:] = self.plant.inputs[k]
+        ins["x"][:] = x
+        self.plant_periods.call()
+        states = self.plant_periods.rows("x_next").copy()
         check_states(states)
         return states
 
