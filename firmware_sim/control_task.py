@@ -1,77 +1,236 @@
-"""The controller's own task (real time): a worker thread that runs one control step at a
-time, as a flight computer runs its controller in a task of its own.
+"""The controller's own task (real time): a process of its own that runs one control step
+at a time, as a flight computer runs its controller in a task of its own.
 
-The vehicle loop submits a step (a snapshot of state, reference and obstacles) at each
+The vehicle loop submits a step (a snapshot of state, time and obstacles) at each
 control instant and never waits for it: while a step is still running, the next
 instant is skipped and counted, and the physics goes on under the last command. A
 finished step is taken by the loop at its next physics period and applied there: the
-command in force is always the latest finished one. The generated code releases the GIL
-while it runs (cffi), so the physics periods go on meanwhile. Under SCHED_FIFO
-(`priority`) the task runs one level below the loop, so that on a busy core an MPC step
-yields to the physics periods, as a flight stack's controller yields to its rate loop.
+command in force is always the latest finished one.
+
+Why a process and not a thread: the interpreter lock. A thread's Python around the
+generated call (snapshot, obstacle slots, reference, output copies: about 130 µs per
+closed-form step) holds the lock the physics loop needs, and measured, 2.8 % of the 1 ms
+physics periods started more than a period late on an idle machine. A process has its
+own interpreter and runs beside the loop on the other core.
+
+The task holds its own copy of the controller, built from the same generated code with
+the same parameters (`Config`): the loop sends the configuration and the trajectory
+before the first step after either changed. Steps and results cross the pipe as flat
+float64 records, not pickles: pickling the outputs' arrays cost more than the step. The
+task dies with the vehicle: it exits when its pipe closes, whichever way the vehicle
+ended.
+Under SCHED_FIFO (`priority`) it runs one level below the loop, so that on a busy core
+an MPC step yields to the physics periods, as a flight stack's controller yields to its
+rate loop.
 """
 
 from __future__ import annotations
 
+import gc
+import multiprocessing
 import os
-import threading
-from collections.abc import Callable
+import pickle
+import signal
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from firmware_sim.clock import request_fifo
+from harness.simulate import make_controller
+
+
+@dataclass(frozen=True)
+class Config:
+    """The controller a step is for. `airframe` counts the vehicle's airframe switches:
+    a new one starts a fresh controller (no warm start from another), a parameter change
+    updates the running one."""
+
+    airframe: int
+    controller: str
+    dim: int
+    solver: str | None
+    overrides: dict = field(default_factory=dict)
+
+
+@dataclass
+class Step:
+    """One control step to run: the state x at t_us (trajectory time t_s) and the obstacle
+    slots (positions, velocities, accelerations, radii)."""
+
+    t_us: int
+    t_s: float
+    x: np.ndarray
+    obstacles: tuple
+
+
+@dataclass
+class Result:
+    """A finished step: the controller's outputs for the state at t_us, or the exception
+    it raised (then outputs is None)."""
+
+    airframe: int
+    t_us: int
+    outputs: dict | None
+    call_ns: int = 0
+    step_us: float = 0.0
+    error: Exception | None = None
+
+
+# The wire: a tag byte, then a flat float64 record (steps, results) or a pickle (the rest).
+STEP, RESULT, SETUP, FAILED = b"S", b"R", b"C", b"E"
+
+
+def _encode_step(step: Step) -> bytes:
+    pos, vel, acc, radii = step.obstacles
+    head = np.array([step.t_us, step.t_s, len(step.x), len(radii)], dtype=float)
+    return STEP + np.concatenate([head, step.x, pos.ravel(), vel.ravel(), acc.ravel(),
+                                  radii]).tobytes()
+
+
+def _decode_step(record: np.ndarray, dim: int) -> Step:
+    t_us, t_s, nx, n = record[:4]
+    nx, n = int(nx), int(n)
+    x, rest = record[4:4 + nx], record[4 + nx:]
+    pos, vel, acc = (rest[k * n * dim:(k + 1) * n * dim].reshape(n, dim) for k in range(3))
+    return Step(int(t_us), float(t_s), x, (pos, vel, acc, rest[3 * n * dim:]))
+
+
+def _encode_result(result: Result) -> bytes:
+    if result.error is not None:
+        return FAILED + pickle.dumps(result)
+    head = np.array([result.airframe, result.t_us, result.call_ns, result.step_us])
+    return RESULT + np.concatenate([head, *(v.ravel() for v in result.outputs.values())]
+                                   ).tobytes()
+
+
+def _decode_result(data: bytes, like: dict) -> Result:
+    """A result off the wire; its outputs shaped as `like` (the vehicle's own controller's
+    outputs, the same generated function)."""
+    if data[:1] == FAILED:
+        return pickle.loads(data[1:])
+    record = np.frombuffer(data, dtype=float, offset=1)
+    airframe, t_us, call_ns, step_us = record[:4]
+    outputs, at = {}, 4
+    for k, v in like.items():
+        outputs[k] = record[at:at + v.size].reshape(v.shape).copy()
+        at += v.size
+    if at != len(record):  # another airframe's layout: _apply drops it by its number
+        outputs = None
+    return Result(int(airframe), int(t_us), outputs, int(call_ns), float(step_us))
+
+
+def run_step(ctrl, airframe: int, step: Step, trajectory, dim: int) -> Result:
+    """One control step of `ctrl` (harness.controllers) on the snapshot `step`, flying
+    `trajectory`: in the task, or in the physics period itself (lockstep)."""
+    t0 = time.perf_counter_ns()
+    try:
+        ctrl.set_obstacles(*step.obstacles)
+        ctrl.step(step.t_s, step.x, lambda t: np.concatenate(trajectory.evaluate(t, dim)))
+    except Exception as e:  # noqa: BLE001 — handed to the loop, which terminates
+        return Result(airframe, step.t_us, None, error=e)
+    return Result(airframe, step.t_us, {k: v.copy() for k, v in ctrl.outputs.items()},
+                  ctrl.call_ns, (time.perf_counter_ns() - t0) * 1e-3)
+
+
+def _serve(conn, vehicle_end, priority: int) -> None:
+    """The task's process: steps in, results out, until the pipe closes."""
+    vehicle_end.close()  # forked open: kept, the vehicle's death would not close the pipe
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the vehicle, which closes us
+    granted = priority if priority and request_fifo(priority) is None else 0
+    conn.send_bytes(pickle.dumps(granted or os.sched_getparam(0).sched_priority))
+    config = ctrl = trajectory = failure = None
+    frozen = False
+    while True:
+        try:
+            data = conn.recv_bytes()
+        except (EOFError, OSError):
+            return
+        if data[:1] == SETUP:
+            new, trajectory = pickle.loads(data[1:])
+            try:
+                if config is None or new.airframe != config.airframe:
+                    ctrl = make_controller(new.controller, new.dim, new.overrides, new.solver)
+                else:
+                    ctrl.set_params(new.overrides)
+                config, failure = new, None
+            except Exception as e:  # noqa: BLE001 — reported with the next step
+                config, failure = new, e
+            continue
+        if data[:1] != STEP:
+            return  # close
+        step = _decode_step(np.frombuffer(data, dtype=float, offset=1), config.dim)
+        result = (Result(config.airframe, step.t_us, None, error=failure) if failure
+                  else run_step(ctrl, config.airframe, step, trajectory, config.dim))
+        try:
+            conn.send_bytes(_encode_result(result))
+        except OSError:
+            return
+        if not frozen:  # the controller is built: long-lived from here (as firmware_sim.cli)
+            gc.collect()
+            gc.freeze()
+            frozen = True
 
 
 class ControlTask:
     def __init__(self, priority: int = 0):
-        self.priority = priority  # SCHED_FIFO priority of the task's thread; 0: ordinary
-        self.lock = threading.Lock()  # held while a step runs: parameter changes take it
-        self._wake = threading.Condition()
-        self._job: Callable | None = None
-        self._result = None
+        # fork: the child starts at once from the loaded generated code (no re-import);
+        # the vehicle has no thread of its own at this point.
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._process = ctx.Process(target=_serve, args=(child, self._conn, priority),
+                                    name="quadcbf-controller", daemon=True)
+        self._process.start()
+        child.close()
+        self.priority = pickle.loads(self._conn.recv_bytes())  # what it runs at; 0: ordinary
         self._busy = False
-        self._closed = False
+        self._failed: Result | None = None  # the pipe broke: reported by take()
+        self._sent: tuple = (None, None)  # the config and trajectory the task has
         self.submitted = 0  # control instants handed to the task
         self.skipped = 0  # control instants skipped because the previous step still ran
-        self._thread = threading.Thread(target=self._work, name="controller", daemon=True)
-        self._thread.start()
 
-    def submit(self, job: Callable) -> bool:
-        """Run job() in the task; False (and counted) if a step is still running."""
-        with self._wake:
-            if self._busy:
-                self.skipped += 1
-                return False
-            self._job, self._busy = job, True
-            self.submitted += 1
-            self._wake.notify()
+    def submit(self, step: Step, config: Config, trajectory) -> bool:
+        """Hand the step to the task; False (and counted) if a step is still running."""
+        if self._busy:
+            self.skipped += 1
+            return False
+        self._busy = True
+        self.submitted += 1
+        try:
+            if config is not self._sent[0] or trajectory is not self._sent[1]:
+                self._conn.send_bytes(SETUP + pickle.dumps((config, trajectory)))
+                self._sent = (config, trajectory)
+            self._conn.send_bytes(_encode_step(step))
+        except OSError:
+            self._failed = self._died()
         return True
 
-    def take(self):
-        """The result of the last finished step (or the exception it raised), once; None
-        if there is none new."""
-        with self._wake:
-            result, self._result = self._result, None
-        return result
+    def take(self, like: dict) -> Result | None:
+        """The last finished step, once, its outputs shaped as `like`; None if there is
+        none new."""
+        if self._failed is not None:
+            failed, self._failed = self._failed, None
+            return failed
+        if not self._busy or not self._conn.poll():
+            return None
+        self._busy = False
+        try:
+            return _decode_result(self._conn.recv_bytes(), like)
+        except (EOFError, OSError):
+            return self._died()
 
-    def _work(self) -> None:
-        if self.priority and request_fifo(self.priority) is not None:
-            self.priority = os.sched_getparam(0).sched_priority  # as inherited, or 0
-        while True:
-            with self._wake:
-                while self._job is None and not self._closed:
-                    self._wake.wait()
-                if self._closed:
-                    return
-                job, self._job = self._job, None
-            with self.lock:
-                try:
-                    result = job()
-                except Exception as e:  # noqa: BLE001 — handed to the loop, which terminates
-                    result = e
-            with self._wake:
-                self._result, self._busy = result, False
+    def _died(self) -> Result:
+        self._process.join(timeout=1.0)
+        return Result(-1, -1, None, error=RuntimeError(
+            f"the controller task's process ended (exit code {self._process.exitcode})"))
 
     def close(self) -> None:
-        with self._wake:
-            self._closed = True
-            self._wake.notify()
-        self._thread.join(timeout=5.0)
+        try:
+            self._conn.send_bytes(b"X")
+        except OSError:
+            pass
+        self._process.join(timeout=5.0)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+        self._conn.close()

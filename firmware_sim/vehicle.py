@@ -17,7 +17,6 @@ after it finished. Modes, commands and encoding follow PX4 (docs/sitl.md).
 
 from __future__ import annotations
 
-import contextlib
 import math
 import select
 import time
@@ -27,7 +26,7 @@ import numpy as np
 
 from firmware_sim import commander, handlers, telemetry
 from firmware_sim.clock import Clock
-from firmware_sim.control_task import ControlTask
+from firmware_sim.control_task import Config, ControlTask, Result, Step, run_step
 from firmware_sim.links import Link, LinkConfig
 from firmware_sim.mission import MissionStore
 from firmware_sim.navigator import Hold, ObstacleState
@@ -63,17 +62,6 @@ GCS_RATES = {"HEARTBEAT": 1, "SYS_STATUS": 1, "EXTENDED_SYS_STATE": 1, "SYSTEM_T
 API_RATES = GCS_RATES | {"ATTITUDE": 50, "ATTITUDE_QUATERNION": 50,
                          "LOCAL_POSITION_NED": 50, "GLOBAL_POSITION_INT": 50,
                          "POSITION_TARGET_LOCAL_NED": 50, "QUADCBF_CONTROLLER_STATUS": 1000}
-
-
-@dataclass
-class ControlResult:
-    """One finished control step: for the state at t_us, the controller's outputs."""
-
-    air: Airframe  # the airframe it was computed for (a controller switch discards it)
-    t_us: int
-    outputs: dict  # name → array, copied out of the generated function
-    call_ns: int
-    step_us: float
 
 
 @dataclass
@@ -137,6 +125,8 @@ class Vehicle:
         self.solver = "sqp"
         self.air = Airframe(opts.controller, opts.dim)
         self.controller = opts.controller
+        self.airframes = 0  # airframe switches so far: a step for an earlier one is dropped
+        self.config = self._config()
         self.clock = Clock(round(self.air.physics_period_s * 1e6), opts.lockstep, opts.speed)
         self.params = self._parameter_table(manifest)
         replay: dict[bytes, dict] = {}  # one replay table per signing key, across links
@@ -228,8 +218,7 @@ class Vehicle:
             update = {name: value}
             try:
                 if controller == self.controller:
-                    with self.controller_lock():
-                        self.air.set_params(update)
+                    self.air.set_params(update)
                 else:  # validate now, apply when selected
                     current = controller_params(self.params.values(), controller)
                     with_overrides(controller, current, update, kind.positive,
@@ -237,6 +226,8 @@ class Vehicle:
             except ValueError as e:
                 raise ParameterError(str(e)) from None
             self.overrides[controller][name] = value
+            if controller == self.controller:
+                self.config = self._config()
         return check
 
     def _switch(self, controller: str, solver: str) -> None:
@@ -249,12 +240,16 @@ class Vehicle:
         if air.state_fields != self.air.state_fields:
             raise ParameterError(f"{controller} flies another state")
         self.air, self.controller, self.solver = air, controller, solver
+        self.airframes += 1
+        self.config = self._config()
         self.obstacles = {s: o for s, o in self.obstacles.items() if s < air.ctrl.slots}
         self.next_control_us = self.clock.now_us
 
-    def controller_lock(self):
-        """Held while the controller is used outside its task (no step runs meanwhile)."""
-        return self.task.lock if self.task is not None else contextlib.nullcontext()
+    def _config(self) -> Config:
+        """What the controller task needs to build the controller this vehicle flies."""
+        return Config(self.airframes, self.controller, self.dim,
+                      self.solver if self.controller.startswith("mpc-") else None,
+                      dict(self.overrides[self.controller]))
 
     def param_value(self, name: str):
         return self.mav.MAVLink_param_value_message(
@@ -333,11 +328,9 @@ class Vehicle:
         here = self.x[self.axes]
         ctrl = self.air.ctrl
         if isinstance(ctrl, ClosedFormCBF):
-            with self.controller_lock():
-                    h1 = ctrl.h1_each(self.x, self._reference_at(seconds(self.t_us -
-                                                                     self.trajectory_t0_us)),
-                                  centre[None], obstacle.velocity[None],
-                                  obstacle.acceleration[None], np.array([obstacle.radius]))[0]
+            reference = self._reference_at(seconds(self.t_us - self.trajectory_t0_us))
+            h1 = ctrl.h1_each(self.x, reference, centre[None], obstacle.velocity[None],
+                              obstacle.acceleration[None], np.array([obstacle.radius]))[0]
             inside, margin = h1 < ctrl.params["delta"], f"h1 = {h1:.3g} < delta"
         else:
             gap = float(np.linalg.norm(here - centre)) - obstacle.radius
@@ -412,7 +405,7 @@ class Vehicle:
     def step(self) -> None:
         """One physics period."""
         t = self.t_us
-        if self.task is not None and (done := self.task.take()) is not None:
+        if self.task is not None and (done := self.task.take(self.air.ctrl.outputs)) is not None:
             self._apply(done)
         if self.armed and t >= self.next_control_us:
             commander.failsafes(self)
@@ -431,22 +424,6 @@ class Vehicle:
     def _reference_at(self, t: float) -> np.ndarray:
         return np.concatenate(self.trajectory.evaluate(t, self.dim))
 
-    def _step_of(self, trajectory):
-        """A control step on a snapshot of now: state, reference, obstacles."""
-        air, t_us, x = self.air, self.t_us, self.x.copy()
-        t_rel = seconds(t_us - self.trajectory_t0_us)
-        obstacles = self._obstacles_now()
-        dim = self.dim
-
-        def run() -> ControlResult:
-            t0 = time.perf_counter_ns()
-            air.ctrl.set_obstacles(*obstacles)
-            air.ctrl.step(t_rel, x, lambda t: np.concatenate(trajectory.evaluate(t, dim)))
-            outputs = {k: v.copy() for k, v in air.ctrl.outputs.items()}
-            return ControlResult(air, t_us, outputs, air.ctrl.call_ns,
-                                 (time.perf_counter_ns() - t0) * 1e-3)
-        return run
-
     def _obstacles_now(self):
         live = [o for s, o in sorted(self.obstacles.items()) if s < self.air.ctrl.slots]
         n = len(live)
@@ -459,25 +436,26 @@ class Vehicle:
         return pos, vel, acc, np.array([o.radius for o in live])
 
     def _control(self) -> None:
-        """Lockstep: the step now, applied now. Real time: handed to the task."""
-        step = self._step_of(self.trajectory)
+        """A control step on a snapshot of now (state, time, obstacles). Lockstep: run now,
+        applied now. Real time: handed to the task."""
+        step = Step(self.t_us, seconds(self.t_us - self.trajectory_t0_us), self.x.copy(),
+                    self._obstacles_now())
         if self.task is not None:
-            self.task.submit(step)
-            return
-        try:
-            self._apply(step())
-        except NonFiniteInputError as e:
-            self._apply(e)
+            self.task.submit(step, self.config, self.trajectory)
+        else:
+            self._apply(run_step(self.air.ctrl, self.airframes, step, self.trajectory,
+                                 self.dim))
 
-    def _apply(self, done: ControlResult | Exception) -> None:
+    def _apply(self, done: Result) -> None:
         """Latch a finished step's command into the plant; report it."""
-        if isinstance(done, Exception):
+        if done.error is not None:
             if self.armed:
-                commander.terminate(self, f"controller refused its input: {done}"
-                                    if isinstance(done, NonFiniteInputError) else
-                                    f"controller failed: {type(done).__name__}: {done}")
+                e = done.error
+                commander.terminate(self, f"controller refused its input: {e}"
+                                    if isinstance(e, NonFiniteInputError) else
+                                    f"controller failed: {type(e).__name__}: {e}")
             return
-        if not self.armed or done.air is not self.air:  # disarmed or switched meanwhile
+        if not self.armed or done.airframe != self.airframes:  # disarmed or switched meanwhile
             return
         self.air.latch(done.outputs)
         self.step_us, self.decision_us = done.step_us, done.call_ns * 1e-3
@@ -494,7 +472,7 @@ class Vehicle:
             self.in_fallback = fallback
         self._send_status(done)
 
-    def _send_status(self, done: ControlResult) -> None:
+    def _send_status(self, done: Result) -> None:
         out = done.outputs
         h1 = float(out["h1"][0]) if "h1" in out else math.nan
         active = int(out["active"][0] > 0.5) if "active" in out else 0

@@ -11,6 +11,11 @@ Four runs of the same length on one spawned, armed, real-time vehicle each:
 - param-bombs: the ground itself sends, every 100 ms, one 65 KB datagram of ~4600
   PARAM_REQUEST_LIST frames (each would have been 46 replies).
 
+Before them, the *timer floor*: the vehicle's own clock and sleep (firmware_sim.clock,
+select until the period is due) at 1 kHz with no work at all, at the same priority, for
+the same time. Its deadline misses are what the machine's scheduling alone costs; no
+loop on this machine can do better.
+
 Meanwhile the ground sends one command at a time (GET_MESSAGE_INTERVAL, answered by
 COMMAND_ACK) and measures its round trip, and records ATTITUDE at 100 Hz. Printed: command
 latency p50/p99 and losses, the longest gap between ATTITUDE samples, the vehicle's
@@ -28,6 +33,7 @@ import numpy as np
 
 from harness.ground import spawn_vehicle, stop_vehicle
 from harness.protocol import dialect
+from harness.simulate import Airframe
 
 FLOODER = r"""
 import socket, sys, time
@@ -48,6 +54,30 @@ while (now := time.monotonic()) - t0 < seconds:
     time.sleep(0.0005)
 print(sent)
 """
+
+FLOOR = r"""
+import select, sys
+from firmware_sim.clock import Clock, request_fifo
+seconds, period_us, priority = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+granted = priority if priority and request_fifo(priority) is None else 0
+clock = Clock(period_us, lockstep=False)
+clock.start()
+while clock.now_us < seconds * 1e6:
+    if clock.ready():
+        clock.tick()
+    else:
+        select.select([], [], [], clock.wait_s())
+print(clock.deadline_misses, clock.now_us // period_us, granted)
+"""
+
+
+def timer_floor(seconds: float, period_us: int, rt_priority: int) -> dict:
+    """Deadline misses of the vehicle's clock and sleep with no work (FLOOR)."""
+    out = subprocess.run([sys.executable, "-c", FLOOR, str(seconds), str(period_us),
+                          str(rt_priority)], capture_output=True, text=True, check=True,
+                         timeout=seconds + 60).stdout.split()
+    misses, periods, granted = (int(v) for v in out)
+    return {"deadline_misses": misses, "periods": periods, "rt_priority": granted}
 
 
 def _run(kind: str, seconds: float, rate: float, controller: str, rt_priority: int) -> dict:
@@ -136,19 +166,22 @@ def _run(kind: str, seconds: float, rate: float, controller: str, rt_priority: i
 
 def bench_flood(seconds: float = 5.0, rate: float = 20_000, controller: str = "cbf-eb",
                 rt_priority: int = 0):
+    floor = timer_floor(seconds, Airframe(controller, 2).physics_period_us, rt_priority)
     runs = [_run(kind, seconds, rate, controller, rt_priority)
             for kind in ("baseline", "inline", "junk", "param-bombs")]
     base = runs[0]
-    granted = {r["rt_priority"] for r in runs}
+    granted = {r["rt_priority"] for r in runs} | {floor["rt_priority"]}
     sched = ("ordinary scheduling" if not rt_priority else f"SCHED_FIFO {rt_priority}"
              if granted == {rt_priority} else f"SCHED_FIFO {rt_priority} NOT granted")
     print(f"{controller}, real time, {sched}, {seconds:g} s per run; junk flood {rate:g} "
           "datagrams/s")
     print(f"{'run':<12} {'cmds':>5} {'lost':>4} {'p50 ms':>8} {'p99 ms':>8} {'gap ms':>8} "
           f"{'misses':>7} {'slips':>5} {'periods':>8} {'sent':>7} {'dropped':>8}  ratio p99/gap")
+    print(f"{'timer floor':<12} {'':>5} {'':>4} {'':>8} {'':>8} {'':>8} "
+          f"{floor['deadline_misses']:>7} {'':>5} {floor['periods']:>8}")
     for r in runs:
         print(f"{r['kind']:<12} {r['commands']:>5} {r['lost']:>4} {r['p50_ms']:>8.2f} "
               f"{r['p99_ms']:>8.2f} {r['gap_ms']:>8.1f} {r['deadline_misses']:>7} "
               f"{r['slips']:>5} {r['periods']:>8} {r['flooded']:>7} {r['dropped']:>8}  "
               f"{r['p99_ms'] / base['p99_ms']:.2f} / {r['gap_ms'] / base['gap_ms']:.2f}")
-    return runs
+    return {"floor": floor, "runs": runs}

@@ -332,19 +332,18 @@ def test_rt_priority_runs_the_loop_above_the_controller_task_or_says_why_not():
         if ready["rt_priority"] == 10:  # granted: root or CAP_SYS_NICE
             assert os.sched_getscheduler(proc.pid) == os.SCHED_FIFO
             assert os.sched_getparam(proc.pid).sched_priority == 10
-            deadline = time.monotonic() + 10.0  # the task sets its own as it starts
-
-            def task_priorities():
-                return sorted(os.sched_getparam(int(t)).sched_priority
-                              for t in os.listdir(f"/proc/{proc.pid}/task")
-                              if os.sched_getscheduler(int(t)) == os.SCHED_FIFO)
-            while 9 not in task_priorities() and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert 9 in task_priorities()
+            (task,) = _children(proc.pid)  # the controller's process, ready before "ready"
+            assert os.sched_getscheduler(task) == os.SCHED_FIFO
+            assert os.sched_getparam(task).sched_priority == 9
     finally:
         stop = stop_vehicle(proc)
     if ready["rt_priority"] == 0:
         assert "SCHED_FIFO priority 10 not granted" in stop["stderr"]
+
+
+def _children(pid: int) -> list[int]:
+    with open(f"/proc/{pid}/task/{pid}/children") as f:
+        return [int(c) for c in f.read().split()]
 
 
 def _gone(pid: int) -> bool:
@@ -375,6 +374,22 @@ def test_a_spawned_vehicle_dies_with_its_parent_even_on_sigkill():
     while not _gone(vehicle) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert _gone(vehicle)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc is Linux")
+def test_the_controller_task_dies_with_its_vehicle_even_on_sigkill():
+    proc, _ = spawn_vehicle("--no-api", "--gcs-bind", "127.0.0.1:0", "--gcs-remote",
+                            "127.0.0.1:9")
+    try:
+        (task,) = _children(proc.pid)
+        assert not _gone(task)
+    finally:
+        proc.kill()
+        proc.communicate(timeout=10)
+    deadline = time.monotonic() + 10
+    while not _gone(task) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _gone(task)
 
 
 def test_sigterm_writes_the_stop_record_even_when_stdout_is_closed():
