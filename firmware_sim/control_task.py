@@ -106,14 +106,14 @@ def _encode_result(result: Result) -> bytes:
 
 def _decode_result(data: bytes, like: dict) -> Result:
     """A result off the wire; its outputs shaped as `like` (the vehicle's own controller's
-    outputs, the same generated function)."""
+    outputs, the same generated function), read-only views of the record."""
     if data[:1] == FAILED:
         return pickle.loads(data[1:])
     record = np.frombuffer(data, dtype=float, offset=1)
     airframe, t_us, call_ns, step_us = record[:4]
     outputs, at = {}, 4
     for k, v in like.items():
-        outputs[k] = record[at:at + v.size].reshape(v.shape).copy()
+        outputs[k] = record[at:at + v.size].reshape(v.shape)
         at += v.size
     if at != len(record):  # another airframe's layout: _apply drops it by its number
         outputs = None
