@@ -219,6 +219,10 @@ class ControlTask:
         except (EOFError, OSError):
             return self._died()
 
+    @property
+    def pid(self) -> int:
+        return self._process.pid
+
     def _died(self) -> Result:
         self._process.join(timeout=1.0)
         return Result(-1, -1, None, error=RuntimeError(

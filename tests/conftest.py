@@ -23,10 +23,11 @@ def casadi_functions():
 
 class VehicleBench:
     """A lockstep SITL vehicle in this process on a loopback link, stepped by the test:
-    what it does between two sends is fixed by the calls made, not by scheduling."""
+    what it does between two sends is fixed by the calls made, not by scheduling.
+    (`lockstep=False`: the controller runs in its own task, as in real time.)"""
 
     def __init__(self, *, start=(0.0, 0.0), sign: bytes | None = None, links: int = 1,
-                 controller: str = "cbf-eb"):
+                 controller: str = "cbf-eb", lockstep: bool = True):
         import socket
 
         from firmware_sim.codec import Codec
@@ -38,8 +39,8 @@ class VehicleBench:
         here = ("127.0.0.1", self.raw.getsockname()[1])
         cfgs = [LinkConfig(f"link{i}", ("127.0.0.1", 0), here, GCS_RATES, sign)
                 for i in range(links)]
-        self.v = Vehicle(Options(controller=controller, start_m=tuple(start), lockstep=True,
-                                 links=cfgs))
+        self.v = Vehicle(Options(controller=controller, start_m=tuple(start),
+                                 lockstep=lockstep, links=cfgs))
         self.mav = self.v.mav
         self.codec = Codec(255, 190, sign)
         self.ports = [link.port for link in self.v.links]

@@ -5,6 +5,9 @@ bounded work per pass."""
 from __future__ import annotations
 
 import math
+import os
+import signal
+import time
 
 import numpy as np
 import pytest
@@ -262,3 +265,16 @@ def test_handler_state_survives_a_burst_of_valid_commands(bench):
     b.run(periods=5)
     assert b.v.armed and b.v.internal_errors == 0
     assert np.isfinite(b.v.x).all()
+
+
+def test_a_dead_controller_task_ends_the_flight_with_a_message(bench):
+    b = bench(start=(0.0, -2.0), lockstep=False)
+    assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
+    b.run(periods=20)
+    assert b.v.armed and b.v.task.submitted > 0
+    os.kill(b.v.task.pid, signal.SIGKILL)
+    deadline = time.monotonic() + 10
+    while b.v.armed and time.monotonic() < deadline:
+        b.run(periods=1, passes=0)
+    assert not b.v.armed
+    assert any("controller task's process ended" in t for t in texts(b, b.received()))
