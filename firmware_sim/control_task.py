@@ -8,18 +8,18 @@ finished step is taken by the loop at its next physics period and applied there:
 command in force is always the latest finished one.
 
 Why a process and not a thread: the interpreter lock. A thread's Python around the
-generated call (snapshot, obstacle slots, reference, output copies: about 130 µs per
-closed-form step) holds the lock the physics loop needs, and measured, 2.8 % of the 1 ms
-physics periods started more than a period late on an idle machine. A process has its
-own interpreter and runs beside the loop on the other core.
+generated call (obstacle slots, reference, output copies: about 130 µs per closed-form
+step, milliseconds for an MPC's) holds the lock the physics loop needs, so the physics
+could wait for the controller after all. A process has its own interpreter and runs
+beside the loop on the other core. (Measured, the deadline misses of the two designs
+do not differ beyond the machine's noise: docs/sitl.md.)
 
 The task holds its own copy of the controller, built from the same generated code with
 the same parameters (`Config`): the loop sends the configuration and the trajectory
 before the first step after either changed. Steps and results cross the pipe as flat
 float64 records, not pickles: pickling the outputs' arrays cost more than the step. The
 task dies with the vehicle: it exits when its pipe closes, whichever way the vehicle
-ended.
-Under SCHED_FIFO (`priority`) it runs one level below the loop, so that on a busy core
+ended. Under SCHED_FIFO (`priority`) it runs one level below the loop, so that on a busy core
 an MPC step yields to the physics periods, as a flight stack's controller yields to its
 rate loop.
 """
