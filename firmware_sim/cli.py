@@ -12,7 +12,6 @@ SIGTERM when the parent dies, even by SIGKILL (prctl PR_SET_PDEATHSIG).
 from __future__ import annotations
 
 import argparse
-import ctypes
 import gc
 import json
 import math
@@ -20,13 +19,11 @@ import os
 import signal
 import sys
 
-from firmware_sim.clock import FIFO_PRIORITIES, request_fifo
+from firmware_sim.clock import FIFO_PRIORITIES, die_with_parent, request_fifo
 from firmware_sim.links import LinkConfig, parse_address
 from firmware_sim.vehicle import API_RATES, GCS_RATES, Options, Vehicle
 from harness.controllers import CONTROLLERS
 from harness.protocol import Home, signing_key
-
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def _floats(text: str, what: str, count: int | None = None) -> tuple[float, ...]:
@@ -74,17 +71,6 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--parent-pid", type=int, default=None,
                     help="exit (SIGTERM) when this process dies, even by SIGKILL (Linux)")
     return ap
-
-
-def die_with_parent(pid: int) -> None:
-    """Have the kernel send SIGTERM when our parent dies; refuse if it is already gone."""
-    if not sys.platform.startswith("linux"):
-        raise ValueError("--parent-pid needs Linux (prctl PR_SET_PDEATHSIG)")
-    libc = ctypes.CDLL(None, use_errno=True)
-    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
-        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
-    if os.getppid() != pid:  # the parent died before the death signal was armed
-        raise ValueError(f"parent process {pid} is gone")
 
 
 def _record(line: str) -> None:
@@ -144,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         vehicle.stopped = True
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGHUP, stop)  # the terminal closed: stop as cleanly
     ports = {link.config.name: link.port for link in vehicle.links}
     _record(json.dumps({"ready": True, "ports": ports, "rt_priority": opts.rt_priority,
                         "controller": vehicle.controller, "lockstep": args.lockstep}))
@@ -154,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         _record(json.dumps({"stopped": True, "time_us": vehicle.t_us,
                             "deadline_misses": vehicle.clock.deadline_misses,
                             "clock_slips": vehicle.clock.slips,
-                            "control_steps": vehicle.task.submitted if vehicle.task else 0,
+                            "control_steps": vehicle.control_steps,
                             "control_skipped": vehicle.task.skipped if vehicle.task else 0,
                             "internal_errors": vehicle.internal_errors,
                             "dropped": {link.config.name: dict(link.codec.dropped)

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
+import signal
+import sys
 import time
 
 MAX_LAG_PERIODS = 20  # real time: a loop further behind re-pins the clock (no catch-up burst)
@@ -18,6 +21,21 @@ def request_fifo(priority: int) -> str | None:
     except (AttributeError, OSError) as e:  # no SCHED_FIFO here, or not permitted
         return f"SCHED_FIFO priority {priority} not granted ({e}); running unprioritised"
     return None
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(pid: int, signum: int = signal.SIGTERM) -> None:
+    """Have the kernel send `signum` when our parent dies, even by SIGKILL; refuse if it
+    is already gone (Linux, prctl PR_SET_PDEATHSIG)."""
+    if not sys.platform.startswith("linux"):
+        raise ValueError("dying with the parent needs Linux (prctl PR_SET_PDEATHSIG)")
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, signum, 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
+    if os.getppid() != pid:  # the parent died before the death signal was armed
+        raise ValueError(f"parent process {pid} is gone")
 
 
 class Clock:

@@ -84,11 +84,14 @@ def arm(v, want_armed: bool, force: bool) -> str | None:
         return None
     if not force and not np.isfinite(v.x).all():
         return "arming refused: state not finite"
+    v.prepare_control()
     v.armed = True
     v.fallbacks = 0
     v.in_fallback = False
     v.next_control_us = v.t_us
     v.say(mav.MAV_SEVERITY_INFO, f"armed, controller {v.controller}")
+    if v.mode == MODE_OF["LAND"] and navigator.on_ground(v):
+        v.mode = MODE_OF["LOITER"]  # landing where it stands would disarm at once
     why = begin(v, MODES[v.mode])
     if why is not None:
         navigator.hold_here(v)

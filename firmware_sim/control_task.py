@@ -15,13 +15,14 @@ beside the loop on the other core. (Measured, the deadline misses of the two des
 do not differ beyond the machine's noise: docs/sitl.md.)
 
 The task holds its own copy of the controller, built from the same generated code with
-the same parameters (`Config`): the loop sends the configuration and the trajectory
-before the first step after either changed. Steps and results cross the pipe as flat
-float64 records, not pickles: pickling the outputs' arrays cost more than the step. The
-task dies with the vehicle: it exits when its pipe closes, whichever way the vehicle
-ended. Under SCHED_FIFO (`priority`) it runs one level below the loop, so that on a busy core
-an MPC step yields to the physics periods, as a flight stack's controller yields to its
-rate loop.
+the same parameters (`Config`): the loop sends the configuration at start-up and when it
+changes (the task builds the controller then, before any step), and the trajectory
+before the first step after it changed. Steps and results cross the pipe as flat float64
+records, not pickles: pickling the outputs' arrays cost more than the step. The task
+dies with the vehicle: it exits when its pipe closes, and the kernel kills it when the
+vehicle dies (PR_SET_PDEATHSIG), even while it is stopped or stuck. Under SCHED_FIFO
+(`priority`) it runs one level below the loop, so that on a busy core an MPC step yields
+to the physics periods, as a flight stack's controller yields to its rate loop.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from firmware_sim.clock import request_fifo
+from firmware_sim.clock import die_with_parent, request_fifo
 from harness.simulate import make_controller
 
 
@@ -78,7 +79,7 @@ class Result:
 
 
 # The wire: a tag byte, then a flat float64 record (steps, results) or a pickle (the rest).
-STEP, RESULT, SETUP, FAILED = b"S", b"R", b"C", b"E"
+STEP, RESULT, CONFIG, TRAJECTORY, FAILED, CLOSE = b"S", b"R", b"C", b"T", b"E", b"X"
 
 
 def _encode_step(step: Step) -> bytes:
@@ -133,95 +134,130 @@ def run_step(ctrl, airframe: int, step: Step, trajectory, dim: int) -> Result:
                   ctrl.call_ns, (time.perf_counter_ns() - t0) * 1e-3)
 
 
-def _serve(conn, vehicle_end, priority: int) -> None:
-    """The task's process: steps in, results out, until the pipe closes."""
+def _serve(conn, vehicle_end, vehicle_pid: int, priority: int) -> None:
+    """The task's process: a configuration, then steps in and results out, until the pipe
+    closes or the vehicle dies."""
     vehicle_end.close()  # forked open: kept, the vehicle's death would not close the pipe
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the vehicle, which closes us
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:  # killed with the vehicle even while stopped or stuck in a step
+        die_with_parent(vehicle_pid, signal.SIGKILL)
+    except (ValueError, OSError):
+        return
     granted = priority if priority and request_fifo(priority) is None else 0
     conn.send_bytes(pickle.dumps(granted or os.sched_getparam(0).sched_priority))
     config = ctrl = trajectory = failure = None
-    frozen = False
     while True:
         try:
             data = conn.recv_bytes()
         except (EOFError, OSError):
             return
-        if data[:1] == SETUP:
-            new, trajectory = pickle.loads(data[1:])
+        tag = data[:1]
+        if tag == CONFIG:
+            new = pickle.loads(data[1:])
             try:
                 if config is None or new.airframe != config.airframe:
                     ctrl = make_controller(new.controller, new.dim, new.overrides, new.solver)
+                    gc.collect()  # built while disarmed: long-lived from here (firmware_sim.cli)
+                    gc.freeze()
                 else:
                     ctrl.set_params(new.overrides)
-                config, failure = new, None
+                failure = None
             except Exception as e:  # noqa: BLE001 — reported with the next step
-                config, failure = new, e
-            continue
-        if data[:1] != STEP:
-            return  # close
-        step = _decode_step(np.frombuffer(data, dtype=float, offset=1), config.dim)
-        result = (Result(config.airframe, step.t_us, None, error=failure) if failure
-                  else run_step(ctrl, config.airframe, step, trajectory, config.dim))
-        try:
-            conn.send_bytes(_encode_result(result))
-        except OSError:
-            return
-        if not frozen:  # the controller is built: long-lived from here (as firmware_sim.cli)
-            gc.collect()
-            gc.freeze()
-            frozen = True
+                failure = e
+            config = new
+        elif tag == TRAJECTORY:
+            trajectory = pickle.loads(data[1:])
+        elif tag == STEP:
+            step = _decode_step(np.frombuffer(data, dtype=float, offset=1), config.dim)
+            result = (Result(config.airframe, step.t_us, None, error=failure) if failure
+                      else run_step(ctrl, config.airframe, step, trajectory, config.dim))
+            try:
+                conn.send_bytes(_encode_result(result))
+            except OSError:
+                return
+        else:
+            return  # CLOSE
 
 
 class ControlTask:
-    def __init__(self, priority: int = 0):
+    """The task as the vehicle loop sees it. `config` is sent at once (the controller is
+    built before the vehicle arms), and again whenever :meth:`configure` changes it."""
+
+    def __init__(self, config: Config, priority: int = 0):
+        self._priority = priority
+        self.skipped = 0  # control instants skipped because the previous step still ran
+        self._start(config)
+
+    def _start(self, config: Config) -> None:
         # fork: the child starts at once from the loaded generated code (no re-import);
-        # the vehicle has no thread of its own at this point.
+        # the vehicle has no thread of its own.
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._process = ctx.Process(target=_serve, args=(child, self._conn, priority),
+        self._process = ctx.Process(target=_serve,
+                                    args=(child, self._conn, os.getpid(), self._priority),
                                     name="quadcbf-controller", daemon=True)
         self._process.start()
         child.close()
         self.priority = pickle.loads(self._conn.recv_bytes())  # what it runs at; 0: ordinary
-        self._busy = False
+        self.busy_since_us: int | None = None  # the running step's t_us
         self._failed: Result | None = None  # the pipe broke: reported by take()
-        self._sent: tuple = (None, None)  # the config and trajectory the task has
-        self.submitted = 0  # control instants handed to the task
-        self.skipped = 0  # control instants skipped because the previous step still ran
+        self._trajectory = None  # the trajectory the task has
+        self.configure(config)
 
-    def submit(self, step: Step, config: Config, trajectory) -> bool:
+    @property
+    def pid(self) -> int:
+        return self._process.pid
+
+    @property
+    def alive(self) -> bool:
+        return self._process.is_alive()
+
+    def configure(self, config: Config) -> None:
+        self._config = config
+        self._send(CONFIG + pickle.dumps(config))
+
+    def restart(self) -> None:
+        """A fresh process with the current configuration, the old one (dead or stuck)
+        killed."""
+        self._process.kill()
+        self._process.join()
+        self._conn.close()
+        self._start(self._config)
+
+    def submit(self, step: Step, trajectory) -> bool:
         """Hand the step to the task; False (and counted) if a step is still running."""
-        if self._busy:
+        if self.busy_since_us is not None:
             self.skipped += 1
             return False
-        self._busy = True
-        self.submitted += 1
-        try:
-            if config is not self._sent[0] or trajectory is not self._sent[1]:
-                self._conn.send_bytes(SETUP + pickle.dumps((config, trajectory)))
-                self._sent = (config, trajectory)
-            self._conn.send_bytes(_encode_step(step))
-        except OSError:
-            self._failed = self._died()
+        self.busy_since_us = step.t_us
+        if trajectory is not self._trajectory:
+            self._send(TRAJECTORY + pickle.dumps(trajectory))
+            self._trajectory = trajectory
+        self._send(_encode_step(step))
         return True
 
     def take(self, like: dict) -> Result | None:
         """The last finished step, once, its outputs shaped as `like`; None if there is
         none new."""
         if self._failed is not None:
-            failed, self._failed = self._failed, None
+            failed, self._failed, self.busy_since_us = self._failed, None, None
             return failed
-        if not self._busy or not self._conn.poll():
+        if self.busy_since_us is None or not self._conn.poll():
             return None
-        self._busy = False
+        self.busy_since_us = None
         try:
             return _decode_result(self._conn.recv_bytes(), like)
         except (EOFError, OSError):
             return self._died()
 
-    @property
-    def pid(self) -> int:
-        return self._process.pid
+    def _send(self, data: bytes) -> None:
+        if self._failed is not None:
+            return
+        try:
+            self._conn.send_bytes(data)
+        except OSError:  # the process is gone: take() reports it
+            self._failed = self._died()
 
     def _died(self) -> Result:
         self._process.join(timeout=1.0)
@@ -230,7 +266,7 @@ class ControlTask:
 
     def close(self) -> None:
         try:
-            self._conn.send_bytes(b"X")
+            self._conn.send_bytes(CLOSE)
         except OSError:
             pass
         self._process.join(timeout=5.0)

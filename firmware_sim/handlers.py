@@ -227,9 +227,13 @@ def set_position_target_local_ned(v, link, peer, msg):
 def quadcbf_obstacle(v, link, peer, msg):
     mav = v.mav
     slots = v.air.ctrl.slots
-    if msg.slot >= slots or msg.active > 1:
+    if msg.slot >= slots:
         v.say(mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: {v.controller} "
-                                        f"has {slots}, active must be 0 or 1")
+                                        f"has slots 0..{slots - 1}")
+        return
+    if msg.active > 1:
+        v.say(mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: active must be "
+                                        f"0 or 1, got {msg.active}")
         return
     if not msg.active:
         v.obstacles.pop(msg.slot, None)

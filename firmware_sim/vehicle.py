@@ -44,11 +44,15 @@ REFUSAL_NOTICE_S = 5.0  # wall time between notices of refused unsigned frames
 NOTICE_BURST = 10  # STATUSTEXT below CRITICAL: a burst of this many, then …
 NOTICE_RATE_HZ = 5.0  # … this many per second of wall time; the rest counted
 PARAMS_PER_PASS = 4  # PARAM_VALUEs of a list request sent per loop pass and link
+CONTROL_TIMEOUT_US = 500_000  # a control step running longer than 5 MPC periods: failure
 # Controller parameters: [0, RANGE_FACTOR × default] unless CONTROLLER_RANGES says
 # otherwise; the positive ones (harness.controllers) exclude 0.
 RANGE_FACTOR = 5.0
 CONTROLLER_RANGES = {"gamma": (0.0, 1.0), "tilt_max": (0.0, math.pi / 2),
                      "att_rate_ff": (0.0, 1.0), "r_vehicle": (0.0, 2.0)}
+# … and at least these: the closed form divides by μ (2/μ in eq. 13); a μ of a few
+# control periods or less turns the filter into a bang-bang the plant cannot follow.
+CONTROLLER_MINIMA = {"mu": 0.01}  # s
 # Changing these in flight is refused: the inner attitude loop's gains and the limits.
 DISARMED_ONLY = frozenset({"k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d", "tilt_max", "up_min"})
 
@@ -164,7 +168,9 @@ class Vehicle:
         self.next_control_us = 0
         self.lockstep_peer: Link | None = None
         self.internal_errors = 0  # handler exceptions caught (a bug if ever non-zero)
-        self.task = (ControlTask(max(opts.rt_priority - 1, 0))
+        self.control_steps = 0  # control steps run (inline) or handed to the task
+        self._inline_step = False  # the next control step runs in the period (see arming)
+        self.task = (ControlTask(self.config, max(opts.rt_priority - 1, 0))
                      if opts.control_task and not opts.lockstep else None)
         self.notices = Notices()
         self._wall_heartbeat = 0.0
@@ -203,7 +209,8 @@ class Vehicle:
         for c in self.controllers:
             defaults = manifest["controllers"][f"{c}/{self.dim}d"]["p"]
             for name, value in defaults.items():
-                low, high = CONTROLLER_RANGES.get(name, (0.0, RANGE_FACTOR * value))
+                low, high = CONTROLLER_RANGES.get(
+                    name, (CONTROLLER_MINIMA.get(name, 0.0), RANGE_FACTOR * value))
                 params.append(Parameter(param_name(c, name), float(value), low, high,
                                         check=self._controller_check(c, name)))
         return ParameterTable(params)
@@ -227,7 +234,7 @@ class Vehicle:
                 raise ParameterError(str(e)) from None
             self.overrides[controller][name] = value
             if controller == self.controller:
-                self.config = self._config()
+                self._reconfigure()
         return check
 
     def _switch(self, controller: str, solver: str) -> None:
@@ -241,7 +248,7 @@ class Vehicle:
             raise ParameterError(f"{controller} flies another state")
         self.air, self.controller, self.solver = air, controller, solver
         self.airframes += 1
-        self.config = self._config()
+        self._reconfigure()
         self.obstacles = {s: o for s, o in self.obstacles.items() if s < air.ctrl.slots}
         self.next_control_us = self.clock.now_us
 
@@ -250,6 +257,20 @@ class Vehicle:
         return Config(self.airframes, self.controller, self.dim,
                       self.solver if self.controller.startswith("mpc-") else None,
                       dict(self.overrides[self.controller]))
+
+    def _reconfigure(self) -> None:
+        self.config = self._config()
+        if self.task is not None:
+            self.task.configure(self.config)
+
+    def prepare_control(self) -> None:
+        """On arming: a controller task that died is started afresh, and the first control
+        step runs in the period itself, so that the plant never flies without a command
+        while the task delivers its first (as a flight computer runs its controller
+        before it arms)."""
+        if self.task is not None and not self.task.alive:
+            self.task.restart()
+        self._inline_step = True
 
     def param_value(self, name: str):
         return self.mav.MAVLink_param_value_message(
@@ -405,8 +426,10 @@ class Vehicle:
     def step(self) -> None:
         """One physics period."""
         t = self.t_us
-        if self.task is not None and (done := self.task.take(self.air.ctrl.outputs)) is not None:
-            self._apply(done)
+        if self.task is not None:
+            if (done := self.task.take(self.air.ctrl.outputs)) is not None:
+                self._apply(done)
+            self._watch_task()
         if self.armed and t >= self.next_control_us:
             commander.failsafes(self)
             self._control()
@@ -440,15 +463,31 @@ class Vehicle:
         applied now. Real time: handed to the task."""
         step = Step(self.t_us, seconds(self.t_us - self.trajectory_t0_us), self.x.copy(),
                     self._obstacles_now())
-        if self.task is not None:
-            self.task.submit(step, self.config, self.trajectory)
+        if self.task is not None and not self._inline_step:
+            if self.task.submit(step, self.trajectory):
+                self.control_steps += 1
         else:
+            self._inline_step = False
+            self.control_steps += 1
             self._apply(run_step(self.air.ctrl, self.airframes, step, self.trajectory,
                                  self.dim))
+
+    def _watch_task(self) -> None:
+        """A step running longer than CONTROL_TIMEOUT_US ends the flight, and the task is
+        started afresh: the command in force would otherwise grow ever older."""
+        since = self.task.busy_since_us
+        if since is None or self.t_us - since <= CONTROL_TIMEOUT_US:
+            return
+        if self.armed:
+            commander.terminate(self, f"controller task not responding for "
+                                      f"{seconds(self.t_us - since):.2f} s; restarted")
+        self.task.restart()
 
     def _apply(self, done: Result) -> None:
         """Latch a finished step's command into the plant; report it."""
         if done.error is not None:
+            if self.task is not None and not self.task.alive:
+                self.task.restart()
             if self.armed:
                 e = done.error
                 commander.terminate(self, f"controller refused its input: {e}"
@@ -478,7 +517,8 @@ class Vehicle:
         active = int(out["active"][0] > 0.5) if "active" in out else 0
         msg = self.mav.MAVLink_quadcbf_controller_status_message(
             done.t_us, self.decision_us, self.step_us, h1, CONTROLLERS.index(self.controller),
-            active, self.control_status, min(self.control_iterations, 255), self.fallbacks,
+            active, self.control_status, min(max(self.control_iterations, 0), 255),
+            self.fallbacks,
             self.clock.deadline_misses)
         for link in self.links:  # every control step, or at the link's interval
             s = link.streams.get("QUADCBF_CONTROLLER_STATUS")

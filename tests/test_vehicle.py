@@ -13,12 +13,13 @@ import numpy as np
 import pytest
 
 from firmware_sim import clock as clock_module
+from firmware_sim import vehicle as vehicle_module
 from firmware_sim.clock import MAX_LAG_PERIODS, Clock
 from firmware_sim.codec import Codec
 from firmware_sim.links import FRAMES_PER_TICK
 from firmware_sim.vehicle import NOTICE_BURST
 from harness.ground import mission_item
-from harness.protocol import FORCE_ARM, MODE_OF, signing_key
+from harness.protocol import FORCE_ARM, MODE_OF, VEHICLE_SOLVERS, signing_key
 
 NAN, INF = math.nan, math.inf
 FLT_MAX = 3.4028234663852886e38
@@ -267,14 +268,54 @@ def test_handler_state_survives_a_burst_of_valid_commands(bench):
     assert np.isfinite(b.v.x).all()
 
 
-def test_a_dead_controller_task_ends_the_flight_with_a_message(bench):
+def test_a_dead_controller_task_ends_the_flight_and_the_next_arm_starts_a_new_one(bench):
     b = bench(start=(0.0, -2.0), lockstep=False)
     assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
     b.run(periods=20)
-    assert b.v.armed and b.v.task.submitted > 0
-    os.kill(b.v.task.pid, signal.SIGKILL)
+    assert b.v.armed and b.v.control_steps > 1  # the first in the period, then the task's
+    dead = b.v.task.pid
+    os.kill(dead, signal.SIGKILL)
     deadline = time.monotonic() + 10
     while b.v.armed and time.monotonic() < deadline:
         b.run(periods=1, passes=0)
     assert not b.v.armed
     assert any("controller task's process ended" in t for t in texts(b, b.received()))
+    assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
+    b.run(periods=200)
+    assert b.v.armed and b.v.task.alive and b.v.task.pid != dead
+
+
+def test_a_stuck_controller_task_ends_the_flight_within_its_timeout(bench):
+    b = bench(start=(0.0, -2.0), lockstep=False)
+    assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
+    b.run(periods=20)
+    stuck = b.v.task.pid
+    os.kill(stuck, signal.SIGSTOP)
+    b.run(periods=vehicle_module.CONTROL_TIMEOUT_US // 1000 + 10)
+    assert not b.v.armed
+    assert any("controller task not responding" in t for t in texts(b, b.received()))
+    assert b.v.task.alive and b.v.task.pid != stuck  # started afresh; the stuck one killed
+
+
+def test_arming_in_the_air_in_real_time_flies_a_command_from_the_first_period(bench):
+    """The first step after arming runs in the period: without it the plant fell freely
+    (0.67 m/s after 68 ms for MPC-DC) until the task's first result came."""
+    b = bench(start=(0.0, -2.0), lockstep=False)
+    assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
+    b.run(periods=50)
+    vz = b.v.x[b.v.air.state_fields.index("vz")]
+    assert abs(vz) < 0.05, vz  # free fall: 0.49 m/s after 50 ms
+
+
+def test_the_status_of_a_solver_that_counts_no_iterations_is_sent(bench):
+    """IPOPT (ipopt-c) reports -1 iterations; packing it into the uint8 field crashed the
+    vehicle."""
+    b = bench(start=(0.0, -2.0), controller="mpc-dc")
+    param_echo(b, "QC_SOLVER", float(VEHICLE_SOLVERS.index("ipopt-c")))
+    assert b.v.solver == "ipopt-c"
+    assert b.command(511, b.mav.MAVLINK_MSG_ID_QUADCBF_CONTROLLER_STATUS, 1000) == \
+        b.mav.MAV_RESULT_ACCEPTED
+    assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
+    b.run(periods=1)
+    status = b.until(lambda m: m.get_type() == "QUADCBF_CONTROLLER_STATUS", "a status")
+    assert status.solver_iterations == 0 and b.v.internal_errors == 0
