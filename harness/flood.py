@@ -19,7 +19,10 @@ loop on this machine can do better.
 Meanwhile the ground sends one command at a time (GET_MESSAGE_INTERVAL, answered by
 COMMAND_ACK) and measures its round trip, and records ATTITUDE at 100 Hz. Printed: command
 latency p50/p99 and losses, the longest gap between ATTITUDE samples, the vehicle's
-deadline misses and clock slips, each with its ratio to the baseline.
+deadline misses and clock slips, each with its ratio to the baseline. Periods, misses and
+slips are the vehicle's whole life, spawn to stop (its stop record), a little longer than
+the measured window; "sent dg" counts the flood's datagrams, "drop fr" the frames the
+vehicle dropped (a junk datagram holds several).
 """
 
 from __future__ import annotations
@@ -176,7 +179,7 @@ def bench_flood(seconds: float = 5.0, rate: float = 20_000, controller: str = "c
     print(f"{controller}, real time, {sched}, {seconds:g} s per run; junk flood {rate:g} "
           "datagrams/s")
     print(f"{'run':<12} {'cmds':>5} {'lost':>4} {'p50 ms':>8} {'p99 ms':>8} {'gap ms':>8} "
-          f"{'misses':>7} {'slips':>5} {'periods':>8} {'sent':>7} {'dropped':>8}  ratio p99/gap")
+          f"{'misses':>7} {'slips':>5} {'periods':>8} {'sent dg':>7} {'drop fr':>8}  ratio p99/gap")
     print(f"{'timer floor':<12} {'':>5} {'':>4} {'':>8} {'':>8} {'':>8} "
           f"{floor['deadline_misses']:>7} {'':>5} {floor['periods']:>8}")
     for r in runs:
