@@ -11,6 +11,7 @@ import json
 import os
 import re
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -346,6 +347,13 @@ def _children(pid: int) -> list[int]:
         return [int(c) for c in f.read().split()]
 
 
+def _wait_gone(pid: int, timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not _gone(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _gone(pid)
+
+
 def _gone(pid: int) -> bool:
     """The process has exited (a zombie not yet reaped by its new parent counts)."""
     try:
@@ -370,26 +378,20 @@ def test_a_spawned_vehicle_dies_with_its_parent_even_on_sigkill():
     finally:
         parent.kill()
         parent.wait(timeout=10)
-    deadline = time.monotonic() + 10
-    while not _gone(vehicle) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert _gone(vehicle)
+    _wait_gone(vehicle)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc is Linux")
-def test_the_controller_task_dies_with_its_vehicle_even_on_sigkill():
+def test_the_controller_task_dies_with_its_vehicle_even_stopped_and_on_sigkill():
     proc, _ = spawn_vehicle("--no-api", "--gcs-bind", "127.0.0.1:0", "--gcs-remote",
                             "127.0.0.1:9")
     try:
         (task,) = _children(proc.pid)
-        assert not _gone(task)
+        os.kill(task, signal.SIGSTOP)  # it cannot read its pipe: only the kernel can end it
     finally:
         proc.kill()
         proc.communicate(timeout=10)
-    deadline = time.monotonic() + 10
-    while not _gone(task) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert _gone(task)
+    _wait_gone(task)
 
 
 def test_sigterm_writes_the_stop_record_even_when_stdout_is_closed():
