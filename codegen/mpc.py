@@ -266,21 +266,27 @@ def sqp_solver(problem: Problem, name: str):
     m, lay = problem.mpc, problem.layout
     w, P = problem.w, problem.P
     Jr = ca.jacobian(problem.residual, w)
-    grad = 2 * Jr.T @ problem.residual + ca.vertcat(
-        ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
-        m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
-    H = ca.densify(2 * Jr.T @ Jr)
     Jg = ca.jacobian(problem.g, w)
-    # Expanded to SX: measured 8 µs and 967 doubles of work, against 58 µs and 16 511 as MX,
-    # for about the same C size.
-    lin = ca.Function("lin", [w, P], [H, grad, Jg, problem.lbg - problem.g,
-                                       problem.ubg - problem.g, problem.lbw - w,
-                                       problem.ubw - w]).expand()
+    # The derivatives expanded to SX (measured 8 µs and 967 doubles of work, against 58 µs
+    # and 16 511 as MX); the Gauss–Newton products 2JᵣᵀJᵣ and 2Jᵣᵀr are left to the sparse
+    # products of the MX step, a loop each instead of one expanded expression per entry.
+    # √2 Jᵣ, its transpose (free in SX) and √2 r, so that H = (√2 Jᵣ)ᵀ(√2 Jᵣ) and
+    # g = (√2 Jᵣ)ᵀ(√2 r) + ρ₁ need no transposition at run time.
+    sJr = ca.sqrt(2) * Jr
+    lin = ca.Function("lin", [w, P], [sJr, sJr.T, ca.sqrt(2) * problem.residual, Jg,
+                                       problem.lbg - problem.g, problem.ubg - problem.g,
+                                       problem.lbw - w, problem.ubw - w]).expand()
     viol = problem.violation()
-    qp = ca.conic("qp", "daqp", {"h": H.sparsity(), "a": Jg.sparsity()}, {"error_on_fail": False})
+    H0 = ca.DM.zeros(lay.n_w, lay.n_w)  # dense, as DAQP takes it
+    qp = ca.conic("qp", "daqp", {"h": H0.sparsity(), "a": Jg.sparsity()},
+                  {"error_on_fail": False})
 
     zw, zP = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0])
-    Hk, gk, Ak, lba, uba, lbx, ubx = lin(zw, zP)
+    Jrk, JrTk, rk, Ak, lba, uba, lbx, ubx = lin(zw, zP)
+    Hk = ca.mac(JrTk, Jrk, H0)
+    gk = JrTk @ rk + ca.vertcat(
+        ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
+        m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
     dw = qp(h=Hk, g=gk, a=Ak, lba=lba, uba=uba, lbx=lbx, ubx=ubx)["x"]
     # DAQP meets each row to a tolerance relative to the row's norm (θ̇ rows carry
     # Ts/Iy = 1000 per torque entry), so its answer is judged the same way.
@@ -311,7 +317,9 @@ def sqp_solver(problem: Problem, name: str):
     wk, iters, step_norm, bad = zf[:lay.n_w], zf[lay.n_w + 1], zf[lay.n_w + 2], zf[lay.n_w + 3]
     fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, wk,
                                             iters, step_norm, bad, converged_tol=m.sqp_tol)
-    return fn, sin, sout, {**baked, "links": ["daqp"]}
+    # The QP's size (variables; bounds and rows), for the static workspace that serves it.
+    qp_size = {"n": lay.n_w, "m": lay.n_w + problem.g.shape[0]}
+    return fn, sin, sout, {**baked, "links": ["daqp"], "qp": qp_size}
 
 
 def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters, step_norm,

@@ -4,8 +4,8 @@ Each generated function is built freestanding (-Os, hard float, Debian's arm-non
 and newlib) into a bare-metal image for QEMU's mps2 boards: harness/target/ holds the
 start-up code, the linker script, the driver that feeds it recorded inputs over
 semihosting, and the instruction-counting QEMU plugin; the MPCs link DAQP compiled from its
-vendored sources, their malloc/free served by the static arena of csrc/arena.c (no heap:
-the linker script refuses an image that pulls in the C library's allocator or printf).
+vendored sources on the static workspace of csrc/qp_daqp.c (no heap: the linker script
+refuses an image that pulls in the C library's allocator or printf).
 Per call the plugin counts retired instructions exactly; these cores retire about one to
 two per cycle, so the time implied at the core's usual clock is given for both. The outputs
 are compared with the host build's on the same inputs.
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.generated import CSRC, GENERATED, cache_dir, load_manifest
+from harness.generated import CSRC, GENERATED, QP_WRAP, cache_dir, load_manifest, qp_defines
 
 TARGET_SRC = Path(__file__).resolve().parent / "target"
 DAQP_SRC = TARGET_SRC / "daqp"
@@ -36,7 +36,7 @@ COMMON_FLAGS = ("-Os", "-std=c11", "-mthumb", "-mfloat-abi=hard", "-ffunction-se
 DAQP_FLAGS = ("-O2",)
 QEMU_TIMEOUT_S = 1200  # a whole run; exceeded only by a call that never returns
 EXIT_CODES = {2: "fault (CPU exception)", 3: "the generated function returned non-zero",
-              4: "the QP solver needed more than the static arena",
+              4: "a QP did not fit the static QP workspace",
               5: "stack overflow", 6: "semihosting I/O error"}  # harness/target/target.h
 
 
@@ -106,18 +106,18 @@ def plugin() -> Path:
     return lib
 
 
-def link_image(target: Target, objects: list[Path], elf: Path, wrap_heap: bool = False) -> None:
-    """Link objects with the start-up code into a bare-metal image; fails, naming the
-    cause, if the C library's heap or printf is pulled in."""
+def link_image(target: Target, objects: list[Path], elf: Path, wrap_qp: bool = False) -> None:
+    """Link objects with the start-up code into a bare-metal image (DAQP's entry points
+    onto csrc/qp_daqp.c with `wrap_qp`); fails, naming the cause, if the C library's heap
+    or printf is pulled in."""
     flags = (*COMMON_FLAGS, *target.cpu_flags)
     start = _cached_object(TARGET_SRC / "startup.c", flags, (TARGET_SRC,))
-    wrap = ["-Wl,--wrap=malloc,--wrap=free"] if wrap_heap else []
+    wrap = [f"-Wl,--wrap={s}" for s in (*QP_WRAP, "malloc", "free")] if wrap_qp else []
     _run(["arm-none-eabi-gcc", *flags, "-nostartfiles", f"-T{TARGET_SRC / 'mps2.ld'}",
           "-Wl,--gc-sections", *wrap, start, *objects, "-lm", "-lc", "-lgcc", "-o", elf])
 
 
-def build_image(function: str, target: Target, arena_bytes: int, elf: Path,
-                folder: Path = GENERATED) -> None:
+def build_image(function: str, target: Target, elf: Path, folder: Path = GENERATED) -> None:
     """The image running generated `function` under harness/target/driver.c."""
     meta = load_manifest(folder)["functions"][function]
     flags = (*COMMON_FLAGS, *target.cpu_flags)
@@ -132,12 +132,13 @@ def build_image(function: str, target: Target, arena_bytes: int, elf: Path,
     if links and links != ["daqp"]:
         raise ValueError(f"{function} links {', '.join(links)}: no bare-metal build of it")
     if links:
-        objects.append(_cached_object(CSRC / "arena.c", (*flags, "-DQUADCBF_ARENA_NO_HEAP",
-                                                         f"-DQUADCBF_ARENA_BYTES={arena_bytes}"),
-                                      (CSRC,)))
+        qp = tuple(f"-D{k}={v}" for k, v in qp_defines([function], load_manifest(folder)))
+        objects += [_cached_object(CSRC / "qp_daqp.c", (*flags, *DAQP_FLAGS, *qp,
+                                                        "-DQUADCBF_QP_NO_HEAP"),
+                                   (CSRC, TARGET_SRC))]
         objects += [_cached_object(c, (*flags, *DAQP_FLAGS), (DAQP_SRC,))
                     for c in sorted(DAQP_SRC.glob("src/*.c"))]
-    link_image(target, objects, elf, wrap_heap=bool(links))
+    link_image(target, objects, elf, wrap_qp=bool(links))
 
 
 def section_sizes(elf: Path) -> dict[str, int]:
@@ -154,7 +155,8 @@ def section_sizes(elf: Path) -> dict[str, int]:
 
 def run_image(elf: Path, target: Target, inputs: np.ndarray, n_out: int) -> dict:
     """Run the image on `inputs` (one row of argument doubles per call): outputs,
-    instructions per call, stack and arena high-water marks. Raises ImageFailed."""
+    instructions per call, the stack's high-water mark and the QP workspace's size.
+    Raises ImageFailed."""
     nm = _run(["arm-none-eabi-nm", elf]).stdout.split()
     mark = int(nm[nm.index("quadcbf_mark") - 2], 16)
     with tempfile.TemporaryDirectory() as tmp:
@@ -181,10 +183,10 @@ def run_image(elf: Path, target: Target, inputs: np.ndarray, n_out: int) -> dict
         if code != 0 or done != len(inputs):
             why = EXIT_CODES.get(code, f"exit status {code}: {run.stderr.strip()[-300:]}")
             raise ImageFailed(f"{why} on call {done}", done)
-        stack_b, arena_b = np.fromfile(tmp / "stats.bin", dtype="<u4")
+        stack_b, qp_b = np.fromfile(tmp / "stats.bin", dtype="<u4")
     calls = marks[1::2] - marks[0::2]
     return {"outputs": out, "instructions": calls, "stack_B": int(stack_b),
-            "arena_B": int(arena_b)}
+            "qp_workspace_B": int(qp_b)}
 
 
 def _instruction_stats(calls: np.ndarray, period_s: float, clock_hz: float) -> dict:
@@ -219,10 +221,9 @@ def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: f
                         for k in names])
     host = np.array([np.concatenate(list(host_fn.evaluate(
         **{k: rows[k][s] for k in names}).values())) for s in range(len(inputs))])
-    arena = _host_arena_high_water(host_fn)
     with tempfile.TemporaryDirectory() as tmp:
         elf = Path(tmp) / "image.elf"
-        build_image(function, tgt, max(arena, 16), elf, folder)
+        build_image(function, tgt, elf, folder)
         entry: dict = {"function": function, "board": tgt.machine, "clock_hz": tgt.clock_hz,
                        **section_sizes(elf),
                        "samples": len(inputs)}
@@ -233,7 +234,7 @@ def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: f
                                "input": {k: np.asarray(rows[k][e.sample]).tolist()
                                          for k in names}}
             return entry
-    entry["stack_B"], entry["arena_B"] = got["stack_B"], got["arena_B"]
+    entry["stack_B"], entry["qp_workspace_B"] = got["stack_B"], got["qp_workspace_B"]
     entry["ram_B"] = entry["data_B"] + entry["bss_B"] + entry["stack_B"]
     entry |= _instruction_stats(got["instructions"], period_s, tgt.clock_hz)
     entry["overruns"] = _overruns(got["instructions"], period_s, tgt.clock_hz, rows, names)
@@ -242,16 +243,6 @@ def measure(function: str, target: str, rows: dict[str, np.ndarray], period_s: f
     entry["bit_identical"] = bool(np.array_equal(got["outputs"].view(np.int64),
                                                  host.view(np.int64)))
     return entry
-
-
-def _host_arena_high_water(fn) -> int:
-    """The host build's arena high-water mark [B] (0 without a QP solver): the target's
-    pointers are half the size, so its need is at most this."""
-    if not fn.meta["baked"].get("links"):
-        return 0
-    hw, fb, cap = (fn.ffi.new("size_t*") for _ in range(3))
-    fn.lib.quadcbf_arena_stats(hw, fb, cap)
-    return int(hw[0])
 
 
 def print_table(embedded: dict) -> None:

@@ -45,10 +45,12 @@ def _casadi_dir() -> Path:
 
 
 def group_of(meta: dict) -> str:
-    """Link group: functions that need nothing, or DAQP (static, heap calls routed to the
-    arena of csrc/arena.c), go in "core"; those that link IPOPT, whose allocations stay on
-    the heap, in "ipopt"."""
+    """Link group: functions that need nothing, or DAQP (static, on the heap-free glue of
+    csrc/qp_daqp.c), go in "core"; those that link IPOPT, whose allocations stay on the
+    heap, in "ipopt"."""
     return "ipopt" if "ipopt" in meta["baked"].get("links", []) else "core"
+# DAQP's entry points that the generated interface calls, served by csrc/qp_daqp.c.
+QP_WRAP = ("setup_daqp", "daqp_solve", "free_daqp_workspace", "free_daqp_ldp")
 _SZ_DEFINE = re.compile(r"#define \w+_SZ_(ARG|RES|IW|W) \d+$")
 
 
@@ -99,14 +101,15 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     for h in headers:
         ffi.cdef(cdef_from_header((folder / h).read_text(), opts["casadi_real"],
                                   opts["casadi_int"]))
-    own = ["timing.h"] + (["arena.h"] if group == "core" else [])
+    own = ["timing.h"] + (["qp_daqp.h"] if group == "core" else [])
     for h in own:  # declarations after the header's leading comment, no directives
         body = (CSRC / h).read_text().split("*/", 1)[1]
         ffi.cdef("\n".join(ln for ln in body.splitlines() if not ln.startswith("#")))
     sources += [str(CSRC / h.replace(".h", ".c")) for h in own]
     cas = _casadi_dir()
     link = {"core": {"extra_objects": [str(cas / "libdaqpstat.a")],
-                     "extra_link_args": ["-Wl,--wrap=malloc", "-Wl,--wrap=free"]},
+                     "extra_link_args": [f"-Wl,--wrap={s}" for s in QP_WRAP],
+                     "define_macros": qp_defines(names, manifest)},
             "ipopt": {"library_dirs": [str(cas)], "libraries": ["ipopt"],
                       "runtime_library_dirs": [str(cas)]}}[group]
     module = f"_quadcbf_{key}"
@@ -126,6 +129,14 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
             if not target.is_dir():
                 raise
     return next(target.glob(f"{module}*.so"))
+
+
+def qp_defines(names, manifest: dict) -> list[tuple[str, str]]:
+    """-D of csrc/qp_daqp.c: the largest QP (variables; bounds and rows) of `names`."""
+    sizes = [manifest["functions"][n]["baked"]["qp"] for n in names
+             if "qp" in manifest["functions"][n]["baked"]]
+    return [(f"QUADCBF_QP_{k.upper()}", str(max([s[k] for s in sizes], default=1)))
+            for k in ("n", "m")]
 
 
 def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:

@@ -93,13 +93,13 @@ def _time_casadi(casadi_fn, rows, count: int) -> np.ndarray:
 
 def workspace_bytes(fn) -> int:
     """Static work memory of a generated function: w, iw and the argument pointers, plus
-    the QP solver's arena high-water mark where it has one."""
+    the QP solver's static workspace (csrc/qp_daqp.c) where it links one."""
     ws = fn.meta["work"]
     total = 8 * ws["sz_w"] + 4 * ws["sz_iw"] + 8 * (ws["sz_arg"] + ws["sz_res"])
-    if hasattr(fn.lib, "quadcbf_arena_stats"):
-        hw, fb, cap = (fn.ffi.new("size_t*") for _ in range(3))
-        fn.lib.quadcbf_arena_stats(hw, fb, cap)
-        total += hw[0]
+    if fn.meta["baked"].get("links") == ["daqp"]:
+        size, refused = (fn.ffi.new("size_t*") for _ in range(2))
+        fn.lib.quadcbf_qp_stats(size, refused)
+        total += size[0]
     return int(total)
 
 

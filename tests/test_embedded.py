@@ -41,7 +41,8 @@ def test_mpc_rti_runs_on_the_cortex_m7_as_on_the_host():
     e = embedded.measure(ctrl.fn.name, "cortex-m7", rows, ctrl.period_s, ctrl.fn)
     assert "failed" not in e, e.get("failed")
     assert e["max_abs_diff"] <= LAST_BIT["mpc"]
-    assert 0 < e["arena_B"] and e["instructions"]["median"] > 1e5  # DAQP ran, on the arena
+    assert 0 < e["qp_workspace_B"] < e["bss_B"]  # DAQP ran, on its static workspace
+    assert e["instructions"]["median"] > 1e5
     assert e["ram_B"] == e["data_B"] + e["bss_B"] + e["stack_B"]
     assert e["overruns"] == []  # an RTI step is far inside the 100 ms period
 

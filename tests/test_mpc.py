@@ -165,14 +165,14 @@ def test_unknown_solver_and_parameter():
         NMPC("mpc-cbf-cont", 2, solver="ipopt-c")
 
 
-def test_qp_solver_uses_no_heap():
-    """DAQP's allocations are served by the static arena (csrc/arena.c) in every solve."""
+def test_qp_solver_runs_on_its_static_workspace():
+    """Every QP of the SQP fits the static workspace of csrc/qp_daqp.c (none refused)."""
     fn = CompiledFunction("quadcbf_mpc_cbf")
     for a in problems(20):
         fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
-    hw, fb, cap = (fn.ffi.new("size_t*") for _ in range(3))
-    fn.lib.quadcbf_arena_stats(hw, fb, cap)
-    assert fb[0] == 0 and 0 < hw[0] <= cap[0]
+    size, refused = (fn.ffi.new("size_t*") for _ in range(2))
+    fn.lib.quadcbf_qp_stats(size, refused)
+    assert refused[0] == 0 and size[0] > 0
 
 
 @pytest.mark.parametrize("scenario_name", ["static-2d", "moving-2d"])

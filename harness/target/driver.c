@@ -1,6 +1,6 @@
 /* Runs one generated function on every sample of in.bin (rows of its inputs' doubles, in
- * argument order), writing each call's outputs to out.bin and, at the end, the stack's and
- * the arena's high-water marks to stats.bin. quadcbf_mark() runs just before and just after
+ * argument order), writing each call's outputs to out.bin and, at the end, the stack's
+ * high-water mark and the QP workspace's size to stats.bin. quadcbf_mark() runs just before and just after
  * each call: the instruction-counting plugin counts between them.
  * Built with -DQUADCBF_FN=<function> -include <its header>, and its dense arguments' and
  * results' sizes: -DQUADCBF_IN_SIZES={6,6,…} -DQUADCBF_N_IN=<their sum>, and the same for
@@ -12,7 +12,7 @@
 #define CAT(a, b) CAT_(a, b)
 #define FN(suffix) CAT(QUADCBF_FN, suffix)
 
-void quadcbf_arena_stats(size_t* high_water_bytes, size_t* heap_fallbacks, size_t* capacity)
+void quadcbf_qp_stats(size_t* workspace_bytes, size_t* refused)
     __attribute__((weak));  /* linked only with the QP solver */
 
 /* The controller's work memory, as a caller provides it. */
@@ -26,10 +26,12 @@ static const int in_sizes[] = QUADCBF_IN_SIZES, out_sizes[] = QUADCBF_OUT_SIZES;
 
 __attribute__((noinline)) void quadcbf_mark(void) { __asm__ volatile(""); }
 
-static size_t arena_high_water(void) {
-  size_t high = 0, fallbacks = 0, capacity = 0;
-  if (quadcbf_arena_stats) quadcbf_arena_stats(&high, &fallbacks, &capacity);
-  return fallbacks ? (size_t)-1 : high;
+/* The QP workspace's size in bytes (0 without a QP solver); (size_t)-1 once a QP did not
+ * fit it. */
+static size_t qp_workspace(void) {
+  size_t bytes = 0, refused = 0;
+  if (quadcbf_qp_stats) quadcbf_qp_stats(&bytes, &refused);
+  return refused ? (size_t)-1 : bytes;
 }
 
 int main(void) {
@@ -47,11 +49,11 @@ int main(void) {
     int status = QUADCBF_FN(arg, res, iw, w, 0);
     quadcbf_mark();
     if (status) return EXIT_STATUS;
-    if (arena_high_water() == (size_t)-1) return EXIT_ARENA;
+    if (qp_workspace() == (size_t)-1) return EXIT_QP;
     if (stack_overflowed()) return EXIT_STACK;
     if (sh_write(fout, out, sizeof out)) return EXIT_IO;
   }
-  unsigned stats[2] = {stack_used_bytes(), (unsigned)arena_high_water()};
+  unsigned stats[2] = {stack_used_bytes(), (unsigned)qp_workspace()};
   int fstats = sh_open("stats.bin", 5);
   if (fstats < 0 || sh_write(fstats, stats, sizeof stats)) return EXIT_IO;
   sh_close(fstats);

@@ -21,8 +21,7 @@ SECTIONS {
   .harness (NOLOAD) : { *(.harness) } > RAM
   .stack (NOLOAD) : { . = ALIGN(8); _stack_bottom = .; . += STACK_BYTES; _stack_top = .; } > RAM
 }
-/* The C library's allocator and printf, by the symbols they cannot do without (malloc and
- * free themselves are wrapped onto the arena where a QP solver is linked). */
+/* The C library's allocator and printf, by the symbols they cannot do without. */
 ASSERT(!DEFINED(_malloc_r) && !DEFINED(_free_r) && !DEFINED(_sbrk_r) && !DEFINED(printf)
        && !DEFINED(_printf_r) && !DEFINED(_vfprintf_r),
        "quadcbf: the image pulls in the C library's heap or printf (malloc/free/printf)")
