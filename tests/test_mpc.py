@@ -28,14 +28,16 @@ def problems(n, seed=11):
 
 @pytest.mark.parametrize("kind", SAFETY_KINDS)
 def test_generated_sqp_equals_casadi(kind, casadi_functions):
-    """The compiled SQP computes what CasADi computes from the same expression graph."""
+    """The compiled SQP computes what CasADi computes from the same expression graph. Its
+    QPs run on csrc/qp_daqp.c, which takes another path through DAQP (rows set aside) to
+    the same solution, so the two agree to rounding amplified by the QP, not bit for bit."""
     name = f"quadcbf_mpc_{kind}"
     fn, ref = CompiledFunction(name), casadi_functions[name].function
     for a in problems(50):
         a["max_iter"] = np.array([MPC["sqp_max_iter"]])
         got, want = fn.evaluate(**a), ref.call(a)
         assert got["status"][0] == float(want["status"])
-        np.testing.assert_allclose(got["w"], np.asarray(want["w"]).ravel(), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(got["w"], np.asarray(want["w"]).ravel(), rtol=1e-8, atol=1e-10)
 
 
 @pytest.mark.parametrize("kind", ["dc", "cbf"])
@@ -173,6 +175,21 @@ def test_qp_solver_runs_on_its_static_workspace():
     size, refused = (fn.ffi.new("size_t*") for _ in range(2))
     fn.lib.quadcbf_qp_stats(size, refused)
     assert refused[0] == 0 and size[0] > 0
+
+
+def test_qp_rows_set_aside_are_checked():
+    """The glue enters fewer rows than the QPs have, and checks those set aside at least
+    once per QP that set any aside (counts of csrc/qp_daqp.c)."""
+    fn = CompiledFunction("quadcbf_mpc_dc")
+    before = fn.ffi.new("size_t[5]")
+    fn.lib.quadcbf_qp_counts(before)
+    for a in problems(10):
+        fn.evaluate(**a, max_iter=[1])
+    after = fn.ffi.new("size_t[5]")
+    fn.lib.quadcbf_qp_counts(after)
+    qps, rows, entered, rounds, iterations = (a - b for a, b in zip(after, before))
+    assert qps == 10 and rows == 10 * MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["m"]
+    assert 0 < entered < rows / 2 and rounds >= qps and iterations >= qps
 
 
 @pytest.mark.parametrize("scenario_name", ["static-2d", "moving-2d"])
