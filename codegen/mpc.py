@@ -268,10 +268,10 @@ def sqp_solver(problem: Problem, name: str):
     Jr = ca.jacobian(problem.residual, w)
     Jg = ca.jacobian(problem.g, w)
     # The derivatives expanded to SX (measured 8 µs and 967 doubles of work, against 58 µs
-    # and 16 511 as MX); the Gauss–Newton products 2JᵣᵀJᵣ and 2Jᵣᵀr are left to the sparse
-    # products of the MX step, a loop each instead of one expanded expression per entry.
-    # √2 Jᵣ, its transpose (free in SX) and √2 r, so that H = (√2 Jᵣ)ᵀ(√2 Jᵣ) and
-    # g = (√2 Jᵣ)ᵀ(√2 r) + ρ₁ need no transposition at run time.
+    # and 16 511 as MX). The Gauss–Newton products H = 2JᵣᵀJᵣ and g = 2Jᵣᵀr + ρ₁ are sparse
+    # products of the MX step, a loop each instead of one expanded expression per entry of
+    # H (40 % of the flash, docs/mpc.md); lin returns √2 Jᵣ, its transpose (free in SX) and
+    # √2 r, so that they need no transposition at run time.
     sJr = ca.sqrt(2) * Jr
     lin = ca.Function("lin", [w, P], [sJr, sJr.T, ca.sqrt(2) * problem.residual, Jg,
                                        problem.lbg - problem.g, problem.ubg - problem.g,

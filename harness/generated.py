@@ -49,6 +49,8 @@ def group_of(meta: dict) -> str:
     csrc/qp_daqp.c), go in "core"; those that link IPOPT, whose allocations stay on the
     heap, in "ipopt"."""
     return "ipopt" if "ipopt" in meta["baked"].get("links", []) else "core"
+
+
 # DAQP's entry points that the generated interface calls, served by csrc/qp_daqp.c.
 QP_WRAP = ("setup_daqp", "daqp_solve", "free_daqp_workspace", "free_daqp_ldp")
 _SZ_DEFINE = re.compile(r"#define \w+_SZ_(ARG|RES|IW|W) \d+$")

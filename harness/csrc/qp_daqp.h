@@ -1,9 +1,9 @@
 /* DAQP behind the generated MPC with no heap: a static workspace sized for the problem, M
- * built in place of the constraint matrix, and the rows set aside that cannot be active.
+ * built in place of the constraint matrix, and the rows that the current iterate meets set
+ * aside and checked at DAQP's solution (docs/mpc.md, "The QP glue").
  * CasADi's generated DAQP interface calls setup_daqp(), daqp_solve(), free_daqp_workspace()
- * and free_daqp_ldp() on every QP; the build links with
- * -Wl,--wrap=setup_daqp,--wrap=daqp_solve,--wrap=free_daqp_workspace,--wrap=free_daqp_ldp
- * so those calls land here (QUADCBF_QP_WRAP in qp_daqp.c lists them). Built with
+ * and free_daqp_ldp() on every QP; the build links with -Wl,--wrap= for each
+ * (harness.generated.QP_WRAP) so those calls land here. Built with
  * -DQUADCBF_QP_N=<most variables> -DQUADCBF_QP_M=<most bounds and rows> of the QPs it serves.
  * Single-threaded, like the control loop. */
 #include <stddef.h>
