@@ -10,6 +10,9 @@ escape term are added to eq. 13 (docs/deviations.md, "Closed-form fixes").
 
 from __future__ import annotations
 
+import functools
+import itertools
+
 import casadi as ca
 
 from codegen.attitude import gain_fields, plant_input, setpoint_fields
@@ -21,6 +24,8 @@ from codegen.params import Vehicle
 
 H1_NONE = 1e30  # h1 reported when no obstacle slot is active (the filter is then off)
 _TINY = 1e-300  # guards the divisions at d = 0 and T = 0, points that are collisions already
+_DEGENERATE = 1e-12  # rows this close to dependent give no candidate of all_barriers
+_FEASIBLE = 1e-9  # m/s², a row met to this is met (rounding of the equality solves)
 
 
 def _norm(v):
@@ -37,6 +42,17 @@ def boundary_matrix(axes):
 def pd_law(pos, vel, pos_d, vel_d, acc_d, k_pos, k_vel):
     """Eq. 5, per axis: u* = Ö_d + k_d (Ȯ_d − Ȯ) + k_p (O_d − O)."""
     return acc_d + k_vel * (vel_d - vel) + k_pos * (pos_d - pos)
+
+
+def limit_speed(u_star, vel_sp, k_vel, v_max):
+    """Not in the paper: eq. 5 read as a flight stack's cascade, u* = Ö_d + k_d (v_sp − Ȯ)
+    with v_sp = Ȯ_d + (k_p/k_d)(O_d − O), and v_sp capped at v_max [m/s] (PX4's
+    MPC_XY_VEL_MAX). Far behind the reference, eq. 5 alone commands k_p times the error
+    and the vehicle catches up at several m/s, faster than the 30° tilt limit can brake
+    within the boundary. Within the cap u* is eq. 5 exactly."""
+    speed = ca.norm_2(vel_sp)
+    over = (1 - v_max / ca.fmax(speed, _TINY)) * vel_sp
+    return ca.if_else(speed > v_max, u_star - k_vel * over, u_star)
 
 
 def barrier_h1(d, d_dot, M, mu):
@@ -119,8 +135,8 @@ def safe_acceleration(d, d_dot, d_ddot_nominal, h1, M, P):
 
 
 def select_closest(h_values, active_flags, candidates):
-    """Several obstacles (the filter is derived for one): filter against the active one
-    with the smallest h1.
+    """Several obstacles (the filter is derived for one): eq. 13 is taken against the
+    active one with the smallest h1, then corrected by `all_barriers`.
 
     Returns (h1_min, index, chosen) where chosen[k] is candidates[k] of that obstacle;
     index is −1 and h1_min is H1_NONE when no slot is active.
@@ -133,6 +149,68 @@ def select_closest(h_values, active_flags, candidates):
         best_i = ca.if_else(take, i, best_i)
         chosen = [ca.if_else(take, c[i], old) for c, old in zip(candidates, chosen)]
     return best_h, best_i, chosen
+
+
+def barrier_row(d, d_dot, h1, M, P):
+    """Not in the paper: what eq. 13 + recovery set along n = M d/‖M d‖, as a row (n, β)
+    of one barrier: nᵀd̈ = β = −(2/μ) nᵀḋ + κ (δ − h1)₊ (Π_M ḋ = n nᵀḋ, eq. 15).
+
+    nᵀd̈ ≥ β is ḣ1 ≥ μ ḋᵀMḋ + μ κ (δ − h1)₊ ‖M d‖ (eq. 18 with the recovery, as a bound):
+    the condition `all_barriers` keeps for every active barrier at once.
+    """
+    Md = M @ d
+    n = Md / ca.fmax(ca.norm_2(Md), _TINY)
+    return n, -(2 / P["mu"]) * ca.dot(n, d_dot) + P["kappa"] * ca.fmax(P["delta"] - h1, 0)
+
+
+def _equality_candidate(a0, rows):
+    """min ‖a − a0‖ subject to nᵢᵀa = bᵢ for the given rows (one, two or, in 3D, three):
+    (a, solvable). Two rows by their 2×2 Gram matrix; three in 3D fix a alone (Cramer)."""
+    if len(rows) == 1:
+        (n, b), = rows
+        return a0 + (b - ca.dot(n, a0)) * n, ca.SX(1)
+    if len(rows) == 2:
+        (n1, b1), (n2, b2) = rows
+        c = ca.dot(n1, n2)
+        det = 1 - c**2
+        r1, r2 = b1 - ca.dot(n1, a0), b2 - ca.dot(n2, a0)
+        safe = ca.fmax(det, _DEGENERATE)
+        return a0 + ((r1 - c * r2) * n1 + (r2 - c * r1) * n2) / safe, det > _DEGENERATE
+    (n1, b1), (n2, b2), (n3, b3) = rows
+    c23, c31, c12 = ca.cross(n2, n3), ca.cross(n3, n1), ca.cross(n1, n2)
+    det = ca.dot(n1, c23)
+    safe = ca.if_else(det < 0, ca.fmin(det, -_DEGENERATE), ca.fmax(det, _DEGENERATE))
+    return (b1 * c23 + b2 * c31 + b3 * c12) / safe, ca.fabs(det) > _DEGENERATE
+
+
+def all_barriers(a0, rows, active):
+    """Not in the paper: the least change of a0 that keeps every active barrier's row,
+    min ‖a − a0‖² subject to nᵢᵀa ≥ bᵢ for each active i (a QP, solved exactly).
+
+    Its solution lies on at most dim of the rows, so it is the nearest to a0 among the
+    solutions of every set of ≤ dim rows taken as equalities that meet all the others: a
+    fixed enumeration, branch-free, no iteration. a0 itself (no row binding) is the first
+    candidate and is kept whenever it meets every row, so one active barrier gives eq. 13
+    (+ recovery, escape) exactly. Rows that cannot all be met (a vehicle squeezed between
+    boundaries that each push it out) leave the candidate of least worst violation.
+    """
+    dim = a0.shape[0]
+
+    def violation(a):
+        return ca.mmax(ca.vertcat(0, *(ca.if_else(on, b - ca.dot(n, a), 0)
+                                       for (n, b), on in zip(rows, active))))
+
+    best, best_v, best_dist = a0, violation(a0), ca.SX(0)
+    for k in range(1, dim + 1):
+        for subset in itertools.combinations(range(len(rows)), k):
+            a, ok = _equality_candidate(a0, [rows[i] for i in subset])
+            ok = functools.reduce(ca.logic_and, (active[i] for i in subset), ok)
+            v, dist = violation(a), ca.sumsqr(a - a0)
+            take = ca.logic_and(ok, ca.logic_or(
+                v < best_v - _FEASIBLE, ca.logic_and(v <= best_v + _FEASIBLE, dist < best_dist)))
+            best = ca.if_else(take, a, best)
+            best_v, best_dist = ca.if_else(take, v, best_v), ca.if_else(take, dist, best_dist)
+    return best
 
 
 def limit_tilt(acc, tilt_max, up_min, vehicle: Vehicle):
@@ -196,7 +274,9 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
     pos, vel = x[pos_i], x[vel_i]
     k_pos = ca.vertcat(*([P["kp"]] * (dim - 1)), P["kzp"])
     k_vel = ca.vertcat(*([P["kd"]] * (dim - 1)), P["kzd"])
-    acc_nominal = pd_law(pos, vel, ref[0:dim], ref[dim:2 * dim], ref[2 * dim:], k_pos, k_vel)
+    acc_nominal = limit_speed(
+        pd_law(pos, vel, ref[0:dim], ref[dim:2 * dim], ref[2 * dim:], k_pos, k_vel),
+        ref[dim:2 * dim] + k_pos / k_vel * (ref[0:dim] - pos), k_vel, P["v_max"])
 
     axes = ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
     n = len(sslot)
@@ -212,7 +292,13 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
     active = h1 < P["delta"]
     filtered = safe_acceleration(d_c, d_dot_c, acc_nominal - o_acc, h1,
                                  boundary_matrix(axes_c), P) + o_acc
-    acc_safe = ca.if_else(active, filtered, acc_nominal)
+    # Every active barrier's row, on the vehicle's acceleration: nᵢᵀ(P̈ − Öᵢ) ≥ βᵢ.
+    rows, barrier_on = [], []
+    for oi, di, vi, ai, hi in zip(o, d, d_dot, own_axes, h):
+        ni, beta = barrier_row(di, vi, hi, boundary_matrix(ai), P)
+        rows.append((ni, beta + ca.dot(ni, oi[2 * dim:3 * dim])))
+        barrier_on.append(ca.logic_and(oi[-1] > 0.5, hi < P["delta"]))
+    acc_safe = ca.if_else(active, all_barriers(filtered, rows, barrier_on), acc_nominal)
     acc = limit_tilt(acc_safe, P["tilt_max"], P["up_min"], vehicle)
 
     thrust, att_d = thrust_and_attitude(acc, vehicle)

@@ -71,5 +71,6 @@ def cbf_param_fields(dim: int) -> tuple[str, ...]:
             *_CBF_SAFETY_FIELDS)
 
 
-# Not in the paper (docs/deviations.md): radius-aware boundary, recovery and escape.
-_CBF_SAFETY_FIELDS = ("r_vehicle", "radius_scale", "kappa", "k_escape", "escape_bias")
+# Not in the paper (docs/deviations.md): radius-aware boundary, recovery, escape, speed cap.
+_CBF_SAFETY_FIELDS = ("r_vehicle", "radius_scale", "kappa", "k_escape", "escape_bias",
+                      "v_max")

@@ -149,7 +149,8 @@ class ClosedFormCBF(_Generated):
     plant input. ``outputs`` holds the last call's diagnostics (h1, active, closest, …).
     """
 
-    positive = frozenset({"a", "b", "c", "delta", "mu", "tilt_max"})  # divided by, or a level
+    # divided by, or a level
+    positive = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max"})
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):

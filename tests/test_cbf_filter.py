@@ -1,5 +1,7 @@
 """The projection filter's defining property (eq. 18), on the generated C."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -200,3 +202,112 @@ def test_vehicle_started_inside_the_boundary_is_pushed_out(name, dim):
     assert (np.diff(h1) > 0).all() and delta - h1[-1] < 0.5 * (delta - h1[0])
     h1, _ = fly({"kappa": 0.0, "k_escape": 0.0})
     np.testing.assert_allclose(h1, 0.49 * delta, rtol=1e-9)  # eq. 13 alone: trapped
+
+
+def barrier_rows(ctrl, dim, d, d_dot, oa, radii):
+    """Each active barrier's row nᵢᵀ(P̈ − Öᵢ) ≥ βᵢ on the vehicle's acceleration, as
+    (N, b) with N a b on the same side: N P̈ ≥ b (eq. 18 + recovery, per barrier)."""
+    mu, delta, kappa = (ctrl.params[k] for k in ("mu", "delta", "kappa"))
+    rows, bounds = [], []
+    for di, vi, ai, r in zip(d, d_dot, oa, radii):
+        M = np.diag(1 / own_axes(ctrl.params, dim, r) ** 2)
+        h1 = di @ M @ di + mu * di @ M @ vi
+        if h1 < delta:
+            n = M @ di / np.linalg.norm(M @ di)
+            rows.append(n)
+            bounds.append(-(2 / mu) * n @ vi + kappa * max(delta - h1, 0) + n @ ai)
+    return np.array(rows), np.array(bounds)
+
+
+def nonnegative_combination(rows, g, tol) -> bool:
+    """Whether g = Σ λᵢ rowsᵢ with every λᵢ ≥ 0 (tried on each set of ≤ dim rows: a
+    nonnegative combination, if one exists, exists on linearly independent rows)."""
+    if np.linalg.norm(g) <= tol:
+        return True
+    for k in range(1, min(len(rows), len(g)) + 1):
+        for subset in itertools.combinations(range(len(rows)), k):
+            lam = np.linalg.lstsq(rows[list(subset)].T, g, rcond=None)[0]
+            if (lam >= -tol).all() and np.linalg.norm(rows[list(subset)].T @ lam - g) <= tol:
+                return True
+    return False
+
+
+@pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
+@pytest.mark.parametrize("moving", [False, True])
+def test_several_active_barriers_keep_every_row_at_least_change(name, dim, moving):
+    """Two to five obstacles with overlapping boundaries: the command keeps ḣᵢ ≥ μ ḋᵢᵀMᵢḋᵢ
+    + the recovery for every active barrier, not only the closest, and it is the least
+    change of the single-barrier command a0 (eq. 13 against the closest) that does:
+    a − a0 = Σ λᵢ nᵢ over the rows it meets with equality, λᵢ ≥ 0 (the QP's KKT
+    conditions). Static obstacles with κ = 0 always admit such a command (a = −(2/μ) ḋ
+    meets every row); moving ones, or κ > 0, may not (skipped, and counted)."""
+    ctrl = ClosedFormCBF(name, dim, {} if moving else {"kappa": 0.0})
+    single = ClosedFormCBF(name, dim, {} if moving else {"kappa": 0.0})
+    x_fields = ctrl.fn.fields["x"]
+    pos_i = [x_fields.index(a) for a in AXES[dim]]
+    vel_i = [x_fields.index(f"v{a}") for a in AXES[dim]]
+    rng = np.random.default_rng(13)
+    checked = corrected = infeasible = 0
+    for _ in range(1500):
+        k = rng.integers(2, 6)
+        x = np.zeros(len(x_fields))
+        x[vel_i] = rng.uniform(-1.5, 1.5, dim)
+        ref = rng.uniform(-2, 2, 3 * dim)
+        radii = rng.uniform(0.15, 0.4, k)
+        rest = own_axes(ctrl.params, dim, 0.4) * np.sqrt(ctrl.params["delta"])
+        o = rng.uniform(-1.2, 1.2, (k, dim)) * rest
+        ov = rng.uniform(-1, 1, (k, dim)) if moving else np.zeros((k, dim))
+        oa = rng.uniform(-1, 1, (k, dim)) if moving else np.zeros((k, dim))
+        ctrl.set_obstacles(o, ov, oa, radii)
+        ctrl.step_ref(x, ref)
+        N, b = barrier_rows(ctrl, dim, x[pos_i] - o, x[vel_i] - ov, oa, radii)
+        if len(b) < 2:
+            continue
+        c = int(ctrl.outputs["closest"][0])
+        single.set_obstacles(o[c:c + 1], ov[c:c + 1], oa[c:c + 1], radii[c:c + 1])
+        single.step_ref(x, ref)
+        a0, a = single.outputs["acc_safe"].copy(), ctrl.outputs["acc_safe"].copy()
+        scale = 1 + np.abs(b).max()
+        slack = N @ a - b
+        if slack.min() < -1e-7 * scale:
+            infeasible += 1
+            continue
+        assert nonnegative_combination(N[slack < 1e-7 * scale], a - a0, 1e-7 * scale)
+        corrected += (N @ a0 - b).min() < -1e-6 * scale  # the closest alone breaks a row
+        checked += 1
+    assert checked > 200
+    assert corrected > checked // 10, "the closest barrier's filter broke too few rows to test"
+    assert infeasible <= (checked // 5 if moving else 0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_eq5_velocity_setpoint_is_capped_far_behind_the_reference(dim):
+    """u* = Ö_d + k_d (v_sp − Ȯ), v_sp = Ȯ_d + (k_p/k_d)(O_d − O): eq. 5 exactly while
+    ‖v_sp‖ ≤ v_max, else v_sp scaled down to v_max (no obstacle, so acc_safe = u*)."""
+    ctrl = ClosedFormCBF("cbf-eb", dim)
+    ctrl.set_obstacles(np.zeros((0, dim)), np.zeros((0, dim)), np.zeros((0, dim)), np.zeros(0))
+    fields = ctrl.fn.fields["x"]
+    pi = [fields.index(a) for a in AXES[dim]]
+    vi = [fields.index(f"v{a}") for a in AXES[dim]]
+    P = ctrl.params
+    k_pos = np.array([P["kp"]] * (dim - 1) + [P["kzp"]])
+    k_vel = np.array([P["kd"]] * (dim - 1) + [P["kzd"]])
+    rng = np.random.default_rng(5)
+    capped = 0
+    for _ in range(200):
+        x = np.zeros(len(fields))
+        x[pi], x[vi] = rng.uniform(-0.4, 0.4, dim), rng.uniform(-2, 2, dim)
+        ref = np.concatenate([rng.uniform(-0.4, 0.4, dim), rng.uniform(-1, 1, 2 * dim)])
+        ctrl.step_ref(x, ref)
+        e, ref_v, ref_a = x[pi] - ref[:dim], ref[dim:2 * dim], ref[2 * dim:]
+        eq5 = ref_a + k_vel * (ref_v - x[vi]) - k_pos * e
+        v_sp = ref_v - k_pos / k_vel * e
+        speed = np.linalg.norm(v_sp)
+        if speed > P["v_max"]:
+            capped += 1
+            expected = ref_a + k_vel * (v_sp * P["v_max"] / speed - x[vi])
+        else:
+            expected = eq5
+        np.testing.assert_allclose(ctrl.outputs["acc_nominal"], expected, rtol=1e-12,
+                                   atol=1e-12 * np.abs(eq5).max())
+    assert 20 < capped < 180

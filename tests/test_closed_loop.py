@@ -10,13 +10,12 @@ from harness.simulate import Airframe, SimulationError, _ClosedLoop, replay, sim
 CASES = [(p.stem, c) for p in scenario.shipped()
          for c in (("cbf-eb", "cbf-cb") if scenario.load(p).dim == 2 else ("cbf-eb",))]
 
-# The filter keeps h1 ≥ δ for the acceleration it commands, in continuous time. Flown at
-# 1 kHz it loses O(Tc) (measured ≤ 1.4e-3, cluttered-3d; halves with Tc, tested below),
-# and where two barriers sit at δ together the single-barrier filter (smallest h1 wins)
-# chatters between them and both drift down: measured 2.2e-2 on moving-2d with CB, whose
-# radius-inflated boundaries meet (3.2e-3 with the paper's point obstacles).
+# The filter keeps every active barrier's h_i ≥ δ for the acceleration it commands, in
+# continuous time. Flown at 1 kHz it loses O(Tc) (measured ≤ 1.4e-3, cluttered-3d; halves
+# with Tc, tested below). Where two boundaries overlap, the single-barrier filter of the
+# closest (smallest h1 wins) used to chatter between them and let both drift down: 2.2e-2
+# on moving-2d with CB. The filter over all active barriers holds the same tolerance there.
 SAMPLED_H1_TOL = 5e-3
-TWO_BARRIER_H1_TOL = {("moving-2d", "cbf-cb"): 3e-2}
 # Flown through the thrust/attitude cascade, the realised acceleration lags the command
 # (attitude time constant k_att_d/k_att_p: 57 ms in 2D, 0.3 s in 3D; the tilt limit
 # clips it), so h1 dips below δ. Measured worst: 21 % of δ in 2D, 48 % in 3D.
@@ -65,8 +64,7 @@ def test_no_collisions(runs, scenario_name, controller):
 @pytest.mark.parametrize("scenario_name,controller", CASES)
 def test_filter_keeps_h1_at_delta_when_command_is_realised(scenario_name, controller):
     h1, delta = point_mass_h1(scenario.load(scenario_name), controller)
-    assert h1.min() >= delta - TWO_BARRIER_H1_TOL.get((scenario_name, controller),
-                                                      SAMPLED_H1_TOL)
+    assert h1.min() >= delta - SAMPLED_H1_TOL
 
 
 def test_sampling_loss_of_h1_shrinks_with_control_period():
