@@ -151,6 +151,17 @@ def select_closest(h_values, active_flags, candidates):
     return best_h, best_i, chosen
 
 
+def in_filter_region(h1, breaks_row, P):
+    """Eq. 13's D⊥, which the paper does not define: h1 < δ, and (keep_outward = 1) the
+    nominal command breaks the barrier's row (ḣ1 would fall short of eq. 18's μ ḋᵀMḋ +
+    the recovery). Read literally (keep_outward = 0, D⊥ = {h1 < δ}), eq. 13 also replaces
+    a command that leaves the obstacle: the normal velocity is damped at 2/μ, the recovery
+    brings h1 towards δ only asymptotically, and the vehicle stays on the boundary with
+    the reference pointing away from the obstacle. Where the nominal breaks the row, eq. 13
+    is the least change that meets it, so it is the CBF-QP of one barrier."""
+    return ca.logic_and(h1 < P["delta"], ca.logic_or(P["keep_outward"] < 0.5, breaks_row))
+
+
 def barrier_row(d, d_dot, h1, M, P):
     """Not in the paper: what eq. 13 + recovery set along n = M d/‖M d‖, as a row (n, β)
     of one barrier: nᵀd̈ = β = −(2/μ) nᵀḋ + κ (δ − h1)₊ (Π_M ḋ = n nᵀḋ, eq. 15).
@@ -286,19 +297,21 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
     d = [pos - oi[0:dim] for oi in o]
     d_dot = [vel - oi[dim:2 * dim] for oi in o]
     h = [barrier_h1(di, vi, boundary_matrix(ai), P["mu"]) for di, vi, ai in zip(d, d_dot, own_axes)]
-    h1, closest, (d_c, d_dot_c, o_acc, axes_c) = select_closest(
-        h, [oi[-1] for oi in o], [d, d_dot, [oi[2 * dim:3 * dim] for oi in o], own_axes])
-
-    active = h1 < P["delta"]
-    filtered = safe_acceleration(d_c, d_dot_c, acc_nominal - o_acc, h1,
-                                 boundary_matrix(axes_c), P) + o_acc
-    # Every active barrier's row, on the vehicle's acceleration: nᵢᵀ(P̈ − Öᵢ) ≥ βᵢ.
+    # Every barrier's row on the vehicle's acceleration, nᵢᵀP̈ ≥ bᵢ = βᵢ + nᵢᵀÖᵢ, kept
+    # while it is active.
     rows, barrier_on = [], []
     for oi, di, vi, ai, hi in zip(o, d, d_dot, own_axes, h):
         ni, beta = barrier_row(di, vi, hi, boundary_matrix(ai), P)
         rows.append((ni, beta + ca.dot(ni, oi[2 * dim:3 * dim])))
         barrier_on.append(ca.logic_and(oi[-1] > 0.5, hi < P["delta"]))
-    acc_safe = ca.if_else(active, all_barriers(filtered, rows, barrier_on), acc_nominal)
+    h1, closest, (d_c, d_dot_c, o_acc, axes_c, n_c, b_c) = select_closest(
+        h, [oi[-1] for oi in o], [d, d_dot, [oi[2 * dim:3 * dim] for oi in o], own_axes,
+                                  [r[0] for r in rows], [r[1] for r in rows]])
+
+    active = in_filter_region(h1, ca.dot(n_c, acc_nominal) < b_c, P)
+    filtered = safe_acceleration(d_c, d_dot_c, acc_nominal - o_acc, h1,
+                                 boundary_matrix(axes_c), P) + o_acc
+    acc_safe = all_barriers(ca.if_else(active, filtered, acc_nominal), rows, barrier_on)
     acc = limit_tilt(acc_safe, P["tilt_max"], P["up_min"], vehicle)
 
     thrust, att_d = thrust_and_attitude(acc, vehicle)

@@ -73,4 +73,4 @@ def cbf_param_fields(dim: int) -> tuple[str, ...]:
 
 # Not in the paper (docs/deviations.md): radius-aware boundary, recovery, escape, speed cap.
 _CBF_SAFETY_FIELDS = ("r_vehicle", "radius_scale", "kappa", "k_escape", "escape_bias",
-                      "v_max")
+                      "v_max", "keep_outward")

@@ -63,7 +63,8 @@ class ClosedFormCBF:
     kappa: float = 20.0  # m/s², recovery κ(δ − h1)₊ along M d when h1 < δ
     k_escape: float = 0.1  # 1, least tangential command per m/s² the filter blocks
     escape_bias: float = 0.1  # 1, weight of the fixed passing side against the command's own
-    v_max: float = 1.5  # m/s, cap on eq. 5's velocity setpoint (the MPC's speed limit)
+    v_max: float = 3.0  # m/s, cap on eq. 5's velocity setpoint (chosen on campaign seed 1)
+    keep_outward: float = 1.0  # 1: D⊥ also needs the nominal to break eq. 18; 0: h1 < δ alone
     attitude_gain_reading: AttitudeGainReading = "torque"
 
 
