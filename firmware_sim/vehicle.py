@@ -49,7 +49,8 @@ PARAMS_PER_PASS = 4  # PARAM_VALUEs of a list request sent per loop pass and lin
 # otherwise; the positive ones (harness.controllers) exclude 0.
 RANGE_FACTOR = 5.0
 CONTROLLER_RANGES = {"gamma": (0.0, 1.0), "tilt_max": (0.0, math.pi / 2),
-                     "att_rate_ff": (0.0, 1.0), "r_vehicle": (0.0, 2.0)}
+                     "att_rate_ff": (0.0, 1.0), "keep_outward": (0.0, 1.0),
+                     "r_vehicle": (0.0, 2.0)}
 # Changing these in flight is refused: the inner attitude loop's gains and the limits.
 DISARMED_ONLY = frozenset({"k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d", "tilt_max", "up_min"})
 

@@ -39,8 +39,9 @@ def safety_case(ctrl, dim, rng, speed=2.0):
 @pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
 @pytest.mark.parametrize("terms", [{}, {"kappa": 0.0, "k_escape": 0.0}])
 def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim, terms):
-    """Wherever the filter is active, ḣ1 with the filtered input is μ ḋᵀMḋ (eq. 18) plus
-    the recovery's μ κ (δ − h1) ‖M d‖; the tangential escape adds nothing to ḣ1. Each
+    """Wherever the filter is active (h1 < δ and the nominal breaks the row), ḣ1 with the
+    filtered input is μ ḋᵀMḋ (eq. 18) plus the recovery's μ κ (δ − h1) ‖M d‖; the
+    tangential escape adds nothing to ḣ1. Each
     obstacle has its own radius, so its own M_i. With both terms off, the tangent part of
     the command is the nominal's (eq. 13)."""
     ctrl = ClosedFormCBF(name, dim, terms)
@@ -48,7 +49,7 @@ def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim, terms):
     mu, delta, kappa = (ctrl.params[k] for k in ("mu", "delta", "kappa"))
     rng = np.random.default_rng(18)
     checked = recovering = 0
-    for _ in range(2000):
+    for _ in range(4000):
         d, d_dot, oa, radius = safety_case(ctrl, dim, rng)
         if ctrl.outputs["active"][0] < 0.5:
             continue

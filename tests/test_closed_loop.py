@@ -130,8 +130,9 @@ def test_fast_path_equals_step_path_bit_for_bit(runs, scenario_name, controller)
 
 
 def test_divergence_is_reported_alike_on_both_paths():
-    """Without the tilt limit, a reference running away at 1e5 m/s drives the state
-    past the divergence bound; both paths stop at the same period, with one message."""
+    """Without the tilt limit and the speed cap, a reference running away at 1e5 m/s
+    drives the state past the divergence bound; both paths stop at the same period, with
+    one message."""
     sc = scenario.load("static-2d")
     ref = sc.reference.model_copy(update={"velocity_m_s": [1e5, 0.0]})
     sc = sc.model_copy(update={"reference": ref, "obstacles": []})
@@ -139,7 +140,7 @@ def test_divergence_is_reported_alike_on_both_paths():
     for fast in (True, False):
         with pytest.raises(SimulationError, match=r"^static-2d/cbf-eb: diverged at t = "
                            r"\d+\.\d{3} s \(plant state non-finite or beyond 1e\+06\)$") as err:
-            simulate(sc, "cbf-eb", overrides={"tilt_max": 2.0}, fast=fast)
+            simulate(sc, "cbf-eb", overrides={"tilt_max": 2.0, "v_max": 1e9}, fast=fast)
         messages.append(str(err.value))
     assert messages[0] == messages[1]
 

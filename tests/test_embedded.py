@@ -26,7 +26,8 @@ def test_closed_form_runs_on_the_emulator_as_on_the_host(target):
     rows = recorded_inputs("static-2d", "cbf-eb", samples=8)
     e = embedded.measure(ctrl.fn.name, target, rows, ctrl.period_s, ctrl.fn)
     assert "failed" not in e, e.get("failed")
-    assert e["samples"] == 8 and e["bss_B"] < 1024 and 0 < e["stack_B"] < 4096
+    # stack: the work vector of the filter over all active barriers, about 5 KB (3 KB before)
+    assert e["samples"] == 8 and e["bss_B"] < 1024 and 0 < e["stack_B"] < 8192
     assert e["max_abs_diff"] <= LAST_BIT["closed form"]
     i = e["instructions"]
     assert 500 < i["median"] <= i["p99"] <= i["max"]
