@@ -5,7 +5,8 @@ obstacle; the paper writes eqs. 11–13 for a static one): for a static obstacle
 exactly eqs. 11–13, and for a moving one the filter acts on the relative acceleration
 d̈ = Ö − P̈. Each obstacle has its own constant M_i, the paper's M with the boundary
 inflated by the obstacle's and the vehicle's radii; in D⊥ a recovery and a tangential
-escape term are added to eq. 13 (docs/deviations.md, "Closed-form fixes").
+escape term are added to eq. 13, and the least change of that command that keeps every
+active barrier's eq.-18 bound is flown (docs/deviations.md, "Closed-form fixes").
 """
 
 from __future__ import annotations
@@ -268,7 +269,8 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
     """PD law + projection CBF filter + thrust/attitude cascade, one control step.
 
     Inputs: x (state), ref (O_d, Ȯ_d, Ö_d), obs (`slots` obstacle slots), p (runtime
-    gains, boundary axes, δ, μ, radii, recovery and escape gains, tilt limit). Outputs:
+    gains, boundary axes, δ, μ, radii, recovery and escape gains, speed cap, D⊥ reading,
+    tilt limit). Outputs:
     setpoint (thrust and attitude for the inner loop), u (the torques that loop applies
     now), acc (the command flown: acc_safe after the tilt limit), acc_safe (the filter's
     output), acc_nominal (u* of eq. 5), h1
