@@ -1,4 +1,5 @@
 import os
+import time
 
 import pytest
 from hypothesis import settings
@@ -13,6 +14,23 @@ settings.register_profile("quadcbf", max_examples=100, deadline=None, derandomiz
 settings.register_profile("quadcbf-long", max_examples=int(os.environ.get(
     "QUADCBF_FUZZ_EXAMPLES", "1000")), deadline=None)
 settings.load_profile("quadcbf")
+
+
+def wait_until(condition, timeout_s: float = 10.0) -> None:
+    """Poll `condition` until it holds, for at most timeout_s of wall time; assert it."""
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert condition()
+
+
+def process_state(pid: int) -> str | None:
+    """The state letter of /proc/PID/stat (R, S, T, Z, …); None once the process is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return None
 
 
 @pytest.fixture(scope="session")

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import process_state, wait_until
 from pymavlink import mavutil
 
 from firmware_sim.codec import Codec
@@ -347,20 +348,9 @@ def _children(pid: int) -> list[int]:
         return [int(c) for c in f.read().split()]
 
 
-def _wait_gone(pid: int, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not _gone(pid) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert _gone(pid)
-
-
 def _gone(pid: int) -> bool:
     """The process has exited (a zombie not yet reaped by its new parent counts)."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
-    except FileNotFoundError:
-        return True
+    return process_state(pid) in (None, "Z")
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux")
@@ -378,7 +368,7 @@ def test_a_spawned_vehicle_dies_with_its_parent_even_on_sigkill():
     finally:
         parent.kill()
         parent.wait(timeout=10)
-    _wait_gone(vehicle)
+    wait_until(lambda: _gone(vehicle))
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc is Linux")
@@ -391,7 +381,7 @@ def test_the_controller_task_dies_with_its_vehicle_even_stopped_and_on_sigkill()
     finally:
         proc.kill()
         proc.communicate(timeout=10)
-    _wait_gone(task)
+    wait_until(lambda: _gone(task))
 
 
 def test_sigterm_writes_the_stop_record_even_when_stdout_is_closed():

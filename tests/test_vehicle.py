@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import process_state, wait_until
 
 from firmware_sim import clock as clock_module
 from firmware_sim import vehicle as vehicle_module
@@ -268,18 +269,6 @@ def test_handler_state_survives_a_burst_of_valid_commands(bench):
     assert np.isfinite(b.v.x).all()
 
 
-def _wait_for(condition, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition() and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert condition()
-
-
-def _state(pid: int) -> str:
-    with open(f"/proc/{pid}/stat") as f:
-        return f.read().rsplit(")", 1)[1].split()[0]
-
-
 def test_a_dead_controller_task_ends_the_flight_and_the_next_arm_starts_a_new_one(bench):
     b = bench(start=(0.0, -2.0), lockstep=False)
     assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
@@ -287,7 +276,7 @@ def test_a_dead_controller_task_ends_the_flight_and_the_next_arm_starts_a_new_on
     assert b.v.armed and b.v.control_steps > 1  # the first in the period, then the task's
     dead = b.v.task.pid
     os.kill(dead, signal.SIGKILL)
-    _wait_for(lambda: not b.v.task.alive)  # else the watchdog may see it first, as stuck
+    wait_until(lambda: not b.v.task.alive)  # else the watchdog may see it first, as stuck
     deadline = time.monotonic() + 10
     while b.v.armed and time.monotonic() < deadline:
         b.run(periods=1, passes=0)
@@ -304,7 +293,7 @@ def test_a_stuck_controller_task_ends_the_flight_within_its_timeout(bench):
     b.run(periods=20)
     stuck = b.v.task.pid
     os.kill(stuck, signal.SIGSTOP)
-    _wait_for(lambda: _state(stuck) == "T")
+    wait_until(lambda: process_state(stuck) == "T")
     b.run(periods=vehicle_module.CONTROL_TIMEOUT_US // 1000 + 10)
     assert not b.v.armed
     assert any("controller task not responding" in t for t in texts(b, b.received()))
