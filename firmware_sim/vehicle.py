@@ -131,7 +131,6 @@ class Vehicle:
         self.air = Airframe(opts.controller, opts.dim)
         self.controller = opts.controller
         self.airframes = 0  # airframe switches so far: a step for an earlier one is dropped
-        self.config = self._config()
         self.clock = Clock(round(self.air.physics_period_s * 1e6), opts.lockstep, opts.speed)
         self.params = self._parameter_table(manifest)
         replay: dict[bytes, dict] = {}  # one replay table per signing key, across links
@@ -171,7 +170,7 @@ class Vehicle:
         self.internal_errors = 0  # handler exceptions caught (a bug if ever non-zero)
         self.control_steps = 0  # control steps run (inline) or handed to the task
         self._inline_step = False  # the next control step runs in the period (see arming)
-        self.task = (ControlTask(self.config, max(opts.rt_priority - 1, 0))
+        self.task = (ControlTask(self._config(), max(opts.rt_priority - 1, 0))
                      if opts.control_task and not opts.lockstep else None)
         self.notices = Notices()
         self._wall_heartbeat = 0.0
@@ -260,9 +259,8 @@ class Vehicle:
                       dict(self.overrides[self.controller]))
 
     def _reconfigure(self) -> None:
-        self.config = self._config()
         if self.task is not None:
-            self.task.configure(self.config)
+            self.task.configure(self._config())
 
     def prepare_control(self) -> None:
         """On arming: a controller task that died is started afresh, and the first control
@@ -486,9 +484,7 @@ class Vehicle:
 
     def _apply(self, done: Result) -> None:
         """Latch a finished step's command into the plant; report it."""
-        if done.error is not None:
-            if self.task is not None and not self.task.alive:
-                self.task.restart()
+        if done.error is not None:  # a dead task is started afresh at the next arm
             if self.armed:
                 e = done.error
                 commander.terminate(self, f"controller refused its input: {e}"
