@@ -1,7 +1,7 @@
 /* Runs one generated function on every sample of in.bin (rows of its inputs' doubles, in
  * argument order), writing each call's outputs to out.bin and, at the end, the stack's
- * high-water mark and the QP workspace's size to stats.bin. quadcbf_mark() runs just before and just after
- * each call: the instruction-counting plugin counts between them.
+ * high-water mark and the QP workspace's size to stats.bin. quadcbf_mark() runs just
+ * before and just after each call: the instruction-counting plugin counts between them.
  * Built with -DQUADCBF_FN=<function> -include <its header>, and its dense arguments' and
  * results' sizes: -DQUADCBF_IN_SIZES={6,6,…} -DQUADCBF_N_IN=<their sum>, and the same for
  * OUT. */
