@@ -103,7 +103,7 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     for h in headers:
         ffi.cdef(cdef_from_header((folder / h).read_text(), opts["casadi_real"],
                                   opts["casadi_int"]))
-    own = ["timing.h"] + (["qp_daqp.h"] if group == "core" else [])
+    own = own_headers(group)
     for h in own:  # declarations after the header's leading comment, no directives
         body = (CSRC / h).read_text().split("*/", 1)[1]
         ffi.cdef("\n".join(ln for ln in body.splitlines() if not ln.startswith("#")))
@@ -133,6 +133,11 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     return next(target.glob(f"{module}*.so"))
 
 
+def own_headers(group: str) -> list[str]:
+    """The harness C a link group compiles (csrc/<name>.h and its .c)."""
+    return ["timing.h"] + (["qp_daqp.h"] if group == "core" else [])
+
+
 def qp_defines(names, manifest: dict) -> list[tuple[str, str]]:
     """-D of csrc/qp_daqp.c: the largest QP (variables; bounds and rows) of `names`."""
     sizes = [manifest["functions"][n]["baked"]["qp"] for n in names
@@ -154,8 +159,8 @@ def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
         if group_of(meta) == group:
             h.update(" ".join(manifest["files"][meta[k]] for k in ("source", "header")).encode())
     h.update(json.dumps(manifest["codegen_options"], sort_keys=True).encode())
-    for src in sorted(CSRC.iterdir()):
-        h.update(src.read_bytes())
+    for header in own_headers(group):  # what the build compiles, not whatever is beside it
+        h.update((CSRC / header).read_bytes() + (CSRC / header.replace(".h", ".c")).read_bytes())
     h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())
     cas = _casadi_dir()
     # core links DAQP statically: its content counts. ipopt's rpath names the install.
