@@ -54,7 +54,8 @@ RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", 
               "collision_samples", "min_clearance_m", "min_clearance_t_s", "msm_m", "min_h1",
               "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
               "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
-              "decision_p99_s", "decision_max_s", "execution_s")
+              "decision_p99_s", "decision_max_s", "execution_s", "end_clearance_m",
+              "narrowest_gap_m")
 TIMING_FIELDS = ("decision_median_s", "decision_p99_s", "decision_max_s", "execution_s")
 OUTCOMES = ("ok", "under δ", "stuck", "collision", "aborted")  # worst last
 
@@ -280,6 +281,30 @@ def flies(spec: str, dim: int) -> bool:
     return f"{parse_controller(spec)[0]}/{dim}d" in load_manifest()["controllers"]
 
 
+def liveness_features(sc: Scenario) -> dict:
+    """What of a scenario decides whether a controller with a safety margin can finish it
+    (a stuck run is read against these, docs/campaign.md), surface to surface [m]:
+
+    end_clearance_m: from the reference's end to the nearest obstacle there, less the
+    vehicle's radius; a controller that keeps more than this cannot reach the end.
+    narrowest_gap_m: the narrowest gap between two obstacles during the flight, less the
+    vehicle's diameter; a controller that keeps δ from both cannot pass a gap under 2δ.
+    """
+    p_end = sc.obstacles_at(sc.duration_s)[0]
+    end = sc.reference_at(sc.duration_s)[:sc.dim]
+    r = sc.obstacle_radii
+    end_clear = np.linalg.norm(p_end - end, axis=1) - r - sc.vehicle_radius_m
+    gap = math.inf
+    if len(r) > 1:
+        times = np.linspace(0.0, sc.duration_s, int(math.ceil(sc.duration_s / GRID_M)) + 1)
+        tracks = sc.obstacles_at(times)[0]  # (T, n, dim)
+        i, j = np.triu_indices(len(r), 1)
+        apart = np.linalg.norm(tracks[:, i] - tracks[:, j], axis=2) - r[i] - r[j]
+        gap = float(apart.min()) - 2 * sc.vehicle_radius_m
+    return {"end_clearance_m": float(end_clear.min()) if r.size else math.inf,
+            "narrowest_gap_m": gap}
+
+
 def run_one(scenario_text: str, spec: str) -> dict:
     """Fly one scenario (TOML text) with one controller spec; the run's record. Any
     exception of the flight is caught and recorded: the run is aborted, not lost."""
@@ -289,7 +314,7 @@ def run_one(scenario_text: str, spec: str) -> dict:
     name, solver, prediction = parse_controller(spec)
     rec = dict.fromkeys(RUN_FIELDS, "")
     rec.update(run_id=f"{sc.name}__{spec}", scenario=sc.name, controller=spec,
-               aborted=False, collision=False)
+               aborted=False, collision=False, **liveness_features(sc))
     try:
         res = simulate(sc, name, solver=solver, prediction=prediction)
     except Exception as e:  # every failure of a flight is a result
@@ -424,7 +449,13 @@ class Journal:
         if path.exists():
             text = path.read_bytes()
             if text and not text.endswith(b"\n"):  # a row cut by a kill: drop it
-                path.write_bytes(text[:text.rfind(b"\n") + 1])
+                text = text[:text.rfind(b"\n") + 1]
+                path.write_bytes(text)
+            header = text.split(b"\n", 1)[0].decode(errors="replace").strip()
+            if text and header != ",".join(RUN_FIELDS):  # rows would land in wrong columns
+                raise CampaignError(
+                    f"{path}: its columns are not this version's (another quadcbf wrote it); "
+                    f"resume it with that version, or give a new --out")
         self.rows = self.read()
         self._file = None
 

@@ -88,6 +88,30 @@ def test_an_aborted_flight_is_a_record_with_its_message():
     assert rec["error"].startswith("SimulationError:") and "in contact" in rec["error"]
 
 
+def test_liveness_features_measure_the_end_and_the_narrowest_gap():
+    # Reference end (9, −2). A static pair 1.6 m apart (centres), a head-on obstacle that
+    # passes 1.0 m from the upper one at t = 8 s, at x = 6.
+    sc = level_flight([{"position_m": [8.0, -2.0], "radius_m": 0.3},
+                       {"position_m": [6.0, -2.8], "radius_m": 0.2},
+                       {"position_m": [6.0, -1.2], "radius_m": 0.2}])
+    f = C.liveness_features(sc)
+    assert f["end_clearance_m"] == pytest.approx(1.0 - 0.3 - 0.15)
+    assert f["narrowest_gap_m"] == pytest.approx(1.6 - 0.4 - 0.3)
+    crossing = level_flight([{"position_m": [14.0, -1.2], "radius_m": 0.2,
+                              "velocity_m_s": [-1.0, 0.0]},
+                             {"position_m": [6.0, -2.2], "radius_m": 0.2}])
+    assert C.liveness_features(crossing)["narrowest_gap_m"] == pytest.approx(1.0 - 0.4 - 0.3)
+    assert C.liveness_features(level_flight([]))["narrowest_gap_m"] == float("inf")
+
+
+def test_journal_refuses_another_versions_columns(tmp_path):
+    path = tmp_path / "runs.csv"
+    path.write_text("run_id,collision\nr0,False\n")
+    with pytest.raises(C.CampaignError, match="columns are not this version's"):
+        C.Journal(path)
+    assert path.read_text() == "run_id,collision\nr0,False\n"
+
+
 def test_journal_keeps_finished_rows_and_drops_a_cut_one(tmp_path):
     j = C.Journal(tmp_path / "runs.csv")
     for i in range(2):
