@@ -57,8 +57,8 @@ def limit_speed(u_star, vel_sp, k_vel, v_max):
 
 
 def barrier_h1(d, d_dot, M, mu):
-    """Eq. 11: h1 = dᵀ M d + μ dᵀ M ḋ."""
-    return ca.dot(d, M @ d) + mu * ca.dot(d, M @ d_dot)
+    """Eq. 11: h1 = dᵀ M d + μ dᵀ M ḋ, evaluated as dᵀ M (d + μ ḋ)."""
+    return ca.dot(d, M @ (d + mu * d_dot))
 
 
 def barrier_h1_dot(d, d_dot, d_ddot, M, mu):
@@ -66,17 +66,17 @@ def barrier_h1_dot(d, d_dot, d_ddot, M, mu):
     return 2 * ca.dot(d, M @ d_dot) + mu * ca.dot(d_dot, M @ d_dot) + mu * ca.dot(d, M @ d_ddot)
 
 
-def projection(d, M):
-    """Eqs. 14–15: Π_M = M d (dᵀ M² d)⁻¹ dᵀ M and Π_M⊥ = I − Π_M."""
+def outward_normal(d, M):
+    """Eqs. 14–15 in one vector: Π_M = M d (dᵀ M² d)⁻¹ dᵀ M = n nᵀ with n = M d/‖M d‖, so
+    Π_M v = n (nᵀv) and Π_M⊥ v = v − n (nᵀv); n = 0 at d = 0 (a collision already)."""
     Md = M @ d
-    pi = (Md @ Md.T) / ca.fmax(ca.dot(Md, Md), _TINY)
-    return pi, ca.SX.eye(d.shape[0]) - pi
+    return Md / ca.fmax(ca.norm_2(Md), _TINY)
 
 
-def projection_filter(d, d_dot, d_ddot_nominal, M, mu):
-    """Eq. 13, D⊥ branch: d̈ = −(2/μ) Π_M ḋ + Π_M⊥ d̈*, which makes ḣ1 = μ ḋᵀMḋ (eq. 18)."""
-    pi, pi_perp = projection(d, M)
-    return -(2 / mu) * (pi @ d_dot) + pi_perp @ d_ddot_nominal
+def projection_filter(n, d_dot, d_ddot_nominal, mu):
+    """Eq. 13, D⊥ branch: d̈ = −(2/μ) Π_M ḋ + Π_M⊥ d̈*, which makes ḣ1 = μ ḋᵀMḋ (eq. 18);
+    with Π_M = n nᵀ (`outward_normal`) it is d̈* + (−(2/μ) nᵀḋ − nᵀd̈*) n."""
+    return d_ddot_nominal + (-(2 / mu) * ca.dot(n, d_dot) - ca.dot(n, d_ddot_nominal)) * n
 
 
 def inflated_axes(axes, rho, delta):
@@ -108,7 +108,7 @@ def passing_side(n):
     return ca.vertcat(n[1], -n[0], 0)
 
 
-def tangential_escape(n, pi_perp, d_ddot_nominal, k_escape, bias):
+def tangential_escape(n, d_ddot_nominal, k_escape, bias):
     """Not in the paper: a way out of eq. 13's dead-lock, in the tangent space only.
 
     Eq. 13 removes b = (−nᵀ d̈*)₊, the part of the nominal command that points into the
@@ -118,38 +118,36 @@ def tangential_escape(n, pi_perp, d_ddot_nominal, k_escape, bias):
     else the fixed side. A command already k_escape·b or more along the boundary is left
     as eq. 13 makes it. dᵀM v = 0, so eq. 18's ḣ1 is unchanged.
     """
-    blocked = ca.fmax(-ca.dot(n, d_ddot_nominal), 0)
-    along = pi_perp @ d_ddot_nominal
+    into = ca.dot(n, d_ddot_nominal)
+    blocked = ca.fmax(-into, 0)
+    along = d_ddot_nominal - into * n  # Π_M⊥ d̈*
     v = along + bias * blocked * passing_side(n)
     top_up = ca.fmax(k_escape * blocked - _norm(along), 0)
     return top_up * v / ca.fmax(_norm(v), _TINY)
 
 
-def safe_acceleration(d, d_dot, d_ddot_nominal, h1, M, P):
+def safe_acceleration(n, d_dot, d_ddot_nominal, h1, P):
     """The filter flown in D⊥: eq. 13 + recovery + tangential escape (both not in the paper)."""
-    Md = M @ d
-    n = Md / ca.fmax(ca.norm_2(Md), _TINY)
-    _, pi_perp = projection(d, M)
-    return (projection_filter(d, d_dot, d_ddot_nominal, M, P["mu"])
+    return (projection_filter(n, d_dot, d_ddot_nominal, P["mu"])
             + recovery(n, h1, P["delta"], P["kappa"])
-            + tangential_escape(n, pi_perp, d_ddot_nominal, P["k_escape"], P["escape_bias"]))
+            + tangential_escape(n, d_ddot_nominal, P["k_escape"], P["escape_bias"]))
 
 
-def select_closest(h_values, active_flags, candidates):
-    """Several obstacles (the filter is derived for one): eq. 13 is taken against the
-    active one with the smallest h1, then corrected by `all_barriers`.
+def most_relevant(keys, slots, k: int):
+    """Issue 10: the k obstacle slots of least key (h1 of each active slot, H1_NONE for the
+    others), in that order, as onboard code keeps a fixed budget of barriers.
 
-    Returns (h1_min, index, chosen) where chosen[k] is candidates[k] of that obstacle;
-    index is −1 and h1_min is H1_NONE when no slot is active.
+    Branch-free: each slot's rank among the others (a tie goes to the lower slot, so the
+    ranks are a permutation), then output j is Σᵢ [rankᵢ = j] slotᵢ, a product rather than
+    an if_else because it is cheaper in the C and exact (1·s, 0·s and sums with 0 are) for
+    the finite slots the harness and the vehicle hand over. Returns (chosen, first): the k
+    slot vectors and the slot number of the first.
     """
-    best_h, best_i = ca.SX(H1_NONE), ca.SX(-1)
-    chosen = [ca.SX.zeros(c[0].shape) for c in candidates]
-    for i, (h, on) in enumerate(zip(h_values, active_flags)):
-        take = ca.logic_and(on > 0.5, h < best_h)
-        best_h = ca.if_else(take, h, best_h)
-        best_i = ca.if_else(take, i, best_i)
-        chosen = [ca.if_else(take, c[i], old) for c, old in zip(candidates, chosen)]
-    return best_h, best_i, chosen
+    n = len(keys)
+    rank = [sum(keys[j] <= keys[i] if j < i else keys[j] < keys[i] for j in range(n) if j != i)
+            for i in range(n)]
+    chosen = [sum((r == j) * s for r, s in zip(rank, slots)) for j in range(k)]
+    return chosen, sum((r == 0) * i for i, r in enumerate(rank))
 
 
 def in_filter_region(h1, breaks_row, P):
@@ -163,16 +161,14 @@ def in_filter_region(h1, breaks_row, P):
     return ca.logic_and(h1 < P["delta"], ca.logic_or(P["keep_outward"] < 0.5, breaks_row))
 
 
-def barrier_row(d, d_dot, h1, M, P):
-    """Not in the paper: what eq. 13 + recovery set along n = M d/‖M d‖, as a row (n, β)
-    of one barrier: nᵀd̈ = β = −(2/μ) nᵀḋ + κ (δ − h1)₊ (Π_M ḋ = n nᵀḋ, eq. 15).
+def barrier_row(n, d_dot, h1, P):
+    """Not in the paper: what eq. 13 + recovery set along n = M d/‖M d‖, as the bound β of
+    one barrier's row: nᵀd̈ = β = −(2/μ) nᵀḋ + κ (δ − h1)₊ (Π_M ḋ = n nᵀḋ, eq. 15).
 
     nᵀd̈ ≥ β is ḣ1 ≥ μ ḋᵀMḋ + μ κ (δ − h1)₊ ‖M d‖ (eq. 18 with the recovery, as a bound):
     the condition `all_barriers` keeps for every active barrier at once.
     """
-    Md = M @ d
-    n = Md / ca.fmax(ca.norm_2(Md), _TINY)
-    return n, -(2 / P["mu"]) * ca.dot(n, d_dot) + P["kappa"] * ca.fmax(P["delta"] - h1, 0)
+    return -(2 / P["mu"]) * ca.dot(n, d_dot) + P["kappa"] * ca.fmax(P["delta"] - h1, 0)
 
 
 def _equality_candidate(a0, rows):
@@ -260,26 +256,50 @@ def thrust_and_attitude(acc, vehicle: Vehicle):
     return thrust, ca.vertcat(phi_d, theta_d, 0)
 
 
-def rate_along_motion(expr, wrt, rate):
-    """d(expr)/dt when the variables `wrt` move at `rate`: one forward-mode AD sweep."""
-    return ca.jtimes(expr, wrt, rate)
+def motion_rates(x, ref, slots, thrust, vehicle: Vehicle, dim: int):
+    """d/dt of (x, ref, slots) along the model's motion: the reference and the obstacles at
+    constant acceleration, the vehicle accelerating as eqs. 1–3 give for `thrust` at its
+    current attitude (its attitude and rates are held: the inner loop moves them)."""
+    pos_i, vel_i = position_velocity_indices(dim)
+    angles = (0, x[4], 0) if dim == 2 else (x[6], x[7], x[8])
+    acc_now = translational_acceleration(thrust, *angles, vehicle)
+    x_rate = ca.SX.zeros(x.shape)
+    x_rate[pos_i], x_rate[vel_i] = x[vel_i], acc_now[[0, 2]] if dim == 2 else acc_now
+    return ca.vertcat(x_rate, ref[dim:], ca.SX.zeros(dim),
+                      *(ca.vertcat(oi[dim:3 * dim], ca.SX.zeros(dim + 2)) for oi in slots))
 
 
-def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
-    """PD law + projection CBF filter + thrust/attitude cascade, one control step.
+def attitude_rate(acc, wrt, rate, vehicle: Vehicle):
+    """The attitude setpoint's rate for the inner loop: the exact rate of the
+    continuous-time law, d att_d/dt = ∂att_d/∂acc · d(acc)/dt, d(acc)/dt by one
+    forward-mode AD sweep with `wrt` moving at `rate`."""
+    dim = acc.shape[0]
+    a = ca.SX.sym("a", dim)
+    d_att_d_acc = ca.substitute(ca.jacobian(thrust_and_attitude(a, vehicle)[1], a), a, acc)
+    return d_att_d_acc @ ca.jtimes(acc, wrt, rate)
 
-    Inputs: x (state), ref (O_d, Ȯ_d, Ö_d), obs (`slots` obstacle slots), p (runtime
-    gains, boundary axes, δ, μ, radii, recovery and escape gains, speed cap, D⊥ reading,
-    tilt limit). Outputs:
-    setpoint (thrust and attitude for the inner loop), u (the torques that loop applies
-    now), acc (the command flown: acc_safe after the tilt limit), acc_safe (the filter's
-    output), acc_nominal (u* of eq. 5), h1
-    (closest obstacle), active (1 in D⊥), closest (slot).
-    """
+
+def relevance(obstacle, pos, vel, axes, P, dim: int):
+    """The key by which `most_relevant` ranks an obstacle slot: its h1 (eq. 11, with its
+    own M_i; the barrier the filter will act on first) if the slot is active, else
+    H1_NONE. Returns (key, d, ḋ, M_i, h1)."""
+    own = inflated_axes(axes, P["radius_scale"] * (obstacle[3 * dim] + P["r_vehicle"]),
+                        P["delta"])
+    M = boundary_matrix(own)
+    d, d_dot = pos - obstacle[0:dim], vel - obstacle[dim:2 * dim]
+    h = barrier_h1(d, d_dot, M, P["mu"])
+    return ca.if_else(obstacle[-1] > 0.5, h, H1_NONE), d, d_dot, M, h
+
+
+def control_law(dim: int, vehicle: Vehicle, relevant: int):
+    """PD law + projection CBF filter over the `relevant` chosen obstacle slots + cascade:
+    (x, ref, chosen, p) → (setpoint, u, acc, acc_safe, acc_nominal, h1, active), chosen[0]
+    the most relevant. A function of its own so that θ̇d differentiates it along the
+    chosen obstacles' motion, not through the choice (piecewise constant in time)."""
     sx, sref = state_fields(dim), reference_fields(dim)
-    sslot, spar = obstacle_slot_fields(dim), cbf_param_fields(dim)
+    n_slot, spar = len(obstacle_slot_fields(dim)), cbf_param_fields(dim)
     x, ref = ca.SX.sym("x", len(sx)), ca.SX.sym("ref", len(sref))
-    obs = ca.SX.sym("obs", len(obstacle_fields(dim, slots)))
+    chosen = ca.SX.sym("chosen", relevant * n_slot)
     p = ca.SX.sym("p", len(spar))
     P = dict(zip(spar, ca.vertsplit(p)))
 
@@ -292,48 +312,63 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
         ref[dim:2 * dim] + k_pos / k_vel * (ref[0:dim] - pos), k_vel, P["v_max"])
 
     axes = ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
-    n = len(sslot)
-    o = [obs[i * n:(i + 1) * n] for i in range(slots)]
-    own_axes = [inflated_axes(axes, P["radius_scale"] * (oi[3 * dim] + P["r_vehicle"]),
-                              P["delta"]) for oi in o]
-    d = [pos - oi[0:dim] for oi in o]
-    d_dot = [vel - oi[dim:2 * dim] for oi in o]
-    h = [barrier_h1(di, vi, boundary_matrix(ai), P["mu"]) for di, vi, ai in zip(d, d_dot, own_axes)]
-    # Every barrier's row on the vehicle's acceleration, nᵢᵀP̈ ≥ bᵢ = βᵢ + nᵢᵀÖᵢ, kept
-    # while it is active.
+    o = [chosen[i * n_slot:(i + 1) * n_slot] for i in range(relevant)]
+    # Every chosen barrier's row on the vehicle's acceleration, nᵢᵀP̈ ≥ bᵢ = βᵢ + nᵢᵀÖᵢ,
+    # kept while it is active.
     rows, barrier_on = [], []
-    for oi, di, vi, ai, hi in zip(o, d, d_dot, own_axes, h):
-        ni, beta = barrier_row(di, vi, hi, boundary_matrix(ai), P)
-        rows.append((ni, beta + ca.dot(ni, oi[2 * dim:3 * dim])))
-        barrier_on.append(ca.logic_and(oi[-1] > 0.5, hi < P["delta"]))
-    h1, closest, (d_c, d_dot_c, o_acc, axes_c, n_c, b_c) = select_closest(
-        h, [oi[-1] for oi in o], [d, d_dot, [oi[2 * dim:3 * dim] for oi in o], own_axes,
-                                  [r[0] for r in rows], [r[1] for r in rows]])
-
-    active = in_filter_region(h1, ca.dot(n_c, acc_nominal) < b_c, P)
-    filtered = safe_acceleration(d_c, d_dot_c, acc_nominal - o_acc, h1,
-                                 boundary_matrix(axes_c), P) + o_acc
+    for oi in o:
+        key, d, d_dot, M, h = relevance(oi, pos, vel, axes, P, dim)
+        ni = outward_normal(d, M)
+        rows.append((ni, barrier_row(ni, d_dot, h, P) + ca.dot(ni, oi[2 * dim:3 * dim])))
+        barrier_on.append(key < P["delta"])
+        if oi is o[0]:  # eq. 13 is taken against the most relevant
+            h1, o_acc = key, oi[2 * dim:3 * dim]
+            filtered = safe_acceleration(ni, d_dot, acc_nominal - o_acc, h, P) + o_acc
+    active = in_filter_region(h1, ca.dot(rows[0][0], acc_nominal) < rows[0][1], P)
     acc_safe = all_barriers(ca.if_else(active, filtered, acc_nominal), rows, barrier_on)
     acc = limit_tilt(acc_safe, P["tilt_max"], P["up_min"], vehicle)
 
     thrust, att_d = thrust_and_attitude(acc, vehicle)
-    # θ̇d for the inner loop: the exact rate of the continuous-time law along the model's
-    # motion (reference and obstacles at constant acceleration, the vehicle accelerating
-    # as eqs. 1–3 give for the new thrust at its current attitude).
-    angles = (0, x[4], 0) if dim == 2 else (x[6], x[7], x[8])
-    acc_now = translational_acceleration(thrust, *angles, vehicle)
-    acc_now = acc_now[[0, 2]] if dim == 2 else acc_now
-    x_rate = ca.SX.zeros(x.shape)
-    x_rate[pos_i], x_rate[vel_i] = vel, acc_now
-    ref_rate = ca.vertcat(ref[dim:], ca.SX.zeros(dim))
-    obs_rate = ca.vertcat(*(ca.vertcat(oi[dim:3 * dim], ca.SX.zeros(dim + 2)) for oi in o))
-    jerk = rate_along_motion(acc, ca.vertcat(x, ref, obs), ca.vertcat(x_rate, ref_rate, obs_rate))
-    a_sym = ca.SX.sym("a", dim)
-    d_att_d_acc = ca.substitute(ca.jacobian(thrust_and_attitude(a_sym, vehicle)[1], a_sym),
-                                a_sym, acc)
-    att_rate_d = P["att_rate_ff"] * (d_att_d_acc @ jerk)
+    if "att_rate_ff" in P:
+        rates = motion_rates(x, ref, o, thrust, vehicle, dim)
+        att_rate_d = P["att_rate_ff"] * attitude_rate(acc, ca.vertcat(x, ref, chosen), rates,
+                                                      vehicle)
+    else:  # 2D flies the literal attitude law (codegen.layout.cbf_param_fields)
+        att_rate_d = ca.SX(1, 1)
     setpoint = ca.vertcat(thrust, att_d, att_rate_d)
     u = plant_input(dim, x, setpoint, ca.vertcat(*(P[k] for k in gain_fields(dim))))
+    return ca.Function("law", [x, ref, chosen, p],
+                       [setpoint, u, acc, acc_safe, acc_nominal, h1, active])
+
+
+def cbf_controller(dim: int, vehicle: Vehicle, slots: int, relevant: int, name: str):
+    """One control step: the `relevant` most relevant of `slots` obstacle slots
+    (`most_relevant`), then `control_law` on them.
+
+    Inputs: x (state), ref (O_d, Ȯ_d, Ö_d), obs (`slots` obstacle slots), p (runtime
+    gains, boundary axes, δ, μ, radii, recovery and escape gains, speed cap, D⊥ reading,
+    tilt limit). Outputs:
+    setpoint (thrust and attitude for the inner loop), u (the torques that loop applies
+    now), acc (the command flown: acc_safe after the tilt limit), acc_safe (the filter's
+    output), acc_nominal (u* of eq. 5), h1 (closest obstacle), active (1 in D⊥), closest
+    (slot), dropped (active barriers beyond the `relevant` kept, which the filter ignores).
+    """
+    sx, sref = state_fields(dim), reference_fields(dim)
+    sslot, spar = obstacle_slot_fields(dim), cbf_param_fields(dim)
+    x, ref = ca.SX.sym("x", len(sx)), ca.SX.sym("ref", len(sref))
+    obs = ca.SX.sym("obs", len(obstacle_fields(dim, slots)))
+    p = ca.SX.sym("p", len(spar))
+    P = dict(zip(spar, ca.vertsplit(p)))
+    pos_i, vel_i = position_velocity_indices(dim)
+    axes = ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
+    n = len(sslot)
+    o = [obs[i * n:(i + 1) * n] for i in range(slots)]
+    keys = [relevance(oi, x[pos_i], x[vel_i], axes, P, dim)[0] for oi in o]
+    chosen, first = most_relevant(keys, o, relevant)
+    setpoint, u, acc, acc_safe, acc_nominal, h1, active = control_law(dim, vehicle, relevant)(
+        x, ref, ca.vertcat(*chosen), p)
+    closest = ca.if_else(h1 < H1_NONE, first, -1)
+    dropped = ca.fmax(sum(k < P["delta"] for k in keys) - relevant, 0)
 
     signals_in = (Signal("x", sx), Signal("ref", sref),
                   Signal("obs", obstacle_fields(dim, slots)), Signal("p", spar))
@@ -342,13 +377,15 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, name: str):
                    *(Signal(k, tuple(f"a{a}" for a in axes_names))
                      for k in ("acc", "acc_safe", "acc_nominal")),
                    Signal("h1", ("h1",)), Signal("active", ("active",)),
-                   Signal("closest", ("closest",)))
+                   Signal("closest", ("closest",)), Signal("dropped", ("dropped",)))
     # Dense outputs: θ̇d's yaw entry is a structural zero, which the C would leave out.
     fn = ca.Function(name, [x, ref, obs, p],
-                     [ca.densify(o) for o in
-                      (setpoint, u, acc, acc_safe, acc_nominal, h1, active, closest)],
+                     ca.cse([ca.densify(o) for o in
+                             (setpoint, u, acc, acc_safe, acc_nominal, h1, active, closest,
+                              dropped)]),
                      [s.name for s in signals_in], [s.name for s in signals_out])
-    return fn, signals_in, signals_out, {"slots": slots, "h1_none": H1_NONE}
+    return fn, signals_in, signals_out, {"slots": slots, "relevant": relevant,
+                                         "h1_none": H1_NONE}
 
 
 def barrier_function(dim: int, name: str):

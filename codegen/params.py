@@ -108,6 +108,10 @@ class Simulation:
 
     control_period_s: float = 1e-3  # closed-form CBF at 1 kHz (the paper gives no rate)
     obstacle_slots: int = 8  # obstacles one closed-form controller call sees
+    # Of those, the barriers its filter keeps, the active ones of least h1 (issue 10's
+    # "K most relevant"; docs/deviations.md): as many as the vehicle has axes.
+    relevant_slots_2d: int = 2
+    relevant_slots_3d: int = 3
     loop_chunk: int = 1000  # physics periods one generated closed-loop call flies (codegen.loop)
 
 

@@ -30,7 +30,9 @@ def specs(params: Parameters) -> list[Spec]:
     plant2d = plant_function(2, v, params.plant, pre + "plant2d", attitude_loop=False)
     plant_att = {dim: plant_function(dim, v, params.plant, f"{pre}plant{dim}d_att",
                                      attitude_loop=True) for dim in (2, 3)}
-    cbf = {dim: cbf_controller(dim, v, sim.obstacle_slots, f"{pre}cbf{dim}d") for dim in (2, 3)}
+    relevant = {2: sim.relevant_slots_2d, 3: sim.relevant_slots_3d}
+    cbf = {dim: cbf_controller(dim, v, sim.obstacle_slots, relevant[dim], f"{pre}cbf{dim}d")
+           for dim in (2, 3)}
     mpc_periods = round(params.mpc.ts_s / params.plant.physics_period_s)
     return [
         Spec(*plant2d),

@@ -32,7 +32,7 @@ const casadi_int* quadcbf_cbf2d_sparsity_out(casadi_int i);
 int quadcbf_cbf2d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadcbf_cbf2d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define quadcbf_cbf2d_SZ_ARG 4
-#define quadcbf_cbf2d_SZ_RES 8
+#define quadcbf_cbf2d_SZ_RES 9
 #define quadcbf_cbf2d_SZ_IW 0
 #define quadcbf_cbf2d_SZ_W 0
 void quadcbf_cbf2d_casadi_version(int* major, int* minor, int* patch);

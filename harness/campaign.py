@@ -54,7 +54,7 @@ RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", 
               "collision_samples", "min_clearance_m", "min_clearance_t_s", "msm_m", "min_h1",
               "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
               "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
-              "decision_p99_s", "decision_max_s", "execution_s")
+              "decision_p99_s", "decision_max_s", "execution_s", "dropped_barrier_steps")
 TIMING_FIELDS = ("decision_median_s", "decision_p99_s", "decision_max_s", "execution_s")
 OUTCOMES = ("ok", "under δ", "stuck", "collision", "aborted")  # worst last
 
@@ -315,7 +315,8 @@ def run_one(scenario_text: str, spec: str) -> dict:
         solver_status=json.dumps(m.get("solver_status", {}), sort_keys=True),
         decision_median_s=m["decision_time_s"]["median"],
         decision_p99_s=m["decision_time_s"]["p99"],
-        decision_max_s=m["decision_time_s"]["max"], execution_s=m["execution_time_s"])
+        decision_max_s=m["decision_time_s"]["max"], execution_s=m["execution_time_s"],
+        dropped_barrier_steps=m.get("dropped_barrier_steps", ""))
     return rec
 
 

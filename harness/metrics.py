@@ -55,4 +55,6 @@ def summary(res) -> dict:
         h1 = res.info["h1"]
         out["h1_min"] = float(h1.min())
         out["filter_active_fraction"] = float(np.mean(res.info["active"]))
+    if "dropped" in res.info:  # active barriers beyond those the closed form keeps
+        out["dropped_barrier_steps"] = int((res.info["dropped"] > 0).sum())
     return out

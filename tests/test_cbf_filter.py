@@ -206,18 +206,21 @@ def test_vehicle_started_inside_the_boundary_is_pushed_out(name, dim):
 
 
 def barrier_rows(ctrl, dim, d, d_dot, oa, radii):
-    """Each active barrier's row nᵢᵀ(P̈ − Öᵢ) ≥ βᵢ on the vehicle's acceleration, as
-    (N, b) with N a b on the same side: N P̈ ≥ b (eq. 18 + recovery, per barrier)."""
+    """The row nᵢᵀ(P̈ − Öᵢ) ≥ βᵢ on the vehicle's acceleration of each active barrier the
+    filter keeps (the `relevant` of least h1), as (N, b): N P̈ ≥ b (eq. 18 + recovery, per
+    barrier); and how many active barriers it leaves out."""
     mu, delta, kappa = (ctrl.params[k] for k in ("mu", "delta", "kappa"))
-    rows, bounds = [], []
+    rows = []
     for di, vi, ai, r in zip(d, d_dot, oa, radii):
         M = np.diag(1 / own_axes(ctrl.params, dim, r) ** 2)
         h1 = di @ M @ di + mu * di @ M @ vi
         if h1 < delta:
             n = M @ di / np.linalg.norm(M @ di)
-            rows.append(n)
-            bounds.append(-(2 / mu) * n @ vi + kappa * max(delta - h1, 0) + n @ ai)
-    return np.array(rows), np.array(bounds)
+            rows.append((h1, n, -(2 / mu) * n @ vi + kappa * max(delta - h1, 0) + n @ ai))
+    rows.sort(key=lambda r: r[0])
+    kept = rows[:ctrl.fn.meta["baked"]["relevant"]]
+    return (np.array([r[1] for r in kept]), np.array([r[2] for r in kept]),
+            len(rows) - len(kept))
 
 
 def nonnegative_combination(rows, g, tol) -> bool:
@@ -235,9 +238,10 @@ def nonnegative_combination(rows, g, tol) -> bool:
 
 @pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
 @pytest.mark.parametrize("moving", [False, True])
-def test_several_active_barriers_keep_every_row_at_least_change(name, dim, moving):
+def test_several_active_barriers_keep_their_rows_at_least_change(name, dim, moving):
     """Two to five obstacles with overlapping boundaries: the command keeps ḣᵢ ≥ μ ḋᵢᵀMᵢḋᵢ
-    + the recovery for every active barrier, not only the closest, and it is the least
+    + the recovery for every active barrier, not only the closest (for the dim of least h1
+    where more are active, and `dropped` counts the others), and it is the least
     change of the single-barrier command a0 (eq. 13 against the closest) that does:
     a − a0 = Σ λᵢ nᵢ over the rows it meets with equality, λᵢ ≥ 0 (the QP's KKT
     conditions). Static obstacles with κ = 0 always admit such a command (a = −(2/μ) ḋ
@@ -261,7 +265,8 @@ def test_several_active_barriers_keep_every_row_at_least_change(name, dim, movin
         oa = rng.uniform(-1, 1, (k, dim)) if moving else np.zeros((k, dim))
         ctrl.set_obstacles(o, ov, oa, radii)
         ctrl.step_ref(x, ref)
-        N, b = barrier_rows(ctrl, dim, x[pos_i] - o, x[vel_i] - ov, oa, radii)
+        N, b, left_out = barrier_rows(ctrl, dim, x[pos_i] - o, x[vel_i] - ov, oa, radii)
+        assert ctrl.outputs["dropped"][0] == left_out
         if len(b) < 2:
             continue
         c = int(ctrl.outputs["closest"][0])
@@ -279,6 +284,37 @@ def test_several_active_barriers_keep_every_row_at_least_change(name, dim, movin
     assert checked > 200
     assert corrected > checked // 10, "the closest barrier's filter broke too few rows to test"
     assert infeasible <= (checked // 5 if moving else 0)
+
+
+@pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-eb", 3)])
+def test_more_active_barriers_than_kept_fly_as_the_most_relevant_alone(name, dim):
+    """dim + 2 static obstacles, the vehicle at rest inside all their boundaries (h1 =
+    dᵀM d at set levels): the command is the one for the dim of least h1 handed on alone,
+    and `dropped` is 2."""
+    ctrl, alone = ClosedFormCBF(name, dim), ClosedFormCBF(name, dim)
+    relevant = ctrl.fn.meta["baked"]["relevant"]
+    assert relevant == dim
+    x = np.zeros(len(ctrl.fn.fields["x"]))
+    rng = np.random.default_rng(4)
+    zero = np.zeros((dim + 2, dim))
+    for _ in range(50):
+        ref = rng.uniform(-2, 2, 3 * dim)
+        radii = rng.uniform(0.15, 0.4, dim + 2)
+        levels = rng.permutation(np.linspace(0.2, 0.9, dim + 2)) * ctrl.params["delta"]
+        u = rng.normal(size=(dim + 2, dim))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        o = -np.array([np.sqrt(lv) * own_axes(ctrl.params, dim, r) * ui
+                       for lv, r, ui in zip(levels, radii, u)])
+        ctrl.set_obstacles(o, zero, zero, radii)
+        ctrl.step_ref(x, ref)
+        keep = np.argsort(levels)[:relevant]
+        alone.set_obstacles(o[keep], zero[keep], zero[keep], radii[keep])
+        alone.step_ref(x, ref)
+        assert ctrl.outputs["dropped"][0] == 2 and alone.outputs["dropped"][0] == 0
+        assert ctrl.outputs["closest"][0] == keep[0]
+        for k in ("setpoint", "u", "acc_safe", "h1", "active"):
+            np.testing.assert_allclose(ctrl.outputs[k], alone.outputs[k], rtol=1e-12,
+                                       atol=1e-12)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
