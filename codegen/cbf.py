@@ -5,8 +5,9 @@ obstacle; the paper writes eqs. 11–13 for a static one): for a static obstacle
 exactly eqs. 11–13, and for a moving one the filter acts on the relative acceleration
 d̈ = Ö − P̈. Each obstacle has its own constant M_i, the paper's M with the boundary
 inflated by the obstacle's and the vehicle's radii; in D⊥ a recovery and a tangential
-escape term are added to eq. 13, and the least change of that command that keeps every
-active barrier's eq.-18 bound is flown (docs/deviations.md, "Closed-form fixes").
+escape term are added to eq. 13, and the least change of that command that keeps the
+eq.-18 bound of each of the dim active barriers of least h1 is flown (docs/deviations.md,
+"Closed-form fixes").
 """
 
 from __future__ import annotations
@@ -294,8 +295,9 @@ def relevance(obstacle, pos, vel, axes, P, dim: int):
 def control_law(dim: int, vehicle: Vehicle, relevant: int):
     """PD law + projection CBF filter over the `relevant` chosen obstacle slots + cascade:
     (x, ref, chosen, p) → (setpoint, u, acc, acc_safe, acc_nominal, h1, active), chosen[0]
-    the most relevant. A function of its own so that θ̇d differentiates it along the
-    chosen obstacles' motion, not through the choice (piecewise constant in time)."""
+    the most relevant. θ̇d differentiates it along the chosen obstacles' motion: the choice
+    is piecewise constant in time (differentiated through, it gives the same C after
+    CSE: the chosen slot's rate is its own velocity and acceleration)."""
     sx, sref = state_fields(dim), reference_fields(dim)
     n_slot, spar = len(obstacle_slot_fields(dim)), cbf_param_fields(dim)
     x, ref = ca.SX.sym("x", len(sx)), ca.SX.sym("ref", len(sref))
@@ -333,7 +335,7 @@ def control_law(dim: int, vehicle: Vehicle, relevant: int):
         rates = motion_rates(x, ref, o, thrust, vehicle, dim)
         att_rate_d = P["att_rate_ff"] * attitude_rate(acc, ca.vertcat(x, ref, chosen), rates,
                                                       vehicle)
-    else:  # 2D flies the literal attitude law (codegen.layout.cbf_param_fields)
+    else:  # 2D flies the literal attitude law (codegen.layout.cbf_param_fields): θ̇d = 0
         att_rate_d = ca.SX(1, 1)
     setpoint = ca.vertcat(thrust, att_d, att_rate_d)
     u = plant_input(dim, x, setpoint, ca.vertcat(*(P[k] for k in gain_fields(dim))))
