@@ -176,7 +176,7 @@ def check_mavproxy(workdir: Path, timeout_s: float = 15.0) -> dict:
 
     seen = {}
     try:
-        seen["parameters"] = console(None, "Received 60 parameters")  # PARAM_REQUEST_LIST
+        seen["parameters"] = console(None, "Received 58 parameters")  # PARAM_REQUEST_LIST
         seen["mode_shown"] = console(None, "LOITER>")  # the PX4 mode, decoded
         mp.stdin.write("param set EB_DELTA 0.3\n")  # silent; the echo updates the cache
         seen["EB_DELTA"] = console("param show EB_DELTA", "EB_DELTA         0.3000000",

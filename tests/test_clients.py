@@ -12,7 +12,7 @@ from harness.clients import MISSION_LOCAL, check_mavproxy, check_mavsdk, mavprox
 
 def test_mavsdk_params_mission_arm_offboard():
     seen = check_mavsdk()
-    assert seen["parameters"] == 60
+    assert seen["parameters"] == 58  # 2D: no att_rate_ff for cbf-eb and cbf-cb
     assert seen["EB_DELTA"] == pytest.approx(0.25)
     assert seen["mission"] == MISSION_LOCAL
     assert seen["flight_mode"] == "OFFBOARD"
