@@ -41,6 +41,20 @@ def boundary_matrix(axes):
     return ca.diag(1 / axes**2)
 
 
+def stopping_speed(gap, lag, decel):
+    """Not in the paper: the largest closing speed [m/s] from which the vehicle stops within
+    `gap` [m], braking at `decel` [m/s²] after `lag` [s]: v·lag + v²/(2 decel) = gap."""
+    return decel * (ca.sqrt(lag**2 + 2 * ca.fmax(gap, 0) / decel) - lag)
+
+
+def limit_closing(vel_sp, towards, obstacle_vel, v_stop):
+    """Not in the paper: the velocity setpoint's closing speed on an obstacle, the part of
+    v_sp − Ȯᵢ along the unit vector `towards` it, capped at v_stop (PX4's collision
+    prevention limits its velocity setpoint the same way)."""
+    closing = ca.dot(vel_sp - obstacle_vel, towards)
+    return vel_sp - ca.fmax(closing - v_stop, 0) * towards
+
+
 def pd_law(pos, vel, pos_d, vel_d, acc_d, k_pos, k_vel):
     """Eq. 5, per axis: u* = Ö_d + k_d (Ȯ_d − Ȯ) + k_p (O_d − O)."""
     return acc_d + k_vel * (vel_d - vel) + k_pos * (pos_d - pos)
@@ -309,12 +323,23 @@ def control_law(dim: int, vehicle: Vehicle, relevant: int):
     pos, vel = x[pos_i], x[vel_i]
     k_pos = ca.vertcat(*([P["kp"]] * (dim - 1)), P["kzp"])
     k_vel = ca.vertcat(*([P["kd"]] * (dim - 1)), P["kzd"])
-    acc_nominal = limit_speed(
-        pd_law(pos, vel, ref[0:dim], ref[dim:2 * dim], ref[2 * dim:], k_pos, k_vel),
-        ref[dim:2 * dim] + k_pos / k_vel * (ref[0:dim] - pos), k_vel, P["v_max"])
-
     axes = ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
     o = [chosen[i * n_slot:(i + 1) * n_slot] for i in range(relevant)]
+    vel_sp = ref[dim:2 * dim] + k_pos / k_vel * (ref[0:dim] - pos)
+    capped = vel_sp
+    if "brake_ahead" in P:  # 3D: braking behind the attitude lag (docs/deviations.md)
+        lag = P["k_att_d"] / P["k_att_p"]
+        decel = vehicle.gravity_m_s2 * ca.tan(ca.fmin(P["tilt_max"], 1.5))
+        for oi in o:
+            gap_c = oi[0:dim] - pos
+            dist = ca.norm_2(gap_c)
+            towards = gap_c / ca.fmax(dist, _TINY)
+            v_stop = stopping_speed(dist - oi[3 * dim] - P["r_vehicle"], lag, decel)
+            on = ca.logic_and(oi[-1] > 0.5, P["brake_ahead"] > 0.5)
+            capped = ca.if_else(on, limit_closing(capped, towards, oi[dim:2 * dim], v_stop),
+                                capped)
+    u_star = pd_law(pos, vel, ref[0:dim], ref[dim:2 * dim], ref[2 * dim:], k_pos, k_vel)
+    acc_nominal = limit_speed(u_star + k_vel * (capped - vel_sp), capped, k_vel, P["v_max"])
     # Every chosen barrier's row on the vehicle's acceleration, nᵢᵀP̈ ≥ bᵢ = βᵢ + nᵢᵀÖᵢ,
     # kept while it is active.
     rows, barrier_on = [], []

@@ -65,6 +65,7 @@ class ClosedFormCBF:
     escape_bias: float = 0.1  # 1, weight of the fixed passing side against the command's own
     v_max: float = 3.0  # m/s, cap on eq. 5's velocity setpoint (chosen on campaign seed 1)
     keep_outward: float = 1.0  # 1: D⊥ also needs the nominal to break eq. 18; 0: h1 < δ alone
+    brake_ahead: float = 1.0  # 1 (3D only): closing speed capped so that it can stop in time
     attitude_gain_reading: AttitudeGainReading = "torque"
 
 

@@ -73,7 +73,8 @@ def cbf_runtime_params(cbf: ClosedFormCBF, vehicle: Vehicle, dim: int,
               "delta": cbf.delta, "mu": cbf.mu, "r_vehicle": cbf.r_vehicle,
               "radius_scale": cbf.radius_scale, "kappa": cbf.kappa,
               "k_escape": cbf.k_escape, "escape_bias": cbf.escape_bias,
-              "v_max": cbf.v_max, "keep_outward": cbf.keep_outward}
+              "v_max": cbf.v_max, "keep_outward": cbf.keep_outward,
+              "brake_ahead": cbf.brake_ahead}
     values.update(zip(("a", "c") if dim == 2 else ("a", "b", "c"), axes))
     return {f: float(values[f]) for f in cbf_param_fields(dim)}
 

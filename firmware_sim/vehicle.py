@@ -50,6 +50,7 @@ CONTROL_TIMEOUT_US = 500_000  # a control step running longer than 5 MPC periods
 RANGE_FACTOR = 5.0
 CONTROLLER_RANGES = {"gamma": (0.0, 1.0), "tilt_max": (0.0, math.pi / 2),
                      "att_rate_ff": (0.0, 1.0), "keep_outward": (0.0, 1.0),
+                     "brake_ahead": (0.0, 1.0),
                      "r_vehicle": (0.0, 2.0)}
 # … and at least these: the closed form divides by μ (2/μ in eq. 13); a μ of a few
 # control periods or less turns the filter into a bang-bang the plant cannot follow.

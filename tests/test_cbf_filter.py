@@ -246,8 +246,10 @@ def test_several_active_barriers_keep_their_rows_at_least_change(name, dim, movi
     a − a0 = Σ λᵢ nᵢ over the rows it meets with equality, λᵢ ≥ 0 (the QP's KKT
     conditions). Static obstacles with κ = 0 always admit such a command (a = −(2/μ) ḋ
     meets every row); moving ones, or κ > 0, may not (skipped, and counted)."""
-    ctrl = ClosedFormCBF(name, dim, {} if moving else {"kappa": 0.0})
-    single = ClosedFormCBF(name, dim, {} if moving else {"kappa": 0.0})
+    # 3D's closing-speed cap shapes the nominal by every kept obstacle: off, so that a0 is
+    # the single-barrier command of the closest alone
+    terms = ({} if moving else {"kappa": 0.0}) | ({"brake_ahead": 0.0} if dim == 3 else {})
+    ctrl, single = ClosedFormCBF(name, dim, terms), ClosedFormCBF(name, dim, terms)
     x_fields = ctrl.fn.fields["x"]
     pos_i = [x_fields.index(a) for a in AXES[dim]]
     vel_i = [x_fields.index(f"v{a}") for a in AXES[dim]]
@@ -315,6 +317,44 @@ def test_more_active_barriers_than_kept_fly_as_the_most_relevant_alone(name, dim
         for k in ("setpoint", "u", "acc_safe", "h1", "active"):
             np.testing.assert_allclose(ctrl.outputs[k], alone.outputs[k], rtol=1e-12,
                                        atol=1e-12)
+
+
+def test_3d_closing_speed_is_capped_to_stop_behind_the_attitude_lag():
+    """3D: the velocity setpoint's closing speed on an obstacle ahead, v = (v_sp − Ȯᵢ)·u
+    with u the unit vector to it, is at most the speed from which the vehicle stops within
+    the gap g (centre distance − both radii), braking at g·tan(tilt_max) after the
+    attitude lag k_θd/k_θp: v·lag + v²/(2 decel) = g. Its other components are eq. 5's;
+    brake_ahead = 0 is eq. 5 (with the speed cap) alone."""
+    on, off = ClosedFormCBF("cbf-eb", 3), ClosedFormCBF("cbf-eb", 3, {"brake_ahead": 0.0})
+    P = on.params
+    lag, decel = P["k_att_d"] / P["k_att_p"], 9.81 * np.tan(P["tilt_max"])
+    k_pos = np.array([P["kp"], P["kp"], P["kzp"]])
+    k_vel = np.array([P["kd"], P["kd"], P["kzd"]])
+    rng = np.random.default_rng(9)
+    capped = 0
+    for _ in range(300):
+        x = np.zeros(len(on.fn.fields["x"]))
+        x[3:6] = rng.uniform(-1, 1, 3)
+        ref = np.concatenate([rng.uniform(-0.3, 0.3, 3), [rng.uniform(0.5, 2.5), 0, 0],
+                              np.zeros(3)])
+        o, ov = np.array([[rng.uniform(1.0, 4.0), *rng.uniform(-0.3, 0.3, 2)]]), \
+            rng.uniform(-0.3, 0.3, (1, 3))
+        radius = rng.uniform(0.15, 0.4)
+        for c in (on, off):
+            c.set_obstacles(o, ov, np.zeros((1, 3)), [radius])
+            c.step_ref(x, ref)
+        # the velocity setpoint each flew: acc_nominal = Ö_d + k_d (v_sp − Ȯ)
+        v_on, v_off = ((c.outputs["acc_nominal"] - ref[6:]) / k_vel + x[3:6] for c in (on, off))
+        v_sp = ref[3:6] - k_pos / k_vel * (x[:3] - ref[:3])
+        u = o[0] / np.linalg.norm(o[0])
+        gap = np.linalg.norm(o[0]) - radius - P["r_vehicle"]
+        v_stop = decel * (np.sqrt(lag**2 + 2 * max(gap, 0) / decel) - lag)
+        over = max((v_sp - ov[0]) @ u - v_stop, 0)
+        capped += over > 0
+        for v, expected in ((v_on, v_sp - over * u), (v_off, v_sp)):
+            expected = expected * min(1, P["v_max"] / np.linalg.norm(expected))  # speed cap
+            np.testing.assert_allclose(v, expected, atol=1e-9)
+    assert capped > 30
 
 
 @pytest.mark.parametrize("dim", [2, 3])
