@@ -7,10 +7,11 @@ the fast inner loop of a flight stack would; the generated controller still repo
 torques it implies at the sampling instant.
 
 The derivative term acts on the error rate θ̇d − θ̇, as eq. 5 does for position; the
-controller scales its θ̇d by the runtime parameter att_rate_ff. With att_rate_ff = 0 the
-law is the literal τ = k_p (θd − θ) − k_d θ̇, whose attitude response is a lag of
-k_d/k_p: 0.057 s in 2D (stable), 0.3 s with the 3D gains, where the position loop over it
-(0.3 s³ + s² + 10 s + 60) fails Routh's test and diverges. The 3D default is therefore 1.
+3D controller scales its θ̇d by the runtime parameter att_rate_ff; the 2D one sends
+θ̇d = 0. With θ̇d = 0 the law is the literal τ = k_p (θd − θ) − k_d θ̇, whose attitude
+response is a lag of k_d/k_p: 0.057 s in 2D (stable), 0.3 s with the 3D gains, where
+the position loop over it (0.3 s³ + s² + 10 s + 60) fails Routh's test and diverges.
+The 3D default is therefore 1.
 """
 
 from __future__ import annotations
