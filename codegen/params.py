@@ -65,6 +65,7 @@ class ClosedFormCBF:
     escape_bias: float = 0.1  # 1, weight of the fixed passing side against the command's own
     v_max: float = 3.0  # m/s, cap on eq. 5's velocity setpoint (chosen on campaign seed 1)
     keep_outward: float = 1.0  # 1: D⊥ also needs the nominal to break eq. 18; 0: h1 < δ alone
+    brake_ahead: float = 1.0  # 1 (3D only): closing speed capped so that it can stop in time
     attitude_gain_reading: AttitudeGainReading = "torque"
 
 
@@ -108,6 +109,10 @@ class Simulation:
 
     control_period_s: float = 1e-3  # closed-form CBF at 1 kHz (the paper gives no rate)
     obstacle_slots: int = 8  # obstacles one closed-form controller call sees
+    # Of those, the barriers its filter keeps, the active ones of least h1 (issue 10's
+    # "K most relevant"; docs/deviations.md): as many as the vehicle has axes.
+    relevant_slots_2d: int = 2
+    relevant_slots_3d: int = 3
     loop_chunk: int = 1000  # physics periods one generated closed-loop call flies (codegen.loop)
 
 

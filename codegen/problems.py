@@ -30,7 +30,9 @@ def specs(params: Parameters) -> list[Spec]:
     plant2d = plant_function(2, v, params.plant, pre + "plant2d", attitude_loop=False)
     plant_att = {dim: plant_function(dim, v, params.plant, f"{pre}plant{dim}d_att",
                                      attitude_loop=True) for dim in (2, 3)}
-    cbf = {dim: cbf_controller(dim, v, sim.obstacle_slots, f"{pre}cbf{dim}d") for dim in (2, 3)}
+    relevant = {2: sim.relevant_slots_2d, 3: sim.relevant_slots_3d}
+    cbf = {dim: cbf_controller(dim, v, sim.obstacle_slots, relevant[dim], f"{pre}cbf{dim}d")
+           for dim in (2, 3)}
     mpc_periods = round(params.mpc.ts_s / params.plant.physics_period_s)
     return [
         Spec(*plant2d),
@@ -71,7 +73,8 @@ def cbf_runtime_params(cbf: ClosedFormCBF, vehicle: Vehicle, dim: int,
               "delta": cbf.delta, "mu": cbf.mu, "r_vehicle": cbf.r_vehicle,
               "radius_scale": cbf.radius_scale, "kappa": cbf.kappa,
               "k_escape": cbf.k_escape, "escape_bias": cbf.escape_bias,
-              "v_max": cbf.v_max, "keep_outward": cbf.keep_outward}
+              "v_max": cbf.v_max, "keep_outward": cbf.keep_outward,
+              "brake_ahead": cbf.brake_ahead}
     values.update(zip(("a", "c") if dim == 2 else ("a", "b", "c"), axes))
     return {f: float(values[f]) for f in cbf_param_fields(dim)}
 
