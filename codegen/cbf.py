@@ -43,8 +43,12 @@ def boundary_matrix(axes):
 
 def stopping_speed(gap, lag, decel):
     """Not in the paper: the largest closing speed [m/s] from which the vehicle stops within
-    `gap` [m], braking at `decel` [m/s²] after `lag` [s]: v·lag + v²/(2 decel) = gap."""
-    return decel * (ca.sqrt(lag**2 + 2 * ca.fmax(gap, 0) / decel) - lag)
+    `gap` [m], braking at `decel` [m/s²] after `lag` [s]: v·lag + v²/(2 decel) = gap.
+
+    The root as 2·gap/(√(lag² + 2 gap/decel) + lag): no ∞ − ∞ for an infinite lag (no
+    attitude stiffness, k_θp = 0; v = 0) and no 0/0 at zero gap, lag or decel."""
+    gap = ca.fmax(gap, 0)
+    return 2 * gap / ca.fmax(ca.sqrt(lag**2 + 2 * gap / ca.fmax(decel, _TINY)) + lag, _TINY)
 
 
 def limit_closing(vel_sp, towards, obstacle_vel, v_stop):
@@ -328,7 +332,7 @@ def control_law(dim: int, vehicle: Vehicle, relevant: int):
     vel_sp = ref[dim:2 * dim] + k_pos / k_vel * (ref[0:dim] - pos)
     capped = vel_sp
     if "brake_ahead" in P:  # 3D: braking behind the attitude lag (docs/deviations.md)
-        lag = P["k_att_d"] / P["k_att_p"]
+        lag = P["k_att_d"] / ca.fmax(P["k_att_p"], _TINY)
         decel = vehicle.gravity_m_s2 * ca.tan(ca.fmin(P["tilt_max"], 1.5))
         for oi in o:
             gap_c = oi[0:dim] - pos

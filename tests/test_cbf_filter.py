@@ -357,6 +357,25 @@ def test_3d_closing_speed_is_capped_to_stop_behind_the_attitude_lag():
     assert capped > 30
 
 
+@pytest.mark.parametrize("gains", [{"k_att_p": 0.0}, {"k_att_p": 0.0, "k_att_d": 0.0},
+                                   {"k_att_d": 0.0}, {"tilt_max": 5e-324}])
+def test_closing_speed_cap_stays_finite_at_degenerate_gains(gains):
+    """The cap's lag k_θd/k_θp and deceleration g·tan(tilt_max) reach ∞, 0/0 and ~0 at
+    these accepted settings; the command stays finite, and with no attitude stiffness
+    (infinite lag) the closing speed on the obstacle ahead is capped at 0."""
+    ctrl = ClosedFormCBF("cbf-eb", 3, gains)
+    x = np.zeros(len(ctrl.fn.fields["x"]))
+    ref = np.concatenate([[0.0, 0, 0], [1.5, 0, 0], np.zeros(3)])
+    ctrl.set_obstacles(np.array([[3.0, 0.2, 0.0]]), np.zeros((1, 3)), np.zeros((1, 3)), [0.3])
+    ctrl.step_ref(x, ref)
+    for name, value in ctrl.outputs.items():
+        assert np.isfinite(value).all(), name
+    if ctrl.params["k_att_p"] == 0 and ctrl.params["k_att_d"] > 0:
+        P = ctrl.params
+        v = (ctrl.outputs["acc_nominal"] - ref[6:]) / np.array([P["kd"], P["kd"], P["kzd"]])
+        assert v @ np.array([3.0, 0.2, 0.0]) == pytest.approx(0.0, abs=1e-12)
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_eq5_velocity_setpoint_is_capped_far_behind_the_reference(dim):
     """u* = Ö_d + k_d (v_sp − Ȯ), v_sp = Ȯ_d + (k_p/k_d)(O_d − O): eq. 5 exactly while
