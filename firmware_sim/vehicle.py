@@ -209,10 +209,12 @@ class Vehicle:
         ]
         for c in self.controllers:
             defaults = manifest["controllers"][f"{c}/{self.dim}d"]["p"]
+            kind = NMPC if c.startswith("mpc-") else ClosedFormCBF
             for name, value in defaults.items():
                 low, high = CONTROLLER_RANGES.get(
                     name, (CONTROLLER_MINIMA.get(name, 0.0), RANGE_FACTOR * value))
                 params.append(Parameter(param_name(c, name), float(value), low, high,
+                                        integer=name in kind.switches,
                                         check=self._controller_check(c, name)))
         return ParameterTable(params)
 

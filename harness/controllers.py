@@ -97,13 +97,16 @@ def controller_config(manifest: dict, name: str, dim: int) -> dict:
 
 
 def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, float] | None,
-                   positive=frozenset(), unit_interval=frozenset()) -> dict[str, float]:
+                   positive=frozenset(), unit_interval=frozenset(),
+                   switches=frozenset()) -> dict[str, float]:
     """defaults updated by overrides: known names, finite, ≥ 0; > 0 for `positive`,
-    in (0, 1] for `unit_interval`."""
+    in (0, 1] for `unit_interval`, 0 or 1 for `switches`."""
     params = dict(defaults)
     for k, v in (overrides or {}).items():
         if k not in params:
             raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(params)})")
+        if k in switches and v not in (0, 1):
+            raise ValueError(f"{name}: parameter {k} is a switch, 0 (off) or 1 (on), got {v}")
         if k in unit_interval and not 0 < v <= 1:
             raise ValueError(f"{name}: parameter {k} must be in (0, 1], got {v}")
         low = v > 0 if k in positive else v >= 0
@@ -131,10 +134,11 @@ class _Generated:
     call_ns = 0
     positive: frozenset = frozenset()
     unit_interval: frozenset = frozenset()
+    switches: frozenset = frozenset()
 
     def _init_params(self, defaults: dict[str, float], overrides) -> None:
         self.params = with_overrides(self.name, defaults, overrides, self.positive,
-                                     self.unit_interval)
+                                     self.unit_interval, self.switches)
         self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
 
     def set_params(self, overrides: dict[str, float]) -> None:
@@ -151,6 +155,7 @@ class ClosedFormCBF(_Generated):
 
     # divided by, or a level
     positive = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max"})
+    switches = frozenset({"keep_outward", "brake_ahead"})  # the generated C tests ≥ 0.5
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):

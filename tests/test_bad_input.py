@@ -98,6 +98,10 @@ def test_bad_parameter_overrides():
         ClosedFormCBF("cbf-eb", 2, {"mu": 0.0})
     with pytest.raises(ValueError, match="no controller 'cbf-cb' for a 3D"):
         ClosedFormCBF("cbf-cb", 3)
+    for bad in (0.4, 2.0):  # a switch read as a gain would be silently on or off
+        with pytest.raises(ValueError, match="brake_ahead is a switch, 0 .off. or 1 .on."):
+            ClosedFormCBF("cbf-eb", 3, {"brake_ahead": bad})
+    assert ClosedFormCBF("cbf-eb", 2, {"keep_outward": 0}).params["keep_outward"] == 0
 
 
 def test_more_obstacles_than_slots_are_still_checked():

@@ -98,6 +98,9 @@ def test_gains_are_bounded_and_the_attitude_loop_is_locked_in_flight(bench):
     assert param_echo(b, "EB_KP", 1e30) == kp  # outside [0, 5 × default]: the old value
     assert param_echo(b, "EB_KP", NAN) == kp
     assert param_echo(b, "EB_KP", 2 * kp, param_type=6) == kp  # INT32: not this table's type
+    assert param_echo(b, "EB_KEEP_OUTWARD", 0.4) == 1.0  # a switch: 0 or 1 only
+    assert param_echo(b, "EB_KEEP_OUTWARD", 0.0) == 0.0
+    assert b.v.air.ctrl.params["keep_outward"] == 0.0
     b.command(400, 1)
     assert param_echo(b, "EB_K_ATT_P", 40.0) == 35.0  # the inner loop: disarmed only
     assert param_echo(b, "EB_KP", 2 * kp) == 2 * kp  # bounded outer gains may change
