@@ -283,26 +283,24 @@ def flies(spec: str, dim: int) -> bool:
 
 def liveness_features(sc: Scenario) -> dict:
     """What of a scenario decides whether a controller with a safety margin can finish it
-    (a stuck run is read against these, docs/campaign.md), surface to surface [m]:
+    (a stuck run is read against these, docs/campaign.md), in the MSM's measure [m]:
 
-    end_clearance_m: from the reference's end to the nearest obstacle there, less the
-    vehicle's radius; a controller that keeps more than this cannot reach the end.
-    narrowest_gap_m: the narrowest gap between two obstacles during the flight, less the
-    vehicle's diameter; a controller that keeps δ from both cannot pass a gap under 2δ.
+    end_clearance_m: the MSM the reference's end would have, its distance to the nearest
+    obstacle surface there; a controller that keeps a larger MSM cannot reach the end.
+    narrowest_gap_m: the narrowest free gap between two obstacle surfaces during the
+    flight; a controller that keeps MSM ≥ δ cannot pass a gap under 2δ.
     """
     p_end = sc.obstacles_at(sc.duration_s)[0]
     end = sc.reference_at(sc.duration_s)[:sc.dim]
     r = sc.obstacle_radii
-    end_clear = np.linalg.norm(p_end - end, axis=1) - r - sc.vehicle_radius_m
     gap = math.inf
     if len(r) > 1:
         times = np.linspace(0.0, sc.duration_s, int(math.ceil(sc.duration_s / GRID_M)) + 1)
         tracks = sc.obstacles_at(times)[0]  # (T, n, dim)
         i, j = np.triu_indices(len(r), 1)
-        apart = np.linalg.norm(tracks[:, i] - tracks[:, j], axis=2) - r[i] - r[j]
-        gap = float(apart.min()) - 2 * sc.vehicle_radius_m
-    return {"end_clearance_m": float(end_clear.min()) if r.size else math.inf,
-            "narrowest_gap_m": gap}
+        gap = float((np.linalg.norm(tracks[:, i] - tracks[:, j], axis=2) - r[i] - r[j]).min())
+    return {"end_clearance_m": float((np.linalg.norm(p_end - end, axis=1) - r).min())
+            if r.size else math.inf, "narrowest_gap_m": gap}
 
 
 def run_one(scenario_text: str, spec: str) -> dict:

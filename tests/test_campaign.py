@@ -95,12 +95,12 @@ def test_liveness_features_measure_the_end_and_the_narrowest_gap():
                        {"position_m": [6.0, -2.8], "radius_m": 0.2},
                        {"position_m": [6.0, -1.2], "radius_m": 0.2}])
     f = C.liveness_features(sc)
-    assert f["end_clearance_m"] == pytest.approx(1.0 - 0.3 - 0.15)
-    assert f["narrowest_gap_m"] == pytest.approx(1.6 - 0.4 - 0.3)
+    assert f["end_clearance_m"] == pytest.approx(1.0 - 0.3)
+    assert f["narrowest_gap_m"] == pytest.approx(1.6 - 0.4)
     crossing = level_flight([{"position_m": [14.0, -1.2], "radius_m": 0.2,
                               "velocity_m_s": [-1.0, 0.0]},
                              {"position_m": [6.0, -2.2], "radius_m": 0.2}])
-    assert C.liveness_features(crossing)["narrowest_gap_m"] == pytest.approx(1.0 - 0.4 - 0.3)
+    assert C.liveness_features(crossing)["narrowest_gap_m"] == pytest.approx(1.0 - 0.4)
     assert C.liveness_features(level_flight([]))["narrowest_gap_m"] == float("inf")
 
 
