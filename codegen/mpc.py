@@ -16,7 +16,11 @@ solved by IPOPT (the reference, the paper's solver) and by the generated Gauss�
 from __future__ import annotations
 
 import itertools
+import shutil
+import subprocess
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 
@@ -252,6 +256,72 @@ def _violation(values, lower, upper):
     return ca.mmax(ca.vertcat(ca.fmax(lower - values, 0), ca.fmax(values - upper, 0), 0))
 
 
+QP_FUNCTION = "quadcbf_qp"  # the QP step in C: harness/csrc/qp_daqp.c
+MASK_BITS = 52  # bits of an integer mask held exactly in one double
+
+
+def active_set_size(n_constraints: int) -> int:
+    """Doubles of a QP's active set as masks: which constraints are in the working set,
+    then which of those at their lower bound, MASK_BITS constraints per double."""
+    return 2 * -(-n_constraints // MASK_BITS)
+
+
+def sparse_rows(J) -> tuple[ca.DM, ca.MX]:
+    """The rows of sparse J as one mask per row (bit j set: column j is a structural
+    nonzero; exact in a double for ≤ MASK_BITS columns) and their nonzeros row by row (the
+    compressed columns of Jᵀ), the form in which the QP step takes them."""
+    if J.shape[1] > MASK_BITS:
+        raise ValueError(f"a row mask holds at most {MASK_BITS} columns, J has {J.shape[1]}")
+    JT = J.T
+    cols, start = JT.sparsity().row(), JT.sparsity().colind()
+    masks = [sum(2.0 ** cols[p] for p in range(start[k], start[k + 1]))
+             for k in range(J.shape[0])]
+    return ca.DM(masks), JT.nz[:]
+
+
+def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int) -> ca.Function:
+    """The Gauss–Newton QP of one SQP iteration as a call to the C function QP_FUNCTION:
+
+        min ½ dwᵀ (2JᵣᵀJᵣ) dw + (2Jᵣᵀr + c)ᵀ dw  s.t.  lba ≤ J_g dw ≤ uba, lbx ≤ dw ≤ ubx,
+
+    Jᵣ and J_g as sparse_rows (√2 Jᵣ and √2 r given), the previous iteration's active set
+    (active_set_size doubles; zeros: none) as the initial working set. Returns the step,
+    its active set, and the step's largest violation of the QP's bounds and rows, each row
+    relative to its norm. The generated code only declares and calls the function; CasADi
+    takes its signature from a stub library compiled here, which declares it and nothing
+    else."""
+    n_act = active_set_size(n_w + n_rows)
+    sizes_in = (3, n_res, nnz_r, n_res, n_w, n_rows, nnz_g, n_w, n_w, n_rows, n_rows, n_act)
+    sizes_out = (n_w, n_act, 1)
+    cc = shutil.which("cc")
+    if cc is None:
+        raise RuntimeError("generating the MPCs needs a C compiler (cc) for the QP stub")
+
+    def table(sizes):
+        return ", ".join(f"s{n}" for n in sizes)
+
+    # the stub is loaded by CasADi itself: its integers are CasADi's (64-bit) casadi_int
+    stub = "\n".join(
+        ["typedef long long ci;",
+         *(f"static const ci s{n}[] = {{{n}, 1, 0, {n}, {', '.join(map(str, range(n)))}}};"
+           for n in sorted({*sizes_in, *sizes_out})),
+         f"static const ci* in[] = {{{table(sizes_in)}}};",
+         f"static const ci* out[] = {{{table(sizes_out)}}};",
+         f"ci {QP_FUNCTION}_n_in(void) {{ return {len(sizes_in)}; }}",
+         f"ci {QP_FUNCTION}_n_out(void) {{ return {len(sizes_out)}; }}",
+         f"const ci* {QP_FUNCTION}_sparsity_in(ci i) {{ return in[i]; }}",
+         f"const ci* {QP_FUNCTION}_sparsity_out(ci i) {{ return out[i]; }}",
+         f"int {QP_FUNCTION}_work(ci* a, ci* r, ci* iw, ci* w) {{",
+         f"  *a = {len(sizes_in)}; *r = {len(sizes_out)}; *iw = 0; *w = 0; return 0; }}",
+         f"int {QP_FUNCTION}(const double** a, double** r, ci* iw, double* w, int m) "
+         "{ return 1; }", ""])
+    with tempfile.TemporaryDirectory() as tmp:
+        src, lib = Path(tmp) / "stub.c", Path(tmp) / "stub.so"
+        src.write_text(stub)
+        subprocess.run([cc, "-shared", "-fPIC", str(src), "-o", str(lib)], check=True)
+        return ca.external(QP_FUNCTION, str(lib))
+
+
 def sqp_solver(problem: Problem, name: str):
     """Generated Gauss–Newton SQP on `problem`, QP by DAQP, warm-started from the shift.
 
@@ -265,60 +335,57 @@ def sqp_solver(problem: Problem, name: str):
     """
     m, lay = problem.mpc, problem.layout
     w, P = problem.w, problem.P
-    Jr = ca.jacobian(problem.residual, w)
-    Jg = ca.jacobian(problem.g, w)
+    n_rows = problem.g.shape[0]
     # The derivatives expanded to SX (measured 8 µs and 967 doubles of work, against 58 µs
-    # and 16 511 as MX). The Gauss–Newton products H = 2JᵣᵀJᵣ and g = 2Jᵣᵀr + ρ₁ are sparse
-    # products of the MX step, a loop each instead of one expanded expression per entry of
-    # H (40 % of the flash, docs/mpc.md); lin returns √2 Jᵣ, its transpose (free in SX) and
-    # √2 r, so that they need no transposition at run time.
-    sJr = ca.sqrt(2) * Jr
-    lin = ca.Function("lin", [w, P], [sJr, sJr.T, ca.sqrt(2) * problem.residual, Jg,
+    # and 16 511 as MX), handed to the QP step as their sparse rows: the step builds
+    # H = 2JᵣᵀJᵣ and the LDP's rows from them on its own static workspace (docs/mpc.md).
+    jr_mask, jr = sparse_rows(ca.sqrt(2) * ca.jacobian(problem.residual, w))
+    jg_mask, jg = sparse_rows(ca.jacobian(problem.g, w))
+    lin = ca.Function("lin", [w, P], [jr, ca.sqrt(2) * problem.residual, jg,
                                        problem.lbg - problem.g, problem.ubg - problem.g,
                                        problem.lbw - w, problem.ubw - w]).expand()
     viol = problem.violation()
-    H0 = ca.DM.zeros(lay.n_w, lay.n_w)  # dense, as DAQP takes it
-    qp = ca.conic("qp", "daqp", {"h": H0.sparsity(), "a": Jg.sparsity()},
-                  {"error_on_fail": False})
+    n_res = problem.residual.shape[0]
+    qp = qp_step(lay.n_w, n_rows, n_res, jr.shape[0], jg.shape[0])
+    c = ca.vertcat(ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
+                   m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
 
-    zw, zP = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0])
-    Jrk, JrTk, rk, Ak, lba, uba, lbx, ubx = lin(zw, zP)
-    Hk = ca.mac(JrTk, Jrk, H0)
-    gk = JrTk @ rk + ca.vertcat(
-        ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
-        m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
-    dw = qp(h=Hk, g=gk, a=Ak, lba=lba, uba=uba, lbx=lbx, ubx=ubx)["x"]
-    # DAQP meets each row to a tolerance relative to the row's norm (θ̇ rows carry
-    # Ts/Iy = 1000 per torque entry), so its answer is judged the same way.
-    row_scale = 1 + ca.fabs(Ak) @ ca.DM.ones(lay.n_w)
-    qp_residual = ca.fmax(_violation((Ak @ dw) / row_scale, lba / row_scale, uba / row_scale),
-                          _violation(dw, lbx, ubx))
-    step = ca.Function("sqp_step", [zw, zP], [zw + dw, ca.norm_inf(dw), qp_residual])
+    n_lam = active_set_size(lay.n_w + n_rows)
+    zw, zP, zlam = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0]), ca.MX.sym("act", n_lam)
+    jrk, rk, jgk, lba, uba, lbx, ubx = lin(zw, zP)
+    dw, lam, qp_residual = qp(ca.DM([lay.n_w, n_rows, n_res]), jr_mask, jrk, rk, c, jg_mask,
+                              jgk, lbx, ubx, lba, uba, zlam)
+    step = ca.Function("sqp_step", [zw, zP, zlam],
+                       [zw + dw, ca.norm_inf(dw), qp_residual, lam])
 
-    # One SQP iteration on z = [w, done, iterations, step, bad, P, max_iter]; folded
-    # sqp_max_iter times so the C is a loop over one iteration's workspace.
-    nz, nP = lay.n_w + 4, P.shape[0]
+    # One SQP iteration on z = [w, done, iterations, step, bad, active set, P, max_iter];
+    # folded sqp_max_iter times so the C is a loop over one iteration's workspace. The last
+    # QP's active set starts the next QP (the fold keeps about 2·base copies of z: the
+    # active set as masks, not multipliers, keeps z small).
+    nz, nP = lay.n_w + 4 + n_lam, P.shape[0]
     z = ca.MX.sym("z", nz + nP + 1)
     wk, done, iters, bad = z[:lay.n_w], z[lay.n_w], z[lay.n_w + 1], z[lay.n_w + 3]
-    zP, max_iter_z = z[nz:nz + nP], z[-1]
-    w_new, s_new, r_new = step(wk, zP)
+    lam_k, zP, max_iter_z = z[lay.n_w + 4:nz], z[nz:nz + nP], z[-1]
+    w_new, s_new, r_new, lam_new = step(wk, zP, lam_k)
     bad_new = ca.logic_not(r_new <= 1e-6 * (1 + ca.norm_inf(w_new)))  # NaN counts as bad
     conv_new = ca.logic_and(s_new <= m.sqp_tol, viol(w_new, zP) <= m.sqp_tol)
     stop = ca.logic_or(ca.logic_or(conv_new, bad_new), iters + 1 >= max_iter_z)
-    z_new = ca.vertcat(w_new, stop, iters + 1, s_new, bad_new)
+    z_new = ca.vertcat(w_new, stop, iters + 1, s_new, bad_new, lam_new)
     iteration = ca.Function("sqp_iteration", [z], [ca.vertcat(
         ca.if_else(done, z[:nz], z_new, True), zP, max_iter_z)])
 
     inputs = [ca.MX.sym(s.name, s.size) for s in lay.signals()]
     w_prev, max_iter = ca.MX.sym("w_prev", lay.n_w), ca.MX.sym("max_iter")
     Pm = ca.vertcat(*inputs)
-    z0 = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, Pm, max_iter)
+    z0 = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, ca.DM.zeros(n_lam), Pm,
+                    max_iter)
     zf = iteration.fold(m.sqp_max_iter)(z0)
     wk, iters, step_norm, bad = zf[:lay.n_w], zf[lay.n_w + 1], zf[lay.n_w + 2], zf[lay.n_w + 3]
     fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, wk,
                                             iters, step_norm, bad, converged_tol=m.sqp_tol)
-    # The QP's size (variables; bounds and rows), for the static workspace that serves it.
-    qp_size = {"n": lay.n_w, "m": lay.n_w + problem.g.shape[0]}
+    # The QP's size (variables; bounds and rows; rows given to DAQP at most), for the static
+    # workspace that serves it.
+    qp_size = {"n": lay.n_w, "m": lay.n_w + n_rows, "rows": min(m.qp_rows_entered, n_rows)}
     return fn, sin, sout, {**baked, "links": ["daqp"], "qp": qp_size}
 
 

@@ -149,6 +149,10 @@ class MPC:
     limit_slack_l2: float = 1e2  # per (unit of relative excess)²
     sqp_max_iter: int = 20  # converged mode
     sqp_tol: float = 1e-6  # step ∞-norm and constraint violation for "converged"
+    # Rows of a QP that its static workspace can hand to DAQP (the others are checked, not
+    # entered; docs/mpc.md). A QP that needs more fails (the generated call returns
+    # non-zero) and is counted as refused.
+    qp_rows_entered: int = 64  # the most entered on the recorded runs: 44
     ipopt_max_iter: int = 20  # the paper's IPOPT settings
     ipopt_tol: float = 1e-8
     # Fallback (harness.controllers.NMPC; not in the paper): failed solves on which the

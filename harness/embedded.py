@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.generated import CSRC, GENERATED, QP_WRAP, cache_dir, load_manifest, qp_defines
+from harness.generated import CSRC, GENERATED, cache_dir, load_manifest, qp_defines
 
 TARGET_SRC = Path(__file__).resolve().parent / "target"
 DAQP_SRC = TARGET_SRC / "daqp"
@@ -107,12 +107,12 @@ def plugin() -> Path:
 
 
 def link_image(target: Target, objects: list[Path], elf: Path, wrap_qp: bool = False) -> None:
-    """Link objects with the start-up code into a bare-metal image (DAQP's entry points
-    onto csrc/qp_daqp.c with `wrap_qp`); fails, naming the cause, if the C library's heap
-    or printf is pulled in."""
+    """Link objects with the start-up code into a bare-metal image (with `wrap_qp`, DAQP's
+    references to malloc and free onto csrc/qp_daqp.c); fails, naming the cause, if the C
+    library's heap or printf is pulled in."""
     flags = (*COMMON_FLAGS, *target.cpu_flags)
     start = _cached_object(TARGET_SRC / "startup.c", flags, (TARGET_SRC,))
-    wrap = [f"-Wl,--wrap={s}" for s in (*QP_WRAP, "malloc", "free")] if wrap_qp else []
+    wrap = [f"-Wl,--wrap={s}" for s in ("malloc", "free")] if wrap_qp else []
     _run(["arm-none-eabi-gcc", *flags, "-nostartfiles", f"-T{TARGET_SRC / 'mps2.ld'}",
           "-Wl,--gc-sections", *wrap, start, *objects, "-lm", "-lc", "-lgcc", "-o", elf])
 

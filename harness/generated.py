@@ -51,8 +51,6 @@ def group_of(meta: dict) -> str:
     return "ipopt" if "ipopt" in meta["baked"].get("links", []) else "core"
 
 
-# DAQP's entry points that the generated interface calls, served by csrc/qp_daqp.c.
-QP_WRAP = ("setup_daqp", "daqp_solve", "free_daqp_workspace", "free_daqp_ldp")
 _SZ_DEFINE = re.compile(r"#define \w+_SZ_(ARG|RES|IW|W) \d+$")
 
 
@@ -110,7 +108,6 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     sources += [str(CSRC / h.replace(".h", ".c")) for h in own]
     cas = _casadi_dir()
     link = {"core": {"extra_objects": [str(cas / "libdaqpstat.a")],
-                     "extra_link_args": [f"-Wl,--wrap={s}" for s in QP_WRAP],
                      "define_macros": qp_defines(names, manifest)},
             "ipopt": {"library_dirs": [str(cas)], "libraries": ["ipopt"],
                       "runtime_library_dirs": [str(cas)]}}[group]
@@ -139,11 +136,12 @@ def own_headers(group: str) -> list[str]:
 
 
 def qp_defines(names, manifest: dict) -> list[tuple[str, str]]:
-    """-D of csrc/qp_daqp.c: the largest QP (variables; bounds and rows) of `names`."""
+    """-D of csrc/qp_daqp.c: the largest QP (variables; bounds and rows; rows entered at
+    most) of `names`."""
     sizes = [manifest["functions"][n]["baked"]["qp"] for n in names
              if "qp" in manifest["functions"][n]["baked"]]
     return [(f"QUADCBF_QP_{k.upper()}", str(max([s[k] for s in sizes], default=1)))
-            for k in ("n", "m")]
+            for k in ("n", "m", "rows")]
 
 
 def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:

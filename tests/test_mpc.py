@@ -181,15 +181,16 @@ def test_qp_rows_set_aside_are_checked():
     """The glue enters fewer rows than the QPs have, and checks those set aside at least
     once per QP that set any aside (counts of csrc/qp_daqp.c)."""
     fn = CompiledFunction("quadcbf_mpc_dc")
-    before = fn.ffi.new("size_t[5]")
+    before = fn.ffi.new("size_t[6]")
     fn.lib.quadcbf_qp_counts(before)
     for a in problems(10):
         fn.evaluate(**a, max_iter=[1])
-    after = fn.ffi.new("size_t[5]")
+    after = fn.ffi.new("size_t[6]")
     fn.lib.quadcbf_qp_counts(after)
-    qps, rows, entered, rounds, iterations = (a - b for a, b in zip(after, before))
+    qps, rows, entered, rounds, iterations = (a - b for a, b in zip(after[:5], before[:5]))
     assert qps == 10 and rows == 10 * MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["m"]
     assert 0 < entered < rows / 2 and rounds >= qps and iterations >= qps
+    assert 0 < after[5] <= MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["rows"]
 
 
 @pytest.mark.parametrize("scenario_name", ["static-2d", "moving-2d"])

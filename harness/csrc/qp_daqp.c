@@ -1,22 +1,36 @@
 #include <math.h>
+#include <stdint.h>
 #include <daqp/api.h>
 #include <daqp/daqp.h>
 #include <daqp/utils.h>
 #include "qp_daqp.h"
 
-#if !defined(QUADCBF_QP_N) || !defined(QUADCBF_QP_M)
-#error "build with -DQUADCBF_QP_N=<variables> -DQUADCBF_QP_M=<bounds and rows>"
+#if !defined(QUADCBF_QP_N) || !defined(QUADCBF_QP_M) || !defined(QUADCBF_QP_ROWS)
+#error "build with -DQUADCBF_QP_N=<variables> -DQUADCBF_QP_M=<bounds and rows> \
+-DQUADCBF_QP_ROWS=<rows entered at most>"
 #endif
-enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M };
+/* M: the QP's bounds and rows; C: the constraints DAQP sees, the bounds and the rows entered */
+enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
+/* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
+enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, LBX, UBX, LBA, UBA, ACTIVE0 };
+enum { DW, ACTIVE_SET, RESIDUAL };
+enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
-/* DAQP's workspace (allocate_daqp_workspace and setup_daqp_ldp of DAQP 0.5.1, without soft
- * constraints): iterates and LDLᵀ factors of the working set, and the LDP's data. M is not
- * here: each row of it overwrites the same row of the caller's dense A (enter_row). */
+/* The QP's data and DAQP's workspace (allocate_daqp_workspace and setup_daqp_ldp of DAQP
+ * 0.5.1, without soft constraints). DAQP sees the bounds as constraints 0…n−1 and the rows
+ * entered after them, in the order entered: M holds the LDP's rows of those only. */
 static struct {
+  c_float H[N * N], f[N], M[(C - N) * N], blower[C], bupper[C];
   c_float lam[N + 1], lam_star[N + 1], D[N + 1], xldl[N + 1], zldl[N + 1];
-  c_float L[(N + 1) * (N + 2) / 2], u[N], xold[N];
-  c_float Rinv[N * (N + 1) / 2], v[N], scaling[M], dupper[M], dlower[M], x[N];
-  int WS[N + 1], sense[M], aside[M], n_aside;
+  c_float L[(N + 1) * (N + 2) / 2], u[N], xold[N], x[N];
+  c_float Rinv[N * (N + 1) / 2], v[N], scaling[C], dupper[C], dlower[C];
+  int WS[N + 1], sense[C];
+  int row_of[C - N];      /* row of J_g of each row entered */
+  int start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
+  int aside[M], n_aside;  /* bounds (k < n) and rows (n + row) set aside */
+  DAQPProblem qp;
+  DAQPWorkspace work;
+  DAQPSettings settings;
 } ws;
 static size_t refused, counts[QUADCBF_QP_COUNTS];
 
@@ -25,163 +39,235 @@ void quadcbf_qp_stats(size_t* workspace_bytes, size_t* refused_qps) {
   *refused_qps = refused;
 }
 
-void quadcbf_qp_counts(size_t* qps_rows_entered_rounds_iterations) {
-  for (int i = 0; i < QUADCBF_QP_COUNTS; i++) qps_rows_entered_rounds_iterations[i] = counts[i];
+void quadcbf_qp_counts(size_t* qps_rows_entered_rounds_iterations_most) {
+  for (int i = 0; i < QUADCBF_QP_COUNTS; i++) qps_rows_entered_rounds_iterations_most[i] = counts[i];
 }
 
-/* The QP point of DAQP's current LDP point u, into ws.x (DAQP's ldp2qp_solution). */
-static void qp_point(const DAQPWorkspace* work) {
-  const int n = work->n;
-  for (int i = 0; i < n; i++) ws.x[i] = work->u[i] - (work->v ? work->v[i] : 0);
-  if (work->Rinv != NULL) {
-    for (int i = 0, disp = 0; i < n; i++) {
-      c_float xi = work->Rinv[disp++] * ws.x[i];
-      for (int j = i + 1; j < n; j++) xi += work->Rinv[disp++] * ws.x[j];
-      ws.x[i] = i < work->ms ? xi / work->scaling[i] : xi;
+/* The columns of a row: its mask's set bits, in increasing order (codegen/mpc.py:
+ * sparse_rows). A mask is an integer below 2^53, exact in a double. */
+#define FOR_COLUMNS(j, mask) \
+  for (uint64_t bits_ = (uint64_t)(mask); bits_ && ((j) = __builtin_ctzll(bits_), 1); \
+       bits_ &= bits_ - 1)
+static int nonzeros(c_float mask) { return __builtin_popcountll((uint64_t)mask); }
+
+/* H = 2JᵣᵀJᵣ (its upper triangle, the part DAQP reads) and f = 2Jᵣᵀr + c, one row of √2 Jᵣ
+ * at a time: a residual row touches the inputs before its step and one slack. */
+static void gauss_newton(const c_float** arg, int n, int n_res) {
+  for (int i = 0; i < n * n; i++) ws.H[i] = 0;
+  for (int i = 0; i < n; i++) ws.f[i] = arg[COST][i];
+  const c_float* jr = arg[JR];
+  int cols[N];
+  for (int k = 0; k < n_res; k++) {
+    int nnz = 0, j;
+    FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
+    for (int a = 0; a < nnz; a++) {
+      ws.f[cols[a]] += jr[a] * arg[RES][k];
+      for (int b = a; b < nnz; b++) ws.H[cols[a] * n + cols[b]] += jr[a] * jr[b];
     }
-  } else if (work->RinvD != NULL) {
-    for (int i = 0; i < n; i++) ws.x[i] *= work->RinvD[i];
+    jr += nnz;
   }
 }
 
-/* Whether bound or row k, of value ax, is met with a margin: DAQP meets rows to its primal
- * tolerance, so a row within it of a bound is as good as active. The margin also keeps the
- * choice away from rounding: a row exactly at its bound (an active row of the current
- * iterate) is not set aside on one machine and entered on another. */
-static int met_with_margin(const DAQPWorkspace* work, int k, c_float ax) {
-  const c_float margin = work->settings->primal_tol * (1 + fabs(ax));  /* ±∞ bounds stay */
-  return work->qp->blower[k] + margin < ax && ax < work->qp->bupper[k] - margin;
+/* The QP point of DAQP's current LDP point u, into x (DAQP's ldp2qp_solution). */
+static void qp_point(const DAQPWorkspace* work, c_float* x) {
+  const int n = work->n;
+  for (int i = 0; i < n; i++) x[i] = work->u[i] - work->v[i];
+  for (int i = 0, disp = 0; i < n; i++) {
+    c_float xi = work->Rinv[disp++] * x[i];
+    for (int j = i + 1; j < n; j++) xi += work->Rinv[disp++] * x[j];
+    x[i] = xi / work->scaling[i];
+  }
 }
 
-/* The value at ws.x of bound or row k (a row of A not entered). */
-static c_float value_at_x(const DAQPWorkspace* work, int k) {
-  if (k < work->ms) return ws.x[k];
-  const c_float* a = work->qp->A + (size_t)(k - work->ms) * work->n;
+/* Row r of J_g at x. */
+static c_float row_at(const c_float** arg, int r, const c_float* x) {
+  const c_float* a = arg[JG] + ws.start[r];
   c_float ax = 0;
-  for (int j = 0; j < work->n; j++) ax += a[j] * ws.x[j];
+  int j;
+  FOR_COLUMNS(j, arg[JG_MASK][r]) ax += *a++ * x[j];
   return ax;
 }
 
-/* Row k of the LDP in place of row k of A: M_k = A_k R⁻¹ normalised, and its bounds
- * d = b·scaling + M_k v (DAQP's update_M, normalize_M and update_d for one row).
+/* Whether ax lies within (lo, hi) with a margin: DAQP meets rows to its primal tolerance,
+ * so a row within it of a bound is as good as active. The margin also keeps the choice
+ * away from rounding: a row exactly at its bound (an active row of the current iterate) is
+ * not set aside on one machine and entered on another. ±∞ bounds stay. */
+static int met_with_margin(c_float lo, c_float hi, c_float ax) {
+  const c_float margin = ws.settings.primal_tol * (1 + fabs(ax));
+  return lo + margin < ax && ax < hi - margin;
+}
+
+/* Row r of J_g into the LDP as constraint k = work->m: M_k = A_r R⁻¹ normalised, and its
+ * bounds d = b·scaling + M_k v (DAQP's update_M, normalize_M and update_d for one row).
  * `normalized`: R⁻¹'s rows of the simple bounds are scaled already (normalize_Rinv), and
- * are unscaled here. A's zeros are skipped: a row of a shooting QP touches few variables. */
-static void enter_row(DAQPWorkspace* work, int k, int normalized) {
-  const int n = work->n;
-  c_float* a = work->qp->A + (size_t)(k - work->ms) * n;
-  if (work->Rinv != NULL) {
-    c_float row[N];
-    for (int i = 0; i < n; i++) row[i] = 0;
-    for (int j = 0, off = 0; j < n; off += n - j, j++) {
-      if (a[j] == 0) continue;
-      c_float aj = normalized && j < work->ms ? a[j] / work->scaling[j] : a[j];
-      for (int i = j; i < n; i++) row[i] += aj * work->Rinv[off + i - j];
-    }
-    for (int i = 0; i < n; i++) a[i] = row[i];
-  } else if (work->RinvD != NULL) {
-    for (int i = 0; i < n; i++) a[i] *= work->RinvD[i];
+ * are unscaled here. Returns 0 if the workspace holds no more rows. */
+static int enter_row(const c_float** arg, int r, int normalized, int sense) {
+  DAQPWorkspace* work = &ws.work;
+  const int n = work->n, k = work->m;
+  if (k == C) return 0;
+  c_float* mk = ws.M + (size_t)(k - n) * n;
+  for (int i = 0; i < n; i++) mk[i] = 0;
+  const c_float* a = arg[JG] + ws.start[r];
+  int j;
+  FOR_COLUMNS(j, arg[JG_MASK][r]) {
+    const c_float aj = normalized ? *a++ / ws.scaling[j] : *a++;
+    const c_float* rinv = ws.Rinv + j * n - j * (j - 1) / 2;  /* row j of R⁻¹, from column j */
+    for (int i = j; i < n; i++) mk[i] += aj * rinv[i - j];
   }
   c_float norm2 = 0;
-  for (int i = 0; i < n; i++) norm2 += a[i] * a[i];
-  if (norm2 < work->settings->zero_tol) {  /* DAQP ignores a zero row */
-    work->sense[k] = IMMUTABLE;
-    return;
+  for (int i = 0; i < n; i++) norm2 += mk[i] * mk[i];
+  ws.row_of[k - n] = r;
+  ws.blower[k] = arg[LBA][r];
+  ws.bupper[k] = arg[UBA][r];
+  work->m = k + 1;
+  if (norm2 < ws.settings.zero_tol) {  /* DAQP ignores a zero row */
+    ws.sense[k] = IMMUTABLE;
+    return 1;
   }
   c_float scale = 1 / sqrt(norm2), mv = 0;
   for (int i = 0; i < n; i++) {
-    a[i] *= scale;
-    if (work->v) mv += a[i] * work->v[i];
+    mk[i] *= scale;
+    mv += mk[i] * ws.v[i];
   }
-  work->scaling[k] = scale;
-  work->dupper[k] = work->qp->bupper[k] * scale + mv;
-  work->dlower[k] = work->qp->blower[k] * scale + mv;
+  ws.scaling[k] = scale;
+  ws.dupper[k] = ws.bupper[k] * scale + mv;
+  ws.dlower[k] = ws.blower[k] * scale + mv;
+  ws.sense[k] = sense;
+  return 1;
 }
 
-/* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with one
- * change: a bound or row that x = 0 meets (with a margin) is set aside, not entered into
- * the LDP. In an SQP, x = 0 is the current iterate, whose inactive rows mostly stay
- * inactive. Set aside, it is marked IMMUTABLE, which DAQP's iteration skips, and a row of
- * A is left as it is until __wrap_daqp_solve finds it broken and enters it. The QP's A is
- * the caller's work memory, refilled before every setup, so overwriting it with M is safe. */
-int __wrap_setup_daqp(DAQPProblem* qp, DAQPWorkspace* work, c_float* setup_time) {
-  if (setup_time != NULL) *setup_time = 0;
-  int special = 0;
-  for (int i = 0; i < qp->m; i++) special |= qp->sense[i] & (SOFT | BINARY);
-  if (qp->n > N || qp->m > M || special || work->settings == NULL
-      || work->settings->eps_prox != 0) {
-    refused++;
-    return EXIT_OVERDETERMINED_INITIAL;
-  }
-  work->n = qp->n, work->m = qp->m, work->ms = qp->ms, work->qp = qp;
-  work->lam = ws.lam, work->lam_star = ws.lam_star, work->WS = ws.WS, work->D = ws.D;
-  work->xldl = ws.xldl, work->zldl = ws.zldl, work->L = ws.L;
-  work->u = work->x = ws.u, work->xold = ws.xold, work->bnb = NULL;
-  work->M = qp->A, work->dupper = ws.dupper, work->dlower = ws.dlower, work->sense = ws.sense;
-  work->scaling = ws.scaling, work->RinvD = NULL;
-  work->Rinv = qp->H != NULL ? ws.Rinv : NULL;
-  work->v = qp->f != NULL ? ws.v : NULL;
-  for (int i = 0; i < qp->ms; i++) ws.scaling[i] = 1;
+/* The active set as masks (codegen/mpc.py: active_set_size): bit k of the first `words`
+ * doubles, constraint k is in the working set; of the next `words`, at its lower bound. */
+static int words_of(int constraints) { return (constraints + MASK_BITS - 1) / MASK_BITS; }
+
+/* DAQP's sense of constraint k in the previous QP's active set `act`. */
+static int warm_sense(const c_float* act, int words, int k) {
+  const uint64_t bit = (uint64_t)1 << (k % MASK_BITS);
+  if (!((uint64_t)act[k / MASK_BITS] & bit)) return 0;
+  return (uint64_t)act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
+}
+
+/* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
+ * previous QP's active set as the initial working set, and with the bounds and rows that
+ * x = 0 meets (with a margin) and the previous QP did not hold active set aside: in an
+ * SQP, x = 0 is the current iterate, whose inactive rows mostly stay inactive. A bound set
+ * aside is marked IMMUTABLE, which DAQP's iteration skips; a row set aside is not entered.
+ * Returns DAQP's flag (< 0: failed). */
+static int setup(const c_float** arg, int n, int rows) {
+  DAQPWorkspace* work = &ws.work;
+  daqp_default_settings(&ws.settings);
+  ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .H = ws.H, .f = ws.f,
+                        .blower = ws.blower, .bupper = ws.bupper, .sense = ws.sense};
+  *work = (DAQPWorkspace){.qp = &ws.qp, .n = n, .m = n, .ms = n, .M = ws.M,
+                          .dupper = ws.dupper, .dlower = ws.dlower, .Rinv = ws.Rinv,
+                          .v = ws.v, .sense = ws.sense, .scaling = ws.scaling,
+                          .x = ws.u, .xold = ws.xold, .lam = ws.lam, .lam_star = ws.lam_star,
+                          .u = ws.u, .L = ws.L, .D = ws.D, .xldl = ws.xldl, .zldl = ws.zldl,
+                          .WS = ws.WS, .settings = &ws.settings};
   reset_daqp_workspace(work);
-  for (int i = 0; i < qp->m; i++) {  /* the sense, and DAQP's validity check of the bounds */
-    ws.sense[i] = qp->sense[i];
-    if (IS_IMMUTABLE(i)) continue;
-    c_float diff = qp->bupper[i] - qp->blower[i];
-    if (diff < -work->settings->primal_tol) return EXIT_INFEASIBLE;
-    if (diff < work->settings->zero_tol) ws.sense[i] |= ACTIVE + IMMUTABLE;
-  }
-  if (qp->H != NULL) {
-    int flag = update_Rinv(work);
-    if (flag < 0) return flag;
-  }
-  update_v(qp->f, work, UPDATE_Rinv);
+  const c_float* act = arg[ACTIVE0];
+  const int words = words_of(n + rows);
   ws.n_aside = 0;
-  for (int k = 0; k < qp->m; k++) {
-    if (!(ws.sense[k] & (ACTIVE + IMMUTABLE)) && met_with_margin(work, k, 0)) {
-      SET_IMMUTABLE(k);
-      ws.aside[ws.n_aside++] = k;
-    } else if (k >= qp->ms) {
-      enter_row(work, k, 0);
+  for (int i = 0; i < n; i++) {  /* the bounds, with DAQP's validity check */
+    ws.blower[i] = arg[LBX][i], ws.bupper[i] = arg[UBX][i], ws.scaling[i] = 1;
+    const c_float diff = ws.bupper[i] - ws.blower[i];
+    if (diff < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
+    ws.sense[i] = diff < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : warm_sense(act, words, i);
+    if (!ws.sense[i] && met_with_margin(ws.blower[i], ws.bupper[i], 0)) {
+      ws.sense[i] = IMMUTABLE;
+      ws.aside[ws.n_aside++] = i;
     }
   }
-  counts[0]++;
-  counts[1] += qp->m;
-  counts[2] += qp->m - ws.n_aside;
-  if (qp->H != NULL) normalize_Rinv(work);
-  /* d of the simple bounds: DAQP's update_d (that of the rows entered is set above) */
-  for (int i = 0, disp = 0; i < qp->ms; i++) {
-    c_float rv = 0;
-    if (work->v != NULL && work->Rinv != NULL)
-      for (int j = i; j < qp->n; j++) rv += work->Rinv[disp++] * work->v[j];
-    else if (work->v != NULL)
-      rv = work->v[i];
-    ws.dupper[i] = qp->bupper[i] * ws.scaling[i] + rv;
-    ws.dlower[i] = qp->blower[i] * ws.scaling[i] + rv;
+  int flag = update_Rinv(work);
+  if (flag < 0) return flag;
+  if (work->Rinv == NULL) return EXIT_NONCONVEX;  /* a diagonal H: not a Gauss–Newton QP */
+  update_v(ws.f, work, UPDATE_Rinv);
+  for (int r = 0, p = 0; r < rows; r++) {
+    ws.start[r] = p;
+    p += nonzeros(arg[JG_MASK][r]);
   }
+  for (int r = 0; r < rows; r++) {
+    const c_float lo = arg[LBA][r], hi = arg[UBA][r];
+    if (hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
+    const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
+                                                     : warm_sense(act, words, n + r);
+    if (!sense && met_with_margin(lo, hi, 0))
+      ws.aside[ws.n_aside++] = n + r;
+    else if (!enter_row(arg, r, 0, sense))
+      return EXIT_OVERDETERMINED_INITIAL;
+  }
+  counts[0]++;
+  counts[1] += n + rows;
+  counts[2] += n + rows - ws.n_aside;
+  normalize_Rinv(work);
+  /* d of the bounds: DAQP's update_d (that of the rows entered is set above) */
+  for (int i = 0, disp = 0; i < n; i++) {
+    c_float rv = 0;
+    for (int j = i; j < n; j++) rv += ws.Rinv[disp++] * ws.v[j];
+    ws.dupper[i] = ws.bupper[i] * ws.scaling[i] + rv;
+    ws.dlower[i] = ws.blower[i] * ws.scaling[i] + rv;
+  }
+  if (activate_constraints(work) > 0) return 1;
+  /* The previous active set is singular here: start from the equality constraints only. */
+  for (int k = 0; k < work->m; k++)
+    if (!IS_IMMUTABLE(k)) ws.sense[k] &= ~(ACTIVE + LOWER);
+  reset_daqp_workspace(work);
   return activate_constraints(work);
 }
 
-/* daqp_solve for eps_prox = 0 and no branch and bound, by constraint generation: DAQP
- * solves with the bounds and rows entered; those set aside are checked at its solution,
- * those not met with the margin are entered, and DAQP continues from its working set,
- * until all are met. A solution of the rows entered that meets those set aside is optimal
- * for the whole QP (it is strictly convex), with no multiplier on the rows set aside: the
- * result is DAQP's on all rows, reached on fewer. */
-void __wrap_daqp_solve(DAQPResult* res, DAQPWorkspace* work) {
-  int iterations = 0, flag;
-  for (;;) {
+/* The largest violation of the QP's bounds and rows by its solution x, each row relative to
+ * 1 + the 1-norm of its row of J_g, as DAQP judges rows after normalising them. NaN if x
+ * is not finite. */
+static c_float residual(const c_float** arg, int n, int rows, const c_float* x) {
+  c_float worst = 0;
+  int finite = 1;
+  for (int i = 0; i < n; i++) {
+    finite &= isfinite(x[i]);
+    worst = fmax(worst, fmax(arg[LBX][i] - x[i], x[i] - arg[UBX][i]));
+  }
+  for (int r = 0; r < rows; r++) {
+    const c_float* a = arg[JG] + ws.start[r];
+    c_float scale = 1;
+    for (int i = 0; i < nonzeros(arg[JG_MASK][r]); i++) scale += fabs(a[i]);
+    const c_float ax = row_at(arg, r, x);
+    worst = fmax(worst, fmax(arg[LBA][r] - ax, ax - arg[UBA][r]) / scale);
+  }
+  return finite ? worst : NAN;
+}
+
+/* The QP step of the generated SQP (codegen/mpc.py: qp_step). DAQP solves with the bounds
+ * and rows entered; those set aside are checked at its solution, those not met with the
+ * margin are entered, and DAQP continues from its working set, until all are met. A
+ * solution of the rows entered that meets those set aside is optimal for the whole QP (it
+ * is strictly convex), with no multiplier on the rows set aside: the result is DAQP's on
+ * all rows, reached on fewer. Returns non-zero if the QP is refused or DAQP fails. */
+int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem) {
+  (void)iw, (void)w, (void)mem;
+  const int n = (int)arg[DIMS][0], rows = (int)arg[DIMS][1], n_res = (int)arg[DIMS][2];
+  if (n > N || n + rows > M) {
+    refused++;
+    return 1;
+  }
+  DAQPWorkspace* work = &ws.work;
+  gauss_newton(arg, n, n_res);
+  int flag = setup(arg, n, rows), iterations = 0;
+  while (flag > 0) {
     flag = daqp_ldp(work);
     iterations += work->iterations;
     if (flag <= 0 || ws.n_aside == 0) break;
-    qp_point(work);
+    qp_point(work, ws.x);
     int kept = 0, broken = 0;
     for (int a = 0; a < ws.n_aside; a++) {
-      int k = ws.aside[a];
-      if (met_with_margin(work, k, value_at_x(work, k))) {
+      const int k = ws.aside[a];
+      if (k < n ? met_with_margin(ws.blower[k], ws.bupper[k], ws.x[k])
+                : met_with_margin(arg[LBA][k - n], arg[UBA][k - n], row_at(arg, k - n, ws.x))) {
         ws.aside[kept++] = k;
         continue;
       }
-      SET_MUTABLE(k);
-      if (k >= work->ms) enter_row(work, k, 1);
+      if (k < n)
+        SET_MUTABLE(k);
+      else if (!enter_row(arg, k - n, 1, 0))
+        flag = EXIT_OVERDETERMINED_INITIAL;
       broken++;
     }
     ws.n_aside = kept;
@@ -190,18 +276,31 @@ void __wrap_daqp_solve(DAQPResult* res, DAQPWorkspace* work) {
     if (broken == 0) break;
   }
   counts[4] += iterations;
-  work->iterations = iterations;
-  res->exitflag = flag;
-  if (flag > 0) ldp2qp_solution(work);
-  daqp_extract_result(res, work);
-  res->solve_time = 0;
+  if ((size_t)(work->m - n) > counts[5]) counts[5] = work->m - n;
+  if (flag == EXIT_OVERDETERMINED_INITIAL && work->m == C) refused++;
+  if (flag != EXIT_OPTIMAL) return 1;
+  ldp2qp_solution(work);  /* into work->x */
+  if (res[DW]) for (int i = 0; i < n; i++) res[DW][i] = work->x[i];
+  if (res[ACTIVE_SET]) {
+    const int words = words_of(n + rows);
+    uint64_t mask[2 * ((M + MASK_BITS - 1) / MASK_BITS)] = {0};
+    for (int i = 0; i < work->n_active; i++) {
+      const int k = work->WS[i], c = k < n ? k : n + ws.row_of[k - n];
+      const uint64_t bit = (uint64_t)1 << (c % MASK_BITS);
+      mask[c / MASK_BITS] |= bit;
+      if (IS_LOWER(k)) mask[words + c / MASK_BITS] |= bit;
+    }
+    for (int i = 0; i < 2 * words; i++) res[ACTIVE_SET][i] = (c_float)mask[i];
+  }
+  if (res[RESIDUAL]) res[RESIDUAL][0] = residual(arg, n, rows, work->x);
+  return 0;
 }
 
 #ifdef QUADCBF_QP_NO_HEAP
-/* The bare-metal images have no heap. DAQP's allocating functions are the ones replaced
- * here, but its object still names malloc and free: linked with -Wl,--wrap=malloc,--wrap=free
- * they resolve to these instead of the C library's allocator. Never called; a call would
- * count as a refused QP. */
+/* The bare-metal images have no heap. DAQP's allocating functions are not called, but its
+ * objects still name malloc and free: linked with -Wl,--wrap=malloc,--wrap=free they
+ * resolve to these instead of the C library's allocator. Never called; a call would count
+ * as a refused QP. */
 void* __wrap_malloc(size_t n) {
   (void)n;
   refused++;
@@ -209,7 +308,3 @@ void* __wrap_malloc(size_t n) {
 }
 void __wrap_free(void* p) { (void)p; }
 #endif
-
-/* The workspace is static: nothing to free. DAQP marks a freed workspace by these. */
-void __wrap_free_daqp_workspace(DAQPWorkspace* work) { work->lam = NULL; work->bnb = NULL; }
-void __wrap_free_daqp_ldp(DAQPWorkspace* work) { work->sense = NULL; }
