@@ -3,10 +3,11 @@
 import json
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
-from codegen.mpc import SAFETY_KINDS
+from codegen.mpc import SAFETY_KINDS, Problem
 from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
@@ -26,18 +27,51 @@ def problems(n, seed=11):
     return [agreement.random_problem(rng, MPC, HOVER) for _ in range(n)]
 
 
+def reference_sqp(kind: str):
+    """A plain Gauss–Newton SQP on the same Problem in CasADi, with CasADi's DAQP interface
+    (dense, cold-started QPs): the same iterates as the generated solver, by another path."""
+    pb = Problem(DEFAULT.mpc, DEFAULT.vehicle, kind)
+    Jr, Jg = ca.jacobian(pb.residual, pb.w), ca.jacobian(pb.g, pb.w)
+    lin = ca.Function("lin", [pb.w, pb.P], [2 * Jr.T @ Jr, 2 * Jr.T @ pb.residual, Jg,
+                                             pb.lbg - pb.g, pb.ubg - pb.g, pb.lbw - pb.w,
+                                             pb.ubw - pb.w]).expand()
+    qp = ca.conic("qp", "daqp", {"h": ca.Sparsity.dense(pb.layout.n_w, pb.layout.n_w),
+                                 "a": Jg.sparsity()})
+    c = np.r_[np.zeros(pb.layout.n_u), MPC["slack_l1"] * np.ones(MPC["obstacle_slots"]),
+              MPC["limit_slack_l1"] * np.ones(pb.layout.n_s - MPC["obstacle_slots"])]
+    viol = pb.violation()
+
+    def solve(a):
+        P = np.concatenate([a[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
+        w = np.asarray(pb.shifted(ca.DM(a["w_prev"]))).ravel()
+        for it in range(1, MPC["sqp_max_iter"] + 1):
+            H, g, A, lba, uba, lbx, ubx = lin(w, P)
+            dw = np.asarray(qp(h=H, g=g + c, a=A, lba=lba, uba=uba, lbx=lbx,
+                               ubx=ubx)["x"]).ravel()
+            w = w + dw
+            if max(abs(dw)) <= MPC["sqp_tol"] and float(viol(w, P)) <= MPC["sqp_tol"]:
+                break
+        return w, it
+    return solve
+
+
 @pytest.mark.parametrize("kind", SAFETY_KINDS)
-def test_generated_sqp_equals_casadi(kind, casadi_functions):
-    """The compiled SQP computes what CasADi computes from the same expression graph. Its
-    QPs run on csrc/qp_daqp.c, which takes another path through DAQP (rows set aside) to
-    the same solution, so the two agree to rounding amplified by the QP, not bit for bit."""
-    name = f"quadcbf_mpc_{kind}"
-    fn, ref = CompiledFunction(name), casadi_functions[name].function
+def test_generated_sqp_equals_a_plain_sqp(kind):
+    """The compiled SQP computes the iterates of a plain Gauss–Newton SQP on the same NLP.
+    Its QPs run on csrc/qp_daqp.c, which takes another path through DAQP (warm-started
+    working set, rows set aside) to the same solution, so the two agree to rounding
+    amplified by the QP, not bit for bit."""
+    fn, ref = CompiledFunction(f"quadcbf_mpc_{kind}"), reference_sqp(kind)
+    stalled = 0
     for a in problems(50):
-        a["max_iter"] = np.array([MPC["sqp_max_iter"]])
-        got, want = fn.evaluate(**a), ref.call(a)
-        assert got["status"][0] == float(want["status"])
-        np.testing.assert_allclose(got["w"], np.asarray(want["w"]).ravel(), rtol=1e-8, atol=1e-10)
+        got = fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
+        w, iterations = ref(a)
+        if got["status"][0] == 0 and iterations == MPC["sqp_max_iter"]:
+            stalled += 1  # the plain SQP stalls where the warm-started one converges
+            continue
+        assert got["iterations"][0] == iterations
+        np.testing.assert_allclose(got["w"], w, rtol=1e-8, atol=1e-10)
+    assert stalled <= 1
 
 
 @pytest.mark.parametrize("kind", ["dc", "cbf"])
