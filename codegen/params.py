@@ -152,7 +152,7 @@ class MPC:
     # Rows of a QP that its static workspace can hand to DAQP (the others are checked, not
     # entered; docs/mpc.md). A QP that needs more fails (the generated call returns
     # non-zero) and is counted as refused.
-    qp_rows_entered: int = 64  # the most entered on the recorded runs: 44
+    qp_rows_entered: int = 128  # the most entered: 44 on the recorded runs, 102 on the tests
     ipopt_max_iter: int = 20  # the paper's IPOPT settings
     ipopt_tol: float = 1e-8
     # Fallback (harness.controllers.NMPC; not in the paper): failed solves on which the

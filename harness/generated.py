@@ -157,6 +157,9 @@ def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
         if group_of(meta) == group:
             h.update(" ".join(manifest["files"][meta[k]] for k in ("source", "header")).encode())
     h.update(json.dumps(manifest["codegen_options"], sort_keys=True).encode())
+    if group == "core":  # the QP step's workspace is sized by -D, not by the generated C
+        names = [n for n, m in manifest["functions"].items() if group_of(m) == group]
+        h.update(repr(qp_defines(names, manifest)).encode())
     for header in own_headers(group):  # what the build compiles, not whatever is beside it
         h.update((CSRC / header).read_bytes() + (CSRC / header.replace(".h", ".c")).read_bytes())
     h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())

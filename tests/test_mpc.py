@@ -221,7 +221,7 @@ def test_qp_rows_set_aside_are_checked():
         fn.evaluate(**a, max_iter=[1])
     after = fn.ffi.new("size_t[6]")
     fn.lib.quadcbf_qp_counts(after)
-    qps, rows, entered, rounds, iterations = (a - b for a, b in zip(after[:5], before[:5]))
+    qps, rows, entered, rounds, iterations = (a - b for a, b in zip(after[0:5], before[0:5]))
     assert qps == 10 and rows == 10 * MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["m"]
     assert 0 < entered < rows / 2 and rounds >= qps and iterations >= qps
     assert 0 < after[5] <= MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["rows"]
