@@ -16,6 +16,7 @@ solved by IPOPT (the reference, the paper's solver) and by the generated Gauss�
 from __future__ import annotations
 
 import itertools
+import math
 import shutil
 import subprocess
 import tempfile
@@ -322,6 +323,15 @@ def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int) -> ca.Fun
         return ca.external(QP_FUNCTION, str(lib))
 
 
+def nested_fold(f: ca.Function, n: int) -> ca.Function:
+    """f applied n times, as a fold of a fold where n = a·b: CasADi's fold unrolls up to 10
+    steps per level and keeps each step's result, so two levels of about √n keep a + b
+    copies of the state instead of about 16 for n = 20 (10 KB less work array for the
+    MPCs)."""
+    a = max(d for d in range(1, math.isqrt(n) + 1) if n % d == 0)
+    return f.fold(n // a).fold(a) if a > 1 else f.fold(n)
+
+
 def sqp_solver(problem: Problem, name: str):
     """Generated Gauss–Newton SQP on `problem`, QP by DAQP, warm-started from the shift.
 
@@ -360,8 +370,8 @@ def sqp_solver(problem: Problem, name: str):
 
     # One SQP iteration on z = [w, done, iterations, step, bad, active set, P, max_iter];
     # folded sqp_max_iter times so the C is a loop over one iteration's workspace. The last
-    # QP's active set starts the next QP (the fold keeps about 2·base copies of z: the
-    # active set as masks, not multipliers, keeps z small).
+    # QP's active set starts the next QP (as masks, not multipliers: the fold keeps a copy
+    # of z per unrolled step, so z is kept small).
     nz, nP = lay.n_w + 4 + n_lam, P.shape[0]
     z = ca.MX.sym("z", nz + nP + 1)
     wk, done, iters, bad = z[:lay.n_w], z[lay.n_w], z[lay.n_w + 1], z[lay.n_w + 3]
@@ -379,7 +389,7 @@ def sqp_solver(problem: Problem, name: str):
     Pm = ca.vertcat(*inputs)
     z0 = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, ca.DM.zeros(n_lam), Pm,
                     max_iter)
-    zf = iteration.fold(m.sqp_max_iter)(z0)
+    zf = nested_fold(iteration, m.sqp_max_iter)(z0)
     wk, iters, step_norm, bad = zf[:lay.n_w], zf[lay.n_w + 1], zf[lay.n_w + 2], zf[lay.n_w + 3]
     fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, wk,
                                             iters, step_norm, bad, converged_tol=m.sqp_tol)

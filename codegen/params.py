@@ -149,10 +149,11 @@ class MPC:
     limit_slack_l2: float = 1e2  # per (unit of relative excess)²
     sqp_max_iter: int = 20  # converged mode
     sqp_tol: float = 1e-6  # step ∞-norm and constraint violation for "converged"
-    # Rows of a QP that its static workspace can hand to DAQP (the others are checked, not
-    # entered; docs/mpc.md). A QP that needs more fails (the generated call returns
-    # non-zero) and is counted as refused.
-    qp_rows_entered: int = 128  # the most entered: 44 on the recorded runs, 102 on the tests
+    # Rows of a QP that its static workspace holds for DAQP at once (the others are checked,
+    # not entered; an entered row that is inactive and met makes room; docs/mpc.md). A QP
+    # whose working set and broken rows need more fails (the generated call returns
+    # non-zero) and is counted as refused. The working set holds at most 36.
+    qp_rows_entered: int = 48
     ipopt_max_iter: int = 20  # the paper's IPOPT settings
     ipopt_tol: float = 1e-8
     # Fallback (harness.controllers.NMPC; not in the paper): failed solves on which the

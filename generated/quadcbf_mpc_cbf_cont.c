@@ -29984,106 +29984,10 @@ void casadi_f9_decref(void) {
   casadi_f2_decref();
 }
 
-/* sqp_iteration_acc10:(i0[132])->(o0[132x10]) */
+/* fold_sqp_iteration:(i0[132])->(o0[132]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
   casadi_real **res1=res+1, *rr, *w0=w+5268, w1, *w2=w+5400, *w4=w+5450;
-  const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
-  /* #0: @0 = input[0][0] */
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  /* #1: @1 = @0[36] */
-  w1 = wr0[36];
-  /* #2: @2 = switch(@1, @0) */
-  arg1[0]=(&w1);
-  arg1[1]=wr0;
-  res1[0]=w2;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #3: output[0][0] = @2 */
-  casadi_copy(w2, 50, res[0]);
-  /* #4: @3 = @0[50:131] */
-  wr3 = wr0+50;
-  /* #5: output[0][1] = @3 */
-  if (res[0]) casadi_copy(wr3, 81, res[0]+50);
-  /* #6: @1 = @0[131] */
-  w1 = wr0[131];
-  /* #7: output[0][2] = @1 */
-  if (res[0]) res[0][131] = w1;
-  /* #8: @0 = vertcat(@2, @3, @1) */
-  rr=w0;
-  for (i=0, cs=w2; i<50; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr3; i<81; ++i) *rr++ = *cs++;
-  *rr++ = w1;
-  /* #9: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #10: output[0][3] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+132);
-  /* #11: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #12: output[0][4] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+264);
-  /* #13: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #14: output[0][5] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+396);
-  /* #15: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #16: output[0][6] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+528);
-  /* #17: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #18: output[0][7] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+660);
-  /* #19: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #20: output[0][8] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+792);
-  /* #21: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #22: output[0][9] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+924);
-  /* #23: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #24: output[0][10] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+1056);
-  /* #25: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #26: output[0][11] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+1188);
-  return 0;
-}
-
-void casadi_f10_incref(void) {
-  casadi_f2_incref();
-  casadi_f9_incref();
-}
-
-void casadi_f10_decref(void) {
-  casadi_f2_decref();
-  casadi_f9_decref();
-}
-
-/* fold_sqp_iteration:(i0[132])->(o0[132]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+5664, w1, *w2=w+5796, *w4=w+5846, *w5=w+5978;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -30119,33 +30023,73 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #10: @4 = sqp_iteration(@0) */
+  /* #10: output[0][0] = @0 */
+  casadi_copy(w0, 132, res[0]);
+  return 0;
+}
+
+void casadi_f10_incref(void) {
+  casadi_f2_incref();
+  casadi_f9_incref();
+}
+
+void casadi_f10_decref(void) {
+  casadi_f2_decref();
+  casadi_f9_decref();
+}
+
+/* fold_fold_sqp_iteration:(i0[132])->(o0[132]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, *w0=w+5664, w1, *w2=w+5796, *w4=w+5846;
+  const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
+  /* #0: @0 = input[0][0] */
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  /* #1: @1 = @0[36] */
+  w1 = wr0[36];
+  /* #2: @2 = switch(@1, @0) */
+  arg1[0]=(&w1);
+  arg1[1]=wr0;
+  res1[0]=w2;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #3: @3 = @0[50:131] */
+  wr3 = wr0+50;
+  /* #4: @1 = @0[131] */
+  w1 = wr0[131];
+  /* #5: @0 = vertcat(@2, @3, @1) */
+  rr=w0;
+  for (i=0, cs=w2; i<50; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr3; i<81; ++i) *rr++ = *cs++;
+  *rr++ = w1;
+  /* #6: @4 = sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #11: @0 = sqp_iteration(@4) */
+  /* #7: @0 = sqp_iteration(@4) */
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #12: @4 = sqp_iteration(@0) */
+  /* #8: @4 = sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #13: @0 = sqp_iteration(@4) */
+  /* #9: @0 = sqp_iteration(@4) */
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #14: @4 = sqp_iteration(@0) */
+  /* #10: @4 = fold_sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #15: @5 = sqp_iteration_acc10(@4) */
-  arg1[0]=w4;
-  res1[0]=w5;
   if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
-  /* #16: @4 = @5[1188:1320] */
-  for (rr=w4, cs=w5+1188; cs!=w5+1320; cs+=1) *rr++ = *cs;
-  /* #17: output[0][0] = @4 */
+  /* #11: @0 = fold_sqp_iteration(@4) */
+  arg1[0]=w4;
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #12: @4 = fold_sqp_iteration(@0) */
+  arg1[0]=w0;
+  res1[0]=w4;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #13: output[0][0] = @4 */
   casadi_copy(w4, 132, res[0]);
   return 0;
 }
@@ -37326,8 +37270,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 /* quadcbf_mpc_cbf_cont:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter)->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, *w00=w+7380, *w02=w+7416, *w03=w+7418, w04, w05, w06, w07, *w08=w+7424, *w09=w+7434, *w10=w+7440;
-  casadi_real *w13=w+7442, w14, *w15=w+7446, *w16=w+7578, *w17=w+7710, *w18=w+7746, w19, w20, *w21=w+7749, w22, w23;
+  casadi_real **res1=res+9, *rr, *w00=w+6060, *w02=w+6096, *w03=w+6098, w04, w05, w06, w07, *w08=w+6104, *w09=w+6114, *w10=w+6120;
+  casadi_real *w13=w+6122, w14, *w15=w+6126, *w16=w+6258, *w17=w+6390, *w18=w+6426, w19, w20, *w21=w+6429, w22, w23;
   const casadi_real **arg1=arg+7, *cs, *wr00, *wr01, *wr02, *wr11, *wr12;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
@@ -37375,7 +37319,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0, cs=wr12; i<24; ++i) *rr++ = *cs++;
   for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
   *rr++ = w14;
-  /* #16: @16 = fold_sqp_iteration(@15) */
+  /* #16: @16 = fold_fold_sqp_iteration(@15) */
   arg1[0]=w15;
   res1[0]=w16;
   if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
@@ -37584,7 +37528,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_cont_work(casadi_int *sz_arg, casadi_in
   if (sz_arg) *sz_arg = 40;
   if (sz_res) *sz_res = 25;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 7830;
+  if (sz_w) *sz_w = 6510;
   return 0;
 }
 
@@ -37592,7 +37536,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_cont_work_bytes(casadi_int *sz_arg, cas
   if (sz_arg) *sz_arg = 40*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 25*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 7830*sizeof(casadi_real);
+  if (sz_w) *sz_w = 6510*sizeof(casadi_real);
   return 0;
 }
 

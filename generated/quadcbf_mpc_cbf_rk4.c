@@ -42695,106 +42695,10 @@ void casadi_f9_decref(void) {
   casadi_f2_decref();
 }
 
-/* sqp_iteration_acc10:(i0[132])->(o0[132x10]) */
+/* fold_sqp_iteration:(i0[132])->(o0[132]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
   casadi_real **res1=res+1, *rr, *w0=w+5713, w1, *w2=w+5845, *w4=w+5895;
-  const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
-  /* #0: @0 = input[0][0] */
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  /* #1: @1 = @0[36] */
-  w1 = wr0[36];
-  /* #2: @2 = switch(@1, @0) */
-  arg1[0]=(&w1);
-  arg1[1]=wr0;
-  res1[0]=w2;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #3: output[0][0] = @2 */
-  casadi_copy(w2, 50, res[0]);
-  /* #4: @3 = @0[50:131] */
-  wr3 = wr0+50;
-  /* #5: output[0][1] = @3 */
-  if (res[0]) casadi_copy(wr3, 81, res[0]+50);
-  /* #6: @1 = @0[131] */
-  w1 = wr0[131];
-  /* #7: output[0][2] = @1 */
-  if (res[0]) res[0][131] = w1;
-  /* #8: @0 = vertcat(@2, @3, @1) */
-  rr=w0;
-  for (i=0, cs=w2; i<50; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr3; i<81; ++i) *rr++ = *cs++;
-  *rr++ = w1;
-  /* #9: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #10: output[0][3] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+132);
-  /* #11: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #12: output[0][4] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+264);
-  /* #13: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #14: output[0][5] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+396);
-  /* #15: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #16: output[0][6] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+528);
-  /* #17: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #18: output[0][7] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+660);
-  /* #19: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #20: output[0][8] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+792);
-  /* #21: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #22: output[0][9] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+924);
-  /* #23: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #24: output[0][10] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+1056);
-  /* #25: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #26: output[0][11] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+1188);
-  return 0;
-}
-
-void casadi_f10_incref(void) {
-  casadi_f2_incref();
-  casadi_f9_incref();
-}
-
-void casadi_f10_decref(void) {
-  casadi_f2_decref();
-  casadi_f9_decref();
-}
-
-/* fold_sqp_iteration:(i0[132])->(o0[132]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+6109, w1, *w2=w+6241, *w4=w+6291, *w5=w+6423;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -42830,33 +42734,73 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #10: @4 = sqp_iteration(@0) */
+  /* #10: output[0][0] = @0 */
+  casadi_copy(w0, 132, res[0]);
+  return 0;
+}
+
+void casadi_f10_incref(void) {
+  casadi_f2_incref();
+  casadi_f9_incref();
+}
+
+void casadi_f10_decref(void) {
+  casadi_f2_decref();
+  casadi_f9_decref();
+}
+
+/* fold_fold_sqp_iteration:(i0[132])->(o0[132]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, *w0=w+6109, w1, *w2=w+6241, *w4=w+6291;
+  const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
+  /* #0: @0 = input[0][0] */
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  /* #1: @1 = @0[36] */
+  w1 = wr0[36];
+  /* #2: @2 = switch(@1, @0) */
+  arg1[0]=(&w1);
+  arg1[1]=wr0;
+  res1[0]=w2;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #3: @3 = @0[50:131] */
+  wr3 = wr0+50;
+  /* #4: @1 = @0[131] */
+  w1 = wr0[131];
+  /* #5: @0 = vertcat(@2, @3, @1) */
+  rr=w0;
+  for (i=0, cs=w2; i<50; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr3; i<81; ++i) *rr++ = *cs++;
+  *rr++ = w1;
+  /* #6: @4 = sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #11: @0 = sqp_iteration(@4) */
+  /* #7: @0 = sqp_iteration(@4) */
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #12: @4 = sqp_iteration(@0) */
+  /* #8: @4 = sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #13: @0 = sqp_iteration(@4) */
+  /* #9: @0 = sqp_iteration(@4) */
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #14: @4 = sqp_iteration(@0) */
+  /* #10: @4 = fold_sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #15: @5 = sqp_iteration_acc10(@4) */
-  arg1[0]=w4;
-  res1[0]=w5;
   if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
-  /* #16: @4 = @5[1188:1320] */
-  for (rr=w4, cs=w5+1188; cs!=w5+1320; cs+=1) *rr++ = *cs;
-  /* #17: output[0][0] = @4 */
+  /* #11: @0 = fold_sqp_iteration(@4) */
+  arg1[0]=w4;
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #12: @4 = fold_sqp_iteration(@0) */
+  arg1[0]=w0;
+  res1[0]=w4;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #13: output[0][0] = @4 */
   casadi_copy(w4, 132, res[0]);
   return 0;
 }
@@ -51205,8 +51149,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 /* quadcbf_mpc_cbf_rk4:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter)->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, *w00=w+7825, *w02=w+7861, *w03=w+7863, w04, w05, w06, w07, *w08=w+7869, *w09=w+7879, *w10=w+7885;
-  casadi_real *w13=w+7887, w14, *w15=w+7891, *w16=w+8023, *w17=w+8155, *w18=w+8191, w19, w20, *w21=w+8194, w22, w23;
+  casadi_real **res1=res+9, *rr, *w00=w+6505, *w02=w+6541, *w03=w+6543, w04, w05, w06, w07, *w08=w+6549, *w09=w+6559, *w10=w+6565;
+  casadi_real *w13=w+6567, w14, *w15=w+6571, *w16=w+6703, *w17=w+6835, *w18=w+6871, w19, w20, *w21=w+6874, w22, w23;
   const casadi_real **arg1=arg+7, *cs, *wr00, *wr01, *wr02, *wr11, *wr12;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
@@ -51254,7 +51198,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0, cs=wr12; i<24; ++i) *rr++ = *cs++;
   for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
   *rr++ = w14;
-  /* #16: @16 = fold_sqp_iteration(@15) */
+  /* #16: @16 = fold_fold_sqp_iteration(@15) */
   arg1[0]=w15;
   res1[0]=w16;
   if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
@@ -51463,7 +51407,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_rk4_work(casadi_int *sz_arg, casadi_int
   if (sz_arg) *sz_arg = 40;
   if (sz_res) *sz_res = 25;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 8275;
+  if (sz_w) *sz_w = 6955;
   return 0;
 }
 
@@ -51471,7 +51415,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_rk4_work_bytes(casadi_int *sz_arg, casa
   if (sz_arg) *sz_arg = 40*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 25*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 8275*sizeof(casadi_real);
+  if (sz_w) *sz_w = 6955*sizeof(casadi_real);
   return 0;
 }
 

@@ -27208,106 +27208,10 @@ void casadi_f9_decref(void) {
   casadi_f2_decref();
 }
 
-/* sqp_iteration_acc10:(i0[132])->(o0[132x10]) */
+/* fold_sqp_iteration:(i0[132])->(o0[132]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
   casadi_real **res1=res+1, *rr, *w0=w+5569, w1, *w2=w+5701, *w4=w+5751;
-  const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
-  /* #0: @0 = input[0][0] */
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  /* #1: @1 = @0[36] */
-  w1 = wr0[36];
-  /* #2: @2 = switch(@1, @0) */
-  arg1[0]=(&w1);
-  arg1[1]=wr0;
-  res1[0]=w2;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #3: output[0][0] = @2 */
-  casadi_copy(w2, 50, res[0]);
-  /* #4: @3 = @0[50:131] */
-  wr3 = wr0+50;
-  /* #5: output[0][1] = @3 */
-  if (res[0]) casadi_copy(wr3, 81, res[0]+50);
-  /* #6: @1 = @0[131] */
-  w1 = wr0[131];
-  /* #7: output[0][2] = @1 */
-  if (res[0]) res[0][131] = w1;
-  /* #8: @0 = vertcat(@2, @3, @1) */
-  rr=w0;
-  for (i=0, cs=w2; i<50; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr3; i<81; ++i) *rr++ = *cs++;
-  *rr++ = w1;
-  /* #9: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #10: output[0][3] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+132);
-  /* #11: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #12: output[0][4] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+264);
-  /* #13: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #14: output[0][5] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+396);
-  /* #15: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #16: output[0][6] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+528);
-  /* #17: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #18: output[0][7] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+660);
-  /* #19: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #20: output[0][8] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+792);
-  /* #21: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #22: output[0][9] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+924);
-  /* #23: @0 = sqp_iteration(@4) */
-  arg1[0]=w4;
-  res1[0]=w0;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #24: output[0][10] = @0 */
-  if (res[0]) casadi_copy(w0, 132, res[0]+1056);
-  /* #25: @4 = sqp_iteration(@0) */
-  arg1[0]=w0;
-  res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #26: output[0][11] = @4 */
-  if (res[0]) casadi_copy(w4, 132, res[0]+1188);
-  return 0;
-}
-
-void casadi_f10_incref(void) {
-  casadi_f2_incref();
-  casadi_f9_incref();
-}
-
-void casadi_f10_decref(void) {
-  casadi_f2_decref();
-  casadi_f9_decref();
-}
-
-/* fold_sqp_iteration:(i0[132])->(o0[132]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+1, *rr, *w0=w+5965, w1, *w2=w+6097, *w4=w+6147, *w5=w+6279;
   const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -27343,33 +27247,73 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #10: @4 = sqp_iteration(@0) */
+  /* #10: output[0][0] = @0 */
+  casadi_copy(w0, 132, res[0]);
+  return 0;
+}
+
+void casadi_f10_incref(void) {
+  casadi_f2_incref();
+  casadi_f9_incref();
+}
+
+void casadi_f10_decref(void) {
+  casadi_f2_decref();
+  casadi_f9_decref();
+}
+
+/* fold_fold_sqp_iteration:(i0[132])->(o0[132]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, *w0=w+5965, w1, *w2=w+6097, *w4=w+6147;
+  const casadi_real **arg1=arg+1, *cs, *wr0, *wr3;
+  /* #0: @0 = input[0][0] */
+  wr0 = arg[0] ? arg[0] : casadi_zeros;
+  /* #1: @1 = @0[36] */
+  w1 = wr0[36];
+  /* #2: @2 = switch(@1, @0) */
+  arg1[0]=(&w1);
+  arg1[1]=wr0;
+  res1[0]=w2;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #3: @3 = @0[50:131] */
+  wr3 = wr0+50;
+  /* #4: @1 = @0[131] */
+  w1 = wr0[131];
+  /* #5: @0 = vertcat(@2, @3, @1) */
+  rr=w0;
+  for (i=0, cs=w2; i<50; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr3; i<81; ++i) *rr++ = *cs++;
+  *rr++ = w1;
+  /* #6: @4 = sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #11: @0 = sqp_iteration(@4) */
+  /* #7: @0 = sqp_iteration(@4) */
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #12: @4 = sqp_iteration(@0) */
+  /* #8: @4 = sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #13: @0 = sqp_iteration(@4) */
+  /* #9: @0 = sqp_iteration(@4) */
   arg1[0]=w4;
   res1[0]=w0;
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #14: @4 = sqp_iteration(@0) */
+  /* #10: @4 = fold_sqp_iteration(@0) */
   arg1[0]=w0;
   res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #15: @5 = sqp_iteration_acc10(@4) */
-  arg1[0]=w4;
-  res1[0]=w5;
   if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
-  /* #16: @4 = @5[1188:1320] */
-  for (rr=w4, cs=w5+1188; cs!=w5+1320; cs+=1) *rr++ = *cs;
-  /* #17: output[0][0] = @4 */
+  /* #11: @0 = fold_sqp_iteration(@4) */
+  arg1[0]=w4;
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #12: @4 = fold_sqp_iteration(@0) */
+  arg1[0]=w0;
+  res1[0]=w4;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #13: output[0][0] = @4 */
   casadi_copy(w4, 132, res[0]);
   return 0;
 }
@@ -33373,8 +33317,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 /* quadcbf_mpc_dc_rk4:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter)->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, *w00=w+7681, *w02=w+7717, *w03=w+7719, w04, w05, w06, w07, *w08=w+7725, *w09=w+7735, *w10=w+7741;
-  casadi_real *w13=w+7743, w14, *w15=w+7747, *w16=w+7879, *w17=w+8011, *w18=w+8047, w19, w20, *w21=w+8050, w22, w23;
+  casadi_real **res1=res+9, *rr, *w00=w+6361, *w02=w+6397, *w03=w+6399, w04, w05, w06, w07, *w08=w+6405, *w09=w+6415, *w10=w+6421;
+  casadi_real *w13=w+6423, w14, *w15=w+6427, *w16=w+6559, *w17=w+6691, *w18=w+6727, w19, w20, *w21=w+6730, w22, w23;
   const casadi_real **arg1=arg+7, *cs, *wr00, *wr01, *wr02, *wr11, *wr12;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
@@ -33422,7 +33366,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0, cs=wr12; i<24; ++i) *rr++ = *cs++;
   for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
   *rr++ = w14;
-  /* #16: @16 = fold_sqp_iteration(@15) */
+  /* #16: @16 = fold_fold_sqp_iteration(@15) */
   arg1[0]=w15;
   res1[0]=w16;
   if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
@@ -33631,7 +33575,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_dc_rk4_work(casadi_int *sz_arg, casadi_int*
   if (sz_arg) *sz_arg = 40;
   if (sz_res) *sz_res = 25;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 8131;
+  if (sz_w) *sz_w = 6811;
   return 0;
 }
 
@@ -33639,7 +33583,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_dc_rk4_work_bytes(casadi_int *sz_arg, casad
   if (sz_arg) *sz_arg = 40*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 25*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 8131*sizeof(casadi_real);
+  if (sz_w) *sz_w = 6811*sizeof(casadi_real);
   return 0;
 }
 

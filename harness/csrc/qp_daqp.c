@@ -20,13 +20,14 @@ enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
  * 0.5.1, without soft constraints). DAQP sees the bounds as constraints 0…n−1 and the rows
  * entered after them, in the order entered: M holds the LDP's rows of those only. */
 static struct {
-  c_float H[N * N], f[N], M[(C - N) * N], blower[C], bupper[C];
+  c_float f[N], M[(C - N) * N], blower[C], bupper[C];
   c_float lam[N + 1], lam_star[N + 1], D[N + 1], xldl[N + 1], zldl[N + 1];
   c_float L[(N + 1) * (N + 2) / 2], u[N], xold[N], x[N];
   c_float Rinv[N * (N + 1) / 2], v[N], scaling[C], dupper[C], dlower[C];
   int WS[N + 1], sense[C];
   int row_of[C - N];      /* row of J_g of each row entered */
   int start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
+  unsigned char bound_row[M - N];  /* a row folded into a bound (fold_bound_row) */
   int aside[M], n_aside;  /* bounds (k < n) and rows (n + row) set aside */
   DAQPProblem qp;
   DAQPWorkspace work;
@@ -39,8 +40,8 @@ void quadcbf_qp_stats(size_t* workspace_bytes, size_t* refused_qps) {
   *refused_qps = refused;
 }
 
-void quadcbf_qp_counts(size_t* qps_rows_entered_rounds_iterations_most) {
-  for (int i = 0; i < QUADCBF_QP_COUNTS; i++) qps_rows_entered_rounds_iterations_most[i] = counts[i];
+void quadcbf_qp_counts(size_t* totals) {
+  for (int i = 0; i < QUADCBF_QP_COUNTS; i++) totals[i] = counts[i];
 }
 
 /* The columns of a row: its mask's set bits, in increasing order (codegen/mpc.py:
@@ -50,10 +51,13 @@ void quadcbf_qp_counts(size_t* qps_rows_entered_rounds_iterations_most) {
        bits_ &= bits_ - 1)
 static int nonzeros(c_float mask) { return __builtin_popcountll((uint64_t)mask); }
 
-/* H = 2JᵣᵀJᵣ (its upper triangle, the part DAQP reads) and f = 2Jᵣᵀr + c, one row of √2 Jᵣ
+/* Where (i, j), i ≤ j, of an upper triangle is kept packed by rows, as DAQP keeps R⁻¹. */
+static int packed(int n, int i, int j) { return i * n - i * (i - 1) / 2 + j - i; }
+
+/* H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, and f = 2Jᵣᵀr + c, one row of √2 Jᵣ
  * at a time: a residual row touches the inputs before its step and one slack. */
 static void gauss_newton(const c_float** arg, int n, int n_res) {
-  for (int i = 0; i < n * n; i++) ws.H[i] = 0;
+  for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
   for (int i = 0; i < n; i++) ws.f[i] = arg[COST][i];
   const c_float* jr = arg[JR];
   int cols[N];
@@ -62,10 +66,44 @@ static void gauss_newton(const c_float** arg, int n, int n_res) {
     FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
     for (int a = 0; a < nnz; a++) {
       ws.f[cols[a]] += jr[a] * arg[RES][k];
-      for (int b = a; b < nnz; b++) ws.H[cols[a] * n + cols[b]] += jr[a] * jr[b];
+      for (int b = a; b < nnz; b++) ws.Rinv[packed(n, cols[a], cols[b])] += jr[a] * jr[b];
     }
     jr += nnz;
   }
+}
+
+/* R⁻¹ with H = RᵀR, in place of H: DAQP's update_Rinv (Cholesky, then R \ I) on H packed
+ * rather than dense, so that no dense copy of H exists, and skipping the products with an
+ * entry that is zero: the slacks' block of H is diagonal, and so is its block of R⁻¹. The
+ * same operations on the entries that are not zero, so the same result. */
+static int factor_H(int n) {
+  c_float* R = ws.Rinv;
+  for (int i = 0, disp = 0; i < n; disp += n - i, i++) {
+    for (int k = 0, d2 = i; k < i; k++, d2 += n - k)
+      if (R[d2] != 0) R[disp] -= R[d2] * R[d2];
+    if (R[disp] <= 0) return EXIT_NONCONVEX;  /* not positive definite */
+    R[disp] = sqrt(R[disp]);
+    for (int k = 0, d2 = i; k < i; k++, d2 += n - k) {
+      if (R[d2] == 0) continue;
+      for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2] * R[d2 + j];
+    }
+    for (int j = 1; j < n - i; j++) R[disp + j] /= R[disp];
+    R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply */
+  }
+  for (int k = 0, disp = 0; k < n; k++) {
+    int d2 = disp + 1;
+    for (int j = k + 1; j < n; j++) R[d2++] *= -R[disp];
+    disp++;
+    for (int i = k + 1; i < n; i++, disp++) {
+      R[disp] *= R[d2++];
+      if (R[disp] == 0) {
+        d2 += n - i - 1;
+        continue;
+      }
+      for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2++] * R[disp];
+    }
+  }
+  return 1;
 }
 
 /* The QP point of DAQP's current LDP point u, into x (DAQP's ldp2qp_solution). */
@@ -100,7 +138,7 @@ static int met_with_margin(c_float lo, c_float hi, c_float ax) {
 /* Row r of J_g into the LDP as constraint k = work->m: M_k = A_r R⁻¹ normalised, and its
  * bounds d = b·scaling + M_k v (DAQP's update_M, normalize_M and update_d for one row).
  * `normalized`: R⁻¹'s rows of the simple bounds are scaled already (normalize_Rinv), and
- * are unscaled here. Returns 0 if the workspace holds no more rows. */
+ * are unscaled here. Returns 0 if the workspace holds no more rows (evict makes room). */
 static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   DAQPWorkspace* work = &ws.work;
   const int n = work->n, k = work->m;
@@ -111,7 +149,7 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   int j;
   FOR_COLUMNS(j, arg[JG_MASK][r]) {
     const c_float aj = normalized ? *a++ / ws.scaling[j] : *a++;
-    const c_float* rinv = ws.Rinv + j * n - j * (j - 1) / 2;  /* row j of R⁻¹, from column j */
+    const c_float* rinv = ws.Rinv + packed(n, j, j);  /* row j of R⁻¹, from column j */
     for (int i = j; i < n; i++) mk[i] += aj * rinv[i - j];
   }
   c_float norm2 = 0;
@@ -136,6 +174,25 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   return 1;
 }
 
+/* A row with one entry that is not zero, a·x_j, is a bound on x_j: folded into it, the same
+ * feasible set with no row of M. An inactive obstacle slot's safety rows are s_j ≥ 0
+ * again (their other entries are 0·∂c): exactly at their bound while s_j = 0, they would
+ * never be set aside. */
+static int fold_bound_row(const c_float** arg, int r) {
+  const c_float* v = arg[JG] + ws.start[r];
+  c_float a = 0;
+  int j, col = 0, count = 0;
+  FOR_COLUMNS(j, arg[JG_MASK][r]) {
+    if (*v != 0) a = *v, col = j, count++;
+    v++;
+  }
+  if (count != 1) return 0;
+  const c_float lo = arg[LBA][r] / a, hi = arg[UBA][r] / a;
+  ws.blower[col] = fmax(ws.blower[col], a > 0 ? lo : hi);
+  ws.bupper[col] = fmin(ws.bupper[col], a > 0 ? hi : lo);
+  return 1;
+}
+
 /* The active set as masks (codegen/mpc.py: active_set_size): bit k of the first `words`
  * doubles, constraint k is in the working set; of the next `words`, at its lower bound. */
 static int words_of(int constraints) { return (constraints + MASK_BITS - 1) / MASK_BITS; }
@@ -156,7 +213,7 @@ static int warm_sense(const c_float* act, int words, int k) {
 static int setup(const c_float** arg, int n, int rows) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
-  ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .H = ws.H, .f = ws.f,
+  ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
                         .blower = ws.blower, .bupper = ws.bupper, .sense = ws.sense};
   *work = (DAQPWorkspace){.qp = &ws.qp, .n = n, .m = n, .ms = n, .M = ws.M,
                           .dupper = ws.dupper, .dlower = ws.dlower, .Rinv = ws.Rinv,
@@ -168,8 +225,15 @@ static int setup(const c_float** arg, int n, int rows) {
   const c_float* act = arg[ACTIVE0];
   const int words = words_of(n + rows);
   ws.n_aside = 0;
+  for (int i = 0; i < n; i++) ws.blower[i] = arg[LBX][i], ws.bupper[i] = arg[UBX][i];
+  int folded = 0;
+  for (int r = 0, p = 0; r < rows; r++) {
+    ws.start[r] = p;
+    p += nonzeros(arg[JG_MASK][r]);
+    folded += ws.bound_row[r] = fold_bound_row(arg, r);
+  }
   for (int i = 0; i < n; i++) {  /* the bounds, with DAQP's validity check */
-    ws.blower[i] = arg[LBX][i], ws.bupper[i] = arg[UBX][i], ws.scaling[i] = 1;
+    ws.scaling[i] = 1;
     const c_float diff = ws.bupper[i] - ws.blower[i];
     if (diff < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
     ws.sense[i] = diff < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : warm_sense(act, words, i);
@@ -178,27 +242,33 @@ static int setup(const c_float** arg, int n, int rows) {
       ws.aside[ws.n_aside++] = i;
     }
   }
-  int flag = update_Rinv(work);
+  int flag = factor_H(n);
   if (flag < 0) return flag;
-  if (work->Rinv == NULL) return EXIT_NONCONVEX;  /* a diagonal H: not a Gauss–Newton QP */
   update_v(ws.f, work, UPDATE_Rinv);
-  for (int r = 0, p = 0; r < rows; r++) {
-    ws.start[r] = p;
-    p += nonzeros(arg[JG_MASK][r]);
-  }
-  for (int r = 0; r < rows; r++) {
-    const c_float lo = arg[LBA][r], hi = arg[UBA][r];
-    if (hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
-    const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
-                                                     : warm_sense(act, words, n + r);
-    if (!sense && met_with_margin(lo, hi, 0))
+  /* First the rows that must be entered (equalities, the previous active set), then those
+   * that x = 0 does not meet with the margin, while there is room: the others are set
+   * aside, checked at the solution. */
+  for (int must = 1; must >= 0; must--) {
+    for (int r = 0; r < rows; r++) {
+      const c_float lo = arg[LBA][r], hi = arg[UBA][r];
+      if (ws.bound_row[r]) continue;
+      if (must && hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
+      const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
+                                                       : warm_sense(act, words, n + r);
+      if ((sense != 0) != must) continue;
+      if (must ? enter_row(arg, r, 0, sense)
+               : !met_with_margin(lo, hi, 0) && enter_row(arg, r, 0, 0))
+        continue;
+      if (must) {
+        refused++;
+        return EXIT_OVERDETERMINED_INITIAL;
+      }
       ws.aside[ws.n_aside++] = n + r;
-    else if (!enter_row(arg, r, 0, sense))
-      return EXIT_OVERDETERMINED_INITIAL;
+    }
   }
   counts[0]++;
   counts[1] += n + rows;
-  counts[2] += n + rows - ws.n_aside;
+  counts[2] += n + rows - folded - ws.n_aside;
   normalize_Rinv(work);
   /* d of the bounds: DAQP's update_d (that of the rows entered is set above) */
   for (int i = 0, disp = 0; i < n; i++) {
@@ -213,6 +283,34 @@ static int setup(const c_float** arg, int n, int rows) {
     if (!IS_IMMUTABLE(k)) ws.sense[k] &= ~(ACTIVE + LOWER);
   reset_daqp_workspace(work);
   return activate_constraints(work);
+}
+
+/* Room for one more row in a full workspace: an entered row that is not in DAQP's working
+ * set and that x meets with the margin leaves (to the rows set aside, checked again like
+ * them), and the last row entered takes its number. A constraint with no multiplier
+ * changes neither DAQP's point nor its factors, which follow the working set, not the
+ * numbering. Returns 0 if no row can leave. */
+static int evict(const c_float** arg, const c_float* x) {
+  DAQPWorkspace* work = &ws.work;
+  const int n = work->n, last = work->m - 1;
+  for (int e = last; e >= n; e--) {
+    const int r = ws.row_of[e - n];
+    if (ws.sense[e] & ACTIVE || !met_with_margin(arg[LBA][r], arg[UBA][r], row_at(arg, r, x)))
+      continue;
+    ws.aside[ws.n_aside++] = n + r;
+    if (e != last) {
+      for (int i = 0; i < n; i++) ws.M[(e - n) * n + i] = ws.M[(last - n) * n + i];
+      ws.blower[e] = ws.blower[last], ws.bupper[e] = ws.bupper[last];
+      ws.dlower[e] = ws.dlower[last], ws.dupper[e] = ws.dupper[last];
+      ws.scaling[e] = ws.scaling[last], ws.sense[e] = ws.sense[last];
+      ws.row_of[e - n] = ws.row_of[last - n];
+      for (int i = 0; i < work->n_active; i++)
+        if (work->WS[i] == last) work->WS[i] = e;
+    }
+    work->m = last;
+    return 1;
+  }
+  return 0;
 }
 
 /* The largest violation of the QP's bounds and rows by its solution x, each row relative to
@@ -256,28 +354,37 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     iterations += work->iterations;
     if (flag <= 0 || ws.n_aside == 0) break;
     qp_point(work, ws.x);
-    int kept = 0, broken = 0;
-    for (int a = 0; a < ws.n_aside; a++) {
+    int kept = 0, broken = 0, full = 0;
+    for (int a = 0; a < ws.n_aside; a++) {  /* evict appends to the list: checked too */
       const int k = ws.aside[a];
       if (k < n ? met_with_margin(ws.blower[k], ws.bupper[k], ws.x[k])
                 : met_with_margin(arg[LBA][k - n], arg[UBA][k - n], row_at(arg, k - n, ws.x))) {
         ws.aside[kept++] = k;
         continue;
       }
-      if (k < n)
+      if (k < n) {
         SET_MUTABLE(k);
-      else if (!enter_row(arg, k - n, 1, 0))
-        flag = EXIT_OVERDETERMINED_INITIAL;
+      } else if (!enter_row(arg, k - n, 1, 0)
+                 && !(evict(arg, ws.x) && enter_row(arg, k - n, 1, 0))) {
+        ws.aside[kept++] = k;  /* no room now: checked again at the next solution */
+        full = 1;
+        continue;
+      }
       broken++;
     }
     ws.n_aside = kept;
     counts[2] += broken;
     counts[3]++;
-    if (broken == 0) break;
+    if ((size_t)(work->m - n) > counts[5]) counts[5] = work->m - n;
+    if (broken == 0) {
+      if (full) {  /* broken rows, and no room for any */
+        refused++;
+        flag = EXIT_OVERDETERMINED_INITIAL;
+      }
+      break;
+    }
   }
   counts[4] += iterations;
-  if ((size_t)(work->m - n) > counts[5]) counts[5] = work->m - n;
-  if (flag == EXIT_OVERDETERMINED_INITIAL && work->m == C) refused++;
   if (flag != EXIT_OPTIMAL) return 1;
   ldp2qp_solution(work);  /* into work->x */
   if (res[DW]) for (int i = 0; i < n; i++) res[DW][i] = work->x[i];
