@@ -73,20 +73,16 @@ static void gauss_newton(const c_float** arg, int n, int n_res) {
 }
 
 /* R⁻¹ with H = RᵀR, in place of H: DAQP's update_Rinv (Cholesky, then R \ I) on H packed
- * rather than dense, so that no dense copy of H exists, and skipping the products with an
- * entry that is zero: the slacks' block of H is diagonal, and so is its block of R⁻¹. The
- * same operations on the entries that are not zero, so the same result. */
+ * rather than dense, so that no dense copy of H exists. The same operations in the same
+ * order, so the same result. */
 static int factor_H(int n) {
   c_float* R = ws.Rinv;
   for (int i = 0, disp = 0; i < n; disp += n - i, i++) {
-    for (int k = 0, d2 = i; k < i; k++, d2 += n - k)
-      if (R[d2] != 0) R[disp] -= R[d2] * R[d2];
+    for (int k = 0, d2 = i; k < i; k++, d2 += n - k) R[disp] -= R[d2] * R[d2];
     if (R[disp] <= 0) return EXIT_NONCONVEX;  /* not positive definite */
     R[disp] = sqrt(R[disp]);
-    for (int k = 0, d2 = i; k < i; k++, d2 += n - k) {
-      if (R[d2] == 0) continue;
+    for (int k = 0, d2 = i; k < i; k++, d2 += n - k)
       for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2] * R[d2 + j];
-    }
     for (int j = 1; j < n - i; j++) R[disp + j] /= R[disp];
     R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply */
   }
@@ -96,10 +92,6 @@ static int factor_H(int n) {
     disp++;
     for (int i = k + 1; i < n; i++, disp++) {
       R[disp] *= R[d2++];
-      if (R[disp] == 0) {
-        d2 += n - i - 1;
-        continue;
-      }
       for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2++] * R[disp];
     }
   }
@@ -181,12 +173,14 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
 static int fold_bound_row(const c_float** arg, int r) {
   const c_float* v = arg[JG] + ws.start[r];
   c_float a = 0;
-  int j, col = 0, count = 0;
+  int j, col = 0;
   FOR_COLUMNS(j, arg[JG_MASK][r]) {
-    if (*v != 0) a = *v, col = j, count++;
-    v++;
+    const c_float vj = *v++;
+    if (vj == 0) continue;
+    if (a != 0) return 0;  /* a second entry: a row */
+    a = vj, col = j;
   }
-  if (count != 1) return 0;
+  if (a == 0) return 0;
   const c_float lo = arg[LBA][r] / a, hi = arg[UBA][r] / a;
   ws.blower[col] = fmax(ws.blower[col], a > 0 ? lo : hi);
   ws.bupper[col] = fmin(ws.bupper[col], a > 0 ? hi : lo);
