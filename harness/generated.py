@@ -45,7 +45,7 @@ def _casadi_dir() -> Path:
 
 
 def group_of(meta: dict) -> str:
-    """Link group: functions that need nothing, or DAQP (static, on the heap-free glue of
+    """Link group: functions that need nothing, or DAQP (static, under the heap-free QP step of
     csrc/qp_daqp.c), go in "core"; those that link IPOPT, whose allocations stay on the
     heap, in "ipopt"."""
     return "ipopt" if "ipopt" in meta["baked"].get("links", []) else "core"

@@ -212,7 +212,7 @@ def test_qp_solver_runs_on_its_static_workspace():
 
 
 def test_qp_rows_set_aside_are_checked():
-    """The glue enters fewer rows than the QPs have, and checks those set aside at least
+    """The QP step enters fewer rows than the QPs have, and checks those set aside at least
     once per QP that set any aside (counts of csrc/qp_daqp.c)."""
     fn = CompiledFunction("quadcbf_mpc_dc")
     before = fn.ffi.new("size_t[6]")
@@ -225,6 +225,23 @@ def test_qp_rows_set_aside_are_checked():
     assert qps == 10 and rows == 10 * MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["m"]
     assert 0 < entered < rows / 2 and rounds >= qps and iterations >= qps
     assert 0 < after[5] <= MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["rows"]
+
+
+def test_a_full_qp_workspace_makes_room():
+    """The tests' random problems' cold QPs break more rows than the workspace holds: rows
+    that are inactive and met leave to make room (csrc/qp_daqp.c: evict), and no QP is
+    refused."""
+    fn = CompiledFunction("quadcbf_mpc_dc")
+    refused_before = fn.ffi.new("size_t*")
+    fn.lib.quadcbf_qp_stats(fn.ffi.new("size_t*"), refused_before)
+    for a in problems(50):
+        for max_iter in (1, MPC["sqp_max_iter"]):
+            fn.evaluate(**a, max_iter=[max_iter])
+    counts, refused = fn.ffi.new("size_t[6]"), fn.ffi.new("size_t*")
+    fn.lib.quadcbf_qp_counts(counts)
+    fn.lib.quadcbf_qp_stats(fn.ffi.new("size_t*"), refused)
+    assert counts[5] == MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["rows"]
+    assert refused[0] == refused_before[0]
 
 
 @pytest.mark.parametrize("scenario_name", ["static-2d", "moving-2d"])
