@@ -81,8 +81,10 @@ static int factor_H(int n) {
     for (int k = 0, d2 = i; k < i; k++, d2 += n - k) R[disp] -= R[d2] * R[d2];
     if (R[disp] <= 0) return EXIT_NONCONVEX;  /* not positive definite */
     R[disp] = sqrt(R[disp]);
-    for (int k = 0, d2 = i; k < i; k++, d2 += n - k)
-      for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2] * R[d2 + j];
+    for (int k = 0, d2 = i; k < i; k++, d2 += n - k) {
+      const c_float r_ki = R[d2];  /* held: R[disp + j] might alias it, for the compiler */
+      for (int j = 1; j < n - i; j++) R[disp + j] -= r_ki * R[d2 + j];
+    }
     for (int j = 1; j < n - i; j++) R[disp + j] /= R[disp];
     R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply */
   }
@@ -91,8 +93,8 @@ static int factor_H(int n) {
     for (int j = k + 1; j < n; j++) R[d2++] *= -R[disp];
     disp++;
     for (int i = k + 1; i < n; i++, disp++) {
-      R[disp] *= R[d2++];
-      for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2++] * R[disp];
+      const c_float r = R[disp] *= R[d2++];
+      for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2++] * r;
     }
   }
   return 1;
