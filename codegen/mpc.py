@@ -360,34 +360,34 @@ def sqp_solver(problem: Problem, name: str):
     c = ca.vertcat(ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
                    m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
 
-    n_lam = active_set_size(lay.n_w + n_rows)
-    zw, zP, zlam = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0]), ca.MX.sym("act", n_lam)
+    n_act = active_set_size(lay.n_w + n_rows)
+    zw, zP, zact = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0]), ca.MX.sym("act", n_act)
     jrk, rk, jgk, lba, uba, lbx, ubx = lin(zw, zP)
-    dw, lam, qp_residual = qp(ca.DM([lay.n_w, n_rows, n_res]), jr_mask, jrk, rk, c, jg_mask,
-                              jgk, lbx, ubx, lba, uba, zlam)
-    step = ca.Function("sqp_step", [zw, zP, zlam],
-                       [zw + dw, ca.norm_inf(dw), qp_residual, lam])
+    dw, act, qp_residual = qp(ca.DM([lay.n_w, n_rows, n_res]), jr_mask, jrk, rk, c, jg_mask,
+                              jgk, lbx, ubx, lba, uba, zact)
+    step = ca.Function("sqp_step", [zw, zP, zact],
+                       [zw + dw, ca.norm_inf(dw), qp_residual, act])
 
     # One SQP iteration on z = [w, done, iterations, step, bad, active set, P, max_iter];
     # folded sqp_max_iter times so the C is a loop over one iteration's workspace. The last
     # QP's active set starts the next QP (as masks, not multipliers: the fold keeps a copy
     # of z per unrolled step, so z is kept small).
-    nz, nP = lay.n_w + 4 + n_lam, P.shape[0]
+    nz, nP = lay.n_w + 4 + n_act, P.shape[0]
     z = ca.MX.sym("z", nz + nP + 1)
     wk, done, iters, bad = z[:lay.n_w], z[lay.n_w], z[lay.n_w + 1], z[lay.n_w + 3]
-    lam_k, zP, max_iter_z = z[lay.n_w + 4:nz], z[nz:nz + nP], z[-1]
-    w_new, s_new, r_new, lam_new = step(wk, zP, lam_k)
+    act_k, zP, max_iter_z = z[lay.n_w + 4:nz], z[nz:nz + nP], z[-1]
+    w_new, s_new, r_new, act_new = step(wk, zP, act_k)
     bad_new = ca.logic_not(r_new <= 1e-6 * (1 + ca.norm_inf(w_new)))  # NaN counts as bad
     conv_new = ca.logic_and(s_new <= m.sqp_tol, viol(w_new, zP) <= m.sqp_tol)
     stop = ca.logic_or(ca.logic_or(conv_new, bad_new), iters + 1 >= max_iter_z)
-    z_new = ca.vertcat(w_new, stop, iters + 1, s_new, bad_new, lam_new)
+    z_new = ca.vertcat(w_new, stop, iters + 1, s_new, bad_new, act_new)
     iteration = ca.Function("sqp_iteration", [z], [ca.vertcat(
         ca.if_else(done, z[:nz], z_new, True), zP, max_iter_z)])
 
     inputs = [ca.MX.sym(s.name, s.size) for s in lay.signals()]
     w_prev, max_iter = ca.MX.sym("w_prev", lay.n_w), ca.MX.sym("max_iter")
     Pm = ca.vertcat(*inputs)
-    z0 = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, ca.DM.zeros(n_lam), Pm,
+    z0 = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, ca.DM.zeros(n_act), Pm,
                     max_iter)
     zf = nested_fold(iteration, m.sqp_max_iter)(z0)
     wk, iters, step_norm, bad = zf[:lay.n_w], zf[lay.n_w + 1], zf[lay.n_w + 2], zf[lay.n_w + 3]
