@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from codegen.layout import Signal, input_fields, obstacle_fields, obstacle_slot_fields, state_fields
 from codegen.models import planar_dynamics, rk4_step
@@ -160,8 +161,12 @@ class Problem:
                   + mpc.limit_slack_l1 * ca.sum1(sigma))
 
         g, lbg, ubg = [], [], []
+        # Rows of g that repeat the row before them with the last entry of their gradient
+        # negated: each state limit's upper row, x_i + l σ (sparse_rows stores it once).
+        self.mirrored_rows = []
         for k in range(1, N + 1):  # state limits on the predicted states (x_0 is measured)
             c, lo, hi = self.state_limit_rows(X[k], sigma)
+            self.mirrored_rows += range(len(lbg) + 1, len(lbg) + c.shape[0], 2)
             g.append(c)
             lbg += lo
             ubg += hi
@@ -267,17 +272,25 @@ def active_set_size(n_constraints: int) -> int:
     return 2 * -(-n_constraints // MASK_BITS)
 
 
-def sparse_rows(J) -> tuple[ca.DM, ca.MX]:
+def sparse_rows(J, mirrored=()) -> tuple[ca.DM, ca.MX]:
     """The rows of sparse J as one mask per row (bit j set: column j is a structural
     nonzero; exact in a double for ≤ MASK_BITS columns) and their nonzeros row by row (the
-    compressed columns of Jᵀ), the form in which the QP step takes them."""
+    compressed columns of Jᵀ), the form in which the QP step takes them. A row in
+    `mirrored` equals the row before it but for its last entry, negated: it is stored as
+    the negated mask of that row and no nonzeros."""
     if J.shape[1] > MASK_BITS:
         raise ValueError(f"a row mask holds at most {MASK_BITS} columns, J has {J.shape[1]}")
     JT = J.T
     cols, start = JT.sparsity().row(), JT.sparsity().colind()
     masks = [sum(2.0 ** cols[p] for p in range(start[k], start[k + 1]))
              for k in range(J.shape[0])]
-    return ca.DM(masks), JT.nz[:]
+    for k in mirrored:
+        if masks[k] != masks[k - 1] or k - 1 in mirrored:
+            raise ValueError(f"row {k} does not mirror row {k - 1}")
+        masks[k] = -masks[k - 1]
+    kept = [p for k in range(J.shape[0]) if k not in set(mirrored)
+            for p in range(start[k], start[k + 1])]
+    return ca.DM(masks), JT.nz[kept]
 
 
 def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int) -> ca.Function:
@@ -323,6 +336,19 @@ def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int) -> ca.Fun
         return ca.external(QP_FUNCTION, str(lib))
 
 
+def _check_mirrored(Jg, problem: Problem) -> None:
+    """The mirrored rows are what sparse_rows assumes, at a random point (a guard on
+    Problem's construction: their gradients are the same by construction)."""
+    J = ca.Function("J", [problem.w, problem.P], [Jg]).expand()
+    rng = np.random.default_rng(0)
+    A = np.asarray(J(rng.normal(size=problem.w.shape[0]), rng.normal(size=problem.P.shape[0])))
+    for k in problem.mirrored_rows:
+        want = A[k - 1].copy()
+        want[np.flatnonzero(want)[-1]] *= -1
+        if not np.array_equal(A[k], want):
+            raise ValueError(f"row {k} of g does not mirror row {k - 1}")
+
+
 def nested_fold(f: ca.Function, n: int) -> ca.Function:
     """f applied n times, as a fold of a fold where n = a·b: CasADi's fold unrolls up to 10
     steps per level and keeps each step's result, so two levels of about √n keep a + b
@@ -350,7 +376,9 @@ def sqp_solver(problem: Problem, name: str):
     # and 16 511 as MX), handed to the QP step as their sparse rows: the step builds
     # H = 2JᵣᵀJᵣ and the LDP's rows from them on its own static workspace (docs/mpc.md).
     jr_mask, jr = sparse_rows(ca.sqrt(2) * ca.jacobian(problem.residual, w))
-    jg_mask, jg = sparse_rows(ca.jacobian(problem.g, w))
+    Jg = ca.jacobian(problem.g, w)
+    jg_mask, jg = sparse_rows(Jg, problem.mirrored_rows)
+    _check_mirrored(Jg, problem)
     lin = ca.Function("lin", [w, P], [jr, ca.sqrt(2) * problem.residual, jg,
                                        problem.lbg - problem.g, problem.ubg - problem.g,
                                        problem.lbw - w, problem.ubw - w]).expand()

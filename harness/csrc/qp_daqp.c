@@ -111,13 +111,18 @@ static void qp_point(const DAQPWorkspace* work, c_float* x) {
   }
 }
 
-/* Row r of J_g at x. */
+/* Row r of J_g at x. A negative mask marks a row that repeats the row before it with its
+ * last entry negated (codegen/mpc.py: sparse_rows), the second of a softened state limit's
+ * one-sided rows: its last term is kept apart for the sign. */
 static c_float row_at(const c_float** arg, int r, const c_float* x) {
-  const c_float* a = arg[JG] + ws.start[r];
-  c_float ax = 0;
+  const c_float mask = arg[JG_MASK][r], *a = arg[JG] + ws.start[r];
+  c_float ax = 0, last = 0;
   int j;
-  FOR_COLUMNS(j, arg[JG_MASK][r]) ax += *a++ * x[j];
-  return ax;
+  FOR_COLUMNS(j, fabs(mask)) {
+    ax += last;
+    last = *a++ * x[j];
+  }
+  return mask < 0 ? ax - last : ax + last;
 }
 
 /* Whether ax lies within (lo, hi) with a margin: DAQP meets rows to its primal tolerance,
@@ -139,10 +144,13 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   if (k == C) return 0;
   c_float* mk = ws.M + (size_t)(k - n) * n;
   for (int i = 0; i < n; i++) mk[i] = 0;
-  const c_float* a = arg[JG] + ws.start[r];
-  int j;
-  FOR_COLUMNS(j, arg[JG_MASK][r]) {
-    const c_float aj = normalized ? *a++ / ws.scaling[j] : *a++;
+  const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
+  const int nnz = nonzeros(fabs(mask));
+  int j, p = 0;
+  FOR_COLUMNS(j, fabs(mask)) {
+    const c_float vp = mask < 0 && p == nnz - 1 ? -v[p] : v[p];  /* mirrored: last negated */
+    const c_float aj = normalized ? vp / ws.scaling[j] : vp;
+    p++;
     const c_float* rinv = ws.Rinv + packed(n, j, j);  /* row j of R⁻¹, from column j */
     for (int i = j; i < n; i++) mk[i] += aj * rinv[i - j];
   }
@@ -173,16 +181,18 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
  * again (their other entries are 0·∂c): exactly at their bound while s_j = 0, they would
  * never be set aside. */
 static int fold_bound_row(const c_float** arg, int r) {
-  const c_float* v = arg[JG] + ws.start[r];
+  const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
   c_float a = 0;
-  int j, col = 0;
-  FOR_COLUMNS(j, arg[JG_MASK][r]) {
-    const c_float vj = *v++;
-    if (vj == 0) continue;
-    if (a != 0) return 0;  /* a second entry: a row */
-    a = vj, col = j;
+  int j, col = 0, at = 0, p = 0;
+  FOR_COLUMNS(j, fabs(mask)) {
+    if (v[p] != 0) {
+      if (a != 0) return 0;  /* a second entry: a row */
+      a = v[p], col = j, at = p;
+    }
+    p++;
   }
   if (a == 0) return 0;
+  if (mask < 0 && at == p - 1) a = -a;  /* a mirrored row's last entry */
   const c_float lo = arg[LBA][r] / a, hi = arg[UBA][r] / a;
   ws.blower[col] = fmax(ws.blower[col], a > 0 ? lo : hi);
   ws.bupper[col] = fmin(ws.bupper[col], a > 0 ? hi : lo);
@@ -224,8 +234,9 @@ static int setup(const c_float** arg, int n, int rows) {
   for (int i = 0; i < n; i++) ws.blower[i] = arg[LBX][i], ws.bupper[i] = arg[UBX][i];
   int folded = 0;
   for (int r = 0, p = 0; r < rows; r++) {
-    ws.start[r] = p;
-    p += nonzeros(arg[JG_MASK][r]);
+    const c_float mask = arg[JG_MASK][r];
+    ws.start[r] = mask < 0 ? ws.start[r - 1] : p;  /* a mirrored row's entries are its twin's */
+    p += mask < 0 ? 0 : nonzeros(mask);
     folded += ws.bound_row[r] = fold_bound_row(arg, r);
   }
   for (int i = 0; i < n; i++) {  /* the bounds, with DAQP's validity check */
@@ -322,7 +333,7 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
   for (int r = 0; r < rows; r++) {
     const c_float* a = arg[JG] + ws.start[r];
     c_float scale = 1;
-    for (int i = 0; i < nonzeros(arg[JG_MASK][r]); i++) scale += fabs(a[i]);
+    for (int p = 0; p < nonzeros(fabs(arg[JG_MASK][r])); p++) scale += fabs(a[p]);
     const c_float ax = row_at(arg, r, x);
     worst = fmax(worst, fmax(arg[LBA][r] - ax, ax - arg[UBA][r]) / scale);
   }
