@@ -3,10 +3,11 @@
 import json
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
-from codegen.mpc import SAFETY_KINDS
+from codegen.mpc import SAFETY_KINDS, Problem
 from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
@@ -26,18 +27,51 @@ def problems(n, seed=11):
     return [agreement.random_problem(rng, MPC, HOVER) for _ in range(n)]
 
 
+def reference_sqp(kind: str):
+    """A plain Gauss–Newton SQP on the same Problem in CasADi, with CasADi's DAQP interface
+    (dense, cold-started QPs): the same iterates as the generated solver, by another path."""
+    pb = Problem(DEFAULT.mpc, DEFAULT.vehicle, kind)
+    Jr, Jg = ca.jacobian(pb.residual, pb.w), ca.jacobian(pb.g, pb.w)
+    lin = ca.Function("lin", [pb.w, pb.P], [2 * Jr.T @ Jr, 2 * Jr.T @ pb.residual, Jg,
+                                             pb.lbg - pb.g, pb.ubg - pb.g, pb.lbw - pb.w,
+                                             pb.ubw - pb.w]).expand()
+    qp = ca.conic("qp", "daqp", {"h": ca.Sparsity.dense(pb.layout.n_w, pb.layout.n_w),
+                                 "a": Jg.sparsity()})
+    c = np.r_[np.zeros(pb.layout.n_u), MPC["slack_l1"] * np.ones(MPC["obstacle_slots"]),
+              MPC["limit_slack_l1"] * np.ones(pb.layout.n_s - MPC["obstacle_slots"])]
+    viol = pb.violation()
+
+    def solve(a):
+        P = np.concatenate([a[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
+        w = np.asarray(pb.shifted(ca.DM(a["w_prev"]))).ravel()
+        for it in range(1, MPC["sqp_max_iter"] + 1):
+            H, g, A, lba, uba, lbx, ubx = lin(w, P)
+            dw = np.asarray(qp(h=H, g=g + c, a=A, lba=lba, uba=uba, lbx=lbx,
+                               ubx=ubx)["x"]).ravel()
+            w = w + dw
+            if max(abs(dw)) <= MPC["sqp_tol"] and float(viol(w, P)) <= MPC["sqp_tol"]:
+                break
+        return w, it
+    return solve
+
+
 @pytest.mark.parametrize("kind", SAFETY_KINDS)
-def test_generated_sqp_equals_casadi(kind, casadi_functions):
-    """The compiled SQP computes what CasADi computes from the same expression graph. Its
-    QPs run on csrc/qp_daqp.c, which takes another path through DAQP (rows set aside) to
-    the same solution, so the two agree to rounding amplified by the QP, not bit for bit."""
-    name = f"quadcbf_mpc_{kind}"
-    fn, ref = CompiledFunction(name), casadi_functions[name].function
+def test_generated_sqp_equals_a_plain_sqp(kind):
+    """The compiled SQP computes the iterates of a plain Gauss–Newton SQP on the same NLP.
+    Its QPs run on csrc/qp_daqp.c, which takes another path through DAQP (warm-started
+    working set, rows set aside) to the same solution, so the two agree to rounding
+    amplified by the QP, not bit for bit."""
+    fn, ref = CompiledFunction(f"quadcbf_mpc_{kind}"), reference_sqp(kind)
+    stalled = 0
     for a in problems(50):
-        a["max_iter"] = np.array([MPC["sqp_max_iter"]])
-        got, want = fn.evaluate(**a), ref.call(a)
-        assert got["status"][0] == float(want["status"])
-        np.testing.assert_allclose(got["w"], np.asarray(want["w"]).ravel(), rtol=1e-8, atol=1e-10)
+        got = fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
+        w, iterations = ref(a)
+        if got["status"][0] == 0 and iterations == MPC["sqp_max_iter"]:
+            stalled += 1  # the plain SQP stalls where the warm-started one converges
+            continue
+        assert got["iterations"][0] == iterations
+        np.testing.assert_allclose(got["w"], w, rtol=1e-8, atol=1e-10)
+    assert stalled <= 1
 
 
 @pytest.mark.parametrize("kind", ["dc", "cbf"])
@@ -178,18 +212,36 @@ def test_qp_solver_runs_on_its_static_workspace():
 
 
 def test_qp_rows_set_aside_are_checked():
-    """The glue enters fewer rows than the QPs have, and checks those set aside at least
+    """The QP step enters fewer rows than the QPs have, and checks those set aside at least
     once per QP that set any aside (counts of csrc/qp_daqp.c)."""
     fn = CompiledFunction("quadcbf_mpc_dc")
-    before = fn.ffi.new("size_t[5]")
+    before = fn.ffi.new("size_t[6]")
     fn.lib.quadcbf_qp_counts(before)
     for a in problems(10):
         fn.evaluate(**a, max_iter=[1])
-    after = fn.ffi.new("size_t[5]")
+    after = fn.ffi.new("size_t[6]")
     fn.lib.quadcbf_qp_counts(after)
-    qps, rows, entered, rounds, iterations = (a - b for a, b in zip(after, before))
+    qps, rows, entered, rounds, iterations = (a - b for a, b in zip(after[0:5], before[0:5]))
     assert qps == 10 and rows == 10 * MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["m"]
     assert 0 < entered < rows / 2 and rounds >= qps and iterations >= qps
+    assert 0 < after[5] <= MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["rows"]
+
+
+def test_a_full_qp_workspace_makes_room():
+    """The tests' random problems' cold QPs break more rows than the workspace holds: rows
+    that are inactive and met leave to make room (csrc/qp_daqp.c: evict), and no QP is
+    refused."""
+    fn = CompiledFunction("quadcbf_mpc_dc")
+    refused_before = fn.ffi.new("size_t*")
+    fn.lib.quadcbf_qp_stats(fn.ffi.new("size_t*"), refused_before)
+    for a in problems(50):
+        for max_iter in (1, MPC["sqp_max_iter"]):
+            fn.evaluate(**a, max_iter=[max_iter])
+    counts, refused = fn.ffi.new("size_t[6]"), fn.ffi.new("size_t*")
+    fn.lib.quadcbf_qp_counts(counts)
+    fn.lib.quadcbf_qp_stats(fn.ffi.new("size_t*"), refused)
+    assert counts[5] == MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["rows"]
+    assert refused[0] == refused_before[0]
 
 
 @pytest.mark.parametrize("scenario_name", ["static-2d", "moving-2d"])
