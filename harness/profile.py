@@ -46,6 +46,7 @@ CASES = (("cbf-eb/2d", "static-2d", "cbf-eb", None), ("cbf-cb/2d", "static-2d", 
 TARGETS = ("host", *embedded.TARGETS)
 WHERE = ("c", "cffi", "sitl", "sitl-step", "casadi", "ipopt-c", "ipopt", "acados-rti")
 SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status is the point
+OVERRUNS_LISTED = 10  # overrunning samples named in the markdown; the JSON holds every one
 
 
 def paper_decision_s(controller: str) -> float:
@@ -358,9 +359,11 @@ def embedded_markdown(target: str, entries: dict) -> list[str]:
             continue
         i, t = e["instructions"], e["implied_s"]
         over = [o["sample"] for o in e["overruns"]]
+        shown = ", ".join(map(str, over[:OVERRUNS_LISTED])) + (
+            ", …" if len(over) > OVERRUNS_LISTED else "")
         margin = f"{t['1ipc']['margin_s'] * 1e3:.2f}" + (
             f" (**{len(over)} of {e['samples']} calls over the period**: samples "
-            f"{', '.join(map(str, over))}, inputs in the JSON)" if over else "")
+            f"{shown}, all with their inputs in the JSON)" if over else "")
         lines.append(f"{sizes} {e['stack_B']} | {e['ram_B']} | {i['median']:,.0f} / "
                      f"{i['p99']:,.0f} / {i['max']:,.0f} | {t['2ipc']['max'] * 1e3:.3f}–"
                      f"{t['1ipc']['max'] * 1e3:.3f} | {margin} | {e['max_abs_diff']:.1e}"

@@ -8,8 +8,8 @@ import pytest
 
 from harness import acados_rti
 from harness.controllers import NMPC
-from harness.profile import (CASES, PAPER_DECISION_S, acados_agreement, profile,
-                             recorded_inputs)
+from harness.profile import (CASES, PAPER_DECISION_S, acados_agreement, embedded_markdown,
+                             profile, recorded_inputs)
 
 
 def test_profile_one_controller_end_to_end(tmp_path):
@@ -69,3 +69,14 @@ def test_a_missing_toolchain_is_named_and_the_rest_of_the_profile_runs(tmp_path,
     assert f"Not measured: {why}." in (tmp_path / "profile.md").read_text()
     # asked for explicitly, the emulator part refuses with the same message
     assert cli.main(["profile", "--target", "cortex-m7", "--out", str(tmp_path)]) == 2
+
+
+def test_embedded_markdown_names_a_few_overruns_not_all():
+    entry = {"text_B": 1, "data_B": 1, "bss_B": 1, "stack_B": 1, "ram_B": 3, "samples": 2000,
+             "instructions": {"median": 2e5, "p99": 2e5, "max": 2e5},
+             "implied_s": {"1ipc": {"max": 1.2e-3, "margin_s": -2e-4}, "2ipc": {"max": 6e-4}},
+             "overruns": [{"sample": i} for i in range(2000)], "max_abs_diff": 0.0,
+             "bit_identical": True}
+    row = embedded_markdown("cortex-m4f", {"cbf-eb/3d": entry})[-1]
+    assert "2000 of 2000 calls over the period" in row
+    assert "samples 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, …, all with their inputs in the JSON" in row
