@@ -257,6 +257,11 @@ class Problem:
         return ca.vertcat(u[2:], u[-2:], ca.DM.zeros(self.layout.n_s))
 
 
+def _all_finite(v):
+    """1 if every entry of v is finite (NaN fails the comparison), else 0."""
+    return ca.mmin(ca.fabs(v) < ca.inf)
+
+
 def _violation(values, lower, upper):
     """Largest amount by which lower ≤ values ≤ upper is broken (0 when met)."""
     return ca.mmax(ca.vertcat(ca.fmax(lower - values, 0), ca.fmax(values - upper, 0), 0))
@@ -436,7 +441,10 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
     violation = viol(wk, Pm)
     slack = ca.mmax(wk[lay.n_u:lay.n_u + lay.mpc.obstacle_slots])
     limit_slack = ca.mmax(wk[lay.n_u + lay.mpc.obstacle_slots:])
-    finite = ca.mmax(ca.fabs(wk)) < 1e300
+    # Comparisons, not mmax: CasADi's fmax (and so mmax) drops a NaN. A non-finite input
+    # (obstacle, δ, u_prev) can leave the iterate finite and "converged" (a NaN row bound
+    # is never met nor activated), so it is a numerical failure as a non-finite iterate is.
+    finite = ca.logic_and(_all_finite(wk), _all_finite(ca.vertcat(Pm, w_prev, max_iter)))
     converged = ca.logic_and(step_norm <= converged_tol, violation <= converged_tol)
     status = ca.if_else(ca.logic_or(bad, ca.logic_not(finite)), 3,
                         ca.if_else(slack > _FEAS_TOL, 2, ca.if_else(converged, 0, 1)))

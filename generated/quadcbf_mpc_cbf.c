@@ -74,6 +74,7 @@ extern "C" {
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_mmax CASADI_PREFIX(mmax)
+#define casadi_mmin CASADI_PREFIX(mmin)
 #define casadi_norm_inf CASADI_PREFIX(norm_inf)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -84,6 +85,7 @@ extern "C" {
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_sq CASADI_PREFIX(sq)
 #define casadi_vfmax CASADI_PREFIX(vfmax)
+#define casadi_vfmin CASADI_PREFIX(vfmin)
 #define casadi_zeros CASADI_PREFIX(zeros)
 
 /* Symbol visibility in DLLs */
@@ -159,6 +161,18 @@ void casadi_clear(casadi_real* x, casadi_int n) {
   if (x) {
     for (i=0; i<n; ++i) *x++ = 0;
   }
+}
+
+casadi_real casadi_vfmin(const casadi_real* x, casadi_int n, casadi_real r) {
+  casadi_int i;
+  for (i=0; i<n; ++i) r = casadi_fmin(r, x[i]);
+  return r;
+}
+
+casadi_real casadi_mmin(const casadi_real* x, casadi_int n, casadi_int is_dense) {
+  casadi_real r = is_dense ? casadi_inf : 0;
+  if (!x) return r;
+  return casadi_vfmin(x, n, r);
 }
 
 casadi_real casadi_vfmax(const casadi_real* x, casadi_int n, casadi_real r) {
@@ -34042,9 +34056,9 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 /* quadcbf_mpc_cbf:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter)->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, *w00=w+5261, *w02=w+5297, *w03=w+5299, w04, w05, w06, w07, *w08=w+5305, *w09=w+5315, *w10=w+5321;
-  casadi_real *w13=w+5323, w14, *w15=w+5327, *w16=w+5459, *w17=w+5591, *w18=w+5627, w19, w20, *w21=w+5630, w22, w23;
-  const casadi_real **arg1=arg+7, *cs, *wr00, *wr01, *wr02, *wr11, *wr12;
+  casadi_real **res1=res+9, *rr, *w02=w+5261, *w03=w+5263, w04, w05, w06, w07, *w08=w+5269, *w09=w+5279, *w10=w+5285, *w13=w+5287;
+  casadi_real w14, *w15=w+5291, *w16=w+5423, *w17=w+5555, *w18=w+5591, *w19=w+5627, *w20=w+5745, w21, w22, *w23=w+5748, w24, w25;
+  const casadi_real **arg1=arg+7, *cr, *cs, *wr00, *wr01, *wr02, *wr11, *wr12;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
   /* #1: @1 = @0[2:30] */
@@ -34095,111 +34109,130 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[0]=w15;
   res1[0]=w16;
   if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
-  /* #17: @0 = @16[:36] */
-  for (rr=w00, cs=w16+0; cs!=w16+36; cs+=1) *rr++ = *cs;
-  /* #18: output[0][0] = @0 */
-  casadi_copy(w00, 36, res[0]);
+  /* #17: @17 = @16[:36] */
+  for (rr=w17, cs=w16+0; cs!=w16+36; cs+=1) *rr++ = *cs;
+  /* #18: output[0][0] = @17 */
+  casadi_copy(w17, 36, res[0]);
   /* #19: @2 = @16[:2] */
   for (rr=w02, cs=w16+0; cs!=w16+2; cs+=1) *rr++ = *cs;
   /* #20: output[1][0] = @2 */
   casadi_copy(w02, 2, res[1]);
   /* #21: @4 = @16[39] */
   for (rr=(&w04), cs=w16+39; cs!=w16+40; cs+=1) *rr++ = *cs;
-  /* #22: @17 = fabs(@0) */
-  for (i=0, rr=w17, cs=w00; i<36; ++i) *rr++ = casadi_fabs( *cs++ );
-  /* #23: @5 = max(@17) */
-  w05 = casadi_mmax(w17, 36, 1);
-  /* #24: @6 = 1e+300 */
-  w06 = 1.0000000000000001e+300;
-  /* #25: @5 = (@5<@6) */
-  w05  = (w05<w06);
-  /* #26: @5 = (!@5) */
-  w05 = (! w05 );
-  /* #27: @4 = (@4||@5) */
-  w04  = (w04||w05);
-  /* #28: @5 = 3 */
-  w05 = 3.;
-  /* #29: @5 = (@4?@5:0) */
-  w05  = (w04?w05:0);
-  /* #30: @4 = (!@4) */
-  w04 = (! w04 );
-  /* #31: @6 = 1e-06 */
-  w06 = 9.9999999999999995e-07;
-  /* #32: @18 = @16[30:33] */
-  for (rr=w18, cs=w16+30; cs!=w16+33; cs+=1) *rr++ = *cs;
-  /* #33: @7 = max(@18) */
-  w07 = casadi_mmax(w18, 3, 1);
-  /* #34: @6 = (@6<@7) */
-  w06  = (w06<w07);
-  /* #35: @14 = 2 */
-  w14 = 2.;
-  /* #36: @14 = (@6?@14:0) */
-  w14  = (w06?w14:0);
-  /* #37: @6 = (!@6) */
-  w06 = (! w06 );
-  /* #38: @19 = @16[38] */
-  for (rr=(&w19), cs=w16+38; cs!=w16+39; cs+=1) *rr++ = *cs;
-  /* #39: @20 = 1e-06 */
-  w20 = 9.9999999999999995e-07;
-  /* #40: @20 = (@19<=@20) */
-  w20  = (w19<=w20);
-  /* #41: @21 = vertcat(@9, @10, @11, @12, @13) */
-  rr=w21;
+  /* #22: @18 = fabs(@17) */
+  for (i=0, rr=w18, cs=w17; i<36; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #23: @5 = inf */
+  w05 = casadi_inf;
+  /* #24: @18 = (@18<@5) */
+  for (i=0, rr=w18, cr=w18; i<36; ++i) (*rr++)  = ((*cr++)<w05);
+  /* #25: @5 = min(@18) */
+  w05 = casadi_mmin(w18, 36, 1);
+  /* #26: @19 = vertcat(@9, @10, @11, @12, @13, @0, @14) */
+  rr=w19;
   for (i=0, cs=w09; i<6; ++i) *rr++ = *cs++;
   for (i=0, cs=w10; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=wr11; i<45; ++i) *rr++ = *cs++;
   for (i=0, cs=wr12; i<24; ++i) *rr++ = *cs++;
   for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
-  /* #42: @22 = viol(@0, @21) */
-  arg1[0]=w00;
-  arg1[1]=w21;
-  res1[0]=(&w22);
+  for (i=0, cs=wr00; i<36; ++i) *rr++ = *cs++;
+  *rr++ = w14;
+  /* #27: @19 = fabs(@19) */
+  for (i=0, rr=w19, cs=w19; i<118; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #28: @14 = inf */
+  w14 = casadi_inf;
+  /* #29: @19 = (@19<@14) */
+  for (i=0, rr=w19, cr=w19; i<118; ++i) (*rr++)  = ((*cr++)<w14);
+  /* #30: @14 = min(@19) */
+  w14 = casadi_mmin(w19, 118, 1);
+  /* #31: @5 = (@5&&@14) */
+  w05  = (w05&&w14);
+  /* #32: @5 = (!@5) */
+  w05 = (! w05 );
+  /* #33: @4 = (@4||@5) */
+  w04  = (w04||w05);
+  /* #34: @5 = 3 */
+  w05 = 3.;
+  /* #35: @5 = (@4?@5:0) */
+  w05  = (w04?w05:0);
+  /* #36: @4 = (!@4) */
+  w04 = (! w04 );
+  /* #37: @14 = 1e-06 */
+  w14 = 9.9999999999999995e-07;
+  /* #38: @20 = @16[30:33] */
+  for (rr=w20, cs=w16+30; cs!=w16+33; cs+=1) *rr++ = *cs;
+  /* #39: @6 = max(@20) */
+  w06 = casadi_mmax(w20, 3, 1);
+  /* #40: @14 = (@14<@6) */
+  w14  = (w14<w06);
+  /* #41: @7 = 2 */
+  w07 = 2.;
+  /* #42: @7 = (@14?@7:0) */
+  w07  = (w14?w07:0);
+  /* #43: @14 = (!@14) */
+  w14 = (! w14 );
+  /* #44: @21 = @16[38] */
+  for (rr=(&w21), cs=w16+38; cs!=w16+39; cs+=1) *rr++ = *cs;
+  /* #45: @22 = 1e-06 */
+  w22 = 9.9999999999999995e-07;
+  /* #46: @22 = (@21<=@22) */
+  w22  = (w21<=w22);
+  /* #47: @23 = vertcat(@9, @10, @11, @12, @13) */
+  rr=w23;
+  for (i=0, cs=w09; i<6; ++i) *rr++ = *cs++;
+  for (i=0, cs=w10; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr11; i<45; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr12; i<24; ++i) *rr++ = *cs++;
+  for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
+  /* #48: @24 = viol(@17, @23) */
+  arg1[0]=w17;
+  arg1[1]=w23;
+  res1[0]=(&w24);
   if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
-  /* #43: @23 = 1e-06 */
-  w23 = 9.9999999999999995e-07;
-  /* #44: @23 = (@22<=@23) */
-  w23  = (w22<=w23);
-  /* #45: @20 = (@20&&@23) */
-  w20  = (w20&&w23);
-  /* #46: @20 = (!@20) */
-  w20 = (! w20 );
-  /* #47: @23 = 1 */
-  w23 = 1.;
-  /* #48: @20 = (@20?@23:0) */
-  w20  = (w20?w23:0);
-  /* #49: @6 = (@6?@20:0) */
-  w06  = (w06?w20:0);
-  /* #50: @14 = (@14+@6) */
-  w14 += w06;
-  /* #51: @4 = (@4?@14:0) */
-  w04  = (w04?w14:0);
-  /* #52: @5 = (@5+@4) */
+  /* #49: @25 = 1e-06 */
+  w25 = 9.9999999999999995e-07;
+  /* #50: @25 = (@24<=@25) */
+  w25  = (w24<=w25);
+  /* #51: @22 = (@22&&@25) */
+  w22  = (w22&&w25);
+  /* #52: @22 = (!@22) */
+  w22 = (! w22 );
+  /* #53: @25 = 1 */
+  w25 = 1.;
+  /* #54: @22 = (@22?@25:0) */
+  w22  = (w22?w25:0);
+  /* #55: @14 = (@14?@22:0) */
+  w14  = (w14?w22:0);
+  /* #56: @7 = (@7+@14) */
+  w07 += w14;
+  /* #57: @4 = (@4?@7:0) */
+  w04  = (w04?w07:0);
+  /* #58: @5 = (@5+@4) */
   w05 += w04;
-  /* #53: output[2][0] = @5 */
+  /* #59: output[2][0] = @5 */
   if (res[2]) res[2][0] = w05;
-  /* #54: @5 = @16[37] */
+  /* #60: @5 = @16[37] */
   for (rr=(&w05), cs=w16+37; cs!=w16+38; cs+=1) *rr++ = *cs;
-  /* #55: output[3][0] = @5 */
+  /* #61: output[3][0] = @5 */
   if (res[3]) res[3][0] = w05;
-  /* #56: output[4][0] = @19 */
-  if (res[4]) res[4][0] = w19;
-  /* #57: output[5][0] = @22 */
-  if (res[5]) res[5][0] = w22;
-  /* #58: output[6][0] = @7 */
-  if (res[6]) res[6][0] = w07;
-  /* #59: @18 = @16[33:36] */
-  for (rr=w18, cs=w16+33; cs!=w16+36; cs+=1) *rr++ = *cs;
-  /* #60: @7 = max(@18) */
-  w07 = casadi_mmax(w18, 3, 1);
-  /* #61: output[7][0] = @7 */
-  if (res[7]) res[7][0] = w07;
-  /* #62: @7 = cost(@0, @21) */
-  arg1[0]=w00;
-  arg1[1]=w21;
-  res1[0]=(&w07);
+  /* #62: output[4][0] = @21 */
+  if (res[4]) res[4][0] = w21;
+  /* #63: output[5][0] = @24 */
+  if (res[5]) res[5][0] = w24;
+  /* #64: output[6][0] = @6 */
+  if (res[6]) res[6][0] = w06;
+  /* #65: @20 = @16[33:36] */
+  for (rr=w20, cs=w16+33; cs!=w16+36; cs+=1) *rr++ = *cs;
+  /* #66: @6 = max(@20) */
+  w06 = casadi_mmax(w20, 3, 1);
+  /* #67: output[7][0] = @6 */
+  if (res[7]) res[7][0] = w06;
+  /* #68: @6 = cost(@17, @23) */
+  arg1[0]=w17;
+  arg1[1]=w23;
+  res1[0]=(&w06);
   if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #63: output[8][0] = @7 */
-  if (res[8]) res[8][0] = w07;
+  /* #69: output[8][0] = @6 */
+  if (res[8]) res[8][0] = w06;
   return 0;
 }
 
@@ -34300,7 +34333,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_work(casadi_int *sz_arg, casadi_int* sz
   if (sz_arg) *sz_arg = 40;
   if (sz_res) *sz_res = 25;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 5711;
+  if (sz_w) *sz_w = 5829;
   return 0;
 }
 
@@ -34308,7 +34341,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_work_bytes(casadi_int *sz_arg, casadi_i
   if (sz_arg) *sz_arg = 40*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 25*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 5711*sizeof(casadi_real);
+  if (sz_w) *sz_w = 5829*sizeof(casadi_real);
   return 0;
 }
 

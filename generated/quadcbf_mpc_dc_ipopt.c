@@ -79,6 +79,7 @@ extern "C" {
 #define casadi_ipopt_sparsity CASADI_PREFIX(ipopt_sparsity)
 #define casadi_ipopt_work CASADI_PREFIX(ipopt_work)
 #define casadi_mmax CASADI_PREFIX(mmax)
+#define casadi_mmin CASADI_PREFIX(mmin)
 #define casadi_nlp_f0 CASADI_PREFIX(nlp_f0)
 #define casadi_nlp_g0 CASADI_PREFIX(nlp_g0)
 #define casadi_nlp_grad_f0 CASADI_PREFIX(nlp_grad_f0)
@@ -106,6 +107,7 @@ extern "C" {
 #define casadi_scal CASADI_PREFIX(scal)
 #define casadi_sq CASADI_PREFIX(sq)
 #define casadi_vfmax CASADI_PREFIX(vfmax)
+#define casadi_vfmin CASADI_PREFIX(vfmin)
 #define casadi_zeros CASADI_PREFIX(zeros)
 
 /* Symbol visibility in DLLs */
@@ -509,6 +511,18 @@ casadi_real casadi_fabs(casadi_real x) {
 #else
   return fabs(x);
 #endif
+}
+
+casadi_real casadi_vfmin(const casadi_real* x, casadi_int n, casadi_real r) {
+  casadi_int i;
+  for (i=0; i<n; ++i) r = casadi_fmin(r, x[i]);
+  return r;
+}
+
+casadi_real casadi_mmin(const casadi_real* x, casadi_int n, casadi_int is_dense) {
+  casadi_real r = is_dense ? casadi_inf : 0;
+  if (!x) return r;
+  return casadi_vfmin(x, n, r);
 }
 
 casadi_real casadi_vfmax(const casadi_real* x, casadi_int n, casadi_real r) {
@@ -36785,9 +36799,9 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* quadcbf_mpc_dc_ipopt:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter)->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, *w00=w+4243, *w02=w+4279, *w03=w+4281, *w06=w+4287, *w07=w+4291, *w12=w+4372, *w13=w+4408, *w14=w+4603, *w15=w+4639, w16;
-  casadi_real w17, w18, *w19=w+4641, w20, w21, w22, w23, w24;
-  const casadi_real **arg1=arg+7, *cs, *wr00, *wr01, *wr02, *wr04, *wr05, *wr08, *wr09, *wr10, *wr11;
+  casadi_real **res1=res+9, *rr, *w02=w+4243, *w03=w+4245, *w04=w+4251, *w07=w+4287, *w08=w+4291, *w13=w+4372, *w14=w+4408, *w15=w+4603, *w16=w+4639, w17;
+  casadi_real w18, w19, *w20=w+4641, *w21=w+4759, w22, w23, w24, w25, w26;
+  const casadi_real **arg1=arg+7, *cr, *cs, *wr00, *wr01, *wr02, *wr05, *wr06, *wr09, *wr10, *wr11, *wr12;
   int flag, mid;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
@@ -36797,8 +36811,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   wr02 = wr00+28;
   /* #3: @3 = zeros(6x1) */
   casadi_clear(w03, 6);
-  /* #4: @0 = vertcat(@1, @2, @3) */
-  rr=w00;
+  /* #4: @4 = vertcat(@1, @2, @3) */
+  rr=w04;
   for (i=0, cs=wr01; i<28; ++i) *rr++ = *cs++;
   for (i=0, cs=wr02; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w03; i<6; ++i) *rr++ = *cs++;
@@ -36806,41 +36820,41 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_copy(arg[0], 6, w03);
   /* #6: @2 = input[1][0] */
   casadi_copy(arg[1], 2, w02);
-  /* #7: @4 = input[2][0] */
-  wr04 = arg[2] ? arg[2] : casadi_zeros;
-  /* #8: @5 = input[3][0] */
-  wr05 = arg[3] ? arg[3] : casadi_zeros;
-  /* #9: @6 = input[4][0] */
-  casadi_copy(arg[4], 4, w06);
-  /* #10: @7 = vertcat(@3, @2, @4, @5, @6) */
-  rr=w07;
+  /* #7: @5 = input[2][0] */
+  wr05 = arg[2] ? arg[2] : casadi_zeros;
+  /* #8: @6 = input[3][0] */
+  wr06 = arg[3] ? arg[3] : casadi_zeros;
+  /* #9: @7 = input[4][0] */
+  casadi_copy(arg[4], 4, w07);
+  /* #10: @8 = vertcat(@3, @2, @5, @6, @7) */
+  rr=w08;
   for (i=0, cs=w03; i<6; ++i) *rr++ = *cs++;
   for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr04; i<45; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr05; i<24; ++i) *rr++ = *cs++;
-  for (i=0, cs=w06; i<4; ++i) *rr++ = *cs++;
-  /* #11: @8 = [-0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, 0, 0, 0, 0, 0, 0] */
-  wr08 = casadi_c0;
-  /* #12: @9 = [0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, inf, inf, inf, inf, inf, inf] */
-  wr09 = casadi_c1;
-  /* #13: @10 = [-inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0] */
-  wr10 = casadi_c2;
-  /* #14: @11 = [1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf] */
-  wr11 = casadi_c3;
-  /* #15: @12 = zeros(36x1) */
-  casadi_clear(w12, 36);
-  /* #16: @13 = zeros(195x1) */
-  casadi_clear(w13, 195);
-  /* #17: {@14, NULL, NULL, NULL, NULL, NULL} = ipopt_reference(@0, @7, @8, @9, @10, @11, @12, @13) */
-  arg1[0]=w00;
-  arg1[1]=w07;
-  arg1[2]=wr08;
-  arg1[3]=wr09;
-  arg1[4]=wr10;
-  arg1[5]=wr11;
-  arg1[6]=w12;
-  arg1[7]=w13;
-  res1[0]=w14;
+  for (i=0, cs=wr05; i<45; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr06; i<24; ++i) *rr++ = *cs++;
+  for (i=0, cs=w07; i<4; ++i) *rr++ = *cs++;
+  /* #11: @9 = [-0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, -0.5, -4, 0, 0, 0, 0, 0, 0] */
+  wr09 = casadi_c0;
+  /* #12: @10 = [0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, 0.5, 20, inf, inf, inf, inf, inf, inf] */
+  wr10 = casadi_c1;
+  /* #13: @11 = [-inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -inf, -1.5, -inf, -1.5, -inf, -0.5, -inf, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, -0.1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0] */
+  wr11 = casadi_c2;
+  /* #14: @12 = [1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 1.5, inf, 1.5, inf, 0.5, inf, 0.1, inf, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf, inf] */
+  wr12 = casadi_c3;
+  /* #15: @13 = zeros(36x1) */
+  casadi_clear(w13, 36);
+  /* #16: @14 = zeros(195x1) */
+  casadi_clear(w14, 195);
+  /* #17: {@15, NULL, NULL, NULL, NULL, NULL} = ipopt_reference(@4, @8, @9, @10, @11, @12, @13, @14) */
+  arg1[0]=w04;
+  arg1[1]=w08;
+  arg1[2]=wr09;
+  arg1[3]=wr10;
+  arg1[4]=wr11;
+  arg1[5]=wr12;
+  arg1[6]=w13;
+  arg1[7]=w14;
+  res1[0]=w15;
   res1[1]=0;
   res1[2]=0;
   res1[3]=0;
@@ -36851,107 +36865,128 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   flag = casadi_f1(arg1, res1, iw, w, mid);
   casadi_f1_release(mid);
   if (flag) return 1;
-  /* #18: output[0][0] = @14 */
-  casadi_copy(w14, 36, res[0]);
-  /* #19: @15 = @14[:2] */
-  for (rr=w15, cs=w14+0; cs!=w14+2; cs+=1) *rr++ = *cs;
-  /* #20: output[1][0] = @15 */
-  casadi_copy(w15, 2, res[1]);
-  /* #21: @16 = 0 */
-  w16 = 0.;
-  /* #22: @0 = fabs(@14) */
-  for (i=0, rr=w00, cs=w14; i<36; ++i) *rr++ = casadi_fabs( *cs++ );
-  /* #23: @17 = max(@0) */
-  w17 = casadi_mmax(w00, 36, 1);
-  /* #24: @18 = 1e+300 */
-  w18 = 1.0000000000000001e+300;
-  /* #25: @17 = (@17<@18) */
-  w17  = (w17<w18);
-  /* #26: @17 = (!@17) */
-  w17 = (! w17 );
-  /* #27: @16 = (@16||@17) */
-  w16  = (w16||w17);
-  /* #28: @17 = 3 */
-  w17 = 3.;
-  /* #29: @17 = (@16?@17:0) */
-  w17  = (w16?w17:0);
-  /* #30: @16 = (!@16) */
-  w16 = (! w16 );
-  /* #31: @18 = 1e-06 */
-  w18 = 9.9999999999999995e-07;
-  /* #32: @19 = @14[30:33] */
-  for (rr=w19, cs=w14+30; cs!=w14+33; cs+=1) *rr++ = *cs;
-  /* #33: @20 = max(@19) */
-  w20 = casadi_mmax(w19, 3, 1);
-  /* #34: @18 = (@18<@20) */
-  w18  = (w18<w20);
-  /* #35: @21 = 2 */
-  w21 = 2.;
-  /* #36: @21 = (@18?@21:0) */
-  w21  = (w18?w21:0);
-  /* #37: @18 = (!@18) */
-  w18 = (! w18 );
-  /* #38: @22 = 1 */
-  w22 = 1.;
-  /* #39: @7 = vertcat(@3, @2, @4, @5, @6) */
-  rr=w07;
+  /* #18: output[0][0] = @15 */
+  casadi_copy(w15, 36, res[0]);
+  /* #19: @16 = @15[:2] */
+  for (rr=w16, cs=w15+0; cs!=w15+2; cs+=1) *rr++ = *cs;
+  /* #20: output[1][0] = @16 */
+  casadi_copy(w16, 2, res[1]);
+  /* #21: @17 = 0 */
+  w17 = 0.;
+  /* #22: @4 = fabs(@15) */
+  for (i=0, rr=w04, cs=w15; i<36; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #23: @18 = inf */
+  w18 = casadi_inf;
+  /* #24: @4 = (@4<@18) */
+  for (i=0, rr=w04, cr=w04; i<36; ++i) (*rr++)  = ((*cr++)<w18);
+  /* #25: @18 = min(@4) */
+  w18 = casadi_mmin(w04, 36, 1);
+  /* #26: @19 = input[6][0] */
+  w19 = arg[6] ? arg[6][0] : 0;
+  /* #27: @20 = vertcat(@3, @2, @5, @6, @7, @0, @19) */
+  rr=w20;
   for (i=0, cs=w03; i<6; ++i) *rr++ = *cs++;
   for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr04; i<45; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr05; i<24; ++i) *rr++ = *cs++;
-  for (i=0, cs=w06; i<4; ++i) *rr++ = *cs++;
-  /* #40: @23 = viol(@14, @7) */
-  arg1[0]=w14;
-  arg1[1]=w07;
-  res1[0]=(&w23);
-  if (casadi_f8(arg1, res1, iw, w, 0)) return 1;
-  /* #41: @24 = 0.0001 */
-  w24 = 1.0000000000000000e-04;
-  /* #42: @24 = (@23<=@24) */
-  w24  = (w23<=w24);
-  /* #43: @22 = (@22&&@24) */
-  w22  = (w22&&w24);
-  /* #44: @22 = (!@22) */
-  w22 = (! w22 );
+  for (i=0, cs=wr05; i<45; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr06; i<24; ++i) *rr++ = *cs++;
+  for (i=0, cs=w07; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr00; i<36; ++i) *rr++ = *cs++;
+  *rr++ = w19;
+  /* #28: @20 = fabs(@20) */
+  for (i=0, rr=w20, cs=w20; i<118; ++i) *rr++ = casadi_fabs( *cs++ );
+  /* #29: @19 = inf */
+  w19 = casadi_inf;
+  /* #30: @20 = (@20<@19) */
+  for (i=0, rr=w20, cr=w20; i<118; ++i) (*rr++)  = ((*cr++)<w19);
+  /* #31: @19 = min(@20) */
+  w19 = casadi_mmin(w20, 118, 1);
+  /* #32: @18 = (@18&&@19) */
+  w18  = (w18&&w19);
+  /* #33: @18 = (!@18) */
+  w18 = (! w18 );
+  /* #34: @17 = (@17||@18) */
+  w17  = (w17||w18);
+  /* #35: @18 = 3 */
+  w18 = 3.;
+  /* #36: @18 = (@17?@18:0) */
+  w18  = (w17?w18:0);
+  /* #37: @17 = (!@17) */
+  w17 = (! w17 );
+  /* #38: @19 = 1e-06 */
+  w19 = 9.9999999999999995e-07;
+  /* #39: @21 = @15[30:33] */
+  for (rr=w21, cs=w15+30; cs!=w15+33; cs+=1) *rr++ = *cs;
+  /* #40: @22 = max(@21) */
+  w22 = casadi_mmax(w21, 3, 1);
+  /* #41: @19 = (@19<@22) */
+  w19  = (w19<w22);
+  /* #42: @23 = 2 */
+  w23 = 2.;
+  /* #43: @23 = (@19?@23:0) */
+  w23  = (w19?w23:0);
+  /* #44: @19 = (!@19) */
+  w19 = (! w19 );
   /* #45: @24 = 1 */
   w24 = 1.;
-  /* #46: @22 = (@22?@24:0) */
-  w22  = (w22?w24:0);
-  /* #47: @18 = (@18?@22:0) */
-  w18  = (w18?w22:0);
-  /* #48: @21 = (@21+@18) */
-  w21 += w18;
-  /* #49: @16 = (@16?@21:0) */
-  w16  = (w16?w21:0);
-  /* #50: @17 = (@17+@16) */
-  w17 += w16;
-  /* #51: output[2][0] = @17 */
-  if (res[2]) res[2][0] = w17;
-  /* #52: @17 = -1 */
-  w17 = -1.;
-  /* #53: output[3][0] = @17 */
-  if (res[3]) res[3][0] = w17;
-  /* #54: @17 = 0 */
-  w17 = 0.;
-  /* #55: output[4][0] = @17 */
-  if (res[4]) res[4][0] = w17;
-  /* #56: output[5][0] = @23 */
-  if (res[5]) res[5][0] = w23;
-  /* #57: output[6][0] = @20 */
-  if (res[6]) res[6][0] = w20;
-  /* #58: @19 = @14[33:36] */
-  for (rr=w19, cs=w14+33; cs!=w14+36; cs+=1) *rr++ = *cs;
-  /* #59: @20 = max(@19) */
-  w20 = casadi_mmax(w19, 3, 1);
-  /* #60: output[7][0] = @20 */
-  if (res[7]) res[7][0] = w20;
-  /* #61: @20 = cost(@14, @7) */
-  arg1[0]=w14;
-  arg1[1]=w07;
-  res1[0]=(&w20);
+  /* #46: @8 = vertcat(@3, @2, @5, @6, @7) */
+  rr=w08;
+  for (i=0, cs=w03; i<6; ++i) *rr++ = *cs++;
+  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr05; i<45; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr06; i<24; ++i) *rr++ = *cs++;
+  for (i=0, cs=w07; i<4; ++i) *rr++ = *cs++;
+  /* #47: @25 = viol(@15, @8) */
+  arg1[0]=w15;
+  arg1[1]=w08;
+  res1[0]=(&w25);
+  if (casadi_f8(arg1, res1, iw, w, 0)) return 1;
+  /* #48: @26 = 0.0001 */
+  w26 = 1.0000000000000000e-04;
+  /* #49: @26 = (@25<=@26) */
+  w26  = (w25<=w26);
+  /* #50: @24 = (@24&&@26) */
+  w24  = (w24&&w26);
+  /* #51: @24 = (!@24) */
+  w24 = (! w24 );
+  /* #52: @26 = 1 */
+  w26 = 1.;
+  /* #53: @24 = (@24?@26:0) */
+  w24  = (w24?w26:0);
+  /* #54: @19 = (@19?@24:0) */
+  w19  = (w19?w24:0);
+  /* #55: @23 = (@23+@19) */
+  w23 += w19;
+  /* #56: @17 = (@17?@23:0) */
+  w17  = (w17?w23:0);
+  /* #57: @18 = (@18+@17) */
+  w18 += w17;
+  /* #58: output[2][0] = @18 */
+  if (res[2]) res[2][0] = w18;
+  /* #59: @18 = -1 */
+  w18 = -1.;
+  /* #60: output[3][0] = @18 */
+  if (res[3]) res[3][0] = w18;
+  /* #61: @18 = 0 */
+  w18 = 0.;
+  /* #62: output[4][0] = @18 */
+  if (res[4]) res[4][0] = w18;
+  /* #63: output[5][0] = @25 */
+  if (res[5]) res[5][0] = w25;
+  /* #64: output[6][0] = @22 */
+  if (res[6]) res[6][0] = w22;
+  /* #65: @21 = @15[33:36] */
+  for (rr=w21, cs=w15+33; cs!=w15+36; cs+=1) *rr++ = *cs;
+  /* #66: @22 = max(@21) */
+  w22 = casadi_mmax(w21, 3, 1);
+  /* #67: output[7][0] = @22 */
+  if (res[7]) res[7][0] = w22;
+  /* #68: @22 = cost(@15, @8) */
+  arg1[0]=w15;
+  arg1[1]=w08;
+  res1[0]=(&w22);
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #62: output[8][0] = @20 */
-  if (res[8]) res[8][0] = w20;
+  /* #69: output[8][0] = @22 */
+  if (res[8]) res[8][0] = w22;
   return 0;
 }
 
@@ -37052,7 +37087,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_dc_ipopt_work(casadi_int *sz_arg, casadi_in
   if (sz_arg) *sz_arg = 19;
   if (sz_res) *sz_res = 19;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 4644;
+  if (sz_w) *sz_w = 4762;
   return 0;
 }
 
@@ -37060,7 +37095,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_dc_ipopt_work_bytes(casadi_int *sz_arg, cas
   if (sz_arg) *sz_arg = 19*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 19*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4644*sizeof(casadi_real);
+  if (sz_w) *sz_w = 4762*sizeof(casadi_real);
   return 0;
 }
 

@@ -190,6 +190,22 @@ def test_nan_state_is_refused():
         ctrl.step(0.0, np.array([0, 0, -2, 0, np.nan, 0.0]), lambda t: np.zeros(6))
 
 
+@pytest.mark.parametrize("kind", ["dc", "cbf"])
+@pytest.mark.parametrize("field", ["obs", "p", "u_prev", "w_prev"])
+def test_a_non_finite_input_is_never_reported_as_a_solution(kind, field):
+    """Called directly (the harness refuses these before the call), the generated solver
+    reports a NaN obstacle radius, δ, last input or warm start as numerical_failure, not
+    as converged: a NaN row bound is neither met nor ever activated by the QP."""
+    fn = CompiledFunction(f"quadcbf_mpc_{kind}")
+    a = {k: np.array(v, dtype=float) for k, v in next(iter(problems(1))).items()}
+    if field == "obs":  # slot 0: [p, v, a, r, active]
+        a["obs"][6], a["obs"][7] = np.nan, 1.0
+    else:
+        a[field][0] = np.nan
+    out = fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
+    assert fn.meta["baked"]["status"][str(int(out["status"][0]))] == "numerical_failure"
+
+
 def test_unknown_solver_and_parameter():
     with pytest.raises(ValueError, match="solver must be one of"):
         NMPC("mpc-dc", 2, solver="qpoases")

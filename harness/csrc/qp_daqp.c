@@ -141,7 +141,7 @@ static int met_with_margin(c_float lo, c_float hi, c_float ax) {
 static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   DAQPWorkspace* work = &ws.work;
   const int n = work->n, k = work->m;
-  if (k == C) return 0;
+  if (k - n == C - N) return 0;  /* QUADCBF_QP_ROWS rows entered, whatever n is */
   c_float* mk = ws.M + (size_t)(k - n) * n;
   for (int i = 0; i < n; i++) mk[i] = 0;
   const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
@@ -349,14 +349,21 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
 int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem) {
   (void)iw, (void)w, (void)mem;
   const int n = (int)arg[DIMS][0], rows = (int)arg[DIMS][1], n_res = (int)arg[DIMS][2];
-  if (n > N || n + rows > M) {
+  if (n < 1 || n > N || rows < 0 || rows > M - N) {  /* the arrays hold M − N rows */
     refused++;
     return 1;
   }
   DAQPWorkspace* work = &ws.work;
   gauss_newton(arg, n, n_res);
   int flag = setup(arg, n, rows), iterations = 0;
-  while (flag > 0) {
+  /* Each round enters a broken row, but eviction returns rows to those set aside, so the
+   * rounds are capped too: more than one per bound and row is a cycle, refused. */
+  for (int round = 0; flag > 0; round++) {
+    if (round > n + rows) {
+      refused++;
+      flag = EXIT_CYCLE;
+      break;
+    }
     flag = daqp_ldp(work);
     iterations += work->iterations;
     if (flag <= 0 || ws.n_aside == 0) break;
