@@ -194,15 +194,20 @@ def test_nan_state_is_refused():
 @pytest.mark.parametrize("field", ["obs", "p", "u_prev", "w_prev"])
 def test_a_non_finite_input_is_never_reported_as_a_solution(kind, field):
     """Called directly (the harness refuses these before the call), the generated solver
-    reports a NaN obstacle radius, δ, last input or warm start as numerical_failure, not
-    as converged: a NaN row bound is neither met nor ever activated by the QP."""
+    reports a NaN obstacle radius, δ, last input or warm start as numerical_failure, or
+    its call fails (the harness's call_failed), never converged: a NaN row bound is
+    neither met nor ever activated by the QP."""
     fn = CompiledFunction(f"quadcbf_mpc_{kind}")
     a = {k: np.array(v, dtype=float) for k, v in next(iter(problems(1))).items()}
     if field == "obs":  # slot 0: [p, v, a, r, active]
         a["obs"][6], a["obs"][7] = np.nan, 1.0
     else:
         a[field][0] = np.nan
-    out = fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
+    try:
+        out = fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
+    except RuntimeError as e:
+        assert "returned a non-zero status" in str(e)
+        return
     assert fn.meta["baked"]["status"][str(int(out["status"][0]))] == "numerical_failure"
 
 
@@ -220,11 +225,12 @@ def test_unknown_solver_and_parameter():
 def test_qp_solver_runs_on_its_static_workspace():
     """Every QP of the SQP fits the static workspace of csrc/qp_daqp.c (none refused)."""
     fn = CompiledFunction("quadcbf_mpc_cbf")
+    size, before, after = (fn.ffi.new("size_t*") for _ in range(3))
+    fn.lib.quadcbf_qp_stats(size, before)  # the count is the process's, other tests' too
     for a in problems(20):
         fn.evaluate(**a, max_iter=[MPC["sqp_max_iter"]])
-    size, refused = (fn.ffi.new("size_t*") for _ in range(2))
-    fn.lib.quadcbf_qp_stats(size, refused)
-    assert refused[0] == 0 and size[0] > 0
+    fn.lib.quadcbf_qp_stats(size, after)
+    assert after[0] == before[0] and size[0] > 0
 
 
 def test_qp_rows_set_aside_are_checked():
