@@ -447,14 +447,13 @@ class Journal:
         self.path = path
         if path.exists():
             text = path.read_bytes()
-            if text and not text.endswith(b"\n"):  # a row cut by a kill: drop it
-                text = text[:text.rfind(b"\n") + 1]
-                path.write_bytes(text)
             header = text.split(b"\n", 1)[0].decode(errors="replace").strip()
-            if text and header != ",".join(RUN_FIELDS):  # rows would land in wrong columns
+            if b"\n" in text and header != ",".join(RUN_FIELDS):  # rows would misalign
                 raise CampaignError(
                     f"{path}: its columns are not this version's (another quadcbf wrote it); "
                     f"resume it with that version, or give a new --out")
+            if text and not text.endswith(b"\n"):  # a row cut by a kill: drop it
+                path.write_bytes(text[:text.rfind(b"\n") + 1])
         self.rows = self.read()
         self._file = None
 

@@ -106,10 +106,10 @@ def test_liveness_features_measure_the_end_and_the_narrowest_gap():
 
 def test_journal_refuses_another_versions_columns(tmp_path):
     path = tmp_path / "runs.csv"
-    path.write_text("run_id,collision\nr0,False\n")
+    path.write_text("run_id,collision\nr0,False\nr1,Fa")  # its last row cut, too
     with pytest.raises(C.CampaignError, match="columns are not this version's"):
         C.Journal(path)
-    assert path.read_text() == "run_id,collision\nr0,False\n"
+    assert path.read_text() == "run_id,collision\nr0,False\nr1,Fa"  # left as it was
 
 
 def test_journal_keeps_finished_rows_and_drops_a_cut_one(tmp_path):
