@@ -31,8 +31,7 @@ from firmware_sim.links import Link, LinkConfig
 from firmware_sim.mission import MissionStore
 from firmware_sim.navigator import Hold, ObstacleState
 from firmware_sim.parameters import Parameter, ParameterError, ParameterTable
-from harness.controllers import (CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInputError,
-                                 with_overrides)
+from harness.controllers import CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInputError
 from harness.generated import load_manifest
 from harness.protocol import (DLL_ACTIONS, MODE_OF, PROFILES, VEHICLE_SOLVERS, Home,
                               controller_params, dialect, param_name)
@@ -215,12 +214,10 @@ class Vehicle:
                     name, (CONTROLLER_MINIMA.get(name, 0.0), RANGE_FACTOR * value))
                 params.append(Parameter(param_name(c, name), float(value), low, high,
                                         integer=name in kind.switches,
-                                        check=self._controller_check(c, name)))
+                                        check=self._controller_check(c, name, kind)))
         return ParameterTable(params)
 
-    def _controller_check(self, controller: str, name: str):
-        kind = NMPC if controller.startswith("mpc-") else ClosedFormCBF
-
+    def _controller_check(self, controller: str, name: str, kind):
         def check(value: float) -> None:
             if self.armed and controller == self.controller and name in DISARMED_ONLY:
                 raise ParameterError(f"{param_name(controller, name)} can only change "
@@ -231,8 +228,7 @@ class Vehicle:
                     self.air.set_params(update)
                 else:  # validate now, apply when selected
                     current = controller_params(self.params.values(), controller)
-                    with_overrides(controller, current, update, kind.positive,
-                                   kind.unit_interval)
+                    kind.validated(controller, current, update)
             except ValueError as e:
                 raise ParameterError(str(e)) from None
             self.overrides[controller][name] = value

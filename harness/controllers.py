@@ -136,9 +136,14 @@ class _Generated:
     unit_interval: frozenset = frozenset()
     switches: frozenset = frozenset()
 
+    @classmethod
+    def validated(cls, name: str, defaults: dict[str, float], overrides) -> dict[str, float]:
+        """defaults updated by overrides, checked by this kind's rules (with_overrides)."""
+        return with_overrides(name, defaults, overrides, cls.positive, cls.unit_interval,
+                              cls.switches)
+
     def _init_params(self, defaults: dict[str, float], overrides) -> None:
-        self.params = with_overrides(self.name, defaults, overrides, self.positive,
-                                     self.unit_interval, self.switches)
+        self.params = self.validated(self.name, defaults, overrides)
         self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
 
     def set_params(self, overrides: dict[str, float]) -> None:
