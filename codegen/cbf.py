@@ -36,6 +36,11 @@ def _norm(v):
     return ca.if_else(vv > 0, ca.sqrt(vv), 0)
 
 
+def boundary_axes(P, dim: int):
+    """The semi-axes of eq. 10's M from the runtime parameters: (a, c) in 2D, (a, b, c)."""
+    return ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
+
+
 def boundary_matrix(axes):
     """Eq. 10: M = diag(1/a², 1/c²) (3D: diag(1/a², 1/b², 1/c²)), axes in metres."""
     return ca.diag(1 / axes**2)
@@ -327,7 +332,7 @@ def control_law(dim: int, vehicle: Vehicle, relevant: int):
     pos, vel = x[pos_i], x[vel_i]
     k_pos = ca.vertcat(*([P["kp"]] * (dim - 1)), P["kzp"])
     k_vel = ca.vertcat(*([P["kd"]] * (dim - 1)), P["kzd"])
-    axes = ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
+    axes = boundary_axes(P, dim)
     o = [chosen[i * n_slot:(i + 1) * n_slot] for i in range(relevant)]
     vel_sp = ref[dim:2 * dim] + k_pos / k_vel * (ref[0:dim] - pos)
     capped = vel_sp
@@ -391,7 +396,7 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, relevant: int, name: 
     p = ca.SX.sym("p", len(spar))
     P = dict(zip(spar, ca.vertsplit(p)))
     pos_i, vel_i = position_velocity_indices(dim)
-    axes = ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
+    axes = boundary_axes(P, dim)
     n = len(sslot)
     o = [obs[i * n:(i + 1) * n] for i in range(slots)]
     keys = [relevance(oi, x[pos_i], x[vel_i], axes, P, dim)[0] for oi in o]
