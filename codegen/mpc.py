@@ -257,9 +257,9 @@ class Problem:
         return ca.vertcat(u[2:], u[-2:], ca.DM.zeros(self.layout.n_s))
 
 
-def _all_finite(v):
-    """1 if every entry of v is finite (NaN fails the comparison), else 0."""
-    return ca.mmin(ca.fabs(v) < ca.inf)
+def _all_below(v, limit):
+    """1 if |v| < limit for every entry (a NaN fails the comparison), else 0."""
+    return ca.mmin(ca.fabs(v) < limit)
 
 
 def _violation(values, lower, upper):
@@ -293,8 +293,8 @@ def sparse_rows(J, mirrored=()) -> tuple[ca.DM, ca.MX]:
         if masks[k] != masks[k - 1] or k - 1 in mirrored:
             raise ValueError(f"row {k} does not mirror row {k - 1}")
         masks[k] = -masks[k - 1]
-    kept = [p for k in range(J.shape[0]) if k not in set(mirrored)
-            for p in range(start[k], start[k + 1])]
+    skip = set(mirrored)
+    kept = [p for k in range(J.shape[0]) if k not in skip for p in range(start[k], start[k + 1])]
     return ca.DM(masks), JT.nz[kept]
 
 
@@ -444,7 +444,8 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
     # Comparisons, not mmax: CasADi's fmax (and so mmax) drops a NaN. A non-finite input
     # (obstacle, δ, u_prev) can leave the iterate finite and "converged" (a NaN row bound
     # is never met nor activated), so it is a numerical failure as a non-finite iterate is.
-    finite = ca.logic_and(_all_finite(wk), _all_finite(ca.vertcat(Pm, w_prev, max_iter)))
+    finite = ca.logic_and(_all_below(wk, 1e300),
+                          _all_below(ca.vertcat(Pm, w_prev, max_iter), ca.inf))
     converged = ca.logic_and(step_norm <= converged_tol, violation <= converged_tol)
     status = ca.if_else(ca.logic_or(bad, ca.logic_not(finite)), 3,
                         ca.if_else(slack > _FEAS_TOL, 2, ca.if_else(converged, 0, 1)))

@@ -98338,8 +98338,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w17 = 0.;
   /* #22: @4 = fabs(@15) */
   for (i=0, rr=w04, cs=w15; i<36; ++i) *rr++ = casadi_fabs( *cs++ );
-  /* #23: @18 = inf */
-  w18 = casadi_inf;
+  /* #23: @18 = 1e+300 */
+  w18 = 1.0000000000000001e+300;
   /* #24: @4 = (@4<@18) */
   for (i=0, rr=w04, cr=w04; i<36; ++i) (*rr++)  = ((*cr++)<w18);
   /* #25: @18 = min(@4) */

@@ -32615,8 +32615,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (rr=(&w04), cs=w16+39; cs!=w16+40; cs+=1) *rr++ = *cs;
   /* #22: @18 = fabs(@17) */
   for (i=0, rr=w18, cs=w17; i<36; ++i) *rr++ = casadi_fabs( *cs++ );
-  /* #23: @5 = inf */
-  w05 = casadi_inf;
+  /* #23: @5 = 1e+300 */
+  w05 = 1.0000000000000001e+300;
   /* #24: @18 = (@18<@5) */
   for (i=0, rr=w18, cr=w18; i<36; ++i) (*rr++)  = ((*cr++)<w05);
   /* #25: @5 = min(@18) */
