@@ -333,7 +333,7 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
   for (int r = 0; r < rows; r++) {
     const c_float* a = arg[JG] + ws.start[r];
     c_float scale = 1;
-    for (int p = 0; p < nonzeros(fabs(arg[JG_MASK][r])); p++) scale += fabs(a[p]);
+    for (int p = 0, nnz = nonzeros(fabs(arg[JG_MASK][r])); p < nnz; p++) scale += fabs(a[p]);
     const c_float ax = row_at(arg, r, x);
     worst = fmax(worst, fmax(arg[LBA][r] - ax, ax - arg[UBA][r]) / scale);
   }
