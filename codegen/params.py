@@ -94,13 +94,14 @@ class Plant:
 
     One generated plant call advances ``physics_period_s`` in ``substeps`` RK4 steps. The
     torque reading of the attitude gains puts a pole near -k_att_d/I (-2e4 1/s in 2D,
-    -3e5 1/s in 3D), so the substep is chosen with |λ|·h ≤ 0.75, well inside RK4's
-    stability interval (2.78); the simulator checks convergence by halving it.
+    -3e5 1/s in 3D), so the substep is chosen with |λ|·h = 1, inside RK4's stability
+    interval (2.78), where RK4 damps that mode per step within 2 % of exp(λh); halving it
+    changes the closed-loop trajectories by < 1e-10 m (tests/test_closed_loop.py).
     """
 
     physics_period_s: float = 1e-3
-    substeps_2d: int = 40  # h = 25 µs
-    substeps_3d: int = 400  # h = 2.5 µs
+    substeps_2d: int = 20  # h = 50 µs
+    substeps_3d: int = 300  # h = 3.33 µs
 
 
 @dataclass(frozen=True)

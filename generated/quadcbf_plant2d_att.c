@@ -324,21 +324,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[0]=w0;
   res1[0]=w1;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #4: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w1+108, 12, w0);
-  /* #5: @1 = rk4_step_acc10(@0) */
-  arg1[0]=w0;
-  res1[0]=w1;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #6: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w1+108, 12, w0);
-  /* #7: @1 = rk4_step_acc10(@0) */
-  arg1[0]=w0;
-  res1[0]=w1;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #8: @0 = @1[108:120] */
+  /* #4: @0 = @1[108:120] */
   for (rr=w0, cs=w1+108; cs!=w1+120; cs+=1) *rr++ = *cs;
-  /* #9: output[0][0] = @0 */
+  /* #5: output[0][0] = @0 */
   casadi_copy(w0, 12, res[0]);
   return 0;
 }

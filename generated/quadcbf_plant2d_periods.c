@@ -302,21 +302,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[0]=w0;
   res1[0]=w1;
   if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #4: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w1+81, 9, w0);
-  /* #5: @1 = rk4_step_acc10(@0) */
-  arg1[0]=w0;
-  res1[0]=w1;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #6: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w1+81, 9, w0);
-  /* #7: @1 = rk4_step_acc10(@0) */
-  arg1[0]=w0;
-  res1[0]=w1;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #8: @0 = @1[81:90] */
+  /* #4: @0 = @1[81:90] */
   for (rr=w0, cs=w1+81; cs!=w1+90; cs+=1) *rr++ = *cs;
-  /* #9: output[0][0] = @0 */
+  /* #5: output[0][0] = @0 */
   casadi_copy(w0, 9, res[0]);
   return 0;
 }

@@ -231,15 +231,16 @@ class _ClosedLoop:
             require_finite("reference", refs[np.argmax(bad)], ctrl.fn.fields["ref"])
         _, vel, acc = scenario.obstacles_at(0.0)
         rows = slot_rows(obstacles[:m], vel, acc, scenario.obstacle_radii)
-        slots = np.zeros((m, ctrl.slots, rows.shape[-1]))
-        slots[:, :rows.shape[1]] = rows  # unused slots 0, inactive (ObstacleSlots)
+        n = rows.shape[1]
         fn.inputs["p"][:] = ctrl.fn.inputs["p"]
         fn.inputs["h"][:] = self.air.plant.inputs["h"]
-        ref_in, obs_in = fn.rows("ref"), fn.rows("obs")
+        ref_in = fn.rows("ref")
+        obs_in = fn.rows("obs").reshape(K, ctrl.slots, rows.shape[-1])
+        obs_in[:] = 0.0  # unused slots 0, inactive (ObstacleSlots)
         for j in range(0, m, K):
             c = min(K, m - j)
             fn.inputs["x"][:] = state[j]
-            ref_in[:c], obs_in[:c] = refs[j:j + c], slots[j:j + c].reshape(c, -1)
+            ref_in[:c], obs_in[:c, :n] = refs[j:j + c], rows[j:j + c]
             ref_in[c:], obs_in[c:] = ref_in[c - 1], obs_in[c - 1]  # padding, never read
             t0 = time.perf_counter_ns()
             fn.call()
