@@ -33,7 +33,8 @@ RADIUS_M = (0.15, 0.4)
 SPEED_2D_M_S = (0.5, 1.0)
 SPEED_3D_M_S = (0.5, 0.8)
 VEHICLE_RADIUS_M = {2: 0.15, 3: 0.1}  # as the shipped scenarios
-DURATION_S = {2: 24.0, 3: 25.0}
+DURATION_S = {2: 24.0, 3: 25.0}  # the reference moves this long, then holds its end
+SETTLE_S = 5.0  # and the flight goes on this long, so that liveness is judged at rest
 OBSTACLE_SPACING_M = 1.2  # least centre distance between two obstacles, at all times
 START_CLEARANCE_M = 2.5  # least centre distance from the start to any obstacle at t = 0:
 # outside the paper's closed-form boundary at rest (a·√δ ≤ 2.24 m); the radius-inflated
@@ -55,7 +56,7 @@ RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", 
               "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
               "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
               "decision_p99_s", "decision_max_s", "execution_s", "dropped_barrier_steps",
-              "end_clearance_m", "narrowest_gap_m")
+              "end_clearance_m", "narrowest_gap_m", "end_in_keep_out")
 TIMING_FIELDS = ("decision_median_s", "decision_p99_s", "decision_max_s", "execution_s")
 OUTCOMES = ("ok", "under δ", "stuck", "collision", "aborted")  # worst last
 
@@ -76,10 +77,12 @@ def _obstacle(rng, position, velocity=None) -> dict:
 
 def _level_flight(rng, name: str, description: str, obstacles) -> dict:
     """A 2D scenario: level flight at 2 m altitude from x = 0 at speed v."""
-    return {"name": name, "description": description, "dim": 2, "duration_s": DURATION_S[2],
-            "vehicle_radius_m": VEHICLE_RADIUS_M[2], "initial": {"position_m": [0.0, -2.0]},
+    return {"name": name, "description": description, "dim": 2,
+            "duration_s": DURATION_S[2] + SETTLE_S, "vehicle_radius_m": VEHICLE_RADIUS_M[2],
+            "initial": {"position_m": [0.0, -2.0]},
             "reference": {"kind": "line", "start_m": [0.0, -2.0],
-                          "velocity_m_s": [float(rng.uniform(*SPEED_2D_M_S)), 0.0]},
+                          "velocity_m_s": [float(rng.uniform(*SPEED_2D_M_S)), 0.0],
+                          "hold_s": DURATION_S[2]},
             "obstacles": obstacles}
 
 
@@ -130,9 +133,9 @@ def draw_static_3d(rng, name: str) -> dict:
            "velocity_m_s": [float(rng.uniform(*SPEED_3D_M_S)), 0.0, 0.0],
            "amplitude_m": [0.0, float(rng.uniform(0.5, 1.2)), float(rng.uniform(0.2, 0.6))],
            "angular_rate_rad_s": [0.0, float(rng.uniform(0.25, 0.5)),
-                                  float(rng.uniform(0.15, 0.35))]}
+                                  float(rng.uniform(0.15, 0.35))], "hold_s": DURATION_S[3]}
     sc = {"name": name, "description": "3D weaving path through static clutter", "dim": 3,
-          "duration_s": DURATION_S[3], "vehicle_radius_m": VEHICLE_RADIUS_M[3],
+          "duration_s": DURATION_S[3] + SETTLE_S, "vehicle_radius_m": VEHICLE_RADIUS_M[3],
           "initial": {"position_m": [0.0, 0.0, -2.0]}, "reference": ref, "obstacles": []}
     path = Scenario.model_validate(sc)
     for _ in range(rng.integers(2, 7)):
@@ -303,6 +306,20 @@ def liveness_features(sc: Scenario) -> dict:
             if r.size else math.inf, "narrowest_gap_m": gap}
 
 
+def end_in_keep_out(sc: Scenario, controller: str) -> bool:
+    """Whether the reference's end lies inside the region that `controller`, at its default
+    parameters, keeps the vehicle out of at rest (controllers.rest_keep_out) about an
+    obstacle where it is at the end: then the controller cannot settle there and keep its
+    own margin, and a stuck run is that margin, not a dead-lock."""
+    from harness.controllers import flight_parameters, rest_keep_out
+    if not sc.obstacles:
+        return False
+    params = flight_parameters(controller, sc.dim, sc.vehicle_radius_m)
+    axes = rest_keep_out(controller, sc.dim, params, sc.obstacle_radii)
+    d = sc.reference_at(sc.duration_s)[:sc.dim] - sc.obstacles_at(sc.duration_s)[0]
+    return bool(((d / axes) ** 2).sum(axis=1).min() < 1.0)
+
+
 def run_one(scenario_text: str, spec: str) -> dict:
     """Fly one scenario (TOML text) with one controller spec; the run's record. Any
     exception of the flight is caught and recorded: the run is aborted, not lost."""
@@ -312,7 +329,8 @@ def run_one(scenario_text: str, spec: str) -> dict:
     name, solver, prediction = parse_controller(spec)
     rec = dict.fromkeys(RUN_FIELDS, "")
     rec.update(run_id=f"{sc.name}__{spec}", scenario=sc.name, controller=spec,
-               aborted=False, collision=False, **liveness_features(sc))
+               aborted=False, collision=False, **liveness_features(sc),
+               end_in_keep_out=end_in_keep_out(sc, name))
     try:
         res = simulate(sc, name, solver=solver, prediction=prediction)
     except Exception as e:  # every failure of a flight is a result
@@ -534,6 +552,14 @@ def summarise(rows: list[dict]) -> dict:
                 lo, hi = wilson(k, n)
                 s[f"{key}_runs"] = k
                 s[f"{key}_rate"] = {"rate": k / n, "ci95": [lo, hi]}
+            # Stuck where the controller's own margin forbids the end, and the stuck rate
+            # of the runs whose end it allows.
+            free = [r for r in rs if not _flag(r, "end_in_keep_out")]
+            k = sum(_flag(r, "stuck") for r in free)
+            lo, hi = wilson(k, len(free))
+            s["stuck_end_in_keep_out_runs"] = s["stuck_runs"] - k
+            s["stuck_end_free_rate"] = {"runs": len(free), "rate": k / len(free) if free
+                                        else 0.0, "ci95": [lo, hi]}
             s["fallback_runs"] = sum(_number(r, "fallbacks") > 0 for r in flown)
             clear = [_number(r, "min_clearance_m") for r in flown]
             s["min_clearance_m"] = min(clear) if clear else None
@@ -548,25 +574,35 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def summary_markdown(summary: dict, meta: dict) -> str:
+    def share(r):
+        return f"{100 * r['rate']:.1f} %, {100 * r['ci95'][0]:.1f}–{100 * r['ci95'][1]:.1f}"
+
     def rate(s, key):
-        r = s[f"{key}_rate"]
-        return (f"{s[f'{key}_runs']} ({100 * r['rate']:.1f} %, "
-                f"{100 * r['ci95'][0]:.1f}–{100 * r['ci95'][1]:.1f})")
+        return f"{s[f'{key}_runs']} ({share(s[f'{key}_rate'])})"
+
+    def free_rate(s):
+        r = s["stuck_end_free_rate"]
+        return f"{s['stuck_runs'] - s['stuck_end_in_keep_out_runs']} of {r['runs']} ({share(r)})"
     L = ["# quadcbf campaign", "",
          f"Seed {meta['seed']}, {meta['per_family']} scenarios per family "
          f"({', '.join(meta['families'])}), controllers {', '.join(meta['controllers'])}.",
          "Counts with the rate and its 95 % Wilson interval. Clearance is surface to surface "
          "(centre distance − obstacle radius − vehicle radius; < 0 is a collision). "
          f"Under δ: closed form h1 < δ, MPC clearance beyond the radius < δ − "
-         f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: ended > {STUCK_M} m from the reference's end.",
+         f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: ended > {STUCK_M} m from the reference's end "
+         "(held at the end for the scenario's last seconds); end in keep-out: of those, runs "
+         "whose end lies inside the controller's own rest margin about an obstacle; stuck, "
+         "end free: stuck among the runs whose end it allows.",
          "", "| controller | family | runs | collisions | aborted | under δ | stuck | "
-         "worst clearance (m) | median MAE (m) | fallback runs |", "|---" * 10 + "|"]
+         "end in keep-out | stuck, end free | worst clearance (m) | median MAE (m) | "
+         "fallback runs |", "|---" * 12 + "|"]
     for ctrl, fams in summary["controllers"].items():
         for fam, s in fams.items():
             worst = "—" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.3f}"
             mae = "—" if s["mae_median_m"] is None else f"{s['mae_median_m']:.3f}"
             L.append(f"| {ctrl} | {fam} | {s['runs']} | {rate(s, 'collision')} | "
                      f"{rate(s, 'aborted')} | {rate(s, 'under_delta')} | {rate(s, 'stuck')} "
+                     f"| {s['stuck_end_in_keep_out_runs']} | {free_rate(s)} "
                      f"| {worst} | {mae} | {s['fallback_runs']} |")
     if meta.get("skipped_files"):
         L += ["", "Skipped scenario files:", ""]

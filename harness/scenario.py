@@ -36,13 +36,15 @@ class _Strict(BaseModel):
 
 
 class LineReference(_Strict):
-    """p_d(t) = start + velocity·t + amplitude ⊙ sin(angular_rate ⊙ t), analytic derivatives."""
+    """p_d(t) = start + velocity·t + amplitude ⊙ sin(angular_rate ⊙ t), analytic derivatives;
+    from `hold_s` on (if given) held at p_d(hold_s), velocity and acceleration 0."""
 
     kind: Literal["line"]
     start_m: Vec
     velocity_m_s: Vec
     amplitude_m: Vec | None = None
     angular_rate_rad_s: Vec | None = None
+    hold_s: Positive | None = None
 
     def vectors(self):
         return [self.start_m, self.velocity_m_s, self.amplitude_m, self.angular_rate_rad_s]
@@ -51,11 +53,14 @@ class LineReference(_Strict):
         """Position, velocity, acceleration at time t [s]: each (dim,), or (n, dim) for an
         array of n times (the same floats, element by element)."""
         t = np.asarray(t, dtype=float)[..., None]
+        held = t >= self.hold_s if self.hold_s is not None else np.zeros_like(t, dtype=bool)
+        t = np.minimum(t, self.hold_s) if self.hold_s is not None else t
         s, v = np.asarray(self.start_m), np.asarray(self.velocity_m_s)
         amp = np.asarray(self.amplitude_m or [0.0] * dim)
         w = np.asarray(self.angular_rate_rad_s or [0.0] * dim)
         sin, cos = np.sin(w * t), np.cos(w * t)
-        return s + v * t + amp * sin, v + amp * w * cos, -amp * w**2 * sin
+        return (s + v * t + amp * sin, np.where(held, 0.0, v + amp * w * cos),
+                np.where(held, 0.0, -amp * w**2 * sin))
 
 
 class WaypointReference(_Strict):
@@ -165,13 +170,14 @@ class Scenario(_Strict):
     def as_waypoints(self, beyond_s: float = 0.0) -> WaypointReference | None:
         """The reference as waypoint segments (what a mission can carry), or None when it
         has none: a line with a sinusoid is not piecewise linear. A line is carried
-        `beyond_s` past the run's end, as far as a predictive controller looks ahead."""
+        `beyond_s` past the run's end, as far as a predictive controller looks ahead, or to
+        its hold."""
         ref = self.reference
         if isinstance(ref, WaypointReference):
             return ref
         if ref.amplitude_m and any(ref.amplitude_m):
             return None
-        span = self.duration_s + beyond_s
+        span = min(self.duration_s + beyond_s, ref.hold_s or np.inf)
         end = np.asarray(ref.start_m) + np.asarray(ref.velocity_m_s) * span
         return WaypointReference(kind="waypoints", points_m=[ref.start_m, end.tolist()],
                                  segment_duration_s=[span], profile="linear")

@@ -73,6 +73,17 @@ segment_duration_s = [5.0, 4.0]''')
     np.testing.assert_allclose(sc.reference_at(30.0)[:2], [10, -3])
 
 
+def test_line_reference_holds_its_point(tmp_path):
+    text = GOOD.replace("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [0.75, 0.0]\nhold_s = 4.0")
+    sc = scenario.load(write(tmp_path, text))
+    np.testing.assert_array_equal(sc.reference_at(np.array([4.0, 9.0])),
+                                  [[3.0, -2, 0, 0, 0, 0]] * 2)
+    np.testing.assert_allclose(sc.reference_at(3.0), [2.25, -2, 0.75, 0, 0, 0])
+    assert sc.as_waypoints(beyond_s=1.5).points_m[-1] == [3.0, -2.0]
+    with pytest.raises(ScenarioError, match="hold_s"):
+        scenario.load(write(tmp_path, text.replace("hold_s = 4.0", "hold_s = -1.0")))
+
+
 @pytest.mark.parametrize("where", ["state", "obstacle"])
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_non_finite_inputs_are_refused(where, bad):

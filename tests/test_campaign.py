@@ -47,6 +47,11 @@ def test_generators_are_seeded_fair_and_round_trip(family, tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(C.scenario_toml(a))
     assert load(path).model_dump() == a.model_dump()
+    # The reference moves, then holds its end for the last SETTLE_S of the flight.
+    moving_s = a.duration_s - C.SETTLE_S
+    assert a.reference_at(moving_s - 1.0)[a.dim:2 * a.dim].any()
+    np.testing.assert_array_equal(a.reference_at(a.duration_s), a.reference_at(moving_s))
+    assert not a.reference_at(a.duration_s)[a.dim:].any()
 
 
 def test_unfair_scenarios_are_named():
@@ -102,6 +107,20 @@ def test_liveness_features_measure_the_end_and_the_narrowest_gap():
                              {"position_m": [6.0, -2.2], "radius_m": 0.2}])
     assert C.liveness_features(crossing)["narrowest_gap_m"] == pytest.approx(1.0 - 0.4)
     assert C.liveness_features(level_flight([]))["narrowest_gap_m"] == float("inf")
+
+
+def test_end_in_keep_out_is_each_controllers_own_rest_margin():
+    # The reference ends at (9, −2), 1.5 m beyond an obstacle of radius 0.2 m at (7.5, −2):
+    # inside the closed form's boundary at rest (semi-axes a√δ + r + r_vehicle: EB 2.59 m
+    # along x, 1.69 m along z; CB 2.59 m), outside MPC-DC's δ + r = 0.6 m and MPC-CBF's
+    # (δ + r)·(5/3, 1) = (1.0, 0.6) m.
+    sc = level_flight([{"position_m": [7.5, -2.0], "radius_m": 0.2}])
+    assert C.end_in_keep_out(sc, "cbf-eb") and C.end_in_keep_out(sc, "cbf-cb")
+    assert not C.end_in_keep_out(sc, "mpc-dc") and not C.end_in_keep_out(sc, "mpc-cbf")
+    # 1.8 m below the obstacle: outside the EB's 1.69 m along z, inside the CB's.
+    below = level_flight([{"position_m": [9.0, -0.2], "radius_m": 0.2}])
+    assert not C.end_in_keep_out(below, "cbf-eb") and C.end_in_keep_out(below, "cbf-cb")
+    assert not C.end_in_keep_out(level_flight([]), "cbf-eb")
 
 
 def test_journal_refuses_another_versions_columns(tmp_path):
