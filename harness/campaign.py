@@ -56,7 +56,7 @@ RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", 
               "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
               "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
               "decision_p99_s", "decision_max_s", "execution_s", "dropped_barrier_steps",
-              "end_clearance_m", "narrowest_gap_m", "end_in_keep_out")
+              "end_clearance_m", "narrowest_gap_m", "end_in_keep_out", "end_closest_m")
 TIMING_FIELDS = ("decision_median_s", "decision_p99_s", "decision_max_s", "execution_s")
 OUTCOMES = ("ok", "under δ", "stuck", "collision", "aborted")  # worst last
 
@@ -341,6 +341,9 @@ def run_one(scenario_text: str, spec: str) -> dict:
     k = int(np.argmin(clear.min(axis=1))) if clear.size else 0
     delta = res.params["delta"]
     end_error = float(metrics.tracking_error(res)[-1])
+    at_end = res.t >= sc.reference_end_s() - 1e-9
+    end_closest = float(np.linalg.norm(res.position[at_end] - sc.reference_at(sc.duration_s)
+                                       [:sc.dim], axis=1).min())
     if "h1" in res.info:  # closed form: the certificate h1 against its level δ
         under = m["h1_min"] < delta
     else:  # MPC: clearance beyond the radius against δ [m]
@@ -350,7 +353,8 @@ def run_one(scenario_text: str, spec: str) -> dict:
         min_clearance_m=float(clear.min()) if clear.size else math.inf,
         min_clearance_t_s=float(res.t[k]), msm_m=m["msm"], min_h1=m.get("h1_min", ""),
         delta=delta, under_delta=bool(under), end_error_m=end_error,
-        stuck=end_error > STUCK_M, mae_m=m["mae"], fallbacks=m.get("fallbacks", 0),
+        stuck=end_error > STUCK_M, end_closest_m=end_closest, mae_m=m["mae"],
+        fallbacks=m.get("fallbacks", 0),
         least_violation_steps=_kind_steps(res, "least_violation"),
         hold_steps=_kind_steps(res, "hold"),
         solver_status=json.dumps(m.get("solver_status", {}), sort_keys=True),
@@ -558,6 +562,8 @@ def summarise(rows: list[dict]) -> dict:
             k = sum(_flag(r, "stuck") for r in free)
             lo, hi = wilson(k, len(free))
             s["stuck_end_in_keep_out_runs"] = s["stuck_runs"] - k
+            s["stuck_after_arriving_runs"] = sum(
+                _flag(r, "stuck") and _number(r, "end_closest_m") <= STUCK_M for r in rs)
             s["stuck_end_free_rate"] = {"runs": len(free), "rate": k / len(free) if free
                                         else 0.0, "ci95": [lo, hi]}
             s["fallback_runs"] = sum(_number(r, "fallbacks") > 0 for r in flown)
@@ -590,19 +596,21 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          "(centre distance − obstacle radius − vehicle radius; < 0 is a collision). "
          f"Under δ: closed form h1 < δ, MPC clearance beyond the radius < δ − "
          f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: ended > {STUCK_M} m from the reference's end "
-         "(held at the end for the scenario's last seconds); end in keep-out: of those, runs "
-         "whose end lies inside the controller's own rest margin about an obstacle; stuck, "
-         "end free: stuck among the runs whose end it allows.",
+         "(held at the end for the scenario's last seconds); of those, end in keep-out: the "
+         "end lies inside the controller's own rest margin about an obstacle; arrived: came "
+         f"within {STUCK_M} m of the held end, then left it; stuck, end free: stuck among the "
+         "runs whose end the margin allows.",
          "", "| controller | family | runs | collisions | aborted | under δ | stuck | "
-         "end in keep-out | stuck, end free | worst clearance (m) | median MAE (m) | "
-         "fallback runs |", "|---" * 12 + "|"]
+         "end in keep-out | arrived | stuck, end free | worst clearance (m) | "
+         "median MAE (m) | fallback runs |", "|---" * 13 + "|"]
     for ctrl, fams in summary["controllers"].items():
         for fam, s in fams.items():
             worst = "—" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.3f}"
             mae = "—" if s["mae_median_m"] is None else f"{s['mae_median_m']:.3f}"
             L.append(f"| {ctrl} | {fam} | {s['runs']} | {rate(s, 'collision')} | "
                      f"{rate(s, 'aborted')} | {rate(s, 'under_delta')} | {rate(s, 'stuck')} "
-                     f"| {s['stuck_end_in_keep_out_runs']} | {free_rate(s)} "
+                     f"| {s['stuck_end_in_keep_out_runs']} | {s['stuck_after_arriving_runs']} "
+                     f"| {free_rate(s)} "
                      f"| {worst} | {mae} | {s['fallback_runs']} |")
     if meta.get("skipped_files"):
         L += ["", "Skipped scenario files:", ""]

@@ -145,6 +145,14 @@ class Scenario(_Strict):
             check(f"obstacles[{i}].velocity_m_s", o.velocity_m_s)
         return self
 
+    def reference_end_s(self) -> float:
+        """When the reference reaches its end, the point it holds from then on (a line's
+        hold_s, the last waypoint's time), or the run's end if later or never."""
+        ref = self.reference
+        end = (sum(ref.segment_duration_s) if isinstance(ref, WaypointReference)
+               else ref.hold_s or np.inf)
+        return min(end, self.duration_s)
+
     def reference_at(self, t) -> np.ndarray:
         """[O_d, Ȯ_d, Ö_d] at time t, NED: (3·dim,), or (n, 3·dim) for n times."""
         return np.concatenate(self.reference.evaluate(t, self.dim), axis=-1)

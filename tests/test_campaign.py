@@ -49,6 +49,7 @@ def test_generators_are_seeded_fair_and_round_trip(family, tmp_path):
     assert load(path).model_dump() == a.model_dump()
     # The reference moves, then holds its end for the last SETTLE_S of the flight.
     moving_s = a.duration_s - C.SETTLE_S
+    assert a.reference_end_s() == moving_s
     assert a.reference_at(moving_s - 1.0)[a.dim:2 * a.dim].any()
     np.testing.assert_array_equal(a.reference_at(a.duration_s), a.reference_at(moving_s))
     assert not a.reference_at(a.duration_s)[a.dim:].any()
@@ -123,6 +124,23 @@ def test_end_in_keep_out_is_each_controllers_own_rest_margin():
     assert not C.end_in_keep_out(level_flight([]), "cbf-eb")
 
 
+def test_stuck_runs_are_split_by_why():
+    def row(stuck, in_keep_out, closest):
+        r = dict.fromkeys(C.RUN_FIELDS, "")
+        r.update(controller="c", family="f", aborted="False", collision="False",
+                 under_delta="False", stuck=str(stuck), end_in_keep_out=str(in_keep_out),
+                 end_closest_m=str(closest), fallbacks="0", min_clearance_m="1.0",
+                 mae_m="0.1", decision_p99_s="1e-6")
+        return r
+    rows = [row(True, True, 1.5), row(True, False, 0.2), row(True, False, 3.0),
+            row(False, True, 0.1), row(False, False, 0.0)]
+    s = C.summarise(rows)["controllers"]["c"]["all"]
+    assert (s["stuck_runs"], s["stuck_end_in_keep_out_runs"], s["stuck_after_arriving_runs"]) \
+        == (3, 1, 1)
+    assert s["stuck_end_free_rate"]["runs"] == 3
+    assert s["stuck_end_free_rate"]["rate"] == pytest.approx(2 / 3)
+
+
 def test_journal_refuses_another_versions_columns(tmp_path):
     path = tmp_path / "runs.csv"
     path.write_text("run_id,collision\nr0,False\nr1,Fa")  # its last row cut, too
@@ -172,6 +190,7 @@ def test_a_scenario_file_flies_again_as_recorded(small, tmp_path):
     out, _ = small
     rows = {r["run_id"]: r for r in C.Journal(out / "runs.csv").rows}
     rec = rows["moving-2d-s5-0000__cbf-eb"]
+    assert 0 <= float(rec["end_closest_m"]) <= float(rec["end_error_m"])
     js = tmp_path / "run.json"
     assert main(["simulate", "--scenario", str(out / "scenarios/moving-2d/moving-2d-s5-0000.toml"),
                  "--controller", "cbf-eb", "--out", str(tmp_path), "--json", str(js)]) == 0

@@ -94,7 +94,7 @@ def test_halving_plant_step_leaves_trajectory_unchanged(runs, scenario_name, con
 @pytest.mark.parametrize("scenario_name,controller", CASES + [("static-2d", "mpc-dc")])
 def test_plant_integration_has_converged_open_loop(scenario_name, controller):
     """The recorded commands flown again: identically at the same step, and within
-    INTEGRATION_TOL_M with half the substep (measured ≤ 1.1e-8 m, MPC-DC)."""
+    10 INTEGRATION_TOL_M with half the substep (measured ≤ 8.9e-9 m, CB on static-2d)."""
     res = simulate(scenario.load(scenario_name), controller)
     np.testing.assert_array_equal(replay(res, 1), res.position)
     assert np.abs(replay(res, 2) - res.position).max() < 10 * INTEGRATION_TOL_M
