@@ -96,7 +96,7 @@ class Plant:
     torque reading of the attitude gains puts a pole near -k_att_d/I (-2e4 1/s in 2D,
     -3e5 1/s in 3D), so the substep is chosen with |λ|·h = 1, inside RK4's stability
     interval (2.78), where RK4 damps that mode per step within 2 % of exp(λh); halving it
-    changes the closed-loop trajectories by < 1e-10 m (tests/test_closed_loop.py).
+    changes the closed-loop flights by ≤ 3.7e-11 m (tests/test_closed_loop.py).
     """
 
     physics_period_s: float = 1e-3

@@ -48,7 +48,8 @@ GOAL_RADIUS_M = 0.5  # the flight must end this close to the reference's end
 MAX_DRAWS = 200
 
 # Outcome thresholds of one run.
-STUCK_M = 1.0  # a run ending farther than this from the reference's end is stuck
+STUCK_M = 1.0  # a run farther than this from the reference's end in its last
+STUCK_WINDOW_S = 3.0  # seconds is stuck (one still swinging about the end is not there)
 MPC_DELTA_TOL_M = 0.01  # an MPC run is "under δ" below δ − 1 cm of clearance (the target)
 
 RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", "collision",
@@ -56,7 +57,8 @@ RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", 
               "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
               "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
               "decision_p99_s", "decision_max_s", "execution_s", "dropped_barrier_steps",
-              "end_clearance_m", "narrowest_gap_m", "end_in_keep_out", "end_closest_m")
+              "end_clearance_m", "narrowest_gap_m", "end_window_max_m", "end_closest_m",
+              "end_allowed_m")
 TIMING_FIELDS = ("decision_median_s", "decision_p99_s", "decision_max_s", "execution_s")
 OUTCOMES = ("ok", "under δ", "stuck", "collision", "aborted")  # worst last
 
@@ -306,18 +308,49 @@ def liveness_features(sc: Scenario) -> dict:
             if r.size else math.inf, "narrowest_gap_m": gap}
 
 
-def end_in_keep_out(sc: Scenario, controller: str) -> bool:
-    """Whether the reference's end lies inside the region that `controller`, at its default
-    parameters, keeps the vehicle out of at rest (controllers.rest_keep_out) about an
-    obstacle where it is at the end: then the controller cannot settle there and keep its
-    own margin, and a stuck run is that margin, not a dead-lock."""
-    from harness.controllers import flight_parameters, rest_keep_out
+def _boundary_points(axes: np.ndarray) -> np.ndarray:
+    """Points on the ellipse (ellipsoid) of these semi-axes about 0, about 1 cm apart on the
+    closed form's: 1,440 angles in 2D, a 4,000-point Fibonacci sphere in 3D."""
+    if len(axes) == 2:
+        a = np.linspace(0.0, 2 * np.pi, 1440, endpoint=False)
+        unit = np.stack([np.cos(a), np.sin(a)], axis=1)
+    else:
+        k = np.arange(4000) + 0.5
+        z, phi = 1 - 2 * k / 4000, np.pi * (1 + 5**0.5) * k
+        rho = np.sqrt(1 - z**2)
+        unit = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+    return unit * axes
+
+
+def end_allowed_m(sc: Scenario, controller: str) -> float:
+    """How far from the reference's end the nearest point lies that `controller` can rest
+    at and keep its own margin: outside every obstacle's rest keep-out
+    (controllers.rest_keep_out), the obstacles where they are at the end; 0 if the end
+    itself is. A stuck run that ended within STUCK_M beyond that is the margin doing its
+    job, not a failure to arrive."""
+    from harness.controllers import rest_keep_out
     if not sc.obstacles:
-        return False
-    params = flight_parameters(controller, sc.dim, sc.vehicle_radius_m)
-    axes = rest_keep_out(controller, sc.dim, params, sc.obstacle_radii)
-    d = sc.reference_at(sc.duration_s)[:sc.dim] - sc.obstacles_at(sc.duration_s)[0]
-    return bool(((d / axes) ** 2).sum(axis=1).min() < 1.0)
+        return 0.0
+    axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)
+    centres = sc.obstacles_at(sc.duration_s)[0]
+    end = sc.reference_at(sc.duration_s)[:sc.dim]
+
+    def outside(p, others):
+        return (((p[:, None] - centres[others]) / axes[others]) ** 2).sum(axis=2).min(
+            axis=1, initial=np.inf) >= 1.0
+
+    everyone = np.ones(len(centres), dtype=bool)
+    if outside(end[None], everyone)[0]:
+        return 0.0
+    best = math.inf
+    for j, (c, a) in enumerate(zip(centres, axes)):  # each boundary, outside the others
+        edge = c + _boundary_points(a)
+        others = everyone.copy()
+        others[j] = False
+        edge = edge[outside(edge, others)]
+        if len(edge):
+            best = min(best, float(np.linalg.norm(edge - end, axis=1).min()))
+    return best
 
 
 def run_one(scenario_text: str, spec: str) -> dict:
@@ -329,10 +362,10 @@ def run_one(scenario_text: str, spec: str) -> dict:
     name, solver, prediction = parse_controller(spec)
     rec = dict.fromkeys(RUN_FIELDS, "")
     rec.update(run_id=f"{sc.name}__{spec}", scenario=sc.name, controller=spec,
-               aborted=False, collision=False, **liveness_features(sc),
-               end_in_keep_out=end_in_keep_out(sc, name))
+               aborted=False, collision=False, **liveness_features(sc))
     try:
         res = simulate(sc, name, solver=solver, prediction=prediction)
+        rec["end_allowed_m"] = end_allowed_m(sc, name)
     except Exception as e:  # every failure of a flight is a result
         rec.update(aborted=True, error=f"{type(e).__name__}: {e}".replace("\n", " "))
         return rec
@@ -340,10 +373,14 @@ def run_one(scenario_text: str, spec: str) -> dict:
     clear = metrics.clearance(res) - sc.vehicle_radius_m  # surface to surface
     k = int(np.argmin(clear.min(axis=1))) if clear.size else 0
     delta = res.params["delta"]
-    end_error = float(metrics.tracking_error(res)[-1])
-    at_end = res.t >= sc.reference_end_s() - 1e-9
-    end_closest = float(np.linalg.norm(res.position[at_end] - sc.reference_at(sc.duration_s)
-                                       [:sc.dim], axis=1).min())
+    error = metrics.tracking_error(res)
+    end_error = float(error[-1])
+    # The largest tracking error in the flight's last STUCK_WINDOW_S (the distance to the
+    # held end, where the reference holds that long), and the closest the vehicle came to
+    # the end once the reference was there (at least the last sample).
+    window_max = float(error[res.t >= res.t[-1] - STUCK_WINDOW_S].max())
+    to_end = np.linalg.norm(res.position - res.ref[-1, :sc.dim], axis=1)
+    closest = float(to_end[res.t >= min(sc.reference_end_s(), res.t[-1])].min())
     if "h1" in res.info:  # closed form: the certificate h1 against its level δ
         under = m["h1_min"] < delta
     else:  # MPC: clearance beyond the radius against δ [m]
@@ -353,8 +390,8 @@ def run_one(scenario_text: str, spec: str) -> dict:
         min_clearance_m=float(clear.min()) if clear.size else math.inf,
         min_clearance_t_s=float(res.t[k]), msm_m=m["msm"], min_h1=m.get("h1_min", ""),
         delta=delta, under_delta=bool(under), end_error_m=end_error,
-        stuck=end_error > STUCK_M, end_closest_m=end_closest, mae_m=m["mae"],
-        fallbacks=m.get("fallbacks", 0),
+        stuck=window_max > STUCK_M, end_window_max_m=window_max, end_closest_m=closest,
+        mae_m=m["mae"], fallbacks=m.get("fallbacks", 0),
         least_violation_steps=_kind_steps(res, "least_violation"),
         hold_steps=_kind_steps(res, "hold"),
         solver_status=json.dumps(m.get("solver_status", {}), sort_keys=True),
@@ -537,6 +574,19 @@ def outcome(row: dict) -> int:
     return 0
 
 
+STUCK_REASONS = ("at_margin", "arrived_then_left", "never_arrived")
+
+
+def stuck_reason(row: dict) -> str:
+    """A stuck run ended within STUCK_M beyond the nearest point its margin allows
+    (end_allowed_m > 0: the end lies inside a keep-out), or came within STUCK_M of the end
+    and left it, or never came that close."""
+    allowed = _number(row, "end_allowed_m")
+    if allowed > 0 and _number(row, "end_error_m") <= allowed + STUCK_M:
+        return "at_margin"
+    return "arrived_then_left" if _number(row, "end_closest_m") <= STUCK_M else "never_arrived"
+
+
 def summarise(rows: list[dict]) -> dict:
     """controllers.<controller>.<family | all>.{runs, collision_runs, aborted_runs,
     under_delta_runs, stuck_runs, fallback_runs, min_clearance_m, …} with 95 % Wilson
@@ -556,16 +606,14 @@ def summarise(rows: list[dict]) -> dict:
                 lo, hi = wilson(k, n)
                 s[f"{key}_runs"] = k
                 s[f"{key}_rate"] = {"rate": k / n, "ci95": [lo, hi]}
-            # Stuck where the controller's own margin forbids the end, and the stuck rate
-            # of the runs whose end it allows.
-            free = [r for r in rs if not _flag(r, "end_in_keep_out")]
-            k = sum(_flag(r, "stuck") for r in free)
-            lo, hi = wilson(k, len(free))
-            s["stuck_end_in_keep_out_runs"] = s["stuck_runs"] - k
-            s["stuck_after_arriving_runs"] = sum(
-                _flag(r, "stuck") and _number(r, "end_closest_m") <= STUCK_M for r in rs)
-            s["stuck_end_free_rate"] = {"runs": len(free), "rate": k / len(free) if free
-                                        else 0.0, "ci95": [lo, hi]}
+            # Why each stuck run is stuck, one reason each (stuck_reason), and the rate of
+            # those that are not the controller's own margin.
+            why = [stuck_reason(r) for r in rs if _flag(r, "stuck")]
+            for reason in STUCK_REASONS:
+                s[f"stuck_{reason}_runs"] = why.count(reason)
+            k = s["stuck_runs"] - s["stuck_at_margin_runs"]
+            lo, hi = wilson(k, n)
+            s["stuck_not_at_margin_rate"] = {"rate": k / n, "ci95": [lo, hi]}
             s["fallback_runs"] = sum(_number(r, "fallbacks") > 0 for r in flown)
             clear = [_number(r, "min_clearance_m") for r in flown]
             s["min_clearance_m"] = min(clear) if clear else None
@@ -586,31 +634,33 @@ def summary_markdown(summary: dict, meta: dict) -> str:
     def rate(s, key):
         return f"{s[f'{key}_runs']} ({share(s[f'{key}_rate'])})"
 
-    def free_rate(s):
-        r = s["stuck_end_free_rate"]
-        return f"{s['stuck_runs'] - s['stuck_end_in_keep_out_runs']} of {r['runs']} ({share(r)})"
+    def not_at_margin(s):
+        k = s["stuck_runs"] - s["stuck_at_margin_runs"]
+        return f"{k} ({share(s['stuck_not_at_margin_rate'])})"
     L = ["# quadcbf campaign", "",
          f"Seed {meta['seed']}, {meta['per_family']} scenarios per family "
          f"({', '.join(meta['families'])}), controllers {', '.join(meta['controllers'])}.",
          "Counts with the rate and its 95 % Wilson interval. Clearance is surface to surface "
          "(centre distance − obstacle radius − vehicle radius; < 0 is a collision). "
          f"Under δ: closed form h1 < δ, MPC clearance beyond the radius < δ − "
-         f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: ended > {STUCK_M} m from the reference's end "
-         "(held at the end for the scenario's last seconds); of those, end in keep-out: the "
-         "end lies inside the controller's own rest margin about an obstacle; arrived: came "
-         f"within {STUCK_M} m of the held end, then left it; stuck, end free: stuck among the "
-         "runs whose end the margin allows.",
+         f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: > {STUCK_M} m from the reference's end at "
+         f"some time in the flight's last {STUCK_WINDOW_S:.0f} s (generated references hold "
+         "their end for the last seconds); of those, at margin: the end lies inside the "
+         "controller's own rest margin about an obstacle and the run ended within "
+         f"{STUCK_M} m beyond the nearest point it allows; arrived: came within {STUCK_M} m "
+         "of the end, then left it; never: the rest. Not at margin: all stuck runs but "
+         "those at margin, of all runs.",
          "", "| controller | family | runs | collisions | aborted | under δ | stuck | "
-         "end in keep-out | arrived | stuck, end free | worst clearance (m) | "
-         "median MAE (m) | fallback runs |", "|---" * 13 + "|"]
+         "at margin / arrived / never | stuck, not at margin | worst clearance (m) | "
+         "median MAE (m) | fallback runs |", "|---" * 12 + "|"]
     for ctrl, fams in summary["controllers"].items():
         for fam, s in fams.items():
             worst = "—" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.3f}"
             mae = "—" if s["mae_median_m"] is None else f"{s['mae_median_m']:.3f}"
             L.append(f"| {ctrl} | {fam} | {s['runs']} | {rate(s, 'collision')} | "
                      f"{rate(s, 'aborted')} | {rate(s, 'under_delta')} | {rate(s, 'stuck')} "
-                     f"| {s['stuck_end_in_keep_out_runs']} | {s['stuck_after_arriving_runs']} "
-                     f"| {free_rate(s)} "
+                     f"| {' / '.join(str(s[f'stuck_{w}_runs']) for w in STUCK_REASONS)} "
+                     f"| {not_at_margin(s)} "
                      f"| {worst} | {mae} | {s['fallback_runs']} |")
     if meta.get("skipped_files"):
         L += ["", "Skipped scenario files:", ""]

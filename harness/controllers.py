@@ -204,34 +204,23 @@ class ClosedFormCBF(_Generated):
         return np.array(out)
 
 
-def flight_parameters(controller: str, dim: int, vehicle_radius_m: float,
-                      overrides: dict[str, float] | None = None,
-                      folder: Path = GENERATED) -> dict[str, float]:
-    """The runtime parameters a flight of `controller` uses: its defaults, the scenario's
-    vehicle radius (with_vehicle_radius), then `overrides`."""
-    cfg = controller_config(load_manifest(folder), controller, dim)
-    return with_overrides(controller, cfg["p"],
-                          with_vehicle_radius(controller, vehicle_radius_m, overrides))
-
-
-def rest_keep_out(controller: str, dim: int, params: dict[str, float], radius,
+def rest_keep_out(controller: str, dim: int, vehicle_radius_m: float, radius,
                   folder: Path = GENERATED) -> np.ndarray:
     """Semi-axes [m], (n, dim), of the ellipse about each obstacle's centre that
-    `controller` (with runtime parameters `params`) keeps the vehicle's centre out of when
-    vehicle and obstacle are at rest, the boundary of its barrier there:
-    closed form dᵀM_i d = δ (codegen.cbf.inflated_axes: axes·√δ + s (r + r_vehicle));
+    `controller`, at its default parameters, keeps the vehicle's centre out of when
+    vehicle and obstacle are at rest: the boundary of its barrier there.
+    Closed form dᵀM_i d = δ (codegen.cbf.inflated_axes: axes·√δ + s (r + r_vehicle));
     MPC-DC ‖d‖ = δ + r (eq. 22); MPC-CBF dᵀMd = 1 (codegen.mpc.cbf_barrier: (δ + r)·shape)."""
     radius = np.asarray(radius, dtype=float)[:, None]
     manifest = load_manifest(folder)
     cfg = controller_config(manifest, controller, dim)
+    p = {**cfg["p"], **with_vehicle_radius(controller, vehicle_radius_m, None)}
     if cfg["kind"] == "cbf":
-        axes = np.array([params[k] for k in ("a", "c")] if dim == 2 else
-                        [params[k] for k in ("a", "b", "c")])
-        rho = params["radius_scale"] * (radius + params["r_vehicle"])
-        return axes * math.sqrt(params["delta"]) + rho
+        axes = np.array([p[k] for k in (("a", "c") if dim == 2 else ("a", "b", "c"))])
+        return axes * math.sqrt(p["delta"]) + p["radius_scale"] * (radius + p["r_vehicle"])
     shape = (np.ones(dim) if cfg["safety"] == "dc"
              else np.asarray(manifest["parameters"]["mpc"]["cbf_shape"], dtype=float))
-    return (params["delta"] + radius) * shape
+    return (p["delta"] + radius) * shape
 
 
 def look_ahead_s(manifest: dict) -> float:

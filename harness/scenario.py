@@ -53,8 +53,9 @@ class LineReference(_Strict):
         """Position, velocity, acceleration at time t [s]: each (dim,), or (n, dim) for an
         array of n times (the same floats, element by element)."""
         t = np.asarray(t, dtype=float)[..., None]
-        held = t >= self.hold_s if self.hold_s is not None else np.zeros_like(t, dtype=bool)
-        t = np.minimum(t, self.hold_s) if self.hold_s is not None else t
+        held = np.zeros(t.shape, dtype=bool)
+        if self.hold_s is not None:
+            held, t = t >= self.hold_s, np.minimum(t, self.hold_s)
         s, v = np.asarray(self.start_m), np.asarray(self.velocity_m_s)
         amp = np.asarray(self.amplitude_m or [0.0] * dim)
         w = np.asarray(self.angular_rate_rad_s or [0.0] * dim)
@@ -149,9 +150,9 @@ class Scenario(_Strict):
         """When the reference reaches its end, the point it holds from then on (a line's
         hold_s, the last waypoint's time), or the run's end if later or never."""
         ref = self.reference
-        end = (sum(ref.segment_duration_s) if isinstance(ref, WaypointReference)
-               else ref.hold_s or np.inf)
-        return min(end, self.duration_s)
+        if isinstance(ref, WaypointReference):
+            return min(sum(ref.segment_duration_s), self.duration_s)
+        return self.duration_s if ref.hold_s is None else min(ref.hold_s, self.duration_s)
 
     def reference_at(self, t) -> np.ndarray:
         """[O_d, Ȯ_d, Ö_d] at time t, NED: (3·dim,), or (n, 3·dim) for n times."""
@@ -185,7 +186,9 @@ class Scenario(_Strict):
             return ref
         if ref.amplitude_m and any(ref.amplitude_m):
             return None
-        span = min(self.duration_s + beyond_s, ref.hold_s or np.inf)
+        span = self.duration_s + beyond_s
+        if ref.hold_s is not None:
+            span = min(span, ref.hold_s)
         end = np.asarray(ref.start_m) + np.asarray(ref.velocity_m_s) * span
         return WaypointReference(kind="waypoints", points_m=[ref.start_m, end.tolist()],
                                  segment_duration_s=[span], profile="linear")

@@ -235,7 +235,7 @@ class _ClosedLoop:
         fn.inputs["p"][:] = ctrl.fn.inputs["p"]
         fn.inputs["h"][:] = self.air.plant.inputs["h"]
         ref_in = fn.rows("ref")
-        obs_in = fn.rows("obs").reshape(K, ctrl.slots, rows.shape[-1])
+        obs_in = fn.rows("obs").reshape(K, ctrl.slots, rows.shape[-1])  # a view: writes go in
         obs_in[:] = 0.0  # unused slots 0, inactive (ObstacleSlots)
         for j in range(0, m, K):
             c = min(K, m - j)

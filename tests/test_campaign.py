@@ -110,35 +110,64 @@ def test_liveness_features_measure_the_end_and_the_narrowest_gap():
     assert C.liveness_features(level_flight([]))["narrowest_gap_m"] == float("inf")
 
 
-def test_end_in_keep_out_is_each_controllers_own_rest_margin():
-    # The reference ends at (9, −2), 1.5 m beyond an obstacle of radius 0.2 m at (7.5, −2):
-    # inside the closed form's boundary at rest (semi-axes a√δ + r + r_vehicle: EB 2.59 m
-    # along x, 1.69 m along z; CB 2.59 m), outside MPC-DC's δ + r = 0.6 m and MPC-CBF's
-    # (δ + r)·(5/3, 1) = (1.0, 0.6) m.
+@pytest.mark.parametrize("controller", ["cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf"])
+def test_rest_keep_out_is_the_generated_barriers_boundary(controller):
+    """On each axis, a point at rest just inside the keep-out breaks the controller's own
+    barrier and one just outside meets it: the closed form's generated h1 against δ, the
+    MPC's safety function (codegen.mpc) against 0."""
+    from codegen.mpc import cbf_barrier, distance_constraint
+    from harness.controllers import ClosedFormCBF, rest_keep_out
+    r, centre = 0.3, np.array([5.0, -2.0])
+    axes = rest_keep_out(controller, 2, 0.15, [r])[0]
+    for axis in range(2):
+        for scale, safe in ((0.999, False), (1.001, True)):
+            p = centre.copy()
+            p[axis] += scale * axes[axis]
+            if controller.startswith("cbf"):
+                ctrl = ClosedFormCBF(controller, 2, {"r_vehicle": 0.15})
+                x = np.array([p[0], 0, p[1], 0, 0, 0])
+                h1 = ctrl.h1_each(x, np.r_[p, 0, 0, 0, 0], centre[None], np.zeros((1, 2)),
+                                  np.zeros((1, 2)), np.array([r]))[0]
+                assert (h1 >= ctrl.params["delta"]) == safe
+            else:
+                h = (distance_constraint(p, centre, r, 0.4) if controller == "mpc-dc" else
+                     cbf_barrier(p, np.zeros(2), centre, np.zeros(2), r, 0.4, 0.6,
+                                 (5 / 3, 1.0)))
+                assert (float(h) >= 0) == safe
+
+
+def test_end_allowed_is_the_nearest_point_outside_every_keep_out():
+    # The reference ends at (9, −2), 1.5 m beyond an obstacle of radius 0.2 m at (7.5, −2),
+    # inside the closed form's rest boundary (semi-axes a√δ + r + r_vehicle: EB 2.59 m
+    # along x, 1.69 m along z): the nearest point it allows is at most 2.59 − 1.5 m away
+    # (straight ahead); the end is outside MPC-DC's δ + r = 0.6 m.
     sc = level_flight([{"position_m": [7.5, -2.0], "radius_m": 0.2}])
-    assert C.end_in_keep_out(sc, "cbf-eb") and C.end_in_keep_out(sc, "cbf-cb")
-    assert not C.end_in_keep_out(sc, "mpc-dc") and not C.end_in_keep_out(sc, "mpc-cbf")
-    # 1.8 m below the obstacle: outside the EB's 1.69 m along z, inside the CB's.
-    below = level_flight([{"position_m": [9.0, -0.2], "radius_m": 0.2}])
-    assert not C.end_in_keep_out(below, "cbf-eb") and C.end_in_keep_out(below, "cbf-cb")
-    assert not C.end_in_keep_out(level_flight([]), "cbf-eb")
+    eb = C.end_allowed_m(sc, "cbf-eb")
+    assert 0.5 < eb <= 5 * 0.2**0.5 + 0.35 - 1.5 + 1e-3
+    assert C.end_allowed_m(sc, "mpc-dc") == 0.0
+    assert C.end_allowed_m(level_flight([]), "cbf-eb") == 0.0
+    # A second obstacle whose keep-out covers that nearest point pushes it farther away.
+    pair = level_flight([{"position_m": [7.5, -2.0], "radius_m": 0.2},
+                         {"position_m": [11.3, -2.0], "radius_m": 0.2}])
+    assert C.end_allowed_m(pair, "cbf-eb") > eb
 
 
-def test_stuck_runs_are_split_by_why():
-    def row(stuck, in_keep_out, closest):
+def test_stuck_runs_get_one_reason_each():
+    def row(stuck, allowed, end_error, closest):
         r = dict.fromkeys(C.RUN_FIELDS, "")
         r.update(controller="c", family="f", aborted="False", collision="False",
-                 under_delta="False", stuck=str(stuck), end_in_keep_out=str(in_keep_out),
-                 end_closest_m=str(closest), fallbacks="0", min_clearance_m="1.0",
-                 mae_m="0.1", decision_p99_s="1e-6")
+                 under_delta="False", stuck=str(stuck), end_allowed_m=str(allowed),
+                 end_error_m=str(end_error), end_closest_m=str(closest), fallbacks="0",
+                 min_clearance_m="1.0", mae_m="0.1", decision_p99_s="1e-6")
         return r
-    rows = [row(True, True, 1.5), row(True, False, 0.2), row(True, False, 3.0),
-            row(False, True, 0.1), row(False, False, 0.0)]
+    rows = [row(True, 0.9, 1.5, 1.5),   # ended 0.6 m beyond the nearest allowed point
+            row(True, 0.9, 2.5, 0.3),   # too far beyond it, though it had arrived
+            row(True, 0.0, 1.4, 0.2),   # arrived, then left
+            row(True, 0.0, 3.0, 3.0),   # never arrived
+            row(False, 0.9, 1.2, 1.2), row(False, 0.0, 0.1, 0.0)]
     s = C.summarise(rows)["controllers"]["c"]["all"]
-    assert (s["stuck_runs"], s["stuck_end_in_keep_out_runs"], s["stuck_after_arriving_runs"]) \
-        == (3, 1, 1)
-    assert s["stuck_end_free_rate"]["runs"] == 3
-    assert s["stuck_end_free_rate"]["rate"] == pytest.approx(2 / 3)
+    assert [s[f"stuck_{w}_runs"] for w in C.STUCK_REASONS] == [1, 2, 1]
+    assert s["stuck_not_at_margin_rate"]["rate"] == pytest.approx(3 / 6)
 
 
 def test_journal_refuses_another_versions_columns(tmp_path):
@@ -190,7 +219,8 @@ def test_a_scenario_file_flies_again_as_recorded(small, tmp_path):
     out, _ = small
     rows = {r["run_id"]: r for r in C.Journal(out / "runs.csv").rows}
     rec = rows["moving-2d-s5-0000__cbf-eb"]
-    assert 0 <= float(rec["end_closest_m"]) <= float(rec["end_error_m"])
+    assert 0 <= float(rec["end_closest_m"]) <= float(rec["end_error_m"]) \
+        <= float(rec["end_window_max_m"])
     js = tmp_path / "run.json"
     assert main(["simulate", "--scenario", str(out / "scenarios/moving-2d/moving-2d-s5-0000.toml"),
                  "--controller", "cbf-eb", "--out", str(tmp_path), "--json", str(js)]) == 0
