@@ -152,6 +152,14 @@ def test_end_allowed_is_the_nearest_point_outside_every_keep_out():
     assert C.end_allowed_m(pair, "cbf-eb") > eb
 
 
+def test_a_flight_ending_between_control_steps_is_recorded():
+    # 10.04 s: the MPC's last 0.1 s step starts before the end, its samples stop short of it.
+    sc = level_flight([{"position_m": [6.0, -2.0], "radius_m": 0.2}]).model_copy(
+        update={"duration_s": 10.04})
+    rec = C.run_one(C.scenario_toml(sc), "mpc-dc")
+    assert rec["aborted"] is False and float(rec["end_closest_m"]) >= 0
+
+
 def test_stuck_runs_get_one_reason_each():
     def row(stuck, allowed, end_error, closest):
         r = dict.fromkeys(C.RUN_FIELDS, "")
