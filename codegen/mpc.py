@@ -16,7 +16,6 @@ solved by IPOPT (the reference, the paper's solver) and by the generated Gauss�
 from __future__ import annotations
 
 import itertools
-import math
 import shutil
 import subprocess
 import tempfile
@@ -298,19 +297,23 @@ def sparse_rows(J, mirrored=()) -> tuple[ca.DM, ca.MX]:
     return ca.DM(masks), JT.nz[kept]
 
 
-def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int) -> ca.Function:
+def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int,
+            rows_held: int) -> ca.Function:
     """The Gauss–Newton QP of one SQP iteration as a call to the C function QP_FUNCTION:
 
-        min ½ dwᵀ (2JᵣᵀJᵣ) dw + (2Jᵣᵀr + c)ᵀ dw  s.t.  lba ≤ J_g dw ≤ uba, lbx ≤ dw ≤ ubx,
+        min ½ dwᵀ (2JᵣᵀJᵣ) dw + (2Jᵣᵀr + c)ᵀ dw
+        s.t.  lbg − g ≤ J_g dw ≤ ubg − g,  lbw − w ≤ dw ≤ ubw − w,
 
     Jᵣ and J_g as sparse_rows (√2 Jᵣ and √2 r given), the previous iteration's active set
     (active_set_size doubles; zeros: none) as the initial working set. Returns the step,
     its active set, and the step's largest violation of the QP's bounds and rows, each row
     relative to its norm. The generated code only declares and calls the function; CasADi
     takes its signature from a stub library compiled here, which declares it and nothing
-    else."""
+    else but its work: room for `rows_held` rows of DAQP's M in the caller's work array,
+    where it shares the room of the functions called before it (the linearisation)."""
     n_act = active_set_size(n_w + n_rows)
-    sizes_in = (3, n_res, nnz_r, n_res, n_w, n_rows, nnz_g, n_w, n_w, n_rows, n_rows, n_act)
+    sizes_in = (4, n_res, nnz_r, n_res, n_w, n_rows, nnz_g, n_w, n_w, n_w, n_rows, n_rows,
+                n_rows, n_act)
     sizes_out = (n_w, n_act, 1)
     cc = shutil.which("cc")
     if cc is None:
@@ -331,7 +334,8 @@ def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int) -> ca.Fun
          f"const ci* {QP_FUNCTION}_sparsity_in(ci i) {{ return in[i]; }}",
          f"const ci* {QP_FUNCTION}_sparsity_out(ci i) {{ return out[i]; }}",
          f"int {QP_FUNCTION}_work(ci* a, ci* r, ci* iw, ci* w) {{",
-         f"  *a = {len(sizes_in)}; *r = {len(sizes_out)}; *iw = 0; *w = 0; return 0; }}",
+         f"  *a = {len(sizes_in)}; *r = {len(sizes_out)}; *iw = 0; *w = {rows_held * n_w};",
+         "  return 0; }",
          f"int {QP_FUNCTION}(const double** a, double** r, ci* iw, double* w, int m) "
          "{ return 1; }", ""])
     with tempfile.TemporaryDirectory() as tmp:
@@ -352,15 +356,6 @@ def _check_mirrored(Jg, problem: Problem) -> None:
         want[np.flatnonzero(want)[-1]] *= -1
         if not np.array_equal(A[k], want):
             raise ValueError(f"row {k} of g does not mirror row {k - 1}")
-
-
-def nested_fold(f: ca.Function, n: int) -> ca.Function:
-    """f applied n times, as a fold of a fold where n = a·b: CasADi's fold unrolls up to 10
-    steps per level and keeps each step's result, so two levels of about √n keep a + b
-    copies of the state instead of about 16 for n = 20 (10 KB less work array for the
-    MPCs)."""
-    a = max(d for d in range(1, math.isqrt(n) + 1) if n % d == 0)
-    return f.fold(n // a).fold(a) if a > 1 else f.fold(n)
 
 
 def sqp_solver(problem: Problem, name: str):
@@ -385,50 +380,51 @@ def sqp_solver(problem: Problem, name: str):
     jg_mask, jg = sparse_rows(Jg, problem.mirrored_rows)
     _check_mirrored(Jg, problem)
     lin = ca.Function("lin", [w, P], [jr, ca.sqrt(2) * problem.residual, jg,
-                                       problem.lbg - problem.g, problem.ubg - problem.g,
-                                       problem.lbw - w, problem.ubw - w]).expand()
+                                       problem.g]).expand()
     viol = problem.violation()
     n_res = problem.residual.shape[0]
-    qp = qp_step(lay.n_w, n_rows, n_res, jr.shape[0], jg.shape[0])
+    rows_held = min(m.qp_rows_entered, n_rows)
+    qp = qp_step(lay.n_w, n_rows, n_res, jr.shape[0], jg.shape[0], rows_held)
     c = ca.vertcat(ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
                    m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
 
     n_act = active_set_size(lay.n_w + n_rows)
     zw, zP, zact = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0]), ca.MX.sym("act", n_act)
-    jrk, rk, jgk, lba, uba, lbx, ubx = lin(zw, zP)
-    dw, act, qp_residual = qp(ca.DM([lay.n_w, n_rows, n_res]), jr_mask, jrk, rk, c, jg_mask,
-                              jgk, lbx, ubx, lba, uba, zact)
+    jrk, rk, jgk, gk = lin(zw, zP)
+    dw, act, qp_residual = qp(ca.DM([lay.n_w, n_rows, n_res, rows_held]), jr_mask, jrk, rk, c,
+                              jg_mask, jgk, zw, problem.lbw, problem.ubw, gk, problem.lbg,
+                              problem.ubg, zact)
     step = ca.Function("sqp_step", [zw, zP, zact],
                        [zw + dw, ca.norm_inf(dw), qp_residual, act])
 
-    # One SQP iteration on z = [w, done, iterations, step, bad, active set, P, max_iter];
-    # folded sqp_max_iter times so the C is a loop over one iteration's workspace. The last
-    # QP's active set starts the next QP (as masks, not multipliers: the fold keeps a copy
-    # of z per unrolled step, so z is kept small).
+    # One SQP iteration on z = [w, done, iterations, step, bad, active set], unrolled
+    # sqp_max_iter times as calls of one function: each call's z is dead once the next has
+    # read it, so the work array holds two z, and P and max_iter, which do not change, are
+    # arguments rather than part of z (CasADi's fold keeps every step's result). The last
+    # QP's active set starts the next QP (as masks, not multipliers: z is kept small).
     nz, nP = lay.n_w + 4 + n_act, P.shape[0]
-    z = ca.MX.sym("z", nz + nP + 1)
+    z, zP, max_iter_z = ca.MX.sym("z", nz), ca.MX.sym("P", nP), ca.MX.sym("max_iter")
     wk, done, iters, bad = z[:lay.n_w], z[lay.n_w], z[lay.n_w + 1], z[lay.n_w + 3]
-    act_k, zP, max_iter_z = z[lay.n_w + 4:nz], z[nz:nz + nP], z[-1]
-    w_new, s_new, r_new, act_new = step(wk, zP, act_k)
+    w_new, s_new, r_new, act_new = step(wk, zP, z[lay.n_w + 4:])
     bad_new = ca.logic_not(r_new <= 1e-6 * (1 + ca.norm_inf(w_new)))  # NaN counts as bad
     conv_new = ca.logic_and(s_new <= m.sqp_tol, viol(w_new, zP) <= m.sqp_tol)
     stop = ca.logic_or(ca.logic_or(conv_new, bad_new), iters + 1 >= max_iter_z)
     z_new = ca.vertcat(w_new, stop, iters + 1, s_new, bad_new, act_new)
-    iteration = ca.Function("sqp_iteration", [z], [ca.vertcat(
-        ca.if_else(done, z[:nz], z_new, True), zP, max_iter_z)])
+    iteration = ca.Function("sqp_iteration", [z, zP, max_iter_z],
+                            [ca.if_else(done, z, z_new, True)])
 
     inputs = [ca.MX.sym(s.name, s.size) for s in lay.signals()]
     w_prev, max_iter = ca.MX.sym("w_prev", lay.n_w), ca.MX.sym("max_iter")
     Pm = ca.vertcat(*inputs)
-    z0 = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, ca.DM.zeros(n_act), Pm,
-                    max_iter)
-    zf = nested_fold(iteration, m.sqp_max_iter)(z0)
+    zf = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, ca.DM.zeros(n_act))
+    for _ in range(m.sqp_max_iter):
+        zf = iteration(zf, Pm, max_iter)
     wk, iters, step_norm, bad = zf[:lay.n_w], zf[lay.n_w + 1], zf[lay.n_w + 2], zf[lay.n_w + 3]
     fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, wk,
                                             iters, step_norm, bad, converged_tol=m.sqp_tol)
     # The QP's size (variables; bounds and rows; rows given to DAQP at most), for the static
     # workspace that serves it.
-    qp_size = {"n": lay.n_w, "m": lay.n_w + n_rows, "rows": min(m.qp_rows_entered, n_rows)}
+    qp_size = {"n": lay.n_w, "m": lay.n_w + n_rows, "rows": rows_held}
     return fn, sin, sout, {**baked, "links": ["daqp"], "qp": qp_size}
 
 

@@ -12,15 +12,17 @@
 /* M: the QP's bounds and rows; C: the constraints DAQP sees, the bounds and the rows entered */
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
-enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, LBX, UBX, LBA, UBA, ACTIVE0 };
+enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0 };
 enum { DW, ACTIVE_SET, RESIDUAL };
 enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
 /* The QP's data and DAQP's workspace (allocate_daqp_workspace and setup_daqp_ldp of DAQP
  * 0.5.1, without soft constraints). DAQP sees the bounds as constraints 0…n−1 and the rows
- * entered after them, in the order entered: M holds the LDP's rows of those only. */
+ * entered after them, in the order entered. The LDP's rows of those, M, are the caller's
+ * work array (the stub of codegen/mpc.py: qp_step declares its size): there they share
+ * the room that the caller keeps for the linearisation, which has returned. */
 static struct {
-  c_float f[N], M[(C - N) * N], blower[C], bupper[C];
+  c_float f[N], blower[C], bupper[C];
   c_float lam[N + 1], lam_star[N + 1], D[N + 1], xldl[N + 1], zldl[N + 1];
   c_float L[(N + 1) * (N + 2) / 2], u[N], xold[N], x[N];
   c_float Rinv[N * (N + 1) / 2], v[N], scaling[C], dupper[C], dlower[C];
@@ -29,6 +31,7 @@ static struct {
   int start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
   unsigned char bound_row[M - N];  /* a row folded into a bound (fold_bound_row) */
   int aside[M], n_aside;  /* bounds (k < n) and rows (n + row) set aside */
+  int held;               /* rows the caller's work array holds, at most C − N */
   DAQPProblem qp;
   DAQPWorkspace work;
   DAQPSettings settings;
@@ -50,6 +53,13 @@ void quadcbf_qp_counts(size_t* totals) {
   for (uint64_t bits_ = (uint64_t)(mask); bits_ && ((j) = __builtin_ctzll(bits_), 1); \
        bits_ &= bits_ - 1)
 static int nonzeros(c_float mask) { return __builtin_popcountll((uint64_t)mask); }
+
+/* The bounds of the step dw: the NLP's bounds less the iterate, lbw − w ≤ dw ≤ ubw − w and
+ * lbg − g ≤ J_g dw ≤ ubg − g (the constant bounds come from flash, not the work array). */
+static c_float lbx(const c_float** arg, int i) { return arg[LBW][i] - arg[W][i]; }
+static c_float ubx(const c_float** arg, int i) { return arg[UBW][i] - arg[W][i]; }
+static c_float lba(const c_float** arg, int r) { return arg[LBG][r] - arg[G][r]; }
+static c_float uba(const c_float** arg, int r) { return arg[UBG][r] - arg[G][r]; }
 
 /* Where (i, j), i ≤ j, of an upper triangle is kept packed by rows, as DAQP keeps R⁻¹. */
 static int packed(int n, int i, int j) { return i * n - i * (i - 1) / 2 + j - i; }
@@ -141,8 +151,8 @@ static int met_with_margin(c_float lo, c_float hi, c_float ax) {
 static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   DAQPWorkspace* work = &ws.work;
   const int n = work->n, k = work->m;
-  if (k - n == C - N) return 0;  /* QUADCBF_QP_ROWS rows entered, whatever n is */
-  c_float* mk = ws.M + (size_t)(k - n) * n;
+  if (k - n == ws.held) return 0;
+  c_float* mk = work->M + (size_t)(k - n) * n;
   for (int i = 0; i < n; i++) mk[i] = 0;
   const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
   const int nnz = nonzeros(fabs(mask));
@@ -157,8 +167,8 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   c_float norm2 = 0;
   for (int i = 0; i < n; i++) norm2 += mk[i] * mk[i];
   ws.row_of[k - n] = r;
-  ws.blower[k] = arg[LBA][r];
-  ws.bupper[k] = arg[UBA][r];
+  ws.blower[k] = lba(arg, r);
+  ws.bupper[k] = uba(arg, r);
   work->m = k + 1;
   if (norm2 < ws.settings.zero_tol) {  /* DAQP ignores a zero row */
     ws.sense[k] = IMMUTABLE;
@@ -193,7 +203,7 @@ static int fold_bound_row(const c_float** arg, int r) {
   }
   if (a == 0) return 0;
   if (mask < 0 && at == p - 1) a = -a;  /* a mirrored row's last entry */
-  const c_float lo = arg[LBA][r] / a, hi = arg[UBA][r] / a;
+  const c_float lo = lba(arg, r) / a, hi = uba(arg, r) / a;
   ws.blower[col] = fmax(ws.blower[col], a > 0 ? lo : hi);
   ws.bupper[col] = fmin(ws.bupper[col], a > 0 ? hi : lo);
   return 1;
@@ -216,12 +226,12 @@ static int warm_sense(const c_float* act, int words, int k) {
  * SQP, x = 0 is the current iterate, whose inactive rows mostly stay inactive. A bound set
  * aside is marked IMMUTABLE, which DAQP's iteration skips; a row set aside is not entered.
  * Returns DAQP's flag (< 0: failed). */
-static int setup(const c_float** arg, int n, int rows) {
+static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
   ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
                         .blower = ws.blower, .bupper = ws.bupper, .sense = ws.sense};
-  *work = (DAQPWorkspace){.qp = &ws.qp, .n = n, .m = n, .ms = n, .M = ws.M,
+  *work = (DAQPWorkspace){.qp = &ws.qp, .n = n, .m = n, .ms = n, .M = M_rows,
                           .dupper = ws.dupper, .dlower = ws.dlower, .Rinv = ws.Rinv,
                           .v = ws.v, .sense = ws.sense, .scaling = ws.scaling,
                           .x = ws.u, .xold = ws.xold, .lam = ws.lam, .lam_star = ws.lam_star,
@@ -231,7 +241,7 @@ static int setup(const c_float** arg, int n, int rows) {
   const c_float* act = arg[ACTIVE0];
   const int words = words_of(n + rows);
   ws.n_aside = 0;
-  for (int i = 0; i < n; i++) ws.blower[i] = arg[LBX][i], ws.bupper[i] = arg[UBX][i];
+  for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
   for (int r = 0, p = 0; r < rows; r++) {
     const c_float mask = arg[JG_MASK][r];
@@ -257,7 +267,7 @@ static int setup(const c_float** arg, int n, int rows) {
    * aside, checked at the solution. */
   for (int must = 1; must >= 0; must--) {
     for (int r = 0; r < rows; r++) {
-      const c_float lo = arg[LBA][r], hi = arg[UBA][r];
+      const c_float lo = lba(arg, r), hi = uba(arg, r);
       if (ws.bound_row[r]) continue;
       if (must && hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
       const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
@@ -302,11 +312,11 @@ static int evict(const c_float** arg, const c_float* x) {
   const int n = work->n, last = work->m - 1;
   for (int e = last; e >= n; e--) {
     const int r = ws.row_of[e - n];
-    if (ws.sense[e] & ACTIVE || !met_with_margin(arg[LBA][r], arg[UBA][r], row_at(arg, r, x)))
+    if (ws.sense[e] & ACTIVE || !met_with_margin(lba(arg, r), uba(arg, r), row_at(arg, r, x)))
       continue;
     ws.aside[ws.n_aside++] = n + r;
     if (e != last) {
-      for (int i = 0; i < n; i++) ws.M[(e - n) * n + i] = ws.M[(last - n) * n + i];
+      for (int i = 0; i < n; i++) work->M[(e - n) * n + i] = work->M[(last - n) * n + i];
       ws.blower[e] = ws.blower[last], ws.bupper[e] = ws.bupper[last];
       ws.dlower[e] = ws.dlower[last], ws.dupper[e] = ws.dupper[last];
       ws.scaling[e] = ws.scaling[last], ws.sense[e] = ws.sense[last];
@@ -328,14 +338,14 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
   int finite = 1;
   for (int i = 0; i < n; i++) {
     finite &= isfinite(x[i]);
-    worst = fmax(worst, fmax(arg[LBX][i] - x[i], x[i] - arg[UBX][i]));
+    worst = fmax(worst, fmax(lbx(arg, i) - x[i], x[i] - ubx(arg, i)));
   }
   for (int r = 0; r < rows; r++) {
     const c_float* a = arg[JG] + ws.start[r];
     c_float scale = 1;
     for (int p = 0, nnz = nonzeros(fabs(arg[JG_MASK][r])); p < nnz; p++) scale += fabs(a[p]);
     const c_float ax = row_at(arg, r, x);
-    worst = fmax(worst, fmax(arg[LBA][r] - ax, ax - arg[UBA][r]) / scale);
+    worst = fmax(worst, fmax(lba(arg, r) - ax, ax - uba(arg, r)) / scale);
   }
   return finite ? worst : NAN;
 }
@@ -347,15 +357,16 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
  * is strictly convex), with no multiplier on the rows set aside: the result is DAQP's on
  * all rows, reached on fewer. Returns non-zero if the QP is refused or DAQP fails. */
 int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem) {
-  (void)iw, (void)w, (void)mem;
+  (void)iw, (void)mem;
   const int n = (int)arg[DIMS][0], rows = (int)arg[DIMS][1], n_res = (int)arg[DIMS][2];
-  if (n < 1 || n > N || rows < 0 || rows > M - N) {  /* the arrays hold M − N rows */
-    refused++;
+  ws.held = (int)arg[DIMS][3];  /* w holds `held` rows of M */
+  if (n < 1 || n > N || rows < 0 || rows > M - N || ws.held < 0 || ws.held > C - N) {
+    refused++;  /* the arrays hold M − N rows, C − N of them entered */
     return 1;
   }
   DAQPWorkspace* work = &ws.work;
   gauss_newton(arg, n, n_res);
-  int flag = setup(arg, n, rows), iterations = 0;
+  int flag = setup(arg, n, rows, w), iterations = 0;
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
@@ -372,7 +383,7 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     for (int a = 0; a < ws.n_aside; a++) {  /* evict appends to the list: checked too */
       const int k = ws.aside[a];
       if (k < n ? met_with_margin(ws.blower[k], ws.bupper[k], ws.x[k])
-                : met_with_margin(arg[LBA][k - n], arg[UBA][k - n], row_at(arg, k - n, ws.x))) {
+                : met_with_margin(lba(arg, k - n), uba(arg, k - n), row_at(arg, k - n, ws.x))) {
         ws.aside[kept++] = k;
         continue;
       }
