@@ -59,7 +59,11 @@ def _write_all(folder: Path, params: Parameters) -> None:
         sparse += [fn.name_out(i) for i in range(fn.n_out()) if not fn.sparsity_out(i).is_dense()]
         if sparse:  # the harness and the Cortex-M driver read every buffer as dense
             raise ValueError(f"{name}: signal(s) {', '.join(sparse)} not dense; densify them")
-        cg = ca.CodeGenerator(f"{name}.c", opts)
+        # The SQP MPCs keep their SX functions' registers in the work array, where CasADi
+        # reserves room for them in any case and the QP step reuses it, not as locals on
+        # the stack too (6 KB less RAM on the M7). The closed form keeps locals: in the work
+        # array it took 3 057 M7 instructions instead of 2 316 (docs/mpc.md: RAM).
+        cg = ca.CodeGenerator(f"{name}.c", {**opts, "avoid_stack": "qp" in spec.baked})
         cg.add(fn)
         cg.generate(str(folder) + "/")
         functions[name] = {

@@ -388,37 +388,37 @@ def sqp_solver(problem: Problem, name: str):
     c = ca.vertcat(ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
                    m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
 
-    n_act = active_set_size(lay.n_w + n_rows)
-    zw, zP, zact = ca.MX.sym("w", lay.n_w), ca.MX.sym("P", P.shape[0]), ca.MX.sym("act", n_act)
-    jrk, rk, jgk, gk = lin(zw, zP)
-    dw, act, qp_residual = qp(ca.DM([lay.n_w, n_rows, n_res, rows_held]), jr_mask, jrk, rk, c,
-                              jg_mask, jgk, zw, problem.lbw, problem.ubw, gk, problem.lbg,
-                              problem.ubg, zact)
-    step = ca.Function("sqp_step", [zw, zP, zact],
-                       [zw + dw, ca.norm_inf(dw), qp_residual, act])
-
     # One SQP iteration on z = [w, done, iterations, step, bad, active set], unrolled
     # sqp_max_iter times as calls of one function: each call's z is dead once the next has
     # read it, so the work array holds two z, and P and max_iter, which do not change, are
-    # arguments rather than part of z (CasADi's fold keeps every step's result). The last
-    # QP's active set starts the next QP (as masks, not multipliers: z is kept small).
+    # arguments rather than part of z (CasADi's fold keeps every step's result). Each level
+    # of functions called reserves work for its arguments, so the iteration is one function
+    # and a switch. The last QP's active set starts the next QP (as masks, not
+    # multipliers: z is kept small).
+    n_act = active_set_size(lay.n_w + n_rows)
     nz, nP = lay.n_w + 4 + n_act, P.shape[0]
     z, zP, max_iter_z = ca.MX.sym("z", nz), ca.MX.sym("P", nP), ca.MX.sym("max_iter")
-    wk, done, iters, bad = z[:lay.n_w], z[lay.n_w], z[lay.n_w + 1], z[lay.n_w + 3]
-    w_new, s_new, r_new, act_new = step(wk, zP, z[lay.n_w + 4:])
+    wk, iters, act_k = z[:lay.n_w], z[lay.n_w + 1], z[lay.n_w + 4:]
+    jrk, rk, jgk, gk = lin(wk, zP)
+    dw, act_new, r_new = qp(ca.DM([lay.n_w, n_rows, n_res, rows_held]), jr_mask, jrk, rk, c,
+                            jg_mask, jgk, wk, problem.lbw, problem.ubw, gk, problem.lbg,
+                            problem.ubg, act_k)
+    w_new, s_new = wk + dw, ca.norm_inf(dw)
     bad_new = ca.logic_not(r_new <= 1e-6 * (1 + ca.norm_inf(w_new)))  # NaN counts as bad
     conv_new = ca.logic_and(s_new <= m.sqp_tol, viol(w_new, zP) <= m.sqp_tol)
     stop = ca.logic_or(ca.logic_or(conv_new, bad_new), iters + 1 >= max_iter_z)
-    z_new = ca.vertcat(w_new, stop, iters + 1, s_new, bad_new, act_new)
-    iteration = ca.Function("sqp_iteration", [z, zP, max_iter_z],
-                            [ca.if_else(done, z, z_new, True)])
+    advance = ca.Function("sqp_advance", [z, zP, max_iter_z],
+                          [ca.vertcat(w_new, stop, iters + 1, s_new, bad_new, act_new)])
+    # done = 0: advance; otherwise the iterate stays, and the QP is skipped
+    iteration = ca.Function.conditional(
+        "sqp_iteration", [advance], ca.Function("sqp_done", [z, zP, max_iter_z], [z]))
 
     inputs = [ca.MX.sym(s.name, s.size) for s in lay.signals()]
     w_prev, max_iter = ca.MX.sym("w_prev", lay.n_w), ca.MX.sym("max_iter")
     Pm = ca.vertcat(*inputs)
     zf = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, ca.DM.zeros(n_act))
     for _ in range(m.sqp_max_iter):
-        zf = iteration(zf, Pm, max_iter)
+        zf = iteration(zf[lay.n_w], zf, Pm, max_iter)
     wk, iters, step_norm, bad = zf[:lay.n_w], zf[lay.n_w + 1], zf[lay.n_w + 2], zf[lay.n_w + 3]
     fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, wk,
                                             iters, step_norm, bad, converged_tol=m.sqp_tol)

@@ -158,7 +158,7 @@ class MPC:
     # not entered; an entered row that is inactive and met makes room; docs/mpc.md). A QP
     # whose working set and broken rows need more fails (the generated call returns
     # non-zero) and is counted as refused. The working set holds at most 36.
-    qp_rows_entered: int = 48
+    qp_rows_entered: int = 40
     ipopt_max_iter: int = 20  # the paper's IPOPT settings
     ipopt_tol: float = 1e-8
     # Fallback (harness.controllers.NMPC; not in the paper): failed solves on which the

@@ -11,6 +11,7 @@
 #endif
 /* M: the QP's bounds and rows; C: the constraints DAQP sees, the bounds and the rows entered */
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
+_Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
 enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0 };
 enum { DW, ACTIVE_SET, RESIDUAL };
@@ -27,10 +28,12 @@ static struct {
   c_float L[(N + 1) * (N + 2) / 2], u[N], xold[N], x[N];
   c_float Rinv[N * (N + 1) / 2], v[N], scaling[C], dupper[C], dlower[C];
   int WS[N + 1], sense[C];
-  int row_of[C - N];      /* row of J_g of each row entered */
-  int start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
+  /* 16 bits hold an index: a constraint (< M), or a nonzero, of which a row has at most N */
+  uint16_t row_of[C - N];      /* row of J_g of each row entered */
+  uint16_t start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
   unsigned char bound_row[M - N];  /* a row folded into a bound (fold_bound_row) */
-  int aside[M], n_aside;  /* bounds (k < n) and rows (n + row) set aside */
+  uint16_t aside[M];      /* bounds (k < n) and rows (n + row) set aside */
+  int n_aside;
   int held;               /* rows the caller's work array holds, at most C − N */
   DAQPProblem qp;
   DAQPWorkspace work;
