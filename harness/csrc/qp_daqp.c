@@ -51,11 +51,25 @@ void quadcbf_qp_counts(size_t* totals) {
 }
 
 /* The columns of a row: its mask's set bits, in increasing order (codegen/mpc.py:
- * sparse_rows). A mask is an integer below 2^53, exact in a double. */
+ * sparse_rows). A mask is an integer below 2^53, exact in a double. Its bits are taken in
+ * two 32-bit words: a 32-bit core converts a double to a 32-bit integer and counts a
+ * word's trailing zeros in an instruction each, where 64 bits are library calls (on the
+ * Cortex-M7, 8 % of an MPC step's instructions). */
+static uint64_t mask_bits(c_float mask) {
+  const uint32_t hi = (uint32_t)(mask * 0x1p-32);  /* exact: the mask is an integer */
+  return (uint64_t)hi << 32 | (uint32_t)(mask - hi * 0x1p32);
+}
+static int lowest_bit(uint64_t bits) {
+  const uint32_t lo = (uint32_t)bits;
+  return lo ? __builtin_ctz(lo) : 32 + __builtin_ctz((uint32_t)(bits >> 32));
+}
 #define FOR_COLUMNS(j, mask) \
-  for (uint64_t bits_ = (uint64_t)(mask); bits_ && ((j) = __builtin_ctzll(bits_), 1); \
+  for (uint64_t bits_ = mask_bits(mask); bits_ && ((j) = lowest_bit(bits_), 1); \
        bits_ &= bits_ - 1)
-static int nonzeros(c_float mask) { return __builtin_popcountll((uint64_t)mask); }
+static int nonzeros(c_float mask) {
+  const uint64_t bits = mask_bits(mask);
+  return __builtin_popcount((uint32_t)bits) + __builtin_popcount((uint32_t)(bits >> 32));
+}
 
 /* The bounds of the step dw: the NLP's bounds less the iterate, lbw − w ≤ dw ≤ ubw − w and
  * lbg − g ≤ J_g dw ≤ ubg − g (the constant bounds come from flash, not the work array). */
@@ -79,7 +93,8 @@ static void gauss_newton(const c_float** arg, int n, int n_res) {
     FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
     for (int a = 0; a < nnz; a++) {
       ws.f[cols[a]] += jr[a] * arg[RES][k];
-      for (int b = a; b < nnz; b++) ws.Rinv[packed(n, cols[a], cols[b])] += jr[a] * jr[b];
+      c_float* row = ws.Rinv + packed(n, cols[a], 0);  /* row cols[a], indexed by column */
+      for (int b = a; b < nnz; b++) row[cols[b]] += jr[a] * jr[b];
     }
     jr += nnz;
   }
@@ -219,8 +234,8 @@ static int words_of(int constraints) { return (constraints + MASK_BITS - 1) / MA
 /* DAQP's sense of constraint k in the previous QP's active set `act`. */
 static int warm_sense(const c_float* act, int words, int k) {
   const uint64_t bit = (uint64_t)1 << (k % MASK_BITS);
-  if (!((uint64_t)act[k / MASK_BITS] & bit)) return 0;
-  return (uint64_t)act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
+  if (!(mask_bits(act[k / MASK_BITS]) & bit)) return 0;
+  return mask_bits(act[words + k / MASK_BITS]) & bit ? ACTIVE + LOWER : ACTIVE;
 }
 
 /* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
