@@ -82,15 +82,18 @@ static c_float uba(const c_float** arg, int r) { return arg[UBG][r] - arg[G][r];
 static int packed(int n, int i, int j) { return i * n - i * (i - 1) / 2 + j - i; }
 
 /* H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, and f = 2Jᵣᵀr + c, one row of √2 Jᵣ
- * at a time: a residual row touches the inputs before its step and one slack. */
-static void gauss_newton(const c_float** arg, int n, int n_res) {
+ * at a time: a residual row touches the inputs before its step, or one slack. Returns n1:
+ * the variables from n1 on are each alone in their residual rows (the slacks), so H is
+ * block diagonal, a dense block of the first n1 and a diagonal. */
+static int gauss_newton(const c_float** arg, int n, int n_res) {
   for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
   for (int i = 0; i < n; i++) ws.f[i] = arg[COST][i];
   const c_float* jr = arg[JR];
-  int cols[N];
+  int cols[N], n1 = 0;
   for (int k = 0; k < n_res; k++) {
     int nnz = 0, j;
     FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
+    if (nnz > 1 && cols[nnz - 1] >= n1) n1 = cols[nnz - 1] + 1;
     for (int a = 0; a < nnz; a++) {
       ws.f[cols[a]] += jr[a] * arg[RES][k];
       c_float* row = ws.Rinv + packed(n, cols[a], 0);  /* row cols[a], indexed by column */
@@ -98,31 +101,36 @@ static void gauss_newton(const c_float** arg, int n, int n_res) {
     }
     jr += nnz;
   }
+  return n1;
 }
 
 /* R⁻¹ with H = RᵀR, in place of H: DAQP's update_Rinv (Cholesky, then R \ I) on H packed
- * rather than dense, so that no dense copy of H exists. The same operations in the same
- * order, so the same result. */
-static int factor_H(int n) {
+ * rather than dense, so that no dense copy of H exists. H is block diagonal from n1 on
+ * (gauss_newton), and so are R and R⁻¹: DAQP's operations in DAQP's order, less those
+ * on the entries outside the blocks, which are zero and stay zero (a third of them). */
+static int factor_H(int n, int n1) {
   c_float* R = ws.Rinv;
   for (int i = 0, disp = 0; i < n; disp += n - i, i++) {
-    for (int k = 0, d2 = i; k < i; k++, d2 += n - k) R[disp] -= R[d2] * R[d2];
+    const int k_end = i < n1 ? i : 0, j_end = i < n1 ? n1 - i : 1;  /* within the block */
+    for (int k = 0, d2 = i; k < k_end; k++, d2 += n - k) R[disp] -= R[d2] * R[d2];
     if (R[disp] <= 0) return EXIT_NONCONVEX;  /* not positive definite */
     R[disp] = sqrt(R[disp]);
-    for (int k = 0, d2 = i; k < i; k++, d2 += n - k) {
+    for (int k = 0, d2 = i; k < k_end; k++, d2 += n - k) {
       const c_float r_ki = R[d2];  /* held: R[disp + j] might alias it, for the compiler */
-      for (int j = 1; j < n - i; j++) R[disp + j] -= r_ki * R[d2 + j];
+      for (int j = 1; j < j_end; j++) R[disp + j] -= r_ki * R[d2 + j];
     }
-    for (int j = 1; j < n - i; j++) R[disp + j] /= R[disp];
-    R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply */
+    for (int j = 1; j < j_end; j++) R[disp + j] /= R[disp];
+    R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply; the diagonal block is done */
   }
-  for (int k = 0, disp = 0; k < n; k++) {
-    int d2 = disp + 1;
-    for (int j = k + 1; j < n; j++) R[d2++] *= -R[disp];
+  for (int k = 0; k < n1; k++) {  /* the dense block's rows, skipping their last n − n1 */
+    int disp = packed(n, k, k), d2 = disp + 1;
+    for (int j = k + 1; j < n1; j++) R[d2++] *= -R[disp];
+    d2 += n - n1;
     disp++;
-    for (int i = k + 1; i < n; i++, disp++) {
+    for (int i = k + 1; i < n1; i++, disp++) {
       const c_float r = R[disp] *= R[d2++];
-      for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2++] * r;
+      for (int j = 1; j < n1 - i; j++) R[disp + j] -= R[d2++] * r;
+      d2 += n - n1;
     }
   }
   return 1;
@@ -244,7 +252,7 @@ static int warm_sense(const c_float* act, int words, int k) {
  * SQP, x = 0 is the current iterate, whose inactive rows mostly stay inactive. A bound set
  * aside is marked IMMUTABLE, which DAQP's iteration skips; a row set aside is not entered.
  * Returns DAQP's flag (< 0: failed). */
-static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
+static int setup(const c_float** arg, int n, int n1, int rows, c_float* M_rows) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
   ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
@@ -277,7 +285,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
       ws.aside[ws.n_aside++] = i;
     }
   }
-  int flag = factor_H(n);
+  int flag = factor_H(n, n1);
   if (flag < 0) return flag;
   update_v(ws.f, work, UPDATE_Rinv);
   /* First the rows that must be entered (equalities, the previous active set), then those
@@ -383,8 +391,8 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     return 1;
   }
   DAQPWorkspace* work = &ws.work;
-  gauss_newton(arg, n, n_res);
-  int flag = setup(arg, n, rows, w), iterations = 0;
+  const int n1 = gauss_newton(arg, n, n_res);
+  int flag = setup(arg, n, n1, rows, w), iterations = 0;
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
