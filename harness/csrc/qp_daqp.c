@@ -35,6 +35,7 @@ static struct {
   uint16_t aside[M];      /* bounds (k < n) and rows (n + row) set aside */
   int n_aside;
   int held;               /* rows the caller's work array holds, at most C − N */
+  int n1;                 /* H, R and R⁻¹ are block diagonal from n1 on (gauss_newton) */
   DAQPProblem qp;
   DAQPWorkspace work;
   DAQPSettings settings;
@@ -136,13 +137,17 @@ static int factor_H(int n, int n1) {
   return 1;
 }
 
+/* The columns j ≥ i of row i of R⁻¹ that can be nonzero end before this (block diagonal). */
+static int row_end(int i) { return i < ws.n1 ? ws.n1 : i + 1; }
+
 /* The QP point of DAQP's current LDP point u, into x (DAQP's ldp2qp_solution). */
 static void qp_point(const DAQPWorkspace* work, c_float* x) {
   const int n = work->n;
   for (int i = 0; i < n; i++) x[i] = work->u[i] - work->v[i];
-  for (int i = 0, disp = 0; i < n; i++) {
-    c_float xi = work->Rinv[disp++] * x[i];
-    for (int j = i + 1; j < n; j++) xi += work->Rinv[disp++] * x[j];
+  for (int i = 0; i < n; i++) {
+    const c_float* rinv = work->Rinv + packed(n, i, 0);  /* row i, indexed by column */
+    c_float xi = rinv[i] * x[i];
+    for (int j = i + 1; j < row_end(i); j++) xi += rinv[j] * x[j];
     x[i] = xi / work->scaling[i];
   }
 }
@@ -188,7 +193,7 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
     const c_float aj = normalized ? vp / ws.scaling[j] : vp;
     p++;
     const c_float* rinv = ws.Rinv + packed(n, j, j);  /* row j of R⁻¹, from column j */
-    for (int i = j; i < n; i++) mk[i] += aj * rinv[i - j];
+    for (int i = j; i < row_end(j); i++) mk[i] += aj * rinv[i - j];
   }
   c_float norm2 = 0;
   for (int i = 0; i < n; i++) norm2 += mk[i] * mk[i];
@@ -252,7 +257,7 @@ static int warm_sense(const c_float* act, int words, int k) {
  * SQP, x = 0 is the current iterate, whose inactive rows mostly stay inactive. A bound set
  * aside is marked IMMUTABLE, which DAQP's iteration skips; a row set aside is not entered.
  * Returns DAQP's flag (< 0: failed). */
-static int setup(const c_float** arg, int n, int n1, int rows, c_float* M_rows) {
+static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
   ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
@@ -285,7 +290,7 @@ static int setup(const c_float** arg, int n, int n1, int rows, c_float* M_rows) 
       ws.aside[ws.n_aside++] = i;
     }
   }
-  int flag = factor_H(n, n1);
+  int flag = factor_H(n, ws.n1);
   if (flag < 0) return flag;
   update_v(ws.f, work, UPDATE_Rinv);
   /* First the rows that must be entered (equalities, the previous active set), then those
@@ -314,9 +319,10 @@ static int setup(const c_float** arg, int n, int n1, int rows, c_float* M_rows) 
   counts[2] += n + rows - folded - ws.n_aside;
   normalize_Rinv(work);
   /* d of the bounds: DAQP's update_d (that of the rows entered is set above) */
-  for (int i = 0, disp = 0; i < n; i++) {
+  for (int i = 0; i < n; i++) {
+    const c_float* rinv = ws.Rinv + packed(n, i, 0);
     c_float rv = 0;
-    for (int j = i; j < n; j++) rv += ws.Rinv[disp++] * ws.v[j];
+    for (int j = i; j < row_end(i); j++) rv += rinv[j] * ws.v[j];
     ws.dupper[i] = ws.bupper[i] * ws.scaling[i] + rv;
     ws.dlower[i] = ws.blower[i] * ws.scaling[i] + rv;
   }
@@ -391,8 +397,8 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     return 1;
   }
   DAQPWorkspace* work = &ws.work;
-  const int n1 = gauss_newton(arg, n, n_res);
-  int flag = setup(arg, n, n1, rows, w), iterations = 0;
+  ws.n1 = gauss_newton(arg, n, n_res);
+  int flag = setup(arg, n, rows, w), iterations = 0;
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
