@@ -374,7 +374,8 @@ def sqp_solver(problem: Problem, name: str):
     n_rows = problem.g.shape[0]
     # The derivatives expanded to SX (measured 8 µs and 967 doubles of work, against 58 µs
     # and 16 511 as MX), handed to the QP step as their sparse rows: the step builds
-    # H = 2JᵣᵀJᵣ and the LDP's rows from them on its own static workspace (docs/mpc.md).
+    # H = 2JᵣᵀJᵣ and the LDP's rows from them on its own static workspace and the room for
+    # M it declares in the work array (docs/mpc.md).
     jr_mask, jr = sparse_rows(ca.sqrt(2) * ca.jacobian(problem.residual, w))
     Jg = ca.jacobian(problem.g, w)
     jg_mask, jg = sparse_rows(Jg, problem.mirrored_rows)

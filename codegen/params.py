@@ -154,8 +154,9 @@ class MPC:
     limit_slack_l2: float = 1e2  # per (unit of relative excess)²
     sqp_max_iter: int = 20  # converged mode
     sqp_tol: float = 1e-6  # step ∞-norm and constraint violation for "converged"
-    # Rows of a QP that its static workspace holds for DAQP at once (the others are checked,
-    # not entered; an entered row that is inactive and met makes room; docs/mpc.md). A QP
+    # Rows of a QP that the QP step holds for DAQP at once, their rows of DAQP's M in the
+    # generated work array (the others are checked, not entered; an entered row that is
+    # inactive and met makes room; docs/mpc.md; 40 keeps the MPCs within 64 KiB). A QP
     # whose working set and broken rows need more fails (the generated call returns
     # non-zero) and is counted as refused. The working set holds at most 36.
     qp_rows_entered: int = 40

@@ -31,7 +31,7 @@ static struct {
   /* 16 bits hold an index: a constraint (< M), or a nonzero, of which a row has at most N */
   uint16_t row_of[C - N];      /* row of J_g of each row entered */
   uint16_t start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
-  unsigned char bound_row[M - N];  /* a row folded into a bound (fold_bound_row) */
+  unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual) */
   uint16_t aside[M];      /* bounds (k < n) and rows (n + row) set aside */
   int n_aside;
   int held;               /* rows the caller's work array holds, at most C − N */
@@ -221,6 +221,7 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
  * feasible set with no row of M. An inactive obstacle slot's safety rows are s_j ≥ 0
  * again (their other entries are 0·∂c): exactly at their bound while s_j = 0, they would
  * never be set aside. */
+enum { FOLDED = 1, MET = 2 };
 static int fold_bound_row(const c_float** arg, int r) {
   const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
   c_float a = 0;
@@ -278,7 +279,8 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
     const c_float mask = arg[JG_MASK][r];
     ws.start[r] = mask < 0 ? ws.start[r - 1] : p;  /* a mirrored row's entries are its twin's */
     p += mask < 0 ? 0 : nonzeros(mask);
-    folded += ws.bound_row[r] = fold_bound_row(arg, r);
+    ws.row_kind[r] = fold_bound_row(arg, r) ? FOLDED : 0;
+    folded += ws.row_kind[r] == FOLDED;
   }
   for (int i = 0; i < n; i++) {  /* the bounds, with DAQP's validity check */
     ws.scaling[i] = 1;
@@ -299,7 +301,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
   for (int must = 1; must >= 0; must--) {
     for (int r = 0; r < rows; r++) {
       const c_float lo = lba(arg, r), hi = uba(arg, r);
-      if (ws.bound_row[r]) continue;
+      if (ws.row_kind[r] == FOLDED) continue;
       if (must && hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
       const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
                                                        : warm_sense(act, words, n + r);
@@ -372,7 +374,13 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
     finite &= isfinite(x[i]);
     worst = fmax(worst, fmax(lbx(arg, i) - x[i], x[i] - ubx(arg, i)));
   }
+  /* The rows still set aside were met with the margin at this point by the last round's
+   * check (qp_point is ldp2qp_solution's arithmetic): below their bounds, they cannot
+   * raise `worst` above 0, and are skipped. */
+  for (int a = 0; a < ws.n_aside; a++)
+    if (ws.aside[a] >= n) ws.row_kind[ws.aside[a] - n] |= MET;
   for (int r = 0; r < rows; r++) {
+    if (ws.row_kind[r] & MET) continue;
     const c_float* a = arg[JG] + ws.start[r];
     c_float scale = 1;
     for (int p = 0, nnz = nonzeros(fabs(arg[JG_MASK][r])); p < nnz; p++) scale += fabs(a[p]);

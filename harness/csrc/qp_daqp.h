@@ -1,5 +1,6 @@
 /* The QP step of the generated MPCs' SQP on DAQP with no heap: H = 2JᵣᵀJᵣ and the LDP's rows
- * built from the sparse Jacobians straight into a static workspace sized for the problem,
+ * built from the sparse Jacobians straight into a static workspace sized for the problem
+ * and, for the LDP's rows, room in the caller's work array (the stub declares it),
  * only the rows that the current iterate does not meet with room entered (the others are
  * checked at DAQP's solution), and the previous iteration's active set as the initial
  * working set (docs/mpc.md, "The QP step"). The generated code declares and calls
