@@ -96,9 +96,10 @@ static int gauss_newton(const c_float** arg, int n, int n_res) {
     FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
     if (nnz > 1 && cols[nnz - 1] >= n1) n1 = cols[nnz - 1] + 1;
     for (int a = 0; a < nnz; a++) {
-      ws.f[cols[a]] += jr[a] * arg[RES][k];
+      const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
+      ws.f[cols[a]] += ja * arg[RES][k];
       c_float* row = ws.Rinv + packed(n, cols[a], 0);  /* row cols[a], indexed by column */
-      for (int b = a; b < nnz; b++) row[cols[b]] += jr[a] * jr[b];
+      for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
     }
     jr += nnz;
   }
