@@ -11,24 +11,31 @@
 #endif
 /* M: the QP's bounds and rows; C: the constraints DAQP sees, the bounds and the rows entered */
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
+_Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
-enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, LBX, UBX, LBA, UBA, ACTIVE0 };
+enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0 };
 enum { DW, ACTIVE_SET, RESIDUAL };
 enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
 /* The QP's data and DAQP's workspace (allocate_daqp_workspace and setup_daqp_ldp of DAQP
  * 0.5.1, without soft constraints). DAQP sees the bounds as constraints 0…n−1 and the rows
- * entered after them, in the order entered: M holds the LDP's rows of those only. */
+ * entered after them, in the order entered. The LDP's rows of those, M, are the caller's
+ * work array (the stub of codegen/mpc.py: qp_step declares its size): there they share
+ * the room that the caller keeps for the linearisation, which has returned. */
 static struct {
-  c_float f[N], M[(C - N) * N], blower[C], bupper[C];
+  c_float f[N], blower[C], bupper[C];
   c_float lam[N + 1], lam_star[N + 1], D[N + 1], xldl[N + 1], zldl[N + 1];
   c_float L[(N + 1) * (N + 2) / 2], u[N], xold[N], x[N];
   c_float Rinv[N * (N + 1) / 2], v[N], scaling[C], dupper[C], dlower[C];
   int WS[N + 1], sense[C];
-  int row_of[C - N];      /* row of J_g of each row entered */
-  int start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
-  unsigned char bound_row[M - N];  /* a row folded into a bound (fold_bound_row) */
-  int aside[M], n_aside;  /* bounds (k < n) and rows (n + row) set aside */
+  /* 16 bits hold an index: a constraint (< M), or a nonzero, of which a row has at most N */
+  uint16_t row_of[C - N];      /* row of J_g of each row entered */
+  uint16_t start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
+  unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual) */
+  uint16_t aside[M];      /* bounds (k < n) and rows (n + row) set aside */
+  int n_aside;
+  int held;               /* rows the caller's work array holds, at most C − N */
+  int n1;                 /* H, R and R⁻¹ are block diagonal from n1 on (gauss_newton) */
   DAQPProblem qp;
   DAQPWorkspace work;
   DAQPSettings settings;
@@ -45,68 +52,103 @@ void quadcbf_qp_counts(size_t* totals) {
 }
 
 /* The columns of a row: its mask's set bits, in increasing order (codegen/mpc.py:
- * sparse_rows). A mask is an integer below 2^53, exact in a double. */
+ * sparse_rows). A mask is an integer below 2^53, exact in a double. Its bits are taken in
+ * two 32-bit words: a 32-bit core converts a double to a 32-bit integer and counts a
+ * word's trailing zeros in an instruction each, where 64 bits are library calls (on the
+ * Cortex-M7, 8 % of an MPC step's instructions). */
+static uint64_t mask_bits(c_float mask) {
+  const uint32_t hi = (uint32_t)(mask * 0x1p-32);  /* exact: the mask is an integer */
+  return (uint64_t)hi << 32 | (uint32_t)(mask - hi * 0x1p32);
+}
+static int lowest_bit(uint64_t bits) {
+  const uint32_t lo = (uint32_t)bits;
+  return lo ? __builtin_ctz(lo) : 32 + __builtin_ctz((uint32_t)(bits >> 32));
+}
 #define FOR_COLUMNS(j, mask) \
-  for (uint64_t bits_ = (uint64_t)(mask); bits_ && ((j) = __builtin_ctzll(bits_), 1); \
+  for (uint64_t bits_ = mask_bits(mask); bits_ && ((j) = lowest_bit(bits_), 1); \
        bits_ &= bits_ - 1)
-static int nonzeros(c_float mask) { return __builtin_popcountll((uint64_t)mask); }
+static int nonzeros(c_float mask) {
+  const uint64_t bits = mask_bits(mask);
+  return __builtin_popcount((uint32_t)bits) + __builtin_popcount((uint32_t)(bits >> 32));
+}
+
+/* The bounds of the step dw: the NLP's bounds less the iterate, lbw − w ≤ dw ≤ ubw − w and
+ * lbg − g ≤ J_g dw ≤ ubg − g (the constant bounds come from flash, not the work array). */
+static c_float lbx(const c_float** arg, int i) { return arg[LBW][i] - arg[W][i]; }
+static c_float ubx(const c_float** arg, int i) { return arg[UBW][i] - arg[W][i]; }
+static c_float lba(const c_float** arg, int r) { return arg[LBG][r] - arg[G][r]; }
+static c_float uba(const c_float** arg, int r) { return arg[UBG][r] - arg[G][r]; }
 
 /* Where (i, j), i ≤ j, of an upper triangle is kept packed by rows, as DAQP keeps R⁻¹. */
 static int packed(int n, int i, int j) { return i * n - i * (i - 1) / 2 + j - i; }
 
 /* H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, and f = 2Jᵣᵀr + c, one row of √2 Jᵣ
- * at a time: a residual row touches the inputs before its step and one slack. */
-static void gauss_newton(const c_float** arg, int n, int n_res) {
+ * at a time: a residual row touches the inputs before its step, or one slack. Returns n1:
+ * the variables from n1 on are each alone in their residual rows (the slacks), so H is
+ * block diagonal, a dense block of the first n1 and a diagonal. */
+static int gauss_newton(const c_float** arg, int n, int n_res) {
   for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
   for (int i = 0; i < n; i++) ws.f[i] = arg[COST][i];
   const c_float* jr = arg[JR];
-  int cols[N];
+  int cols[N], n1 = 0;
   for (int k = 0; k < n_res; k++) {
     int nnz = 0, j;
     FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
+    if (nnz > 1 && cols[nnz - 1] >= n1) n1 = cols[nnz - 1] + 1;
     for (int a = 0; a < nnz; a++) {
-      ws.f[cols[a]] += jr[a] * arg[RES][k];
-      for (int b = a; b < nnz; b++) ws.Rinv[packed(n, cols[a], cols[b])] += jr[a] * jr[b];
+      const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
+      ws.f[cols[a]] += ja * arg[RES][k];
+      c_float* row = ws.Rinv + packed(n, cols[a], 0);  /* row cols[a], indexed by column */
+      for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
     }
     jr += nnz;
   }
+  return n1;
 }
 
 /* R⁻¹ with H = RᵀR, in place of H: DAQP's update_Rinv (Cholesky, then R \ I) on H packed
- * rather than dense, so that no dense copy of H exists. The same operations in the same
- * order, so the same result. */
-static int factor_H(int n) {
+ * rather than dense, so that no dense copy of H exists. H is block diagonal from n1 on
+ * (gauss_newton), and so are R and R⁻¹: DAQP's operations in DAQP's order, less those
+ * on the entries outside the blocks, which are zero and stay zero (a third of them). */
+static int factor_H(int n, int n1) {
   c_float* R = ws.Rinv;
   for (int i = 0, disp = 0; i < n; disp += n - i, i++) {
-    for (int k = 0, d2 = i; k < i; k++, d2 += n - k) R[disp] -= R[d2] * R[d2];
+    const int k_end = i < n1 ? i : 0, j_end = i < n1 ? n1 - i : 1;  /* within the block */
+    for (int k = 0, d2 = i; k < k_end; k++, d2 += n - k) R[disp] -= R[d2] * R[d2];
     if (R[disp] <= 0) return EXIT_NONCONVEX;  /* not positive definite */
     R[disp] = sqrt(R[disp]);
-    for (int k = 0, d2 = i; k < i; k++, d2 += n - k) {
+    for (int k = 0, d2 = i; k < k_end; k++, d2 += n - k) {
       const c_float r_ki = R[d2];  /* held: R[disp + j] might alias it, for the compiler */
-      for (int j = 1; j < n - i; j++) R[disp + j] -= r_ki * R[d2 + j];
+      for (int j = 1; j < j_end; j++) R[disp + j] -= r_ki * R[d2 + j];
     }
-    for (int j = 1; j < n - i; j++) R[disp + j] /= R[disp];
-    R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply */
+    for (int j = 1; j < j_end; j++) R[disp + j] /= R[disp];
+    R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply; the diagonal block is done */
   }
-  for (int k = 0, disp = 0; k < n; k++) {
-    int d2 = disp + 1;
-    for (int j = k + 1; j < n; j++) R[d2++] *= -R[disp];
+  for (int k = 0; k < n1; k++) {  /* the dense block's rows, skipping their last n − n1 */
+    int disp = packed(n, k, k), d2 = disp + 1;
+    for (int j = k + 1; j < n1; j++) R[d2++] *= -R[disp];
+    d2 += n - n1;
     disp++;
-    for (int i = k + 1; i < n; i++, disp++) {
+    for (int i = k + 1; i < n1; i++, disp++) {
       const c_float r = R[disp] *= R[d2++];
-      for (int j = 1; j < n - i; j++) R[disp + j] -= R[d2++] * r;
+      for (int j = 1; j < n1 - i; j++) R[disp + j] -= R[d2++] * r;
+      d2 += n - n1;
     }
   }
   return 1;
 }
 
+/* The columns j ≥ i of row i of R⁻¹ that can be nonzero end before this (block diagonal). */
+static int row_end(int i) { return i < ws.n1 ? ws.n1 : i + 1; }
+
 /* The QP point of DAQP's current LDP point u, into x (DAQP's ldp2qp_solution). */
 static void qp_point(const DAQPWorkspace* work, c_float* x) {
   const int n = work->n;
   for (int i = 0; i < n; i++) x[i] = work->u[i] - work->v[i];
-  for (int i = 0, disp = 0; i < n; i++) {
-    c_float xi = work->Rinv[disp++] * x[i];
-    for (int j = i + 1; j < n; j++) xi += work->Rinv[disp++] * x[j];
+  for (int i = 0; i < n; i++) {
+    const c_float* rinv = work->Rinv + packed(n, i, 0);  /* row i, indexed by column */
+    c_float xi = rinv[i] * x[i];
+    for (int j = i + 1; j < row_end(i); j++) xi += rinv[j] * x[j];
     x[i] = xi / work->scaling[i];
   }
 }
@@ -141,8 +183,8 @@ static int met_with_margin(c_float lo, c_float hi, c_float ax) {
 static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   DAQPWorkspace* work = &ws.work;
   const int n = work->n, k = work->m;
-  if (k - n == C - N) return 0;  /* QUADCBF_QP_ROWS rows entered, whatever n is */
-  c_float* mk = ws.M + (size_t)(k - n) * n;
+  if (k - n == ws.held) return 0;
+  c_float* mk = work->M + (size_t)(k - n) * n;
   for (int i = 0; i < n; i++) mk[i] = 0;
   const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
   const int nnz = nonzeros(fabs(mask));
@@ -152,13 +194,13 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
     const c_float aj = normalized ? vp / ws.scaling[j] : vp;
     p++;
     const c_float* rinv = ws.Rinv + packed(n, j, j);  /* row j of R⁻¹, from column j */
-    for (int i = j; i < n; i++) mk[i] += aj * rinv[i - j];
+    for (int i = j; i < row_end(j); i++) mk[i] += aj * rinv[i - j];
   }
   c_float norm2 = 0;
   for (int i = 0; i < n; i++) norm2 += mk[i] * mk[i];
   ws.row_of[k - n] = r;
-  ws.blower[k] = arg[LBA][r];
-  ws.bupper[k] = arg[UBA][r];
+  ws.blower[k] = lba(arg, r);
+  ws.bupper[k] = uba(arg, r);
   work->m = k + 1;
   if (norm2 < ws.settings.zero_tol) {  /* DAQP ignores a zero row */
     ws.sense[k] = IMMUTABLE;
@@ -180,6 +222,7 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
  * feasible set with no row of M. An inactive obstacle slot's safety rows are s_j ≥ 0
  * again (their other entries are 0·∂c): exactly at their bound while s_j = 0, they would
  * never be set aside. */
+enum { FOLDED = 1, MET = 2 };
 static int fold_bound_row(const c_float** arg, int r) {
   const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
   c_float a = 0;
@@ -193,7 +236,7 @@ static int fold_bound_row(const c_float** arg, int r) {
   }
   if (a == 0) return 0;
   if (mask < 0 && at == p - 1) a = -a;  /* a mirrored row's last entry */
-  const c_float lo = arg[LBA][r] / a, hi = arg[UBA][r] / a;
+  const c_float lo = lba(arg, r) / a, hi = uba(arg, r) / a;
   ws.blower[col] = fmax(ws.blower[col], a > 0 ? lo : hi);
   ws.bupper[col] = fmin(ws.bupper[col], a > 0 ? hi : lo);
   return 1;
@@ -206,8 +249,8 @@ static int words_of(int constraints) { return (constraints + MASK_BITS - 1) / MA
 /* DAQP's sense of constraint k in the previous QP's active set `act`. */
 static int warm_sense(const c_float* act, int words, int k) {
   const uint64_t bit = (uint64_t)1 << (k % MASK_BITS);
-  if (!((uint64_t)act[k / MASK_BITS] & bit)) return 0;
-  return (uint64_t)act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
+  if (!(mask_bits(act[k / MASK_BITS]) & bit)) return 0;
+  return mask_bits(act[words + k / MASK_BITS]) & bit ? ACTIVE + LOWER : ACTIVE;
 }
 
 /* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
@@ -216,12 +259,12 @@ static int warm_sense(const c_float* act, int words, int k) {
  * SQP, x = 0 is the current iterate, whose inactive rows mostly stay inactive. A bound set
  * aside is marked IMMUTABLE, which DAQP's iteration skips; a row set aside is not entered.
  * Returns DAQP's flag (< 0: failed). */
-static int setup(const c_float** arg, int n, int rows) {
+static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
   ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
                         .blower = ws.blower, .bupper = ws.bupper, .sense = ws.sense};
-  *work = (DAQPWorkspace){.qp = &ws.qp, .n = n, .m = n, .ms = n, .M = ws.M,
+  *work = (DAQPWorkspace){.qp = &ws.qp, .n = n, .m = n, .ms = n, .M = M_rows,
                           .dupper = ws.dupper, .dlower = ws.dlower, .Rinv = ws.Rinv,
                           .v = ws.v, .sense = ws.sense, .scaling = ws.scaling,
                           .x = ws.u, .xold = ws.xold, .lam = ws.lam, .lam_star = ws.lam_star,
@@ -231,13 +274,14 @@ static int setup(const c_float** arg, int n, int rows) {
   const c_float* act = arg[ACTIVE0];
   const int words = words_of(n + rows);
   ws.n_aside = 0;
-  for (int i = 0; i < n; i++) ws.blower[i] = arg[LBX][i], ws.bupper[i] = arg[UBX][i];
+  for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
   for (int r = 0, p = 0; r < rows; r++) {
     const c_float mask = arg[JG_MASK][r];
     ws.start[r] = mask < 0 ? ws.start[r - 1] : p;  /* a mirrored row's entries are its twin's */
     p += mask < 0 ? 0 : nonzeros(mask);
-    folded += ws.bound_row[r] = fold_bound_row(arg, r);
+    ws.row_kind[r] = fold_bound_row(arg, r) ? FOLDED : 0;
+    folded += ws.row_kind[r] == FOLDED;
   }
   for (int i = 0; i < n; i++) {  /* the bounds, with DAQP's validity check */
     ws.scaling[i] = 1;
@@ -249,7 +293,7 @@ static int setup(const c_float** arg, int n, int rows) {
       ws.aside[ws.n_aside++] = i;
     }
   }
-  int flag = factor_H(n);
+  int flag = factor_H(n, ws.n1);
   if (flag < 0) return flag;
   update_v(ws.f, work, UPDATE_Rinv);
   /* First the rows that must be entered (equalities, the previous active set), then those
@@ -257,8 +301,8 @@ static int setup(const c_float** arg, int n, int rows) {
    * aside, checked at the solution. */
   for (int must = 1; must >= 0; must--) {
     for (int r = 0; r < rows; r++) {
-      const c_float lo = arg[LBA][r], hi = arg[UBA][r];
-      if (ws.bound_row[r]) continue;
+      const c_float lo = lba(arg, r), hi = uba(arg, r);
+      if (ws.row_kind[r] == FOLDED) continue;
       if (must && hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
       const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
                                                        : warm_sense(act, words, n + r);
@@ -278,9 +322,10 @@ static int setup(const c_float** arg, int n, int rows) {
   counts[2] += n + rows - folded - ws.n_aside;
   normalize_Rinv(work);
   /* d of the bounds: DAQP's update_d (that of the rows entered is set above) */
-  for (int i = 0, disp = 0; i < n; i++) {
+  for (int i = 0; i < n; i++) {
+    const c_float* rinv = ws.Rinv + packed(n, i, 0);
     c_float rv = 0;
-    for (int j = i; j < n; j++) rv += ws.Rinv[disp++] * ws.v[j];
+    for (int j = i; j < row_end(i); j++) rv += rinv[j] * ws.v[j];
     ws.dupper[i] = ws.bupper[i] * ws.scaling[i] + rv;
     ws.dlower[i] = ws.blower[i] * ws.scaling[i] + rv;
   }
@@ -302,11 +347,11 @@ static int evict(const c_float** arg, const c_float* x) {
   const int n = work->n, last = work->m - 1;
   for (int e = last; e >= n; e--) {
     const int r = ws.row_of[e - n];
-    if (ws.sense[e] & ACTIVE || !met_with_margin(arg[LBA][r], arg[UBA][r], row_at(arg, r, x)))
+    if (ws.sense[e] & ACTIVE || !met_with_margin(lba(arg, r), uba(arg, r), row_at(arg, r, x)))
       continue;
     ws.aside[ws.n_aside++] = n + r;
     if (e != last) {
-      for (int i = 0; i < n; i++) ws.M[(e - n) * n + i] = ws.M[(last - n) * n + i];
+      for (int i = 0; i < n; i++) work->M[(e - n) * n + i] = work->M[(last - n) * n + i];
       ws.blower[e] = ws.blower[last], ws.bupper[e] = ws.bupper[last];
       ws.dlower[e] = ws.dlower[last], ws.dupper[e] = ws.dupper[last];
       ws.scaling[e] = ws.scaling[last], ws.sense[e] = ws.sense[last];
@@ -328,14 +373,20 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
   int finite = 1;
   for (int i = 0; i < n; i++) {
     finite &= isfinite(x[i]);
-    worst = fmax(worst, fmax(arg[LBX][i] - x[i], x[i] - arg[UBX][i]));
+    worst = fmax(worst, fmax(lbx(arg, i) - x[i], x[i] - ubx(arg, i)));
   }
+  /* The rows still set aside were met with the margin at this point by the last round's
+   * check (qp_point is ldp2qp_solution's arithmetic): below their bounds, they cannot
+   * raise `worst` above 0, and are skipped. */
+  for (int a = 0; a < ws.n_aside; a++)
+    if (ws.aside[a] >= n) ws.row_kind[ws.aside[a] - n] |= MET;
   for (int r = 0; r < rows; r++) {
+    if (ws.row_kind[r] & MET) continue;
     const c_float* a = arg[JG] + ws.start[r];
     c_float scale = 1;
     for (int p = 0, nnz = nonzeros(fabs(arg[JG_MASK][r])); p < nnz; p++) scale += fabs(a[p]);
     const c_float ax = row_at(arg, r, x);
-    worst = fmax(worst, fmax(arg[LBA][r] - ax, ax - arg[UBA][r]) / scale);
+    worst = fmax(worst, fmax(lba(arg, r) - ax, ax - uba(arg, r)) / scale);
   }
   return finite ? worst : NAN;
 }
@@ -347,15 +398,16 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
  * is strictly convex), with no multiplier on the rows set aside: the result is DAQP's on
  * all rows, reached on fewer. Returns non-zero if the QP is refused or DAQP fails. */
 int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem) {
-  (void)iw, (void)w, (void)mem;
+  (void)iw, (void)mem;
   const int n = (int)arg[DIMS][0], rows = (int)arg[DIMS][1], n_res = (int)arg[DIMS][2];
-  if (n < 1 || n > N || rows < 0 || rows > M - N) {  /* the arrays hold M − N rows */
-    refused++;
+  ws.held = (int)arg[DIMS][3];  /* w holds `held` rows of M */
+  if (n < 1 || n > N || rows < 0 || rows > M - N || ws.held < 0 || ws.held > C - N) {
+    refused++;  /* the arrays hold M − N rows, C − N of them entered */
     return 1;
   }
   DAQPWorkspace* work = &ws.work;
-  gauss_newton(arg, n, n_res);
-  int flag = setup(arg, n, rows), iterations = 0;
+  ws.n1 = gauss_newton(arg, n, n_res);
+  int flag = setup(arg, n, rows, w), iterations = 0;
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
@@ -372,7 +424,7 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     for (int a = 0; a < ws.n_aside; a++) {  /* evict appends to the list: checked too */
       const int k = ws.aside[a];
       if (k < n ? met_with_margin(ws.blower[k], ws.bupper[k], ws.x[k])
-                : met_with_margin(arg[LBA][k - n], arg[UBA][k - n], row_at(arg, k - n, ws.x))) {
+                : met_with_margin(lba(arg, k - n), uba(arg, k - n), row_at(arg, k - n, ws.x))) {
         ws.aside[kept++] = k;
         continue;
       }
