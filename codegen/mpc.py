@@ -311,6 +311,9 @@ def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int,
     takes its signature from a stub library compiled here, which declares it and nothing
     else but its work: room for `rows_held` rows of DAQP's M in the caller's work array,
     where it shares the room of the functions called before it (the linearisation)."""
+    if n_rows * n_w >= 1 << 16:  # as qp_daqp.c asserts when it is compiled, said here first
+        raise ValueError(f"{n_rows} rows × {n_w} columns overflow the QP step's 16-bit "
+                         f"workspace indices")
     n_act = active_set_size(n_w + n_rows)
     sizes_in = (4, n_res, nnz_r, n_res, n_w, n_rows, nnz_g, n_w, n_w, n_w, n_rows, n_rows,
                 n_rows, n_act)
