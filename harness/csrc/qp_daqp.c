@@ -28,7 +28,8 @@ static struct {
   c_float L[(N + 1) * (N + 2) / 2], u[N], xold[N], x[N];
   c_float Rinv[N * (N + 1) / 2], v[N], scaling[C], dupper[C], dlower[C];
   int WS[N + 1], sense[C];
-  /* 16 bits hold an index: a constraint (< M), or a nonzero, of which a row has at most N */
+  /* 16 bits hold an index: a constraint (< M) or an offset among J_g's nonzeros (< (M − N)·N),
+   * as the static assertion above and codegen (qp_step) check */
   uint16_t row_of[C - N];      /* row of J_g of each row entered */
   uint16_t start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
   unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual) */
