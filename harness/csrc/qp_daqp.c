@@ -142,7 +142,8 @@ static int factor_H(int n, int n1) {
 /* The columns j ≥ i of row i of R⁻¹ that can be nonzero end before this (block diagonal). */
 static int row_end(int i) { return i < ws.n1 ? ws.n1 : i + 1; }
 
-/* The QP point of DAQP's current LDP point u, into x (DAQP's ldp2qp_solution). */
+/* The QP point of DAQP's current LDP point u, into x (DAQP's ldp2qp_solution, skipping the
+ * entries of R⁻¹ that the block diagonal makes zero). */
 static void qp_point(const DAQPWorkspace* work, c_float* x) {
   const int n = work->n;
   for (int i = 0; i < n; i++) x[i] = work->u[i] - work->v[i];
@@ -376,9 +377,8 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
     finite &= isfinite(x[i]);
     worst = fmax(worst, fmax(lbx(arg, i) - x[i], x[i] - ubx(arg, i)));
   }
-  /* The rows still set aside were met with the margin at this point by the last round's
-   * check (qp_point is ldp2qp_solution's arithmetic): below their bounds, they cannot
-   * raise `worst` above 0, and are skipped. */
+  /* The rows still set aside were met with the margin at this very point by the last
+   * round's check: below their bounds, they cannot raise `worst` above 0, and are skipped. */
   for (int a = 0; a < ws.n_aside; a++)
     if (ws.aside[a] >= n) ws.row_kind[ws.aside[a] - n] |= MET;
   for (int r = 0; r < rows; r++) {
@@ -408,7 +408,7 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
   }
   DAQPWorkspace* work = &ws.work;
   ws.n1 = gauss_newton(arg, n, n_res);
-  int flag = setup(arg, n, rows, w), iterations = 0;
+  int flag = setup(arg, n, rows, w), iterations = 0, at_x = 0;  /* ws.x: DAQP's point */
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
@@ -419,8 +419,10 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     }
     flag = daqp_ldp(work);
     iterations += work->iterations;
+    at_x = 0;
     if (flag <= 0 || ws.n_aside == 0) break;
     qp_point(work, ws.x);
+    at_x = 1;
     int kept = 0, broken = 0, full = 0;
     for (int a = 0; a < ws.n_aside; a++) {  /* evict appends to the list: checked too */
       const int k = ws.aside[a];
@@ -453,8 +455,8 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
   }
   counts[4] += iterations;
   if (flag != EXIT_OPTIMAL) return 1;
-  ldp2qp_solution(work);  /* into work->x */
-  if (res[DW]) for (int i = 0; i < n; i++) res[DW][i] = work->x[i];
+  if (!at_x) qp_point(work, ws.x);  /* the point the rows set aside were checked at */
+  if (res[DW]) for (int i = 0; i < n; i++) res[DW][i] = ws.x[i];
   if (res[ACTIVE_SET]) {
     const int words = words_of(n + rows);
     uint64_t mask[2 * ((M + MASK_BITS - 1) / MASK_BITS)] = {0};
@@ -466,7 +468,7 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     }
     for (int i = 0; i < 2 * words; i++) res[ACTIVE_SET][i] = (c_float)mask[i];
   }
-  if (res[RESIDUAL]) res[RESIDUAL][0] = residual(arg, n, rows, work->x);
+  if (res[RESIDUAL]) res[RESIDUAL][0] = residual(arg, n, rows, ws.x);
   return 0;
 }
 
