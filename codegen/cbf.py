@@ -18,9 +18,9 @@ import itertools
 import casadi as ca
 
 from codegen.attitude import gain_fields, plant_input, setpoint_fields
-from codegen.layout import (Signal, cbf_param_fields, input_fields, obstacle_fields,
-                            obstacle_slot_fields, position_velocity_indices, reference_fields,
-                            state_fields)
+from codegen.layout import (Signal, boundary_axis_fields, cbf_param_fields, input_fields,
+                            obstacle_fields, obstacle_slot_fields, position_velocity_indices,
+                            reference_fields, state_fields)
 from codegen.models import translational_acceleration
 from codegen.params import Vehicle
 
@@ -38,7 +38,7 @@ def _norm(v):
 
 def boundary_axes(P, dim: int):
     """The semi-axes of eq. 10's M from the runtime parameters: (a, c) in 2D, (a, b, c)."""
-    return ca.vertcat(P["a"], P["c"]) if dim == 2 else ca.vertcat(P["a"], P["b"], P["c"])
+    return ca.vertcat(*(P[k] for k in boundary_axis_fields(dim)))
 
 
 def boundary_matrix(axes):

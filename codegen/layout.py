@@ -61,15 +61,21 @@ def obstacle_fields(dim: int, slots: int) -> tuple[str, ...]:
     return tuple(f"o{i}.{f}" for i in range(slots) for f in obstacle_slot_fields(dim))
 
 
+def boundary_axis_fields(dim: int) -> tuple[str, ...]:
+    """The closed form's runtime parameters that are eq. 10's semi-axes, in axis order."""
+    return ("a", "c") if dim == 2 else ("a", "b", "c")
+
+
 def cbf_param_fields(dim: int) -> tuple[str, ...]:
     """Runtime parameters of the closed-form controller (units in codegen.params). 2D has
     no att_rate_ff (it flies the literal attitude law, θ̇d = 0) and no brake_ahead (its
     attitude lag is 0.057 s, not 0.3 s): docs/deviations.md."""
     if dim == 2:
         return ("kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d",
-                "a", "c", "delta", "mu", "tilt_max", "up_min", *_CBF_SAFETY_FIELDS)
+                *boundary_axis_fields(2), "delta", "mu", "tilt_max", "up_min",
+                *_CBF_SAFETY_FIELDS)
     return ("kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d",
-            "att_rate_ff", "a", "b", "c", "delta", "mu", "tilt_max", "up_min",
+            "att_rate_ff", *boundary_axis_fields(3), "delta", "mu", "tilt_max", "up_min",
             *_CBF_SAFETY_FIELDS, "brake_ahead")
 
 

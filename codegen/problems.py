@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 import casadi as ca
 
 from codegen.cbf import cbf_controller
-from codegen.layout import Signal, cbf_param_fields
+from codegen.layout import Signal, boundary_axis_fields, cbf_param_fields
 from codegen.loop import closed_loop, plant_periods
 from codegen.models import plant_function
 from codegen.mpc import SAFETY_KINDS, Problem, ipopt_solver, sqp_solver
@@ -75,7 +75,7 @@ def cbf_runtime_params(cbf: ClosedFormCBF, vehicle: Vehicle, dim: int,
               "k_escape": cbf.k_escape, "escape_bias": cbf.escape_bias,
               "v_max": cbf.v_max, "keep_outward": cbf.keep_outward,
               "brake_ahead": cbf.brake_ahead}
-    values.update(zip(("a", "c") if dim == 2 else ("a", "b", "c"), axes))
+    values.update(zip(boundary_axis_fields(dim), axes))
     return {f: float(values[f]) for f in cbf_param_fields(dim)}
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.layout import position_velocity_indices
+from codegen.layout import boundary_axis_fields, position_velocity_indices
 from harness.generated import GENERATED, CompiledFunction, load_manifest
 
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
@@ -211,13 +211,15 @@ def rest_keep_out(controller: str, dim: int, vehicle_radius_m: float, radius,
     vehicle and obstacle are at rest: the boundary of its barrier there.
     Closed form dᵀM_i d = δ (codegen.cbf.inflated_axes: axes·√δ + s (r + r_vehicle));
     MPC-DC ‖d‖ = δ + r (eq. 22); MPC-CBF dᵀMd = 1 (codegen.mpc.cbf_barrier: (δ + r)·shape)."""
+    from codegen.cbf import inflated_axes  # CasADi, loaded only where this is asked
     radius = np.asarray(radius, dtype=float)[:, None]
     manifest = load_manifest(folder)
     cfg = controller_config(manifest, controller, dim)
     p = {**cfg["p"], **with_vehicle_radius(controller, vehicle_radius_m, None)}
     if cfg["kind"] == "cbf":
-        axes = np.array([p[k] for k in (("a", "c") if dim == 2 else ("a", "b", "c"))])
-        return axes * math.sqrt(p["delta"]) + p["radius_scale"] * (radius + p["r_vehicle"])
+        axes = np.array([p[k] for k in boundary_axis_fields(dim)])
+        rho = p["radius_scale"] * (radius + p["r_vehicle"])
+        return np.asarray(inflated_axes(axes, rho, p["delta"])) * math.sqrt(p["delta"])
     shape = (np.ones(dim) if cfg["safety"] == "dc"
              else np.asarray(manifest["parameters"]["mpc"]["cbf_shape"], dtype=float))
     return (p["delta"] + radius) * shape

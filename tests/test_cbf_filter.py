@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from codegen.cbf import barrier_function
+from codegen.layout import boundary_axis_fields
 from harness.controllers import ClosedFormCBF
 
 
@@ -14,7 +15,7 @@ AXES = {2: ("x", "z"), 3: ("x", "y", "z")}
 
 def own_axes(params, dim, radius):
     """Semi-axes of an obstacle's M_i: the rest boundary h1 = δ inflated by s (r + r_v)."""
-    axes = np.array([params[a] for a in (("a", "c") if dim == 2 else ("a", "b", "c"))])
+    axes = np.array([params[a] for a in boundary_axis_fields(dim)])
     rho = params["radius_scale"] * (radius + params["r_vehicle"])
     return axes + rho / np.sqrt(params["delta"])
 
@@ -117,7 +118,7 @@ def test_boundary_keeps_surfaces_apart_at_rest(name, dim):
     rng = np.random.default_rng(3)
     for scale, overlaps in ((1.0, False), (0.0, True)):
         ctrl = ClosedFormCBF(name, dim, {"radius_scale": scale})
-        axes = np.array([ctrl.params[a] for a in (("a", "c") if dim == 2 else ("a", "b", "c"))])
+        axes = np.array([ctrl.params[a] for a in boundary_axis_fields(dim)])
         least = axes.min() * np.sqrt(ctrl.params["delta"])
         x = np.zeros(len(ctrl.fn.fields["x"]))
         pos_i = [ctrl.fn.fields["x"].index(a) for a in AXES[dim]]

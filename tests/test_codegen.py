@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from codegen.emit import drift
-from codegen.layout import cbf_param_fields, obstacle_slot_fields
+from codegen.layout import boundary_axis_fields, cbf_param_fields, obstacle_slot_fields
 from codegen.params import DEFAULT
 from codegen.problems import controllers
 from harness.generated import GENERATED, CompiledFunction, GeneratedCodeError, load_manifest
@@ -94,7 +94,7 @@ def _random_inputs(name: str, fields: dict, rng) -> dict[str, np.ndarray]:
     """Physically plausible random inputs for one generated function, by field name."""
     dim = 3 if "3d" in name else 2
     base = controllers(DEFAULT)[f"cbf-eb/{dim}d"]["p"]
-    semi_axes = np.array([base[a] for a in (("a", "c") if dim == 2 else ("a", "b", "c"))])
+    semi_axes = np.array([base[a] for a in boundary_axis_fields(dim)])
     semi_axes *= np.sqrt(base["delta"])  # the position-only boundary: δ is a level of h1
     pos = [0, 2] if dim == 2 else [0, 1, 2]  # layout.state_fields
     out = {}
