@@ -80,8 +80,9 @@ static c_float ubx(const c_float** arg, int i) { return arg[UBW][i] - arg[W][i];
 static c_float lba(const c_float** arg, int r) { return arg[LBG][r] - arg[G][r]; }
 static c_float uba(const c_float** arg, int r) { return arg[UBG][r] - arg[G][r]; }
 
-/* Where (i, j), i ≤ j, of an upper triangle is kept packed by rows, as DAQP keeps R⁻¹. */
-static int packed(int n, int i, int j) { return i * n - i * (i - 1) / 2 + j - i; }
+/* Row i of an upper triangle kept packed by rows, as DAQP keeps R⁻¹, indexed by column:
+ * (i, j), i ≤ j, is at row_base(n, i) + j. */
+static int row_base(int n, int i) { return i * n - i * (i - 1) / 2 - i; }
 
 /* H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, and f = 2Jᵣᵀr + c, one row of √2 Jᵣ
  * at a time: a residual row touches the inputs before its step, or one slack. Returns n1:
@@ -99,7 +100,7 @@ static int gauss_newton(const c_float** arg, int n, int n_res) {
     for (int a = 0; a < nnz; a++) {
       const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
       ws.f[cols[a]] += ja * arg[RES][k];
-      c_float* row = ws.Rinv + packed(n, cols[a], 0);  /* row cols[a], indexed by column */
+      c_float* row = ws.Rinv + row_base(n, cols[a]);
       for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
     }
     jr += nnz;
@@ -111,7 +112,8 @@ static int gauss_newton(const c_float** arg, int n, int n_res) {
  * rather than dense, so that no dense copy of H exists. H is block diagonal from n1 on
  * (gauss_newton), and so are R and R⁻¹: DAQP's operations in DAQP's order, less those
  * on the entries outside the blocks, which are zero and stay zero (a third of them). */
-static int factor_H(int n, int n1) {
+static int factor_H(int n) {
+  const int n1 = ws.n1;
   c_float* R = ws.Rinv;
   for (int i = 0, disp = 0; i < n; disp += n - i, i++) {
     const int k_end = i < n1 ? i : 0, j_end = i < n1 ? n1 - i : 1;  /* within the block */
@@ -126,7 +128,7 @@ static int factor_H(int n, int n1) {
     R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply; the diagonal block is done */
   }
   for (int k = 0; k < n1; k++) {  /* the dense block's rows, skipping their last n − n1 */
-    int disp = packed(n, k, k), d2 = disp + 1;
+    int disp = row_base(n, k) + k, d2 = disp + 1;
     for (int j = k + 1; j < n1; j++) R[d2++] *= -R[disp];
     d2 += n - n1;
     disp++;
@@ -148,7 +150,7 @@ static void qp_point(const DAQPWorkspace* work, c_float* x) {
   const int n = work->n;
   for (int i = 0; i < n; i++) x[i] = work->u[i] - work->v[i];
   for (int i = 0; i < n; i++) {
-    const c_float* rinv = work->Rinv + packed(n, i, 0);  /* row i, indexed by column */
+    const c_float* rinv = work->Rinv + row_base(n, i);
     c_float xi = rinv[i] * x[i];
     for (int j = i + 1; j < row_end(i); j++) xi += rinv[j] * x[j];
     x[i] = xi / work->scaling[i];
@@ -195,7 +197,7 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
     const c_float vp = mask < 0 && p == nnz - 1 ? -v[p] : v[p];  /* mirrored: last negated */
     const c_float aj = normalized ? vp / ws.scaling[j] : vp;
     p++;
-    const c_float* rinv = ws.Rinv + packed(n, j, j);  /* row j of R⁻¹, from column j */
+    const c_float* rinv = ws.Rinv + row_base(n, j) + j;  /* row j of R⁻¹, from column j */
     for (int i = j; i < row_end(j); i++) mk[i] += aj * rinv[i - j];
   }
   c_float norm2 = 0;
@@ -295,7 +297,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
       ws.aside[ws.n_aside++] = i;
     }
   }
-  int flag = factor_H(n, ws.n1);
+  int flag = factor_H(n);
   if (flag < 0) return flag;
   update_v(ws.f, work, UPDATE_Rinv);
   /* First the rows that must be entered (equalities, the previous active set), then those
@@ -325,7 +327,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
   normalize_Rinv(work);
   /* d of the bounds: DAQP's update_d (that of the rows entered is set above) */
   for (int i = 0; i < n; i++) {
-    const c_float* rinv = ws.Rinv + packed(n, i, 0);
+    const c_float* rinv = ws.Rinv + row_base(n, i);
     c_float rv = 0;
     for (int j = i; j < row_end(i); j++) rv += rinv[j] * ws.v[j];
     ws.dupper[i] = ws.bupper[i] * ws.scaling[i] + rv;
