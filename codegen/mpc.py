@@ -3,7 +3,9 @@
 Single shooting: the decision vector is w = [u_0 … u_{N−1}, s, σ], the planned inputs,
 one slack per obstacle slot that softens that obstacle's safety constraints, and one slack
 per state-limit kind (speed, pitch, pitch rate) that softens that kind's limits over the
-whole horizon, both under L1 + quadratic penalties. The L1 weight makes a penalty exact
+whole horizon, both under L1 + quadratic penalties. The predicted end state x_N is weighted
+by the LQR cost-to-go about hover (terminal_weight; MPC.terminal_cost "none" is the
+paper's eq. 21, which weights it as every step). The L1 weight makes a penalty exact
 only while it exceeds the constraints' multipliers (for one slack shared by a kind's
 rows, their sum): true on the problems tested (tests/test_mpc.py), not proved. The
 inputs and their rates stay hard; they are met by holding the previous input, so every
@@ -36,6 +38,8 @@ _FEAS_TOL = 1e-6  # slack [m²] above which the plan is declared infeasible
 # per kind, relative to its limit (|x_i| ≤ (1 + σ) limit), so one penalty fits all kinds.
 LIMIT_KINDS = (("speed", (1, 3), "v_max_m_s"), ("theta", (4,), "theta_max_rad"),
                ("theta_dot", (5,), "theta_dot_max_rad_s"))
+TRACKED = [0, 2, 4]  # the states eq. 21 tracks: x, z, θ
+TERMINAL_COSTS = ("none", "lqr")
 
 
 def euler_step(f, x, u, ts):
@@ -48,6 +52,68 @@ def prediction_step(mpc: MPC, vehicle: Vehicle, x, u):
     f = lambda x_, u_: planar_dynamics(x_, u_, vehicle)  # noqa: E731
     step = euler_step if mpc.prediction == "euler" else rk4_step
     return step(f, x, u, mpc.ts_s)
+
+
+def hover_input(vehicle: Vehicle) -> list[float]:
+    """u_hover = [0, m g]: no pitch torque, thrust equal to weight [N·m, N]."""
+    return [0.0, vehicle.mass_kg * vehicle.gravity_m_s2]
+
+
+def stage_weight(mpc: MPC) -> np.ndarray:
+    """Q of eq. 21 on the whole state: q_w·diag(x_w, 0, z_w, 0, θ_w, 0) (x, z, θ tracked)."""
+    Q = np.zeros((6, 6))
+    Q[TRACKED, TRACKED] = mpc.q_w * np.array([mpc.x_w, mpc.z_w, mpc.theta_w])
+    return Q
+
+
+def riccati_fixed_point(A, B, Q, R, rtol: float = 1e-12, max_iter: int = 10_000):
+    """P of the infinite-horizon discrete LQR, the fixed point of the Riccati recursion
+
+        P = Q + Aᵀ P A − Aᵀ P B (R + Bᵀ P B)⁻¹ Bᵀ P A,
+
+    iterated from P = Q in Joseph's form P ← (A − BK)ᵀ P (A − BK) + Kᵀ R K + Q,
+    K = (R + Bᵀ P B)⁻¹ Bᵀ P A (the same map in exact arithmetic; it keeps P symmetric
+    positive semidefinite in rounding, where the first form drifted off for the RK4
+    model), until no entry changes by more than rtol of P's largest. Raises unless the
+    recursion converges to a positive definite P whose gain stabilises A − BK."""
+    P = Q
+    for _ in range(max_iter):
+        K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+        A_cl = A - B @ K
+        P_next = A_cl.T @ P @ A_cl + K.T @ R @ K + Q
+        P_next = (P_next + P_next.T) / 2
+        converged = np.abs(P_next - P).max() <= rtol * np.abs(P_next).max()
+        P = P_next
+        if converged:
+            break
+    else:
+        raise ValueError(f"the Riccati recursion did not converge in {max_iter} iterations")
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    radius = np.abs(np.linalg.eigvals(A - B @ K)).max()
+    if radius >= 1 or np.linalg.eigvalsh(P).min() <= 0:
+        raise ValueError(f"the Riccati fixed point is not a stabilising positive definite "
+                         f"P (spectral radius of A − BK {radius:.4g})")
+    return P
+
+
+def terminal_weight(mpc: MPC, vehicle: Vehicle) -> np.ndarray:
+    """P of the terminal cost ‖x_N − x_r‖²_P: riccati_fixed_point of the prediction step
+    (Euler or RK4, as mpc.prediction) linearised at hover (x = 0, u = u_hover), with the
+    stage weights Q (stage_weight) and R = R1. The cost of tracking from x_N on under the
+    LQR law of the linearised model, in place of the steps beyond the horizon. R2's Δu
+    term is left out (the LQR has no memory of the last input)."""
+    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
+    x_next = prediction_step(mpc, vehicle, x, u)
+    jac = ca.Function("linearised", [x, u], [ca.jacobian(x_next, x), ca.jacobian(x_next, u)])
+    A, B = (np.asarray(m) for m in jac(np.zeros(6), hover_input(vehicle)))
+    return riccati_fixed_point(A, B, stage_weight(mpc), mpc.r1w * np.diag(mpc.input_split))
+
+
+def terminal_reference(r_end, r_before, ts):
+    """x_r = [x, ẋ, z, ż, θ, θ̇] at the horizon's end: the reference's last point r_N
+    (x, z, θ) with its rate (r_N − r_{N−1})/T."""
+    rate = (r_end - r_before) / ts
+    return ca.vertcat(*(c for i in range(3) for c in (r_end[i], rate[i])))
 
 
 def obstacle_at(slot, t):
@@ -123,7 +189,8 @@ class Problem:
     """The NLP min f(w; P) s.t. lbg ≤ g(w; P) ≤ ubg, lbw ≤ w ≤ ubw.
 
     f = ‖r(w; P)‖² + ρ₁ Σ s + ρ₁ᴸ Σ σ, with r the least-squares residual of eq. 21 mapped
-    as in docs/deviations.md (u − u_hover, R1, R2) and the slacks' quadratic penalties, so
+    as in docs/deviations.md (u − u_hover, R1, R2; the terminal cost at step N) and the
+    slacks' quadratic penalties, so
     a Gauss–Newton Hessian 2 JᵣᵀJᵣ is exact up to curvature. Built in MX over two small
     SX functions (prediction step, safety row) so that derivatives are calls, not expanded
     expressions: the generated C stays small.
@@ -132,7 +199,15 @@ class Problem:
     def __init__(self, mpc: MPC, vehicle: Vehicle, safety: str):
         if safety not in SAFETY_KINDS:
             raise ValueError(f"safety must be one of {SAFETY_KINDS}, got {safety!r}")
+        if mpc.terminal_cost not in TERMINAL_COSTS:
+            raise ValueError(f"terminal_cost must be one of {TERMINAL_COSTS}, "
+                             f"got {mpc.terminal_cost!r}")
+        if mpc.terminal_cost == "lqr" and mpc.horizon < 2:
+            raise ValueError("the LQR terminal cost needs a horizon of 2 steps or more")
         self.mpc, self.vehicle, self.safety = mpc, vehicle, safety
+        # L with LᵀL = P (upper triangular): the terminal cost as 6 residual rows
+        self.terminal_root = (np.linalg.cholesky(terminal_weight(mpc, vehicle)).T
+                              if mpc.terminal_cost == "lqr" else None)
         self.layout = Layout(mpc)
         N, slots = mpc.horizon, mpc.obstacle_slots
         sizes = [sig.size for sig in self.layout.signals()]
@@ -202,20 +277,33 @@ class Problem:
         return ca.vertcat(*rows), lo, hi
 
     def tracking_residual(self, X, U, u_prev, ref):
-        """Eq. 21 as residuals: √Q (r_i − x_i) on (x, z, θ), i = 1…N; √R1 (u − u_hover);
-        √R2 Δu (R1 = r1w·split, R2 = (1 − q_w − r1w)·split)."""
-        m = self.mpc
-        q = ca.sqrt(m.q_w * ca.DM([m.x_w, m.z_w, m.theta_w]))
+        """Eq. 21 as residuals: √Q (r_i − x_i) on (x, z, θ), i = 1…N − 1, then step N's
+        (terminal_residual); √R1 (u − u_hover); √R2 Δu (R1 = r1w·split,
+        R2 = (1 − q_w − r1w)·split)."""
+        m, N = self.mpc, self.mpc.horizon
         r1 = ca.sqrt(m.r1w * ca.DM(m.input_split))
         r2 = ca.sqrt((1 - m.q_w - m.r1w) * ca.DM(m.input_split))
-        u_hover = ca.DM([0, self.vehicle.mass_kg * self.vehicle.gravity_m_s2])
-        res = []
-        for k in range(1, m.horizon + 1):
-            res.append(q * (ref[3 * (k - 1):3 * k] - X[k][[0, 2, 4]]))
-        for k in range(m.horizon):
+        u_hover = ca.DM(hover_input(self.vehicle))
+        r = [ref[3 * k:3 * (k + 1)] for k in range(N)]  # r_1 … r_N
+        res = [self.stage_residual(X[k], r[k - 1]) for k in range(1, N)]
+        res.append(self.terminal_residual(X[N], r[N - 1], r[N - 2] if N > 1 else None))
+        for k in range(N):
             res.append(r1 * (U[:, k] - u_hover))
             res.append(r2 * (U[:, k] - (u_prev if k == 0 else U[:, k - 1])))
         return ca.vertcat(*res)
+
+    def stage_residual(self, x, r):
+        """√Q (r − x) on (x, z, θ): one step's tracking residual."""
+        q = np.sqrt(np.diag(stage_weight(self.mpc))[TRACKED])
+        return ca.DM(q) * (r - x[TRACKED])
+
+    def terminal_residual(self, x, r, r_before):
+        """Step N's tracking residual: as every step's (terminal_cost "none", eq. 21), or
+        L (x_r − x_N) with LᵀL = P (terminal_weight, x_r by terminal_reference):
+        ‖x_N − x_r‖²_P in 6 rows, whose (x, z, θ) part holds step N's own Q."""
+        if self.terminal_root is None:
+            return self.stage_residual(x, r)
+        return ca.DM(self.terminal_root) @ (terminal_reference(r, r_before, self.mpc.ts_s) - x)
 
     def safety_row(self) -> ca.Function:
         """(x_{k−1}, x_k, u_k, obstacle slot, p, t_k) → the safety row of step k (≥ 0 safe)."""
@@ -461,7 +549,8 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
     m = problem.mpc
     return fn, signals_in, signals_out, {"status": STATUS, "ts_s": m.ts_s,
                                          "horizon": m.horizon, "slots": m.obstacle_slots,
-                                         "safety": problem.safety}
+                                         "safety": problem.safety,
+                                         "terminal_cost": m.terminal_cost}
 
 
 def ipopt_nlpsol(problem: Problem, max_iter: int | None = None, tol: float | None = None):

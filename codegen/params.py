@@ -128,6 +128,11 @@ class MPC:
     horizon: int = 15  # N
     ts_s: float = 0.1  # T, Euler step of eq. 20 and the control period
     prediction: Literal["euler", "rk4"] = "euler"  # eq. 20 as published, or RK4 (item 12)
+    # Cost of the predicted end state x_N (not in the paper's eq. 21, which weights x_N as
+    # every other step): "lqr" weights ‖x_N − x_r‖² by P, the LQR cost-to-go of the stage
+    # weights about hover (codegen.mpc.terminal_weight), so the cost stands for the steps
+    # beyond the horizon; "none" is the paper's (docs/deviations.md).
+    terminal_cost: Literal["none", "lqr"] = "lqr"
     q_w: float = 0.8024
     r1w: float = 0.1813
     x_w: float = 0.9997
