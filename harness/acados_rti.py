@@ -16,12 +16,15 @@ The OCP is the NLP of codegen.mpc.Problem, term for term, in acados' multiple-sh
   (eq. 20) as discrete dynamics; the same residuals (eq. 21); the same input and Δu
   bounds; at stage k, on x_{k+1}: the same softened state-limit rows and the same safety
   row (eq. 22 or 23), softened by its slot's slack; per stage parameters: reference,
-  obstacle slots, (δ, μ, γ, α), the row's time.
+  obstacle slots, (δ, μ, γ, α), the row's time, and the reference one step before (the
+  terminal cost's reference rate); the same terminal cost ‖x_N − x_r‖²_P on x_N
+  (Problem.terminal_residual).
 The weights make acados' objective exactly half of Problem's f: acados scales every path
 stage's cost by Ts and leaves the terminal one unscaled, hence W = I/Ts on the stages and
-W_e = I, and the slack penalties ρ₁ s + ρ₂ s² and ρ₁ᴸ σ + ρ₂ᴸ σ² enter once, in the
-terminal cost, halved. Every bound is finite (UPPER stands for +∞): acados treats 1e9 as
-a real bound, and HPIPM then never meets its stopping test. Gauss–Newton Hessian, HPIPM on
+the terminal cost halved but not divided by Ts; the slack penalties ρ₁ s + ρ₂ s² and
+ρ₁ᴸ σ + ρ₂ᴸ σ² enter once, in the terminal cost, halved too. Every bound is finite (UPPER
+stands for +∞): acados treats 1e9 as a real bound, and HPIPM then never meets its
+stopping test. Gauss–Newton Hessian, HPIPM on
 the fully condensed QP, one SQP iteration from the shifted previous plan: the real-time
 iteration the generated "rti" solver performs. Each solve's status and QP iterations are returned.
 """
@@ -114,7 +117,7 @@ def build_ocp(name: str, workdir: Path, qp_mode: str = QP_MODE):
     import casadi as ca
 
     from codegen.layout import obstacle_slot_fields
-    from codegen.mpc import LIMIT_KINDS, Problem, prediction_step
+    from codegen.mpc import LIMIT_KINDS, Problem, hover_input, prediction_step
     from codegen.params import DEFAULT
     at = _load_acados()
     mpc, vehicle = DEFAULT.mpc, DEFAULT.vehicle
@@ -122,24 +125,26 @@ def build_ocp(name: str, workdir: Path, qp_mode: str = QP_MODE):
     N, slots, n_slot = mpc.horizon, mpc.obstacle_slots, len(obstacle_slot_fields(2))
     x, u_prev, u = ca.SX.sym("x", 6), ca.SX.sym("u_prev", 2), ca.SX.sym("u", 2)
     s, sigma = ca.SX.sym("s", slots), ca.SX.sym("sigma", len(LIMIT_KINDS))
-    ref, obs = ca.SX.sym("ref", 3), ca.SX.sym("obs", slots * n_slot)
+    ref, ref_before = ca.SX.sym("ref", 3), ca.SX.sym("ref_before", 3)
+    obs = ca.SX.sym("obs", slots * n_slot)
     prm, t_row = ca.SX.sym("prm", 4), ca.SX.sym("t")
     x_next = prediction_step(mpc, vehicle, x, u)
 
     model = at.AcadosModel()
     model.name = f"quadcbf_{SAFETY[name]}_acados"
     model.x, model.u = ca.vertcat(x, u_prev, s, sigma), u
-    model.p = ca.vertcat(ref, obs, prm, t_row)
+    model.p = ca.vertcat(ref, ref_before, obs, prm, t_row)
     model.disc_dyn_expr = ca.vertcat(x_next, u, s, sigma)
-    q = ca.sqrt(mpc.q_w * ca.DM([mpc.x_w, mpc.z_w, mpc.theta_w]))
     r1 = ca.sqrt(mpc.r1w * ca.DM(mpc.input_split))
     r2 = ca.sqrt((1 - mpc.q_w - mpc.r1w) * ca.DM(mpc.input_split))
-    u_hover = ca.DM([0, vehicle.mass_kg * vehicle.gravity_m_s2])
-    model.cost_y_expr = ca.vertcat(q * (ref - x[[0, 2, 4]]), r1 * (u - u_hover),
+    u_hover = ca.DM(hover_input(vehicle))
+    model.cost_y_expr = ca.vertcat(problem.stage_residual(x, ref), r1 * (u - u_hover),
                                    r2 * (u - u_prev))
-    # terminal: tracking, and the slack penalties of Problem.f once (halved, as all of f)
+    # terminal: step N's tracking (the terminal cost), and the slack penalties of
+    # Problem.f once (halved, as all of f)
     model.cost_expr_ext_cost_e = 0.5 * (
-        ca.sumsqr(q * (ref - x[[0, 2, 4]])) + mpc.slack_l1 * ca.sum1(s)
+        ca.sumsqr(problem.terminal_residual(x, ref, ref_before))
+        + mpc.slack_l1 * ca.sum1(s)
         + mpc.slack_l2 * ca.sumsqr(s) + mpc.limit_slack_l1 * ca.sum1(sigma)
         + mpc.limit_slack_l2 * ca.sumsqr(sigma))
     limit_rows, limit_lo, limit_hi = problem.state_limit_rows(x_next, sigma)
@@ -204,10 +209,12 @@ def _worker(name: str, rows_path: str, out_path: str, workdir: str, qp_mode: str
         x, up = x0.copy(), u_prev.copy()
         solver.set(0, "lbx", np.concatenate([x0, u_prev]))
         solver.set(0, "ubx", np.concatenate([x0, u_prev]))
+        r = x0[[0, 2, 4]]
         for k in range(N + 1):
-            # stage k tracks r_k (stage 0: the measured state) and rows at t_{k+1}
-            r = x0[[0, 2, 4]] if k == 0 else ref[k - 1]
-            solver.set(k, "p", np.concatenate([r, obs, prm, [(k + 1) * mpc.ts_s]]))
+            # stage k tracks r_k (stage 0: the measured state) and rows at t_{k+1}; the
+            # reference one step before gives the terminal cost its rate
+            r, r_before = (r if k == 0 else ref[k - 1]), r
+            solver.set(k, "p", np.concatenate([r, r_before, obs, prm, [(k + 1) * mpc.ts_s]]))
             solver.set(k, "x", np.concatenate([x, up, no_slack]))
             if k < N:
                 solver.set(k, "u", plan[k])
