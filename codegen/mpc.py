@@ -190,10 +190,9 @@ class Problem:
 
     f = ‖r(w; P)‖² + ρ₁ Σ s + ρ₁ᴸ Σ σ, with r the least-squares residual of eq. 21 mapped
     as in docs/deviations.md (u − u_hover, R1, R2; the terminal cost at step N) and the
-    slacks' quadratic penalties, so
-    a Gauss–Newton Hessian 2 JᵣᵀJᵣ is exact up to curvature. Built in MX over two small
-    SX functions (prediction step, safety row) so that derivatives are calls, not expanded
-    expressions: the generated C stays small.
+    slacks' quadratic penalties, so a Gauss–Newton Hessian 2 JᵣᵀJᵣ is exact up to
+    curvature. Built in MX over two small SX functions (prediction step, safety row) so
+    that derivatives are calls, not expanded expressions: the generated C stays small.
     """
 
     def __init__(self, mpc: MPC, vehicle: Vehicle, safety: str):
