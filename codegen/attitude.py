@@ -24,6 +24,14 @@ def attitude_pd(angle_d, angle, rate_d, rate, k_p, k_d):
     return k_p * (angle_d - angle) + k_d * (rate_d - rate)
 
 
+def axis_system(k_p, k_d, inertia) -> ca.SX:
+    """The attitude loop of one axis as a linear system: d/dt [θ, θ̇, θd, θ̇d] = A [θ, θ̇, θd, θ̇d]
+    with the setpoints held (eq. 4 under attitude_pd, θ̈ = τ / I): the matrix A (4 × 4)."""
+    y = ca.SX.sym("y", 4)
+    theta_dd = attitude_pd(y[2], y[0], y[3], y[1], k_p, k_d) / inertia
+    return ca.substitute(ca.jacobian(ca.vertcat(y[1], theta_dd, 0, 0), y), y, ca.DM.zeros(4))
+
+
 def setpoint_fields(dim: int) -> tuple[str, ...]:
     """Thrust [N], attitude [rad] and attitude-rate [rad/s] setpoints of the inner loop."""
     if dim == 2:

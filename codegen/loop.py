@@ -15,28 +15,14 @@ import casadi as ca
 from codegen.layout import Signal
 
 
-def _plant_inputs(plant_signals, x, h, commands: dict, p, p_fields) -> list:
-    """The plant's inputs in its order: state, substep, the controller's commands by name,
-    and the rest (the inner loop's gains) read from the controller's p by field name, as
-    harness.simulate.Airframe latches them."""
-    def value(sig):
-        if sig.name == "x":
-            return x
-        if sig.name == "h":
-            return h
-        if sig.name in commands:
-            return commands[sig.name]
-        return ca.vertcat(*(p[p_fields.index(f)] for f in sig.fields))
-    return [value(s) for s in plant_signals]
-
-
 def _fold_periods(step: ca.Function, periods: int, held: list[int], name: str,
-                  signals_in, signals_out) -> ca.Function:
+                  signals_in, signals_out, prepare=None) -> ca.Function:
     """`periods` calls of step(x, …) → (x_next, …), x carried from call to call.
 
     Inputs at indices `held` are the same for every period; they are stacked into one
     column that the call repeats (a copy loop in the C). The others, and every output but
-    the carried state, take one column per period.
+    the carried state, take one column per period. `prepare` maps the call's held inputs
+    (by signals_in) to the step's, computed once per call (default: as they are).
     """
     n_in = step.n_in()
     sym = [ca.MX.sym(step.name_in(i), step.size_in(i)) for i in range(n_in)]
@@ -51,21 +37,24 @@ def _fold_periods(step: ca.Function, periods: int, held: list[int], name: str,
                         step.call(inner_args))
     acc = inner.mapaccum(f"{name}_acc", periods)
     outer = [ca.MX.sym(s.name, s.size, s.columns) for s in signals_in]
-    col = ca.vertcat(*(outer[i] for i in held))
+    held_outer = [outer[i] for i in held]
+    col = ca.vertcat(*(prepare(held_outer) if prepare else held_outer))
     res = acc.call([outer[0], *(outer[i] for i in mapped), col])
     return ca.Function(name, outer, res, [s.name for s in signals_in],
                        [s.name for s in signals_out])
 
 
-def closed_loop(controller, plant, chunk: int, name: str):
+def closed_loop(controller, plant, parts, chunk: int, name: str):
     """`chunk` physics periods of controller then plant, the controller at every period
     (the closed form's control period is the physics period).
 
     controller, plant: (function, inputs, outputs, baked) as codegen.cbf.cbf_controller
-    and codegen.models.plant_function return them. Inputs: x (initial state), each
-    controller input but x and p with one column per period, p (the controller's
-    runtime parameters, by its layout) and h (the plant substep). Outputs: x_next, the state
-    after each period, and every controller output at each period.
+    and codegen.models.plant_function return them; parts: the plant's
+    codegen.models.AttitudePlant, whose transition (the exponentials) the call computes
+    once, from the gains in p and h, and whose advance runs every period. Inputs: x
+    (initial state), each controller input but x and p with one column per period, p (the
+    controller's runtime parameters, by its layout) and h (the plant's step). Outputs:
+    x_next, the state after each period, and every controller output at each period.
     """
     c_fn, c_in, c_out, _ = controller
     p_fn, p_in, p_out, _ = plant
@@ -73,19 +62,30 @@ def closed_loop(controller, plant, chunk: int, name: str):
     per_period = [s for s in c_in if s.name not in ("x", "p")]
     step_in = [by_name["x"], *per_period, by_name["p"]]
     sym = {s.name: ca.MX.sym(s.name, s.size) for s in c_in}
-    h = ca.MX.sym("h")
+    phi = ca.MX.sym("phi", parts.transition.size1_out(0))
     out = c_fn.call(sym)
-    x_next = p_fn(*_plant_inputs(p_in, sym["x"], h, out, sym["p"], by_name["p"].fields))
+    # The plant's commanded input by name; the rest (the inner loop's gains) are read from
+    # the controller's p by field name, as harness.simulate.Airframe latches them.
+    commanded = next(s for s in p_in if s.name in out)
+    gains = next(s for s in p_in if s.name not in ("x", "h", commanded.name))
+    p_fields = by_name["p"].fields
+    x_next = parts.advance(sym["x"], out[commanded.name], phi)
     # Every generated signal is dense (codegen.emit refuses others), so the outputs stack
     # into one column per period.
-    step = ca.Function(f"{name}_period", [*(sym[s.name] for s in step_in), h],
+    step = ca.Function(f"{name}_period", [*(sym[s.name] for s in step_in), phi],
                        [x_next, *(out[s.name] for s in c_out)])
     signals_in = (by_name["x"], *(Signal(s.name, s.fields, chunk) for s in per_period),
                   by_name["p"], next(s for s in p_in if s.name == "h"))
+
+    def prepare(held):
+        p, h = held
+        k_att = ca.vertcat(*(p[p_fields.index(f)] for f in gains.fields))
+        return [p, parts.transition(k_att, h)]
+
     signals_out = (Signal(p_out[0].name, p_out[0].fields, chunk),
                    *(Signal(s.name, s.fields, chunk) for s in c_out))
     fn = _fold_periods(step, chunk, [len(step_in) - 1, len(step_in)], name, signals_in,
-                       signals_out)
+                       signals_out, prepare)
     return fn, signals_in, signals_out, {"periods": chunk, "controller": c_fn.name(),
                                          "plant": p_fn.name()}
 

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
-import casadi as ca
+from typing import NamedTuple
 
-from codegen.attitude import gain_fields, plant_input, setpoint_fields
-from codegen.layout import Signal, input_fields, state_fields
+import casadi as ca
+import numpy as np
+
+from codegen.attitude import axis_system, gain_fields, setpoint_fields
+from codegen.expm import expm_function
+from codegen.layout import Signal, input_fields, position_velocity_indices, state_fields
 from codegen.params import Plant, Vehicle
 
 
@@ -30,9 +34,9 @@ def planar_dynamics(x, u, vehicle: Vehicle):
 
     x = [x, ẋ, z, ż, θ, θ̇], u = [U1 = τθ, U2 = T].
     """
-    acc = translational_acceleration(u[1], 0, x[4], 0, vehicle)
+    acc = attitude_acceleration(2, u[1], x[4], vehicle)
     theta_dd = angular_acceleration(u[0], vehicle.inertia_kg_m2[1])
-    return ca.vertcat(x[1], acc[0], x[3], acc[2], x[5], theta_dd)
+    return ca.vertcat(x[1], acc[0], x[3], acc[1], x[5], theta_dd)
 
 
 def spatial_dynamics(x, u, vehicle: Vehicle):
@@ -57,38 +61,183 @@ def rk4_step(f, x, u, h):
 
 def plant_function(dim: int, vehicle: Vehicle, plant: Plant, name: str, *,
                    attitude_loop: bool):
-    """Generated plant: `substeps` RK4 steps of length h with the input held.
+    """Generated plant: (x, input…, h) → the state one physics period on.
 
-    attitude_loop=False: the input is u (torques and thrust), as an MPC commands it.
+    attitude_loop=False: the input is u (torques and thrust), as an MPC commands it; eqs.
+    1–4 by `rk4_substeps` RK4 steps of length h with u held.
     attitude_loop=True: the input is a thrust + attitude setpoint with the attitude gains,
-    and the attitude PD (codegen.attitude) is evaluated at every RK4 stage.
+    the attitude PD (codegen.attitude) acting continuously: one step of
+    exact_attitude_step over the period h, as attitude_transition and exact_attitude_step
+    compose it.
     h is a runtime input so the simulator can halve it (and call twice) to check that the
-    integration has converged. Built as a CasADi fold over [x; input; h] so the C is a
-    loop and the workspace stays small.
+    integration has converged.
     """
     nx = len(state_fields(dim))
-    substeps = plant.substeps_2d if dim == 2 else plant.substeps_3d
+    x, h = ca.MX.sym("x", nx), ca.MX.sym("h")
+    signals_out = (Signal("x_next", state_fields(dim)),)
     if attitude_loop:
+        parts = attitude_plant(dim, vehicle, plant)
         inputs = (Signal("setpoint", setpoint_fields(dim)), Signal("k_att", gain_fields(dim)))
+        ins = [ca.MX.sym(s.name, s.size) for s in inputs]
+        x_next = parts.advance(x, ins[0], parts.transition(ins[1], h))
+        baked = {"substeps": 1, "h_default_s": plant.physics_period_s,
+                 "graded_levels": plant.graded_levels, "gauss_nodes": plant.gauss_nodes}
     else:
         inputs = (Signal("u", input_fields(dim)),)
-    xs, hs = ca.SX.sym("x", nx), ca.SX.sym("h")
-    ins = [ca.SX.sym(s.name, s.size) for s in inputs]
-
-    def f(x, _):
-        u = plant_input(dim, x, ins[0], ins[1]) if attitude_loop else ins[0]
-        return dynamics(dim, x, u, vehicle)
-
-    held = ca.vertcat(*ins, hs)
-    step = ca.Function("rk4_step", [ca.vertcat(xs, held)],
-                       [ca.vertcat(rk4_step(f, xs, None, hs), held)])
-    x = ca.MX.sym("x", nx)
-    ins_mx = [ca.MX.sym(s.name, s.size) for s in inputs]
-    h = ca.MX.sym("h")
-    x_next = step.fold(substeps)(ca.vertcat(x, *ins_mx, h))[:nx]
+        xs, hs, us = ca.SX.sym("x", nx), ca.SX.sym("h"), ca.SX.sym("u", inputs[0].size)
+        # a CasADi fold over [x; u; h], so the C is a loop and the workspace stays small
+        step = ca.Function("rk4_step", [ca.vertcat(xs, us, hs)], [ca.vertcat(
+            rk4_step(lambda x_, u_: dynamics(dim, x_, u_, vehicle), xs, us, hs), us, hs)])
+        ins = [ca.MX.sym("u", inputs[0].size)]
+        x_next = step.fold(plant.rk4_substeps)(ca.vertcat(x, ins[0], h))[:nx]
+        baked = {"substeps": plant.rk4_substeps,
+                 "h_default_s": plant.physics_period_s / plant.rk4_substeps}
     signals_in = (Signal("x", state_fields(dim)), *inputs, Signal("h", ("h",)))
-    signals_out = (Signal("x_next", state_fields(dim)),)
-    fn = ca.Function(name, [x, *ins_mx, h], [x_next],
+    fn = ca.Function(name, [x, *ins, h], [x_next],
                      [s.name for s in signals_in], [s.name for s in signals_out])
-    return fn, signals_in, signals_out, {"substeps": substeps,
-                                         "h_default_s": plant.physics_period_s / substeps}
+    return fn, signals_in, signals_out, baked
+
+
+# The exact attitude plant ------------------------------------------------------------
+#
+# Under the attitude PD with its setpoint held, each attitude axis is the linear system
+# ẏ = A y, y = [θ, θ̇, θd, θ̇d] (codegen.attitude.axis_system), solved exactly by exp(A t).
+# The translational acceleration (eqs. 1–3) is then a function of time alone, integrated by
+# Gauss–Legendre quadrature with the exact angles at the nodes: v(h) = v + ∫ a dt,
+# p(h) = p + v h + ∫ (h − t) a dt. The fast mode −k_d/I (−2·10⁴ 1/s in 2D, −3·10⁵ in 3D)
+# lives in the first few of its time constants after each setpoint change, so the nodes
+# sit on a dyadic mesh graded towards t = 0, and the part of the quadrature error linear
+# in the angles is removed exactly: ∫ θ dt and ∫ (h − t) θ dt come from the same
+# exponential, and the quadrature's error on them, times ∂a/∂angles at the period's start,
+# is added back (a control variate; what is left is second order in the fast mode).
+
+
+class AttitudePlant(NamedTuple):
+    transition: ca.Function  # (k_att, h) → phi: the exponentials, once per gains and h
+    advance: ca.Function  # (x, setpoint, phi) → x_next: one physics period
+
+
+def graded_nodes(plant: Plant) -> tuple[list[float], list[float], list[tuple[int, int]]]:
+    """Nodes and weights on the unit period: Gauss–Legendre on [0, 2⁻ᴸ] and on each
+    [2⁻ᵐ, 2¹⁻ᵐ], m = L … 1 (L = graded_levels). Also, per node, (m, i): the node is
+    2⁻ᵐ (1 + c_i) (m ≥ 1) or 2⁻ᴸ c_i (m = 0), c_i the i-th Gauss node on [0, 1]."""
+    c, w = np.polynomial.legendre.leggauss(plant.gauss_nodes)
+    c, w = (c + 1) / 2, w / 2
+    L = plant.graded_levels
+    nodes, weights, where = [], [], []
+    for i in range(len(c)):
+        nodes.append(c[i] / 2**L)
+        weights.append(w[i] / 2**L)
+        where.append((0, i))
+    for m in range(L, 0, -1):
+        for i in range(len(c)):
+            nodes.append((1 + c[i]) / 2**m)
+            weights.append(w[i] / 2**m)
+            where.append((m, i))
+    return [float(v) for v in nodes], [float(v) for v in weights], where
+
+
+def _attitude_axes(dim: int, vehicle: Vehicle) -> list[tuple[str, int, int]]:
+    """(angle field, gain pair index, inertia index) per attitude axis, as plant_input
+    assigns them: roll and pitch the attitude gains, yaw the yaw gains."""
+    if dim == 2:
+        return [("theta", 0, 1)]
+    return [("phi", 0, 0), ("theta", 0, 1), ("psi", 1, 2)]
+
+
+def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
+    """The exact attitude plant as two generated-code pieces (see the comment above)."""
+    axes = _attitude_axes(dim, vehicle)
+    # one transition per distinct (gains, inertia): roll and pitch share it if Ix = Iy
+    systems = sorted({(g, vehicle.inertia_kg_m2[i]) for _, g, i in axes})
+    nodes, weights, where = graded_nodes(plant)
+    n, L = len(nodes), plant.graded_levels
+    gl = np.polynomial.legendre.leggauss(plant.gauss_nodes)[0]
+    # MX, the exponentials called (one function per matrix size), so the C stays small
+    k_att, h = ca.MX.sym("k_att", len(gain_fields(dim))), ca.MX.sym("h")
+    exp4, exp6 = (expm_function(n_, plant.expm_squarings) for n_ in (4, 6))
+    kp, kd, inertia_sym = ca.SX.sym("kp"), ca.SX.sym("kd"), ca.SX.sym("I")
+    system = ca.Function("axis_system", [kp, kd, inertia_sym],
+                         [axis_system(kp, kd, inertia_sym)])
+    rows_of = []
+    for g, inertia in systems:
+        a = system(k_att[2 * g], k_att[2 * g + 1], inertia)
+        # [y; ∫θ; ∫∫θ]: the integrals of θ ride along as two more states
+        aug = ca.vertcat(ca.horzcat(a, ca.MX(4, 2)), ca.horzcat(1, ca.MX(1, 5)),
+                         ca.horzcat(ca.MX(1, 4), 1, 0))
+        d = [exp6(aug * (h / 2**L))]  # exp over h·2⁻ᵐ, m = L … 0
+        for _ in range(L):
+            d.append(d[-1] @ d[-1])
+        d = d[::-1]  # d[m] = exp(aug h 2⁻ᵐ)
+        rows = []
+        for i, ci in enumerate((gl + 1) / 2):
+            e = [exp4(a * (float(ci) * h / 2**L))]  # c_i h 2⁻ᵐ
+            for _ in range(L - 1):
+                e.append(e[-1] @ e[-1])
+            e = e[::-1]  # e[m - 1] = exp(a c_i h 2⁻ᵐ)
+            rows.append(e)
+        node_rows = []
+        for m, i in where:
+            g_row = rows[i][L - 1 if m == 0 else m - 1][0, :]
+            node_rows.append(g_row if m == 0 else g_row @ d[m][:4, :4])
+        node_rows = ca.vertcat(*node_rows)
+        end = d[0][[0, 1, 4, 5], :4]
+        t = h * ca.DM(nodes)
+        w = h * ca.DM(weights)
+        correction = ca.vertcat(end[2, :] - w.T @ node_rows,
+                                end[3, :] - (w * (h - t)).T @ node_rows)
+        rows_of.append(ca.vertcat(ca.vec(node_rows.T), ca.vec(end[:2, :].T),
+                                  ca.vec(correction.T)))
+    transition = ca.Function("attitude_transition", [k_att, h], [ca.vertcat(h, *rows_of)],
+                             ["k_att", "h"], ["phi"])
+    size = 4 * (n + 4)
+    fields = state_fields(dim)
+    pos, vel = position_velocity_indices(dim)
+    x, sp = ca.SX.sym("x", len(fields)), ca.SX.sym("setpoint", len(setpoint_fields(dim)))
+    phi = ca.SX.sym("phi", transition.size1_out(0))
+    hp = phi[0]
+    sf = setpoint_fields(dim)
+    angle_at, ends, corr = [], [], []
+    for name, g, i in axes:
+        k = systems.index((g, vehicle.inertia_kg_m2[i]))
+        block = phi[1 + k * size:1 + (k + 1) * size]
+        node_rows = ca.reshape(block[:4 * n], 4, n).T
+        end = ca.reshape(block[4 * n:4 * n + 8], 4, 2).T
+        cor = ca.reshape(block[4 * n + 8:], 4, 2).T
+        y0 = ca.vertcat(x[fields.index(name)], x[fields.index(f"{name}_dot")],
+                        sp[sf.index(f"{name}_d")], sp[sf.index(f"{name}_dot_d")])
+        angle_at.append(node_rows @ y0)
+        ends.append(end @ y0)
+        corr.append(cor @ y0)
+    angle_names = [a for a, _, _ in axes]
+    x0_angles = ca.vertcat(*(x[fields.index(a)] for a in angle_names))
+    thrust = sp[sf.index("thrust")]
+    acc0 = attitude_acceleration(dim, thrust, x0_angles, vehicle)
+    jac = ca.jacobian(acc0, x0_angles)
+    t = hp * ca.DM(nodes)
+    w = hp * ca.DM(weights)
+    dv = jac @ ca.vertcat(*(c[0] for c in corr))
+    dp = jac @ ca.vertcat(*(c[1] for c in corr))
+    for j in range(n):
+        a_j = attitude_acceleration(dim, thrust, ca.vertcat(*(an[j] for an in angle_at)),
+                                    vehicle)
+        dv += w[j] * a_j
+        dp += w[j] * (hp - t[j]) * a_j
+    x_next = ca.SX(x)
+    for ax in range(dim):
+        x_next[pos[ax]] = x[pos[ax]] + x[vel[ax]] * hp + dp[ax]
+        x_next[vel[ax]] = x[vel[ax]] + dv[ax]
+    for a, e in zip(angle_names, ends):
+        x_next[fields.index(a)] = e[0]
+        x_next[fields.index(f"{a}_dot")] = e[1]
+    advance = ca.Function("exact_attitude_step", [x, sp, phi], [x_next],
+                          ["x", "setpoint", "phi"], ["x_next"])
+    return AttitudePlant(transition, advance)
+
+
+def attitude_acceleration(dim: int, thrust, angles, vehicle: Vehicle):
+    """Eqs. 1–3 at the given attitude: [ẍ, z̈] (2D, angles = [θ]) or [ẍ, ÿ, z̈] (3D)."""
+    if dim == 2:
+        acc = translational_acceleration(thrust, 0, angles[0], 0, vehicle)
+        return ca.vertcat(acc[0], acc[2])
+    return translational_acceleration(thrust, angles[0], angles[1], angles[2], vehicle)

@@ -90,18 +90,25 @@ def cbf3d_defaults() -> ClosedFormCBF:
 
 @dataclass(frozen=True)
 class Plant:
-    """The simulated vehicle: the continuous model (eqs. 1–4) integrated by fixed-step RK4.
+    """The simulated vehicle: the continuous model (eqs. 1–4) over one physics period.
 
-    One generated plant call advances ``physics_period_s`` in ``substeps`` RK4 steps. The
-    torque reading of the attitude gains puts a pole near -k_att_d/I (-2e4 1/s in 2D,
-    -3e5 1/s in 3D), so the substep is chosen with |λ|·h = 1, inside RK4's stability
-    interval (2.78), where RK4 damps that mode per step within 2 % of exp(λh); halving it
-    changes the closed-loop flights by ≤ 3.7e-11 m (tests/test_closed_loop.py).
+    Under the attitude loop (the closed form's plant) the attitude is solved exactly and the
+    translation by graded Gauss–Legendre quadrature (codegen.models, "exact attitude
+    plant"; docs/deviations.md, A): the attitude pole near −k_att_d/I (−2e4 1/s in 2D, −3e5
+    1/s in 3D) costs no substeps. With torques held (the MPCs' plant) nothing is stiff and
+    eqs. 1–4 are integrated by ``rk4_substeps`` RK4 steps.
     """
 
     physics_period_s: float = 1e-3
-    substeps_2d: int = 20  # h = 50 µs
-    substeps_3d: int = 300  # h = 3.33 µs
+    rk4_substeps: int = 20  # torque-input plant: h = 50 µs
+    # Exact attitude plant: Gauss–Legendre nodes per interval of the dyadic mesh
+    # [0, 2⁻ᴸ h], [2⁻ᴸ h, 2¹⁻ᴸ h], …, [h/2, h], L = graded_levels: (L + 1)·gauss_nodes nodes
+    gauss_nodes: int = 3
+    graded_levels: int = 4
+    # Squarings the matrix exponential may take (codegen.expm): it is exact to rounding
+    # while ‖A‖₁·h ≤ 5.37·2^expm_squarings, ‖A‖₁ ≈ (k_att_p + k_att_d)/I [1/s]: with the 3D
+    # gains to k_att_p ≈ 1e8 N·m/rad at h = 1 ms.
+    expm_squarings: int = 24
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ import casadi as ca
 from codegen.cbf import cbf_controller
 from codegen.layout import Signal, boundary_axis_fields, cbf_param_fields
 from codegen.loop import closed_loop, plant_periods
-from codegen.models import plant_function
+from codegen.models import attitude_plant, plant_function
 from codegen.mpc import SAFETY_KINDS, Problem, ipopt_solver, sqp_solver
 from codegen.params import ClosedFormCBF, Parameters, Vehicle
 
@@ -40,7 +40,8 @@ def specs(params: Parameters) -> list[Spec]:
         *(Spec(*cbf[dim]) for dim in (2, 3)),
         # The fast offline paths (codegen.loop): the closed form's closed loop, a chunk
         # of periods per call, and one MPC control period of the plant per call.
-        *(Spec(*closed_loop(cbf[dim], plant_att[dim], sim.loop_chunk, f"{pre}loop{dim}d"))
+        *(Spec(*closed_loop(cbf[dim], plant_att[dim], attitude_plant(dim, v, params.plant),
+                            sim.loop_chunk, f"{pre}loop{dim}d"))
           for dim in (2, 3)),
         Spec(*plant_periods(plant2d, mpc_periods, pre + "plant2d_periods")),
         *(Spec(*sqp_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}"))

@@ -31,10 +31,10 @@ const casadi_int* quadcbf_loop3d_sparsity_in(casadi_int i);
 const casadi_int* quadcbf_loop3d_sparsity_out(casadi_int i);
 int quadcbf_loop3d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadcbf_loop3d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadcbf_loop3d_SZ_ARG 34
+#define quadcbf_loop3d_SZ_ARG 30
 #define quadcbf_loop3d_SZ_RES 69
-#define quadcbf_loop3d_SZ_IW 0
-#define quadcbf_loop3d_SZ_W 105808
+#define quadcbf_loop3d_SZ_IW 7
+#define quadcbf_loop3d_SZ_W 272729
 void quadcbf_loop3d_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_loop3d_casadi_int_size(void);
 int quadcbf_loop3d_casadi_real_size(void);
