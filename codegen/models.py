@@ -81,7 +81,7 @@ def plant_function(dim: int, vehicle: Vehicle, plant: Plant, name: str, *,
         ins = [ca.MX.sym(s.name, s.size) for s in inputs]
         x_next = parts.advance(x, ins[0], parts.transition(ins[1], h))
         baked = {"substeps": 1, "h_default_s": plant.physics_period_s,
-                 "graded_levels": plant.graded_levels, "gauss_nodes": plant.gauss_nodes}
+                 "graded_levels": plant.graded_levels, "gauss_nodes": gauss_nodes(dim, plant)}
     else:
         inputs = (Signal("u", input_fields(dim)),)
         xs, hs, us = ca.SX.sym("x", nx), ca.SX.sym("h"), ca.SX.sym("u", inputs[0].size)
@@ -117,13 +117,17 @@ class AttitudePlant(NamedTuple):
     advance: ca.Function  # (x, setpoint, phi) → x_next: one physics period
 
 
-def graded_nodes(plant: Plant) -> tuple[list[float], list[float], list[tuple[int, int]]]:
-    """Nodes and weights on the unit period: Gauss–Legendre on [0, 2⁻ᴸ] and on each
-    [2⁻ᵐ, 2¹⁻ᵐ], m = L … 1 (L = graded_levels). Also, per node, (m, i): the node is
-    2⁻ᵐ (1 + c_i) (m ≥ 1) or 2⁻ᴸ c_i (m = 0), c_i the i-th Gauss node on [0, 1]."""
-    c, w = np.polynomial.legendre.leggauss(plant.gauss_nodes)
+def gauss_nodes(dim: int, plant: Plant) -> int:
+    return plant.gauss_nodes_2d if dim == 2 else plant.gauss_nodes_3d
+
+
+def graded_nodes(q: int, levels: int) -> tuple[list[float], list[float], list[tuple[int, int]]]:
+    """Nodes and weights on the unit period: q-point Gauss–Legendre on [0, 2⁻ᴸ] and on each
+    [2⁻ᵐ, 2¹⁻ᵐ], m = L … 1 (L = levels). Also, per node, (m, i): the node is 2⁻ᵐ (1 + c_i)
+    (m ≥ 1) or 2⁻ᴸ c_i (m = 0), c_i the i-th Gauss node on [0, 1]."""
+    c, w = np.polynomial.legendre.leggauss(q)
     c, w = (c + 1) / 2, w / 2
-    L = plant.graded_levels
+    L = levels
     nodes, weights, where = [], [], []
     for i in range(len(c)):
         nodes.append(c[i] / 2**L)
@@ -150,9 +154,10 @@ def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
     axes = _attitude_axes(dim, vehicle)
     # one transition per distinct (gains, inertia): roll and pitch share it if Ix = Iy
     systems = sorted({(g, vehicle.inertia_kg_m2[i]) for _, g, i in axes})
-    nodes, weights, where = graded_nodes(plant)
-    n, L = len(nodes), plant.graded_levels
-    gl = np.polynomial.legendre.leggauss(plant.gauss_nodes)[0]
+    q, L = gauss_nodes(dim, plant), plant.graded_levels
+    nodes, weights, where = graded_nodes(q, L)
+    n = len(nodes)
+    gl = np.polynomial.legendre.leggauss(q)[0]
     # MX, the exponentials called (one function per matrix size), so the C stays small
     k_att, h = ca.MX.sym("k_att", len(gain_fields(dim))), ca.MX.sym("h")
     exp4, exp6 = (expm_function(n_, plant.expm_squarings) for n_ in (4, 6))

@@ -219,12 +219,12 @@ static const casadi_int casadi_s6[3] = {7, 1, 1};
 static const casadi_int casadi_s7[3] = {4, 1, 1};
 static const casadi_int casadi_s8[3] = {1, 1, 1};
 
-static const casadi_real casadi_c0[15] = 
-  {1.7361111111111115e-02, 2.7777777777777776e-02, 1.7361111111111115e-02, 1.7361111111111115e-02, 2.7777777777777776e-02, 1.7361111111111115e-02, 3.4722222222222231e-02, 5.5555555555555552e-02,
-  3.4722222222222231e-02, 6.9444444444444461e-02, 1.1111111111111110e-01, 6.9444444444444461e-02, 1.3888888888888892e-01, 2.2222222222222221e-01, 1.3888888888888892e-01};
-static const casadi_real casadi_c1[15] = 
-  {7.0438540862036436e-03, 3.1250000000000000e-02, 5.5456145913796356e-02, 6.9543854086203644e-02, 9.3750000000000000e-02, 1.1795614591379636e-01, 1.3908770817240729e-01, 1.8750000000000000e-01,
-  2.3591229182759271e-01, 2.7817541634481457e-01, 3.7500000000000000e-01, 4.7182458365518543e-01, 5.5635083268962915e-01, 7.5000000000000000e-01, 9.4364916731037085e-01};
+static const casadi_real casadi_c0[10] = 
+  {3.1250000000000000e-02, 3.1250000000000000e-02, 3.1250000000000000e-02, 3.1250000000000000e-02, 6.2500000000000000e-02, 6.2500000000000000e-02, 1.2500000000000000e-01, 1.2500000000000000e-01,
+  2.5000000000000000e-01, 2.5000000000000000e-01};
+static const casadi_real casadi_c1[10] = 
+  {1.3207804087824196e-02, 4.9292195912175804e-02, 7.5707804087824196e-02, 1.1179219591217580e-01, 1.5141560817564839e-01, 2.2358439182435161e-01, 3.0283121635129678e-01, 4.4716878364870322e-01,
+  6.0566243270259357e-01, 8.9433756729740643e-01};
 
 static const casadi_real casadi_zeros[36] = 
   {0.};
@@ -7523,14 +7523,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* attitude_transition:(k_att[4],h)->(phi[153]) */
+/* attitude_transition:(k_att[4],h)->(phi[113]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, w00, *w01=w+278, w02, w03, w04, *w05=w+282, *w06=w+287, *w07=w+292, *w08=w+308, *w09=w+324;
-  casadi_real *w10=w+328, *w11=w+344, *w12=w+348, *w13=w+364, *w14=w+368, *w15=w+372, *w17=w+376, *w18=w+378, *w19=w+386, *w20=w+394, *w21=w+430, *w22=w+466;
-  casadi_real *w23=w+470, *w24=w+474, *w25=w+478, *w26=w+482, *w27=w+486, *w28=w+490, *w29=w+494, *w30=w+498, *w31=w+502, *w32=w+506, *w33=w+510, *w34=w+514;
-  casadi_real *w35=w+529, *w36=w+544, *w37=w+604;
-  const casadi_real **arg1=arg+2, *cr, *cs, *ct, *wr34, *wr35;
+  casadi_real *w10=w+328, *w11=w+344, *w12=w+348, *w13=w+352, *w15=w+356, *w16=w+358, *w17=w+366, *w18=w+374, *w19=w+410, *w20=w+446, *w21=w+450, *w22=w+454;
+  casadi_real *w23=w+458, *w24=w+462, *w25=w+466, *w26=w+470, *w27=w+474, *w28=w+478, *w29=w+488, *w30=w+498, *w31=w+538;
+  const casadi_real **arg1=arg+2, *cr, *cs, *ct, *wr28, *wr29;
   /* #0: @0 = input[1][0] */
   w00 = arg[1] ? arg[1][0] : 0;
   /* #1: output[0][0] = @0 */
@@ -7549,8 +7548,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[2]=(&w04);
   res1[0]=w05;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #7: @2 = 0.112702 */
-  w02 = 1.1270166537925830e-01;
+  /* #7: @2 = 0.211325 */
+  w02 = 2.1132486540518713e-01;
   /* #8: @2 = (@2*@0) */
   w02 *= w00;
   /* #9: @3 = 16 */
@@ -7569,8 +7568,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (rr=w09, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
   /* #15: output[0][1] = @9 */
   if (res[0]) casadi_copy(w09, 4, res[0]+1);
-  /* #16: @2 = 0.5 */
-  w02 = 5.0000000000000000e-01;
+  /* #16: @2 = 0.788675 */
+  w02 = 7.8867513459481287e-01;
   /* #17: @2 = (@2*@0) */
   w02 *= w00;
   /* #18: @3 = 16 */
@@ -7589,2030 +7588,1499 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (rr=w11, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
   /* #24: output[0][2] = @11 */
   if (res[0]) casadi_copy(w11, 4, res[0]+5);
-  /* #25: @2 = 0.887298 */
-  w02 = 8.8729833462074170e-01;
-  /* #26: @2 = (@2*@0) */
-  w02 *= w00;
-  /* #27: @3 = 16 */
-  w03 = 16.;
-  /* #28: @2 = (@2/@3) */
-  w02 /= w03;
-  /* #29: @6 = (@5*@2) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w02);
-  /* #30: @7 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w07, 0);
-  /* #31: @12 = expm4(@7) */
-  arg1[0]=w07;
-  res1[0]=w12;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #32: @13 = @12[:16:4] */
-  for (rr=w13, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #33: output[0][3] = @13 */
-  if (res[0]) casadi_copy(w13, 4, res[0]+9);
-  /* #34: @14 = zeros(1x4) */
-  casadi_clear(w14, 4);
-  /* #35: @15 = @8[:16:4] */
-  for (rr=w15, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #36: @16 = zeros(4x2,0nz) */
-  /* #37: @6 = horzcat(@5, @16) */
+  /* #25: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #26: @13 = @8[:16:4] */
+  for (rr=w13, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
+  /* #27: @14 = zeros(4x2,0nz) */
+  /* #28: @6 = horzcat(@5, @14) */
   rr=w06;
   for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
-  /* #38: @5 = @6' */
+  /* #29: @5 = @6' */
   casadi_trans(w06,casadi_s2, w05, casadi_s1, iw);
-  /* #39: @2 = 1 */
+  /* #30: @2 = 1 */
   w02 = 1.;
-  /* #40: @16 = zeros(1x5,0nz) */
-  /* #41: @3 = horzcat(@2, @16) */
+  /* #31: @14 = zeros(1x5,0nz) */
+  /* #32: @3 = horzcat(@2, @14) */
   rr=(&w03);
   *rr++ = w02;
-  /* #42: @3 = @3' */
-  /* #43: @16 = zeros(1x4,0nz) */
-  /* #44: @2 = 1 */
+  /* #33: @3 = @3' */
+  /* #34: @14 = zeros(1x4,0nz) */
+  /* #35: @2 = 1 */
   w02 = 1.;
-  /* #45: @4 = 0 */
+  /* #36: @4 = 0 */
   w04 = 0.;
-  /* #46: @17 = horzcat(@16, @2, @4) */
-  rr=w17;
+  /* #37: @15 = horzcat(@14, @2, @4) */
+  rr=w15;
   *rr++ = w02;
   *rr++ = w04;
-  /* #47: @17 = @17' */
-  /* #48: @18 = horzcat(@5, @3, @17) */
-  rr=w18;
+  /* #38: @15 = @15' */
+  /* #39: @16 = horzcat(@5, @3, @15) */
+  rr=w16;
   for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
   *rr++ = w03;
-  for (i=0, cs=w17; i<2; ++i) *rr++ = *cs++;
-  /* #49: @19 = @18' */
-  casadi_trans(w18,casadi_s4, w19, casadi_s3, iw);
-  /* #50: @3 = 16 */
+  for (i=0, cs=w15; i<2; ++i) *rr++ = *cs++;
+  /* #40: @17 = @16' */
+  casadi_trans(w16,casadi_s4, w17, casadi_s3, iw);
+  /* #41: @3 = 16 */
   w03 = 16.;
-  /* #51: @3 = (@0/@3) */
+  /* #42: @3 = (@0/@3) */
   w03  = (w00/w03);
-  /* #52: @19 = (@19*@3) */
-  for (i=0, rr=w19; i<8; ++i) (*rr++) *= w03;
-  /* #53: @20 = dense(@19) */
-  casadi_densify(w19, casadi_s3, w20, 0);
-  /* #54: @21 = expm6(@20) */
-  arg1[0]=w20;
-  res1[0]=w21;
+  /* #43: @17 = (@17*@3) */
+  for (i=0, rr=w17; i<8; ++i) (*rr++) *= w03;
+  /* #44: @18 = dense(@17) */
+  casadi_densify(w17, casadi_s3, w18, 0);
+  /* #45: @19 = expm6(@18) */
+  arg1[0]=w18;
+  res1[0]=w19;
   if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #55: @7 = @21[:24:6;:4] */
-  for (rr=w07, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #56: @14 = mac(@15,@7,@14) */
-  casadi_mtimes_dense(w15, 1, 4, w07, 4, w14, 0);
-  /* #57: output[0][4] = @14 */
-  if (res[0]) casadi_copy(w14, 4, res[0]+13);
-  /* #58: @15 = zeros(1x4) */
-  casadi_clear(w15, 4);
-  /* #59: @22 = @10[:16:4] */
-  for (rr=w22, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #60: @7 = @21[:24:6;:4] */
-  for (rr=w07, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #61: @15 = mac(@22,@7,@15) */
-  casadi_mtimes_dense(w22, 1, 4, w07, 4, w15, 0);
-  /* #62: output[0][5] = @15 */
-  if (res[0]) casadi_copy(w15, 4, res[0]+17);
-  /* #63: @22 = zeros(1x4) */
+  /* #46: @7 = @19[:24:6;:4] */
+  for (rr=w07, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #47: @12 = mac(@13,@7,@12) */
+  casadi_mtimes_dense(w13, 1, 4, w07, 4, w12, 0);
+  /* #48: output[0][3] = @12 */
+  if (res[0]) casadi_copy(w12, 4, res[0]+9);
+  /* #49: @13 = zeros(1x4) */
+  casadi_clear(w13, 4);
+  /* #50: @20 = @10[:16:4] */
+  for (rr=w20, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
+  /* #51: @7 = @19[:24:6;:4] */
+  for (rr=w07, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #52: @13 = mac(@20,@7,@13) */
+  casadi_mtimes_dense(w20, 1, 4, w07, 4, w13, 0);
+  /* #53: output[0][4] = @13 */
+  if (res[0]) casadi_copy(w13, 4, res[0]+13);
+  /* #54: @20 = zeros(1x4) */
+  casadi_clear(w20, 4);
+  /* #55: @7 = zeros(4x4) */
+  casadi_clear(w07, 16);
+  /* #56: @7 = mac(@8,@8,@7) */
+  casadi_mtimes_dense(w08, 4, 4, w08, 4, w07, 0);
+  /* #57: @21 = @7[:16:4] */
+  for (rr=w21, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
+  /* #58: @18 = zeros(6x6) */
+  casadi_clear(w18, 36);
+  /* #59: @18 = mac(@19,@19,@18) */
+  casadi_mtimes_dense(w19, 6, 6, w19, 6, w18, 0);
+  /* #60: @8 = @18[:24:6;:4] */
+  for (rr=w08, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #61: @20 = mac(@21,@8,@20) */
+  casadi_mtimes_dense(w21, 1, 4, w08, 4, w20, 0);
+  /* #62: output[0][5] = @20 */
+  if (res[0]) casadi_copy(w20, 4, res[0]+17);
+  /* #63: @21 = zeros(1x4) */
+  casadi_clear(w21, 4);
+  /* #64: @8 = zeros(4x4) */
+  casadi_clear(w08, 16);
+  /* #65: @8 = mac(@10,@10,@8) */
+  casadi_mtimes_dense(w10, 4, 4, w10, 4, w08, 0);
+  /* #66: @22 = @8[:16:4] */
+  for (rr=w22, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
+  /* #67: @10 = @18[:24:6;:4] */
+  for (rr=w10, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #68: @21 = mac(@22,@10,@21) */
+  casadi_mtimes_dense(w22, 1, 4, w10, 4, w21, 0);
+  /* #69: output[0][6] = @21 */
+  if (res[0]) casadi_copy(w21, 4, res[0]+21);
+  /* #70: @22 = zeros(1x4) */
   casadi_clear(w22, 4);
-  /* #64: @23 = @12[:16:4] */
-  for (rr=w23, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #65: @7 = @21[:24:6;:4] */
-  for (rr=w07, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #66: @22 = mac(@23,@7,@22) */
-  casadi_mtimes_dense(w23, 1, 4, w07, 4, w22, 0);
-  /* #67: output[0][6] = @22 */
-  if (res[0]) casadi_copy(w22, 4, res[0]+21);
-  /* #68: @23 = zeros(1x4) */
-  casadi_clear(w23, 4);
-  /* #69: @7 = zeros(4x4) */
-  casadi_clear(w07, 16);
-  /* #70: @7 = mac(@8,@8,@7) */
-  casadi_mtimes_dense(w08, 4, 4, w08, 4, w07, 0);
-  /* #71: @24 = @7[:16:4] */
-  for (rr=w24, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #72: @20 = zeros(6x6) */
-  casadi_clear(w20, 36);
-  /* #73: @20 = mac(@21,@21,@20) */
-  casadi_mtimes_dense(w21, 6, 6, w21, 6, w20, 0);
-  /* #74: @8 = @20[:24:6;:4] */
-  for (rr=w08, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #75: @23 = mac(@24,@8,@23) */
-  casadi_mtimes_dense(w24, 1, 4, w08, 4, w23, 0);
-  /* #76: output[0][7] = @23 */
-  if (res[0]) casadi_copy(w23, 4, res[0]+25);
-  /* #77: @24 = zeros(1x4) */
-  casadi_clear(w24, 4);
-  /* #78: @8 = zeros(4x4) */
-  casadi_clear(w08, 16);
-  /* #79: @8 = mac(@10,@10,@8) */
-  casadi_mtimes_dense(w10, 4, 4, w10, 4, w08, 0);
-  /* #80: @25 = @8[:16:4] */
-  for (rr=w25, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #81: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #82: @24 = mac(@25,@10,@24) */
-  casadi_mtimes_dense(w25, 1, 4, w10, 4, w24, 0);
-  /* #83: output[0][8] = @24 */
-  if (res[0]) casadi_copy(w24, 4, res[0]+29);
-  /* #84: @25 = zeros(1x4) */
-  casadi_clear(w25, 4);
-  /* #85: @10 = zeros(4x4) */
+  /* #71: @10 = zeros(4x4) */
   casadi_clear(w10, 16);
-  /* #86: @10 = mac(@12,@12,@10) */
-  casadi_mtimes_dense(w12, 4, 4, w12, 4, w10, 0);
-  /* #87: @26 = @10[:16:4] */
-  for (rr=w26, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #88: @12 = @20[:24:6;:4] */
-  for (rr=w12, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #89: @25 = mac(@26,@12,@25) */
-  casadi_mtimes_dense(w26, 1, 4, w12, 4, w25, 0);
-  /* #90: output[0][9] = @25 */
-  if (res[0]) casadi_copy(w25, 4, res[0]+33);
-  /* #91: @26 = zeros(1x4) */
-  casadi_clear(w26, 4);
-  /* #92: @12 = zeros(4x4) */
-  casadi_clear(w12, 16);
-  /* #93: @12 = mac(@7,@7,@12) */
-  casadi_mtimes_dense(w07, 4, 4, w07, 4, w12, 0);
-  /* #94: @27 = @12[:16:4] */
-  for (rr=w27, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #95: @21 = zeros(6x6) */
-  casadi_clear(w21, 36);
-  /* #96: @21 = mac(@20,@20,@21) */
-  casadi_mtimes_dense(w20, 6, 6, w20, 6, w21, 0);
-  /* #97: @7 = @21[:24:6;:4] */
-  for (rr=w07, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #98: @26 = mac(@27,@7,@26) */
-  casadi_mtimes_dense(w27, 1, 4, w07, 4, w26, 0);
-  /* #99: output[0][10] = @26 */
-  if (res[0]) casadi_copy(w26, 4, res[0]+37);
-  /* #100: @27 = zeros(1x4) */
-  casadi_clear(w27, 4);
-  /* #101: @7 = zeros(4x4) */
-  casadi_clear(w07, 16);
-  /* #102: @7 = mac(@8,@8,@7) */
-  casadi_mtimes_dense(w08, 4, 4, w08, 4, w07, 0);
-  /* #103: @28 = @7[:16:4] */
-  for (rr=w28, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #104: @8 = @21[:24:6;:4] */
-  for (rr=w08, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #105: @27 = mac(@28,@8,@27) */
-  casadi_mtimes_dense(w28, 1, 4, w08, 4, w27, 0);
-  /* #106: output[0][11] = @27 */
-  if (res[0]) casadi_copy(w27, 4, res[0]+41);
-  /* #107: @28 = zeros(1x4) */
-  casadi_clear(w28, 4);
-  /* #108: @8 = zeros(4x4) */
-  casadi_clear(w08, 16);
-  /* #109: @8 = mac(@10,@10,@8) */
-  casadi_mtimes_dense(w10, 4, 4, w10, 4, w08, 0);
-  /* #110: @29 = @8[:16:4] */
-  for (rr=w29, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #111: @10 = @21[:24:6;:4] */
-  for (rr=w10, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #112: @28 = mac(@29,@10,@28) */
-  casadi_mtimes_dense(w29, 1, 4, w10, 4, w28, 0);
-  /* #113: output[0][12] = @28 */
-  if (res[0]) casadi_copy(w28, 4, res[0]+45);
-  /* #114: @29 = zeros(1x4) */
-  casadi_clear(w29, 4);
-  /* #115: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #116: @10 = mac(@12,@12,@10) */
-  casadi_mtimes_dense(w12, 4, 4, w12, 4, w10, 0);
-  /* #117: @30 = @10[:16:4] */
-  for (rr=w30, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #118: @20 = zeros(6x6) */
-  casadi_clear(w20, 36);
-  /* #119: @20 = mac(@21,@21,@20) */
-  casadi_mtimes_dense(w21, 6, 6, w21, 6, w20, 0);
-  /* #120: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #121: @29 = mac(@30,@10,@29) */
-  casadi_mtimes_dense(w30, 1, 4, w10, 4, w29, 0);
-  /* #122: output[0][13] = @29 */
-  if (res[0]) casadi_copy(w29, 4, res[0]+49);
-  /* #123: @30 = zeros(1x4) */
-  casadi_clear(w30, 4);
-  /* #124: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #125: @10 = mac(@7,@7,@10) */
+  /* #72: @10 = mac(@7,@7,@10) */
   casadi_mtimes_dense(w07, 4, 4, w07, 4, w10, 0);
-  /* #126: @31 = @10[:16:4] */
-  for (rr=w31, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #127: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #128: @30 = mac(@31,@10,@30) */
-  casadi_mtimes_dense(w31, 1, 4, w10, 4, w30, 0);
-  /* #129: output[0][14] = @30 */
-  if (res[0]) casadi_copy(w30, 4, res[0]+53);
-  /* #130: @31 = zeros(1x4) */
-  casadi_clear(w31, 4);
-  /* #131: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #132: @10 = mac(@8,@8,@10) */
-  casadi_mtimes_dense(w08, 4, 4, w08, 4, w10, 0);
-  /* #133: @32 = @10[:16:4] */
-  for (rr=w32, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #134: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #135: @31 = mac(@32,@10,@31) */
-  casadi_mtimes_dense(w32, 1, 4, w10, 4, w31, 0);
-  /* #136: output[0][15] = @31 */
-  if (res[0]) casadi_copy(w31, 4, res[0]+57);
-  /* #137: @21 = zeros(6x6) */
-  casadi_clear(w21, 36);
-  /* #138: @21 = mac(@20,@20,@21) */
-  casadi_mtimes_dense(w20, 6, 6, w20, 6, w21, 0);
-  /* #139: @19 = @21[:24:6;:2] */
-  for (rr=w19, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
-  /* #140: @18 = @19' */
-  for (i=0, rr=w18, cs=w19; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
-  /* #141: output[0][16] = @18 */
-  if (res[0]) casadi_copy(w18, 8, res[0]+61);
-  /* #142: @32 = @21[4:28:6] */
-  for (rr=w32, cs=w21+4; cs!=w21+28; cs+=6) *rr++ = *cs;
-  /* #143: @33 = zeros(1x4) */
-  casadi_clear(w33, 4);
-  /* #144: @34 = [0.0173611, 0.0277778, 0.0173611, 0.0173611, 0.0277778, 0.0173611, 0.0347222, 0.0555556, 0.0347222, 0.0694444, 0.111111, 0.0694444, 0.138889, 0.222222, 0.138889] */
-  wr34 = casadi_c0;
-  /* #145: @34 = (@34*@0) */
-  for (i=0, rr=w34, cr=wr34; i<15; ++i) (*rr++)  = ((*cr++)*w00);
-  /* #146: @35 = @34' */
-  casadi_copy(w34, 15, w35);
-  /* #147: @9 = @9' */
-  /* #148: @11 = @11' */
-  /* #149: @13 = @13' */
-  /* #150: @14 = @14' */
-  /* #151: @15 = @15' */
-  /* #152: @22 = @22' */
-  /* #153: @23 = @23' */
-  /* #154: @24 = @24' */
-  /* #155: @25 = @25' */
-  /* #156: @26 = @26' */
-  /* #157: @27 = @27' */
-  /* #158: @28 = @28' */
-  /* #159: @29 = @29' */
-  /* #160: @30 = @30' */
-  /* #161: @31 = @31' */
-  /* #162: @36 = horzcat(@9, @11, @13, @14, @15, @22, @23, @24, @25, @26, @27, @28, @29, @30, @31) */
-  rr=w36;
+  /* #73: @23 = @10[:16:4] */
+  for (rr=w23, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
+  /* #74: @19 = zeros(6x6) */
+  casadi_clear(w19, 36);
+  /* #75: @19 = mac(@18,@18,@19) */
+  casadi_mtimes_dense(w18, 6, 6, w18, 6, w19, 0);
+  /* #76: @7 = @19[:24:6;:4] */
+  for (rr=w07, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #77: @22 = mac(@23,@7,@22) */
+  casadi_mtimes_dense(w23, 1, 4, w07, 4, w22, 0);
+  /* #78: output[0][7] = @22 */
+  if (res[0]) casadi_copy(w22, 4, res[0]+25);
+  /* #79: @23 = zeros(1x4) */
+  casadi_clear(w23, 4);
+  /* #80: @7 = zeros(4x4) */
+  casadi_clear(w07, 16);
+  /* #81: @7 = mac(@8,@8,@7) */
+  casadi_mtimes_dense(w08, 4, 4, w08, 4, w07, 0);
+  /* #82: @24 = @7[:16:4] */
+  for (rr=w24, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
+  /* #83: @8 = @19[:24:6;:4] */
+  for (rr=w08, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #84: @23 = mac(@24,@8,@23) */
+  casadi_mtimes_dense(w24, 1, 4, w08, 4, w23, 0);
+  /* #85: output[0][8] = @23 */
+  if (res[0]) casadi_copy(w23, 4, res[0]+29);
+  /* #86: @24 = zeros(1x4) */
+  casadi_clear(w24, 4);
+  /* #87: @8 = zeros(4x4) */
+  casadi_clear(w08, 16);
+  /* #88: @8 = mac(@10,@10,@8) */
+  casadi_mtimes_dense(w10, 4, 4, w10, 4, w08, 0);
+  /* #89: @25 = @8[:16:4] */
+  for (rr=w25, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
+  /* #90: @18 = zeros(6x6) */
+  casadi_clear(w18, 36);
+  /* #91: @18 = mac(@19,@19,@18) */
+  casadi_mtimes_dense(w19, 6, 6, w19, 6, w18, 0);
+  /* #92: @8 = @18[:24:6;:4] */
+  for (rr=w08, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #93: @24 = mac(@25,@8,@24) */
+  casadi_mtimes_dense(w25, 1, 4, w08, 4, w24, 0);
+  /* #94: output[0][9] = @24 */
+  if (res[0]) casadi_copy(w24, 4, res[0]+33);
+  /* #95: @25 = zeros(1x4) */
+  casadi_clear(w25, 4);
+  /* #96: @8 = zeros(4x4) */
+  casadi_clear(w08, 16);
+  /* #97: @8 = mac(@7,@7,@8) */
+  casadi_mtimes_dense(w07, 4, 4, w07, 4, w08, 0);
+  /* #98: @26 = @8[:16:4] */
+  for (rr=w26, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
+  /* #99: @8 = @18[:24:6;:4] */
+  for (rr=w08, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #100: @25 = mac(@26,@8,@25) */
+  casadi_mtimes_dense(w26, 1, 4, w08, 4, w25, 0);
+  /* #101: output[0][10] = @25 */
+  if (res[0]) casadi_copy(w25, 4, res[0]+37);
+  /* #102: @19 = zeros(6x6) */
+  casadi_clear(w19, 36);
+  /* #103: @19 = mac(@18,@18,@19) */
+  casadi_mtimes_dense(w18, 6, 6, w18, 6, w19, 0);
+  /* #104: @17 = @19[:24:6;:2] */
+  for (rr=w17, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #105: @16 = @17' */
+  for (i=0, rr=w16, cs=w17; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
+  /* #106: output[0][11] = @16 */
+  if (res[0]) casadi_copy(w16, 8, res[0]+41);
+  /* #107: @26 = @19[4:28:6] */
+  for (rr=w26, cs=w19+4; cs!=w19+28; cs+=6) *rr++ = *cs;
+  /* #108: @27 = zeros(1x4) */
+  casadi_clear(w27, 4);
+  /* #109: @28 = [0.03125, 0.03125, 0.03125, 0.03125, 0.0625, 0.0625, 0.125, 0.125, 0.25, 0.25] */
+  wr28 = casadi_c0;
+  /* #110: @28 = (@28*@0) */
+  for (i=0, rr=w28, cr=wr28; i<10; ++i) (*rr++)  = ((*cr++)*w00);
+  /* #111: @29 = @28' */
+  casadi_copy(w28, 10, w29);
+  /* #112: @9 = @9' */
+  /* #113: @11 = @11' */
+  /* #114: @12 = @12' */
+  /* #115: @13 = @13' */
+  /* #116: @20 = @20' */
+  /* #117: @21 = @21' */
+  /* #118: @22 = @22' */
+  /* #119: @23 = @23' */
+  /* #120: @24 = @24' */
+  /* #121: @25 = @25' */
+  /* #122: @30 = horzcat(@9, @11, @12, @13, @20, @21, @22, @23, @24, @25) */
+  rr=w30;
   for (i=0, cs=w09; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w11; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w14; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w15; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w20; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w21; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w22; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w23; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w24; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w25; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w26; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w27; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w28; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w29; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w30; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w31; i<4; ++i) *rr++ = *cs++;
-  /* #163: @37 = @36' */
-  for (i=0, rr=w37, cs=w36; i<15; ++i) for (j=0; j<4; ++j) rr[i+j*15] = *cs++;
-  /* #164: @33 = mac(@35,@37,@33) */
-  casadi_mtimes_dense(w35, 1, 15, w37, 4, w33, 0);
-  /* #165: @32 = (@32-@33) */
-  for (i=0, rr=w32, cs=w33; i<4; ++i) (*rr++) -= (*cs++);
-  /* #166: output[0][17] = @32 */
-  if (res[0]) casadi_copy(w32, 4, res[0]+69);
-  /* #167: @32 = @21[5:29:6] */
-  for (rr=w32, cs=w21+5; cs!=w21+29; cs+=6) *rr++ = *cs;
-  /* #168: @33 = zeros(1x4) */
-  casadi_clear(w33, 4);
-  /* #169: @35 = [0.00704385, 0.03125, 0.0554561, 0.0695439, 0.09375, 0.117956, 0.139088, 0.1875, 0.235912, 0.278175, 0.375, 0.471825, 0.556351, 0.75, 0.943649] */
-  wr35 = casadi_c1;
-  /* #170: @35 = (@35*@0) */
-  for (i=0, rr=w35, cr=wr35; i<15; ++i) (*rr++)  = ((*cr++)*w00);
-  /* #171: @35 = (@0-@35) */
-  for (i=0, rr=w35, cs=w35; i<15; ++i) (*rr++)  = (w00-(*cs++));
-  /* #172: @34 = (@34*@35) */
-  for (i=0, rr=w34, cs=w35; i<15; ++i) (*rr++) *= (*cs++);
-  /* #173: @34 = @34' */
-  /* #174: @33 = mac(@34,@37,@33) */
-  casadi_mtimes_dense(w34, 1, 15, w37, 4, w33, 0);
-  /* #175: @32 = (@32-@33) */
-  for (i=0, rr=w32, cs=w33; i<4; ++i) (*rr++) -= (*cs++);
-  /* #176: output[0][18] = @32 */
-  if (res[0]) casadi_copy(w32, 4, res[0]+73);
-  /* #177: @3 = @1[2] */
+  /* #123: @31 = @30' */
+  for (i=0, rr=w31, cs=w30; i<10; ++i) for (j=0; j<4; ++j) rr[i+j*10] = *cs++;
+  /* #124: @27 = mac(@29,@31,@27) */
+  casadi_mtimes_dense(w29, 1, 10, w31, 4, w27, 0);
+  /* #125: @26 = (@26-@27) */
+  for (i=0, rr=w26, cs=w27; i<4; ++i) (*rr++) -= (*cs++);
+  /* #126: output[0][12] = @26 */
+  if (res[0]) casadi_copy(w26, 4, res[0]+49);
+  /* #127: @26 = @19[5:29:6] */
+  for (rr=w26, cs=w19+5; cs!=w19+29; cs+=6) *rr++ = *cs;
+  /* #128: @27 = zeros(1x4) */
+  casadi_clear(w27, 4);
+  /* #129: @29 = [0.0132078, 0.0492922, 0.0757078, 0.111792, 0.151416, 0.223584, 0.302831, 0.447169, 0.605662, 0.894338] */
+  wr29 = casadi_c1;
+  /* #130: @29 = (@29*@0) */
+  for (i=0, rr=w29, cr=wr29; i<10; ++i) (*rr++)  = ((*cr++)*w00);
+  /* #131: @29 = (@0-@29) */
+  for (i=0, rr=w29, cs=w29; i<10; ++i) (*rr++)  = (w00-(*cs++));
+  /* #132: @28 = (@28*@29) */
+  for (i=0, rr=w28, cs=w29; i<10; ++i) (*rr++) *= (*cs++);
+  /* #133: @28 = @28' */
+  /* #134: @27 = mac(@28,@31,@27) */
+  casadi_mtimes_dense(w28, 1, 10, w31, 4, w27, 0);
+  /* #135: @26 = (@26-@27) */
+  for (i=0, rr=w26, cs=w27; i<4; ++i) (*rr++) -= (*cs++);
+  /* #136: output[0][13] = @26 */
+  if (res[0]) casadi_copy(w26, 4, res[0]+53);
+  /* #137: @3 = @1[2] */
   for (rr=(&w03), cs=w01+2; cs!=w01+3; cs+=1) *rr++ = *cs;
-  /* #178: @2 = @1[3] */
+  /* #138: @2 = @1[3] */
   for (rr=(&w02), cs=w01+3; cs!=w01+4; cs+=1) *rr++ = *cs;
-  /* #179: @4 = 0.0002 */
+  /* #139: @4 = 0.0002 */
   w04 = 2.0000000000000001e-04;
-  /* #180: @5 = axis_system(@3, @2, @4) */
+  /* #140: @5 = axis_system(@3, @2, @4) */
   arg1[0]=(&w03);
   arg1[1]=(&w02);
   arg1[2]=(&w04);
   res1[0]=w05;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #181: @3 = 0.112702 */
-  w03 = 1.1270166537925830e-01;
-  /* #182: @3 = (@3*@0) */
+  /* #141: @3 = 0.211325 */
+  w03 = 2.1132486540518713e-01;
+  /* #142: @3 = (@3*@0) */
   w03 *= w00;
-  /* #183: @2 = 16 */
+  /* #143: @2 = 16 */
   w02 = 16.;
-  /* #184: @3 = (@3/@2) */
+  /* #144: @3 = (@3/@2) */
   w03 /= w02;
-  /* #185: @6 = (@5*@3) */
+  /* #145: @6 = (@5*@3) */
   for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w03);
-  /* #186: @10 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w10, 0);
-  /* #187: @8 = expm4(@10) */
-  arg1[0]=w10;
-  res1[0]=w08;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #188: @1 = @8[:16:4] */
-  for (rr=w01, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #189: output[0][19] = @1 */
-  if (res[0]) casadi_copy(w01, 4, res[0]+77);
-  /* #190: @3 = 0.5 */
-  w03 = 5.0000000000000000e-01;
-  /* #191: @3 = (@3*@0) */
-  w03 *= w00;
-  /* #192: @2 = 16 */
-  w02 = 16.;
-  /* #193: @3 = (@3/@2) */
-  w03 /= w02;
-  /* #194: @6 = (@5*@3) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w03);
-  /* #195: @10 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w10, 0);
-  /* #196: @7 = expm4(@10) */
-  arg1[0]=w10;
+  /* #146: @8 = dense(@6) */
+  casadi_densify(w06, casadi_s0, w08, 0);
+  /* #147: @7 = expm4(@8) */
+  arg1[0]=w08;
   res1[0]=w07;
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #197: @32 = @7[:16:4] */
-  for (rr=w32, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #198: output[0][20] = @32 */
-  if (res[0]) casadi_copy(w32, 4, res[0]+81);
-  /* #199: @3 = 0.887298 */
-  w03 = 8.8729833462074170e-01;
-  /* #200: @3 = (@3*@0) */
+  /* #148: @1 = @7[:16:4] */
+  for (rr=w01, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
+  /* #149: output[0][14] = @1 */
+  if (res[0]) casadi_copy(w01, 4, res[0]+57);
+  /* #150: @3 = 0.788675 */
+  w03 = 7.8867513459481287e-01;
+  /* #151: @3 = (@3*@0) */
   w03 *= w00;
-  /* #201: @2 = 16 */
+  /* #152: @2 = 16 */
   w02 = 16.;
-  /* #202: @3 = (@3/@2) */
+  /* #153: @3 = (@3/@2) */
   w03 /= w02;
-  /* #203: @6 = (@5*@3) */
+  /* #154: @6 = (@5*@3) */
   for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w03);
-  /* #204: @10 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w10, 0);
-  /* #205: @12 = expm4(@10) */
-  arg1[0]=w10;
-  res1[0]=w12;
+  /* #155: @8 = dense(@6) */
+  casadi_densify(w06, casadi_s0, w08, 0);
+  /* #156: @10 = expm4(@8) */
+  arg1[0]=w08;
+  res1[0]=w10;
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #206: @33 = @12[:16:4] */
-  for (rr=w33, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #207: output[0][21] = @33 */
-  if (res[0]) casadi_copy(w33, 4, res[0]+85);
-  /* #208: @9 = zeros(1x4) */
-  casadi_clear(w09, 4);
-  /* #209: @11 = @8[:16:4] */
-  for (rr=w11, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #210: @16 = zeros(4x2,0nz) */
-  /* #211: @6 = horzcat(@5, @16) */
+  /* #157: @26 = @10[:16:4] */
+  for (rr=w26, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
+  /* #158: output[0][15] = @26 */
+  if (res[0]) casadi_copy(w26, 4, res[0]+61);
+  /* #159: @27 = zeros(1x4) */
+  casadi_clear(w27, 4);
+  /* #160: @9 = @7[:16:4] */
+  for (rr=w09, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
+  /* #161: @14 = zeros(4x2,0nz) */
+  /* #162: @6 = horzcat(@5, @14) */
   rr=w06;
   for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
-  /* #212: @5 = @6' */
+  /* #163: @5 = @6' */
   casadi_trans(w06,casadi_s2, w05, casadi_s1, iw);
-  /* #213: @3 = 1 */
+  /* #164: @3 = 1 */
   w03 = 1.;
-  /* #214: @16 = zeros(1x5,0nz) */
-  /* #215: @2 = horzcat(@3, @16) */
+  /* #165: @14 = zeros(1x5,0nz) */
+  /* #166: @2 = horzcat(@3, @14) */
   rr=(&w02);
   *rr++ = w03;
-  /* #216: @2 = @2' */
-  /* #217: @16 = zeros(1x4,0nz) */
-  /* #218: @3 = 1 */
+  /* #167: @2 = @2' */
+  /* #168: @14 = zeros(1x4,0nz) */
+  /* #169: @3 = 1 */
   w03 = 1.;
-  /* #219: @4 = 0 */
+  /* #170: @4 = 0 */
   w04 = 0.;
-  /* #220: @17 = horzcat(@16, @3, @4) */
-  rr=w17;
+  /* #171: @15 = horzcat(@14, @3, @4) */
+  rr=w15;
   *rr++ = w03;
   *rr++ = w04;
-  /* #221: @17 = @17' */
-  /* #222: @18 = horzcat(@5, @2, @17) */
-  rr=w18;
+  /* #172: @15 = @15' */
+  /* #173: @16 = horzcat(@5, @2, @15) */
+  rr=w16;
   for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
   *rr++ = w02;
-  for (i=0, cs=w17; i<2; ++i) *rr++ = *cs++;
-  /* #223: @19 = @18' */
-  casadi_trans(w18,casadi_s4, w19, casadi_s3, iw);
-  /* #224: @2 = 16 */
+  for (i=0, cs=w15; i<2; ++i) *rr++ = *cs++;
+  /* #174: @17 = @16' */
+  casadi_trans(w16,casadi_s4, w17, casadi_s3, iw);
+  /* #175: @2 = 16 */
   w02 = 16.;
-  /* #225: @2 = (@0/@2) */
+  /* #176: @2 = (@0/@2) */
   w02  = (w00/w02);
-  /* #226: @19 = (@19*@2) */
-  for (i=0, rr=w19; i<8; ++i) (*rr++) *= w02;
-  /* #227: @21 = dense(@19) */
-  casadi_densify(w19, casadi_s3, w21, 0);
-  /* #228: @20 = expm6(@21) */
-  arg1[0]=w21;
-  res1[0]=w20;
+  /* #177: @17 = (@17*@2) */
+  for (i=0, rr=w17; i<8; ++i) (*rr++) *= w02;
+  /* #178: @19 = dense(@17) */
+  casadi_densify(w17, casadi_s3, w19, 0);
+  /* #179: @18 = expm6(@19) */
+  arg1[0]=w19;
+  res1[0]=w18;
   if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #229: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #230: @9 = mac(@11,@10,@9) */
-  casadi_mtimes_dense(w11, 1, 4, w10, 4, w09, 0);
-  /* #231: output[0][22] = @9 */
-  if (res[0]) casadi_copy(w09, 4, res[0]+89);
-  /* #232: @11 = zeros(1x4) */
+  /* #180: @8 = @18[:24:6;:4] */
+  for (rr=w08, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #181: @27 = mac(@9,@8,@27) */
+  casadi_mtimes_dense(w09, 1, 4, w08, 4, w27, 0);
+  /* #182: output[0][16] = @27 */
+  if (res[0]) casadi_copy(w27, 4, res[0]+65);
+  /* #183: @9 = zeros(1x4) */
+  casadi_clear(w09, 4);
+  /* #184: @11 = @10[:16:4] */
+  for (rr=w11, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
+  /* #185: @8 = @18[:24:6;:4] */
+  for (rr=w08, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #186: @9 = mac(@11,@8,@9) */
+  casadi_mtimes_dense(w11, 1, 4, w08, 4, w09, 0);
+  /* #187: output[0][17] = @9 */
+  if (res[0]) casadi_copy(w09, 4, res[0]+69);
+  /* #188: @11 = zeros(1x4) */
   casadi_clear(w11, 4);
-  /* #233: @13 = @7[:16:4] */
-  for (rr=w13, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #234: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #235: @11 = mac(@13,@10,@11) */
-  casadi_mtimes_dense(w13, 1, 4, w10, 4, w11, 0);
-  /* #236: output[0][23] = @11 */
-  if (res[0]) casadi_copy(w11, 4, res[0]+93);
-  /* #237: @13 = zeros(1x4) */
-  casadi_clear(w13, 4);
-  /* #238: @14 = @12[:16:4] */
-  for (rr=w14, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #239: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #240: @13 = mac(@14,@10,@13) */
-  casadi_mtimes_dense(w14, 1, 4, w10, 4, w13, 0);
-  /* #241: output[0][24] = @13 */
-  if (res[0]) casadi_copy(w13, 4, res[0]+97);
-  /* #242: @14 = zeros(1x4) */
-  casadi_clear(w14, 4);
-  /* #243: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #244: @10 = mac(@8,@8,@10) */
-  casadi_mtimes_dense(w08, 4, 4, w08, 4, w10, 0);
-  /* #245: @15 = @10[:16:4] */
-  for (rr=w15, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #246: @21 = zeros(6x6) */
-  casadi_clear(w21, 36);
-  /* #247: @21 = mac(@20,@20,@21) */
-  casadi_mtimes_dense(w20, 6, 6, w20, 6, w21, 0);
-  /* #248: @8 = @21[:24:6;:4] */
-  for (rr=w08, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #249: @14 = mac(@15,@8,@14) */
-  casadi_mtimes_dense(w15, 1, 4, w08, 4, w14, 0);
-  /* #250: output[0][25] = @14 */
-  if (res[0]) casadi_copy(w14, 4, res[0]+101);
-  /* #251: @15 = zeros(1x4) */
-  casadi_clear(w15, 4);
-  /* #252: @8 = zeros(4x4) */
+  /* #189: @8 = zeros(4x4) */
   casadi_clear(w08, 16);
-  /* #253: @8 = mac(@7,@7,@8) */
+  /* #190: @8 = mac(@7,@7,@8) */
   casadi_mtimes_dense(w07, 4, 4, w07, 4, w08, 0);
-  /* #254: @22 = @8[:16:4] */
-  for (rr=w22, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #255: @7 = @21[:24:6;:4] */
-  for (rr=w07, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #256: @15 = mac(@22,@7,@15) */
-  casadi_mtimes_dense(w22, 1, 4, w07, 4, w15, 0);
-  /* #257: output[0][26] = @15 */
-  if (res[0]) casadi_copy(w15, 4, res[0]+105);
-  /* #258: @22 = zeros(1x4) */
-  casadi_clear(w22, 4);
-  /* #259: @7 = zeros(4x4) */
+  /* #191: @12 = @8[:16:4] */
+  for (rr=w12, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
+  /* #192: @19 = zeros(6x6) */
+  casadi_clear(w19, 36);
+  /* #193: @19 = mac(@18,@18,@19) */
+  casadi_mtimes_dense(w18, 6, 6, w18, 6, w19, 0);
+  /* #194: @7 = @19[:24:6;:4] */
+  for (rr=w07, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #195: @11 = mac(@12,@7,@11) */
+  casadi_mtimes_dense(w12, 1, 4, w07, 4, w11, 0);
+  /* #196: output[0][18] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+73);
+  /* #197: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #198: @7 = zeros(4x4) */
   casadi_clear(w07, 16);
-  /* #260: @7 = mac(@12,@12,@7) */
-  casadi_mtimes_dense(w12, 4, 4, w12, 4, w07, 0);
-  /* #261: @23 = @7[:16:4] */
-  for (rr=w23, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #262: @12 = @21[:24:6;:4] */
-  for (rr=w12, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #263: @22 = mac(@23,@12,@22) */
-  casadi_mtimes_dense(w23, 1, 4, w12, 4, w22, 0);
-  /* #264: output[0][27] = @22 */
-  if (res[0]) casadi_copy(w22, 4, res[0]+109);
-  /* #265: @23 = zeros(1x4) */
-  casadi_clear(w23, 4);
-  /* #266: @12 = zeros(4x4) */
-  casadi_clear(w12, 16);
-  /* #267: @12 = mac(@10,@10,@12) */
-  casadi_mtimes_dense(w10, 4, 4, w10, 4, w12, 0);
-  /* #268: @24 = @12[:16:4] */
-  for (rr=w24, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #269: @20 = zeros(6x6) */
-  casadi_clear(w20, 36);
-  /* #270: @20 = mac(@21,@21,@20) */
-  casadi_mtimes_dense(w21, 6, 6, w21, 6, w20, 0);
-  /* #271: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #272: @23 = mac(@24,@10,@23) */
-  casadi_mtimes_dense(w24, 1, 4, w10, 4, w23, 0);
-  /* #273: output[0][28] = @23 */
-  if (res[0]) casadi_copy(w23, 4, res[0]+113);
-  /* #274: @24 = zeros(1x4) */
-  casadi_clear(w24, 4);
-  /* #275: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #276: @10 = mac(@8,@8,@10) */
-  casadi_mtimes_dense(w08, 4, 4, w08, 4, w10, 0);
-  /* #277: @25 = @10[:16:4] */
-  for (rr=w25, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #278: @8 = @20[:24:6;:4] */
-  for (rr=w08, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #279: @24 = mac(@25,@8,@24) */
-  casadi_mtimes_dense(w25, 1, 4, w08, 4, w24, 0);
-  /* #280: output[0][29] = @24 */
-  if (res[0]) casadi_copy(w24, 4, res[0]+117);
-  /* #281: @25 = zeros(1x4) */
-  casadi_clear(w25, 4);
-  /* #282: @8 = zeros(4x4) */
-  casadi_clear(w08, 16);
-  /* #283: @8 = mac(@7,@7,@8) */
-  casadi_mtimes_dense(w07, 4, 4, w07, 4, w08, 0);
-  /* #284: @26 = @8[:16:4] */
-  for (rr=w26, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #285: @7 = @20[:24:6;:4] */
-  for (rr=w07, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #286: @25 = mac(@26,@7,@25) */
-  casadi_mtimes_dense(w26, 1, 4, w07, 4, w25, 0);
-  /* #287: output[0][30] = @25 */
-  if (res[0]) casadi_copy(w25, 4, res[0]+121);
-  /* #288: @26 = zeros(1x4) */
-  casadi_clear(w26, 4);
-  /* #289: @7 = zeros(4x4) */
-  casadi_clear(w07, 16);
-  /* #290: @7 = mac(@12,@12,@7) */
-  casadi_mtimes_dense(w12, 4, 4, w12, 4, w07, 0);
-  /* #291: @27 = @7[:16:4] */
-  for (rr=w27, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #292: @21 = zeros(6x6) */
-  casadi_clear(w21, 36);
-  /* #293: @21 = mac(@20,@20,@21) */
-  casadi_mtimes_dense(w20, 6, 6, w20, 6, w21, 0);
-  /* #294: @7 = @21[:24:6;:4] */
-  for (rr=w07, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #295: @26 = mac(@27,@7,@26) */
-  casadi_mtimes_dense(w27, 1, 4, w07, 4, w26, 0);
-  /* #296: output[0][31] = @26 */
-  if (res[0]) casadi_copy(w26, 4, res[0]+125);
-  /* #297: @27 = zeros(1x4) */
-  casadi_clear(w27, 4);
-  /* #298: @7 = zeros(4x4) */
-  casadi_clear(w07, 16);
-  /* #299: @7 = mac(@10,@10,@7) */
+  /* #199: @7 = mac(@10,@10,@7) */
   casadi_mtimes_dense(w10, 4, 4, w10, 4, w07, 0);
-  /* #300: @28 = @7[:16:4] */
-  for (rr=w28, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #301: @7 = @21[:24:6;:4] */
-  for (rr=w07, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #302: @27 = mac(@28,@7,@27) */
-  casadi_mtimes_dense(w28, 1, 4, w07, 4, w27, 0);
-  /* #303: output[0][32] = @27 */
-  if (res[0]) casadi_copy(w27, 4, res[0]+129);
-  /* #304: @28 = zeros(1x4) */
-  casadi_clear(w28, 4);
-  /* #305: @7 = zeros(4x4) */
+  /* #200: @13 = @7[:16:4] */
+  for (rr=w13, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
+  /* #201: @10 = @19[:24:6;:4] */
+  for (rr=w10, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #202: @12 = mac(@13,@10,@12) */
+  casadi_mtimes_dense(w13, 1, 4, w10, 4, w12, 0);
+  /* #203: output[0][19] = @12 */
+  if (res[0]) casadi_copy(w12, 4, res[0]+77);
+  /* #204: @13 = zeros(1x4) */
+  casadi_clear(w13, 4);
+  /* #205: @10 = zeros(4x4) */
+  casadi_clear(w10, 16);
+  /* #206: @10 = mac(@8,@8,@10) */
+  casadi_mtimes_dense(w08, 4, 4, w08, 4, w10, 0);
+  /* #207: @20 = @10[:16:4] */
+  for (rr=w20, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
+  /* #208: @18 = zeros(6x6) */
+  casadi_clear(w18, 36);
+  /* #209: @18 = mac(@19,@19,@18) */
+  casadi_mtimes_dense(w19, 6, 6, w19, 6, w18, 0);
+  /* #210: @8 = @18[:24:6;:4] */
+  for (rr=w08, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #211: @13 = mac(@20,@8,@13) */
+  casadi_mtimes_dense(w20, 1, 4, w08, 4, w13, 0);
+  /* #212: output[0][20] = @13 */
+  if (res[0]) casadi_copy(w13, 4, res[0]+81);
+  /* #213: @20 = zeros(1x4) */
+  casadi_clear(w20, 4);
+  /* #214: @8 = zeros(4x4) */
+  casadi_clear(w08, 16);
+  /* #215: @8 = mac(@7,@7,@8) */
+  casadi_mtimes_dense(w07, 4, 4, w07, 4, w08, 0);
+  /* #216: @21 = @8[:16:4] */
+  for (rr=w21, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
+  /* #217: @7 = @18[:24:6;:4] */
+  for (rr=w07, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #218: @20 = mac(@21,@7,@20) */
+  casadi_mtimes_dense(w21, 1, 4, w07, 4, w20, 0);
+  /* #219: output[0][21] = @20 */
+  if (res[0]) casadi_copy(w20, 4, res[0]+85);
+  /* #220: @21 = zeros(1x4) */
+  casadi_clear(w21, 4);
+  /* #221: @7 = zeros(4x4) */
   casadi_clear(w07, 16);
-  /* #306: @7 = mac(@8,@8,@7) */
+  /* #222: @7 = mac(@10,@10,@7) */
+  casadi_mtimes_dense(w10, 4, 4, w10, 4, w07, 0);
+  /* #223: @22 = @7[:16:4] */
+  for (rr=w22, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
+  /* #224: @19 = zeros(6x6) */
+  casadi_clear(w19, 36);
+  /* #225: @19 = mac(@18,@18,@19) */
+  casadi_mtimes_dense(w18, 6, 6, w18, 6, w19, 0);
+  /* #226: @7 = @19[:24:6;:4] */
+  for (rr=w07, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #227: @21 = mac(@22,@7,@21) */
+  casadi_mtimes_dense(w22, 1, 4, w07, 4, w21, 0);
+  /* #228: output[0][22] = @21 */
+  if (res[0]) casadi_copy(w21, 4, res[0]+89);
+  /* #229: @22 = zeros(1x4) */
+  casadi_clear(w22, 4);
+  /* #230: @7 = zeros(4x4) */
+  casadi_clear(w07, 16);
+  /* #231: @7 = mac(@8,@8,@7) */
   casadi_mtimes_dense(w08, 4, 4, w08, 4, w07, 0);
-  /* #307: @29 = @7[:16:4] */
-  for (rr=w29, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #308: @7 = @21[:24:6;:4] */
-  for (rr=w07, cs=w21+0; cs!=w21+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #309: @28 = mac(@29,@7,@28) */
-  casadi_mtimes_dense(w29, 1, 4, w07, 4, w28, 0);
-  /* #310: output[0][33] = @28 */
-  if (res[0]) casadi_copy(w28, 4, res[0]+133);
-  /* #311: @20 = zeros(6x6) */
-  casadi_clear(w20, 36);
-  /* #312: @20 = mac(@21,@21,@20) */
-  casadi_mtimes_dense(w21, 6, 6, w21, 6, w20, 0);
-  /* #313: @19 = @20[:24:6;:2] */
-  for (rr=w19, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
-  /* #314: @18 = @19' */
-  for (i=0, rr=w18, cs=w19; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
-  /* #315: output[0][34] = @18 */
-  if (res[0]) casadi_copy(w18, 8, res[0]+137);
-  /* #316: @29 = @20[4:28:6] */
-  for (rr=w29, cs=w20+4; cs!=w20+28; cs+=6) *rr++ = *cs;
-  /* #317: @30 = zeros(1x4) */
-  casadi_clear(w30, 4);
-  /* #318: @34 = [0.0173611, 0.0277778, 0.0173611, 0.0173611, 0.0277778, 0.0173611, 0.0347222, 0.0555556, 0.0347222, 0.0694444, 0.111111, 0.0694444, 0.138889, 0.222222, 0.138889] */
-  wr34 = casadi_c0;
-  /* #319: @34 = (@34*@0) */
-  for (i=0, rr=w34, cr=wr34; i<15; ++i) (*rr++)  = ((*cr++)*w00);
-  /* #320: @35 = @34' */
-  casadi_copy(w34, 15, w35);
-  /* #321: @1 = @1' */
-  /* #322: @32 = @32' */
-  /* #323: @33 = @33' */
-  /* #324: @9 = @9' */
-  /* #325: @11 = @11' */
-  /* #326: @13 = @13' */
-  /* #327: @14 = @14' */
-  /* #328: @15 = @15' */
-  /* #329: @22 = @22' */
-  /* #330: @23 = @23' */
-  /* #331: @24 = @24' */
-  /* #332: @25 = @25' */
-  /* #333: @26 = @26' */
-  /* #334: @27 = @27' */
-  /* #335: @28 = @28' */
-  /* #336: @37 = horzcat(@1, @32, @33, @9, @11, @13, @14, @15, @22, @23, @24, @25, @26, @27, @28) */
-  rr=w37;
+  /* #232: @23 = @7[:16:4] */
+  for (rr=w23, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
+  /* #233: @7 = @19[:24:6;:4] */
+  for (rr=w07, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #234: @22 = mac(@23,@7,@22) */
+  casadi_mtimes_dense(w23, 1, 4, w07, 4, w22, 0);
+  /* #235: output[0][23] = @22 */
+  if (res[0]) casadi_copy(w22, 4, res[0]+93);
+  /* #236: @18 = zeros(6x6) */
+  casadi_clear(w18, 36);
+  /* #237: @18 = mac(@19,@19,@18) */
+  casadi_mtimes_dense(w19, 6, 6, w19, 6, w18, 0);
+  /* #238: @17 = @18[:24:6;:2] */
+  for (rr=w17, cs=w18+0; cs!=w18+24; cs+=6) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #239: @16 = @17' */
+  for (i=0, rr=w16, cs=w17; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
+  /* #240: output[0][24] = @16 */
+  if (res[0]) casadi_copy(w16, 8, res[0]+97);
+  /* #241: @23 = @18[4:28:6] */
+  for (rr=w23, cs=w18+4; cs!=w18+28; cs+=6) *rr++ = *cs;
+  /* #242: @24 = zeros(1x4) */
+  casadi_clear(w24, 4);
+  /* #243: @28 = [0.03125, 0.03125, 0.03125, 0.03125, 0.0625, 0.0625, 0.125, 0.125, 0.25, 0.25] */
+  wr28 = casadi_c0;
+  /* #244: @28 = (@28*@0) */
+  for (i=0, rr=w28, cr=wr28; i<10; ++i) (*rr++)  = ((*cr++)*w00);
+  /* #245: @29 = @28' */
+  casadi_copy(w28, 10, w29);
+  /* #246: @1 = @1' */
+  /* #247: @26 = @26' */
+  /* #248: @27 = @27' */
+  /* #249: @9 = @9' */
+  /* #250: @11 = @11' */
+  /* #251: @12 = @12' */
+  /* #252: @13 = @13' */
+  /* #253: @20 = @20' */
+  /* #254: @21 = @21' */
+  /* #255: @22 = @22' */
+  /* #256: @31 = horzcat(@1, @26, @27, @9, @11, @12, @13, @20, @21, @22) */
+  rr=w31;
   for (i=0, cs=w01; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w32; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w33; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w14; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w15; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w22; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w23; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w24; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w25; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w26; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w27; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w28; i<4; ++i) *rr++ = *cs++;
-  /* #337: @36 = @37' */
-  for (i=0, rr=w36, cs=w37; i<15; ++i) for (j=0; j<4; ++j) rr[i+j*15] = *cs++;
-  /* #338: @30 = mac(@35,@36,@30) */
-  casadi_mtimes_dense(w35, 1, 15, w36, 4, w30, 0);
-  /* #339: @29 = (@29-@30) */
-  for (i=0, rr=w29, cs=w30; i<4; ++i) (*rr++) -= (*cs++);
-  /* #340: output[0][35] = @29 */
-  if (res[0]) casadi_copy(w29, 4, res[0]+145);
-  /* #341: @29 = @20[5:29:6] */
-  for (rr=w29, cs=w20+5; cs!=w20+29; cs+=6) *rr++ = *cs;
-  /* #342: @30 = zeros(1x4) */
-  casadi_clear(w30, 4);
-  /* #343: @35 = [0.00704385, 0.03125, 0.0554561, 0.0695439, 0.09375, 0.117956, 0.139088, 0.1875, 0.235912, 0.278175, 0.375, 0.471825, 0.556351, 0.75, 0.943649] */
-  wr35 = casadi_c1;
-  /* #344: @35 = (@35*@0) */
-  for (i=0, rr=w35, cr=wr35; i<15; ++i) (*rr++)  = ((*cr++)*w00);
-  /* #345: @35 = (@0-@35) */
-  for (i=0, rr=w35, cs=w35; i<15; ++i) (*rr++)  = (w00-(*cs++));
-  /* #346: @34 = (@34*@35) */
-  for (i=0, rr=w34, cs=w35; i<15; ++i) (*rr++) *= (*cs++);
-  /* #347: @34 = @34' */
-  /* #348: @30 = mac(@34,@36,@30) */
-  casadi_mtimes_dense(w34, 1, 15, w36, 4, w30, 0);
-  /* #349: @29 = (@29-@30) */
-  for (i=0, rr=w29, cs=w30; i<4; ++i) (*rr++) -= (*cs++);
-  /* #350: output[0][36] = @29 */
-  if (res[0]) casadi_copy(w29, 4, res[0]+149);
+  for (i=0, cs=w09; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w11; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w20; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w21; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w22; i<4; ++i) *rr++ = *cs++;
+  /* #257: @30 = @31' */
+  for (i=0, rr=w30, cs=w31; i<10; ++i) for (j=0; j<4; ++j) rr[i+j*10] = *cs++;
+  /* #258: @24 = mac(@29,@30,@24) */
+  casadi_mtimes_dense(w29, 1, 10, w30, 4, w24, 0);
+  /* #259: @23 = (@23-@24) */
+  for (i=0, rr=w23, cs=w24; i<4; ++i) (*rr++) -= (*cs++);
+  /* #260: output[0][25] = @23 */
+  if (res[0]) casadi_copy(w23, 4, res[0]+105);
+  /* #261: @23 = @18[5:29:6] */
+  for (rr=w23, cs=w18+5; cs!=w18+29; cs+=6) *rr++ = *cs;
+  /* #262: @24 = zeros(1x4) */
+  casadi_clear(w24, 4);
+  /* #263: @29 = [0.0132078, 0.0492922, 0.0757078, 0.111792, 0.151416, 0.223584, 0.302831, 0.447169, 0.605662, 0.894338] */
+  wr29 = casadi_c1;
+  /* #264: @29 = (@29*@0) */
+  for (i=0, rr=w29, cr=wr29; i<10; ++i) (*rr++)  = ((*cr++)*w00);
+  /* #265: @29 = (@0-@29) */
+  for (i=0, rr=w29, cs=w29; i<10; ++i) (*rr++)  = (w00-(*cs++));
+  /* #266: @28 = (@28*@29) */
+  for (i=0, rr=w28, cs=w29; i<10; ++i) (*rr++) *= (*cs++);
+  /* #267: @28 = @28' */
+  /* #268: @24 = mac(@28,@30,@24) */
+  casadi_mtimes_dense(w28, 1, 10, w30, 4, w24, 0);
+  /* #269: @23 = (@23-@24) */
+  for (i=0, rr=w23, cs=w24; i<4; ++i) (*rr++) -= (*cs++);
+  /* #270: output[0][26] = @23 */
+  if (res[0]) casadi_copy(w23, 4, res[0]+109);
   return 0;
 }
 
-/* exact_attitude_step:(x[12],setpoint[7],phi[153])->(x_next[12]) */
+/* exact_attitude_step:(x[12],setpoint[7],phi[113])->(x_next[12]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
-  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
-  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
-  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
-  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
-  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
-  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
-  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
-  casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
-  casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
-  casadi_real a132, a133;
-  a000=arg[0]? arg[0][0] : 0;
-  a001=arg[0]? arg[0][3] : 0;
-  a002=arg[2]? arg[2][0] : 0;
-  a003=(a001*a002);
-  a000=(a000+a003);
-  a003=arg[1]? arg[1][0] : 0;
-  a004=2.9999999999999999e-01;
-  a005=(a003/a004);
-  a006=arg[0]? arg[0][8] : 0;
-  a007=sin(a006);
-  a008=arg[0]? arg[0][6] : 0;
-  a009=cos(a008);
-  a007=(a007*a009);
-  a009=cos(a006);
-  a010=arg[0]? arg[0][7] : 0;
-  a011=sin(a010);
-  a012=sin(a008);
-  a012=(a011*a012);
-  a012=(a009*a012);
-  a007=(a007-a012);
-  a007=(a005*a007);
-  a012=arg[2]? arg[2][73] : 0;
-  a013=(a012*a008);
-  a014=arg[2]? arg[2][74] : 0;
-  a015=arg[0]? arg[0][9] : 0;
-  a016=(a014*a015);
-  a013=(a013+a016);
-  a016=arg[2]? arg[2][75] : 0;
-  a017=arg[1]? arg[1][1] : 0;
-  a018=(a016*a017);
-  a013=(a013+a018);
-  a018=arg[2]? arg[2][76] : 0;
-  a019=arg[1]? arg[1][4] : 0;
-  a020=(a018*a019);
-  a013=(a013+a020);
-  a020=(a007*a013);
-  a021=cos(a008);
-  a022=cos(a010);
-  a022=(a021*a022);
-  a009=(a009*a022);
-  a009=(a005*a009);
-  a012=(a012*a010);
-  a022=arg[0]? arg[0][10] : 0;
-  a014=(a014*a022);
-  a012=(a012+a014);
-  a014=arg[1]? arg[1][2] : 0;
-  a016=(a016*a014);
-  a012=(a012+a016);
-  a016=arg[1]? arg[1][5] : 0;
-  a018=(a018*a016);
-  a012=(a012+a018);
-  a018=(a009*a012);
-  a020=(a020+a018);
-  a018=sin(a008);
-  a023=cos(a006);
-  a018=(a018*a023);
-  a021=(a021*a011);
-  a011=sin(a006);
-  a021=(a021*a011);
-  a018=(a018-a021);
-  a018=(a005*a018);
-  a021=arg[2]? arg[2][149] : 0;
-  a021=(a021*a006);
-  a011=arg[2]? arg[2][150] : 0;
-  a023=arg[0]? arg[0][11] : 0;
-  a011=(a011*a023);
-  a021=(a021+a011);
-  a011=arg[2]? arg[2][151] : 0;
-  a024=arg[1]? arg[1][3] : 0;
-  a011=(a011*a024);
-  a021=(a021+a011);
-  a011=arg[2]? arg[2][152] : 0;
-  a025=arg[1]? arg[1][6] : 0;
-  a011=(a011*a025);
-  a021=(a021+a011);
-  a011=(a018*a021);
-  a020=(a020+a011);
-  a011=1.7361111111111115e-02;
-  a026=(a011*a002);
-  a027=7.0438540862036436e-03;
-  a027=(a027*a002);
-  a027=(a002-a027);
-  a027=(a026*a027);
-  a028=(a003/a004);
-  a029=arg[2]? arg[2][1] : 0;
-  a030=(a029*a008);
-  a031=arg[2]? arg[2][2] : 0;
-  a032=(a031*a015);
-  a030=(a030+a032);
-  a032=arg[2]? arg[2][3] : 0;
-  a033=(a032*a017);
-  a030=(a030+a033);
-  a033=arg[2]? arg[2][4] : 0;
-  a034=(a033*a019);
-  a030=(a030+a034);
-  a034=cos(a030);
-  a029=(a029*a010);
-  a031=(a031*a022);
-  a029=(a029+a031);
-  a032=(a032*a014);
-  a029=(a029+a032);
-  a033=(a033*a016);
-  a029=(a029+a033);
-  a033=sin(a029);
-  a034=(a034*a033);
-  a033=arg[2]? arg[2][77] : 0;
-  a033=(a033*a006);
-  a032=arg[2]? arg[2][78] : 0;
-  a032=(a032*a023);
-  a033=(a033+a032);
-  a032=arg[2]? arg[2][79] : 0;
-  a032=(a032*a024);
-  a033=(a033+a032);
-  a032=arg[2]? arg[2][80] : 0;
-  a032=(a032*a025);
-  a033=(a033+a032);
-  a032=cos(a033);
-  a034=(a034*a032);
-  a032=sin(a030);
-  a031=sin(a033);
-  a032=(a032*a031);
-  a034=(a034+a032);
-  a034=(a028*a034);
-  a032=(a027*a034);
-  a020=(a020+a032);
-  a032=2.7777777777777776e-02;
-  a031=(a032*a002);
-  a035=3.1250000000000000e-02;
-  a035=(a035*a002);
-  a035=(a002-a035);
-  a035=(a031*a035);
-  a036=(a003/a004);
-  a037=arg[2]? arg[2][5] : 0;
-  a038=(a037*a008);
-  a039=arg[2]? arg[2][6] : 0;
-  a040=(a039*a015);
-  a038=(a038+a040);
-  a040=arg[2]? arg[2][7] : 0;
-  a041=(a040*a017);
-  a038=(a038+a041);
-  a041=arg[2]? arg[2][8] : 0;
-  a042=(a041*a019);
-  a038=(a038+a042);
-  a042=cos(a038);
-  a037=(a037*a010);
-  a039=(a039*a022);
-  a037=(a037+a039);
-  a040=(a040*a014);
-  a037=(a037+a040);
-  a041=(a041*a016);
-  a037=(a037+a041);
-  a041=sin(a037);
-  a042=(a042*a041);
-  a041=arg[2]? arg[2][81] : 0;
-  a041=(a041*a006);
-  a040=arg[2]? arg[2][82] : 0;
-  a040=(a040*a023);
-  a041=(a041+a040);
-  a040=arg[2]? arg[2][83] : 0;
-  a040=(a040*a024);
-  a041=(a041+a040);
-  a040=arg[2]? arg[2][84] : 0;
-  a040=(a040*a025);
-  a041=(a041+a040);
-  a040=cos(a041);
-  a042=(a042*a040);
-  a040=sin(a038);
-  a039=sin(a041);
-  a040=(a040*a039);
-  a042=(a042+a040);
-  a042=(a036*a042);
-  a040=(a035*a042);
-  a020=(a020+a040);
-  a040=(a011*a002);
-  a039=5.5456145913796356e-02;
-  a039=(a039*a002);
-  a039=(a002-a039);
-  a039=(a040*a039);
-  a043=(a003/a004);
-  a044=arg[2]? arg[2][9] : 0;
-  a045=(a044*a008);
-  a046=arg[2]? arg[2][10] : 0;
-  a047=(a046*a015);
-  a045=(a045+a047);
-  a047=arg[2]? arg[2][11] : 0;
-  a048=(a047*a017);
-  a045=(a045+a048);
-  a048=arg[2]? arg[2][12] : 0;
-  a049=(a048*a019);
-  a045=(a045+a049);
-  a049=cos(a045);
-  a044=(a044*a010);
-  a046=(a046*a022);
-  a044=(a044+a046);
-  a047=(a047*a014);
-  a044=(a044+a047);
-  a048=(a048*a016);
-  a044=(a044+a048);
-  a048=sin(a044);
-  a049=(a049*a048);
-  a048=arg[2]? arg[2][85] : 0;
-  a048=(a048*a006);
-  a047=arg[2]? arg[2][86] : 0;
-  a047=(a047*a023);
-  a048=(a048+a047);
-  a047=arg[2]? arg[2][87] : 0;
-  a047=(a047*a024);
-  a048=(a048+a047);
-  a047=arg[2]? arg[2][88] : 0;
-  a047=(a047*a025);
-  a048=(a048+a047);
-  a047=cos(a048);
-  a049=(a049*a047);
-  a047=sin(a045);
-  a046=sin(a048);
-  a047=(a047*a046);
-  a049=(a049+a047);
-  a049=(a043*a049);
-  a047=(a039*a049);
-  a020=(a020+a047);
-  a047=(a011*a002);
-  a046=6.9543854086203644e-02;
-  a046=(a046*a002);
-  a046=(a002-a046);
-  a046=(a047*a046);
-  a050=(a003/a004);
-  a051=arg[2]? arg[2][13] : 0;
-  a052=(a051*a008);
-  a053=arg[2]? arg[2][14] : 0;
-  a054=(a053*a015);
-  a052=(a052+a054);
-  a054=arg[2]? arg[2][15] : 0;
-  a055=(a054*a017);
-  a052=(a052+a055);
-  a055=arg[2]? arg[2][16] : 0;
-  a056=(a055*a019);
-  a052=(a052+a056);
-  a056=cos(a052);
-  a051=(a051*a010);
-  a053=(a053*a022);
-  a051=(a051+a053);
-  a054=(a054*a014);
-  a051=(a051+a054);
-  a055=(a055*a016);
-  a051=(a051+a055);
-  a055=sin(a051);
-  a056=(a056*a055);
-  a055=arg[2]? arg[2][89] : 0;
-  a055=(a055*a006);
-  a054=arg[2]? arg[2][90] : 0;
-  a054=(a054*a023);
-  a055=(a055+a054);
-  a054=arg[2]? arg[2][91] : 0;
-  a054=(a054*a024);
-  a055=(a055+a054);
-  a054=arg[2]? arg[2][92] : 0;
-  a054=(a054*a025);
-  a055=(a055+a054);
-  a054=cos(a055);
-  a056=(a056*a054);
-  a054=sin(a052);
-  a053=sin(a055);
-  a054=(a054*a053);
-  a056=(a056+a054);
-  a056=(a050*a056);
-  a054=(a046*a056);
-  a020=(a020+a054);
-  a032=(a032*a002);
-  a054=9.3750000000000000e-02;
-  a054=(a054*a002);
-  a054=(a002-a054);
-  a054=(a032*a054);
-  a053=(a003/a004);
-  a057=arg[2]? arg[2][17] : 0;
-  a058=(a057*a008);
-  a059=arg[2]? arg[2][18] : 0;
-  a060=(a059*a015);
-  a058=(a058+a060);
-  a060=arg[2]? arg[2][19] : 0;
-  a061=(a060*a017);
-  a058=(a058+a061);
-  a061=arg[2]? arg[2][20] : 0;
-  a062=(a061*a019);
-  a058=(a058+a062);
-  a062=cos(a058);
-  a057=(a057*a010);
-  a059=(a059*a022);
-  a057=(a057+a059);
-  a060=(a060*a014);
-  a057=(a057+a060);
-  a061=(a061*a016);
-  a057=(a057+a061);
-  a061=sin(a057);
-  a062=(a062*a061);
-  a061=arg[2]? arg[2][93] : 0;
-  a061=(a061*a006);
-  a060=arg[2]? arg[2][94] : 0;
-  a060=(a060*a023);
-  a061=(a061+a060);
-  a060=arg[2]? arg[2][95] : 0;
-  a060=(a060*a024);
-  a061=(a061+a060);
-  a060=arg[2]? arg[2][96] : 0;
-  a060=(a060*a025);
-  a061=(a061+a060);
-  a060=cos(a061);
-  a062=(a062*a060);
-  a060=sin(a058);
-  a059=sin(a061);
-  a060=(a060*a059);
-  a062=(a062+a060);
-  a062=(a053*a062);
-  a060=(a054*a062);
-  a020=(a020+a060);
-  a011=(a011*a002);
-  a060=1.1795614591379636e-01;
-  a060=(a060*a002);
-  a060=(a002-a060);
-  a060=(a011*a060);
-  a059=(a003/a004);
-  a063=arg[2]? arg[2][21] : 0;
-  a064=(a063*a008);
-  a065=arg[2]? arg[2][22] : 0;
-  a066=(a065*a015);
-  a064=(a064+a066);
-  a066=arg[2]? arg[2][23] : 0;
-  a067=(a066*a017);
-  a064=(a064+a067);
-  a067=arg[2]? arg[2][24] : 0;
-  a068=(a067*a019);
-  a064=(a064+a068);
-  a068=cos(a064);
-  a063=(a063*a010);
-  a065=(a065*a022);
-  a063=(a063+a065);
-  a066=(a066*a014);
-  a063=(a063+a066);
-  a067=(a067*a016);
-  a063=(a063+a067);
-  a067=sin(a063);
-  a068=(a068*a067);
-  a067=arg[2]? arg[2][97] : 0;
-  a067=(a067*a006);
-  a066=arg[2]? arg[2][98] : 0;
-  a066=(a066*a023);
-  a067=(a067+a066);
-  a066=arg[2]? arg[2][99] : 0;
-  a066=(a066*a024);
-  a067=(a067+a066);
-  a066=arg[2]? arg[2][100] : 0;
-  a066=(a066*a025);
-  a067=(a067+a066);
-  a066=cos(a067);
-  a068=(a068*a066);
-  a066=sin(a064);
-  a065=sin(a067);
-  a066=(a066*a065);
-  a068=(a068+a066);
-  a068=(a059*a068);
-  a066=(a060*a068);
-  a020=(a020+a066);
-  a066=3.4722222222222231e-02;
-  a065=(a066*a002);
-  a069=1.3908770817240729e-01;
-  a069=(a069*a002);
-  a069=(a002-a069);
-  a069=(a065*a069);
-  a070=(a003/a004);
-  a071=arg[2]? arg[2][25] : 0;
-  a072=(a071*a008);
-  a073=arg[2]? arg[2][26] : 0;
-  a074=(a073*a015);
-  a072=(a072+a074);
-  a074=arg[2]? arg[2][27] : 0;
-  a075=(a074*a017);
-  a072=(a072+a075);
-  a075=arg[2]? arg[2][28] : 0;
-  a076=(a075*a019);
-  a072=(a072+a076);
-  a076=cos(a072);
-  a071=(a071*a010);
-  a073=(a073*a022);
-  a071=(a071+a073);
-  a074=(a074*a014);
-  a071=(a071+a074);
-  a075=(a075*a016);
-  a071=(a071+a075);
-  a075=sin(a071);
-  a076=(a076*a075);
-  a075=arg[2]? arg[2][101] : 0;
-  a075=(a075*a006);
-  a074=arg[2]? arg[2][102] : 0;
-  a074=(a074*a023);
-  a075=(a075+a074);
-  a074=arg[2]? arg[2][103] : 0;
-  a074=(a074*a024);
-  a075=(a075+a074);
-  a074=arg[2]? arg[2][104] : 0;
-  a074=(a074*a025);
-  a075=(a075+a074);
-  a074=cos(a075);
-  a076=(a076*a074);
-  a074=sin(a072);
-  a073=sin(a075);
-  a074=(a074*a073);
-  a076=(a076+a074);
-  a076=(a070*a076);
-  a074=(a069*a076);
-  a020=(a020+a074);
-  a074=5.5555555555555552e-02;
-  a074=(a074*a002);
-  a073=1.8750000000000000e-01;
-  a073=(a073*a002);
-  a073=(a002-a073);
-  a073=(a074*a073);
-  a077=(a003/a004);
-  a078=arg[2]? arg[2][29] : 0;
-  a079=(a078*a008);
-  a080=arg[2]? arg[2][30] : 0;
-  a081=(a080*a015);
-  a079=(a079+a081);
-  a081=arg[2]? arg[2][31] : 0;
-  a082=(a081*a017);
-  a079=(a079+a082);
-  a082=arg[2]? arg[2][32] : 0;
-  a083=(a082*a019);
-  a079=(a079+a083);
-  a083=cos(a079);
-  a078=(a078*a010);
-  a080=(a080*a022);
-  a078=(a078+a080);
-  a081=(a081*a014);
-  a078=(a078+a081);
-  a082=(a082*a016);
-  a078=(a078+a082);
-  a082=sin(a078);
-  a083=(a083*a082);
-  a082=arg[2]? arg[2][105] : 0;
-  a082=(a082*a006);
-  a081=arg[2]? arg[2][106] : 0;
-  a081=(a081*a023);
-  a082=(a082+a081);
-  a081=arg[2]? arg[2][107] : 0;
-  a081=(a081*a024);
-  a082=(a082+a081);
-  a081=arg[2]? arg[2][108] : 0;
-  a081=(a081*a025);
-  a082=(a082+a081);
-  a081=cos(a082);
-  a083=(a083*a081);
-  a081=sin(a079);
-  a080=sin(a082);
-  a081=(a081*a080);
-  a083=(a083+a081);
-  a083=(a077*a083);
-  a081=(a073*a083);
-  a020=(a020+a081);
-  a066=(a066*a002);
-  a081=2.3591229182759271e-01;
-  a081=(a081*a002);
-  a081=(a002-a081);
-  a081=(a066*a081);
-  a080=(a003/a004);
-  a084=arg[2]? arg[2][33] : 0;
-  a085=(a084*a008);
-  a086=arg[2]? arg[2][34] : 0;
-  a087=(a086*a015);
-  a085=(a085+a087);
-  a087=arg[2]? arg[2][35] : 0;
-  a088=(a087*a017);
-  a085=(a085+a088);
-  a088=arg[2]? arg[2][36] : 0;
-  a089=(a088*a019);
-  a085=(a085+a089);
-  a089=cos(a085);
-  a084=(a084*a010);
-  a086=(a086*a022);
-  a084=(a084+a086);
-  a087=(a087*a014);
-  a084=(a084+a087);
-  a088=(a088*a016);
-  a084=(a084+a088);
-  a088=sin(a084);
-  a089=(a089*a088);
-  a088=arg[2]? arg[2][109] : 0;
-  a088=(a088*a006);
-  a087=arg[2]? arg[2][110] : 0;
-  a087=(a087*a023);
-  a088=(a088+a087);
-  a087=arg[2]? arg[2][111] : 0;
-  a087=(a087*a024);
-  a088=(a088+a087);
-  a087=arg[2]? arg[2][112] : 0;
-  a087=(a087*a025);
-  a088=(a088+a087);
-  a087=cos(a088);
-  a089=(a089*a087);
-  a087=sin(a085);
-  a086=sin(a088);
-  a087=(a087*a086);
-  a089=(a089+a087);
-  a089=(a080*a089);
-  a087=(a081*a089);
-  a020=(a020+a087);
-  a087=6.9444444444444461e-02;
-  a086=(a087*a002);
-  a090=2.7817541634481457e-01;
-  a090=(a090*a002);
-  a090=(a002-a090);
-  a090=(a086*a090);
-  a091=(a003/a004);
-  a092=arg[2]? arg[2][37] : 0;
-  a093=(a092*a008);
-  a094=arg[2]? arg[2][38] : 0;
-  a095=(a094*a015);
-  a093=(a093+a095);
-  a095=arg[2]? arg[2][39] : 0;
-  a096=(a095*a017);
-  a093=(a093+a096);
-  a096=arg[2]? arg[2][40] : 0;
-  a097=(a096*a019);
-  a093=(a093+a097);
-  a097=cos(a093);
-  a092=(a092*a010);
-  a094=(a094*a022);
-  a092=(a092+a094);
-  a095=(a095*a014);
-  a092=(a092+a095);
-  a096=(a096*a016);
-  a092=(a092+a096);
-  a096=sin(a092);
-  a097=(a097*a096);
-  a096=arg[2]? arg[2][113] : 0;
-  a096=(a096*a006);
-  a095=arg[2]? arg[2][114] : 0;
-  a095=(a095*a023);
-  a096=(a096+a095);
-  a095=arg[2]? arg[2][115] : 0;
-  a095=(a095*a024);
-  a096=(a096+a095);
-  a095=arg[2]? arg[2][116] : 0;
-  a095=(a095*a025);
-  a096=(a096+a095);
-  a095=cos(a096);
-  a097=(a097*a095);
-  a095=sin(a093);
-  a094=sin(a096);
-  a095=(a095*a094);
-  a097=(a097+a095);
-  a097=(a091*a097);
-  a095=(a090*a097);
-  a020=(a020+a095);
-  a095=1.1111111111111110e-01;
-  a095=(a095*a002);
-  a094=3.7500000000000000e-01;
-  a094=(a094*a002);
-  a094=(a002-a094);
-  a094=(a095*a094);
-  a098=(a003/a004);
-  a099=arg[2]? arg[2][41] : 0;
-  a100=(a099*a008);
-  a101=arg[2]? arg[2][42] : 0;
-  a102=(a101*a015);
-  a100=(a100+a102);
-  a102=arg[2]? arg[2][43] : 0;
-  a103=(a102*a017);
-  a100=(a100+a103);
-  a103=arg[2]? arg[2][44] : 0;
-  a104=(a103*a019);
-  a100=(a100+a104);
-  a104=cos(a100);
-  a099=(a099*a010);
-  a101=(a101*a022);
-  a099=(a099+a101);
-  a102=(a102*a014);
-  a099=(a099+a102);
-  a103=(a103*a016);
-  a099=(a099+a103);
-  a103=sin(a099);
-  a104=(a104*a103);
-  a103=arg[2]? arg[2][117] : 0;
-  a103=(a103*a006);
-  a102=arg[2]? arg[2][118] : 0;
-  a102=(a102*a023);
-  a103=(a103+a102);
-  a102=arg[2]? arg[2][119] : 0;
-  a102=(a102*a024);
-  a103=(a103+a102);
-  a102=arg[2]? arg[2][120] : 0;
-  a102=(a102*a025);
-  a103=(a103+a102);
-  a102=cos(a103);
-  a104=(a104*a102);
-  a102=sin(a100);
-  a101=sin(a103);
-  a102=(a102*a101);
-  a104=(a104+a102);
-  a104=(a098*a104);
-  a102=(a094*a104);
-  a020=(a020+a102);
-  a087=(a087*a002);
-  a102=4.7182458365518543e-01;
-  a102=(a102*a002);
-  a102=(a002-a102);
-  a102=(a087*a102);
-  a101=(a003/a004);
-  a105=arg[2]? arg[2][45] : 0;
-  a106=(a105*a008);
-  a107=arg[2]? arg[2][46] : 0;
-  a108=(a107*a015);
-  a106=(a106+a108);
-  a108=arg[2]? arg[2][47] : 0;
-  a109=(a108*a017);
-  a106=(a106+a109);
-  a109=arg[2]? arg[2][48] : 0;
-  a110=(a109*a019);
-  a106=(a106+a110);
-  a110=cos(a106);
-  a105=(a105*a010);
-  a107=(a107*a022);
-  a105=(a105+a107);
-  a108=(a108*a014);
-  a105=(a105+a108);
-  a109=(a109*a016);
-  a105=(a105+a109);
-  a109=sin(a105);
-  a110=(a110*a109);
-  a109=arg[2]? arg[2][121] : 0;
-  a109=(a109*a006);
-  a108=arg[2]? arg[2][122] : 0;
-  a108=(a108*a023);
-  a109=(a109+a108);
-  a108=arg[2]? arg[2][123] : 0;
-  a108=(a108*a024);
-  a109=(a109+a108);
-  a108=arg[2]? arg[2][124] : 0;
-  a108=(a108*a025);
-  a109=(a109+a108);
-  a108=cos(a109);
-  a110=(a110*a108);
-  a108=sin(a106);
-  a107=sin(a109);
-  a108=(a108*a107);
-  a110=(a110+a108);
-  a110=(a101*a110);
-  a108=(a102*a110);
-  a020=(a020+a108);
-  a108=1.3888888888888892e-01;
-  a107=(a108*a002);
-  a111=5.5635083268962915e-01;
-  a111=(a111*a002);
-  a111=(a002-a111);
-  a111=(a107*a111);
-  a112=(a003/a004);
-  a113=arg[2]? arg[2][49] : 0;
-  a114=(a113*a008);
-  a115=arg[2]? arg[2][50] : 0;
-  a116=(a115*a015);
-  a114=(a114+a116);
-  a116=arg[2]? arg[2][51] : 0;
-  a117=(a116*a017);
-  a114=(a114+a117);
-  a117=arg[2]? arg[2][52] : 0;
-  a118=(a117*a019);
-  a114=(a114+a118);
-  a118=cos(a114);
-  a113=(a113*a010);
-  a115=(a115*a022);
-  a113=(a113+a115);
-  a116=(a116*a014);
-  a113=(a113+a116);
-  a117=(a117*a016);
-  a113=(a113+a117);
-  a117=sin(a113);
-  a118=(a118*a117);
-  a117=arg[2]? arg[2][125] : 0;
-  a117=(a117*a006);
-  a116=arg[2]? arg[2][126] : 0;
-  a116=(a116*a023);
-  a117=(a117+a116);
-  a116=arg[2]? arg[2][127] : 0;
-  a116=(a116*a024);
-  a117=(a117+a116);
-  a116=arg[2]? arg[2][128] : 0;
-  a116=(a116*a025);
-  a117=(a117+a116);
-  a116=cos(a117);
-  a118=(a118*a116);
-  a116=sin(a114);
-  a115=sin(a117);
-  a116=(a116*a115);
-  a118=(a118+a116);
-  a118=(a112*a118);
-  a116=(a111*a118);
-  a020=(a020+a116);
-  a116=2.2222222222222221e-01;
-  a116=(a116*a002);
-  a115=7.5000000000000000e-01;
-  a115=(a115*a002);
-  a115=(a002-a115);
-  a115=(a116*a115);
-  a119=(a003/a004);
-  a120=arg[2]? arg[2][53] : 0;
-  a121=(a120*a008);
-  a122=arg[2]? arg[2][54] : 0;
-  a123=(a122*a015);
-  a121=(a121+a123);
-  a123=arg[2]? arg[2][55] : 0;
-  a124=(a123*a017);
-  a121=(a121+a124);
-  a124=arg[2]? arg[2][56] : 0;
-  a125=(a124*a019);
-  a121=(a121+a125);
-  a125=cos(a121);
-  a120=(a120*a010);
-  a122=(a122*a022);
-  a120=(a120+a122);
-  a123=(a123*a014);
-  a120=(a120+a123);
-  a124=(a124*a016);
-  a120=(a120+a124);
-  a124=sin(a120);
-  a125=(a125*a124);
-  a124=arg[2]? arg[2][129] : 0;
-  a124=(a124*a006);
-  a123=arg[2]? arg[2][130] : 0;
-  a123=(a123*a023);
-  a124=(a124+a123);
-  a123=arg[2]? arg[2][131] : 0;
-  a123=(a123*a024);
-  a124=(a124+a123);
-  a123=arg[2]? arg[2][132] : 0;
-  a123=(a123*a025);
-  a124=(a124+a123);
-  a123=cos(a124);
-  a125=(a125*a123);
-  a123=sin(a121);
-  a122=sin(a124);
-  a123=(a123*a122);
-  a125=(a125+a123);
-  a125=(a119*a125);
-  a123=(a115*a125);
-  a020=(a020+a123);
-  a108=(a108*a002);
-  a123=9.4364916731037085e-01;
-  a123=(a123*a002);
-  a123=(a002-a123);
-  a123=(a108*a123);
-  a003=(a003/a004);
-  a004=arg[2]? arg[2][57] : 0;
-  a122=(a004*a008);
-  a126=arg[2]? arg[2][58] : 0;
-  a127=(a126*a015);
-  a122=(a122+a127);
-  a127=arg[2]? arg[2][59] : 0;
-  a128=(a127*a017);
-  a122=(a122+a128);
-  a128=arg[2]? arg[2][60] : 0;
-  a129=(a128*a019);
-  a122=(a122+a129);
-  a129=cos(a122);
-  a004=(a004*a010);
-  a126=(a126*a022);
-  a004=(a004+a126);
-  a127=(a127*a014);
-  a004=(a004+a127);
-  a128=(a128*a016);
-  a004=(a004+a128);
-  a128=sin(a004);
-  a129=(a129*a128);
-  a128=arg[2]? arg[2][133] : 0;
-  a128=(a128*a006);
-  a127=arg[2]? arg[2][134] : 0;
-  a127=(a127*a023);
-  a128=(a128+a127);
-  a127=arg[2]? arg[2][135] : 0;
-  a127=(a127*a024);
-  a128=(a128+a127);
-  a127=arg[2]? arg[2][136] : 0;
-  a127=(a127*a025);
-  a128=(a128+a127);
-  a127=cos(a128);
-  a129=(a129*a127);
-  a127=sin(a122);
-  a126=sin(a128);
-  a127=(a127*a126);
-  a129=(a129+a127);
-  a129=(a003*a129);
-  a127=(a123*a129);
-  a020=(a020+a127);
-  a000=(a000-a020);
-  if (res[0]!=0) res[0][0]=a000;
-  a000=arg[0]? arg[0][1] : 0;
-  a020=arg[0]? arg[0][4] : 0;
-  a127=(a020*a002);
-  a000=(a000+a127);
-  a127=sin(a006);
-  a126=sin(a010);
-  a130=sin(a008);
-  a130=(a126*a130);
-  a130=(a127*a130);
-  a131=cos(a006);
-  a132=cos(a008);
-  a131=(a131*a132);
-  a130=(a130+a131);
-  a130=(a005*a130);
-  a131=(a130*a013);
-  a132=cos(a008);
-  a133=cos(a010);
-  a133=(a132*a133);
-  a127=(a127*a133);
-  a127=(a005*a127);
-  a133=(a127*a012);
-  a131=(a131-a133);
-  a132=(a132*a126);
-  a126=cos(a006);
-  a132=(a132*a126);
-  a126=sin(a008);
-  a133=sin(a006);
-  a126=(a126*a133);
-  a132=(a132+a126);
-  a132=(a005*a132);
-  a021=(a132*a021);
-  a131=(a131-a021);
-  a021=cos(a030);
-  a126=sin(a029);
-  a021=(a021*a126);
-  a126=sin(a033);
-  a021=(a021*a126);
-  a126=sin(a030);
-  a033=cos(a033);
-  a126=(a126*a033);
-  a021=(a021-a126);
-  a021=(a028*a021);
-  a126=(a027*a021);
-  a131=(a131-a126);
-  a126=cos(a038);
-  a033=sin(a037);
-  a126=(a126*a033);
-  a033=sin(a041);
-  a126=(a126*a033);
-  a033=sin(a038);
-  a041=cos(a041);
-  a033=(a033*a041);
-  a126=(a126-a033);
-  a126=(a036*a126);
-  a033=(a035*a126);
-  a131=(a131-a033);
-  a033=cos(a045);
-  a041=sin(a044);
-  a033=(a033*a041);
-  a041=sin(a048);
-  a033=(a033*a041);
-  a041=sin(a045);
-  a048=cos(a048);
-  a041=(a041*a048);
-  a033=(a033-a041);
-  a033=(a043*a033);
-  a041=(a039*a033);
-  a131=(a131-a041);
-  a041=cos(a052);
-  a048=sin(a051);
-  a041=(a041*a048);
-  a048=sin(a055);
-  a041=(a041*a048);
-  a048=sin(a052);
-  a055=cos(a055);
-  a048=(a048*a055);
-  a041=(a041-a048);
-  a041=(a050*a041);
-  a048=(a046*a041);
-  a131=(a131-a048);
-  a048=cos(a058);
-  a055=sin(a057);
-  a048=(a048*a055);
-  a055=sin(a061);
-  a048=(a048*a055);
-  a055=sin(a058);
-  a061=cos(a061);
-  a055=(a055*a061);
-  a048=(a048-a055);
-  a048=(a053*a048);
-  a055=(a054*a048);
-  a131=(a131-a055);
-  a055=cos(a064);
-  a061=sin(a063);
-  a055=(a055*a061);
-  a061=sin(a067);
-  a055=(a055*a061);
-  a061=sin(a064);
-  a067=cos(a067);
-  a061=(a061*a067);
-  a055=(a055-a061);
-  a055=(a059*a055);
-  a061=(a060*a055);
-  a131=(a131-a061);
-  a061=cos(a072);
-  a067=sin(a071);
-  a061=(a061*a067);
-  a067=sin(a075);
-  a061=(a061*a067);
-  a067=sin(a072);
-  a075=cos(a075);
-  a067=(a067*a075);
-  a061=(a061-a067);
-  a061=(a070*a061);
-  a067=(a069*a061);
-  a131=(a131-a067);
-  a067=cos(a079);
-  a075=sin(a078);
-  a067=(a067*a075);
-  a075=sin(a082);
-  a067=(a067*a075);
-  a075=sin(a079);
-  a082=cos(a082);
-  a075=(a075*a082);
-  a067=(a067-a075);
-  a067=(a077*a067);
-  a075=(a073*a067);
-  a131=(a131-a075);
-  a075=cos(a085);
-  a082=sin(a084);
-  a075=(a075*a082);
-  a082=sin(a088);
-  a075=(a075*a082);
-  a082=sin(a085);
-  a088=cos(a088);
-  a082=(a082*a088);
-  a075=(a075-a082);
-  a075=(a080*a075);
-  a082=(a081*a075);
-  a131=(a131-a082);
-  a082=cos(a093);
-  a088=sin(a092);
-  a082=(a082*a088);
-  a088=sin(a096);
-  a082=(a082*a088);
-  a088=sin(a093);
-  a096=cos(a096);
-  a088=(a088*a096);
-  a082=(a082-a088);
-  a082=(a091*a082);
-  a088=(a090*a082);
-  a131=(a131-a088);
-  a088=cos(a100);
-  a096=sin(a099);
-  a088=(a088*a096);
-  a096=sin(a103);
-  a088=(a088*a096);
-  a096=sin(a100);
-  a103=cos(a103);
-  a096=(a096*a103);
-  a088=(a088-a096);
-  a088=(a098*a088);
-  a096=(a094*a088);
-  a131=(a131-a096);
-  a096=cos(a106);
-  a103=sin(a105);
-  a096=(a096*a103);
-  a103=sin(a109);
-  a096=(a096*a103);
-  a103=sin(a106);
-  a109=cos(a109);
-  a103=(a103*a109);
-  a096=(a096-a103);
-  a096=(a101*a096);
-  a103=(a102*a096);
-  a131=(a131-a103);
-  a103=cos(a114);
-  a109=sin(a113);
-  a103=(a103*a109);
-  a109=sin(a117);
-  a103=(a103*a109);
-  a109=sin(a114);
-  a117=cos(a117);
-  a109=(a109*a117);
-  a103=(a103-a109);
-  a103=(a112*a103);
-  a109=(a111*a103);
-  a131=(a131-a109);
-  a109=cos(a121);
-  a117=sin(a120);
-  a109=(a109*a117);
-  a117=sin(a124);
-  a109=(a109*a117);
-  a117=sin(a121);
-  a124=cos(a124);
-  a117=(a117*a124);
-  a109=(a109-a117);
-  a109=(a119*a109);
-  a117=(a115*a109);
-  a131=(a131-a117);
-  a117=cos(a122);
-  a124=sin(a004);
-  a117=(a117*a124);
-  a124=sin(a128);
-  a117=(a117*a124);
-  a124=sin(a122);
-  a128=cos(a128);
-  a124=(a124*a128);
-  a117=(a117-a124);
-  a117=(a003*a117);
-  a124=(a123*a117);
-  a131=(a131-a124);
-  a000=(a000+a131);
-  if (res[0]!=0) res[0][1]=a000;
-  a000=arg[0]? arg[0][2] : 0;
-  a131=arg[0]? arg[0][5] : 0;
-  a002=(a131*a002);
-  a000=(a000+a002);
-  a002=cos(a010);
-  a124=sin(a008);
-  a124=(a005*a124);
-  a002=(a002*a124);
-  a013=(a002*a013);
-  a124=cos(a008);
-  a005=(a005*a124);
-  a124=sin(a010);
-  a005=(a005*a124);
-  a012=(a005*a012);
-  a013=(a013+a012);
-  a012=9.8100000000000005e+00;
-  a030=cos(a030);
-  a028=(a028*a030);
-  a029=cos(a029);
-  a028=(a028*a029);
-  a028=(a012-a028);
-  a027=(a027*a028);
-  a013=(a013+a027);
-  a038=cos(a038);
-  a036=(a036*a038);
-  a037=cos(a037);
-  a036=(a036*a037);
-  a036=(a012-a036);
-  a035=(a035*a036);
-  a013=(a013+a035);
-  a045=cos(a045);
-  a043=(a043*a045);
-  a044=cos(a044);
-  a043=(a043*a044);
-  a043=(a012-a043);
-  a039=(a039*a043);
-  a013=(a013+a039);
-  a052=cos(a052);
-  a050=(a050*a052);
-  a051=cos(a051);
-  a050=(a050*a051);
-  a050=(a012-a050);
-  a046=(a046*a050);
-  a013=(a013+a046);
-  a058=cos(a058);
-  a053=(a053*a058);
-  a057=cos(a057);
-  a053=(a053*a057);
-  a053=(a012-a053);
-  a054=(a054*a053);
-  a013=(a013+a054);
-  a064=cos(a064);
-  a059=(a059*a064);
-  a063=cos(a063);
-  a059=(a059*a063);
-  a059=(a012-a059);
-  a060=(a060*a059);
-  a013=(a013+a060);
-  a072=cos(a072);
-  a070=(a070*a072);
-  a071=cos(a071);
-  a070=(a070*a071);
-  a070=(a012-a070);
-  a069=(a069*a070);
-  a013=(a013+a069);
-  a079=cos(a079);
-  a077=(a077*a079);
-  a078=cos(a078);
-  a077=(a077*a078);
-  a077=(a012-a077);
-  a073=(a073*a077);
-  a013=(a013+a073);
-  a085=cos(a085);
-  a080=(a080*a085);
-  a084=cos(a084);
-  a080=(a080*a084);
-  a080=(a012-a080);
-  a081=(a081*a080);
-  a013=(a013+a081);
-  a093=cos(a093);
-  a091=(a091*a093);
-  a092=cos(a092);
-  a091=(a091*a092);
-  a091=(a012-a091);
-  a090=(a090*a091);
-  a013=(a013+a090);
-  a100=cos(a100);
-  a098=(a098*a100);
-  a099=cos(a099);
-  a098=(a098*a099);
-  a098=(a012-a098);
-  a094=(a094*a098);
-  a013=(a013+a094);
-  a106=cos(a106);
-  a101=(a101*a106);
-  a105=cos(a105);
-  a101=(a101*a105);
-  a101=(a012-a101);
-  a102=(a102*a101);
-  a013=(a013+a102);
-  a114=cos(a114);
-  a112=(a112*a114);
-  a113=cos(a113);
-  a112=(a112*a113);
-  a112=(a012-a112);
-  a111=(a111*a112);
-  a013=(a013+a111);
-  a121=cos(a121);
-  a119=(a119*a121);
-  a120=cos(a120);
-  a119=(a119*a120);
-  a119=(a012-a119);
-  a115=(a115*a119);
-  a013=(a013+a115);
-  a122=cos(a122);
-  a003=(a003*a122);
-  a004=cos(a004);
-  a003=(a003*a004);
-  a012=(a012-a003);
-  a123=(a123*a012);
-  a013=(a013+a123);
-  a000=(a000+a013);
-  if (res[0]!=0) res[0][2]=a000;
-  a000=arg[2]? arg[2][69] : 0;
-  a013=(a000*a008);
-  a123=arg[2]? arg[2][70] : 0;
-  a003=(a123*a015);
-  a013=(a013+a003);
-  a003=arg[2]? arg[2][71] : 0;
-  a004=(a003*a017);
-  a013=(a013+a004);
-  a004=arg[2]? arg[2][72] : 0;
-  a122=(a004*a019);
-  a013=(a013+a122);
-  a007=(a007*a013);
-  a000=(a000*a010);
-  a123=(a123*a022);
-  a000=(a000+a123);
-  a003=(a003*a014);
-  a000=(a000+a003);
-  a004=(a004*a016);
-  a000=(a000+a004);
-  a009=(a009*a000);
-  a007=(a007+a009);
-  a009=arg[2]? arg[2][145] : 0;
-  a009=(a009*a006);
-  a004=arg[2]? arg[2][146] : 0;
-  a004=(a004*a023);
-  a009=(a009+a004);
-  a004=arg[2]? arg[2][147] : 0;
-  a004=(a004*a024);
-  a009=(a009+a004);
-  a004=arg[2]? arg[2][148] : 0;
-  a004=(a004*a025);
-  a009=(a009+a004);
-  a018=(a018*a009);
-  a007=(a007+a018);
-  a034=(a026*a034);
-  a007=(a007+a034);
-  a042=(a031*a042);
-  a007=(a007+a042);
-  a049=(a040*a049);
-  a007=(a007+a049);
-  a056=(a047*a056);
-  a007=(a007+a056);
-  a062=(a032*a062);
-  a007=(a007+a062);
-  a068=(a011*a068);
-  a007=(a007+a068);
-  a076=(a065*a076);
-  a007=(a007+a076);
-  a083=(a074*a083);
-  a007=(a007+a083);
-  a089=(a066*a089);
-  a007=(a007+a089);
-  a097=(a086*a097);
-  a007=(a007+a097);
-  a104=(a095*a104);
-  a007=(a007+a104);
-  a110=(a087*a110);
-  a007=(a007+a110);
-  a118=(a107*a118);
-  a007=(a007+a118);
-  a125=(a116*a125);
-  a007=(a007+a125);
-  a129=(a108*a129);
-  a007=(a007+a129);
-  a001=(a001-a007);
-  if (res[0]!=0) res[0][3]=a001;
-  a130=(a130*a013);
-  a127=(a127*a000);
-  a130=(a130-a127);
-  a132=(a132*a009);
-  a130=(a130-a132);
-  a021=(a026*a021);
-  a130=(a130-a021);
-  a126=(a031*a126);
-  a130=(a130-a126);
-  a033=(a040*a033);
-  a130=(a130-a033);
-  a041=(a047*a041);
-  a130=(a130-a041);
-  a048=(a032*a048);
-  a130=(a130-a048);
-  a055=(a011*a055);
-  a130=(a130-a055);
-  a061=(a065*a061);
-  a130=(a130-a061);
-  a067=(a074*a067);
-  a130=(a130-a067);
-  a075=(a066*a075);
-  a130=(a130-a075);
-  a082=(a086*a082);
-  a130=(a130-a082);
-  a088=(a095*a088);
-  a130=(a130-a088);
-  a096=(a087*a096);
-  a130=(a130-a096);
-  a103=(a107*a103);
-  a130=(a130-a103);
-  a109=(a116*a109);
-  a130=(a130-a109);
-  a117=(a108*a117);
-  a130=(a130-a117);
-  a020=(a020+a130);
-  if (res[0]!=0) res[0][4]=a020;
-  a002=(a002*a013);
-  a005=(a005*a000);
-  a002=(a002+a005);
-  a026=(a026*a028);
-  a002=(a002+a026);
-  a031=(a031*a036);
-  a002=(a002+a031);
-  a040=(a040*a043);
-  a002=(a002+a040);
-  a047=(a047*a050);
-  a002=(a002+a047);
-  a032=(a032*a053);
-  a002=(a002+a032);
-  a011=(a011*a059);
-  a002=(a002+a011);
-  a065=(a065*a070);
-  a002=(a002+a065);
-  a074=(a074*a077);
-  a002=(a002+a074);
-  a066=(a066*a080);
-  a002=(a002+a066);
-  a086=(a086*a091);
-  a002=(a002+a086);
-  a095=(a095*a098);
-  a002=(a002+a095);
-  a087=(a087*a101);
-  a002=(a002+a087);
-  a107=(a107*a112);
-  a002=(a002+a107);
-  a116=(a116*a119);
-  a002=(a002+a116);
-  a108=(a108*a012);
-  a002=(a002+a108);
-  a131=(a131+a002);
-  if (res[0]!=0) res[0][5]=a131;
-  a131=arg[2]? arg[2][61] : 0;
-  a002=(a131*a008);
-  a108=arg[2]? arg[2][62] : 0;
-  a012=(a108*a015);
-  a002=(a002+a012);
-  a012=arg[2]? arg[2][63] : 0;
-  a116=(a012*a017);
-  a002=(a002+a116);
-  a116=arg[2]? arg[2][64] : 0;
-  a119=(a116*a019);
-  a002=(a002+a119);
-  if (res[0]!=0) res[0][6]=a002;
-  a131=(a131*a010);
-  a108=(a108*a022);
-  a131=(a131+a108);
-  a012=(a012*a014);
-  a131=(a131+a012);
-  a116=(a116*a016);
-  a131=(a131+a116);
-  if (res[0]!=0) res[0][7]=a131;
-  a131=arg[2]? arg[2][137] : 0;
-  a131=(a131*a006);
-  a116=arg[2]? arg[2][138] : 0;
-  a116=(a116*a023);
-  a131=(a131+a116);
-  a116=arg[2]? arg[2][139] : 0;
-  a116=(a116*a024);
-  a131=(a131+a116);
-  a116=arg[2]? arg[2][140] : 0;
-  a116=(a116*a025);
-  a131=(a131+a116);
-  if (res[0]!=0) res[0][8]=a131;
-  a131=arg[2]? arg[2][65] : 0;
-  a008=(a131*a008);
-  a116=arg[2]? arg[2][66] : 0;
-  a015=(a116*a015);
-  a008=(a008+a015);
-  a015=arg[2]? arg[2][67] : 0;
-  a017=(a015*a017);
-  a008=(a008+a017);
-  a017=arg[2]? arg[2][68] : 0;
-  a019=(a017*a019);
-  a008=(a008+a019);
-  if (res[0]!=0) res[0][9]=a008;
-  a131=(a131*a010);
-  a116=(a116*a022);
-  a131=(a131+a116);
-  a015=(a015*a014);
-  a131=(a131+a015);
-  a017=(a017*a016);
-  a131=(a131+a017);
-  if (res[0]!=0) res[0][10]=a131;
-  a131=arg[2]? arg[2][141] : 0;
-  a131=(a131*a006);
-  a006=arg[2]? arg[2][142] : 0;
-  a006=(a006*a023);
-  a131=(a131+a006);
-  a006=arg[2]? arg[2][143] : 0;
-  a006=(a006*a024);
-  a131=(a131+a006);
-  a006=arg[2]? arg[2][144] : 0;
-  a006=(a006*a025);
-  a131=(a131+a006);
-  if (res[0]!=0) res[0][11]=a131;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
+  casadi_real a96, a97, a98;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[2]? arg[2][0] : 0;
+  a03=(a01*a02);
+  a00=(a00+a03);
+  a03=arg[1]? arg[1][0] : 0;
+  a04=2.9999999999999999e-01;
+  a05=(a03/a04);
+  a06=arg[0]? arg[0][8] : 0;
+  a07=sin(a06);
+  a08=arg[0]? arg[0][6] : 0;
+  a09=cos(a08);
+  a07=(a07*a09);
+  a09=cos(a06);
+  a10=arg[0]? arg[0][7] : 0;
+  a11=sin(a10);
+  a12=sin(a08);
+  a12=(a11*a12);
+  a12=(a09*a12);
+  a07=(a07-a12);
+  a07=(a05*a07);
+  a12=arg[2]? arg[2][53] : 0;
+  a13=(a12*a08);
+  a14=arg[2]? arg[2][54] : 0;
+  a15=arg[0]? arg[0][9] : 0;
+  a16=(a14*a15);
+  a13=(a13+a16);
+  a16=arg[2]? arg[2][55] : 0;
+  a17=arg[1]? arg[1][1] : 0;
+  a18=(a16*a17);
+  a13=(a13+a18);
+  a18=arg[2]? arg[2][56] : 0;
+  a19=arg[1]? arg[1][4] : 0;
+  a20=(a18*a19);
+  a13=(a13+a20);
+  a20=(a07*a13);
+  a21=cos(a08);
+  a22=cos(a10);
+  a22=(a21*a22);
+  a09=(a09*a22);
+  a09=(a05*a09);
+  a12=(a12*a10);
+  a22=arg[0]? arg[0][10] : 0;
+  a14=(a14*a22);
+  a12=(a12+a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a16=(a16*a14);
+  a12=(a12+a16);
+  a16=arg[1]? arg[1][5] : 0;
+  a18=(a18*a16);
+  a12=(a12+a18);
+  a18=(a09*a12);
+  a20=(a20+a18);
+  a18=sin(a08);
+  a23=cos(a06);
+  a18=(a18*a23);
+  a21=(a21*a11);
+  a11=sin(a06);
+  a21=(a21*a11);
+  a18=(a18-a21);
+  a18=(a05*a18);
+  a21=arg[2]? arg[2][109] : 0;
+  a21=(a21*a06);
+  a11=arg[2]? arg[2][110] : 0;
+  a23=arg[0]? arg[0][11] : 0;
+  a11=(a11*a23);
+  a21=(a21+a11);
+  a11=arg[2]? arg[2][111] : 0;
+  a24=arg[1]? arg[1][3] : 0;
+  a11=(a11*a24);
+  a21=(a21+a11);
+  a11=arg[2]? arg[2][112] : 0;
+  a25=arg[1]? arg[1][6] : 0;
+  a11=(a11*a25);
+  a21=(a21+a11);
+  a11=(a18*a21);
+  a20=(a20+a11);
+  a11=3.1250000000000000e-02;
+  a26=(a11*a02);
+  a27=1.3207804087824196e-02;
+  a27=(a27*a02);
+  a27=(a02-a27);
+  a27=(a26*a27);
+  a28=(a03/a04);
+  a29=arg[2]? arg[2][1] : 0;
+  a30=(a29*a08);
+  a31=arg[2]? arg[2][2] : 0;
+  a32=(a31*a15);
+  a30=(a30+a32);
+  a32=arg[2]? arg[2][3] : 0;
+  a33=(a32*a17);
+  a30=(a30+a33);
+  a33=arg[2]? arg[2][4] : 0;
+  a34=(a33*a19);
+  a30=(a30+a34);
+  a34=cos(a30);
+  a29=(a29*a10);
+  a31=(a31*a22);
+  a29=(a29+a31);
+  a32=(a32*a14);
+  a29=(a29+a32);
+  a33=(a33*a16);
+  a29=(a29+a33);
+  a33=sin(a29);
+  a34=(a34*a33);
+  a33=arg[2]? arg[2][57] : 0;
+  a33=(a33*a06);
+  a32=arg[2]? arg[2][58] : 0;
+  a32=(a32*a23);
+  a33=(a33+a32);
+  a32=arg[2]? arg[2][59] : 0;
+  a32=(a32*a24);
+  a33=(a33+a32);
+  a32=arg[2]? arg[2][60] : 0;
+  a32=(a32*a25);
+  a33=(a33+a32);
+  a32=cos(a33);
+  a34=(a34*a32);
+  a32=sin(a30);
+  a31=sin(a33);
+  a32=(a32*a31);
+  a34=(a34+a32);
+  a34=(a28*a34);
+  a32=(a27*a34);
+  a20=(a20+a32);
+  a32=(a11*a02);
+  a31=4.9292195912175804e-02;
+  a31=(a31*a02);
+  a31=(a02-a31);
+  a31=(a32*a31);
+  a35=(a03/a04);
+  a36=arg[2]? arg[2][5] : 0;
+  a37=(a36*a08);
+  a38=arg[2]? arg[2][6] : 0;
+  a39=(a38*a15);
+  a37=(a37+a39);
+  a39=arg[2]? arg[2][7] : 0;
+  a40=(a39*a17);
+  a37=(a37+a40);
+  a40=arg[2]? arg[2][8] : 0;
+  a41=(a40*a19);
+  a37=(a37+a41);
+  a41=cos(a37);
+  a36=(a36*a10);
+  a38=(a38*a22);
+  a36=(a36+a38);
+  a39=(a39*a14);
+  a36=(a36+a39);
+  a40=(a40*a16);
+  a36=(a36+a40);
+  a40=sin(a36);
+  a41=(a41*a40);
+  a40=arg[2]? arg[2][61] : 0;
+  a40=(a40*a06);
+  a39=arg[2]? arg[2][62] : 0;
+  a39=(a39*a23);
+  a40=(a40+a39);
+  a39=arg[2]? arg[2][63] : 0;
+  a39=(a39*a24);
+  a40=(a40+a39);
+  a39=arg[2]? arg[2][64] : 0;
+  a39=(a39*a25);
+  a40=(a40+a39);
+  a39=cos(a40);
+  a41=(a41*a39);
+  a39=sin(a37);
+  a38=sin(a40);
+  a39=(a39*a38);
+  a41=(a41+a39);
+  a41=(a35*a41);
+  a39=(a31*a41);
+  a20=(a20+a39);
+  a39=(a11*a02);
+  a38=7.5707804087824196e-02;
+  a38=(a38*a02);
+  a38=(a02-a38);
+  a38=(a39*a38);
+  a42=(a03/a04);
+  a43=arg[2]? arg[2][9] : 0;
+  a44=(a43*a08);
+  a45=arg[2]? arg[2][10] : 0;
+  a46=(a45*a15);
+  a44=(a44+a46);
+  a46=arg[2]? arg[2][11] : 0;
+  a47=(a46*a17);
+  a44=(a44+a47);
+  a47=arg[2]? arg[2][12] : 0;
+  a48=(a47*a19);
+  a44=(a44+a48);
+  a48=cos(a44);
+  a43=(a43*a10);
+  a45=(a45*a22);
+  a43=(a43+a45);
+  a46=(a46*a14);
+  a43=(a43+a46);
+  a47=(a47*a16);
+  a43=(a43+a47);
+  a47=sin(a43);
+  a48=(a48*a47);
+  a47=arg[2]? arg[2][65] : 0;
+  a47=(a47*a06);
+  a46=arg[2]? arg[2][66] : 0;
+  a46=(a46*a23);
+  a47=(a47+a46);
+  a46=arg[2]? arg[2][67] : 0;
+  a46=(a46*a24);
+  a47=(a47+a46);
+  a46=arg[2]? arg[2][68] : 0;
+  a46=(a46*a25);
+  a47=(a47+a46);
+  a46=cos(a47);
+  a48=(a48*a46);
+  a46=sin(a44);
+  a45=sin(a47);
+  a46=(a46*a45);
+  a48=(a48+a46);
+  a48=(a42*a48);
+  a46=(a38*a48);
+  a20=(a20+a46);
+  a11=(a11*a02);
+  a46=1.1179219591217580e-01;
+  a46=(a46*a02);
+  a46=(a02-a46);
+  a46=(a11*a46);
+  a45=(a03/a04);
+  a49=arg[2]? arg[2][13] : 0;
+  a50=(a49*a08);
+  a51=arg[2]? arg[2][14] : 0;
+  a52=(a51*a15);
+  a50=(a50+a52);
+  a52=arg[2]? arg[2][15] : 0;
+  a53=(a52*a17);
+  a50=(a50+a53);
+  a53=arg[2]? arg[2][16] : 0;
+  a54=(a53*a19);
+  a50=(a50+a54);
+  a54=cos(a50);
+  a49=(a49*a10);
+  a51=(a51*a22);
+  a49=(a49+a51);
+  a52=(a52*a14);
+  a49=(a49+a52);
+  a53=(a53*a16);
+  a49=(a49+a53);
+  a53=sin(a49);
+  a54=(a54*a53);
+  a53=arg[2]? arg[2][69] : 0;
+  a53=(a53*a06);
+  a52=arg[2]? arg[2][70] : 0;
+  a52=(a52*a23);
+  a53=(a53+a52);
+  a52=arg[2]? arg[2][71] : 0;
+  a52=(a52*a24);
+  a53=(a53+a52);
+  a52=arg[2]? arg[2][72] : 0;
+  a52=(a52*a25);
+  a53=(a53+a52);
+  a52=cos(a53);
+  a54=(a54*a52);
+  a52=sin(a50);
+  a51=sin(a53);
+  a52=(a52*a51);
+  a54=(a54+a52);
+  a54=(a45*a54);
+  a52=(a46*a54);
+  a20=(a20+a52);
+  a52=6.2500000000000000e-02;
+  a51=(a52*a02);
+  a55=1.5141560817564839e-01;
+  a55=(a55*a02);
+  a55=(a02-a55);
+  a55=(a51*a55);
+  a56=(a03/a04);
+  a57=arg[2]? arg[2][17] : 0;
+  a58=(a57*a08);
+  a59=arg[2]? arg[2][18] : 0;
+  a60=(a59*a15);
+  a58=(a58+a60);
+  a60=arg[2]? arg[2][19] : 0;
+  a61=(a60*a17);
+  a58=(a58+a61);
+  a61=arg[2]? arg[2][20] : 0;
+  a62=(a61*a19);
+  a58=(a58+a62);
+  a62=cos(a58);
+  a57=(a57*a10);
+  a59=(a59*a22);
+  a57=(a57+a59);
+  a60=(a60*a14);
+  a57=(a57+a60);
+  a61=(a61*a16);
+  a57=(a57+a61);
+  a61=sin(a57);
+  a62=(a62*a61);
+  a61=arg[2]? arg[2][73] : 0;
+  a61=(a61*a06);
+  a60=arg[2]? arg[2][74] : 0;
+  a60=(a60*a23);
+  a61=(a61+a60);
+  a60=arg[2]? arg[2][75] : 0;
+  a60=(a60*a24);
+  a61=(a61+a60);
+  a60=arg[2]? arg[2][76] : 0;
+  a60=(a60*a25);
+  a61=(a61+a60);
+  a60=cos(a61);
+  a62=(a62*a60);
+  a60=sin(a58);
+  a59=sin(a61);
+  a60=(a60*a59);
+  a62=(a62+a60);
+  a62=(a56*a62);
+  a60=(a55*a62);
+  a20=(a20+a60);
+  a52=(a52*a02);
+  a60=2.2358439182435161e-01;
+  a60=(a60*a02);
+  a60=(a02-a60);
+  a60=(a52*a60);
+  a59=(a03/a04);
+  a63=arg[2]? arg[2][21] : 0;
+  a64=(a63*a08);
+  a65=arg[2]? arg[2][22] : 0;
+  a66=(a65*a15);
+  a64=(a64+a66);
+  a66=arg[2]? arg[2][23] : 0;
+  a67=(a66*a17);
+  a64=(a64+a67);
+  a67=arg[2]? arg[2][24] : 0;
+  a68=(a67*a19);
+  a64=(a64+a68);
+  a68=cos(a64);
+  a63=(a63*a10);
+  a65=(a65*a22);
+  a63=(a63+a65);
+  a66=(a66*a14);
+  a63=(a63+a66);
+  a67=(a67*a16);
+  a63=(a63+a67);
+  a67=sin(a63);
+  a68=(a68*a67);
+  a67=arg[2]? arg[2][77] : 0;
+  a67=(a67*a06);
+  a66=arg[2]? arg[2][78] : 0;
+  a66=(a66*a23);
+  a67=(a67+a66);
+  a66=arg[2]? arg[2][79] : 0;
+  a66=(a66*a24);
+  a67=(a67+a66);
+  a66=arg[2]? arg[2][80] : 0;
+  a66=(a66*a25);
+  a67=(a67+a66);
+  a66=cos(a67);
+  a68=(a68*a66);
+  a66=sin(a64);
+  a65=sin(a67);
+  a66=(a66*a65);
+  a68=(a68+a66);
+  a68=(a59*a68);
+  a66=(a60*a68);
+  a20=(a20+a66);
+  a66=1.2500000000000000e-01;
+  a65=(a66*a02);
+  a69=3.0283121635129678e-01;
+  a69=(a69*a02);
+  a69=(a02-a69);
+  a69=(a65*a69);
+  a70=(a03/a04);
+  a71=arg[2]? arg[2][25] : 0;
+  a72=(a71*a08);
+  a73=arg[2]? arg[2][26] : 0;
+  a74=(a73*a15);
+  a72=(a72+a74);
+  a74=arg[2]? arg[2][27] : 0;
+  a75=(a74*a17);
+  a72=(a72+a75);
+  a75=arg[2]? arg[2][28] : 0;
+  a76=(a75*a19);
+  a72=(a72+a76);
+  a76=cos(a72);
+  a71=(a71*a10);
+  a73=(a73*a22);
+  a71=(a71+a73);
+  a74=(a74*a14);
+  a71=(a71+a74);
+  a75=(a75*a16);
+  a71=(a71+a75);
+  a75=sin(a71);
+  a76=(a76*a75);
+  a75=arg[2]? arg[2][81] : 0;
+  a75=(a75*a06);
+  a74=arg[2]? arg[2][82] : 0;
+  a74=(a74*a23);
+  a75=(a75+a74);
+  a74=arg[2]? arg[2][83] : 0;
+  a74=(a74*a24);
+  a75=(a75+a74);
+  a74=arg[2]? arg[2][84] : 0;
+  a74=(a74*a25);
+  a75=(a75+a74);
+  a74=cos(a75);
+  a76=(a76*a74);
+  a74=sin(a72);
+  a73=sin(a75);
+  a74=(a74*a73);
+  a76=(a76+a74);
+  a76=(a70*a76);
+  a74=(a69*a76);
+  a20=(a20+a74);
+  a66=(a66*a02);
+  a74=4.4716878364870322e-01;
+  a74=(a74*a02);
+  a74=(a02-a74);
+  a74=(a66*a74);
+  a73=(a03/a04);
+  a77=arg[2]? arg[2][29] : 0;
+  a78=(a77*a08);
+  a79=arg[2]? arg[2][30] : 0;
+  a80=(a79*a15);
+  a78=(a78+a80);
+  a80=arg[2]? arg[2][31] : 0;
+  a81=(a80*a17);
+  a78=(a78+a81);
+  a81=arg[2]? arg[2][32] : 0;
+  a82=(a81*a19);
+  a78=(a78+a82);
+  a82=cos(a78);
+  a77=(a77*a10);
+  a79=(a79*a22);
+  a77=(a77+a79);
+  a80=(a80*a14);
+  a77=(a77+a80);
+  a81=(a81*a16);
+  a77=(a77+a81);
+  a81=sin(a77);
+  a82=(a82*a81);
+  a81=arg[2]? arg[2][85] : 0;
+  a81=(a81*a06);
+  a80=arg[2]? arg[2][86] : 0;
+  a80=(a80*a23);
+  a81=(a81+a80);
+  a80=arg[2]? arg[2][87] : 0;
+  a80=(a80*a24);
+  a81=(a81+a80);
+  a80=arg[2]? arg[2][88] : 0;
+  a80=(a80*a25);
+  a81=(a81+a80);
+  a80=cos(a81);
+  a82=(a82*a80);
+  a80=sin(a78);
+  a79=sin(a81);
+  a80=(a80*a79);
+  a82=(a82+a80);
+  a82=(a73*a82);
+  a80=(a74*a82);
+  a20=(a20+a80);
+  a80=2.5000000000000000e-01;
+  a79=(a80*a02);
+  a83=6.0566243270259357e-01;
+  a83=(a83*a02);
+  a83=(a02-a83);
+  a83=(a79*a83);
+  a84=(a03/a04);
+  a85=arg[2]? arg[2][33] : 0;
+  a86=(a85*a08);
+  a87=arg[2]? arg[2][34] : 0;
+  a88=(a87*a15);
+  a86=(a86+a88);
+  a88=arg[2]? arg[2][35] : 0;
+  a89=(a88*a17);
+  a86=(a86+a89);
+  a89=arg[2]? arg[2][36] : 0;
+  a90=(a89*a19);
+  a86=(a86+a90);
+  a90=cos(a86);
+  a85=(a85*a10);
+  a87=(a87*a22);
+  a85=(a85+a87);
+  a88=(a88*a14);
+  a85=(a85+a88);
+  a89=(a89*a16);
+  a85=(a85+a89);
+  a89=sin(a85);
+  a90=(a90*a89);
+  a89=arg[2]? arg[2][89] : 0;
+  a89=(a89*a06);
+  a88=arg[2]? arg[2][90] : 0;
+  a88=(a88*a23);
+  a89=(a89+a88);
+  a88=arg[2]? arg[2][91] : 0;
+  a88=(a88*a24);
+  a89=(a89+a88);
+  a88=arg[2]? arg[2][92] : 0;
+  a88=(a88*a25);
+  a89=(a89+a88);
+  a88=cos(a89);
+  a90=(a90*a88);
+  a88=sin(a86);
+  a87=sin(a89);
+  a88=(a88*a87);
+  a90=(a90+a88);
+  a90=(a84*a90);
+  a88=(a83*a90);
+  a20=(a20+a88);
+  a80=(a80*a02);
+  a88=8.9433756729740643e-01;
+  a88=(a88*a02);
+  a88=(a02-a88);
+  a88=(a80*a88);
+  a03=(a03/a04);
+  a04=arg[2]? arg[2][37] : 0;
+  a87=(a04*a08);
+  a91=arg[2]? arg[2][38] : 0;
+  a92=(a91*a15);
+  a87=(a87+a92);
+  a92=arg[2]? arg[2][39] : 0;
+  a93=(a92*a17);
+  a87=(a87+a93);
+  a93=arg[2]? arg[2][40] : 0;
+  a94=(a93*a19);
+  a87=(a87+a94);
+  a94=cos(a87);
+  a04=(a04*a10);
+  a91=(a91*a22);
+  a04=(a04+a91);
+  a92=(a92*a14);
+  a04=(a04+a92);
+  a93=(a93*a16);
+  a04=(a04+a93);
+  a93=sin(a04);
+  a94=(a94*a93);
+  a93=arg[2]? arg[2][93] : 0;
+  a93=(a93*a06);
+  a92=arg[2]? arg[2][94] : 0;
+  a92=(a92*a23);
+  a93=(a93+a92);
+  a92=arg[2]? arg[2][95] : 0;
+  a92=(a92*a24);
+  a93=(a93+a92);
+  a92=arg[2]? arg[2][96] : 0;
+  a92=(a92*a25);
+  a93=(a93+a92);
+  a92=cos(a93);
+  a94=(a94*a92);
+  a92=sin(a87);
+  a91=sin(a93);
+  a92=(a92*a91);
+  a94=(a94+a92);
+  a94=(a03*a94);
+  a92=(a88*a94);
+  a20=(a20+a92);
+  a00=(a00-a20);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  a20=arg[0]? arg[0][4] : 0;
+  a92=(a20*a02);
+  a00=(a00+a92);
+  a92=sin(a06);
+  a91=sin(a10);
+  a95=sin(a08);
+  a95=(a91*a95);
+  a95=(a92*a95);
+  a96=cos(a06);
+  a97=cos(a08);
+  a96=(a96*a97);
+  a95=(a95+a96);
+  a95=(a05*a95);
+  a96=(a95*a13);
+  a97=cos(a08);
+  a98=cos(a10);
+  a98=(a97*a98);
+  a92=(a92*a98);
+  a92=(a05*a92);
+  a98=(a92*a12);
+  a96=(a96-a98);
+  a97=(a97*a91);
+  a91=cos(a06);
+  a97=(a97*a91);
+  a91=sin(a08);
+  a98=sin(a06);
+  a91=(a91*a98);
+  a97=(a97+a91);
+  a97=(a05*a97);
+  a21=(a97*a21);
+  a96=(a96-a21);
+  a21=cos(a30);
+  a91=sin(a29);
+  a21=(a21*a91);
+  a91=sin(a33);
+  a21=(a21*a91);
+  a91=sin(a30);
+  a33=cos(a33);
+  a91=(a91*a33);
+  a21=(a21-a91);
+  a21=(a28*a21);
+  a91=(a27*a21);
+  a96=(a96-a91);
+  a91=cos(a37);
+  a33=sin(a36);
+  a91=(a91*a33);
+  a33=sin(a40);
+  a91=(a91*a33);
+  a33=sin(a37);
+  a40=cos(a40);
+  a33=(a33*a40);
+  a91=(a91-a33);
+  a91=(a35*a91);
+  a33=(a31*a91);
+  a96=(a96-a33);
+  a33=cos(a44);
+  a40=sin(a43);
+  a33=(a33*a40);
+  a40=sin(a47);
+  a33=(a33*a40);
+  a40=sin(a44);
+  a47=cos(a47);
+  a40=(a40*a47);
+  a33=(a33-a40);
+  a33=(a42*a33);
+  a40=(a38*a33);
+  a96=(a96-a40);
+  a40=cos(a50);
+  a47=sin(a49);
+  a40=(a40*a47);
+  a47=sin(a53);
+  a40=(a40*a47);
+  a47=sin(a50);
+  a53=cos(a53);
+  a47=(a47*a53);
+  a40=(a40-a47);
+  a40=(a45*a40);
+  a47=(a46*a40);
+  a96=(a96-a47);
+  a47=cos(a58);
+  a53=sin(a57);
+  a47=(a47*a53);
+  a53=sin(a61);
+  a47=(a47*a53);
+  a53=sin(a58);
+  a61=cos(a61);
+  a53=(a53*a61);
+  a47=(a47-a53);
+  a47=(a56*a47);
+  a53=(a55*a47);
+  a96=(a96-a53);
+  a53=cos(a64);
+  a61=sin(a63);
+  a53=(a53*a61);
+  a61=sin(a67);
+  a53=(a53*a61);
+  a61=sin(a64);
+  a67=cos(a67);
+  a61=(a61*a67);
+  a53=(a53-a61);
+  a53=(a59*a53);
+  a61=(a60*a53);
+  a96=(a96-a61);
+  a61=cos(a72);
+  a67=sin(a71);
+  a61=(a61*a67);
+  a67=sin(a75);
+  a61=(a61*a67);
+  a67=sin(a72);
+  a75=cos(a75);
+  a67=(a67*a75);
+  a61=(a61-a67);
+  a61=(a70*a61);
+  a67=(a69*a61);
+  a96=(a96-a67);
+  a67=cos(a78);
+  a75=sin(a77);
+  a67=(a67*a75);
+  a75=sin(a81);
+  a67=(a67*a75);
+  a75=sin(a78);
+  a81=cos(a81);
+  a75=(a75*a81);
+  a67=(a67-a75);
+  a67=(a73*a67);
+  a75=(a74*a67);
+  a96=(a96-a75);
+  a75=cos(a86);
+  a81=sin(a85);
+  a75=(a75*a81);
+  a81=sin(a89);
+  a75=(a75*a81);
+  a81=sin(a86);
+  a89=cos(a89);
+  a81=(a81*a89);
+  a75=(a75-a81);
+  a75=(a84*a75);
+  a81=(a83*a75);
+  a96=(a96-a81);
+  a81=cos(a87);
+  a89=sin(a04);
+  a81=(a81*a89);
+  a89=sin(a93);
+  a81=(a81*a89);
+  a89=sin(a87);
+  a93=cos(a93);
+  a89=(a89*a93);
+  a81=(a81-a89);
+  a81=(a03*a81);
+  a89=(a88*a81);
+  a96=(a96-a89);
+  a00=(a00+a96);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a96=arg[0]? arg[0][5] : 0;
+  a02=(a96*a02);
+  a00=(a00+a02);
+  a02=cos(a10);
+  a89=sin(a08);
+  a89=(a05*a89);
+  a02=(a02*a89);
+  a13=(a02*a13);
+  a89=cos(a08);
+  a05=(a05*a89);
+  a89=sin(a10);
+  a05=(a05*a89);
+  a12=(a05*a12);
+  a13=(a13+a12);
+  a12=9.8100000000000005e+00;
+  a30=cos(a30);
+  a28=(a28*a30);
+  a29=cos(a29);
+  a28=(a28*a29);
+  a28=(a12-a28);
+  a27=(a27*a28);
+  a13=(a13+a27);
+  a37=cos(a37);
+  a35=(a35*a37);
+  a36=cos(a36);
+  a35=(a35*a36);
+  a35=(a12-a35);
+  a31=(a31*a35);
+  a13=(a13+a31);
+  a44=cos(a44);
+  a42=(a42*a44);
+  a43=cos(a43);
+  a42=(a42*a43);
+  a42=(a12-a42);
+  a38=(a38*a42);
+  a13=(a13+a38);
+  a50=cos(a50);
+  a45=(a45*a50);
+  a49=cos(a49);
+  a45=(a45*a49);
+  a45=(a12-a45);
+  a46=(a46*a45);
+  a13=(a13+a46);
+  a58=cos(a58);
+  a56=(a56*a58);
+  a57=cos(a57);
+  a56=(a56*a57);
+  a56=(a12-a56);
+  a55=(a55*a56);
+  a13=(a13+a55);
+  a64=cos(a64);
+  a59=(a59*a64);
+  a63=cos(a63);
+  a59=(a59*a63);
+  a59=(a12-a59);
+  a60=(a60*a59);
+  a13=(a13+a60);
+  a72=cos(a72);
+  a70=(a70*a72);
+  a71=cos(a71);
+  a70=(a70*a71);
+  a70=(a12-a70);
+  a69=(a69*a70);
+  a13=(a13+a69);
+  a78=cos(a78);
+  a73=(a73*a78);
+  a77=cos(a77);
+  a73=(a73*a77);
+  a73=(a12-a73);
+  a74=(a74*a73);
+  a13=(a13+a74);
+  a86=cos(a86);
+  a84=(a84*a86);
+  a85=cos(a85);
+  a84=(a84*a85);
+  a84=(a12-a84);
+  a83=(a83*a84);
+  a13=(a13+a83);
+  a87=cos(a87);
+  a03=(a03*a87);
+  a04=cos(a04);
+  a03=(a03*a04);
+  a12=(a12-a03);
+  a88=(a88*a12);
+  a13=(a13+a88);
+  a00=(a00+a13);
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[2]? arg[2][49] : 0;
+  a13=(a00*a08);
+  a88=arg[2]? arg[2][50] : 0;
+  a03=(a88*a15);
+  a13=(a13+a03);
+  a03=arg[2]? arg[2][51] : 0;
+  a04=(a03*a17);
+  a13=(a13+a04);
+  a04=arg[2]? arg[2][52] : 0;
+  a87=(a04*a19);
+  a13=(a13+a87);
+  a07=(a07*a13);
+  a00=(a00*a10);
+  a88=(a88*a22);
+  a00=(a00+a88);
+  a03=(a03*a14);
+  a00=(a00+a03);
+  a04=(a04*a16);
+  a00=(a00+a04);
+  a09=(a09*a00);
+  a07=(a07+a09);
+  a09=arg[2]? arg[2][105] : 0;
+  a09=(a09*a06);
+  a04=arg[2]? arg[2][106] : 0;
+  a04=(a04*a23);
+  a09=(a09+a04);
+  a04=arg[2]? arg[2][107] : 0;
+  a04=(a04*a24);
+  a09=(a09+a04);
+  a04=arg[2]? arg[2][108] : 0;
+  a04=(a04*a25);
+  a09=(a09+a04);
+  a18=(a18*a09);
+  a07=(a07+a18);
+  a34=(a26*a34);
+  a07=(a07+a34);
+  a41=(a32*a41);
+  a07=(a07+a41);
+  a48=(a39*a48);
+  a07=(a07+a48);
+  a54=(a11*a54);
+  a07=(a07+a54);
+  a62=(a51*a62);
+  a07=(a07+a62);
+  a68=(a52*a68);
+  a07=(a07+a68);
+  a76=(a65*a76);
+  a07=(a07+a76);
+  a82=(a66*a82);
+  a07=(a07+a82);
+  a90=(a79*a90);
+  a07=(a07+a90);
+  a94=(a80*a94);
+  a07=(a07+a94);
+  a01=(a01-a07);
+  if (res[0]!=0) res[0][3]=a01;
+  a95=(a95*a13);
+  a92=(a92*a00);
+  a95=(a95-a92);
+  a97=(a97*a09);
+  a95=(a95-a97);
+  a21=(a26*a21);
+  a95=(a95-a21);
+  a91=(a32*a91);
+  a95=(a95-a91);
+  a33=(a39*a33);
+  a95=(a95-a33);
+  a40=(a11*a40);
+  a95=(a95-a40);
+  a47=(a51*a47);
+  a95=(a95-a47);
+  a53=(a52*a53);
+  a95=(a95-a53);
+  a61=(a65*a61);
+  a95=(a95-a61);
+  a67=(a66*a67);
+  a95=(a95-a67);
+  a75=(a79*a75);
+  a95=(a95-a75);
+  a81=(a80*a81);
+  a95=(a95-a81);
+  a20=(a20+a95);
+  if (res[0]!=0) res[0][4]=a20;
+  a02=(a02*a13);
+  a05=(a05*a00);
+  a02=(a02+a05);
+  a26=(a26*a28);
+  a02=(a02+a26);
+  a32=(a32*a35);
+  a02=(a02+a32);
+  a39=(a39*a42);
+  a02=(a02+a39);
+  a11=(a11*a45);
+  a02=(a02+a11);
+  a51=(a51*a56);
+  a02=(a02+a51);
+  a52=(a52*a59);
+  a02=(a02+a52);
+  a65=(a65*a70);
+  a02=(a02+a65);
+  a66=(a66*a73);
+  a02=(a02+a66);
+  a79=(a79*a84);
+  a02=(a02+a79);
+  a80=(a80*a12);
+  a02=(a02+a80);
+  a96=(a96+a02);
+  if (res[0]!=0) res[0][5]=a96;
+  a96=arg[2]? arg[2][41] : 0;
+  a02=(a96*a08);
+  a80=arg[2]? arg[2][42] : 0;
+  a12=(a80*a15);
+  a02=(a02+a12);
+  a12=arg[2]? arg[2][43] : 0;
+  a79=(a12*a17);
+  a02=(a02+a79);
+  a79=arg[2]? arg[2][44] : 0;
+  a84=(a79*a19);
+  a02=(a02+a84);
+  if (res[0]!=0) res[0][6]=a02;
+  a96=(a96*a10);
+  a80=(a80*a22);
+  a96=(a96+a80);
+  a12=(a12*a14);
+  a96=(a96+a12);
+  a79=(a79*a16);
+  a96=(a96+a79);
+  if (res[0]!=0) res[0][7]=a96;
+  a96=arg[2]? arg[2][97] : 0;
+  a96=(a96*a06);
+  a79=arg[2]? arg[2][98] : 0;
+  a79=(a79*a23);
+  a96=(a96+a79);
+  a79=arg[2]? arg[2][99] : 0;
+  a79=(a79*a24);
+  a96=(a96+a79);
+  a79=arg[2]? arg[2][100] : 0;
+  a79=(a79*a25);
+  a96=(a96+a79);
+  if (res[0]!=0) res[0][8]=a96;
+  a96=arg[2]? arg[2][45] : 0;
+  a08=(a96*a08);
+  a79=arg[2]? arg[2][46] : 0;
+  a15=(a79*a15);
+  a08=(a08+a15);
+  a15=arg[2]? arg[2][47] : 0;
+  a17=(a15*a17);
+  a08=(a08+a17);
+  a17=arg[2]? arg[2][48] : 0;
+  a19=(a17*a19);
+  a08=(a08+a19);
+  if (res[0]!=0) res[0][9]=a08;
+  a96=(a96*a10);
+  a79=(a79*a22);
+  a96=(a96+a79);
+  a15=(a15*a14);
+  a96=(a96+a15);
+  a17=(a17*a16);
+  a96=(a96+a17);
+  if (res[0]!=0) res[0][10]=a96;
+  a96=arg[2]? arg[2][101] : 0;
+  a96=(a96*a06);
+  a06=arg[2]? arg[2][102] : 0;
+  a06=(a06*a23);
+  a96=(a96+a06);
+  a06=arg[2]? arg[2][103] : 0;
+  a06=(a06*a24);
+  a96=(a96+a06);
+  a06=arg[2]? arg[2][104] : 0;
+  a06=(a06*a25);
+  a96=(a96+a06);
+  if (res[0]!=0) res[0][11]=a96;
   return 0;
 }
 
 /* quadcbf_plant3d_att:(x[12],setpoint[7],k_att[4],h)->(x_next[12]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w1=w+668, *w2=w+675, w3, *w4=w+679, *w5=w+832;
+  casadi_real **res1=res+1, *w1=w+582, *w2=w+589, w3, *w4=w+593, *w5=w+706;
   const casadi_real **arg1=arg+4, *wr0;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -9700,18 +9168,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_plant3d_att_sparsity_out(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_plant3d_att_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 21;
+  if (sz_arg) *sz_arg = 16;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 7;
-  if (sz_w) *sz_w = 844;
+  if (sz_w) *sz_w = 718;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_plant3d_att_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 21*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 16*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 7*sizeof(casadi_int);
-  if (sz_w) *sz_w = 844*sizeof(casadi_real);
+  if (sz_w) *sz_w = 718*sizeof(casadi_real);
   return 0;
 }
 

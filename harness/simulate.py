@@ -230,17 +230,23 @@ class _ClosedLoop:
         if bad.any():  # as the controller refuses it, at the first such period
             require_finite("reference", refs[np.argmax(bad)], ctrl.fn.fields["ref"])
         _, vel, acc = scenario.obstacles_at(0.0)
-        rows = slot_rows(obstacles[:m], vel, acc, scenario.obstacle_radii)
-        n = rows.shape[1]
+        centres = obstacles[:m]
+        if not np.isfinite(centres).all():  # refused by slot_rows, naming the obstacles
+            slot_rows(centres, vel, acc, scenario.obstacle_radii)
+        # Slot rows: the centres change from period to period, the rest (velocity,
+        # acceleration, radius, active) is written once for the whole chunk
+        rows = slot_rows(centres[0], vel, acc, scenario.obstacle_radii)
+        n, dim = rows.shape[0], centres.shape[-1]
         fn.inputs["p"][:] = ctrl.fn.inputs["p"]
         fn.inputs["h"][:] = self.air.plant.inputs["h"]
         ref_in = fn.rows("ref")
         obs_in = fn.rows("obs").reshape(K, ctrl.slots, rows.shape[-1])  # a view: writes go in
         obs_in[:] = 0.0  # unused slots 0, inactive (ObstacleSlots)
+        obs_in[:, :n] = rows
         for j in range(0, m, K):
             c = min(K, m - j)
             fn.inputs["x"][:] = state[j]
-            ref_in[:c], obs_in[:c, :n] = refs[j:j + c], rows[j:j + c]
+            ref_in[:c], obs_in[:c, :n, :dim] = refs[j:j + c], centres[j:j + c]
             ref_in[c:], obs_in[c:] = ref_in[c - 1], obs_in[c - 1]  # padding, never read
             t0 = time.perf_counter_ns()
             fn.call()

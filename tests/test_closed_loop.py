@@ -20,10 +20,11 @@ SAMPLED_H1_TOL = 5e-3
 # (attitude time constant k_att_d/k_att_p: 57 ms in 2D, 0.3 s in 3D; the tilt limit
 # clips it), so h1 dips below δ. Measured worst: 21 % of δ in 2D, 48 % in 3D.
 CASCADE_H1_FLOOR = 0.5  # × δ
-# Position change when the plant substep is halved, closed loop and open loop (measured
-# ≤ 3.7e-11 and ≤ 9.1e-9 m, both CB on moving-2d): a hundredfold loss of accuracy fails.
-INTEGRATION_TOL_M = 2e-10
-OPEN_LOOP_TOL_M = 3e-8
+# Position change when the plant step is halved, closed loop and open loop (the closed
+# form's exact attitude plant, measured ≤ 2.6e-13 m, static-2d EB, and ≤ 2.3e-11 m, moving-2d
+# CB; the MPC's RK4 plant open loop ≤ 2.2e-9 m): a hundredfold loss of accuracy fails.
+INTEGRATION_TOL_M = 2e-12
+OPEN_LOOP_TOL_M = {"cbf": 3e-10, "mpc": 3e-8}
 
 
 @pytest.fixture(scope="module")
@@ -97,10 +98,11 @@ def test_halving_plant_step_leaves_trajectory_unchanged(runs, scenario_name, con
 @pytest.mark.parametrize("scenario_name,controller", CASES + [("static-2d", "mpc-dc")])
 def test_plant_integration_has_converged_open_loop(scenario_name, controller):
     """The recorded commands flown again: identically at the same step, and within
-    OPEN_LOOP_TOL_M with half the substep."""
+    OPEN_LOOP_TOL_M with half the step."""
     res = simulate(scenario.load(scenario_name), controller)
     np.testing.assert_array_equal(replay(res, 1), res.position)
-    assert np.abs(replay(res, 2) - res.position).max() < OPEN_LOOP_TOL_M
+    tol = OPEN_LOOP_TOL_M[controller.split("-")[0]]
+    assert np.abs(replay(res, 2) - res.position).max() < tol
 
 
 def test_tracks_reference_without_obstacles():

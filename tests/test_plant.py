@@ -1,0 +1,102 @@
+"""The exact attitude plant (codegen.models.attitude_plant): its exponentials against an
+independent solution, for real, complex and repeated eigenvalues and for steps h → 0."""
+
+from decimal import Decimal, localcontext
+
+import numpy as np
+import pytest
+
+from codegen.models import attitude_plant, gauss_nodes, graded_nodes
+from codegen.params import Plant, Vehicle
+from harness import scenario
+from harness.simulate import simulate
+
+I_Y = Vehicle().inertia_kg_m2[1]
+PLANT = Plant()
+# Agreement of every transition row with the 60-digit solution, relative to the row's size
+# (measured ≤ 3.7e-12, the complex and repeated cases at h = 1 ms; ≤ 1e-15 at h ≤ 1 µs)
+EXP_RTOL = 2e-11
+
+
+def exp_decimal(a: np.ndarray, digits: int = 60) -> np.ndarray:
+    """exp(a) in `digits`-digit decimal arithmetic: Taylor series of a / 2ˢ (entries ≤ 1/8),
+    then s squarings. Independent of the generated Padé scaling-and-squaring."""
+    with localcontext() as ctx:
+        ctx.prec = digits
+        n = len(a)
+        norm = max(float(np.abs(a).max()), 1e-300)
+        s = max(0, int(np.ceil(np.log2(norm * 8))))
+        x = [[Decimal(float(v)) / Decimal(2) ** s for v in row] for row in a]
+
+        def mul(p, q):
+            return [[sum(p[i][k] * q[k][j] for k in range(n)) for j in range(n)]
+                    for i in range(n)]
+
+        e = [[Decimal(int(i == j)) for j in range(n)] for i in range(n)]
+        term = [row[:] for row in e]
+        for k in range(1, 80):
+            term = [[v / k for v in row] for row in mul(term, x)]
+            e = [[e[i][j] + term[i][j] for j in range(n)] for i in range(n)]
+        for _ in range(s):
+            e = mul(e, e)
+        return np.array([[float(v) for v in row] for row in e])
+
+
+def transition_rows(k_p: float, k_d: float, h: float):
+    """The 2D transition split into its parts: node rows (n, 4), end rows θ(h), θ̇(h) and the
+    correction rows (∫θ and ∫(h − t)θ minus their quadrature), each (2, 4)."""
+    phi = np.array(attitude_plant(2, Vehicle(), PLANT).transition([k_p, k_d], h)).ravel()
+    assert phi[0] == h
+    n = len(graded_nodes(gauss_nodes(2, PLANT), PLANT.graded_levels)[0])
+    rows = phi[1:].reshape(n + 4, 4)
+    return rows[:n], rows[n:n + 2], rows[n + 2:]
+
+
+def reference_rows(k_p: float, k_d: float, h: float):
+    """The same from exp_decimal of the augmented system [θ, θ̇, θd, θ̇d, ∫θ, ∫∫θ], and
+    the integral rows themselves (the corrections are small differences of them)."""
+    a = np.zeros((6, 6))
+    a[0, 1] = 1.0
+    a[1, :4] = [-k_p / I_Y, -k_d / I_Y, k_p / I_Y, k_d / I_Y]
+    a[4, 0] = a[5, 4] = 1.0
+    nodes, weights, _ = graded_nodes(gauss_nodes(2, PLANT), PLANT.graded_levels)
+    t, w = h * np.array(nodes), h * np.array(weights)
+    node_rows = np.array([exp_decimal(a * tj)[0, :4] for tj in t])
+    end = exp_decimal(a * h)
+    correction = np.array([end[4, :4] - w @ node_rows, end[5, :4] - (w * (h - t)) @ node_rows])
+    return node_rows, end[:2, :4], correction, end[4:, :4]
+
+
+K_P = 35.0
+CASES = {  # (k_p, k_d) with the inertia I_y: eigenvalues of the attitude loop
+    "real, the 2D gains": (K_P, 2.0),
+    "real, the 3D gains": (100.0, 30.0),
+    "complex": (K_P, 0.01),
+    "repeated": (K_P, 2 * np.sqrt(K_P * I_Y)),
+    "zero (no loop)": (0.0, 0.0),
+}
+
+
+@pytest.mark.parametrize("h", [1e-3, 1e-6, 1e-9])
+@pytest.mark.parametrize("case", CASES)
+def test_transition_equals_an_independent_exponential(case, h):
+    k_p, k_d = CASES[case]
+    *want, integrals = reference_rows(k_p, k_d, h)
+    scales = (*want[:2], integrals)
+    for got, ref, size in zip(transition_rows(k_p, k_d, h), want, scales):
+        scale = np.abs(size).max(axis=1, keepdims=True)
+        assert (np.abs(got - ref) <= EXP_RTOL * scale).all(), np.abs(got - ref) / scale
+
+
+def test_zero_step_leaves_the_state_as_it_is():
+    parts = attitude_plant(2, Vehicle(), PLANT)
+    x = np.array([1.0, 0.5, -2.0, 0.1, 0.2, -3.0])
+    x_next = parts.advance(x, [3.0, 0.1, 0.0], parts.transition([K_P, 2.0], 0.0))
+    np.testing.assert_array_equal(np.array(x_next).ravel(), x)
+
+
+@pytest.mark.parametrize("gain", ["k_att_p", "k_att_d"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_attitude_gains_are_refused(gain, bad):
+    with pytest.raises(ValueError, match=gain):
+        simulate(scenario.load("static-2d"), "cbf-eb", overrides={gain: bad})
