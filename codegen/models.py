@@ -81,7 +81,7 @@ def plant_function(dim: int, vehicle: Vehicle, plant: Plant, name: str, *,
         ins = [ca.MX.sym(s.name, s.size) for s in inputs]
         x_next = parts.advance(x, ins[0], parts.transition(ins[1], h))
         baked = {"substeps": 1, "h_default_s": plant.physics_period_s,
-                 "graded_levels": plant.graded_levels, "gauss_nodes": gauss_nodes(dim, plant)}
+                 "graded_levels": graded_levels(dim, plant), "gauss_nodes": plant.gauss_nodes}
     else:
         inputs = (Signal("u", input_fields(dim)),)
         xs, hs, us = ca.SX.sym("x", nx), ca.SX.sym("h"), ca.SX.sym("u", inputs[0].size)
@@ -117,8 +117,8 @@ class AttitudePlant(NamedTuple):
     advance: ca.Function  # (x, setpoint, phi) → x_next: one physics period
 
 
-def gauss_nodes(dim: int, plant: Plant) -> int:
-    return plant.gauss_nodes_2d if dim == 2 else plant.gauss_nodes_3d
+def graded_levels(dim: int, plant: Plant) -> int:
+    return plant.graded_levels_2d if dim == 2 else plant.graded_levels_3d
 
 
 def graded_nodes(q: int, levels: int) -> tuple[list[float], list[float], list[tuple[int, int]]]:
@@ -154,7 +154,7 @@ def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
     axes = _attitude_axes(dim, vehicle)
     # one transition per distinct (gains, inertia): roll and pitch share it if Ix = Iy
     systems = sorted({(g, vehicle.inertia_kg_m2[i]) for _, g, i in axes})
-    q, L = gauss_nodes(dim, plant), plant.graded_levels
+    q, L = plant.gauss_nodes, graded_levels(dim, plant)
     nodes, weights, where = graded_nodes(q, L)
     n = len(nodes)
     gl = np.polynomial.legendre.leggauss(q)[0]

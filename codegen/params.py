@@ -101,13 +101,14 @@ class Plant:
 
     physics_period_s: float = 1e-3
     rk4_substeps: int = 20  # torque-input plant: h = 50 µs
-    # Exact attitude plant: Gauss–Legendre nodes per interval of the dyadic mesh
-    # [0, 2⁻ᴸ h], [2⁻ᴸ h, 2¹⁻ᴸ h], …, [h/2, h], L = graded_levels: (L + 1)·gauss_nodes nodes.
-    # 2D takes 3: its fast mode, 1/20 of the period, leaves more in the translation than 3D's
-    # (1/300), and with 2 its closed-loop flights change by 4e-12 m when h is halved.
-    gauss_nodes_2d: int = 3
-    gauss_nodes_3d: int = 2
-    graded_levels: int = 4
+    # Exact attitude plant: gauss_nodes Gauss–Legendre nodes on each interval of the dyadic
+    # mesh [0, 2⁻ᴸ h], [2⁻ᴸ h, 2¹⁻ᴸ h], …, [h/2, h], L = graded_levels_2d/3d. 2D grades it:
+    # its fast mode, 1/20 of the period, leaves more in the translation than 3D's (1/300),
+    # which the control variate alone removes (one-period velocity error ≤ 5e-15 m/s; 2D
+    # with L = 0: 8e-11, with L = 4: 3e-15).
+    gauss_nodes: int = 3
+    graded_levels_2d: int = 4
+    graded_levels_3d: int = 0
     # Squarings the matrix exponential may take (codegen.expm): it is exact to rounding
     # while ‖A‖₁·h ≤ 5.37·2^expm_squarings, ‖A‖₁ ≈ (k_att_p + k_att_d)/I [1/s]: with the 3D
     # gains to k_att_p ≈ 1e8 N·m/rad at h = 1 ms.

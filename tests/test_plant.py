@@ -6,7 +6,7 @@ from decimal import Decimal, localcontext
 import numpy as np
 import pytest
 
-from codegen.models import attitude_plant, gauss_nodes, graded_nodes
+from codegen.models import attitude_plant, graded_levels, graded_nodes
 from codegen.params import Plant, Vehicle
 from harness import scenario
 from harness.simulate import simulate
@@ -42,24 +42,26 @@ def exp_decimal(a: np.ndarray, digits: int = 60) -> np.ndarray:
         return np.array([[float(v) for v in row] for row in e])
 
 
-def transition_rows(k_p: float, k_d: float, h: float):
-    """The 2D transition split into its parts: node rows (n, 4), end rows θ(h), θ̇(h) and the
-    correction rows (∫θ and ∫(h − t)θ minus their quadrature), each (2, 4)."""
-    phi = np.array(attitude_plant(2, Vehicle(), PLANT).transition([k_p, k_d], h)).ravel()
+def transition_rows(dim: int, k_p: float, k_d: float, h: float):
+    """Per attitude system of the dim-D plant (2D: pitch; 3D: roll and pitch, then yaw),
+    all with gains (k_p, k_d): node rows (n, 4), end rows θ(h), θ̇(h) and the correction
+    rows (∫θ and ∫(h − t)θ minus their quadrature), each (2, 4)."""
+    gains = [k_p, k_d] * (dim - 1)
+    phi = np.array(attitude_plant(dim, Vehicle(), PLANT).transition(gains, h)).ravel()
     assert phi[0] == h
-    n = len(graded_nodes(gauss_nodes(2, PLANT), PLANT.graded_levels)[0])
-    rows = phi[1:].reshape(n + 4, 4)
-    return rows[:n], rows[n:n + 2], rows[n + 2:]
+    n = len(graded_nodes(PLANT.gauss_nodes, graded_levels(dim, PLANT))[0])
+    blocks = phi[1:].reshape(-1, n + 4, 4)
+    return [(rows[:n], rows[n:n + 2], rows[n + 2:]) for rows in blocks]
 
 
-def reference_rows(k_p: float, k_d: float, h: float):
+def reference_rows(dim: int, k_p: float, k_d: float, h: float, inertia: float):
     """The same from exp_decimal of the augmented system [θ, θ̇, θd, θ̇d, ∫θ, ∫∫θ], and
     the integral rows themselves (the corrections are small differences of them)."""
     a = np.zeros((6, 6))
     a[0, 1] = 1.0
-    a[1, :4] = [-k_p / I_Y, -k_d / I_Y, k_p / I_Y, k_d / I_Y]
+    a[1, :4] = [-k_p / inertia, -k_d / inertia, k_p / inertia, k_d / inertia]
     a[4, 0] = a[5, 4] = 1.0
-    nodes, weights, _ = graded_nodes(gauss_nodes(2, PLANT), PLANT.graded_levels)
+    nodes, weights, _ = graded_nodes(PLANT.gauss_nodes, graded_levels(dim, PLANT))
     t, w = h * np.array(nodes), h * np.array(weights)
     node_rows = np.array([exp_decimal(a * tj)[0, :4] for tj in t])
     end = exp_decimal(a * h)
@@ -77,15 +79,23 @@ CASES = {  # (k_p, k_d) with the inertia I_y: eigenvalues of the attitude loop
 }
 
 
+# 2D: the graded mesh (codegen.params.Plant.graded_levels_2d); 3D: one interval, and the
+# yaw system beside roll and pitch (Ix = Iy share one)
+SYSTEMS = {2: (I_Y,), 3: (I_Y, Vehicle().inertia_kg_m2[2])}
+
+
 @pytest.mark.parametrize("h", [1e-3, 1e-6, 1e-9])
 @pytest.mark.parametrize("case", CASES)
-def test_transition_equals_an_independent_exponential(case, h):
+@pytest.mark.parametrize("dim", [2, 3])
+def test_transition_equals_an_independent_exponential(dim, case, h):
     k_p, k_d = CASES[case]
-    *want, integrals = reference_rows(k_p, k_d, h)
-    scales = (*want[:2], integrals)
-    for got, ref, size in zip(transition_rows(k_p, k_d, h), want, scales):
-        scale = np.abs(size).max(axis=1, keepdims=True)
-        assert (np.abs(got - ref) <= EXP_RTOL * scale).all(), np.abs(got - ref) / scale
+    blocks = transition_rows(dim, k_p, k_d, h)
+    assert len(blocks) == len(SYSTEMS[dim])
+    for got_rows, inertia in zip(blocks, SYSTEMS[dim]):
+        *want, integrals = reference_rows(dim, k_p, k_d, h, inertia)
+        for got, ref, size in zip(got_rows, want, (*want[:2], integrals)):
+            scale = np.abs(size).max(axis=1, keepdims=True)
+            assert (np.abs(got - ref) <= EXP_RTOL * scale).all(), np.abs(got - ref) / scale
 
 
 def test_zero_step_leaves_the_state_as_it_is():
