@@ -57,7 +57,9 @@ class LineReference(_Strict):
         if self.hold_s is not None:
             held, t = t >= self.hold_s, np.minimum(t, self.hold_s)
         s, v = np.asarray(self.start_m), np.asarray(self.velocity_m_s)
-        amp = np.asarray(self.amplitude_m or [0.0] * dim)
+        if not (self.amplitude_m and any(self.amplitude_m)):  # a straight line: no sin/cos
+            return s + v * t, np.where(held, 0.0, v + 0.0 * t), np.zeros(np.shape(s + v * t))
+        amp = np.asarray(self.amplitude_m)
         w = np.asarray(self.angular_rate_rad_s or [0.0] * dim)
         sin, cos = np.sin(w * t), np.cos(w * t)
         return (s + v * t + amp * sin, np.where(held, 0.0, v + amp * w * cos),

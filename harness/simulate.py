@@ -44,6 +44,8 @@ class Diverged(SimulationError):
 def check_states(states: np.ndarray, first_period: int = 0) -> None:
     """Diverged at the first row of `states` (one per physics period) that is non-finite or
     beyond DIVERGED."""
+    if np.abs(states).max(initial=0.0) < DIVERGED:  # NaN compares False: checked below
+        return
     bad = ~np.all(np.abs(states) < DIVERGED, axis=-1)  # also catches NaN
     if bad.any():
         raise Diverged(first_period + int(np.argmax(bad)))
