@@ -110,9 +110,10 @@ class Plant:
     graded_levels_2d: int = 4
     graded_levels_3d: int = 0
     # Squarings the matrix exponential may take (codegen.expm): it is exact to rounding
-    # while ‖A‖₁·h ≤ 5.37·2^expm_squarings, ‖A‖₁ ≈ (k_att_p + k_att_d)/I [1/s]: with the 3D
-    # gains to k_att_p ≈ 1e8 N·m/rad at h = 1 ms.
-    expm_squarings: int = 24
+    # while ‖A t‖₁ ≤ 5.37·2^expm_squarings, ‖A‖₁ ≈ 2 (k_att_p + k_att_d)/I [1/s], t ≤ h:
+    # at h = 1 ms, gains to about 1e11 N·m/rad with I = 1e-4 kg·m². Squarings past the
+    # needed number are selects that keep the matrix: they cost time only.
+    expm_squarings: int = 40
 
 
 @dataclass(frozen=True)

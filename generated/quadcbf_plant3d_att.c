@@ -249,7 +249,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* expm4_scale:(i0[4x4])->(o0) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
-  a0=24.;
+  a0=40.;
   a1=0.;
   a2=arg[0]? arg[0][0] : 0;
   a2=casadi_fabs(a2);
@@ -2161,7 +2161,135 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[2]=(&w1);
   res1[0]=w2;
   if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
-  /* #51: output[0][0] = @2 */
+  /* #51: @3 = 24 */
+  w3 = 24.;
+  /* #52: @0 = expm4_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #53: @3 = 25 */
+  w3 = 25.;
+  /* #54: @2 = expm4_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #55: @3 = 26 */
+  w3 = 26.;
+  /* #56: @0 = expm4_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #57: @3 = 27 */
+  w3 = 27.;
+  /* #58: @2 = expm4_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #59: @3 = 28 */
+  w3 = 28.;
+  /* #60: @0 = expm4_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #61: @3 = 29 */
+  w3 = 29.;
+  /* #62: @2 = expm4_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #63: @3 = 30 */
+  w3 = 30.;
+  /* #64: @0 = expm4_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #65: @3 = 31 */
+  w3 = 31.;
+  /* #66: @2 = expm4_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #67: @3 = 32 */
+  w3 = 32.;
+  /* #68: @0 = expm4_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #69: @3 = 33 */
+  w3 = 33.;
+  /* #70: @2 = expm4_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #71: @3 = 34 */
+  w3 = 34.;
+  /* #72: @0 = expm4_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #73: @3 = 35 */
+  w3 = 35.;
+  /* #74: @2 = expm4_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #75: @3 = 36 */
+  w3 = 36.;
+  /* #76: @0 = expm4_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #77: @3 = 37 */
+  w3 = 37.;
+  /* #78: @2 = expm4_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #79: @3 = 38 */
+  w3 = 38.;
+  /* #80: @0 = expm4_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #81: @3 = 39 */
+  w3 = 39.;
+  /* #82: @2 = expm4_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #83: output[0][0] = @2 */
   casadi_copy(w2, 16, res[0]);
   return 0;
 }
@@ -2169,7 +2297,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* expm6_scale:(i0[6x6])->(o0) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
-  a0=24.;
+  a0=40.;
   a1=0.;
   a2=arg[0]? arg[0][0] : 0;
   a2=casadi_fabs(a2);
@@ -7514,7 +7642,135 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[2]=(&w1);
   res1[0]=w2;
   if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
-  /* #51: output[0][0] = @2 */
+  /* #51: @3 = 24 */
+  w3 = 24.;
+  /* #52: @0 = expm6_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #53: @3 = 25 */
+  w3 = 25.;
+  /* #54: @2 = expm6_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #55: @3 = 26 */
+  w3 = 26.;
+  /* #56: @0 = expm6_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #57: @3 = 27 */
+  w3 = 27.;
+  /* #58: @2 = expm6_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #59: @3 = 28 */
+  w3 = 28.;
+  /* #60: @0 = expm6_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #61: @3 = 29 */
+  w3 = 29.;
+  /* #62: @2 = expm6_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #63: @3 = 30 */
+  w3 = 30.;
+  /* #64: @0 = expm6_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #65: @3 = 31 */
+  w3 = 31.;
+  /* #66: @2 = expm6_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #67: @3 = 32 */
+  w3 = 32.;
+  /* #68: @0 = expm6_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #69: @3 = 33 */
+  w3 = 33.;
+  /* #70: @2 = expm6_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #71: @3 = 34 */
+  w3 = 34.;
+  /* #72: @0 = expm6_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #73: @3 = 35 */
+  w3 = 35.;
+  /* #74: @2 = expm6_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #75: @3 = 36 */
+  w3 = 36.;
+  /* #76: @0 = expm6_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #77: @3 = 37 */
+  w3 = 37.;
+  /* #78: @2 = expm6_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #79: @3 = 38 */
+  w3 = 38.;
+  /* #80: @0 = expm6_square(@2, @3, @1) */
+  arg1[0]=w2;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w0;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #81: @3 = 39 */
+  w3 = 39.;
+  /* #82: @2 = expm6_square(@0, @3, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w3);
+  arg1[2]=(&w1);
+  res1[0]=w2;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  /* #83: output[0][0] = @2 */
   casadi_copy(w2, 36, res[0]);
   return 0;
 }
