@@ -141,7 +141,7 @@ def graded_nodes(q: int, levels: int) -> tuple[list[float], list[float], list[tu
     return [float(v) for v in nodes], [float(v) for v in weights], where
 
 
-def _attitude_axes(dim: int, vehicle: Vehicle) -> list[tuple[str, int, int]]:
+def _attitude_axes(dim: int) -> list[tuple[str, int, int]]:
     """(angle field, gain pair index, inertia index) per attitude axis, as plant_input
     assigns them: roll and pitch the attitude gains, yaw the yaw gains."""
     if dim == 2:
@@ -149,14 +149,23 @@ def _attitude_axes(dim: int, vehicle: Vehicle) -> list[tuple[str, int, int]]:
     return [("phi", 0, 0), ("theta", 0, 1), ("psi", 1, 2)]
 
 
+def _systems(dim: int, vehicle: Vehicle) -> list[tuple[int, float]]:
+    """The distinct (gain pair, inertia) of the axes: roll and pitch share one if Ix = Iy."""
+    return sorted({(g, vehicle.inertia_kg_m2[i]) for _, g, i in _attitude_axes(dim)})
+
+
 def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
     """The exact attitude plant as two generated-code pieces (see the comment above)."""
-    axes = _attitude_axes(dim, vehicle)
-    # one transition per distinct (gains, inertia): roll and pitch share it if Ix = Iy
-    systems = sorted({(g, vehicle.inertia_kg_m2[i]) for _, g, i in axes})
+    transition = attitude_transition(dim, vehicle, plant)
+    return AttitudePlant(transition, exact_attitude_step(dim, vehicle, plant, transition))
+
+
+def attitude_transition(dim: int, vehicle: Vehicle, plant: Plant) -> ca.Function:
+    """(k_att, h) → phi = [h; per system: the θ row of exp(A t) at each node (n × 4); the θ
+    and θ̇ rows of exp(A h) (2 × 4); the correction rows, ∫θ and ∫(h − t)θ minus their
+    quadrature (2 × 4)], every row acting on [θ, θ̇, θd, θ̇d] at the period's start."""
     q, L = plant.gauss_nodes, graded_levels(dim, plant)
     nodes, weights, where = graded_nodes(q, L)
-    n = len(nodes)
     gl = np.polynomial.legendre.leggauss(q)[0]
     # MX, the exponentials called (one function per matrix size), so the C stays small
     k_att, h = ca.MX.sym("k_att", len(gain_fields(dim))), ca.MX.sym("h")
@@ -165,36 +174,46 @@ def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
     system = ca.Function("axis_system", [kp, kd, inertia_sym],
                          [axis_system(kp, kd, inertia_sym)])
     rows_of = []
-    for g, inertia in systems:
+    for g, inertia in _systems(dim, vehicle):
         a = system(k_att[2 * g], k_att[2 * g + 1], inertia)
         # [y; ∫θ; ∫∫θ]: the integrals of θ ride along as two more states
         aug = ca.vertcat(ca.horzcat(a, ca.MX(4, 2)), ca.horzcat(1, ca.MX(1, 5)),
                          ca.horzcat(ca.MX(1, 4), 1, 0))
-        d = [exp6(aug * (h / 2**L))]  # exp over h·2⁻ᵐ, m = L … 0
+        # The mesh's edges by squaring: dyadic[m] = exp(aug h 2⁻ᵐ), m = 0 … L
+        dyadic = [exp6(aug * (h / 2**L))]
         for _ in range(L):
-            d.append(d[-1] @ d[-1])
-        d = d[::-1]  # d[m] = exp(aug h 2⁻ᵐ)
-        rows = []
-        for i, ci in enumerate((gl + 1) / 2):
-            e = [exp4(a * (float(ci) * h / 2**L))]  # c_i h 2⁻ᵐ
+            dyadic.append(dyadic[-1] @ dyadic[-1])
+        dyadic = dyadic[::-1]
+        # Each Gauss node's offset, the same way: gauss[i][m − 1] = exp(a c_i h 2⁻ᵐ)
+        gauss = []
+        for ci in (gl + 1) / 2:
+            e = [exp4(a * (float(ci) * h / 2**L))]
             for _ in range(L - 1):
                 e.append(e[-1] @ e[-1])
-            e = e[::-1]  # e[m - 1] = exp(a c_i h 2⁻ᵐ)
-            rows.append(e)
+            gauss.append(e[::-1])
         node_rows = []
         for m, i in where:
-            g_row = rows[i][L - 1 if m == 0 else m - 1][0, :]
-            node_rows.append(g_row if m == 0 else g_row @ d[m][:4, :4])
+            g_row = gauss[i][L - 1 if m == 0 else m - 1][0, :]
+            node_rows.append(g_row if m == 0 else g_row @ dyadic[m][:4, :4])
         node_rows = ca.vertcat(*node_rows)
-        end = d[0][[0, 1, 4, 5], :4]
+        end = dyadic[0][[0, 1, 4, 5], :4]
         t = h * ca.DM(nodes)
         w = h * ca.DM(weights)
         correction = ca.vertcat(end[2, :] - w.T @ node_rows,
                                 end[3, :] - (w * (h - t)).T @ node_rows)
         rows_of.append(ca.vertcat(ca.vec(node_rows.T), ca.vec(end[:2, :].T),
                                   ca.vec(correction.T)))
-    transition = ca.Function("attitude_transition", [k_att, h], [ca.vertcat(h, *rows_of)],
-                             ["k_att", "h"], ["phi"])
+    return ca.Function("attitude_transition", [k_att, h], [ca.vertcat(h, *rows_of)],
+                       ["k_att", "h"], ["phi"])
+
+
+def exact_attitude_step(dim: int, vehicle: Vehicle, plant: Plant,
+                        transition: ca.Function) -> ca.Function:
+    """(x, setpoint, phi) → the state one period on: the angles and rates from exp(A h),
+    the velocity and position by the quadrature plus the control variate."""
+    nodes, weights, _ = graded_nodes(plant.gauss_nodes, graded_levels(dim, plant))
+    n = len(nodes)
+    systems = _systems(dim, vehicle)
     size = 4 * (n + 4)
     fields = state_fields(dim)
     pos, vel = position_velocity_indices(dim)
@@ -203,7 +222,7 @@ def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
     hp = phi[0]
     sf = setpoint_fields(dim)
     angle_at, ends, corr = [], [], []
-    for name, g, i in axes:
+    for name, g, i in _attitude_axes(dim):
         k = systems.index((g, vehicle.inertia_kg_m2[i]))
         block = phi[1 + k * size:1 + (k + 1) * size]
         node_rows = ca.reshape(block[:4 * n], 4, n).T
@@ -214,7 +233,7 @@ def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
         angle_at.append(node_rows @ y0)
         ends.append(end @ y0)
         corr.append(cor @ y0)
-    angle_names = [a for a, _, _ in axes]
+    angle_names = [a for a, _, _ in _attitude_axes(dim)]
     x0_angles = ca.vertcat(*(x[fields.index(a)] for a in angle_names))
     thrust = sp[sf.index("thrust")]
     acc0 = attitude_acceleration(dim, thrust, x0_angles, vehicle)
@@ -235,9 +254,8 @@ def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
     for a, e in zip(angle_names, ends):
         x_next[fields.index(a)] = e[0]
         x_next[fields.index(f"{a}_dot")] = e[1]
-    advance = ca.Function("exact_attitude_step", [x, sp, phi], [x_next],
-                          ["x", "setpoint", "phi"], ["x_next"])
-    return AttitudePlant(transition, advance)
+    return ca.Function("exact_attitude_step", [x, sp, phi], [x_next],
+                       ["x", "setpoint", "phi"], ["x_next"])
 
 
 def attitude_acceleration(dim: int, thrust, angles, vehicle: Vehicle):
