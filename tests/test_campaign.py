@@ -289,8 +289,11 @@ def test_ctrl_c_keeps_every_finished_run_and_resumes(tmp_path):
     import sys
     import time
     out = tmp_path / "c"
+    # Enough runs that the interrupt, sent within 0.2 s of the first landing, finds most
+    # of them unflown: a closed-form run takes ~30 ms, the 40 over 1 s
+    runs = 40
     cmd = [sys.executable, "-m", "harness.cli", "campaign", "--out", str(out),
-           "--per-family", "5", "--families", "static-2d", "--controllers", "cbf-eb",
+           "--per-family", str(runs), "--families", "static-2d", "--controllers", "cbf-eb",
            "--workers", "1", "--no-progress"]
     # A shell's background job inherits SIGINT ignored (POSIX), and so would the campaign:
     # give it the default disposition, so Python turns SIGINT into KeyboardInterrupt.
@@ -305,11 +308,11 @@ def test_ctrl_c_keeps_every_finished_run_and_resumes(tmp_path):
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=120) == 130, proc.stderr.read()
     kept = C.Journal(journal).rows
-    assert 1 <= len(kept) < 5
+    assert 1 <= len(kept) < runs
     assert json.loads((out / "summary.json").read_text())["runs_finished"] == len(kept)
     assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
     rows = C.Journal(journal).rows
-    assert len(rows) == 5 and rows[:len(kept)] == kept
+    assert len(rows) == runs and rows[:len(kept)] == kept
 
 
 def test_a_dask_worker_dying_on_a_run_is_retried_then_counted(tmp_path):
