@@ -12,6 +12,7 @@ moment it finishes, so an interrupted campaign resumes where it stopped.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -550,10 +551,11 @@ class Journal:
         self._file = None
 
     def read(self) -> list[dict]:
-        if not self.path.exists() or self.path.stat().st_size == 0:
+        """The finished rows on disk (a last row cut short is not one)."""
+        if not self.path.exists():
             return []
-        with self.path.open(newline="") as f:
-            return list(csv.DictReader(f))
+        text = self.path.read_text()
+        return list(csv.DictReader(io.StringIO(text[:text.rfind("\n") + 1])))
 
     @property
     def done(self) -> set[str]:
@@ -834,7 +836,9 @@ def campaign(out: Path, *, per_family: int = 20, families: Iterable[str] = FAMIL
         bar.close()
         journal.close()
         wanted = {t.run_id for t in tasks}
-        rows = [r for r in journal.rows if r["run_id"] in wanted]
+        # From the file, not journal.rows: a Ctrl-C between a row's write and its append
+        # to journal.rows would leave the summary one run short of runs.csv.
+        rows = [r for r in journal.read() if r["run_id"] in wanted]
         summary = {**summarise(rows), "meta": meta, "runs_total": len(tasks),
                    "runs_finished": len(rows)}
         from harness.report import write_json

@@ -359,3 +359,15 @@ def test_a_dask_worker_dying_on_a_run_is_retried_then_counted(tmp_path):
     assert rows[KILL_RUN]["aborted"] == "True" and "lost twice" in rows[KILL_RUN]["error"]
     assert rows["head-on-2d-s5-0000__cbf-cb"]["aborted"] == "False"
     assert s["controllers"]["cbf-eb"]["head-on-2d"]["aborted_runs"] == 1
+
+
+def test_journal_reads_finished_rows_only(tmp_path):
+    # The summary of an interrupted campaign is read back from runs.csv: a row cut short
+    # by the interrupt is not a finished run.
+    path = tmp_path / "runs.csv"
+    journal = C.Journal(path)
+    journal.append({"run_id": "r0", "collision": False})
+    journal.close()
+    with path.open("a") as f:
+        f.write("r1,s,f")
+    assert [r["run_id"] for r in journal.read()] == ["r0"]
