@@ -67,6 +67,9 @@ def _write_all(folder: Path, params: Parameters) -> None:
         cg = ca.CodeGenerator(f"{name}.c", {**opts, "avoid_stack": "qp" in spec.baked})
         cg.add(fn)
         cg.generate(str(folder) + "/")
+        if spec.glue:
+            with open(folder / f"{name}.c", "a") as source:
+                source.write(spec.glue)
         functions[name] = {
             "source": f"{name}.c", "header": f"{name}.h",
             "inputs": [_signal(s) for s in spec.inputs],

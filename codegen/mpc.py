@@ -297,8 +297,26 @@ def sparse_rows(J, mirrored=()) -> tuple[ca.DM, ca.MX]:
     return ca.DM(masks), JT.nz[kept]
 
 
-def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int,
-            rows_held: int) -> ca.Function:
+# quadcbf_qp's arguments, in order (harness/csrc/qp_daqp.c), and those of them that are
+# constants of the NLP: the glue of qp_step passes these from flash.
+QP_ARGUMENTS = ("dims", "jr_mask", "jr", "res", "cost", "jg_mask", "jg", "w", "lbw", "ubw", "g",
+                "lbg", "ubg", "active")
+QP_CONSTANTS = ("dims", "jr_mask", "cost", "jg_mask", "lbw", "ubw", "lbg", "ubg")
+
+
+def _c_array(name: str, values) -> str:
+    """A static constant array of C doubles, each value exact (Python's repr round-trips and
+    the compiler rounds a literal correctly); ±∞ as CasADi's casadi_inf."""
+    def literal(v: float) -> str:
+        return ("-" if v < 0 else "") + "casadi_inf" if np.isinf(v) else repr(float(v))
+    items = [literal(v) for v in np.asarray(values, dtype=float).ravel()]
+    lines = [", ".join(items[i:i + 6]) for i in range(0, len(items), 6)]
+    return f"static const casadi_real {name}[{len(items)}] = {{\n  " + ",\n  ".join(lines) \
+        + "};"
+
+
+def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
+            rows_held: int) -> tuple[ca.Function, str]:
     """The Gauss–Newton QP of one SQP iteration as a call to the C function QP_FUNCTION:
 
         min ½ dwᵀ (2JᵣᵀJᵣ) dw + (2Jᵣᵀr + c)ᵀ dw
@@ -307,20 +325,27 @@ def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int,
     Jᵣ and J_g as sparse_rows (√2 Jᵣ and √2 r given), the previous iteration's active set
     (active_set_size doubles; zeros: none) as the initial working set. Returns the step,
     its active set, and the step's largest violation of the QP's bounds and rows, each row
-    relative to its norm. The generated code only declares and calls the function; CasADi
-    takes its signature from a stub library compiled here, which declares it and nothing
-    else but its work: room for `rows_held` rows of DAQP's M in the caller's work array,
-    where it shares the room of the functions called before it (the linearisation)."""
+    relative to its norm.
+
+    The generated code calls `<name>_qp` with the arguments that change (QP_ARGUMENTS less
+    QP_CONSTANTS, `sizes` doubles each); that function, the C glue returned here and
+    appended to the generated source, adds the `constants` from flash and calls
+    QP_FUNCTION. As MX constants they cost RAM: CasADi reserves work for each, though its C
+    reads them in place. CasADi takes the call's signature from a stub library compiled
+    here, which declares it and nothing else but its work: room for `rows_held` rows of
+    DAQP's M in the caller's work array, where it shares the room of the functions called
+    before it (the linearisation)."""
+    n_w, n_rows = sizes["w"], sizes["g"]
     if n_rows * n_w >= 1 << 16:  # as qp_daqp.c asserts when it is compiled, said here first
         raise ValueError(f"{n_rows} rows × {n_w} columns overflow the QP step's 16-bit "
                          f"workspace indices")
-    n_act = active_set_size(n_w + n_rows)
-    sizes_in = (4, n_res, nnz_r, n_res, n_w, n_rows, nnz_g, n_w, n_w, n_w, n_rows, n_rows,
-                n_rows, n_act)
-    sizes_out = (n_w, n_act, 1)
+    varying = [a for a in QP_ARGUMENTS if a not in QP_CONSTANTS]
+    sizes_in = [sizes[a] for a in varying]
+    sizes_out = (n_w, sizes["active"], 1)
     cc = shutil.which("cc")
     if cc is None:
         raise RuntimeError("generating the MPCs needs a C compiler (cc) for the QP stub")
+    ext = f"{name}_qp"
 
     def table(sizes):
         return ", ".join(f"s{n}" for n in sizes)
@@ -332,20 +357,33 @@ def qp_step(n_w: int, n_rows: int, n_res: int, nnz_r: int, nnz_g: int,
            for n in sorted({*sizes_in, *sizes_out})),
          f"static const ci* in[] = {{{table(sizes_in)}}};",
          f"static const ci* out[] = {{{table(sizes_out)}}};",
-         f"ci {QP_FUNCTION}_n_in(void) {{ return {len(sizes_in)}; }}",
-         f"ci {QP_FUNCTION}_n_out(void) {{ return {len(sizes_out)}; }}",
-         f"const ci* {QP_FUNCTION}_sparsity_in(ci i) {{ return in[i]; }}",
-         f"const ci* {QP_FUNCTION}_sparsity_out(ci i) {{ return out[i]; }}",
-         f"int {QP_FUNCTION}_work(ci* a, ci* r, ci* iw, ci* w) {{",
+         f"ci {ext}_n_in(void) {{ return {len(sizes_in)}; }}",
+         f"ci {ext}_n_out(void) {{ return {len(sizes_out)}; }}",
+         f"const ci* {ext}_sparsity_in(ci i) {{ return in[i]; }}",
+         f"const ci* {ext}_sparsity_out(ci i) {{ return out[i]; }}",
+         f"int {ext}_work(ci* a, ci* r, ci* iw, ci* w) {{",
          f"  *a = {len(sizes_in)}; *r = {len(sizes_out)}; *iw = 0; *w = {rows_held * n_w};",
          "  return 0; }",
-         f"int {QP_FUNCTION}(const double** a, double** r, ci* iw, double* w, int m) "
+         f"int {ext}(const double** a, double** r, ci* iw, double* w, int m) "
          "{ return 1; }", ""])
+    arg = iter(range(len(varying)))
+    pointers = ", ".join(f"qp_{a}" if a in QP_CONSTANTS else f"arg[{next(arg)}]"
+                         for a in QP_ARGUMENTS)
+    signature = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, " \
+                "int mem)"
+    glue = "\n".join(
+        ["", f"/* {ext}: {QP_FUNCTION} (harness/csrc/qp_daqp.c) with its constant arguments from",
+         " * flash (codegen/mpc.py: qp_step). */",
+         f"int {QP_FUNCTION}{signature};",
+         *(_c_array(f"qp_{a}", constants[a]) for a in QP_CONSTANTS),
+         f"int {ext}{signature} {{",
+         f"  const casadi_real* all[{len(QP_ARGUMENTS)}] = {{{pointers}}};",
+         f"  return {QP_FUNCTION}(all, res, iw, w, mem);", "}", ""])
     with tempfile.TemporaryDirectory() as tmp:
         src, lib = Path(tmp) / "stub.c", Path(tmp) / "stub.so"
         src.write_text(stub)
         subprocess.run([cc, "-shared", "-fPIC", str(src), "-o", str(lib)], check=True)
-        return ca.external(QP_FUNCTION, str(lib))
+        return ca.external(ext, str(lib)), glue
 
 
 def _check_mirrored(Jg, problem: Problem) -> None:
@@ -388,9 +426,15 @@ def sqp_solver(problem: Problem, name: str):
     viol = problem.violation()
     n_res = problem.residual.shape[0]
     rows_held = min(m.qp_rows_entered, n_rows)
-    qp = qp_step(lay.n_w, n_rows, n_res, jr.shape[0], jg.shape[0], rows_held)
+    n_act = active_set_size(lay.n_w + n_rows)
     c = ca.vertcat(ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
                    m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
+    qp, qp_glue = qp_step(
+        name, {"dims": ca.DM([lay.n_w, n_rows, n_res, rows_held]), "jr_mask": jr_mask,
+               "cost": c, "jg_mask": jg_mask, "lbw": problem.lbw, "ubw": problem.ubw,
+               "lbg": problem.lbg, "ubg": problem.ubg},
+        {"jr": jr.shape[0], "res": n_res, "jg": jg.shape[0], "w": lay.n_w, "g": n_rows,
+         "active": n_act}, rows_held)
 
     # One SQP iteration on z = [w, done, iterations, step, bad, active set], unrolled
     # sqp_max_iter times as calls of one function: each call's z is dead once the next has
@@ -399,14 +443,11 @@ def sqp_solver(problem: Problem, name: str):
     # of functions called reserves work for its arguments, so the iteration is one function
     # and a switch. The last QP's active set starts the next QP (as masks, not
     # multipliers: z is kept small).
-    n_act = active_set_size(lay.n_w + n_rows)
     nz, nP = lay.n_w + 4 + n_act, P.shape[0]
     z, zP, max_iter_z = ca.MX.sym("z", nz), ca.MX.sym("P", nP), ca.MX.sym("max_iter")
     wk, iters, act_k = z[:lay.n_w], z[lay.n_w + 1], z[lay.n_w + 4:]
     jrk, rk, jgk, gk = lin(wk, zP)
-    dw, act_new, r_new = qp(ca.DM([lay.n_w, n_rows, n_res, rows_held]), jr_mask, jrk, rk, c,
-                            jg_mask, jgk, wk, problem.lbw, problem.ubw, gk, problem.lbg,
-                            problem.ubg, act_k)
+    dw, act_new, r_new = qp(jrk, rk, jgk, wk, gk, act_k)
     w_new, s_new = wk + dw, ca.norm_inf(dw)
     bad_new = ca.logic_not(r_new <= 1e-6 * (1 + ca.norm_inf(w_new)))  # NaN counts as bad
     conv_new = ca.logic_and(s_new <= m.sqp_tol, viol(w_new, zP) <= m.sqp_tol)
@@ -429,7 +470,7 @@ def sqp_solver(problem: Problem, name: str):
     # The QP's size (variables; bounds and rows; rows given to DAQP at most), for the static
     # workspace that serves it.
     qp_size = {"n": lay.n_w, "m": lay.n_w + n_rows, "rows": rows_held}
-    return fn, sin, sout, {**baked, "links": ["daqp"], "qp": qp_size}
+    return fn, sin, sout, {**baked, "links": ["daqp"], "qp": qp_size}, qp_glue
 
 
 def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters, step_norm,

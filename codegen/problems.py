@@ -23,6 +23,7 @@ class Spec:
     inputs: tuple[Signal, ...]
     outputs: tuple[Signal, ...]
     baked: dict  # constants fixed at generation time, reported in the manifest
+    glue: str = ""  # C appended to the generated source (codegen/mpc.py: qp_step)
 
 
 def specs(params: Parameters) -> list[Spec]:
