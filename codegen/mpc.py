@@ -300,7 +300,7 @@ def sparse_rows(J, mirrored=()) -> tuple[ca.DM, ca.MX]:
 # quadcbf_qp's arguments, in order (harness/csrc/qp_daqp.c), and those of them that are
 # constants of the NLP: the glue of qp_step passes these from flash.
 QP_ARGUMENTS = ("dims", "jr_mask", "jr", "res", "cost", "jg_mask", "jg", "w", "lbw", "ubw", "g",
-                "lbg", "ubg", "active")
+                "lbg", "ubg", "active", "hessian")
 QP_CONSTANTS = ("dims", "jr_mask", "cost", "jg_mask", "lbw", "ubw", "lbg", "ubg")
 
 
@@ -323,7 +323,9 @@ def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
         s.t.  lbg − g ≤ J_g dw ≤ ubg − g,  lbw − w ≤ dw ≤ ubw − w,
 
     Jᵣ and J_g as sparse_rows (√2 Jᵣ and √2 r given), the previous iteration's active set
-    (active_set_size doubles; zeros: none) as the initial working set. Returns the step,
+    (active_set_size doubles; zeros: none) as the initial working set. `hessian` 0 keeps
+    the Hessian of the QP step's previous call (its factors; the solve's fixed Hessian),
+    1 builds it from this Jᵣ. Returns the step,
     its active set, and the step's largest violation of the QP's bounds and rows, each row
     relative to its norm.
 
@@ -434,7 +436,7 @@ def sqp_solver(problem: Problem, name: str):
                "cost": c, "jg_mask": jg_mask, "lbw": problem.lbw, "ubw": problem.ubw,
                "lbg": problem.lbg, "ubg": problem.ubg},
         {"jr": jr.shape[0], "res": n_res, "jg": jg.shape[0], "w": lay.n_w, "g": n_rows,
-         "active": n_act}, rows_held)
+         "active": n_act, "hessian": 1}, rows_held)
 
     # One SQP iteration on z = [w, done, iterations, step, bad, active set], unrolled
     # sqp_max_iter times as calls of one function: each call's z is dead once the next has
@@ -447,7 +449,8 @@ def sqp_solver(problem: Problem, name: str):
     z, zP, max_iter_z = ca.MX.sym("z", nz), ca.MX.sym("P", nP), ca.MX.sym("max_iter")
     wk, iters, act_k = z[:lay.n_w], z[lay.n_w + 1], z[lay.n_w + 4:]
     jrk, rk, jgk, gk = lin(wk, zP)
-    dw, act_new, r_new = qp(jrk, rk, jgk, wk, gk, act_k)
+    hessian = iters == 0 if m.sqp_fixed_hessian else 1  # the first iteration's, or each's
+    dw, act_new, r_new = qp(jrk, rk, jgk, wk, gk, act_k, hessian)
     w_new, s_new = wk + dw, ca.norm_inf(dw)
     bad_new = ca.logic_not(r_new <= 1e-6 * (1 + ca.norm_inf(w_new)))  # NaN counts as bad
     conv_new = ca.logic_and(s_new <= m.sqp_tol, viol(w_new, zP) <= m.sqp_tol)

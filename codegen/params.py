@@ -155,6 +155,11 @@ class MPC:
     limit_slack_l2: float = 1e2  # per (unit of relative excess)²
     sqp_max_iter: int = 20  # converged mode
     sqp_tol: float = 1e-6  # step ∞-norm and constraint violation for "converged"
+    # The Gauss–Newton Hessian of a solve's first iteration, factored once, for all its
+    # iterations (True), or rebuilt at each. Either converges to the same KKT point (the
+    # gradient and constraints are each iteration's); kept, an iteration after the first
+    # skips building and factoring H (docs/mpc.md: the fixed Hessian).
+    sqp_fixed_hessian: bool = True
     # Rows of a QP that the QP step holds for DAQP at once, their rows of DAQP's M in the
     # generated work array (the others are checked, not entered; an entered row that is
     # inactive and met makes room; docs/mpc.md; 40 keeps the MPCs within 64 KiB). A QP

@@ -31,10 +31,10 @@ const casadi_int* quadcbf_mpc_cbf_rk4_sparsity_in(casadi_int i);
 const casadi_int* quadcbf_mpc_cbf_rk4_sparsity_out(casadi_int i);
 int quadcbf_mpc_cbf_rk4_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadcbf_mpc_cbf_rk4_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadcbf_mpc_cbf_rk4_SZ_ARG 26
+#define quadcbf_mpc_cbf_rk4_SZ_ARG 28
 #define quadcbf_mpc_cbf_rk4_SZ_RES 17
 #define quadcbf_mpc_cbf_rk4_SZ_IW 0
-#define quadcbf_mpc_cbf_rk4_SZ_W 4670
+#define quadcbf_mpc_cbf_rk4_SZ_W 4671
 void quadcbf_mpc_cbf_rk4_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_mpc_cbf_rk4_casadi_int_size(void);
 int quadcbf_mpc_cbf_rk4_casadi_real_size(void);

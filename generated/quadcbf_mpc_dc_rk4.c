@@ -21293,7 +21293,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* quadcbf_mpc_dc_rk4_qp:(i0[694],i1[111],i2[1603],i3[36],i4[195],i5[10])->(o0[36],o1[10],o2) */
+/* quadcbf_mpc_dc_rk4_qp:(i0[694],i1[111],i2[1603],i3[36],i4[195],i5[10],i6)->(o0[36],o1[10],o2) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   if (quadcbf_mpc_dc_rk4_qp(arg, res, iw, w, mem)) return 1;
   return 0;
@@ -25322,8 +25322,8 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* sqp_advance:(i0[50],i1[81],i2)->(o0[50]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w01=w+1440, *w03=w+1476, *w04=w+2170, *w05=w+2281, *w06=w+3884, *w08=w+4079, *w09=w+4115, w10, w11, w12;
-  casadi_real w13, w14, w15;
+  casadi_real **res1=res+1, *rr, *w01=w+1440, *w03=w+1476, *w04=w+2170, *w05=w+2281, *w06=w+3884, w08, w09, *w10=w+4079, *w11=w+4115, w12;
+  casadi_real w13, w14, w15, w16;
   const casadi_real **arg1=arg+3, *cr, *cs, *wr00, *wr01, *wr02, *wr07;
   int flag, mid;
   /* #0: @0 = input[0][0] */
@@ -25342,84 +25342,89 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
   /* #4: @7 = @0[40:50] */
   wr07 = wr00+40;
-  /* #5: {@8, @9, @10} = quadcbf_mpc_dc_rk4_qp(@3, @4, @5, @1, @6, @7) */
+  /* #5: @8 = 0 */
+  w08 = 0.;
+  /* #6: @9 = @0[37] */
+  w09 = wr00[37];
+  /* #7: @8 = (@8==@9) */
+  w08  = (w08==w09);
+  /* #8: {@10, @11, @12} = quadcbf_mpc_dc_rk4_qp(@3, @4, @5, @1, @6, @7, @8) */
   arg1[0]=w03;
   arg1[1]=w04;
   arg1[2]=w05;
   arg1[3]=wr01;
   arg1[4]=w06;
   arg1[5]=wr07;
-  res1[0]=w08;
-  res1[1]=w09;
-  res1[2]=(&w10);
+  arg1[6]=(&w08);
+  res1[0]=w10;
+  res1[1]=w11;
+  res1[2]=(&w12);
   mid = casadi_f4_checkout();
   if (mid<0) return 1;
   flag = casadi_f4(arg1, res1, iw, w, mid);
   casadi_f4_release(mid);
   if (flag) return 1;
-  /* #6: @1 = (@1+@8) */
-  for (i=0, rr=w01, cr=wr01, cs=w08; i<36; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  /* #7: output[0][0] = @1 */
+  /* #9: @1 = (@1+@10) */
+  for (i=0, rr=w01, cr=wr01, cs=w10; i<36; ++i) (*rr++)  = ((*cr++)+(*cs++));
+  /* #10: output[0][0] = @1 */
   casadi_copy(w01, 36, res[0]);
-  /* #8: @11 = ||@8||_inf */
-  w11 = casadi_norm_inf(36, w08);
-  /* #9: @12 = 1e-06 */
-  w12 = 9.9999999999999995e-07;
-  /* #10: @12 = (@11<=@12) */
-  w12  = (w11<=w12);
-  /* #11: @13 = viol(@1, @2) */
+  /* #11: @8 = ||@10||_inf */
+  w08 = casadi_norm_inf(36, w10);
+  /* #12: @13 = 1e-06 */
+  w13 = 9.9999999999999995e-07;
+  /* #13: @13 = (@8<=@13) */
+  w13  = (w08<=w13);
+  /* #14: @14 = viol(@1, @2) */
   arg1[0]=w01;
   arg1[1]=wr02;
-  res1[0]=(&w13);
+  res1[0]=(&w14);
   if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
-  /* #12: @14 = 1e-06 */
+  /* #15: @15 = 1e-06 */
+  w15 = 9.9999999999999995e-07;
+  /* #16: @14 = (@14<=@15) */
+  w14  = (w14<=w15);
+  /* #17: @13 = (@13&&@14) */
+  w13  = (w13&&w14);
+  /* #18: @14 = 1e-06 */
   w14 = 9.9999999999999995e-07;
-  /* #13: @13 = (@13<=@14) */
-  w13  = (w13<=w14);
-  /* #14: @12 = (@12&&@13) */
-  w12  = (w12&&w13);
-  /* #15: @13 = 1e-06 */
-  w13 = 9.9999999999999995e-07;
-  /* #16: @14 = 1 */
-  w14 = 1.;
-  /* #17: @15 = ||@1||_inf */
-  w15 = casadi_norm_inf(36, w01);
-  /* #18: @14 = (@14+@15) */
-  w14 += w15;
-  /* #19: @13 = (@13*@14) */
-  w13 *= w14;
-  /* #20: @10 = (@10<=@13) */
-  w10  = (w10<=w13);
-  /* #21: @10 = (!@10) */
-  w10 = (! w10 );
-  /* #22: @12 = (@12||@10) */
-  w12  = (w12||w10);
-  /* #23: @13 = input[2][0] */
-  w13 = arg[2] ? arg[2][0] : 0;
-  /* #24: @14 = 1 */
-  w14 = 1.;
-  /* #25: @15 = @0[37] */
-  w15 = wr00[37];
-  /* #26: @14 = (@14+@15) */
-  w14 += w15;
-  /* #27: @13 = (@13<=@14) */
-  w13  = (w13<=w14);
-  /* #28: @12 = (@12||@13) */
-  w12  = (w12||w13);
-  /* #29: output[0][1] = @12 */
-  if (res[0]) res[0][36] = w12;
-  /* #30: @12 = 1 */
-  w12 = 1.;
-  /* #31: @12 = (@12+@15) */
-  w12 += w15;
-  /* #32: output[0][2] = @12 */
-  if (res[0]) res[0][37] = w12;
-  /* #33: output[0][3] = @11 */
-  if (res[0]) res[0][38] = w11;
-  /* #34: output[0][4] = @10 */
-  if (res[0]) res[0][39] = w10;
-  /* #35: output[0][5] = @9 */
-  if (res[0]) casadi_copy(w09, 10, res[0]+40);
+  /* #19: @15 = 1 */
+  w15 = 1.;
+  /* #20: @16 = ||@1||_inf */
+  w16 = casadi_norm_inf(36, w01);
+  /* #21: @15 = (@15+@16) */
+  w15 += w16;
+  /* #22: @14 = (@14*@15) */
+  w14 *= w15;
+  /* #23: @12 = (@12<=@14) */
+  w12  = (w12<=w14);
+  /* #24: @12 = (!@12) */
+  w12 = (! w12 );
+  /* #25: @13 = (@13||@12) */
+  w13  = (w13||w12);
+  /* #26: @14 = input[2][0] */
+  w14 = arg[2] ? arg[2][0] : 0;
+  /* #27: @15 = 1 */
+  w15 = 1.;
+  /* #28: @15 = (@15+@9) */
+  w15 += w09;
+  /* #29: @14 = (@14<=@15) */
+  w14  = (w14<=w15);
+  /* #30: @13 = (@13||@14) */
+  w13  = (w13||w14);
+  /* #31: output[0][1] = @13 */
+  if (res[0]) res[0][36] = w13;
+  /* #32: @13 = 1 */
+  w13 = 1.;
+  /* #33: @13 = (@13+@9) */
+  w13 += w09;
+  /* #34: output[0][2] = @13 */
+  if (res[0]) res[0][37] = w13;
+  /* #35: output[0][3] = @8 */
+  if (res[0]) res[0][38] = w08;
+  /* #36: output[0][4] = @12 */
+  if (res[0]) res[0][39] = w12;
+  /* #37: output[0][5] = @11 */
+  if (res[0]) casadi_copy(w11, 10, res[0]+40);
   return 0;
 }
 
@@ -31413,8 +31418,8 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* quadcbf_mpc_dc_rk4:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter)->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, w00, *w03=w+4272, *w04=w+4274, w05, w06, w07, w08, *w09=w+4280, *w10=w+4290, *w13=w+4340;
-  casadi_real *w14=w+4344, *w15=w+4425, *w16=w+4475, *w17=w+4511, *w18=w+4513, *w19=w+4549, *w20=w+4667, w21, w22, w23, w24;
+  casadi_real **res1=res+9, *rr, w00, *w03=w+4273, *w04=w+4275, w05, w06, w07, w08, *w09=w+4281, *w10=w+4291, *w13=w+4341;
+  casadi_real *w14=w+4345, *w15=w+4426, *w16=w+4476, *w17=w+4512, *w18=w+4514, *w19=w+4550, *w20=w+4668, w21, w22, w23, w24;
   const casadi_real **arg1=arg+7, *cr, *cs, *wr01, *wr02, *wr03, *wr11, *wr12;
   /* #0: @0 = 0 */
   w00 = 0.;
@@ -31864,18 +31869,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_mpc_dc_rk4_sparsity_out(casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_mpc_dc_rk4_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 26;
+  if (sz_arg) *sz_arg = 28;
   if (sz_res) *sz_res = 17;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 4670;
+  if (sz_w) *sz_w = 4671;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_mpc_dc_rk4_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 26*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 17*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4670*sizeof(casadi_real);
+  if (sz_w) *sz_w = 4671*sizeof(casadi_real);
   return 0;
 }
 
@@ -32033,6 +32038,6 @@ static const casadi_real qp_ubg[195] = {
   casadi_inf, casadi_inf, casadi_inf, casadi_inf, casadi_inf, casadi_inf,
   casadi_inf, casadi_inf, casadi_inf};
 int quadcbf_mpc_dc_rk4_qp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  const casadi_real* all[14] = {qp_dims, qp_jr_mask, arg[0], arg[1], qp_cost, qp_jg_mask, arg[2], arg[3], qp_lbw, qp_ubw, arg[4], qp_lbg, qp_ubg, arg[5]};
+  const casadi_real* all[15] = {qp_dims, qp_jr_mask, arg[0], arg[1], qp_cost, qp_jg_mask, arg[2], arg[3], qp_lbw, qp_ubw, arg[4], qp_lbg, qp_ubg, arg[5], arg[6]};
   return quadcbf_qp(all, res, iw, w, mem);
 }

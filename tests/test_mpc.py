@@ -29,7 +29,8 @@ def problems(n, seed=11):
 
 def reference_sqp(kind: str):
     """A plain Gauss–Newton SQP on the same Problem in CasADi, with CasADi's DAQP interface
-    (dense, cold-started QPs): the same iterates as the generated solver, by another path."""
+    (dense, cold-started QPs) and the same choice of Hessian (MPC.sqp_fixed_hessian): the
+    same iterates as the generated solver, by another path."""
     pb = Problem(DEFAULT.mpc, DEFAULT.vehicle, kind)
     Jr, Jg = ca.jacobian(pb.residual, pb.w), ca.jacobian(pb.g, pb.w)
     lin = ca.Function("lin", [pb.w, pb.P], [2 * Jr.T @ Jr, 2 * Jr.T @ pb.residual, Jg,
@@ -45,7 +46,9 @@ def reference_sqp(kind: str):
         P = np.concatenate([a[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
         w = np.asarray(pb.shifted(ca.DM(a["w_prev"]))).ravel()
         for it in range(1, MPC["sqp_max_iter"] + 1):
-            H, g, A, lba, uba, lbx, ubx = lin(w, P)
+            H_it, g, A, lba, uba, lbx, ubx = lin(w, P)
+            if it == 1 or not MPC["sqp_fixed_hessian"]:
+                H = H_it  # the solve's fixed Hessian, the first iteration's, or each's
             dw = np.asarray(qp(h=H, g=g + c, a=A, lba=lba, uba=uba, lbx=lbx,
                                ubx=ubx)["x"]).ravel()
             w = w + dw

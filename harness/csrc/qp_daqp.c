@@ -13,7 +13,7 @@
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
 _Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
-enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0 };
+enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN };
 enum { DW, ACTIVE_SET, RESIDUAL };
 enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
@@ -37,6 +37,7 @@ static struct {
   int n_aside;
   int held;               /* rows the caller's work array holds, at most C − N */
   int n1;                 /* H, R and R⁻¹ are block diagonal from n1 on (gauss_newton) */
+  int factored;           /* the variables of the H that R⁻¹ factors now; 0: none */
   DAQPProblem qp;
   DAQPWorkspace work;
   DAQPSettings settings;
@@ -84,12 +85,13 @@ static c_float uba(const c_float** arg, int r) { return arg[UBG][r] - arg[G][r];
  * (i, j), i ≤ j, is at row_base(n, i) + j. */
 static int row_base(int n, int i) { return i * n - i * (i - 1) / 2 - i; }
 
-/* H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, and f = 2Jᵣᵀr + c, one row of √2 Jᵣ
- * at a time: a residual row touches the inputs before its step, or one slack. Returns n1:
- * the variables from n1 on are each alone in their residual rows (the slacks), so H is
- * block diagonal, a dense block of the first n1 and a diagonal. */
-static int gauss_newton(const c_float** arg, int n, int n_res) {
-  for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
+/* f = 2Jᵣᵀr + c and, with `hessian`, H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, one
+ * row of √2 Jᵣ at a time: a residual row touches the inputs before its step, or one slack.
+ * Sets n1 with H: the variables from n1 on are each alone in their residual rows (the
+ * slacks), so H is block diagonal, a dense block of the first n1 and a diagonal. */
+static void gauss_newton(const c_float** arg, int n, int n_res, int hessian) {
+  if (hessian)
+    for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
   for (int i = 0; i < n; i++) ws.f[i] = arg[COST][i];
   const c_float* jr = arg[JR];
   int cols[N], n1 = 0;
@@ -100,12 +102,13 @@ static int gauss_newton(const c_float** arg, int n, int n_res) {
     for (int a = 0; a < nnz; a++) {
       const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
       ws.f[cols[a]] += ja * arg[RES][k];
+      if (!hessian) continue;
       c_float* row = ws.Rinv + row_base(n, cols[a]);
       for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
     }
     jr += nnz;
   }
-  return n1;
+  if (hessian) ws.n1 = n1;
 }
 
 /* R⁻¹ with H = RᵀR, in place of H: DAQP's update_Rinv (Cholesky, then R \ I) on H packed
@@ -262,8 +265,10 @@ static int warm_sense(const c_float* act, int words, int k) {
  * x = 0 meets (with a margin) and the previous QP did not hold active set aside: in an
  * SQP, x = 0 is the current iterate, whose inactive rows mostly stay inactive. A bound set
  * aside is marked IMMUTABLE, which DAQP's iteration skips; a row set aside is not entered.
+ * With `hessian`, H (built by gauss_newton) is factored and R⁻¹'s rows of the bounds
+ * normalised; without, the previous QP's R⁻¹, normalised, and its scaling serve again.
  * Returns DAQP's flag (< 0: failed). */
-static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
+static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hessian) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
   ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
@@ -288,7 +293,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
     folded += ws.row_kind[r] == FOLDED;
   }
   for (int i = 0; i < n; i++) {  /* the bounds, with DAQP's validity check */
-    ws.scaling[i] = 1;
+    if (hessian) ws.scaling[i] = 1;
     const c_float diff = ws.bupper[i] - ws.blower[i];
     if (diff < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
     ws.sense[i] = diff < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : warm_sense(act, words, i);
@@ -297,9 +302,11 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
       ws.aside[ws.n_aside++] = i;
     }
   }
-  int flag = factor_H(n);
-  if (flag < 0) return flag;
-  update_v(ws.f, work, UPDATE_Rinv);
+  if (hessian) {
+    const int flag = factor_H(n);
+    if (flag < 0) return flag;
+  }
+  update_v(ws.f, work, hessian ? UPDATE_Rinv : 0);  /* 0: R⁻¹ normalised, as DAQP knows */
   /* First the rows that must be entered (equalities, the previous active set), then those
    * that x = 0 does not meet with the margin, while there is room: the others are set
    * aside, checked at the solution. */
@@ -311,8 +318,8 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
       const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
                                                        : warm_sense(act, words, n + r);
       if ((sense != 0) != must) continue;
-      if (must ? enter_row(arg, r, 0, sense)
-               : !met_with_margin(lo, hi, 0) && enter_row(arg, r, 0, 0))
+      if (must ? enter_row(arg, r, !hessian, sense)
+               : !met_with_margin(lo, hi, 0) && enter_row(arg, r, !hessian, 0))
         continue;
       if (must) {
         refused++;
@@ -324,7 +331,10 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
   counts[0]++;
   counts[1] += n + rows;
   counts[2] += n + rows - folded - ws.n_aside;
-  normalize_Rinv(work);
+  if (hessian) {
+    normalize_Rinv(work);
+    ws.factored = n;
+  }
   /* d of the bounds: DAQP's update_d (that of the rows entered is set above) */
   for (int i = 0; i < n; i++) {
     const c_float* rinv = ws.Rinv + row_base(n, i);
@@ -409,8 +419,12 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     return 1;
   }
   DAQPWorkspace* work = &ws.work;
-  ws.n1 = gauss_newton(arg, n, n_res);
-  int flag = setup(arg, n, rows, w), iterations = 0, at_x = 0;  /* ws.x: DAQP's point */
+  /* The Hessian kept from an earlier QP of the same size (the SQP's fixed Hessian), else
+   * built from this one's Jᵣ */
+  const int hessian = arg[HESSIAN][0] != 0 || ws.factored != n;
+  if (hessian) ws.factored = 0;  /* R⁻¹'s place holds H until it is factored */
+  gauss_newton(arg, n, n_res, hessian);
+  int flag = setup(arg, n, rows, w, hessian), iterations = 0, at_x = 0;  /* ws.x: DAQP's point */
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
