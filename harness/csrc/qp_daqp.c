@@ -253,11 +253,13 @@ static int fold_bound_row(const c_float** arg, int r) {
  * doubles, constraint k is in the working set; of the next `words`, at its lower bound. */
 static int words_of(int constraints) { return (constraints + MASK_BITS - 1) / MASK_BITS; }
 
-/* DAQP's sense of constraint k in the previous QP's active set `act`. */
-static int warm_sense(const c_float* act, int words, int k) {
+enum { ACTIVE_WORDS = 2 * ((M + MASK_BITS - 1) / MASK_BITS) };
+
+/* DAQP's sense of constraint k in the previous QP's active set, its masks' bits `act`. */
+static int warm_sense(const uint64_t* act, int words, int k) {
   const uint64_t bit = (uint64_t)1 << (k % MASK_BITS);
-  if (!(mask_bits(act[k / MASK_BITS]) & bit)) return 0;
-  return mask_bits(act[words + k / MASK_BITS]) & bit ? ACTIVE + LOWER : ACTIVE;
+  if (!(act[k / MASK_BITS] & bit)) return 0;
+  return act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
 }
 
 /* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
@@ -280,8 +282,9 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
                           .u = ws.u, .L = ws.L, .D = ws.D, .xldl = ws.xldl, .zldl = ws.zldl,
                           .WS = ws.WS, .settings = &ws.settings};
   reset_daqp_workspace(work);
-  const c_float* act = arg[ACTIVE0];
   const int words = words_of(n + rows);
+  uint64_t act[ACTIVE_WORDS];  /* the masks' bits, taken once */
+  for (int i = 0; i < 2 * words; i++) act[i] = mask_bits(arg[ACTIVE0][i]);
   ws.n_aside = 0;
   for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
@@ -475,7 +478,7 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
   if (res[DW]) for (int i = 0; i < n; i++) res[DW][i] = ws.x[i];
   if (res[ACTIVE_SET]) {
     const int words = words_of(n + rows);
-    uint64_t mask[2 * ((M + MASK_BITS - 1) / MASK_BITS)] = {0};
+    uint64_t mask[ACTIVE_WORDS] = {0};
     for (int i = 0; i < work->n_active; i++) {
       const int k = work->WS[i], c = k < n ? k : n + ws.row_of[k - n];
       const uint64_t bit = (uint64_t)1 << (c % MASK_BITS);
