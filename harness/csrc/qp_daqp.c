@@ -62,13 +62,11 @@ static uint64_t mask_bits(c_float mask) {
   const uint32_t hi = (uint32_t)(mask * 0x1p-32);  /* exact: the mask is an integer */
   return (uint64_t)hi << 32 | (uint32_t)(mask - hi * 0x1p32);
 }
-static int lowest_bit(uint64_t bits) {
-  const uint32_t lo = (uint32_t)bits;
-  return lo ? __builtin_ctz(lo) : 32 + __builtin_ctz((uint32_t)(bits >> 32));
-}
+/* One word after the other, a column costs 32-bit operations only. */
 #define FOR_COLUMNS(j, mask) \
-  for (uint64_t bits_ = mask_bits(mask); bits_ && ((j) = lowest_bit(bits_), 1); \
-       bits_ &= bits_ - 1)
+  for (uint64_t all_ = mask_bits(mask), h_ = 0; h_ < 2; h_++) \
+    for (uint32_t b_ = h_ ? (uint32_t)(all_ >> 32) : (uint32_t)all_; \
+         b_ && ((j) = 32 * (int)h_ + __builtin_ctz(b_), 1); b_ &= b_ - 1)
 static int nonzeros(c_float mask) {
   const uint64_t bits = mask_bits(mask);
   return __builtin_popcount((uint32_t)bits) + __builtin_popcount((uint32_t)(bits >> 32));
