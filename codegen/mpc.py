@@ -423,8 +423,11 @@ def sqp_solver(problem: Problem, name: str):
     Jg = ca.jacobian(problem.g, w)
     jg_mask, jg = sparse_rows(Jg, problem.mirrored_rows)
     _check_mirrored(Jg, problem)
+    # CasADi's common-subexpression elimination on the expanded SX: the Jacobians' rows
+    # repeat the same sensitivities (22 % fewer operations for MPC-CBF; its registers stay
+    # within the room that DAQP's M needs after it).
     lin = ca.Function("lin", [w, P], [jr, ca.sqrt(2) * problem.residual, jg,
-                                       problem.g]).expand()
+                                       problem.g]).expand("lin", {"cse": True})
     viol = problem.violation()
     n_res = problem.residual.shape[0]
     rows_held = min(m.qp_rows_entered, n_rows)

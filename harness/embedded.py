@@ -31,9 +31,10 @@ INSTALL = "apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-sys
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm")
 COMMON_FLAGS = ("-Os", "-std=c11", "-mthumb", "-mfloat-abi=hard", "-ffunction-sections",
                 "-fdata-sections")
-# DAQP is about 90 % of an MPC step's instructions in 30 KB of code: built for speed, the
-# generated code (the bulk of the flash) for size. docs/mpc.md has the measurements.
-DAQP_FLAGS = ("-O2",)
+# DAQP and the QP step are most of an MPC step's instructions in 30–40 KB of code: built for
+# speed, loops unrolled (3 % fewer instructions for 13 KB of flash), the generated code (the
+# bulk of the flash) for size. docs/mpc.md has the measurements.
+DAQP_FLAGS = ("-O2", "-funroll-loops")
 QEMU_TIMEOUT_S = 1200  # a whole run; exceeded only by a call that never returns
 EXIT_CODES = {2: "fault (CPU exception)", 3: "the generated function returned non-zero",
               4: "a QP did not fit the static QP workspace",
