@@ -13,7 +13,7 @@
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
 _Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
-enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0 };
+enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN };
 enum { DW, ACTIVE_SET, RESIDUAL };
 enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
@@ -37,6 +37,7 @@ static struct {
   int n_aside;
   int held;               /* rows the caller's work array holds, at most C − N */
   int n1;                 /* H, R and R⁻¹ are block diagonal from n1 on (gauss_newton) */
+  int factored;           /* the variables of the H that R⁻¹ factors now; 0: none */
   DAQPProblem qp;
   DAQPWorkspace work;
   DAQPSettings settings;
@@ -61,13 +62,11 @@ static uint64_t mask_bits(c_float mask) {
   const uint32_t hi = (uint32_t)(mask * 0x1p-32);  /* exact: the mask is an integer */
   return (uint64_t)hi << 32 | (uint32_t)(mask - hi * 0x1p32);
 }
-static int lowest_bit(uint64_t bits) {
-  const uint32_t lo = (uint32_t)bits;
-  return lo ? __builtin_ctz(lo) : 32 + __builtin_ctz((uint32_t)(bits >> 32));
-}
+/* One word after the other, a column costs 32-bit operations only. */
 #define FOR_COLUMNS(j, mask) \
-  for (uint64_t bits_ = mask_bits(mask); bits_ && ((j) = lowest_bit(bits_), 1); \
-       bits_ &= bits_ - 1)
+  for (uint64_t all_ = mask_bits(mask), h_ = 0; h_ < 2; h_++) \
+    for (uint32_t b_ = h_ ? (uint32_t)(all_ >> 32) : (uint32_t)all_; \
+         b_ && ((j) = 32 * (int)h_ + __builtin_ctz(b_), 1); b_ &= b_ - 1)
 static int nonzeros(c_float mask) {
   const uint64_t bits = mask_bits(mask);
   return __builtin_popcount((uint32_t)bits) + __builtin_popcount((uint32_t)(bits >> 32));
@@ -84,12 +83,13 @@ static c_float uba(const c_float** arg, int r) { return arg[UBG][r] - arg[G][r];
  * (i, j), i ≤ j, is at row_base(n, i) + j. */
 static int row_base(int n, int i) { return i * n - i * (i - 1) / 2 - i; }
 
-/* H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, and f = 2Jᵣᵀr + c, one row of √2 Jᵣ
- * at a time: a residual row touches the inputs before its step, or one slack. Returns n1:
- * the variables from n1 on are each alone in their residual rows (the slacks), so H is
- * block diagonal, a dense block of the first n1 and a diagonal. */
-static int gauss_newton(const c_float** arg, int n, int n_res) {
-  for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
+/* f = 2Jᵣᵀr + c and, with `hessian`, H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, one
+ * row of √2 Jᵣ at a time: a residual row touches the inputs before its step, or one slack.
+ * Sets n1 with H: the variables from n1 on are each alone in their residual rows (the
+ * slacks), so H is block diagonal, a dense block of the first n1 and a diagonal. */
+static void gauss_newton(const c_float** arg, int n, int n_res, int hessian) {
+  if (hessian)
+    for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
   for (int i = 0; i < n; i++) ws.f[i] = arg[COST][i];
   const c_float* jr = arg[JR];
   int cols[N], n1 = 0;
@@ -100,12 +100,13 @@ static int gauss_newton(const c_float** arg, int n, int n_res) {
     for (int a = 0; a < nnz; a++) {
       const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
       ws.f[cols[a]] += ja * arg[RES][k];
+      if (!hessian) continue;
       c_float* row = ws.Rinv + row_base(n, cols[a]);
       for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
     }
     jr += nnz;
   }
-  return n1;
+  if (hessian) ws.n1 = n1;
 }
 
 /* R⁻¹ with H = RᵀR, in place of H: DAQP's update_Rinv (Cholesky, then R \ I) on H packed
@@ -250,11 +251,13 @@ static int fold_bound_row(const c_float** arg, int r) {
  * doubles, constraint k is in the working set; of the next `words`, at its lower bound. */
 static int words_of(int constraints) { return (constraints + MASK_BITS - 1) / MASK_BITS; }
 
-/* DAQP's sense of constraint k in the previous QP's active set `act`. */
-static int warm_sense(const c_float* act, int words, int k) {
+enum { ACTIVE_WORDS = 2 * ((M + MASK_BITS - 1) / MASK_BITS) };
+
+/* DAQP's sense of constraint k in the previous QP's active set, its masks' bits `act`. */
+static int warm_sense(const uint64_t* act, int words, int k) {
   const uint64_t bit = (uint64_t)1 << (k % MASK_BITS);
-  if (!(mask_bits(act[k / MASK_BITS]) & bit)) return 0;
-  return mask_bits(act[words + k / MASK_BITS]) & bit ? ACTIVE + LOWER : ACTIVE;
+  if (!(act[k / MASK_BITS] & bit)) return 0;
+  return act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
 }
 
 /* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
@@ -262,8 +265,10 @@ static int warm_sense(const c_float* act, int words, int k) {
  * x = 0 meets (with a margin) and the previous QP did not hold active set aside: in an
  * SQP, x = 0 is the current iterate, whose inactive rows mostly stay inactive. A bound set
  * aside is marked IMMUTABLE, which DAQP's iteration skips; a row set aside is not entered.
+ * With `hessian`, H (built by gauss_newton) is factored and R⁻¹'s rows of the bounds
+ * normalised; without, the previous QP's R⁻¹, normalised, and its scaling serve again.
  * Returns DAQP's flag (< 0: failed). */
-static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
+static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hessian) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
   ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
@@ -275,8 +280,9 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
                           .u = ws.u, .L = ws.L, .D = ws.D, .xldl = ws.xldl, .zldl = ws.zldl,
                           .WS = ws.WS, .settings = &ws.settings};
   reset_daqp_workspace(work);
-  const c_float* act = arg[ACTIVE0];
   const int words = words_of(n + rows);
+  uint64_t act[ACTIVE_WORDS];  /* the masks' bits, taken once */
+  for (int i = 0; i < 2 * words; i++) act[i] = mask_bits(arg[ACTIVE0][i]);
   ws.n_aside = 0;
   for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
@@ -288,7 +294,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
     folded += ws.row_kind[r] == FOLDED;
   }
   for (int i = 0; i < n; i++) {  /* the bounds, with DAQP's validity check */
-    ws.scaling[i] = 1;
+    if (hessian) ws.scaling[i] = 1;
     const c_float diff = ws.bupper[i] - ws.blower[i];
     if (diff < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
     ws.sense[i] = diff < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : warm_sense(act, words, i);
@@ -297,9 +303,11 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
       ws.aside[ws.n_aside++] = i;
     }
   }
-  int flag = factor_H(n);
-  if (flag < 0) return flag;
-  update_v(ws.f, work, UPDATE_Rinv);
+  if (hessian) {
+    const int flag = factor_H(n);
+    if (flag < 0) return flag;
+  }
+  update_v(ws.f, work, hessian ? UPDATE_Rinv : 0);  /* 0: R⁻¹ normalised, as DAQP knows */
   /* First the rows that must be entered (equalities, the previous active set), then those
    * that x = 0 does not meet with the margin, while there is room: the others are set
    * aside, checked at the solution. */
@@ -311,8 +319,8 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
       const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
                                                        : warm_sense(act, words, n + r);
       if ((sense != 0) != must) continue;
-      if (must ? enter_row(arg, r, 0, sense)
-               : !met_with_margin(lo, hi, 0) && enter_row(arg, r, 0, 0))
+      if (must ? enter_row(arg, r, !hessian, sense)
+               : !met_with_margin(lo, hi, 0) && enter_row(arg, r, !hessian, 0))
         continue;
       if (must) {
         refused++;
@@ -324,7 +332,10 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows) {
   counts[0]++;
   counts[1] += n + rows;
   counts[2] += n + rows - folded - ws.n_aside;
-  normalize_Rinv(work);
+  if (hessian) {
+    normalize_Rinv(work);
+    ws.factored = n;
+  }
   /* d of the bounds: DAQP's update_d (that of the rows entered is set above) */
   for (int i = 0; i < n; i++) {
     const c_float* rinv = ws.Rinv + row_base(n, i);
@@ -409,8 +420,12 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
     return 1;
   }
   DAQPWorkspace* work = &ws.work;
-  ws.n1 = gauss_newton(arg, n, n_res);
-  int flag = setup(arg, n, rows, w), iterations = 0, at_x = 0;  /* ws.x: DAQP's point */
+  /* The Hessian kept from an earlier QP of the same size (the SQP's fixed Hessian), else
+   * built from this one's Jᵣ */
+  const int hessian = arg[HESSIAN][0] != 0 || ws.factored != n;
+  if (hessian) ws.factored = 0;  /* R⁻¹'s place holds H until it is factored */
+  gauss_newton(arg, n, n_res, hessian);
+  int flag = setup(arg, n, rows, w, hessian), iterations = 0, at_x = 0;  /* ws.x: DAQP's point */
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
@@ -461,7 +476,7 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
   if (res[DW]) for (int i = 0; i < n; i++) res[DW][i] = ws.x[i];
   if (res[ACTIVE_SET]) {
     const int words = words_of(n + rows);
-    uint64_t mask[2 * ((M + MASK_BITS - 1) / MASK_BITS)] = {0};
+    uint64_t mask[ACTIVE_WORDS] = {0};
     for (int i = 0; i < work->n_active; i++) {
       const int k = work->WS[i], c = k < n ? k : n + ws.row_of[k - n];
       const uint64_t bit = (uint64_t)1 << (c % MASK_BITS);
