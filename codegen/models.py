@@ -34,7 +34,7 @@ def planar_dynamics(x, u, vehicle: Vehicle):
 
     x = [x, ẋ, z, ż, θ, θ̇], u = [U1 = τθ, U2 = T].
     """
-    acc = attitude_acceleration(2, u[1], x[4], vehicle)
+    acc = attitude_acceleration(2, u[1], x[4:5], vehicle)
     theta_dd = angular_acceleration(u[0], vehicle.inertia_kg_m2[1])
     return ca.vertcat(x[1], acc[0], x[3], acc[1], x[5], theta_dd)
 
