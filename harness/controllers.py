@@ -251,10 +251,18 @@ class _IpoptFromPython:
     RETURN_STATUS = {"Solve_Succeeded": 0, "Solved_To_Acceptable_Level": 0,
                      "Maximum_Iterations_Exceeded": 1, "Infeasible_Problem_Detected": 2}
 
-    def __init__(self, like: CompiledFunction, safety: str):
+    def __init__(self, like: CompiledFunction, safety: str, parameters: dict):
+        """`parameters`: the manifest's, those generated/ was built with, so that the
+        reference solves the generated solvers' NLP even where codegen/params.py has been
+        edited since (and not regenerated)."""
         from codegen.mpc import Problem, ipopt_nlpsol  # the reference needs CasADi itself
-        from codegen.params import DEFAULT
-        self.problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, safety)
+        from codegen.params import MPC, Vehicle
+
+        def rebuilt(cls, values):  # JSON gave lists where the dataclass holds tuples
+            return cls(**{k: tuple(v) if isinstance(v, list) else v
+                          for k, v in values.items()})
+        self.problem = Problem(rebuilt(MPC, parameters["mpc"]),
+                               rebuilt(Vehicle, parameters["vehicle"]), safety)
         self.solver = ipopt_nlpsol(self.problem)
         self.fields, self.meta = like.fields, like.meta
         self.inputs = {k: np.zeros_like(v) for k, v in like.inputs.items()}
@@ -351,7 +359,8 @@ class NMPC(_Generated):
         function = {"ipopt-c": cfg["ipopt_function"]}.get(
             solver, cfg["rk4_function"] if prediction == "rk4" else cfg["function"])
         fn = CompiledFunction(function, folder)
-        self.fn = _IpoptFromPython(fn, cfg["safety"]) if solver == "ipopt" else fn
+        self.fn = (_IpoptFromPython(fn, cfg["safety"], manifest["parameters"])
+                   if solver == "ipopt" else fn)
         mpc = manifest["parameters"]["mpc"]
         self.horizon, self.stale_plan_steps = mpc["horizon"], mpc["stale_plan_steps"]
         self.status_names = {**fn.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}

@@ -463,3 +463,24 @@ def test_the_mpc_settles_onto_a_held_point(solver):
     res = simulate(sc, "mpc-dc", solver=solver)
     late = res.state[res.t >= 14.0]
     assert np.abs(late[:, 0] - 3.0).max() < 0.01 and np.abs(late[:, 2] + 2.0).max() < 0.01
+
+
+def test_python_ipopt_solves_the_nlp_generated_was_built_with():
+    # The manifest's parameters, not codegen/params.py's: with the terminal cost switched
+    # off in the parameters handed over, the reference's NLP has it off too (and its cost
+    # differs from the default NLP's at the same point), so an edit of params.py that was
+    # not regenerated cannot make IPOPT fly another NLP than the generated solvers.
+    from harness.controllers import _IpoptFromPython
+    params = load_manifest()["parameters"]
+    like = CompiledFunction("quadcbf_mpc_dc")
+    ours = _IpoptFromPython(like, "dc", params)
+    assert ours.problem.mpc == DEFAULT.mpc
+    paper = _IpoptFromPython(like, "dc", {**params, "mpc": {**params["mpc"],
+                                                            "terminal_cost": "none"}})
+    assert paper.problem.mpc.terminal_cost == "none"
+    a = problems(1)[0]
+    P = np.concatenate([a[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
+    w = ours.problem.shifted(a["w_prev"])
+    cost = [float(ca.Function("f", [pb.w, pb.P], [pb.f])(w, P)) for pb in
+            (ours.problem, paper.problem)]
+    assert cost[0] != pytest.approx(cost[1], rel=1e-6)
