@@ -59,7 +59,7 @@ RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", 
               "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
               "decision_p99_s", "decision_max_s", "execution_s", "dropped_barrier_steps",
               "end_clearance_m", "narrowest_gap_m", "end_window_max_m", "end_closest_m",
-              "end_allowed_m", "reference_walled")
+              "end_allowed_m", "reference_walled", "ended_at_wall")
 TIMING_FIELDS = ("decision_median_s", "decision_p99_s", "decision_max_s", "execution_s")
 OUTCOMES = ("ok", "under δ", "stuck", "collision", "aborted")  # worst last
 
@@ -354,12 +354,11 @@ def end_allowed_m(sc: Scenario, controller: str) -> float:
     return best
 
 
-def reference_walled(sc: Scenario, controller: str) -> bool | None:
-    """Whether the reference runs into a wall: the rest keep-out
-    (controllers.rest_keep_out) of an obstacle whose keep-out overlaps another's, directly
-    or through a chain of them, so that the gap between them is narrower than the
-    controller's margin. A controller that tracks the reference locally must then go round
-    the whole group (the local-minimum deadlock of reactive avoidance). None for moving
+def walls(sc: Scenario, controller: str) -> np.ndarray | None:
+    """Indices of the obstacles that wall the reference in: the groups of obstacles whose
+    rest keep-outs (controllers.rest_keep_out) overlap, directly or through a chain of
+    them, so that the gaps between them are narrower than the controller's margin, and
+    whose keep-outs the reference enters. Empty if there is no such group, None for moving
     obstacles, whose groups change with time. Overlap is judged on boundary points about
     1 cm apart (_boundary_points), the reference at 10 ms steps."""
     from harness.controllers import rest_keep_out
@@ -382,7 +381,21 @@ def reference_walled(sc: Scenario, controller: str) -> bool | None:
     t = np.arange(0.0, sc.duration_s, 0.01)
     ref = np.stack([sc.reference_at(x)[:sc.dim] for x in t])
     entered = np.array([inside(ref, j).any() for j in range(n)])
-    return bool((entered & (group.sum(axis=1) >= 2)).any())
+    walled = entered & (group.sum(axis=1) >= 2)
+    return np.flatnonzero(group[walled].any(axis=0)) if walled.any() else np.array([], int)
+
+
+def ended_at_wall(sc: Scenario, controller: str, idx, position) -> bool | None:
+    """Whether `position`, where the flight ended, lies within STUCK_M of the keep-out of
+    an obstacle of `idx` (walls; the keep-out's semi-axes grown by STUCK_M): stopped in
+    front of the wall. None where walls are not judged (idx None)."""
+    from harness.controllers import rest_keep_out
+    if idx is None:
+        return None
+    centres = sc.obstacles_at(0.0)[0][idx]
+    axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)[idx]
+    return bool(((((np.asarray(position) - centres) / (axes + STUCK_M)) ** 2).sum(axis=1)
+                 <= 1.0).any())
 
 
 def run_one(scenario_text: str, spec: str) -> dict:
@@ -413,7 +426,8 @@ def run_one(scenario_text: str, spec: str) -> dict:
     window_max = float(error[res.t >= res.t[-1] - STUCK_WINDOW_S].max())
     to_end = np.linalg.norm(res.position - res.ref[-1, :sc.dim], axis=1)
     closest = float(to_end[res.t >= min(sc.reference_end_s(), res.t[-1])].min())
-    walled = reference_walled(sc, name)
+    wall = walls(sc, name)
+    at_wall = ended_at_wall(sc, name, wall, res.position[-1])
     if "h1" in res.info:  # closed form: the certificate h1 against its level δ
         under = m["h1_min"] < delta
     else:  # MPC: clearance beyond the radius against δ [m]
@@ -424,7 +438,8 @@ def run_one(scenario_text: str, spec: str) -> dict:
         min_clearance_t_s=float(res.t[k]), msm_m=m["msm"], min_h1=m.get("h1_min", ""),
         delta=delta, under_delta=bool(under), end_error_m=end_error,
         stuck=window_max > STUCK_M, end_window_max_m=window_max, end_closest_m=closest,
-        reference_walled="" if walled is None else walled,
+        reference_walled="" if wall is None else bool(len(wall)),
+        ended_at_wall="" if at_wall is None else at_wall,
         mae_m=m["mae"], fallbacks=m.get("fallbacks", 0),
         least_violation_steps=_kind_steps(res, "least_violation"),
         hold_steps=_kind_steps(res, "hold"),
@@ -615,14 +630,14 @@ STUCK_REASONS = ("at_margin", "arrived_then_left", "walled", "never_arrived")
 def stuck_reason(row: dict) -> str:
     """A stuck run ended within STUCK_M beyond the nearest point its margin allows
     (end_allowed_m > 0: the end lies inside a keep-out), or came within STUCK_M of the end
-    and left it, or never came that close: with the reference through a wall of keep-outs
-    (reference_walled), or not."""
+    and left it, or never came that close: stopped in front of a wall of keep-outs that the
+    reference runs into (ended_at_wall), or elsewhere."""
     allowed = _number(row, "end_allowed_m")
     if allowed > 0 and _number(row, "end_error_m") <= allowed + STUCK_M:
         return "at_margin"
     if _number(row, "end_closest_m") <= STUCK_M:
         return "arrived_then_left"
-    return "walled" if _flag(row, "reference_walled") else "never_arrived"
+    return "walled" if _flag(row, "ended_at_wall") else "never_arrived"
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -686,9 +701,9 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          "their end for the last seconds); of those, at margin: the end lies inside the "
          "controller's own rest margin about an obstacle and the run ended within "
          f"{STUCK_M} m beyond the nearest point it allows; arrived: came within {STUCK_M} m "
-         "of the end, then left it; walled: never came that close, and the reference runs "
-         "into a group of obstacles whose keep-outs overlap (static obstacles only); never: "
-         "the rest. Not at margin: all stuck runs but those at margin, of all runs.",
+         "of the end, then left it; walled: never came that close, and stopped within "
+         f"{STUCK_M} m of a group of obstacles whose keep-outs overlap and which the "
+         "reference runs into (static obstacles only); never: the rest. Not at margin: all stuck runs but those at margin, of all runs.",
          "", "| controller | family | runs | collisions | aborted | under δ | stuck | "
          "at margin / arrived / walled / never | stuck, not at margin | worst clearance (m) | "
          "median MAE (m) | fallback runs |", "|---" * 12 + "|"]

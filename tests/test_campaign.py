@@ -164,38 +164,47 @@ def test_a_reference_through_overlapping_keep_outs_is_walled():
     # Two obstacles across the path at x = 6, radii 0.2 m. Across the path both MPCs'
     # keep-outs reach δ + r = 0.6 m from each centre (MPC-CBF's (δ + r)·(5/3, 1) is longer
     # along the path only): 1.3 m apart they leave a 0.1 m gap, 1.1 m apart they overlap.
-    def pair(dz):
+    def pair(dz, third=()):
         return level_flight([{"position_m": [6.0, -2.0 - dz / 2], "radius_m": 0.2},
-                             {"position_m": [6.0, -2.0 + dz / 2], "radius_m": 0.2}])
-    assert C.reference_walled(pair(1.3), "mpc-dc") is False
-    assert C.reference_walled(pair(1.3), "mpc-cbf") is False
-    assert C.reference_walled(pair(1.1), "mpc-dc") is True
-    assert C.reference_walled(pair(1.1), "mpc-cbf") is True
+                             {"position_m": [6.0, -2.0 + dz / 2], "radius_m": 0.2}, *third])
+    assert list(C.walls(pair(1.3), "mpc-dc")) == []
+    assert list(C.walls(pair(1.3), "mpc-cbf")) == []
+    assert list(C.walls(pair(1.1), "mpc-dc")) == [0, 1]
+    assert list(C.walls(pair(1.1), "mpc-cbf")) == [0, 1]
+    # A third obstacle apart from the pair is not part of its wall.
+    assert list(C.walls(pair(1.1, [{"position_m": [8.0, 1.0], "radius_m": 0.2}]),
+                        "mpc-dc")) == [0, 1]
     # One obstacle alone on the path is no wall; a pair off the path is none either.
-    assert C.reference_walled(level_flight([{"position_m": [6.0, -2.0], "radius_m": 0.2}]),
-                              "mpc-dc") is False
+    assert list(C.walls(level_flight([{"position_m": [6.0, -2.0], "radius_m": 0.2}]),
+                        "mpc-dc")) == []
     off = level_flight([{"position_m": [6.0, 1.0], "radius_m": 0.2},
                         {"position_m": [6.0, 2.1], "radius_m": 0.2}])
-    assert C.reference_walled(off, "mpc-dc") is False
+    assert list(C.walls(off, "mpc-dc")) == []
     moving = level_flight([{"position_m": [6.0, -2.0], "radius_m": 0.2,
                             "velocity_m_s": [0.0, 0.1]}])
-    assert C.reference_walled(moving, "mpc-dc") is None
+    assert C.walls(moving, "mpc-dc") is None
+    # Stopped in front of the wall (within 1 m of a keep-out of it) or elsewhere.
+    sc = pair(1.1)
+    idx = C.walls(sc, "mpc-dc")
+    assert C.ended_at_wall(sc, "mpc-dc", idx, [6.0 - 0.6 - 0.9, -2.0]) is True
+    assert C.ended_at_wall(sc, "mpc-dc", idx, [6.0 - 0.6 - 1.1, -2.0]) is False
+    assert C.ended_at_wall(moving, "mpc-dc", None, [0.0, -2.0]) is None
 
 
 def test_stuck_runs_get_one_reason_each():
-    def row(stuck, allowed, end_error, closest, walled=""):
+    def row(stuck, allowed, end_error, closest, at_wall=""):
         r = dict.fromkeys(C.RUN_FIELDS, "")
         r.update(controller="c", family="f", aborted="False", collision="False",
                  under_delta="False", stuck=str(stuck), end_allowed_m=str(allowed),
                  end_error_m=str(end_error), end_closest_m=str(closest), fallbacks="0",
                  min_clearance_m="1.0", mae_m="0.1", decision_p99_s="1e-6",
-                 reference_walled=str(walled))
+                 ended_at_wall=str(at_wall))
         return r
     rows = [row(True, 0.9, 1.5, 1.5),   # ended 0.6 m beyond the nearest allowed point
             row(True, 0.9, 2.5, 0.3),   # too far beyond it, though it had arrived
             row(True, 0.0, 1.4, 0.2, True),  # arrived, then left (past its wall)
             row(True, 0.0, 3.0, 3.0, True),  # stopped at a wall
-            row(True, 0.0, 3.0, 3.0, False),  # never arrived, no wall
+            row(True, 0.0, 3.0, 3.0, False),  # never arrived, stopped elsewhere
             row(True, 0.0, 3.0, 3.0),   # never arrived, moving obstacles (not judged)
             row(False, 0.9, 1.2, 1.2), row(False, 0.0, 0.1, 0.0)]
     s = C.summarise(rows)["controllers"]["c"]["all"]
