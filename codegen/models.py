@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import casadi as ca
@@ -176,18 +177,29 @@ def attitude_transition(dim: int, vehicle: Vehicle, plant: Plant) -> ca.Function
     rows_of = []
     for g, inertia in _systems(dim, vehicle):
         a = system(k_att[2 * g], k_att[2 * g + 1], inertia)
+        # Balanced: the exponentials and their products are taken of D A D⁻¹, D = diag(d),
+        # θ̇ scaled by 1/ω, ω ≈ √(k_p/I) + 1 s⁻¹, which turns the entries 1 and k_p/I into
+        # ω and k_p/(I ω): the scaling step then takes the squarings the dynamics need
+        # (rates √(k_p/I) and k_d/I), not those of k_p/I (each squaring doubles the rounding
+        # error). The rows are brought back by D (exp(A t) = D⁻¹ exp(D A D⁻¹ t) D). ω is a
+        # power of 2, as in LAPACK's balancing, so that scaling by D rounds nothing.
+        omega = 2 ** ca.floor(ca.log(ca.sqrt(k_att[2 * g] / inertia) + 1) / math.log(2) + 0.5)
+        d4 = ca.vertcat(1, 1 / omega, 1, 1 / omega)
+        d6 = ca.vertcat(d4, 1, 1)
         # [y; ∫θ; ∫∫θ]: the integrals of θ ride along as two more states
         aug = ca.vertcat(ca.horzcat(a, ca.MX(4, 2)), ca.horzcat(1, ca.MX(1, 5)),
                          ca.horzcat(ca.MX(1, 4), 1, 0))
-        # The mesh's edges by squaring: dyadic[m] = exp(aug h 2⁻ᵐ), m = 0 … L
-        dyadic = [exp6(aug * (h / 2**L))]
+        a_b = ca.diag(d4) @ a @ ca.diag(1 / d4)
+        aug_b = ca.diag(d6) @ aug @ ca.diag(1 / d6)
+        # The mesh's edges by squaring: dyadic[m] = exp(aug h 2⁻ᵐ), m = 0 … L (balanced)
+        dyadic = [exp6(aug_b * (h / 2**L))]
         for _ in range(L):
             dyadic.append(dyadic[-1] @ dyadic[-1])
         dyadic = dyadic[::-1]
         # Each Gauss node's offset, the same way: gauss[i][m − 1] = exp(a c_i h 2⁻ᵐ)
         gauss = []
         for ci in (gl + 1) / 2:
-            e = [exp4(a * (float(ci) * h / 2**L))]
+            e = [exp4(a_b * (float(ci) * h / 2**L))]
             for _ in range(L - 1):
                 e.append(e[-1] @ e[-1])
             gauss.append(e[::-1])
@@ -195,8 +207,9 @@ def attitude_transition(dim: int, vehicle: Vehicle, plant: Plant) -> ca.Function
         for m, i in where:
             g_row = gauss[i][L - 1 if m == 0 else m - 1][0, :]
             node_rows.append(g_row if m == 0 else g_row @ dyadic[m][:4, :4])
-        node_rows = ca.vertcat(*node_rows)
-        end = dyadic[0][[0, 1, 4, 5], :4]
+        # back from the balanced coordinates: θ's row (d₀ = 1) by D on the right
+        node_rows = ca.vertcat(*node_rows) @ ca.diag(d4)
+        end = ca.diag(1 / d6[[0, 1, 4, 5]]) @ dyadic[0][[0, 1, 4, 5], :4] @ ca.diag(d4)
         t = h * ca.DM(nodes)
         w = h * ca.DM(weights)
         correction = ca.vertcat(end[2, :] - w.T @ node_rows,

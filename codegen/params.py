@@ -109,10 +109,12 @@ class Plant:
     gauss_nodes: int = 3
     graded_levels_2d: int = 4
     graded_levels_3d: int = 0
-    # Squarings the matrix exponential may take (codegen.expm): it is exact to rounding
-    # while ‖A t‖₁ ≤ 5.37·2^expm_squarings, ‖A‖₁ ≈ 2 (k_att_p + k_att_d)/I [1/s], t ≤ h:
-    # at h = 1 ms, gains to about 1e11 N·m/rad with I = 1e-4 kg·m². Squarings past the
-    # needed number are selects that keep the matrix: they cost time only.
+    # Squarings the matrix exponential may take (codegen.expm), on the balanced matrix
+    # (codegen.models: attitude_transition), whose 1-norm is about 2 (√(k_att_p/I) +
+    # k_att_d/I) t [t ≤ h]: 40 covers any gains a vehicle has. Each squaring costs accuracy
+    # (tests/test_plant.py: ≤ 4e-12 at the shipped gains, 4.4e-10 at k_att_p = 1e6,
+    # k_att_d = 1e2 N·m/rad); squarings past the needed number are selects that keep the
+    # matrix: they cost time only.
     expm_squarings: int = 40
 
 

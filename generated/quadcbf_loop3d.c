@@ -55,7 +55,9 @@ extern "C" {
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
+#define casadi_mtimes CASADI_PREFIX(mtimes)
 #define casadi_mtimes_dense CASADI_PREFIX(mtimes_dense)
+#define casadi_mtimes_dense_sparse CASADI_PREFIX(mtimes_dense_sparse)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
@@ -63,6 +65,10 @@ extern "C" {
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s14 CASADI_PREFIX(s14)
+#define casadi_s15 CASADI_PREFIX(s15)
+#define casadi_s16 CASADI_PREFIX(s16)
+#define casadi_s17 CASADI_PREFIX(s17)
+#define casadi_s18 CASADI_PREFIX(s18)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -137,6 +143,49 @@ void casadi_clear(casadi_real* x, casadi_int n) {
   }
 }
 
+void casadi_mtimes(const casadi_real* x, const casadi_int* sp_x, const casadi_real* y, const casadi_int* sp_y, casadi_real* z, const casadi_int* sp_z, casadi_real* w, casadi_int tr) {
+  casadi_int ncol_x, ncol_y, ncol_z, cc;
+  const casadi_int *colind_x, *row_x, *colind_y, *row_y, *colind_z, *row_z;
+  ncol_x = sp_x[1];
+  colind_x = sp_x+2; row_x = sp_x + 2 + ncol_x+1;
+  ncol_y = sp_y[1];
+  colind_y = sp_y+2; row_y = sp_y + 2 + ncol_y+1;
+  ncol_z = sp_z[1];
+  colind_z = sp_z+2; row_z = sp_z + 2 + ncol_z+1;
+  if (tr) {
+    for (cc=0; cc<ncol_z; ++cc) {
+      casadi_int kk;
+      for (kk=colind_y[cc]; kk<colind_y[cc+1]; ++kk) {
+        w[row_y[kk]] = y[kk];
+      }
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        casadi_int kk1;
+        casadi_int rr = row_z[kk];
+        for (kk1=colind_x[rr]; kk1<colind_x[rr+1]; ++kk1) {
+          z[kk] += x[kk1] * w[row_x[kk1]];
+        }
+      }
+    }
+  } else {
+    for (cc=0; cc<ncol_y; ++cc) {
+      casadi_int kk;
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        w[row_z[kk]] = z[kk];
+      }
+      for (kk=colind_y[cc]; kk<colind_y[cc+1]; ++kk) {
+        casadi_int kk1;
+        casadi_int rr = row_y[kk];
+        for (kk1=colind_x[rr]; kk1<colind_x[rr+1]; ++kk1) {
+          w[row_x[kk1]] += x[kk1]*y[kk];
+        }
+      }
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        z[kk] = w[row_z[kk]];
+      }
+    }
+  }
+}
+
 #define CASADI_CAST(x,y) ((x) y)
 
 void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y, casadi_int tr) {
@@ -159,6 +208,24 @@ void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y
         y[row_x[el]] = CASADI_CAST(casadi_real, *x++);
       }
       y += nrow_x;
+    }
+  }
+}
+
+void casadi_mtimes_dense_sparse(const casadi_real* x, casadi_int nrow_x,
+    const casadi_real* y, const casadi_int* sp_y, casadi_real* z) {
+  casadi_int j, kk, i, ncol_y;
+  const casadi_int *colind_y, *row_y;
+  ncol_y = sp_y[1];
+  colind_y = sp_y + 2;
+  row_y = sp_y + 2 + ncol_y + 1;
+  for (j = 0; j < ncol_y; ++j) {
+    casadi_real* zj = z + j * nrow_x;
+    for (kk = colind_y[j]; kk < colind_y[j + 1]; ++kk) {
+      casadi_int rr = row_y[kk];
+      casadi_real yk = y[kk];
+      const casadi_real* x_col = x + rr * nrow_x;
+      for (i = 0; i < nrow_x; ++i) zj[i] += x_col[i] * yk;
     }
   }
 }
@@ -212,30 +279,43 @@ CASADI_SYMBOL_EXPORT int quadcbf_loop3d_casadi_real_size(void) { return (int) si
 static const casadi_int casadi_s0[12] = 
   {4, 4, 0, 1, 3, 4, 5, 1,
   0, 1, 1, 1};
-static const casadi_int casadi_s1[12] = 
+static const casadi_int casadi_s1[11] = 
+  {4, 4, 0, 1, 2, 3, 4, 0,
+  1, 2, 3};
+static const casadi_int casadi_s2[12] = 
   {6, 4, 0, 1, 5, 5, 5, 1,
   0, 1, 2, 3};
-static const casadi_int casadi_s2[14] = 
+static const casadi_int casadi_s3[14] = 
   {4, 6, 0, 1, 3, 4, 5, 5,
   5, 1, 0, 1, 1, 1};
-static const casadi_int casadi_s3[17] = 
+static const casadi_int casadi_s4[17] = 
   {6, 6, 0, 2, 4, 5, 6, 7,
   8, 1, 4, 0, 1, 1, 1, 5,
   5};
-static const casadi_int casadi_s4[17] = 
+static const casadi_int casadi_s5[17] = 
   {6, 6, 0, 1, 5, 5, 5, 6,
   8, 1, 0, 1, 2, 3, 0, 4,
   5};
-static const casadi_int casadi_s5[3] = {12, 1, 1};
-static const casadi_int casadi_s6[3] = {9, 1000, 1};
-static const casadi_int casadi_s7[3] = {88, 1000, 1};
-static const casadi_int casadi_s8[3] = {24, 1, 1};
-static const casadi_int casadi_s9[3] = {1, 1, 1};
-static const casadi_int casadi_s10[3] = {12, 1000, 1};
-static const casadi_int casadi_s11[3] = {7, 1000, 1};
-static const casadi_int casadi_s12[3] = {4, 1000, 1};
-static const casadi_int casadi_s13[3] = {3, 1000, 1};
-static const casadi_int casadi_s14[3] = {1, 1000, 1};
+static const casadi_int casadi_s6[15] = 
+  {6, 6, 0, 1, 2, 3, 4, 5,
+  6, 0, 1, 2, 3, 4, 5};
+static const casadi_int casadi_s7[16] = 
+  {0, 1, 4, 5, 6, 7, 10, 11,
+  12, 13, 16, 17, 18, 19, 22, 23};
+static const casadi_int casadi_s8[23] = 
+  {4, 4, 0, 4, 8, 12, 16, 0,
+  1, 2, 3, 0, 1, 2, 3, 0,
+  1, 2, 3, 0, 1, 2, 3};
+static const casadi_int casadi_s9[3] = {12, 1, 1};
+static const casadi_int casadi_s10[3] = {9, 1000, 1};
+static const casadi_int casadi_s11[3] = {88, 1000, 1};
+static const casadi_int casadi_s12[3] = {24, 1, 1};
+static const casadi_int casadi_s13[3] = {1, 1, 1};
+static const casadi_int casadi_s14[3] = {12, 1000, 1};
+static const casadi_int casadi_s15[3] = {7, 1000, 1};
+static const casadi_int casadi_s16[3] = {4, 1000, 1};
+static const casadi_int casadi_s17[3] = {3, 1000, 1};
+static const casadi_int casadi_s18[3] = {1, 1000, 1};
 
 static const casadi_real casadi_c0[3] = {2.7777777777777785e-01, 4.4444444444444442e-01, 2.7777777777777785e-01};
 static const casadi_real casadi_c1[3] = {1.1270166537925830e-01, 5.0000000000000000e-01, 8.8729833462074170e-01};
@@ -7796,314 +7876,515 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* attitude_transition:(k_att[4],h)->(phi[57]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w00, *w01=w+278, w02, w03, w04, *w05=w+282, *w06=w+287, *w07=w+292, *w08=w+308, *w09=w+324;
-  casadi_real *w10=w+328, *w11=w+332, *w13=w+336, *w14=w+338, *w15=w+346, *w16=w+354, *w17=w+390, *w18=w+426, *w19=w+430, *w20=w+434, *w21=w+437, *w22=w+440;
-  casadi_real *w23=w+452;
+  casadi_real **res1=res+1, *rr, w00, *w01=w+278, *w02=w+290, *w03=w+295, w04, w05, w06, w07, *w08=w+300, w09;
+  casadi_real w10, *w11=w+304, *w12=w+308, w13, *w14=w+312, *w15=w+317, *w16=w+333, *w17=w+349, *w18=w+353, *w19=w+357, *w20=w+369, *w21=w+381;
+  casadi_real *w22=w+387, *w23=w+395, *w24=w+403, *w26=w+409, *w27=w+411, *w28=w+419, *w29=w+427, *w30=w+463, *w31=w+499, *w32=w+515, *w33=w+518;
+  const casadi_int *cii;
   const casadi_real **arg1=arg+2, *cr, *cs, *ct;
   /* #0: @0 = input[1][0] */
   w00 = arg[1] ? arg[1][0] : 0;
   /* #1: output[0][0] = @0 */
   if (res[0]) res[0][0] = w00;
-  /* #2: @1 = input[0][0] */
-  casadi_copy(arg[0], 4, w01);
-  /* #3: @2 = @1[0] */
-  for (rr=(&w02), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
-  /* #4: @3 = @1[1] */
-  for (rr=(&w03), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
-  /* #5: @4 = 0.0001 */
-  w04 = 1.0000000000000000e-04;
-  /* #6: @5 = axis_system(@2, @3, @4) */
-  arg1[0]=(&w02);
-  arg1[1]=(&w03);
-  arg1[2]=(&w04);
-  res1[0]=w05;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #7: @2 = 0.112702 */
-  w02 = 1.1270166537925830e-01;
-  /* #8: @2 = (@2*@0) */
-  w02 *= w00;
-  /* #9: @6 = (@5*@2) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w02);
-  /* #10: @7 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w07, 0);
-  /* #11: @8 = expm4(@7) */
-  arg1[0]=w07;
-  res1[0]=w08;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #12: @9 = @8[:16:4] */
-  for (rr=w09, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #13: output[0][1] = @9 */
-  if (res[0]) casadi_copy(w09, 4, res[0]+1);
-  /* #14: @2 = 0.5 */
-  w02 = 5.0000000000000000e-01;
-  /* #15: @2 = (@2*@0) */
-  w02 *= w00;
-  /* #16: @6 = (@5*@2) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w02);
-  /* #17: @8 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w08, 0);
-  /* #18: @7 = expm4(@8) */
-  arg1[0]=w08;
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #19: @10 = @7[:16:4] */
-  for (rr=w10, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #20: output[0][2] = @10 */
-  if (res[0]) casadi_copy(w10, 4, res[0]+5);
-  /* #21: @2 = 0.887298 */
-  w02 = 8.8729833462074170e-01;
-  /* #22: @2 = (@2*@0) */
-  w02 *= w00;
-  /* #23: @6 = (@5*@2) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w02);
-  /* #24: @7 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w07, 0);
-  /* #25: @8 = expm4(@7) */
-  arg1[0]=w07;
-  res1[0]=w08;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #26: @11 = @8[:16:4] */
-  for (rr=w11, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #27: output[0][3] = @11 */
-  if (res[0]) casadi_copy(w11, 4, res[0]+9);
-  /* #28: @12 = zeros(4x2,0nz) */
-  /* #29: @6 = horzcat(@5, @12) */
-  rr=w06;
-  for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
-  /* #30: @5 = @6' */
-  casadi_trans(w06,casadi_s2, w05, casadi_s1, iw);
-  /* #31: @2 = 1 */
-  w02 = 1.;
-  /* #32: @12 = zeros(1x5,0nz) */
-  /* #33: @3 = horzcat(@2, @12) */
-  rr=(&w03);
-  *rr++ = w02;
-  /* #34: @3 = @3' */
-  /* #35: @12 = zeros(1x4,0nz) */
-  /* #36: @2 = 1 */
-  w02 = 1.;
-  /* #37: @4 = 0 */
-  w04 = 0.;
-  /* #38: @13 = horzcat(@12, @2, @4) */
-  rr=w13;
-  *rr++ = w02;
+  /* #2: @1 = zeros(3x4) */
+  casadi_clear(w01, 12);
+  /* #3: @2 = zeros(4x4,5nz) */
+  casadi_clear(w02, 5);
+  /* #4: @3 = zeros(4x4,5nz) */
+  casadi_clear(w03, 5);
+  /* #5: @4 = 1 */
+  w04 = 1.;
+  /* #6: @5 = 2 */
+  w05 = 2.;
+  /* #7: @6 = 0.5 */
+  w06 = 5.0000000000000000e-01;
+  /* #8: @7 = 1 */
+  w07 = 1.;
+  /* #9: @8 = input[0][0] */
+  casadi_copy(arg[0], 4, w08);
+  /* #10: @9 = @8[0] */
+  for (rr=(&w09), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
+  /* #11: @10 = 0.0001 */
+  w10 = 1.0000000000000000e-04;
+  /* #12: @9 = (@9/@10) */
+  w09 /= w10;
+  /* #13: @9 = sqrt(@9) */
+  w09 = sqrt( w09 );
+  /* #14: @7 = (@7+@9) */
+  w07 += w09;
+  /* #15: @7 = log(@7) */
+  w07 = log( w07 );
+  /* #16: @9 = 0.693147 */
+  w09 = 6.9314718055994529e-01;
+  /* #17: @7 = (@7/@9) */
+  w07 /= w09;
+  /* #18: @6 = (@6+@7) */
+  w06 += w07;
+  /* #19: @6 = floor(@6) */
+  w06 = floor( w06 );
+  /* #20: @5 = pow(@5,@6) */
+  w05  = pow(w05,w06);
+  /* #21: @6 = (1./@5) */
+  w06 = (1./ w05 );
+  /* #22: @7 = 1 */
+  w07 = 1.;
+  /* #23: @5 = (1./@5) */
+  w05 = (1./ w05 );
+  /* #24: @11 = vertcat(@4, @6, @7, @5) */
+  rr=w11;
   *rr++ = w04;
-  /* #39: @13 = @13' */
-  /* #40: @14 = horzcat(@5, @3, @13) */
-  rr=w14;
-  for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
-  *rr++ = w03;
-  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
-  /* #41: @15 = @14' */
-  casadi_trans(w14,casadi_s4, w15, casadi_s3, iw);
-  /* #42: @15 = (@15*@0) */
-  for (i=0, rr=w15; i<8; ++i) (*rr++) *= w00;
-  /* #43: @16 = dense(@15) */
-  casadi_densify(w15, casadi_s3, w16, 0);
-  /* #44: @17 = expm6(@16) */
-  arg1[0]=w16;
-  res1[0]=w17;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #45: @15 = @17[:24:6;:2] */
-  for (rr=w15, cs=w17+0; cs!=w17+24; cs+=6) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
-  /* #46: @14 = @15' */
-  for (i=0, rr=w14, cs=w15; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
-  /* #47: output[0][4] = @14 */
-  if (res[0]) casadi_copy(w14, 8, res[0]+13);
-  /* #48: @18 = @17[4:28:6] */
-  for (rr=w18, cs=w17+4; cs!=w17+28; cs+=6) *rr++ = *cs;
-  /* #49: @19 = zeros(1x4) */
-  casadi_clear(w19, 4);
-  /* #50: @20 = [0.277778, 0.444444, 0.277778] */
-  casadi_copy(casadi_c0, 3, w20);
-  /* #51: @20 = (@20*@0) */
-  for (i=0, rr=w20; i<3; ++i) (*rr++) *= w00;
-  /* #52: @21 = @20' */
-  casadi_copy(w20, 3, w21);
-  /* #53: @9 = @9' */
-  /* #54: @10 = @10' */
-  /* #55: @11 = @11' */
-  /* #56: @22 = horzcat(@9, @10, @11) */
-  rr=w22;
-  for (i=0, cs=w09; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<4; ++i) *rr++ = *cs++;
-  /* #57: @23 = @22' */
-  for (i=0, rr=w23, cs=w22; i<3; ++i) for (j=0; j<4; ++j) rr[i+j*3] = *cs++;
-  /* #58: @19 = mac(@21,@23,@19) */
-  casadi_mtimes_dense(w21, 1, 3, w23, 4, w19, 0);
-  /* #59: @18 = (@18-@19) */
-  for (i=0, rr=w18, cs=w19; i<4; ++i) (*rr++) -= (*cs++);
-  /* #60: output[0][5] = @18 */
-  if (res[0]) casadi_copy(w18, 4, res[0]+21);
-  /* #61: @18 = @17[5:29:6] */
-  for (rr=w18, cs=w17+5; cs!=w17+29; cs+=6) *rr++ = *cs;
-  /* #62: @19 = zeros(1x4) */
-  casadi_clear(w19, 4);
-  /* #63: @21 = [0.112702, 0.5, 0.887298] */
-  casadi_copy(casadi_c1, 3, w21);
-  /* #64: @21 = (@21*@0) */
-  for (i=0, rr=w21; i<3; ++i) (*rr++) *= w00;
-  /* #65: @21 = (@0-@21) */
-  for (i=0, rr=w21, cs=w21; i<3; ++i) (*rr++)  = (w00-(*cs++));
-  /* #66: @20 = (@20*@21) */
-  for (i=0, rr=w20, cs=w21; i<3; ++i) (*rr++) *= (*cs++);
-  /* #67: @20 = @20' */
-  /* #68: @19 = mac(@20,@23,@19) */
-  casadi_mtimes_dense(w20, 1, 3, w23, 4, w19, 0);
-  /* #69: @18 = (@18-@19) */
-  for (i=0, rr=w18, cs=w19; i<4; ++i) (*rr++) -= (*cs++);
-  /* #70: output[0][6] = @18 */
-  if (res[0]) casadi_copy(w18, 4, res[0]+25);
-  /* #71: @3 = @1[2] */
-  for (rr=(&w03), cs=w01+2; cs!=w01+3; cs+=1) *rr++ = *cs;
-  /* #72: @2 = @1[3] */
-  for (rr=(&w02), cs=w01+3; cs!=w01+4; cs+=1) *rr++ = *cs;
-  /* #73: @4 = 0.0002 */
-  w04 = 2.0000000000000001e-04;
-  /* #74: @5 = axis_system(@3, @2, @4) */
-  arg1[0]=(&w03);
-  arg1[1]=(&w02);
-  arg1[2]=(&w04);
-  res1[0]=w05;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w05;
+  /* #25: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #26: @9 = @8[0] */
+  for (rr=(&w09), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
+  /* #27: @10 = @8[1] */
+  for (rr=(&w10), cs=w08+1; cs!=w08+2; cs+=1) *rr++ = *cs;
+  /* #28: @13 = 0.0001 */
+  w13 = 1.0000000000000000e-04;
+  /* #29: @14 = axis_system(@9, @10, @13) */
+  arg1[0]=(&w09);
+  arg1[1]=(&w10);
+  arg1[2]=(&w13);
+  res1[0]=w14;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #75: @3 = 0.112702 */
-  w03 = 1.1270166537925830e-01;
-  /* #76: @3 = (@3*@0) */
-  w03 *= w00;
-  /* #77: @6 = (@5*@3) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w03);
-  /* #78: @8 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w08, 0);
-  /* #79: @7 = expm4(@8) */
-  arg1[0]=w08;
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #80: @1 = @7[:16:4] */
-  for (rr=w01, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #81: output[0][7] = @1 */
-  if (res[0]) casadi_copy(w01, 4, res[0]+29);
-  /* #82: @3 = 0.5 */
-  w03 = 5.0000000000000000e-01;
-  /* #83: @3 = (@3*@0) */
-  w03 *= w00;
-  /* #84: @6 = (@5*@3) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w03);
-  /* #85: @7 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w07, 0);
-  /* #86: @8 = expm4(@7) */
-  arg1[0]=w07;
-  res1[0]=w08;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #87: @18 = @8[:16:4] */
-  for (rr=w18, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #88: output[0][8] = @18 */
-  if (res[0]) casadi_copy(w18, 4, res[0]+33);
-  /* #89: @3 = 0.887298 */
-  w03 = 8.8729833462074170e-01;
-  /* #90: @3 = (@3*@0) */
-  w03 *= w00;
-  /* #91: @6 = (@5*@3) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w03);
-  /* #92: @8 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w08, 0);
-  /* #93: @7 = expm4(@8) */
-  arg1[0]=w08;
-  res1[0]=w07;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #94: @19 = @7[:16:4] */
-  for (rr=w19, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #95: output[0][9] = @19 */
-  if (res[0]) casadi_copy(w19, 4, res[0]+37);
-  /* #96: @12 = zeros(4x2,0nz) */
-  /* #97: @6 = horzcat(@5, @12) */
-  rr=w06;
-  for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
-  /* #98: @5 = @6' */
-  casadi_trans(w06,casadi_s2, w05, casadi_s1, iw);
-  /* #99: @3 = 1 */
-  w03 = 1.;
-  /* #100: @12 = zeros(1x5,0nz) */
-  /* #101: @2 = horzcat(@3, @12) */
-  rr=(&w02);
-  *rr++ = w03;
-  /* #102: @2 = @2' */
-  /* #103: @12 = zeros(1x4,0nz) */
-  /* #104: @3 = 1 */
-  w03 = 1.;
-  /* #105: @4 = 0 */
-  w04 = 0.;
-  /* #106: @13 = horzcat(@12, @3, @4) */
-  rr=w13;
-  *rr++ = w03;
-  *rr++ = w04;
-  /* #107: @13 = @13' */
-  /* #108: @14 = horzcat(@5, @2, @13) */
-  rr=w14;
-  for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
-  *rr++ = w02;
-  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
-  /* #109: @15 = @14' */
-  casadi_trans(w14,casadi_s4, w15, casadi_s3, iw);
-  /* #110: @15 = (@15*@0) */
-  for (i=0, rr=w15; i<8; ++i) (*rr++) *= w00;
-  /* #111: @17 = dense(@15) */
-  casadi_densify(w15, casadi_s3, w17, 0);
-  /* #112: @16 = expm6(@17) */
-  arg1[0]=w17;
+  /* #30: @3 = mac(@12,@14,@3) */
+  casadi_mtimes(w12, casadi_s1, w14, casadi_s0, w03, casadi_s0, w, 0);
+  /* #31: @12 = (1./@11) */
+  for (i=0, rr=w12, cs=w11; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #32: @12 = sparsity_cast(@12) */
+  /* #33: @2 = mac(@3,@12,@2) */
+  casadi_mtimes(w03, casadi_s0, w12, casadi_s1, w02, casadi_s0, w, 0);
+  /* #34: @9 = 0.112702 */
+  w09 = 1.1270166537925830e-01;
+  /* #35: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #36: @3 = (@2*@9) */
+  for (i=0, rr=w03, cr=w02; i<5; ++i) (*rr++)  = ((*cr++)*w09);
+  /* #37: @15 = dense(@3) */
+  casadi_densify(w03, casadi_s0, w15, 0);
+  /* #38: @16 = expm4(@15) */
+  arg1[0]=w15;
   res1[0]=w16;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #113: @15 = @16[:24:6;:2] */
-  for (rr=w15, cs=w16+0; cs!=w16+24; cs+=6) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
-  /* #114: @14 = @15' */
-  for (i=0, rr=w14, cs=w15; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
-  /* #115: output[0][10] = @14 */
-  if (res[0]) casadi_copy(w14, 8, res[0]+41);
-  /* #116: @9 = @16[4:28:6] */
-  for (rr=w09, cs=w16+4; cs!=w16+28; cs+=6) *rr++ = *cs;
-  /* #117: @10 = zeros(1x4) */
-  casadi_clear(w10, 4);
-  /* #118: @20 = [0.277778, 0.444444, 0.277778] */
-  casadi_copy(casadi_c0, 3, w20);
-  /* #119: @20 = (@20*@0) */
-  for (i=0, rr=w20; i<3; ++i) (*rr++) *= w00;
-  /* #120: @21 = @20' */
-  casadi_copy(w20, 3, w21);
-  /* #121: @1 = @1' */
-  /* #122: @18 = @18' */
-  /* #123: @19 = @19' */
-  /* #124: @23 = horzcat(@1, @18, @19) */
-  rr=w23;
-  for (i=0, cs=w01; i<4; ++i) *rr++ = *cs++;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #39: @12 = @16[:16:4] */
+  for (rr=w12, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #40: @12 = @12' */
+  /* #41: @9 = 0.5 */
+  w09 = 5.0000000000000000e-01;
+  /* #42: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #43: @3 = (@2*@9) */
+  for (i=0, rr=w03, cr=w02; i<5; ++i) (*rr++)  = ((*cr++)*w09);
+  /* #44: @16 = dense(@3) */
+  casadi_densify(w03, casadi_s0, w16, 0);
+  /* #45: @15 = expm4(@16) */
+  arg1[0]=w16;
+  res1[0]=w15;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #46: @17 = @15[:16:4] */
+  for (rr=w17, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
+  /* #47: @17 = @17' */
+  /* #48: @9 = 0.887298 */
+  w09 = 8.8729833462074170e-01;
+  /* #49: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #50: @2 = (@2*@9) */
+  for (i=0, rr=w02; i<5; ++i) (*rr++) *= w09;
+  /* #51: @15 = dense(@2) */
+  casadi_densify(w02, casadi_s0, w15, 0);
+  /* #52: @16 = expm4(@15) */
+  arg1[0]=w15;
+  res1[0]=w16;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #53: @18 = @16[:16:4] */
+  for (rr=w18, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #54: @18 = @18' */
+  /* #55: @19 = horzcat(@12, @17, @18) */
+  rr=w19;
+  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w18; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w19; i<4; ++i) *rr++ = *cs++;
-  /* #125: @22 = @23' */
-  for (i=0, rr=w22, cs=w23; i<3; ++i) for (j=0; j<4; ++j) rr[i+j*3] = *cs++;
-  /* #126: @10 = mac(@21,@22,@10) */
-  casadi_mtimes_dense(w21, 1, 3, w22, 4, w10, 0);
-  /* #127: @9 = (@9-@10) */
-  for (i=0, rr=w09, cs=w10; i<4; ++i) (*rr++) -= (*cs++);
-  /* #128: output[0][11] = @9 */
-  if (res[0]) casadi_copy(w09, 4, res[0]+49);
-  /* #129: @9 = @16[5:29:6] */
-  for (rr=w09, cs=w16+5; cs!=w16+29; cs+=6) *rr++ = *cs;
-  /* #130: @10 = zeros(1x4) */
-  casadi_clear(w10, 4);
-  /* #131: @21 = [0.112702, 0.5, 0.887298] */
-  casadi_copy(casadi_c1, 3, w21);
-  /* #132: @21 = (@21*@0) */
-  for (i=0, rr=w21; i<3; ++i) (*rr++) *= w00;
-  /* #133: @21 = (@0-@21) */
-  for (i=0, rr=w21, cs=w21; i<3; ++i) (*rr++)  = (w00-(*cs++));
-  /* #134: @20 = (@20*@21) */
-  for (i=0, rr=w20, cs=w21; i<3; ++i) (*rr++) *= (*cs++);
-  /* #135: @20 = @20' */
-  /* #136: @10 = mac(@20,@22,@10) */
-  casadi_mtimes_dense(w20, 1, 3, w22, 4, w10, 0);
-  /* #137: @9 = (@9-@10) */
-  for (i=0, rr=w09, cs=w10; i<4; ++i) (*rr++) -= (*cs++);
-  /* #138: output[0][12] = @9 */
-  if (res[0]) casadi_copy(w09, 4, res[0]+53);
+  /* #56: @20 = @19' */
+  for (i=0, rr=w20, cs=w19; i<3; ++i) for (j=0; j<4; ++j) rr[i+j*3] = *cs++;
+  /* #57: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #58: @1 = mac(@20,@12,@1) */
+  casadi_mtimes_dense_sparse(w20, 3, w12, casadi_s1, w01);
+  /* #59: @20 = @1' */
+  for (i=0, rr=w20, cs=w01; i<4; ++i) for (j=0; j<3; ++j) rr[i+j*4] = *cs++;
+  /* #60: output[0][1] = @20 */
+  if (res[0]) casadi_copy(w20, 12, res[0]+1);
+  /* #61: @16 = zeros(4x4) */
+  casadi_clear(w16, 16);
+  /* #62: @15 = zeros(4x4) */
+  casadi_clear(w15, 16);
+  /* #63: @9 = 1 */
+  w09 = 1.;
+  /* #64: @10 = 1 */
+  w10 = 1.;
+  /* #65: @21 = vertcat(@4, @6, @7, @5, @9, @10) */
+  rr=w21;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w05;
+  *rr++ = w09;
+  *rr++ = w10;
+  /* #66: @12 = @21[:8:4;:2] */
+  for (rr=w12, cs=w21+0; cs!=w21+8; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #67: @12 = (1./@12) */
+  for (i=0, rr=w12, cs=w12; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #68: @12 = sparsity_cast(@12) */
+  /* #69: @22 = zeros(6x6,8nz) */
+  casadi_clear(w22, 8);
+  /* #70: @23 = zeros(6x6,8nz) */
+  casadi_clear(w23, 8);
+  /* #71: @24 = sparsity_cast(@21) */
+  casadi_copy(w21, 6, w24);
+  /* #72: @25 = zeros(4x2,0nz) */
+  /* #73: @2 = horzcat(@14, @25) */
+  rr=w02;
+  for (i=0, cs=w14; i<5; ++i) *rr++ = *cs++;
+  /* #74: @14 = @2' */
+  casadi_trans(w02,casadi_s3, w14, casadi_s2, iw);
+  /* #75: @4 = 1 */
+  w04 = 1.;
+  /* #76: @25 = zeros(1x5,0nz) */
+  /* #77: @6 = horzcat(@4, @25) */
+  rr=(&w06);
+  *rr++ = w04;
+  /* #78: @6 = @6' */
+  /* #79: @25 = zeros(1x4,0nz) */
+  /* #80: @4 = 1 */
+  w04 = 1.;
+  /* #81: @7 = 0 */
+  w07 = 0.;
+  /* #82: @26 = horzcat(@25, @4, @7) */
+  rr=w26;
+  *rr++ = w04;
+  *rr++ = w07;
+  /* #83: @26 = @26' */
+  /* #84: @27 = horzcat(@14, @6, @26) */
+  rr=w27;
+  for (i=0, cs=w14; i<5; ++i) *rr++ = *cs++;
+  *rr++ = w06;
+  for (i=0, cs=w26; i<2; ++i) *rr++ = *cs++;
+  /* #85: @28 = @27' */
+  casadi_trans(w27,casadi_s5, w28, casadi_s4, iw);
+  /* #86: @23 = mac(@24,@28,@23) */
+  casadi_mtimes(w24, casadi_s6, w28, casadi_s4, w23, casadi_s4, w, 0);
+  /* #87: @21 = (1./@21) */
+  for (i=0, rr=w21, cs=w21; i<6; ++i) *rr++ = (1./ *cs++ );
+  /* #88: @21 = sparsity_cast(@21) */
+  /* #89: @22 = mac(@23,@21,@22) */
+  casadi_mtimes(w23, casadi_s4, w21, casadi_s6, w22, casadi_s4, w, 0);
+  /* #90: @22 = (@22*@0) */
+  for (i=0, rr=w22; i<8; ++i) (*rr++) *= w00;
+  /* #91: @29 = dense(@22) */
+  casadi_densify(w22, casadi_s4, w29, 0);
+  /* #92: @30 = expm6(@29) */
+  arg1[0]=w29;
+  res1[0]=w30;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
+  /* #93: @31 = @30[0, 1, 4, 5, 6, 7, 10, 11, 12, 13, 16, 17, 18, 19, 22, 23] */
+  for (cii=casadi_s7, rr=w31, cs=w30; cii!=casadi_s7+16; ++cii) *rr++ = cs[*cii];
+  /* #94: @15 = mac(@12,@31,@15) */
+  casadi_mtimes(w12, casadi_s1, w31, casadi_s8, w15, casadi_s8, w, 0);
+  /* #95: @11 = sparsity_cast(@11) */
+  /* #96: @16 = mac(@15,@11,@16) */
+  casadi_mtimes_dense_sparse(w15, 4, w11, casadi_s1, w16);
+  /* #97: @22 = @16[:16:4;:2] */
+  for (rr=w22, cs=w16+0; cs!=w16+16; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #98: @23 = @22' */
+  for (i=0, rr=w23, cs=w22; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
+  /* #99: output[0][2] = @23 */
+  if (res[0]) casadi_copy(w23, 8, res[0]+13);
+  /* #100: @11 = @16[2:18:4] */
+  for (rr=w11, cs=w16+2; cs!=w16+18; cs+=4) *rr++ = *cs;
+  /* #101: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #102: @32 = [0.277778, 0.444444, 0.277778] */
+  casadi_copy(casadi_c0, 3, w32);
+  /* #103: @32 = (@32*@0) */
+  for (i=0, rr=w32; i<3; ++i) (*rr++) *= w00;
+  /* #104: @33 = @32' */
+  casadi_copy(w32, 3, w33);
+  /* #105: @12 = mac(@33,@1,@12) */
+  casadi_mtimes_dense(w33, 1, 3, w01, 4, w12, 0);
+  /* #106: @11 = (@11-@12) */
+  for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
+  /* #107: output[0][3] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+21);
+  /* #108: @11 = @16[3:19:4] */
+  for (rr=w11, cs=w16+3; cs!=w16+19; cs+=4) *rr++ = *cs;
+  /* #109: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #110: @33 = [0.112702, 0.5, 0.887298] */
+  casadi_copy(casadi_c1, 3, w33);
+  /* #111: @33 = (@33*@0) */
+  for (i=0, rr=w33; i<3; ++i) (*rr++) *= w00;
+  /* #112: @33 = (@0-@33) */
+  for (i=0, rr=w33, cs=w33; i<3; ++i) (*rr++)  = (w00-(*cs++));
+  /* #113: @32 = (@32*@33) */
+  for (i=0, rr=w32, cs=w33; i<3; ++i) (*rr++) *= (*cs++);
+  /* #114: @32 = @32' */
+  /* #115: @12 = mac(@32,@1,@12) */
+  casadi_mtimes_dense(w32, 1, 3, w01, 4, w12, 0);
+  /* #116: @11 = (@11-@12) */
+  for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
+  /* #117: output[0][4] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+25);
+  /* #118: @1 = zeros(3x4) */
+  casadi_clear(w01, 12);
+  /* #119: @14 = zeros(4x4,5nz) */
+  casadi_clear(w14, 5);
+  /* #120: @2 = zeros(4x4,5nz) */
+  casadi_clear(w02, 5);
+  /* #121: @6 = 1 */
+  w06 = 1.;
+  /* #122: @4 = 2 */
+  w04 = 2.;
+  /* #123: @7 = 0.5 */
+  w07 = 5.0000000000000000e-01;
+  /* #124: @5 = 1 */
+  w05 = 1.;
+  /* #125: @9 = @8[2] */
+  for (rr=(&w09), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
+  /* #126: @10 = 0.0002 */
+  w10 = 2.0000000000000001e-04;
+  /* #127: @9 = (@9/@10) */
+  w09 /= w10;
+  /* #128: @9 = sqrt(@9) */
+  w09 = sqrt( w09 );
+  /* #129: @5 = (@5+@9) */
+  w05 += w09;
+  /* #130: @5 = log(@5) */
+  w05 = log( w05 );
+  /* #131: @9 = 0.693147 */
+  w09 = 6.9314718055994529e-01;
+  /* #132: @5 = (@5/@9) */
+  w05 /= w09;
+  /* #133: @7 = (@7+@5) */
+  w07 += w05;
+  /* #134: @7 = floor(@7) */
+  w07 = floor( w07 );
+  /* #135: @4 = pow(@4,@7) */
+  w04  = pow(w04,w07);
+  /* #136: @7 = (1./@4) */
+  w07 = (1./ w04 );
+  /* #137: @5 = 1 */
+  w05 = 1.;
+  /* #138: @4 = (1./@4) */
+  w04 = (1./ w04 );
+  /* #139: @11 = vertcat(@6, @7, @5, @4) */
+  rr=w11;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w05;
+  *rr++ = w04;
+  /* #140: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #141: @9 = @8[2] */
+  for (rr=(&w09), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
+  /* #142: @10 = @8[3] */
+  for (rr=(&w10), cs=w08+3; cs!=w08+4; cs+=1) *rr++ = *cs;
+  /* #143: @13 = 0.0002 */
+  w13 = 2.0000000000000001e-04;
+  /* #144: @3 = axis_system(@9, @10, @13) */
+  arg1[0]=(&w09);
+  arg1[1]=(&w10);
+  arg1[2]=(&w13);
+  res1[0]=w03;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #145: @2 = mac(@12,@3,@2) */
+  casadi_mtimes(w12, casadi_s1, w03, casadi_s0, w02, casadi_s0, w, 0);
+  /* #146: @12 = (1./@11) */
+  for (i=0, rr=w12, cs=w11; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #147: @12 = sparsity_cast(@12) */
+  /* #148: @14 = mac(@2,@12,@14) */
+  casadi_mtimes(w02, casadi_s0, w12, casadi_s1, w14, casadi_s0, w, 0);
+  /* #149: @9 = 0.112702 */
+  w09 = 1.1270166537925830e-01;
+  /* #150: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #151: @2 = (@14*@9) */
+  for (i=0, rr=w02, cr=w14; i<5; ++i) (*rr++)  = ((*cr++)*w09);
+  /* #152: @16 = dense(@2) */
+  casadi_densify(w02, casadi_s0, w16, 0);
+  /* #153: @15 = expm4(@16) */
+  arg1[0]=w16;
+  res1[0]=w15;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #154: @12 = @15[:16:4] */
+  for (rr=w12, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
+  /* #155: @12 = @12' */
+  /* #156: @9 = 0.5 */
+  w09 = 5.0000000000000000e-01;
+  /* #157: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #158: @2 = (@14*@9) */
+  for (i=0, rr=w02, cr=w14; i<5; ++i) (*rr++)  = ((*cr++)*w09);
+  /* #159: @15 = dense(@2) */
+  casadi_densify(w02, casadi_s0, w15, 0);
+  /* #160: @16 = expm4(@15) */
+  arg1[0]=w15;
+  res1[0]=w16;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #161: @8 = @16[:16:4] */
+  for (rr=w08, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #162: @8 = @8' */
+  /* #163: @9 = 0.887298 */
+  w09 = 8.8729833462074170e-01;
+  /* #164: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #165: @14 = (@14*@9) */
+  for (i=0, rr=w14; i<5; ++i) (*rr++) *= w09;
+  /* #166: @16 = dense(@14) */
+  casadi_densify(w14, casadi_s0, w16, 0);
+  /* #167: @15 = expm4(@16) */
+  arg1[0]=w16;
+  res1[0]=w15;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #168: @17 = @15[:16:4] */
+  for (rr=w17, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
+  /* #169: @17 = @17' */
+  /* #170: @20 = horzcat(@12, @8, @17) */
+  rr=w20;
+  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w08; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<4; ++i) *rr++ = *cs++;
+  /* #171: @19 = @20' */
+  for (i=0, rr=w19, cs=w20; i<3; ++i) for (j=0; j<4; ++j) rr[i+j*3] = *cs++;
+  /* #172: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #173: @1 = mac(@19,@12,@1) */
+  casadi_mtimes_dense_sparse(w19, 3, w12, casadi_s1, w01);
+  /* #174: @19 = @1' */
+  for (i=0, rr=w19, cs=w01; i<4; ++i) for (j=0; j<3; ++j) rr[i+j*4] = *cs++;
+  /* #175: output[0][5] = @19 */
+  if (res[0]) casadi_copy(w19, 12, res[0]+29);
+  /* #176: @15 = zeros(4x4) */
+  casadi_clear(w15, 16);
+  /* #177: @16 = zeros(4x4) */
+  casadi_clear(w16, 16);
+  /* #178: @9 = 1 */
+  w09 = 1.;
+  /* #179: @10 = 1 */
+  w10 = 1.;
+  /* #180: @21 = vertcat(@6, @7, @5, @4, @9, @10) */
+  rr=w21;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w09;
+  *rr++ = w10;
+  /* #181: @12 = @21[:8:4;:2] */
+  for (rr=w12, cs=w21+0; cs!=w21+8; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #182: @12 = (1./@12) */
+  for (i=0, rr=w12, cs=w12; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #183: @12 = sparsity_cast(@12) */
+  /* #184: @23 = zeros(6x6,8nz) */
+  casadi_clear(w23, 8);
+  /* #185: @22 = zeros(6x6,8nz) */
+  casadi_clear(w22, 8);
+  /* #186: @24 = sparsity_cast(@21) */
+  casadi_copy(w21, 6, w24);
+  /* #187: @25 = zeros(4x2,0nz) */
+  /* #188: @14 = horzcat(@3, @25) */
+  rr=w14;
+  for (i=0, cs=w03; i<5; ++i) *rr++ = *cs++;
+  /* #189: @3 = @14' */
+  casadi_trans(w14,casadi_s3, w03, casadi_s2, iw);
+  /* #190: @6 = 1 */
+  w06 = 1.;
+  /* #191: @25 = zeros(1x5,0nz) */
+  /* #192: @7 = horzcat(@6, @25) */
+  rr=(&w07);
+  *rr++ = w06;
+  /* #193: @7 = @7' */
+  /* #194: @25 = zeros(1x4,0nz) */
+  /* #195: @6 = 1 */
+  w06 = 1.;
+  /* #196: @5 = 0 */
+  w05 = 0.;
+  /* #197: @26 = horzcat(@25, @6, @5) */
+  rr=w26;
+  *rr++ = w06;
+  *rr++ = w05;
+  /* #198: @26 = @26' */
+  /* #199: @28 = horzcat(@3, @7, @26) */
+  rr=w28;
+  for (i=0, cs=w03; i<5; ++i) *rr++ = *cs++;
+  *rr++ = w07;
+  for (i=0, cs=w26; i<2; ++i) *rr++ = *cs++;
+  /* #200: @27 = @28' */
+  casadi_trans(w28,casadi_s5, w27, casadi_s4, iw);
+  /* #201: @22 = mac(@24,@27,@22) */
+  casadi_mtimes(w24, casadi_s6, w27, casadi_s4, w22, casadi_s4, w, 0);
+  /* #202: @21 = (1./@21) */
+  for (i=0, rr=w21, cs=w21; i<6; ++i) *rr++ = (1./ *cs++ );
+  /* #203: @21 = sparsity_cast(@21) */
+  /* #204: @23 = mac(@22,@21,@23) */
+  casadi_mtimes(w22, casadi_s4, w21, casadi_s6, w23, casadi_s4, w, 0);
+  /* #205: @23 = (@23*@0) */
+  for (i=0, rr=w23; i<8; ++i) (*rr++) *= w00;
+  /* #206: @30 = dense(@23) */
+  casadi_densify(w23, casadi_s4, w30, 0);
+  /* #207: @29 = expm6(@30) */
+  arg1[0]=w30;
+  res1[0]=w29;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
+  /* #208: @31 = @29[0, 1, 4, 5, 6, 7, 10, 11, 12, 13, 16, 17, 18, 19, 22, 23] */
+  for (cii=casadi_s7, rr=w31, cs=w29; cii!=casadi_s7+16; ++cii) *rr++ = cs[*cii];
+  /* #209: @16 = mac(@12,@31,@16) */
+  casadi_mtimes(w12, casadi_s1, w31, casadi_s8, w16, casadi_s8, w, 0);
+  /* #210: @11 = sparsity_cast(@11) */
+  /* #211: @15 = mac(@16,@11,@15) */
+  casadi_mtimes_dense_sparse(w16, 4, w11, casadi_s1, w15);
+  /* #212: @23 = @15[:16:4;:2] */
+  for (rr=w23, cs=w15+0; cs!=w15+16; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #213: @22 = @23' */
+  for (i=0, rr=w22, cs=w23; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
+  /* #214: output[0][6] = @22 */
+  if (res[0]) casadi_copy(w22, 8, res[0]+41);
+  /* #215: @11 = @15[2:18:4] */
+  for (rr=w11, cs=w15+2; cs!=w15+18; cs+=4) *rr++ = *cs;
+  /* #216: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #217: @32 = [0.277778, 0.444444, 0.277778] */
+  casadi_copy(casadi_c0, 3, w32);
+  /* #218: @32 = (@32*@0) */
+  for (i=0, rr=w32; i<3; ++i) (*rr++) *= w00;
+  /* #219: @33 = @32' */
+  casadi_copy(w32, 3, w33);
+  /* #220: @12 = mac(@33,@1,@12) */
+  casadi_mtimes_dense(w33, 1, 3, w01, 4, w12, 0);
+  /* #221: @11 = (@11-@12) */
+  for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
+  /* #222: output[0][7] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+49);
+  /* #223: @11 = @15[3:19:4] */
+  for (rr=w11, cs=w15+3; cs!=w15+19; cs+=4) *rr++ = *cs;
+  /* #224: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #225: @33 = [0.112702, 0.5, 0.887298] */
+  casadi_copy(casadi_c1, 3, w33);
+  /* #226: @33 = (@33*@0) */
+  for (i=0, rr=w33; i<3; ++i) (*rr++) *= w00;
+  /* #227: @33 = (@0-@33) */
+  for (i=0, rr=w33, cs=w33; i<3; ++i) (*rr++)  = (w00-(*cs++));
+  /* #228: @32 = (@32*@33) */
+  for (i=0, rr=w32, cs=w33; i<3; ++i) (*rr++) *= (*cs++);
+  /* #229: @32 = @32' */
+  /* #230: @12 = mac(@32,@1,@12) */
+  casadi_mtimes_dense(w32, 1, 3, w01, 4, w12, 0);
+  /* #231: @11 = (@11-@12) */
+  for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
+  /* #232: output[0][8] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+53);
   return 0;
 }
 
@@ -13698,27 +13979,27 @@ CASADI_SYMBOL_EXPORT const char* quadcbf_loop3d_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_loop3d_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s6;
-    case 2: return casadi_s7;
-    case 3: return casadi_s8;
-    case 4: return casadi_s9;
+    case 0: return casadi_s9;
+    case 1: return casadi_s10;
+    case 2: return casadi_s11;
+    case 3: return casadi_s12;
+    case 4: return casadi_s13;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_loop3d_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s11;
-    case 2: return casadi_s12;
-    case 3: return casadi_s13;
-    case 4: return casadi_s13;
-    case 5: return casadi_s13;
-    case 6: return casadi_s14;
-    case 7: return casadi_s14;
-    case 8: return casadi_s14;
-    case 9: return casadi_s14;
+    case 0: return casadi_s14;
+    case 1: return casadi_s15;
+    case 2: return casadi_s16;
+    case 3: return casadi_s17;
+    case 4: return casadi_s17;
+    case 5: return casadi_s17;
+    case 6: return casadi_s18;
+    case 7: return casadi_s18;
+    case 8: return casadi_s18;
+    case 9: return casadi_s18;
     default: return 0;
   }
 }

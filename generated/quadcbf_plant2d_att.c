@@ -49,9 +49,14 @@ extern "C" {
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
+#define casadi_mtimes CASADI_PREFIX(mtimes)
 #define casadi_mtimes_dense CASADI_PREFIX(mtimes_dense)
+#define casadi_mtimes_dense_sparse CASADI_PREFIX(mtimes_dense_sparse)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
+#define casadi_s10 CASADI_PREFIX(s10)
+#define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -59,6 +64,7 @@ extern "C" {
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
+#define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_sq CASADI_PREFIX(sq)
 #define casadi_trans CASADI_PREFIX(trans)
 #define casadi_zeros CASADI_PREFIX(zeros)
@@ -125,6 +131,49 @@ void casadi_clear(casadi_real* x, casadi_int n) {
   }
 }
 
+void casadi_mtimes(const casadi_real* x, const casadi_int* sp_x, const casadi_real* y, const casadi_int* sp_y, casadi_real* z, const casadi_int* sp_z, casadi_real* w, casadi_int tr) {
+  casadi_int ncol_x, ncol_y, ncol_z, cc;
+  const casadi_int *colind_x, *row_x, *colind_y, *row_y, *colind_z, *row_z;
+  ncol_x = sp_x[1];
+  colind_x = sp_x+2; row_x = sp_x + 2 + ncol_x+1;
+  ncol_y = sp_y[1];
+  colind_y = sp_y+2; row_y = sp_y + 2 + ncol_y+1;
+  ncol_z = sp_z[1];
+  colind_z = sp_z+2; row_z = sp_z + 2 + ncol_z+1;
+  if (tr) {
+    for (cc=0; cc<ncol_z; ++cc) {
+      casadi_int kk;
+      for (kk=colind_y[cc]; kk<colind_y[cc+1]; ++kk) {
+        w[row_y[kk]] = y[kk];
+      }
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        casadi_int kk1;
+        casadi_int rr = row_z[kk];
+        for (kk1=colind_x[rr]; kk1<colind_x[rr+1]; ++kk1) {
+          z[kk] += x[kk1] * w[row_x[kk1]];
+        }
+      }
+    }
+  } else {
+    for (cc=0; cc<ncol_y; ++cc) {
+      casadi_int kk;
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        w[row_z[kk]] = z[kk];
+      }
+      for (kk=colind_y[cc]; kk<colind_y[cc+1]; ++kk) {
+        casadi_int kk1;
+        casadi_int rr = row_y[kk];
+        for (kk1=colind_x[rr]; kk1<colind_x[rr+1]; ++kk1) {
+          w[row_x[kk1]] += x[kk1]*y[kk];
+        }
+      }
+      for (kk=colind_z[cc]; kk<colind_z[cc+1]; ++kk) {
+        z[kk] = w[row_z[kk]];
+      }
+    }
+  }
+}
+
 #define CASADI_CAST(x,y) ((x) y)
 
 void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y, casadi_int tr) {
@@ -188,6 +237,24 @@ void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int nco
   }
 }
 
+void casadi_mtimes_dense_sparse(const casadi_real* x, casadi_int nrow_x,
+    const casadi_real* y, const casadi_int* sp_y, casadi_real* z) {
+  casadi_int j, kk, i, ncol_y;
+  const casadi_int *colind_y, *row_y;
+  ncol_y = sp_y[1];
+  colind_y = sp_y + 2;
+  row_y = sp_y + 2 + ncol_y + 1;
+  for (j = 0; j < ncol_y; ++j) {
+    casadi_real* zj = z + j * nrow_x;
+    for (kk = colind_y[j]; kk < colind_y[j + 1]; ++kk) {
+      casadi_int rr = row_y[kk];
+      casadi_real yk = y[kk];
+      const casadi_real* x_col = x + rr * nrow_x;
+      for (i = 0; i < nrow_x; ++i) zj[i] += x_col[i] * yk;
+    }
+  }
+}
+
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void quadcbf_plant2d_att_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -200,24 +267,37 @@ CASADI_SYMBOL_EXPORT int quadcbf_plant2d_att_casadi_real_size(void) { return (in
 static const casadi_int casadi_s0[12] = 
   {4, 4, 0, 1, 3, 4, 5, 1,
   0, 1, 1, 1};
-static const casadi_int casadi_s1[12] = 
+static const casadi_int casadi_s1[11] = 
+  {4, 4, 0, 1, 2, 3, 4, 0,
+  1, 2, 3};
+static const casadi_int casadi_s2[12] = 
   {6, 4, 0, 1, 5, 5, 5, 1,
   0, 1, 2, 3};
-static const casadi_int casadi_s2[14] = 
+static const casadi_int casadi_s3[14] = 
   {4, 6, 0, 1, 3, 4, 5, 5,
   5, 1, 0, 1, 1, 1};
-static const casadi_int casadi_s3[17] = 
+static const casadi_int casadi_s4[17] = 
   {6, 6, 0, 2, 4, 5, 6, 7,
   8, 1, 4, 0, 1, 1, 1, 5,
   5};
-static const casadi_int casadi_s4[17] = 
+static const casadi_int casadi_s5[17] = 
   {6, 6, 0, 1, 5, 5, 5, 6,
   8, 1, 0, 1, 2, 3, 0, 4,
   5};
-static const casadi_int casadi_s5[3] = {6, 1, 1};
-static const casadi_int casadi_s6[3] = {3, 1, 1};
-static const casadi_int casadi_s7[3] = {2, 1, 1};
-static const casadi_int casadi_s8[3] = {1, 1, 1};
+static const casadi_int casadi_s6[15] = 
+  {6, 6, 0, 1, 2, 3, 4, 5,
+  6, 0, 1, 2, 3, 4, 5};
+static const casadi_int casadi_s7[16] = 
+  {0, 1, 4, 5, 6, 7, 10, 11,
+  12, 13, 16, 17, 18, 19, 22, 23};
+static const casadi_int casadi_s8[23] = 
+  {4, 4, 0, 4, 8, 12, 16, 0,
+  1, 2, 3, 0, 1, 2, 3, 0,
+  1, 2, 3, 0, 1, 2, 3};
+static const casadi_int casadi_s9[3] = {6, 1, 1};
+static const casadi_int casadi_s10[3] = {3, 1, 1};
+static const casadi_int casadi_s11[3] = {2, 1, 1};
+static const casadi_int casadi_s12[3] = {1, 1, 1};
 
 static const casadi_real casadi_c0[15] = 
   {1.7361111111111115e-02, 2.7777777777777776e-02, 1.7361111111111115e-02, 1.7361111111111115e-02, 2.7777777777777776e-02, 1.7361111111111115e-02, 3.4722222222222231e-02, 5.5555555555555552e-02,
@@ -7782,378 +7862,455 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* attitude_transition:(k_att[2],h)->(phi[77]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w00, *w01=w+278, w02, w03, w04, *w05=w+280, *w06=w+285, *w07=w+290, *w08=w+306, *w09=w+322;
-  casadi_real *w10=w+326, *w11=w+342, *w12=w+346, *w13=w+362, *w14=w+366, *w15=w+370, *w17=w+374, *w18=w+382, *w19=w+390, *w20=w+426, *w21=w+462, *w22=w+466;
-  casadi_real *w23=w+470, *w24=w+474, *w25=w+478, *w26=w+482, *w27=w+486, *w28=w+490, *w29=w+494, *w30=w+498, *w31=w+502, *w32=w+506, *w33=w+510, *w34=w+525;
-  casadi_real *w35=w+540, *w36=w+600;
-  const casadi_real **arg1=arg+2, *cr, *cs, *ct, *wr33, *wr34;
+  casadi_real **res1=res+1, *rr, w00, *w01=w+278, *w02=w+338, *w03=w+343, w04, w05, w06, w07, *w08=w+348, w09;
+  casadi_real w10, *w11=w+350, *w12=w+354, w13, *w14=w+358, *w15=w+363, *w16=w+379, *w17=w+395, *w18=w+411, *w19=w+415, *w20=w+431, *w21=w+435;
+  casadi_real *w22=w+439, *w23=w+443, *w24=w+451, *w25=w+459, *w26=w+465, *w28=w+471, *w29=w+479, *w30=w+487, *w31=w+523, *w32=w+559, *w33=w+563, *w34=w+567;
+  casadi_real *w35=w+571, *w36=w+575, *w37=w+579, *w38=w+583, *w39=w+587, *w40=w+591, *w41=w+595, *w42=w+599, *w43=w+603, *w44=w+663, *w45=w+723, *w46=w+738;
+  const casadi_int *cii;
+  const casadi_real **arg1=arg+2, *cr, *cs, *ct, *wr45, *wr46;
   /* #0: @0 = input[1][0] */
   w00 = arg[1] ? arg[1][0] : 0;
   /* #1: output[0][0] = @0 */
   if (res[0]) res[0][0] = w00;
-  /* #2: @1 = input[0][0] */
-  casadi_copy(arg[0], 2, w01);
-  /* #3: @2 = @1[0] */
-  for (rr=(&w02), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
-  /* #4: @3 = @1[1] */
-  for (rr=(&w03), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
-  /* #5: @4 = 0.0001 */
-  w04 = 1.0000000000000000e-04;
-  /* #6: @5 = axis_system(@2, @3, @4) */
-  arg1[0]=(&w02);
-  arg1[1]=(&w03);
-  arg1[2]=(&w04);
-  res1[0]=w05;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #7: @2 = 0.112702 */
-  w02 = 1.1270166537925830e-01;
-  /* #8: @2 = (@2*@0) */
-  w02 *= w00;
-  /* #9: @3 = 16 */
-  w03 = 16.;
-  /* #10: @2 = (@2/@3) */
-  w02 /= w03;
-  /* #11: @6 = (@5*@2) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w02);
-  /* #12: @7 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w07, 0);
-  /* #13: @8 = expm4(@7) */
-  arg1[0]=w07;
-  res1[0]=w08;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #14: @9 = @8[:16:4] */
-  for (rr=w09, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #15: output[0][1] = @9 */
-  if (res[0]) casadi_copy(w09, 4, res[0]+1);
-  /* #16: @2 = 0.5 */
-  w02 = 5.0000000000000000e-01;
-  /* #17: @2 = (@2*@0) */
-  w02 *= w00;
-  /* #18: @3 = 16 */
-  w03 = 16.;
-  /* #19: @2 = (@2/@3) */
-  w02 /= w03;
-  /* #20: @6 = (@5*@2) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w02);
-  /* #21: @7 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w07, 0);
-  /* #22: @10 = expm4(@7) */
-  arg1[0]=w07;
-  res1[0]=w10;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #23: @11 = @10[:16:4] */
-  for (rr=w11, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #24: output[0][2] = @11 */
-  if (res[0]) casadi_copy(w11, 4, res[0]+5);
-  /* #25: @2 = 0.887298 */
-  w02 = 8.8729833462074170e-01;
-  /* #26: @2 = (@2*@0) */
-  w02 *= w00;
-  /* #27: @3 = 16 */
-  w03 = 16.;
-  /* #28: @2 = (@2/@3) */
-  w02 /= w03;
-  /* #29: @6 = (@5*@2) */
-  for (i=0, rr=w06, cr=w05; i<5; ++i) (*rr++)  = ((*cr++)*w02);
-  /* #30: @7 = dense(@6) */
-  casadi_densify(w06, casadi_s0, w07, 0);
-  /* #31: @12 = expm4(@7) */
-  arg1[0]=w07;
-  res1[0]=w12;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #32: @13 = @12[:16:4] */
-  for (rr=w13, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #33: output[0][3] = @13 */
-  if (res[0]) casadi_copy(w13, 4, res[0]+9);
-  /* #34: @14 = zeros(1x4) */
-  casadi_clear(w14, 4);
-  /* #35: @15 = @8[:16:4] */
-  for (rr=w15, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #36: @16 = zeros(4x2,0nz) */
-  /* #37: @6 = horzcat(@5, @16) */
-  rr=w06;
-  for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
-  /* #38: @5 = @6' */
-  casadi_trans(w06,casadi_s2, w05, casadi_s1, iw);
-  /* #39: @2 = 1 */
-  w02 = 1.;
-  /* #40: @16 = zeros(1x5,0nz) */
-  /* #41: @3 = horzcat(@2, @16) */
-  rr=(&w03);
-  *rr++ = w02;
-  /* #42: @3 = @3' */
-  /* #43: @16 = zeros(1x4,0nz) */
-  /* #44: @2 = 1 */
-  w02 = 1.;
-  /* #45: @4 = 0 */
-  w04 = 0.;
-  /* #46: @1 = horzcat(@16, @2, @4) */
-  rr=w01;
-  *rr++ = w02;
+  /* #2: @1 = zeros(15x4) */
+  casadi_clear(w01, 60);
+  /* #3: @2 = zeros(4x4,5nz) */
+  casadi_clear(w02, 5);
+  /* #4: @3 = zeros(4x4,5nz) */
+  casadi_clear(w03, 5);
+  /* #5: @4 = 1 */
+  w04 = 1.;
+  /* #6: @5 = 2 */
+  w05 = 2.;
+  /* #7: @6 = 0.5 */
+  w06 = 5.0000000000000000e-01;
+  /* #8: @7 = 1 */
+  w07 = 1.;
+  /* #9: @8 = input[0][0] */
+  casadi_copy(arg[0], 2, w08);
+  /* #10: @9 = @8[0] */
+  for (rr=(&w09), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
+  /* #11: @10 = 0.0001 */
+  w10 = 1.0000000000000000e-04;
+  /* #12: @9 = (@9/@10) */
+  w09 /= w10;
+  /* #13: @9 = sqrt(@9) */
+  w09 = sqrt( w09 );
+  /* #14: @7 = (@7+@9) */
+  w07 += w09;
+  /* #15: @7 = log(@7) */
+  w07 = log( w07 );
+  /* #16: @9 = 0.693147 */
+  w09 = 6.9314718055994529e-01;
+  /* #17: @7 = (@7/@9) */
+  w07 /= w09;
+  /* #18: @6 = (@6+@7) */
+  w06 += w07;
+  /* #19: @6 = floor(@6) */
+  w06 = floor( w06 );
+  /* #20: @5 = pow(@5,@6) */
+  w05  = pow(w05,w06);
+  /* #21: @6 = (1./@5) */
+  w06 = (1./ w05 );
+  /* #22: @7 = 1 */
+  w07 = 1.;
+  /* #23: @5 = (1./@5) */
+  w05 = (1./ w05 );
+  /* #24: @11 = vertcat(@4, @6, @7, @5) */
+  rr=w11;
   *rr++ = w04;
-  /* #47: @1 = @1' */
-  /* #48: @17 = horzcat(@5, @3, @1) */
-  rr=w17;
-  for (i=0, cs=w05; i<5; ++i) *rr++ = *cs++;
-  *rr++ = w03;
-  for (i=0, cs=w01; i<2; ++i) *rr++ = *cs++;
-  /* #49: @18 = @17' */
-  casadi_trans(w17,casadi_s4, w18, casadi_s3, iw);
-  /* #50: @3 = 16 */
-  w03 = 16.;
-  /* #51: @3 = (@0/@3) */
-  w03  = (w00/w03);
-  /* #52: @18 = (@18*@3) */
-  for (i=0, rr=w18; i<8; ++i) (*rr++) *= w03;
-  /* #53: @19 = dense(@18) */
-  casadi_densify(w18, casadi_s3, w19, 0);
-  /* #54: @20 = expm6(@19) */
-  arg1[0]=w19;
-  res1[0]=w20;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #55: @7 = @20[:24:6;:4] */
-  for (rr=w07, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #56: @14 = mac(@15,@7,@14) */
-  casadi_mtimes_dense(w15, 1, 4, w07, 4, w14, 0);
-  /* #57: output[0][4] = @14 */
-  if (res[0]) casadi_copy(w14, 4, res[0]+13);
-  /* #58: @15 = zeros(1x4) */
-  casadi_clear(w15, 4);
-  /* #59: @21 = @10[:16:4] */
-  for (rr=w21, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #60: @7 = @20[:24:6;:4] */
-  for (rr=w07, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #61: @15 = mac(@21,@7,@15) */
-  casadi_mtimes_dense(w21, 1, 4, w07, 4, w15, 0);
-  /* #62: output[0][5] = @15 */
-  if (res[0]) casadi_copy(w15, 4, res[0]+17);
-  /* #63: @21 = zeros(1x4) */
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w05;
+  /* #25: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #26: @9 = @8[0] */
+  for (rr=(&w09), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
+  /* #27: @10 = @8[1] */
+  for (rr=(&w10), cs=w08+1; cs!=w08+2; cs+=1) *rr++ = *cs;
+  /* #28: @13 = 0.0001 */
+  w13 = 1.0000000000000000e-04;
+  /* #29: @14 = axis_system(@9, @10, @13) */
+  arg1[0]=(&w09);
+  arg1[1]=(&w10);
+  arg1[2]=(&w13);
+  res1[0]=w14;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #30: @3 = mac(@12,@14,@3) */
+  casadi_mtimes(w12, casadi_s1, w14, casadi_s0, w03, casadi_s0, w, 0);
+  /* #31: @12 = (1./@11) */
+  for (i=0, rr=w12, cs=w11; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #32: @12 = sparsity_cast(@12) */
+  /* #33: @2 = mac(@3,@12,@2) */
+  casadi_mtimes(w03, casadi_s0, w12, casadi_s1, w02, casadi_s0, w, 0);
+  /* #34: @9 = 0.112702 */
+  w09 = 1.1270166537925830e-01;
+  /* #35: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #36: @10 = 16 */
+  w10 = 16.;
+  /* #37: @9 = (@9/@10) */
+  w09 /= w10;
+  /* #38: @3 = (@2*@9) */
+  for (i=0, rr=w03, cr=w02; i<5; ++i) (*rr++)  = ((*cr++)*w09);
+  /* #39: @15 = dense(@3) */
+  casadi_densify(w03, casadi_s0, w15, 0);
+  /* #40: @16 = expm4(@15) */
+  arg1[0]=w15;
+  res1[0]=w16;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #41: @12 = @16[:16:4] */
+  for (rr=w12, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #42: @12 = @12' */
+  /* #43: @9 = 0.5 */
+  w09 = 5.0000000000000000e-01;
+  /* #44: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #45: @10 = 16 */
+  w10 = 16.;
+  /* #46: @9 = (@9/@10) */
+  w09 /= w10;
+  /* #47: @3 = (@2*@9) */
+  for (i=0, rr=w03, cr=w02; i<5; ++i) (*rr++)  = ((*cr++)*w09);
+  /* #48: @15 = dense(@3) */
+  casadi_densify(w03, casadi_s0, w15, 0);
+  /* #49: @17 = expm4(@15) */
+  arg1[0]=w15;
+  res1[0]=w17;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #50: @18 = @17[:16:4] */
+  for (rr=w18, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
+  /* #51: @18 = @18' */
+  /* #52: @9 = 0.887298 */
+  w09 = 8.8729833462074170e-01;
+  /* #53: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #54: @10 = 16 */
+  w10 = 16.;
+  /* #55: @9 = (@9/@10) */
+  w09 /= w10;
+  /* #56: @2 = (@2*@9) */
+  for (i=0, rr=w02; i<5; ++i) (*rr++) *= w09;
+  /* #57: @15 = dense(@2) */
+  casadi_densify(w02, casadi_s0, w15, 0);
+  /* #58: @19 = expm4(@15) */
+  arg1[0]=w15;
+  res1[0]=w19;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #59: @20 = @19[:16:4] */
+  for (rr=w20, cs=w19+0; cs!=w19+16; cs+=4) *rr++ = *cs;
+  /* #60: @20 = @20' */
+  /* #61: @21 = zeros(1x4) */
   casadi_clear(w21, 4);
-  /* #64: @22 = @12[:16:4] */
-  for (rr=w22, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #65: @7 = @20[:24:6;:4] */
-  for (rr=w07, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #66: @21 = mac(@22,@7,@21) */
-  casadi_mtimes_dense(w22, 1, 4, w07, 4, w21, 0);
-  /* #67: output[0][6] = @21 */
-  if (res[0]) casadi_copy(w21, 4, res[0]+21);
-  /* #68: @22 = zeros(1x4) */
+  /* #62: @22 = @16[:16:4] */
+  for (rr=w22, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #63: @23 = zeros(6x6,8nz) */
+  casadi_clear(w23, 8);
+  /* #64: @24 = zeros(6x6,8nz) */
+  casadi_clear(w24, 8);
+  /* #65: @9 = 1 */
+  w09 = 1.;
+  /* #66: @10 = 1 */
+  w10 = 1.;
+  /* #67: @25 = vertcat(@4, @6, @7, @5, @9, @10) */
+  rr=w25;
+  *rr++ = w04;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w05;
+  *rr++ = w09;
+  *rr++ = w10;
+  /* #68: @26 = sparsity_cast(@25) */
+  casadi_copy(w25, 6, w26);
+  /* #69: @27 = zeros(4x2,0nz) */
+  /* #70: @2 = horzcat(@14, @27) */
+  rr=w02;
+  for (i=0, cs=w14; i<5; ++i) *rr++ = *cs++;
+  /* #71: @14 = @2' */
+  casadi_trans(w02,casadi_s3, w14, casadi_s2, iw);
+  /* #72: @4 = 1 */
+  w04 = 1.;
+  /* #73: @27 = zeros(1x5,0nz) */
+  /* #74: @6 = horzcat(@4, @27) */
+  rr=(&w06);
+  *rr++ = w04;
+  /* #75: @6 = @6' */
+  /* #76: @27 = zeros(1x4,0nz) */
+  /* #77: @4 = 1 */
+  w04 = 1.;
+  /* #78: @7 = 0 */
+  w07 = 0.;
+  /* #79: @8 = horzcat(@27, @4, @7) */
+  rr=w08;
+  *rr++ = w04;
+  *rr++ = w07;
+  /* #80: @8 = @8' */
+  /* #81: @28 = horzcat(@14, @6, @8) */
+  rr=w28;
+  for (i=0, cs=w14; i<5; ++i) *rr++ = *cs++;
+  *rr++ = w06;
+  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
+  /* #82: @29 = @28' */
+  casadi_trans(w28,casadi_s5, w29, casadi_s4, iw);
+  /* #83: @24 = mac(@26,@29,@24) */
+  casadi_mtimes(w26, casadi_s6, w29, casadi_s4, w24, casadi_s4, w, 0);
+  /* #84: @26 = (1./@25) */
+  for (i=0, rr=w26, cs=w25; i<6; ++i) *rr++ = (1./ *cs++ );
+  /* #85: @26 = sparsity_cast(@26) */
+  /* #86: @23 = mac(@24,@26,@23) */
+  casadi_mtimes(w24, casadi_s4, w26, casadi_s6, w23, casadi_s4, w, 0);
+  /* #87: @6 = 16 */
+  w06 = 16.;
+  /* #88: @6 = (@0/@6) */
+  w06  = (w00/w06);
+  /* #89: @23 = (@23*@6) */
+  for (i=0, rr=w23; i<8; ++i) (*rr++) *= w06;
+  /* #90: @30 = dense(@23) */
+  casadi_densify(w23, casadi_s4, w30, 0);
+  /* #91: @31 = expm6(@30) */
+  arg1[0]=w30;
+  res1[0]=w31;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
+  /* #92: @15 = @31[:24:6;:4] */
+  for (rr=w15, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #93: @21 = mac(@22,@15,@21) */
+  casadi_mtimes_dense(w22, 1, 4, w15, 4, w21, 0);
+  /* #94: @21 = @21' */
+  /* #95: @22 = zeros(1x4) */
   casadi_clear(w22, 4);
-  /* #69: @7 = zeros(4x4) */
-  casadi_clear(w07, 16);
-  /* #70: @7 = mac(@8,@8,@7) */
-  casadi_mtimes_dense(w08, 4, 4, w08, 4, w07, 0);
-  /* #71: @23 = @7[:16:4] */
-  for (rr=w23, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #72: @19 = zeros(6x6) */
-  casadi_clear(w19, 36);
-  /* #73: @19 = mac(@20,@20,@19) */
-  casadi_mtimes_dense(w20, 6, 6, w20, 6, w19, 0);
-  /* #74: @8 = @19[:24:6;:4] */
-  for (rr=w08, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #75: @22 = mac(@23,@8,@22) */
-  casadi_mtimes_dense(w23, 1, 4, w08, 4, w22, 0);
-  /* #76: output[0][7] = @22 */
-  if (res[0]) casadi_copy(w22, 4, res[0]+25);
-  /* #77: @23 = zeros(1x4) */
-  casadi_clear(w23, 4);
-  /* #78: @8 = zeros(4x4) */
-  casadi_clear(w08, 16);
-  /* #79: @8 = mac(@10,@10,@8) */
-  casadi_mtimes_dense(w10, 4, 4, w10, 4, w08, 0);
-  /* #80: @24 = @8[:16:4] */
-  for (rr=w24, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #81: @10 = @19[:24:6;:4] */
-  for (rr=w10, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #82: @23 = mac(@24,@10,@23) */
-  casadi_mtimes_dense(w24, 1, 4, w10, 4, w23, 0);
-  /* #83: output[0][8] = @23 */
-  if (res[0]) casadi_copy(w23, 4, res[0]+29);
-  /* #84: @24 = zeros(1x4) */
-  casadi_clear(w24, 4);
-  /* #85: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #86: @10 = mac(@12,@12,@10) */
-  casadi_mtimes_dense(w12, 4, 4, w12, 4, w10, 0);
-  /* #87: @25 = @10[:16:4] */
-  for (rr=w25, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #88: @12 = @19[:24:6;:4] */
-  for (rr=w12, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #89: @24 = mac(@25,@12,@24) */
-  casadi_mtimes_dense(w25, 1, 4, w12, 4, w24, 0);
-  /* #90: output[0][9] = @24 */
-  if (res[0]) casadi_copy(w24, 4, res[0]+33);
-  /* #91: @25 = zeros(1x4) */
-  casadi_clear(w25, 4);
-  /* #92: @12 = zeros(4x4) */
-  casadi_clear(w12, 16);
-  /* #93: @12 = mac(@7,@7,@12) */
-  casadi_mtimes_dense(w07, 4, 4, w07, 4, w12, 0);
-  /* #94: @26 = @12[:16:4] */
-  for (rr=w26, cs=w12+0; cs!=w12+16; cs+=4) *rr++ = *cs;
-  /* #95: @20 = zeros(6x6) */
-  casadi_clear(w20, 36);
-  /* #96: @20 = mac(@19,@19,@20) */
-  casadi_mtimes_dense(w19, 6, 6, w19, 6, w20, 0);
-  /* #97: @7 = @20[:24:6;:4] */
-  for (rr=w07, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #98: @25 = mac(@26,@7,@25) */
-  casadi_mtimes_dense(w26, 1, 4, w07, 4, w25, 0);
-  /* #99: output[0][10] = @25 */
-  if (res[0]) casadi_copy(w25, 4, res[0]+37);
-  /* #100: @26 = zeros(1x4) */
-  casadi_clear(w26, 4);
-  /* #101: @7 = zeros(4x4) */
-  casadi_clear(w07, 16);
-  /* #102: @7 = mac(@8,@8,@7) */
-  casadi_mtimes_dense(w08, 4, 4, w08, 4, w07, 0);
-  /* #103: @27 = @7[:16:4] */
-  for (rr=w27, cs=w07+0; cs!=w07+16; cs+=4) *rr++ = *cs;
-  /* #104: @8 = @20[:24:6;:4] */
-  for (rr=w08, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #105: @26 = mac(@27,@8,@26) */
-  casadi_mtimes_dense(w27, 1, 4, w08, 4, w26, 0);
-  /* #106: output[0][11] = @26 */
-  if (res[0]) casadi_copy(w26, 4, res[0]+41);
-  /* #107: @27 = zeros(1x4) */
-  casadi_clear(w27, 4);
-  /* #108: @8 = zeros(4x4) */
-  casadi_clear(w08, 16);
-  /* #109: @8 = mac(@10,@10,@8) */
-  casadi_mtimes_dense(w10, 4, 4, w10, 4, w08, 0);
-  /* #110: @28 = @8[:16:4] */
-  for (rr=w28, cs=w08+0; cs!=w08+16; cs+=4) *rr++ = *cs;
-  /* #111: @10 = @20[:24:6;:4] */
-  for (rr=w10, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #112: @27 = mac(@28,@10,@27) */
-  casadi_mtimes_dense(w28, 1, 4, w10, 4, w27, 0);
-  /* #113: output[0][12] = @27 */
-  if (res[0]) casadi_copy(w27, 4, res[0]+45);
-  /* #114: @28 = zeros(1x4) */
-  casadi_clear(w28, 4);
-  /* #115: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #116: @10 = mac(@12,@12,@10) */
-  casadi_mtimes_dense(w12, 4, 4, w12, 4, w10, 0);
-  /* #117: @29 = @10[:16:4] */
-  for (rr=w29, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #118: @19 = zeros(6x6) */
-  casadi_clear(w19, 36);
-  /* #119: @19 = mac(@20,@20,@19) */
-  casadi_mtimes_dense(w20, 6, 6, w20, 6, w19, 0);
-  /* #120: @10 = @19[:24:6;:4] */
-  for (rr=w10, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #121: @28 = mac(@29,@10,@28) */
-  casadi_mtimes_dense(w29, 1, 4, w10, 4, w28, 0);
-  /* #122: output[0][13] = @28 */
-  if (res[0]) casadi_copy(w28, 4, res[0]+49);
-  /* #123: @29 = zeros(1x4) */
-  casadi_clear(w29, 4);
-  /* #124: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #125: @10 = mac(@7,@7,@10) */
-  casadi_mtimes_dense(w07, 4, 4, w07, 4, w10, 0);
-  /* #126: @30 = @10[:16:4] */
-  for (rr=w30, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #127: @10 = @19[:24:6;:4] */
-  for (rr=w10, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #128: @29 = mac(@30,@10,@29) */
-  casadi_mtimes_dense(w30, 1, 4, w10, 4, w29, 0);
-  /* #129: output[0][14] = @29 */
-  if (res[0]) casadi_copy(w29, 4, res[0]+53);
-  /* #130: @30 = zeros(1x4) */
-  casadi_clear(w30, 4);
-  /* #131: @10 = zeros(4x4) */
-  casadi_clear(w10, 16);
-  /* #132: @10 = mac(@8,@8,@10) */
-  casadi_mtimes_dense(w08, 4, 4, w08, 4, w10, 0);
-  /* #133: @31 = @10[:16:4] */
-  for (rr=w31, cs=w10+0; cs!=w10+16; cs+=4) *rr++ = *cs;
-  /* #134: @10 = @19[:24:6;:4] */
-  for (rr=w10, cs=w19+0; cs!=w19+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #135: @30 = mac(@31,@10,@30) */
-  casadi_mtimes_dense(w31, 1, 4, w10, 4, w30, 0);
-  /* #136: output[0][15] = @30 */
-  if (res[0]) casadi_copy(w30, 4, res[0]+57);
-  /* #137: @20 = zeros(6x6) */
-  casadi_clear(w20, 36);
-  /* #138: @20 = mac(@19,@19,@20) */
-  casadi_mtimes_dense(w19, 6, 6, w19, 6, w20, 0);
-  /* #139: @18 = @20[:24:6;:2] */
-  for (rr=w18, cs=w20+0; cs!=w20+24; cs+=6) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
-  /* #140: @17 = @18' */
-  for (i=0, rr=w17, cs=w18; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
-  /* #141: output[0][16] = @17 */
-  if (res[0]) casadi_copy(w17, 8, res[0]+61);
-  /* #142: @31 = @20[4:28:6] */
-  for (rr=w31, cs=w20+4; cs!=w20+28; cs+=6) *rr++ = *cs;
-  /* #143: @32 = zeros(1x4) */
+  /* #96: @32 = @17[:16:4] */
+  for (rr=w32, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
+  /* #97: @15 = @31[:24:6;:4] */
+  for (rr=w15, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #98: @22 = mac(@32,@15,@22) */
+  casadi_mtimes_dense(w32, 1, 4, w15, 4, w22, 0);
+  /* #99: @22 = @22' */
+  /* #100: @32 = zeros(1x4) */
   casadi_clear(w32, 4);
-  /* #144: @33 = [0.0173611, 0.0277778, 0.0173611, 0.0173611, 0.0277778, 0.0173611, 0.0347222, 0.0555556, 0.0347222, 0.0694444, 0.111111, 0.0694444, 0.138889, 0.222222, 0.138889] */
-  wr33 = casadi_c0;
-  /* #145: @33 = (@33*@0) */
-  for (i=0, rr=w33, cr=wr33; i<15; ++i) (*rr++)  = ((*cr++)*w00);
-  /* #146: @34 = @33' */
-  casadi_copy(w33, 15, w34);
-  /* #147: @9 = @9' */
-  /* #148: @11 = @11' */
-  /* #149: @13 = @13' */
-  /* #150: @14 = @14' */
-  /* #151: @15 = @15' */
-  /* #152: @21 = @21' */
-  /* #153: @22 = @22' */
-  /* #154: @23 = @23' */
-  /* #155: @24 = @24' */
-  /* #156: @25 = @25' */
-  /* #157: @26 = @26' */
-  /* #158: @27 = @27' */
-  /* #159: @28 = @28' */
-  /* #160: @29 = @29' */
-  /* #161: @30 = @30' */
-  /* #162: @35 = horzcat(@9, @11, @13, @14, @15, @21, @22, @23, @24, @25, @26, @27, @28, @29, @30) */
-  rr=w35;
-  for (i=0, cs=w09; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w14; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w15; i<4; ++i) *rr++ = *cs++;
+  /* #101: @33 = @19[:16:4] */
+  for (rr=w33, cs=w19+0; cs!=w19+16; cs+=4) *rr++ = *cs;
+  /* #102: @15 = @31[:24:6;:4] */
+  for (rr=w15, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #103: @32 = mac(@33,@15,@32) */
+  casadi_mtimes_dense(w33, 1, 4, w15, 4, w32, 0);
+  /* #104: @32 = @32' */
+  /* #105: @33 = zeros(1x4) */
+  casadi_clear(w33, 4);
+  /* #106: @15 = zeros(4x4) */
+  casadi_clear(w15, 16);
+  /* #107: @15 = mac(@16,@16,@15) */
+  casadi_mtimes_dense(w16, 4, 4, w16, 4, w15, 0);
+  /* #108: @34 = @15[:16:4] */
+  for (rr=w34, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
+  /* #109: @30 = zeros(6x6) */
+  casadi_clear(w30, 36);
+  /* #110: @30 = mac(@31,@31,@30) */
+  casadi_mtimes_dense(w31, 6, 6, w31, 6, w30, 0);
+  /* #111: @16 = @30[:24:6;:4] */
+  for (rr=w16, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #112: @33 = mac(@34,@16,@33) */
+  casadi_mtimes_dense(w34, 1, 4, w16, 4, w33, 0);
+  /* #113: @33 = @33' */
+  /* #114: @34 = zeros(1x4) */
+  casadi_clear(w34, 4);
+  /* #115: @16 = zeros(4x4) */
+  casadi_clear(w16, 16);
+  /* #116: @16 = mac(@17,@17,@16) */
+  casadi_mtimes_dense(w17, 4, 4, w17, 4, w16, 0);
+  /* #117: @35 = @16[:16:4] */
+  for (rr=w35, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #118: @17 = @30[:24:6;:4] */
+  for (rr=w17, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #119: @34 = mac(@35,@17,@34) */
+  casadi_mtimes_dense(w35, 1, 4, w17, 4, w34, 0);
+  /* #120: @34 = @34' */
+  /* #121: @35 = zeros(1x4) */
+  casadi_clear(w35, 4);
+  /* #122: @17 = zeros(4x4) */
+  casadi_clear(w17, 16);
+  /* #123: @17 = mac(@19,@19,@17) */
+  casadi_mtimes_dense(w19, 4, 4, w19, 4, w17, 0);
+  /* #124: @36 = @17[:16:4] */
+  for (rr=w36, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
+  /* #125: @19 = @30[:24:6;:4] */
+  for (rr=w19, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #126: @35 = mac(@36,@19,@35) */
+  casadi_mtimes_dense(w36, 1, 4, w19, 4, w35, 0);
+  /* #127: @35 = @35' */
+  /* #128: @36 = zeros(1x4) */
+  casadi_clear(w36, 4);
+  /* #129: @19 = zeros(4x4) */
+  casadi_clear(w19, 16);
+  /* #130: @19 = mac(@15,@15,@19) */
+  casadi_mtimes_dense(w15, 4, 4, w15, 4, w19, 0);
+  /* #131: @37 = @19[:16:4] */
+  for (rr=w37, cs=w19+0; cs!=w19+16; cs+=4) *rr++ = *cs;
+  /* #132: @31 = zeros(6x6) */
+  casadi_clear(w31, 36);
+  /* #133: @31 = mac(@30,@30,@31) */
+  casadi_mtimes_dense(w30, 6, 6, w30, 6, w31, 0);
+  /* #134: @15 = @31[:24:6;:4] */
+  for (rr=w15, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #135: @36 = mac(@37,@15,@36) */
+  casadi_mtimes_dense(w37, 1, 4, w15, 4, w36, 0);
+  /* #136: @36 = @36' */
+  /* #137: @37 = zeros(1x4) */
+  casadi_clear(w37, 4);
+  /* #138: @15 = zeros(4x4) */
+  casadi_clear(w15, 16);
+  /* #139: @15 = mac(@16,@16,@15) */
+  casadi_mtimes_dense(w16, 4, 4, w16, 4, w15, 0);
+  /* #140: @38 = @15[:16:4] */
+  for (rr=w38, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
+  /* #141: @16 = @31[:24:6;:4] */
+  for (rr=w16, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #142: @37 = mac(@38,@16,@37) */
+  casadi_mtimes_dense(w38, 1, 4, w16, 4, w37, 0);
+  /* #143: @37 = @37' */
+  /* #144: @38 = zeros(1x4) */
+  casadi_clear(w38, 4);
+  /* #145: @16 = zeros(4x4) */
+  casadi_clear(w16, 16);
+  /* #146: @16 = mac(@17,@17,@16) */
+  casadi_mtimes_dense(w17, 4, 4, w17, 4, w16, 0);
+  /* #147: @39 = @16[:16:4] */
+  for (rr=w39, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #148: @17 = @31[:24:6;:4] */
+  for (rr=w17, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #149: @38 = mac(@39,@17,@38) */
+  casadi_mtimes_dense(w39, 1, 4, w17, 4, w38, 0);
+  /* #150: @38 = @38' */
+  /* #151: @39 = zeros(1x4) */
+  casadi_clear(w39, 4);
+  /* #152: @17 = zeros(4x4) */
+  casadi_clear(w17, 16);
+  /* #153: @17 = mac(@19,@19,@17) */
+  casadi_mtimes_dense(w19, 4, 4, w19, 4, w17, 0);
+  /* #154: @40 = @17[:16:4] */
+  for (rr=w40, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
+  /* #155: @30 = zeros(6x6) */
+  casadi_clear(w30, 36);
+  /* #156: @30 = mac(@31,@31,@30) */
+  casadi_mtimes_dense(w31, 6, 6, w31, 6, w30, 0);
+  /* #157: @17 = @30[:24:6;:4] */
+  for (rr=w17, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #158: @39 = mac(@40,@17,@39) */
+  casadi_mtimes_dense(w40, 1, 4, w17, 4, w39, 0);
+  /* #159: @39 = @39' */
+  /* #160: @40 = zeros(1x4) */
+  casadi_clear(w40, 4);
+  /* #161: @17 = zeros(4x4) */
+  casadi_clear(w17, 16);
+  /* #162: @17 = mac(@15,@15,@17) */
+  casadi_mtimes_dense(w15, 4, 4, w15, 4, w17, 0);
+  /* #163: @41 = @17[:16:4] */
+  for (rr=w41, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
+  /* #164: @17 = @30[:24:6;:4] */
+  for (rr=w17, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #165: @40 = mac(@41,@17,@40) */
+  casadi_mtimes_dense(w41, 1, 4, w17, 4, w40, 0);
+  /* #166: @40 = @40' */
+  /* #167: @41 = zeros(1x4) */
+  casadi_clear(w41, 4);
+  /* #168: @17 = zeros(4x4) */
+  casadi_clear(w17, 16);
+  /* #169: @17 = mac(@16,@16,@17) */
+  casadi_mtimes_dense(w16, 4, 4, w16, 4, w17, 0);
+  /* #170: @42 = @17[:16:4] */
+  for (rr=w42, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
+  /* #171: @17 = @30[:24:6;:4] */
+  for (rr=w17, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
+  /* #172: @41 = mac(@42,@17,@41) */
+  casadi_mtimes_dense(w42, 1, 4, w17, 4, w41, 0);
+  /* #173: @41 = @41' */
+  /* #174: @43 = horzcat(@12, @18, @20, @21, @22, @32, @33, @34, @35, @36, @37, @38, @39, @40, @41) */
+  rr=w43;
+  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w18; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w20; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w21; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w22; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w23; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w24; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w25; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w26; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w27; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w28; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w29; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w30; i<4; ++i) *rr++ = *cs++;
-  /* #163: @36 = @35' */
-  for (i=0, rr=w36, cs=w35; i<15; ++i) for (j=0; j<4; ++j) rr[i+j*15] = *cs++;
-  /* #164: @32 = mac(@34,@36,@32) */
-  casadi_mtimes_dense(w34, 1, 15, w36, 4, w32, 0);
-  /* #165: @31 = (@31-@32) */
-  for (i=0, rr=w31, cs=w32; i<4; ++i) (*rr++) -= (*cs++);
-  /* #166: output[0][17] = @31 */
-  if (res[0]) casadi_copy(w31, 4, res[0]+69);
-  /* #167: @31 = @20[5:29:6] */
-  for (rr=w31, cs=w20+5; cs!=w20+29; cs+=6) *rr++ = *cs;
-  /* #168: @32 = zeros(1x4) */
-  casadi_clear(w32, 4);
-  /* #169: @34 = [0.00704385, 0.03125, 0.0554561, 0.0695439, 0.09375, 0.117956, 0.139088, 0.1875, 0.235912, 0.278175, 0.375, 0.471825, 0.556351, 0.75, 0.943649] */
-  wr34 = casadi_c1;
-  /* #170: @34 = (@34*@0) */
-  for (i=0, rr=w34, cr=wr34; i<15; ++i) (*rr++)  = ((*cr++)*w00);
-  /* #171: @34 = (@0-@34) */
-  for (i=0, rr=w34, cs=w34; i<15; ++i) (*rr++)  = (w00-(*cs++));
-  /* #172: @33 = (@33*@34) */
-  for (i=0, rr=w33, cs=w34; i<15; ++i) (*rr++) *= (*cs++);
-  /* #173: @33 = @33' */
-  /* #174: @32 = mac(@33,@36,@32) */
-  casadi_mtimes_dense(w33, 1, 15, w36, 4, w32, 0);
-  /* #175: @31 = (@31-@32) */
-  for (i=0, rr=w31, cs=w32; i<4; ++i) (*rr++) -= (*cs++);
-  /* #176: output[0][18] = @31 */
-  if (res[0]) casadi_copy(w31, 4, res[0]+73);
+  for (i=0, cs=w32; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w33; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w34; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w35; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w36; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w37; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w38; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w39; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w40; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w41; i<4; ++i) *rr++ = *cs++;
+  /* #175: @44 = @43' */
+  for (i=0, rr=w44, cs=w43; i<15; ++i) for (j=0; j<4; ++j) rr[i+j*15] = *cs++;
+  /* #176: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #177: @1 = mac(@44,@12,@1) */
+  casadi_mtimes_dense_sparse(w44, 15, w12, casadi_s1, w01);
+  /* #178: @44 = @1' */
+  for (i=0, rr=w44, cs=w01; i<4; ++i) for (j=0; j<15; ++j) rr[i+j*4] = *cs++;
+  /* #179: output[0][1] = @44 */
+  if (res[0]) casadi_copy(w44, 60, res[0]+1);
+  /* #180: @17 = zeros(4x4) */
+  casadi_clear(w17, 16);
+  /* #181: @16 = zeros(4x4) */
+  casadi_clear(w16, 16);
+  /* #182: @12 = @25[:8:4;:2] */
+  for (rr=w12, cs=w25+0; cs!=w25+8; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #183: @12 = (1./@12) */
+  for (i=0, rr=w12, cs=w12; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #184: @12 = sparsity_cast(@12) */
+  /* #185: @31 = zeros(6x6) */
+  casadi_clear(w31, 36);
+  /* #186: @31 = mac(@30,@30,@31) */
+  casadi_mtimes_dense(w30, 6, 6, w30, 6, w31, 0);
+  /* #187: @15 = @31[0, 1, 4, 5, 6, 7, 10, 11, 12, 13, 16, 17, 18, 19, 22, 23] */
+  for (cii=casadi_s7, rr=w15, cs=w31; cii!=casadi_s7+16; ++cii) *rr++ = cs[*cii];
+  /* #188: @16 = mac(@12,@15,@16) */
+  casadi_mtimes(w12, casadi_s1, w15, casadi_s8, w16, casadi_s8, w, 0);
+  /* #189: @11 = sparsity_cast(@11) */
+  /* #190: @17 = mac(@16,@11,@17) */
+  casadi_mtimes_dense_sparse(w16, 4, w11, casadi_s1, w17);
+  /* #191: @23 = @17[:16:4;:2] */
+  for (rr=w23, cs=w17+0; cs!=w17+16; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #192: @24 = @23' */
+  for (i=0, rr=w24, cs=w23; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
+  /* #193: output[0][2] = @24 */
+  if (res[0]) casadi_copy(w24, 8, res[0]+61);
+  /* #194: @11 = @17[2:18:4] */
+  for (rr=w11, cs=w17+2; cs!=w17+18; cs+=4) *rr++ = *cs;
+  /* #195: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #196: @45 = [0.0173611, 0.0277778, 0.0173611, 0.0173611, 0.0277778, 0.0173611, 0.0347222, 0.0555556, 0.0347222, 0.0694444, 0.111111, 0.0694444, 0.138889, 0.222222, 0.138889] */
+  wr45 = casadi_c0;
+  /* #197: @45 = (@45*@0) */
+  for (i=0, rr=w45, cr=wr45; i<15; ++i) (*rr++)  = ((*cr++)*w00);
+  /* #198: @46 = @45' */
+  casadi_copy(w45, 15, w46);
+  /* #199: @12 = mac(@46,@1,@12) */
+  casadi_mtimes_dense(w46, 1, 15, w01, 4, w12, 0);
+  /* #200: @11 = (@11-@12) */
+  for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
+  /* #201: output[0][3] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+69);
+  /* #202: @11 = @17[3:19:4] */
+  for (rr=w11, cs=w17+3; cs!=w17+19; cs+=4) *rr++ = *cs;
+  /* #203: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #204: @46 = [0.00704385, 0.03125, 0.0554561, 0.0695439, 0.09375, 0.117956, 0.139088, 0.1875, 0.235912, 0.278175, 0.375, 0.471825, 0.556351, 0.75, 0.943649] */
+  wr46 = casadi_c1;
+  /* #205: @46 = (@46*@0) */
+  for (i=0, rr=w46, cr=wr46; i<15; ++i) (*rr++)  = ((*cr++)*w00);
+  /* #206: @46 = (@0-@46) */
+  for (i=0, rr=w46, cs=w46; i<15; ++i) (*rr++)  = (w00-(*cs++));
+  /* #207: @45 = (@45*@46) */
+  for (i=0, rr=w45, cs=w46; i<15; ++i) (*rr++) *= (*cs++);
+  /* #208: @45 = @45' */
+  /* #209: @12 = mac(@45,@1,@12) */
+  casadi_mtimes_dense(w45, 1, 15, w01, 4, w12, 0);
+  /* #210: @11 = (@11-@12) */
+  for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
+  /* #211: output[0][4] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+73);
   return 0;
 }
 
@@ -8709,7 +8866,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 
 /* quadcbf_plant2d_att:(x[6],setpoint[3],k_att[2],h)->(x_next[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+664, *w1=w+670, *w2=w+673, w3, *w4=w+675, *w5=w+752;
+  casadi_real **res1=res+1, *w0=w+761, *w1=w+767, *w2=w+770, w3, *w4=w+772, *w5=w+849;
   const casadi_real **arg1=arg+4;
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 6, w0);
@@ -8781,17 +8938,17 @@ CASADI_SYMBOL_EXPORT const char* quadcbf_plant2d_att_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_plant2d_att_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s6;
-    case 2: return casadi_s7;
-    case 3: return casadi_s8;
+    case 0: return casadi_s9;
+    case 1: return casadi_s10;
+    case 2: return casadi_s11;
+    case 3: return casadi_s12;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_plant2d_att_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -8800,7 +8957,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_plant2d_att_work(casadi_int *sz_arg, casadi_int
   if (sz_arg) *sz_arg = 21;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 7;
-  if (sz_w) *sz_w = 758;
+  if (sz_w) *sz_w = 855;
   return 0;
 }
 
@@ -8808,7 +8965,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_plant2d_att_work_bytes(casadi_int *sz_arg, casa
   if (sz_arg) *sz_arg = 21*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 7*sizeof(casadi_int);
-  if (sz_w) *sz_w = 758*sizeof(casadi_real);
+  if (sz_w) *sz_w = 855*sizeof(casadi_real);
   return 0;
 }
 

@@ -34,7 +34,7 @@ int quadcbf_plant2d_att_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define quadcbf_plant2d_att_SZ_ARG 21
 #define quadcbf_plant2d_att_SZ_RES 4
 #define quadcbf_plant2d_att_SZ_IW 7
-#define quadcbf_plant2d_att_SZ_W 758
+#define quadcbf_plant2d_att_SZ_W 855
 void quadcbf_plant2d_att_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_plant2d_att_casadi_int_size(void);
 int quadcbf_plant2d_att_casadi_real_size(void);

@@ -31,10 +31,10 @@ const casadi_int* quadcbf_plant3d_att_sparsity_in(casadi_int i);
 const casadi_int* quadcbf_plant3d_att_sparsity_out(casadi_int i);
 int quadcbf_plant3d_att_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadcbf_plant3d_att_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadcbf_plant3d_att_SZ_ARG 10
+#define quadcbf_plant3d_att_SZ_ARG 12
 #define quadcbf_plant3d_att_SZ_RES 4
 #define quadcbf_plant3d_att_SZ_IW 7
-#define quadcbf_plant3d_att_SZ_W 548
+#define quadcbf_plant3d_att_SZ_W 609
 void quadcbf_plant3d_att_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_plant3d_att_casadi_int_size(void);
 int quadcbf_plant3d_att_casadi_real_size(void);

@@ -76,7 +76,13 @@ CASES = {  # (k_p, k_d) with the inertia I_y: eigenvalues of the attitude loop
     "complex": (K_P, 0.01),
     "repeated": (K_P, 2 * np.sqrt(K_P * I_Y)),
     "zero (no loop)": (0.0, 0.0),
+    # far stiffer than the shipped gains, the reason for the balancing (codegen.models:
+    # attitude_transition); without it these were off by 9e-8 and 6.9e-6
+    "stiff, complex": (1e4, 1e-3),
+    "stiff, real": (1e6, 1e2),
 }
+# The stiff real case measured up to 4.4e-10 (its θ̇ row, 3D, h = 1 ms): more squarings
+STIFF_RTOL = 1e-9
 
 
 # 2D: the graded mesh (codegen.params.Plant.graded_levels_2d); 3D: one interval, and the
@@ -95,7 +101,8 @@ def test_transition_equals_an_independent_exponential(dim, case, h):
         *want, integrals = reference_rows(dim, k_p, k_d, h, inertia)
         for got, ref, size in zip(got_rows, want, (*want[:2], integrals)):
             scale = np.abs(size).max(axis=1, keepdims=True)
-            assert (np.abs(got - ref) <= EXP_RTOL * scale).all(), np.abs(got - ref) / scale
+            rtol = STIFF_RTOL if case.startswith("stiff") else EXP_RTOL
+            assert (np.abs(got - ref) <= rtol * scale).all(), np.abs(got - ref) / scale
 
 
 def test_zero_step_leaves_the_state_as_it_is():
