@@ -387,8 +387,29 @@ def sparse_rows(J, mirrored=()) -> tuple[ca.DM, ca.MX]:
 # quadcbf_qp's arguments, in order (harness/csrc/qp_daqp.c), and those of them that are
 # constants of the NLP: the glue of qp_step passes these from flash.
 QP_ARGUMENTS = ("dims", "jr_mask", "jr", "res", "cost", "jg_mask", "jg", "w", "lbw", "ubw", "g",
-                "lbg", "ubg", "active", "hessian")
-QP_CONSTANTS = ("dims", "jr_mask", "cost", "jg_mask", "lbw", "ubw", "lbg", "ubg")
+                "lbg", "ubg", "active", "hessian", "active_from", "shift")
+QP_CONSTANTS = ("dims", "jr_mask", "cost", "jg_mask", "lbw", "ubw", "lbg", "ubg", "active_from")
+
+
+def shifted_constraints(problem: Problem) -> list[int]:
+    """For each bound and row of the QP (bounds, then g's rows in Problem's order), the one
+    of the previous control step's QP whose place in the active set it takes when the plan
+    is shifted (Problem.shifted): step k's from step k + 1's; the slacks' bounds their own;
+    −1 (inactive) for the last step, which has no successor."""
+    N, slots, n_u = problem.mpc.horizon, problem.mpc.obstacle_slots, problem.layout.n_u
+    n_w = problem.layout.n_w
+    per_step = 2 * sum(len(idx) for _, idx, _ in LIMIT_KINDS)  # state-limit rows of a step
+
+    def blocks(start: int, count: int, size: int) -> list[int]:
+        """`count` blocks of `size` constraints from `start`, one per step: the next's."""
+        return [start + i + size if i < (count - 1) * size else -1 for i in range(count * size)]
+
+    rows = [*blocks(n_w, N, per_step), *blocks(n_w + N * per_step, N, 2)]
+    for j in range(slots):
+        rows += blocks(n_w + N * (per_step + 2) + j * N, N, 1)
+    if len(rows) != problem.g.shape[0]:
+        raise ValueError(f"the shift map covers {len(rows)} rows, g has {problem.g.shape[0]}")
+    return [*blocks(0, N, 2), *range(n_u, n_w), *rows]
 
 
 def _c_array(name: str, values) -> str:
@@ -410,7 +431,10 @@ def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
         s.t.  lbg − g ≤ J_g dw ≤ ubg − g,  lbw − w ≤ dw ≤ ubw − w,
 
     Jᵣ and J_g as sparse_rows (√2 Jᵣ and √2 r given), the previous iteration's active set
-    (active_set_size doubles; zeros: none) as the initial working set. `hessian` 0 keeps
+    (active_set_size doubles; zeros: none) as the initial working set, or with `shift` 1
+    the previous control step's final one, each constraint taking the state of the one
+    `active_from` names (shifted_constraints; a word that is no mask counts as none).
+    `hessian` 0 keeps
     the Hessian of the QP step's previous call (its factors; the solve's fixed Hessian),
     1 builds it from this Jᵣ. Returns the step,
     its active set, and the step's largest violation of the QP's bounds and rows, each row
@@ -524,9 +548,10 @@ def sqp_solver(problem: Problem, name: str):
     qp, qp_glue = qp_step(
         name, {"dims": ca.DM([lay.n_w, n_rows, n_res, rows_held]), "jr_mask": jr_mask,
                "cost": c, "jg_mask": jg_mask, "lbw": problem.lbw, "ubw": problem.ubw,
-               "lbg": problem.lbg, "ubg": problem.ubg},
+               "lbg": problem.lbg, "ubg": problem.ubg,
+               "active_from": ca.DM(shifted_constraints(problem))},
         {"jr": jr.shape[0], "res": n_res, "jg": jg.shape[0], "w": lay.n_w, "g": n_rows,
-         "active": n_act, "hessian": 1}, rows_held)
+         "active": n_act, "hessian": 1, "shift": 1}, rows_held)
 
     # One SQP iteration on z = [w, done, iterations, step, bad, active set], unrolled
     # sqp_max_iter times as calls of one function: each call's z is dead once the next has
@@ -534,13 +559,14 @@ def sqp_solver(problem: Problem, name: str):
     # arguments rather than part of z (CasADi's fold keeps every step's result). Each level
     # of functions called reserves work for its arguments, so the iteration is one function
     # and a switch. The last QP's active set starts the next QP (as masks, not
-    # multipliers: z is kept small).
+    # multipliers: z is kept small); the first QP starts from the previous control step's
+    # final active set, shifted like the plan (an input, as w_prev is).
     nz, nP = lay.n_w + 4 + n_act, P.shape[0]
     z, zP, max_iter_z = ca.MX.sym("z", nz), ca.MX.sym("P", nP), ca.MX.sym("max_iter")
     wk, iters, act_k = z[:lay.n_w], z[lay.n_w + 1], z[lay.n_w + 4:]
     jrk, rk, jgk, gk = lin(wk, zP)
     hessian = iters == 0 if m.sqp_fixed_hessian else 1  # the first iteration's, or each's
-    dw, act_new, r_new = qp(jrk, rk, jgk, wk, gk, act_k, hessian)
+    dw, act_new, r_new = qp(jrk, rk, jgk, wk, gk, act_k, hessian, iters == 0)
     w_new, s_new = wk + dw, ca.norm_inf(dw)
     bad_new = ca.logic_not(r_new <= 1e-6 * (1 + ca.norm_inf(w_new)))  # NaN counts as bad
     conv_new = ca.logic_and(s_new <= m.sqp_tol, viol(w_new, zP) <= m.sqp_tol)
@@ -553,22 +579,26 @@ def sqp_solver(problem: Problem, name: str):
 
     inputs = [ca.MX.sym(s.name, s.size) for s in lay.signals()]
     w_prev, max_iter = ca.MX.sym("w_prev", lay.n_w), ca.MX.sym("max_iter")
+    active_prev = ca.MX.sym("active_prev", n_act)
     Pm = ca.vertcat(*inputs)
-    zf = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, ca.DM.zeros(n_act))
+    zf = ca.vertcat(problem.shifted(w_prev), 0, 0, ca.inf, 0, active_prev)
     for _ in range(m.sqp_max_iter):
         zf = iteration(zf[lay.n_w], zf, Pm, max_iter)
     wk, iters, step_norm, bad = zf[:lay.n_w], zf[lay.n_w + 1], zf[lay.n_w + 2], zf[lay.n_w + 3]
-    fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, wk,
-                                            iters, step_norm, bad, converged_tol=m.sqp_tol)
+    fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter,
+                                            active_prev, wk, iters, step_norm, bad,
+                                            zf[lay.n_w + 4:], converged_tol=m.sqp_tol)
     # The QP's size (variables; bounds and rows; rows given to DAQP at most), for the static
     # workspace that serves it.
     qp_size = {"n": lay.n_w, "m": lay.n_w + n_rows, "rows": rows_held}
     return fn, sin, sout, {**baked, "links": ["daqp"], "qp": qp_size}, qp_glue
 
 
-def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters, step_norm,
-                     bad, converged_tol):
-    """The generated solver's signature and computed status, shared by SQP and IPOPT."""
+def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, active_prev, wk, iters,
+                     step_norm, bad, active, converged_tol):
+    """The generated solver's signature and computed status, shared by SQP and IPOPT. The
+    final QP's active set (`active`, active_set_size doubles) is an output, and the
+    caller's next input `active_prev`, as the plan w is for w_prev."""
     lay, Pm = problem.layout, ca.vertcat(*inputs)
     viol = problem.violation()
     cost = ca.Function("cost", [problem.w, problem.P], [problem.f]).expand()
@@ -583,14 +613,22 @@ def _solver_function(problem: Problem, name, inputs, w_prev, max_iter, wk, iters
     converged = ca.logic_and(step_norm <= converged_tol, violation <= converged_tol)
     status = ca.if_else(ca.logic_or(bad, ca.logic_not(finite)), 3,
                         ca.if_else(slack > _FEAS_TOL, 2, ca.if_else(converged, 0, 1)))
-    signals_in = (*lay.signals(), lay.w_signal("w_prev"), Signal("max_iter", ("max_iter",)))
+    words = active_prev.shape[0] // 2
+
+    def active_signal(name):
+        return Signal(name, tuple(f"{half}{i}" for half in ("held", "lower")
+                                  for i in range(words)))
+
+    signals_in = (*lay.signals(), lay.w_signal("w_prev"), Signal("max_iter", ("max_iter",)),
+                  active_signal("active_prev"))
     signals_out = (lay.w_signal("w"), Signal("u", input_fields(2)),
                    *(Signal(k, (k,)) for k in ("status", "iterations", "step_norm",
                                                 "violation", "slack", "limit_slack",
-                                                "cost")))
-    fn = ca.Function(name, [*inputs, w_prev, max_iter],
+                                                "cost")),
+                   active_signal("active"))
+    fn = ca.Function(name, [*inputs, w_prev, max_iter, active_prev],
                      [wk, wk[:2], status, iters, step_norm, violation, slack, limit_slack,
-                      cost(wk, Pm)],
+                      cost(wk, Pm), active],
                      [s.name for s in signals_in], [s.name for s in signals_out])
     m = problem.mpc
     return fn, signals_in, signals_out, {"status": STATUS, "ts_s": m.ts_s,
@@ -616,10 +654,13 @@ def ipopt_solver(problem: Problem, name: str):
     lay = problem.layout
     inputs = [ca.MX.sym(s.name, s.size) for s in lay.signals()]
     w_prev, max_iter = ca.MX.sym("w_prev", lay.n_w), ca.MX.sym("max_iter")
+    n_act = active_set_size(lay.n_w + problem.g.shape[0])
+    active_prev = ca.MX.sym("active_prev", n_act)  # the SQP's signature: ignored, no QP
     sol = ipopt_nlpsol(problem)(x0=problem.shifted(w_prev), p=ca.vertcat(*inputs),
                                 lbx=problem.lbw, ubx=problem.ubw, lbg=problem.lbg,
                                 ubg=problem.ubg)
-    fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter, sol["x"],
-                                            ca.MX(-1), ca.MX(0), ca.MX(0),
+    fn, sin, sout, baked = _solver_function(problem, name, inputs, w_prev, max_iter,
+                                            active_prev, sol["x"], ca.MX(-1), ca.MX(0),
+                                            ca.MX(0), ca.MX.zeros(n_act),
                                             converged_tol=problem.mpc.ipopt_tol ** 0.5)
     return fn, sin, sout, {**baked, "links": ["ipopt"]}

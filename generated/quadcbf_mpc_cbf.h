@@ -31,8 +31,8 @@ const casadi_int* quadcbf_mpc_cbf_sparsity_in(casadi_int i);
 const casadi_int* quadcbf_mpc_cbf_sparsity_out(casadi_int i);
 int quadcbf_mpc_cbf_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadcbf_mpc_cbf_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadcbf_mpc_cbf_SZ_ARG 28
-#define quadcbf_mpc_cbf_SZ_RES 17
+#define quadcbf_mpc_cbf_SZ_ARG 31
+#define quadcbf_mpc_cbf_SZ_RES 18
 #define quadcbf_mpc_cbf_SZ_IW 0
 #define quadcbf_mpc_cbf_SZ_W 4499
 void quadcbf_mpc_cbf_casadi_version(int* major, int* minor, int* patch);

@@ -104,6 +104,7 @@ extern "C" {
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
+#define casadi_s9 CASADI_PREFIX(s9)
 #define casadi_scal CASADI_PREFIX(scal)
 #define casadi_sq CASADI_PREFIX(sq)
 #define casadi_vfmax CASADI_PREFIX(vfmax)
@@ -894,6 +895,7 @@ static const casadi_int casadi_s5[3] = {24, 1, 1};
 static const casadi_int casadi_s6[3] = {4, 1, 1};
 static const casadi_int casadi_s7[3] = {36, 1, 1};
 static const casadi_int casadi_s8[3] = {1, 1, 1};
+static const casadi_int casadi_s9[3] = {10, 1, 1};
 
 static const casadi_real casadi_c0[36] = 
   {-5.0000000000000000e-01, -4., -5.0000000000000000e-01, -4., -5.0000000000000000e-01, -4., -5.0000000000000000e-01, -4.,
@@ -100359,12 +100361,12 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* quadcbf_mpc_cbf_ipopt:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter)->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost) */
+/* quadcbf_mpc_cbf_ipopt:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter,active_prev[10])->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost,active[10]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, *w02=w+5712, *w03=w+5714, *w04=w+5720, *w07=w+5756, *w08=w+5760, *w13=w+5841, *w14=w+5877, *w15=w+6072, *w16=w+6108, w17;
-  casadi_real w18, w19, *w20=w+6110, *w21=w+6228, w22, w23, w24, w25, w26;
-  const casadi_real **arg1=arg+7, *cr, *cs, *wr00, *wr01, *wr02, *wr05, *wr06, *wr09, *wr10, *wr11, *wr12;
+  casadi_real **res1=res+10, *rr, *w02=w+5712, *w03=w+5714, *w04=w+5720, *w07=w+5756, *w08=w+5760, *w13=w+5841, *w14=w+5877, *w15=w+6072, *w16=w+6108, w17;
+  casadi_real w18, w19, *w20=w+6110, *w21=w+6228, w22, w23, w24, w25, w26, *w27=w+6231;
+  const casadi_real **arg1=arg+8, *cr, *cs, *wr00, *wr01, *wr02, *wr05, *wr06, *wr09, *wr10, *wr11, *wr12;
   int flag, mid;
   /* #0: @0 = input[5][0] */
   wr00 = arg[5] ? arg[5] : casadi_zeros;
@@ -100550,6 +100552,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
   /* #69: output[8][0] = @22 */
   if (res[8]) res[8][0] = w22;
+  /* #70: @27 = zeros(10x1) */
+  casadi_clear(w27, 10);
+  /* #71: output[9][0] = @27 */
+  casadi_copy(w27, 10, res[9]);
   return 0;
 }
 
@@ -100580,9 +100586,9 @@ CASADI_SYMBOL_EXPORT void quadcbf_mpc_cbf_ipopt_decref(void) {
   casadi_f0_decref();
 }
 
-CASADI_SYMBOL_EXPORT casadi_int quadcbf_mpc_cbf_ipopt_n_in(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int quadcbf_mpc_cbf_ipopt_n_in(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_int quadcbf_mpc_cbf_ipopt_n_out(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int quadcbf_mpc_cbf_ipopt_n_out(void) { return 10;}
 
 CASADI_SYMBOL_EXPORT casadi_real quadcbf_mpc_cbf_ipopt_default_in(casadi_int i) {
   switch (i) {
@@ -100599,6 +100605,7 @@ CASADI_SYMBOL_EXPORT const char* quadcbf_mpc_cbf_ipopt_name_in(casadi_int i) {
     case 4: return "p";
     case 5: return "w_prev";
     case 6: return "max_iter";
+    case 7: return "active_prev";
     default: return 0;
   }
 }
@@ -100614,6 +100621,7 @@ CASADI_SYMBOL_EXPORT const char* quadcbf_mpc_cbf_ipopt_name_out(casadi_int i) {
     case 6: return "slack";
     case 7: return "limit_slack";
     case 8: return "cost";
+    case 9: return "active";
     default: return 0;
   }
 }
@@ -100627,6 +100635,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_mpc_cbf_ipopt_sparsity_in(casadi_
     case 4: return casadi_s6;
     case 5: return casadi_s7;
     case 6: return casadi_s8;
+    case 7: return casadi_s9;
     default: return 0;
   }
 }
@@ -100642,23 +100651,24 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_mpc_cbf_ipopt_sparsity_out(casadi
     case 6: return casadi_s8;
     case 7: return casadi_s8;
     case 8: return casadi_s8;
+    case 9: return casadi_s9;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_ipopt_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 19;
-  if (sz_res) *sz_res = 19;
+  if (sz_arg) *sz_arg = 20;
+  if (sz_res) *sz_res = 20;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 6231;
+  if (sz_w) *sz_w = 6241;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_ipopt_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 19*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 19*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 20*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 20*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 6231*sizeof(casadi_real);
+  if (sz_w) *sz_w = 6241*sizeof(casadi_real);
   return 0;
 }
 

@@ -31,10 +31,10 @@ const casadi_int* quadcbf_mpc_cbf_ipopt_sparsity_in(casadi_int i);
 const casadi_int* quadcbf_mpc_cbf_ipopt_sparsity_out(casadi_int i);
 int quadcbf_mpc_cbf_ipopt_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int quadcbf_mpc_cbf_ipopt_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define quadcbf_mpc_cbf_ipopt_SZ_ARG 19
-#define quadcbf_mpc_cbf_ipopt_SZ_RES 19
+#define quadcbf_mpc_cbf_ipopt_SZ_ARG 20
+#define quadcbf_mpc_cbf_ipopt_SZ_RES 20
 #define quadcbf_mpc_cbf_ipopt_SZ_IW 0
-#define quadcbf_mpc_cbf_ipopt_SZ_W 6231
+#define quadcbf_mpc_cbf_ipopt_SZ_W 6241
 void quadcbf_mpc_cbf_ipopt_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_mpc_cbf_ipopt_casadi_int_size(void);
 int quadcbf_mpc_cbf_ipopt_casadi_real_size(void);

@@ -67,6 +67,7 @@ extern "C" {
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
+#define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_sq CASADI_PREFIX(sq)
 #define casadi_vfmax CASADI_PREFIX(vfmax)
 #define casadi_vfmin CASADI_PREFIX(vfmin)
@@ -188,6 +189,7 @@ static const casadi_int casadi_s3[3] = {24, 1, 1};
 static const casadi_int casadi_s4[3] = {4, 1, 1};
 static const casadi_int casadi_s5[3] = {36, 1, 1};
 static const casadi_int casadi_s6[3] = {1, 1, 1};
+static const casadi_int casadi_s7[3] = {10, 1, 1};
 
 static const casadi_real casadi_zeros[81] = 
   {0.};
@@ -24504,7 +24506,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* quadcbf_mpc_cbf_rk4_qp:(i0[799],i1[114],i2[1603],i3[36],i4[195],i5[10],i6)->(o0[36],o1[10],o2) */
+/* quadcbf_mpc_cbf_rk4_qp:(i0[799],i1[114],i2[1603],i3[36],i4[195],i5[10],i6,i7)->(o0[36],o1[10],o2) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   if (quadcbf_mpc_cbf_rk4_qp(arg, res, iw, w, mem)) return 1;
   return 0;
@@ -30876,7 +30878,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 /* sqp_advance:(i0[50],i1[81],i2)->(o0[50]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w01=w+1440, *w03=w+1476, *w04=w+2275, *w05=w+2389, *w06=w+3992, w08, w09, *w10=w+4187, *w11=w+4223, w12;
+  casadi_real **res1=res+1, *rr, *w01=w+1440, *w03=w+1476, *w04=w+2275, *w05=w+2389, *w06=w+3992, w08, w09, w10, *w11=w+4187, *w12=w+4223;
   casadi_real w13, w14, w15, w16;
   const casadi_real **arg1=arg+3, *cr, *cs, *wr00, *wr01, *wr02, *wr07;
   int flag, mid;
@@ -30902,7 +30904,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w09 = wr00[37];
   /* #7: @8 = (@8==@9) */
   w08  = (w08==w09);
-  /* #8: {@10, @11, @12} = quadcbf_mpc_cbf_rk4_qp(@3, @4, @5, @1, @6, @7, @8) */
+  /* #8: @10 = 0 */
+  w10 = 0.;
+  /* #9: @10 = (@10==@9) */
+  w10  = (w10==w09);
+  /* #10: {@11, @12, @13} = quadcbf_mpc_cbf_rk4_qp(@3, @4, @5, @1, @6, @7, @8, @10) */
   arg1[0]=w03;
   arg1[1]=w04;
   arg1[2]=w05;
@@ -30910,75 +30916,76 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[4]=w06;
   arg1[5]=wr07;
   arg1[6]=(&w08);
-  res1[0]=w10;
-  res1[1]=w11;
-  res1[2]=(&w12);
+  arg1[7]=(&w10);
+  res1[0]=w11;
+  res1[1]=w12;
+  res1[2]=(&w13);
   mid = casadi_f4_checkout();
   if (mid<0) return 1;
   flag = casadi_f4(arg1, res1, iw, w, mid);
   casadi_f4_release(mid);
   if (flag) return 1;
-  /* #9: @1 = (@1+@10) */
-  for (i=0, rr=w01, cr=wr01, cs=w10; i<36; ++i) (*rr++)  = ((*cr++)+(*cs++));
-  /* #10: output[0][0] = @1 */
+  /* #11: @1 = (@1+@11) */
+  for (i=0, rr=w01, cr=wr01, cs=w11; i<36; ++i) (*rr++)  = ((*cr++)+(*cs++));
+  /* #12: output[0][0] = @1 */
   casadi_copy(w01, 36, res[0]);
-  /* #11: @8 = ||@10||_inf */
-  w08 = casadi_norm_inf(36, w10);
-  /* #12: @13 = 1e-06 */
-  w13 = 9.9999999999999995e-07;
-  /* #13: @13 = (@8<=@13) */
-  w13  = (w08<=w13);
-  /* #14: @14 = viol(@1, @2) */
+  /* #13: @8 = ||@11||_inf */
+  w08 = casadi_norm_inf(36, w11);
+  /* #14: @10 = 1e-06 */
+  w10 = 9.9999999999999995e-07;
+  /* #15: @10 = (@8<=@10) */
+  w10  = (w08<=w10);
+  /* #16: @14 = viol(@1, @2) */
   arg1[0]=w01;
   arg1[1]=wr02;
   res1[0]=(&w14);
   if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
-  /* #15: @15 = 1e-06 */
+  /* #17: @15 = 1e-06 */
   w15 = 9.9999999999999995e-07;
-  /* #16: @14 = (@14<=@15) */
+  /* #18: @14 = (@14<=@15) */
   w14  = (w14<=w15);
-  /* #17: @13 = (@13&&@14) */
-  w13  = (w13&&w14);
-  /* #18: @14 = 1e-06 */
+  /* #19: @10 = (@10&&@14) */
+  w10  = (w10&&w14);
+  /* #20: @14 = 1e-06 */
   w14 = 9.9999999999999995e-07;
-  /* #19: @15 = 1 */
+  /* #21: @15 = 1 */
   w15 = 1.;
-  /* #20: @16 = ||@1||_inf */
+  /* #22: @16 = ||@1||_inf */
   w16 = casadi_norm_inf(36, w01);
-  /* #21: @15 = (@15+@16) */
+  /* #23: @15 = (@15+@16) */
   w15 += w16;
-  /* #22: @14 = (@14*@15) */
+  /* #24: @14 = (@14*@15) */
   w14 *= w15;
-  /* #23: @12 = (@12<=@14) */
-  w12  = (w12<=w14);
-  /* #24: @12 = (!@12) */
-  w12 = (! w12 );
-  /* #25: @13 = (@13||@12) */
-  w13  = (w13||w12);
-  /* #26: @14 = input[2][0] */
+  /* #25: @13 = (@13<=@14) */
+  w13  = (w13<=w14);
+  /* #26: @13 = (!@13) */
+  w13 = (! w13 );
+  /* #27: @10 = (@10||@13) */
+  w10  = (w10||w13);
+  /* #28: @14 = input[2][0] */
   w14 = arg[2] ? arg[2][0] : 0;
-  /* #27: @15 = 1 */
+  /* #29: @15 = 1 */
   w15 = 1.;
-  /* #28: @15 = (@15+@9) */
+  /* #30: @15 = (@15+@9) */
   w15 += w09;
-  /* #29: @14 = (@14<=@15) */
+  /* #31: @14 = (@14<=@15) */
   w14  = (w14<=w15);
-  /* #30: @13 = (@13||@14) */
-  w13  = (w13||w14);
-  /* #31: output[0][1] = @13 */
-  if (res[0]) res[0][36] = w13;
-  /* #32: @13 = 1 */
-  w13 = 1.;
-  /* #33: @13 = (@13+@9) */
-  w13 += w09;
-  /* #34: output[0][2] = @13 */
-  if (res[0]) res[0][37] = w13;
-  /* #35: output[0][3] = @8 */
+  /* #32: @10 = (@10||@14) */
+  w10  = (w10||w14);
+  /* #33: output[0][1] = @10 */
+  if (res[0]) res[0][36] = w10;
+  /* #34: @10 = 1 */
+  w10 = 1.;
+  /* #35: @10 = (@10+@9) */
+  w10 += w09;
+  /* #36: output[0][2] = @10 */
+  if (res[0]) res[0][37] = w10;
+  /* #37: output[0][3] = @8 */
   if (res[0]) res[0][38] = w08;
-  /* #36: output[0][4] = @12 */
-  if (res[0]) res[0][39] = w12;
-  /* #37: output[0][5] = @11 */
-  if (res[0]) casadi_copy(w11, 10, res[0]+40);
+  /* #38: output[0][4] = @13 */
+  if (res[0]) res[0][39] = w13;
+  /* #39: output[0][5] = @12 */
+  if (res[0]) casadi_copy(w12, 10, res[0]+40);
   return 0;
 }
 
@@ -39388,12 +39395,12 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* quadcbf_mpc_cbf_rk4:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter)->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost) */
+/* quadcbf_mpc_cbf_rk4:(x0[6],u_prev[2],ref[45],obs[24],p[4],w_prev[36],max_iter,active_prev[10])->(w[36],u[2],status,iterations,step_norm,violation,slack,limit_slack,cost,active[10]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+9, *rr, w00, *w03=w+4381, *w04=w+4383, w05, w06, w07, w08, *w09=w+4389, *w10=w+4399, *w13=w+4449;
+  casadi_real **res1=res+10, *rr, w00, *w03=w+4381, *w04=w+4383, w05, w06, w07, w08, *w09=w+4389, *w10=w+4399, *w13=w+4449;
   casadi_real *w14=w+4453, *w15=w+4534, *w16=w+4584, *w17=w+4620, *w18=w+4622, *w19=w+4658, *w20=w+4776, w21, w22, w23, w24;
-  const casadi_real **arg1=arg+7, *cr, *cs, *wr01, *wr02, *wr03, *wr11, *wr12;
+  const casadi_real **arg1=arg+8, *cr, *cs, *wr01, *wr02, *wr03, *wr09, *wr11, *wr12;
   /* #0: @0 = 0 */
   w00 = 0.;
   /* #1: @1 = input[5][0] */
@@ -39412,8 +39419,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w07 = casadi_inf;
   /* #8: @8 = 0 */
   w08 = 0.;
-  /* #9: @9 = zeros(10x1) */
-  casadi_clear(w09, 10);
+  /* #9: @9 = input[7][0] */
+  wr09 = arg[7] ? arg[7] : casadi_zeros;
   /* #10: @10 = vertcat(@2, @3, @4, @5, @6, @7, @8, @9) */
   rr=w10;
   for (i=0, cs=wr02; i<28; ++i) *rr++ = *cs++;
@@ -39423,7 +39430,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   *rr++ = w06;
   *rr++ = w07;
   *rr++ = w08;
-  for (i=0, cs=w09; i<10; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr09; i<10; ++i) *rr++ = *cs++;
   /* #11: @4 = input[0][0] */
   casadi_copy(arg[0], 6, w04);
   /* #12: @3 = input[1][0] */
@@ -39745,6 +39752,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (casadi_f8(arg1, res1, iw, w, 0)) return 1;
   /* #109: output[8][0] = @7 */
   if (res[8]) res[8][0] = w07;
+  /* #110: @9 = @10[40:50] */
+  for (rr=w09, cs=w10+40; cs!=w10+50; cs+=1) *rr++ = *cs;
+  /* #111: output[9][0] = @9 */
+  casadi_copy(w09, 10, res[9]);
   return 0;
 }
 
@@ -39775,9 +39786,9 @@ CASADI_SYMBOL_EXPORT void quadcbf_mpc_cbf_rk4_decref(void) {
   casadi_f0_decref();
 }
 
-CASADI_SYMBOL_EXPORT casadi_int quadcbf_mpc_cbf_rk4_n_in(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int quadcbf_mpc_cbf_rk4_n_in(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_int quadcbf_mpc_cbf_rk4_n_out(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int quadcbf_mpc_cbf_rk4_n_out(void) { return 10;}
 
 CASADI_SYMBOL_EXPORT casadi_real quadcbf_mpc_cbf_rk4_default_in(casadi_int i) {
   switch (i) {
@@ -39794,6 +39805,7 @@ CASADI_SYMBOL_EXPORT const char* quadcbf_mpc_cbf_rk4_name_in(casadi_int i) {
     case 4: return "p";
     case 5: return "w_prev";
     case 6: return "max_iter";
+    case 7: return "active_prev";
     default: return 0;
   }
 }
@@ -39809,6 +39821,7 @@ CASADI_SYMBOL_EXPORT const char* quadcbf_mpc_cbf_rk4_name_out(casadi_int i) {
     case 6: return "slack";
     case 7: return "limit_slack";
     case 8: return "cost";
+    case 9: return "active";
     default: return 0;
   }
 }
@@ -39822,6 +39835,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_mpc_cbf_rk4_sparsity_in(casadi_in
     case 4: return casadi_s4;
     case 5: return casadi_s5;
     case 6: return casadi_s6;
+    case 7: return casadi_s7;
     default: return 0;
   }
 }
@@ -39837,21 +39851,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_mpc_cbf_rk4_sparsity_out(casadi_i
     case 6: return casadi_s6;
     case 7: return casadi_s6;
     case 8: return casadi_s6;
+    case 9: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_rk4_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28;
-  if (sz_res) *sz_res = 17;
+  if (sz_arg) *sz_arg = 31;
+  if (sz_res) *sz_res = 18;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 4779;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_rk4_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 28*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 17*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 31*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 18*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 4779*sizeof(casadi_real);
   return 0;
@@ -40010,7 +40025,47 @@ static const casadi_real qp_ubg[195] = {
   casadi_inf, casadi_inf, casadi_inf, casadi_inf, casadi_inf, casadi_inf,
   casadi_inf, casadi_inf, casadi_inf, casadi_inf, casadi_inf, casadi_inf,
   casadi_inf, casadi_inf, casadi_inf};
+static const casadi_real qp_active_from[231] = {
+  2.0, 3.0, 4.0, 5.0, 6.0, 7.0,
+  8.0, 9.0, 10.0, 11.0, 12.0, 13.0,
+  14.0, 15.0, 16.0, 17.0, 18.0, 19.0,
+  20.0, 21.0, 22.0, 23.0, 24.0, 25.0,
+  26.0, 27.0, 28.0, 29.0, -1.0, -1.0,
+  30.0, 31.0, 32.0, 33.0, 34.0, 35.0,
+  44.0, 45.0, 46.0, 47.0, 48.0, 49.0,
+  50.0, 51.0, 52.0, 53.0, 54.0, 55.0,
+  56.0, 57.0, 58.0, 59.0, 60.0, 61.0,
+  62.0, 63.0, 64.0, 65.0, 66.0, 67.0,
+  68.0, 69.0, 70.0, 71.0, 72.0, 73.0,
+  74.0, 75.0, 76.0, 77.0, 78.0, 79.0,
+  80.0, 81.0, 82.0, 83.0, 84.0, 85.0,
+  86.0, 87.0, 88.0, 89.0, 90.0, 91.0,
+  92.0, 93.0, 94.0, 95.0, 96.0, 97.0,
+  98.0, 99.0, 100.0, 101.0, 102.0, 103.0,
+  104.0, 105.0, 106.0, 107.0, 108.0, 109.0,
+  110.0, 111.0, 112.0, 113.0, 114.0, 115.0,
+  116.0, 117.0, 118.0, 119.0, 120.0, 121.0,
+  122.0, 123.0, 124.0, 125.0, 126.0, 127.0,
+  128.0, 129.0, 130.0, 131.0, 132.0, 133.0,
+  134.0, 135.0, 136.0, 137.0, 138.0, 139.0,
+  140.0, 141.0, 142.0, 143.0, 144.0, 145.0,
+  146.0, 147.0, 148.0, 149.0, 150.0, 151.0,
+  152.0, 153.0, 154.0, 155.0, -1.0, -1.0,
+  -1.0, -1.0, -1.0, -1.0, -1.0, -1.0,
+  158.0, 159.0, 160.0, 161.0, 162.0, 163.0,
+  164.0, 165.0, 166.0, 167.0, 168.0, 169.0,
+  170.0, 171.0, 172.0, 173.0, 174.0, 175.0,
+  176.0, 177.0, 178.0, 179.0, 180.0, 181.0,
+  182.0, 183.0, 184.0, 185.0, -1.0, -1.0,
+  187.0, 188.0, 189.0, 190.0, 191.0, 192.0,
+  193.0, 194.0, 195.0, 196.0, 197.0, 198.0,
+  199.0, 200.0, -1.0, 202.0, 203.0, 204.0,
+  205.0, 206.0, 207.0, 208.0, 209.0, 210.0,
+  211.0, 212.0, 213.0, 214.0, 215.0, -1.0,
+  217.0, 218.0, 219.0, 220.0, 221.0, 222.0,
+  223.0, 224.0, 225.0, 226.0, 227.0, 228.0,
+  229.0, 230.0, -1.0};
 int quadcbf_mpc_cbf_rk4_qp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  const casadi_real* all[15] = {qp_dims, qp_jr_mask, arg[0], arg[1], qp_cost, qp_jg_mask, arg[2], arg[3], qp_lbw, qp_ubw, arg[4], qp_lbg, qp_ubg, arg[5], arg[6]};
+  const casadi_real* all[17] = {qp_dims, qp_jr_mask, arg[0], arg[1], qp_cost, qp_jg_mask, arg[2], arg[3], qp_lbw, qp_ubw, arg[4], qp_lbg, qp_ubg, arg[5], arg[6], qp_active_from, arg[7]};
   return quadcbf_qp(all, res, iw, w, mem);
 }

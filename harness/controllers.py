@@ -366,6 +366,9 @@ class NMPC(_Generated):
         self.plan = np.concatenate([np.tile(self.hover, self.horizon),
                                     np.zeros(len(ins["w_prev"]) - 2 * self.horizon)])
         self.plan_left = 0  # failed steps the plan may still be flown + 1 (≤ 0: hold)
+        # the last solve's final QP active set, which the next solve starts from (shifted
+        # as the plan is); none after a failed solve, whose plan is not this solve's
+        self.active = np.zeros_like(ins["active_prev"])
         self.u_prev = self.hover.copy()
         self.slots = mpc["obstacle_slots"]
         self.obstacles = ObstacleSlots(ins["obs"].reshape(self.slots, -1), dim,
@@ -395,6 +398,7 @@ class NMPC(_Generated):
             ref[k, :2] = reference_at(t + (k + 1) * self.period_s)[:2]
         require_finite("reference", ins["ref"], self.fn.fields["ref"])
         ins["x0"][:], ins["u_prev"][:], ins["w_prev"][:] = x, self.u_prev, self.plan
+        ins["active_prev"][:] = self.active
         self.obstacles.fill(x)
         t0 = time.perf_counter_ns()
         try:
@@ -405,6 +409,7 @@ class NMPC(_Generated):
         self.call_ns = time.perf_counter_ns() - t0
         finite = bool(np.isfinite(out["w"]).all())
         ok = status in (0, 1) and finite
+        self.active[:] = out["active"] if ok else 0
         if ok:
             self.plan[:] = out["w"]
             self.plan_left = self.stale_plan_steps + 1

@@ -13,7 +13,8 @@
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
 _Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
-enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN };
+enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN,
+       ACTIVE_FROM, SHIFT };
 enum { DW, ACTIVE_SET, RESIDUAL };
 enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
@@ -260,6 +261,43 @@ static int warm_sense(const uint64_t* act, int words, int k) {
   return act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
 }
 
+/* The bits of the initial working set's masks, `words` of each half. A word that is not a
+ * mask (an integer in [0, 2^52): not NaN, nor garbage) holds no constraint. With SHIFT, the
+ * masks are the previous control step's final active set, and constraint k takes the state
+ * of constraint active_from[k] there (codegen/mpc.py: shifted_constraints; < 0: none). */
+static void initial_active(const c_float** arg, int words, int constraints, uint64_t* act) {
+  uint64_t given[ACTIVE_WORDS];
+  for (int i = 0; i < 2 * words; i++) {
+    const c_float mask = arg[ACTIVE0][i];
+    given[i] = mask >= 0 && mask < 0x1p52 && mask == floor(mask) ? mask_bits(mask) : 0;
+  }
+  if (arg[SHIFT][0] == 0) {
+    for (int i = 0; i < 2 * words; i++) act[i] = given[i];
+    return;
+  }
+  for (int i = 0; i < 2 * words; i++) act[i] = 0;
+  for (int k = 0; k < constraints; k++) {
+    const int from = (int)arg[ACTIVE_FROM][k];
+    if (from < 0) continue;
+    const uint64_t bit = (uint64_t)1 << (k % MASK_BITS), was = (uint64_t)1 << (from % MASK_BITS);
+    if (!(given[from / MASK_BITS] & was)) continue;
+    act[k / MASK_BITS] |= bit;
+    if (given[words + from / MASK_BITS] & was) act[words + k / MASK_BITS] |= bit;
+  }
+}
+
+/* Whether the rows that setup must enter, the equalities and the rows of the initial
+ * working set, fit in the rows the workspace holds: a set given from outside might not. */
+static int initial_rows_fit(const c_float** arg, int n, int rows, const uint64_t* act) {
+  int must = 0;
+  for (int r = 0; r < rows; r++) {
+    const int k = n + r;
+    must += (act[k / MASK_BITS] >> (k % MASK_BITS) & 1)
+            || uba(arg, r) - lba(arg, r) < ws.settings.zero_tol;
+  }
+  return must <= ws.held;
+}
+
 /* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
  * previous QP's active set as the initial working set, and with the bounds and rows that
  * x = 0 meets (with a margin) and the previous QP did not hold active set aside: in an
@@ -282,7 +320,9 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
   reset_daqp_workspace(work);
   const int words = words_of(n + rows);
   uint64_t act[ACTIVE_WORDS];  /* the masks' bits, taken once */
-  for (int i = 0; i < 2 * words; i++) act[i] = mask_bits(arg[ACTIVE0][i]);
+  initial_active(arg, words, n + rows, act);
+  if (!initial_rows_fit(arg, n, rows, act))
+    for (int i = 0; i < 2 * words; i++) act[i] = 0;  /* too many: start cold */
   ws.n_aside = 0;
   for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
