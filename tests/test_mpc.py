@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 from codegen.mpc import (SAFETY_KINDS, Problem, prediction_step, riccati_fixed_point,
-                         stage_weight, terminal_weight)
+                         shifted_constraints, stage_weight, terminal_weight)
 from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
 from harness.controllers import (CALL_FAILED, NMPC, NonFiniteInputError,
                                  closest_approach, hover_input)
 from harness.generated import CompiledFunction, load_manifest
+from harness.profile import recorded_inputs
 from harness.simulate import simulate
 
 MANIFEST = load_manifest()
@@ -221,6 +222,76 @@ def test_a_non_finite_input_is_never_reported_as_a_solution(kind, field):
         assert "returned a non-zero status" in str(e)
         return
     assert fn.meta["baked"]["status"][str(int(out["status"][0]))] == "numerical_failure"
+
+
+@pytest.mark.parametrize("kind", SAFETY_KINDS)
+def test_the_shift_gives_each_constraint_its_successors_place(kind):
+    """shifted_constraints: a bound or row of step k takes the active-set state of the same
+    one at step k + 1: the same bounds, its input columns two later (one step), the same
+    slack; the last step's take none, and no constraint's state is taken twice."""
+    pb = Problem(DEFAULT.mpc, DEFAULT.vehicle, kind)
+    n_w, n_u, N = pb.layout.n_w, pb.layout.n_u, MPC["horizon"]
+    pattern = np.array(ca.DM(ca.jacobian(pb.g, pb.w).sparsity(), 1)) != 0
+    lo = np.r_[np.ravel(pb.lbw), np.ravel(pb.lbg)]
+    hi = np.r_[np.ravel(pb.ubw), np.ravel(pb.ubg)]
+    shift = shifted_constraints(pb)
+    assert len(shift) == n_w + pb.g.shape[0]
+    for k, f in enumerate(shift):
+        if f < 0:
+            continue
+        assert lo[f] == lo[k] and hi[f] == hi[k]
+        if k < n_w:
+            assert f == (k + 2 if k < n_u else k)
+            continue
+        row, succ = pattern[k - n_w], pattern[f - n_w]
+        assert np.all(succ[2:n_u] >= row[:n_u - 2]) and np.array_equal(succ[n_u:], row[n_u:])
+    taken = [f for f in shift if f >= 0]
+    assert len(set(taken)) == len(taken)
+    per_step = (pb.g.shape[0] - MPC["obstacle_slots"] * N) // N  # state limits and Δu
+    assert shift.count(-1) == 2 + per_step + MPC["obstacle_slots"]
+
+
+@pytest.mark.parametrize("kind", ["dc", "cbf"])
+def test_an_active_set_input_that_is_no_mask_starts_cold(kind):
+    """active_prev words that are not masks (NaN, ±∞, negative, fractional, ≥ 2^52), or
+    masks naming more rows than the QP step holds, are ignored: the solve is the cold
+    one, bit for bit."""
+    fn = CompiledFunction(f"quadcbf_mpc_{kind}")
+    a, n_act = problems(1)[0], fn.inputs["active_prev"].size
+    for max_iter in (1, MPC["sqp_max_iter"]):
+        cold = fn.evaluate(**a, max_iter=[max_iter], active_prev=np.zeros(n_act))
+        for bad in (np.nan, np.inf, -np.inf, -1.0, 0.5, 2.0 ** 52, 1e300, 2.0 ** 52 - 1):
+            got = fn.evaluate(**a, max_iter=[max_iter], active_prev=np.full(n_act, bad))
+            for k in ("w", "status", "iterations"):
+                np.testing.assert_array_equal(got[k], cold[k], err_msg=f"{bad}: {k}")
+
+
+@pytest.mark.parametrize("controller", ["mpc-dc", "mpc-cbf"])
+def test_the_carried_active_set_saves_qp_iterations_not_accuracy(controller):
+    """The closed loop carries each solve's final active set into the next (NMPC, as the
+    plan): the RTI steps of a recorded run, each started from it, give the first inputs of
+    the cold-started steps to rounding, with the same statuses, in fewer DAQP iterations."""
+    rows = recorded_inputs("moving-2d", controller, solver="rti")
+    fn = NMPC(controller, 2, solver="rti").fn
+    assert not rows["active_prev"][0].any() and rows["active_prev"][1:].any(axis=1).mean() > 0.9
+    counts = fn.ffi.new("size_t[6]")
+    iterations, u = {}, {}
+    for mode in ("cold", "warm"):
+        fn.lib.quadcbf_qp_counts(counts)
+        before, u[mode] = counts[4], []
+        for s in range(len(rows["x0"])):
+            act = rows["active_prev"][s] if mode == "warm" else 0 * rows["active_prev"][s]
+            out = fn.evaluate(**{k: v[s] for k, v in rows.items() if k != "active_prev"},
+                              active_prev=act)
+            u[mode].append((out["u"].copy(), out["status"][0]))
+            if mode == "warm" and s + 1 < len(rows["x0"]) and out["status"][0] in (0, 1):
+                # the harness handed this solve's set to the next one
+                np.testing.assert_array_equal(rows["active_prev"][s + 1], out["active"])
+        fn.lib.quadcbf_qp_counts(counts)
+        iterations[mode] = counts[4] - before
+    for (uc, sc), (uw, sw) in zip(u["cold"], u["warm"]):
+        assert sc == sw and np.abs(uc - uw).max() <= 1e-9
+    assert iterations["warm"] < 0.8 * iterations["cold"]
 
 
 def test_unknown_solver_and_parameter():
