@@ -387,8 +387,8 @@ def sparse_rows(J, mirrored=()) -> tuple[ca.DM, ca.MX]:
 # quadcbf_qp's arguments, in order (harness/csrc/qp_daqp.c), and those of them that are
 # constants of the NLP: the glue of qp_step passes these from flash.
 QP_ARGUMENTS = ("dims", "jr_mask", "jr", "res", "cost", "jg_mask", "jg", "w", "lbw", "ubw", "g",
-                "lbg", "ubg", "active", "hessian", "active_from", "shift")
-QP_CONSTANTS = ("dims", "jr_mask", "cost", "jg_mask", "lbw", "ubw", "lbg", "ubg", "active_from")
+                "lbg", "ubg", "active", "hessian", "active_to", "shift")
+QP_CONSTANTS = ("dims", "jr_mask", "cost", "jg_mask", "lbw", "ubw", "lbg", "ubg", "active_to")
 
 
 def shifted_constraints(problem: Problem) -> list[int]:
@@ -432,8 +432,9 @@ def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
 
     Jᵣ and J_g as sparse_rows (√2 Jᵣ and √2 r given), the previous iteration's active set
     (active_set_size doubles; zeros: none) as the initial working set, or with `shift` 1
-    the previous control step's final one, each constraint taking the state of the one
-    `active_from` names (shifted_constraints; a word that is no mask counts as none).
+    the previous control step's final one, each constraint's state going to the one
+    `active_to` names (shifted_constraints, inverted; a word that is no mask counts as
+    none).
     `hessian` 0 keeps
     the Hessian of the QP step's previous call (its factors; the solve's fixed Hessian),
     1 builds it from this Jᵣ. Returns the step,
@@ -499,6 +500,15 @@ def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
         return ca.external(ext, str(lib)), glue
 
 
+def _inverse(index_map: list[int]) -> list[int]:
+    """The inverse of an injective map of indices (−1: none), −1 where nothing maps."""
+    inverse = [-1] * len(index_map)
+    for k, f in enumerate(index_map):
+        if f >= 0:
+            inverse[f] = k
+    return inverse
+
+
 def _check_mirrored(Jg, problem: Problem) -> None:
     """The mirrored rows are what sparse_rows assumes, at a random point (a guard on
     Problem's construction: their gradients are the same by construction)."""
@@ -549,7 +559,7 @@ def sqp_solver(problem: Problem, name: str):
         name, {"dims": ca.DM([lay.n_w, n_rows, n_res, rows_held]), "jr_mask": jr_mask,
                "cost": c, "jg_mask": jg_mask, "lbw": problem.lbw, "ubw": problem.ubw,
                "lbg": problem.lbg, "ubg": problem.ubg,
-               "active_from": ca.DM(shifted_constraints(problem))},
+               "active_to": ca.DM(_inverse(shifted_constraints(problem)))},
         {"jr": jr.shape[0], "res": n_res, "jg": jg.shape[0], "w": lay.n_w, "g": n_rows,
          "active": n_act, "hessian": 1, "shift": 1}, rows_held)
 

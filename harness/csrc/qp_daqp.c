@@ -14,7 +14,7 @@ enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
 _Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
 enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN,
-       ACTIVE_FROM, SHIFT };
+       ACTIVE_TO, SHIFT };
 enum { DW, ACTIVE_SET, RESIDUAL };
 enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
@@ -68,10 +68,10 @@ static uint64_t mask_bits(c_float mask) {
   for (uint64_t all_ = mask_bits(mask), h_ = 0; h_ < 2; h_++) \
     for (uint32_t b_ = h_ ? (uint32_t)(all_ >> 32) : (uint32_t)all_; \
          b_ && ((j) = 32 * (int)h_ + __builtin_ctz(b_), 1); b_ &= b_ - 1)
-static int nonzeros(c_float mask) {
-  const uint64_t bits = mask_bits(mask);
+static int popcount64(uint64_t bits) {
   return __builtin_popcount((uint32_t)bits) + __builtin_popcount((uint32_t)(bits >> 32));
 }
+static int nonzeros(c_float mask) { return popcount64(mask_bits(mask)); }
 
 /* The bounds of the step dw: the NLP's bounds less the iterate, lbw − w ≤ dw ≤ ubw − w and
  * lbg − g ≤ J_g dw ≤ ubg − g (the constant bounds come from flash, not the work array). */
@@ -261,41 +261,38 @@ static int warm_sense(const uint64_t* act, int words, int k) {
   return act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
 }
 
-/* The bits of the initial working set's masks, `words` of each half. A word that is not a
- * mask (an integer in [0, 2^52): not NaN, nor garbage) holds no constraint. With SHIFT, the
- * masks are the previous control step's final active set, and constraint k takes the state
- * of constraint active_from[k] there (codegen/mpc.py: shifted_constraints; < 0: none). */
-static void initial_active(const c_float** arg, int words, int constraints, uint64_t* act) {
+/* The bits of the initial working set's masks, `words` of each half: the previous QP's of
+ * this solve as they are; with SHIFT, the previous control step's final set, given from
+ * outside, where constraint j's state goes to constraint active_to[j] (codegen/mpc.py:
+ * shifted_constraints; < 0: none). A word given that is not a mask (an integer in
+ * [0, 2^52): not NaN, nor garbage) holds no constraint, and a set naming more rows than
+ * the workspace holds is dropped (a cold start), as setup must enter them all. */
+static void initial_active(const c_float** arg, int n, int words, int constraints,
+                           uint64_t* act) {
+  if (arg[SHIFT][0] == 0) {
+    for (int i = 0; i < 2 * words; i++) act[i] = mask_bits(arg[ACTIVE0][i]);
+    return;
+  }
   uint64_t given[ACTIVE_WORDS];
   for (int i = 0; i < 2 * words; i++) {
     const c_float mask = arg[ACTIVE0][i];
     given[i] = mask >= 0 && mask < 0x1p52 && mask == floor(mask) ? mask_bits(mask) : 0;
+    act[i] = 0;
   }
-  if (arg[SHIFT][0] == 0) {
-    for (int i = 0; i < 2 * words; i++) act[i] = given[i];
-    return;
-  }
-  for (int i = 0; i < 2 * words; i++) act[i] = 0;
-  for (int k = 0; k < constraints; k++) {
-    const int from = (int)arg[ACTIVE_FROM][k];
-    if (from < 0) continue;
-    const uint64_t bit = (uint64_t)1 << (k % MASK_BITS), was = (uint64_t)1 << (from % MASK_BITS);
-    if (!(given[from / MASK_BITS] & was)) continue;
-    act[k / MASK_BITS] |= bit;
-    if (given[words + from / MASK_BITS] & was) act[words + k / MASK_BITS] |= bit;
-  }
-}
-
-/* Whether the rows that setup must enter, the equalities and the rows of the initial
- * working set, fit in the rows the workspace holds: a set given from outside might not. */
-static int initial_rows_fit(const c_float** arg, int n, int rows, const uint64_t* act) {
-  int must = 0;
-  for (int r = 0; r < rows; r++) {
-    const int k = n + r;
-    must += (act[k / MASK_BITS] >> (k % MASK_BITS) & 1)
-            || uba(arg, r) - lba(arg, r) < ws.settings.zero_tol;
-  }
-  return must <= ws.held;
+  for (int i = 0; i < words; i++)
+    for (int h = 0; h < 2; h++)
+      for (uint32_t b = (uint32_t)(given[i] >> 32 * h); b; b &= b - 1) {
+        const int j = MASK_BITS * i + 32 * h + __builtin_ctz(b);
+        const int k = j < constraints ? (int)arg[ACTIVE_TO][j] : -1;
+        if (k < 0) continue;
+        const uint64_t bit = (uint64_t)1 << (k % MASK_BITS);
+        act[k / MASK_BITS] |= bit;
+        if (given[words + i] >> (j % MASK_BITS) & 1) act[words + k / MASK_BITS] |= bit;
+      }
+  int rows = -popcount64(act[0] & (((uint64_t)1 << n) - 1));  /* n ≤ MASK_BITS: word 0 */
+  for (int i = 0; i < words; i++) rows += popcount64(act[i]);
+  if (rows > ws.held)
+    for (int i = 0; i < 2 * words; i++) act[i] = 0;
 }
 
 /* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
@@ -320,9 +317,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
   reset_daqp_workspace(work);
   const int words = words_of(n + rows);
   uint64_t act[ACTIVE_WORDS];  /* the masks' bits, taken once */
-  initial_active(arg, words, n + rows, act);
-  if (!initial_rows_fit(arg, n, rows, act))
-    for (int i = 0; i < 2 * words; i++) act[i] = 0;  /* too many: start cold */
+  initial_active(arg, n, words, n + rows, act);
   ws.n_aside = 0;
   for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
