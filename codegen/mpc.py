@@ -434,12 +434,10 @@ def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
     (active_set_size doubles; zeros: none) as the initial working set, or with `shift` 1
     the previous control step's final one, each constraint's state going to the one
     `active_to` names (shifted_constraints, inverted; a word that is no mask counts as
-    none).
-    `hessian` 0 keeps
-    the Hessian of the QP step's previous call (its factors; the solve's fixed Hessian),
-    1 builds it from this Jᵣ. Returns the step,
-    its active set, and the step's largest violation of the QP's bounds and rows, each row
-    relative to its norm.
+    none). `hessian` 0 keeps the Hessian of the QP step's previous call (its factors; the
+    solve's fixed Hessian), 1 builds it from this Jᵣ. Returns the step, its active set,
+    and the step's largest violation of the QP's bounds and rows, each row relative to its
+    norm.
 
     The generated code calls `<name>_qp` with the arguments that change (QP_ARGUMENTS less
     QP_CONSTANTS, `sizes` doubles each); that function, the C glue returned here and
