@@ -690,9 +690,13 @@ def summary_markdown(summary: dict, meta: dict) -> str:
     def not_at_margin(s):
         k = s["stuck_runs"] - s["stuck_at_margin_runs"]
         return f"{k} ({share(s['stuck_not_at_margin_rate'])})"
+    unfinished = summary["runs_total"] - summary["runs_finished"]
     L = ["# quadcbf campaign", "",
          f"Seed {meta['seed']}, {meta['per_family']} scenarios per family "
          f"({', '.join(meta['families'])}), controllers {', '.join(meta['controllers'])}.",
+         *([f"**Interrupted: {summary['runs_finished']} of {summary['runs_total']} runs "
+            f"finished** ({unfinished} to go: run the same command again to resume)."]
+           if unfinished else []),
          "Counts with the rate and its 95 % Wilson interval. Clearance is surface to surface "
          "(centre distance − obstacle radius − vehicle radius; < 0 is a collision). "
          f"Under δ: closed form h1 < δ, MPC clearance beyond the radius < δ − "
@@ -703,7 +707,8 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          f"{STUCK_M} m beyond the nearest point it allows; arrived: came within {STUCK_M} m "
          "of the end, then left it; walled: never came that close, and stopped within "
          f"{STUCK_M} m of a group of obstacles whose keep-outs overlap and which the "
-         "reference runs into (static obstacles only); never: the rest. Not at margin: all stuck runs but those at margin, of all runs.",
+         "reference runs into (static obstacles only); never: the rest. Not at margin: "
+         "all stuck runs but those at margin, of all runs.",
          "", "| controller | family | runs | collisions | aborted | under δ | stuck | "
          "at margin / arrived / walled / never | stuck, not at margin | worst clearance (m) | "
          "median MAE (m) | fallback runs |", "|---" * 12 + "|"]

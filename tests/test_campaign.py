@@ -171,9 +171,12 @@ def test_a_reference_through_overlapping_keep_outs_is_walled():
     assert list(C.walls(pair(1.3), "mpc-cbf")) == []
     assert list(C.walls(pair(1.1), "mpc-dc")) == [0, 1]
     assert list(C.walls(pair(1.1), "mpc-cbf")) == [0, 1]
-    # A third obstacle apart from the pair is not part of its wall.
+    # A third obstacle apart from the pair is not part of its wall; one that overlaps
+    # only the pair's far member is, through the chain, though the reference misses it.
     assert list(C.walls(pair(1.1, [{"position_m": [8.0, 1.0], "radius_m": 0.2}]),
                         "mpc-dc")) == [0, 1]
+    assert list(C.walls(pair(1.1, [{"position_m": [6.0, -0.35], "radius_m": 0.2}]),
+                        "mpc-dc")) == [0, 1, 2]
     # One obstacle alone on the path is no wall; a pair off the path is none either.
     assert list(C.walls(level_flight([{"position_m": [6.0, -2.0], "radius_m": 0.2}]),
                         "mpc-dc")) == []
@@ -344,9 +347,11 @@ def test_ctrl_c_keeps_every_finished_run_and_resumes(tmp_path):
     kept = C.Journal(journal).rows
     assert 1 <= len(kept) < runs
     assert json.loads((out / "summary.json").read_text())["runs_finished"] == len(kept)
+    assert f"Interrupted: {len(kept)} of {runs} runs" in (out / "summary.md").read_text()
     assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
     rows = C.Journal(journal).rows
     assert len(rows) == runs and rows[:len(kept)] == kept
+    assert "Interrupted" not in (out / "summary.md").read_text()
 
 
 def test_a_dask_worker_dying_on_a_run_is_retried_then_counted(tmp_path):
