@@ -323,6 +323,12 @@ def _boundary_points(axes: np.ndarray) -> np.ndarray:
     return unit * axes
 
 
+def _keep_out_level(points, centres, axes) -> np.ndarray:
+    """Σ ((p − c) / a)² of each point p (…, dim) for each keep-out ellipse (centres c and
+    semi-axes a, (n, dim)): (…, n), below 1 inside the ellipse."""
+    return (((np.asarray(points)[..., None, :] - centres) / axes) ** 2).sum(axis=-1)
+
+
 def end_allowed_m(sc: Scenario, controller: str) -> float:
     """How far from the reference's end the nearest point lies that `controller` can rest
     at and keep its own margin: outside every obstacle's rest keep-out
@@ -337,7 +343,7 @@ def end_allowed_m(sc: Scenario, controller: str) -> float:
     end = sc.reference_at(sc.duration_s)[:sc.dim]
 
     def outside(p, others):
-        return (((p[:, None] - centres[others]) / axes[others]) ** 2).sum(axis=2).min(
+        return _keep_out_level(p, centres[others], axes[others]).min(
             axis=1, initial=np.inf) >= 1.0
 
     everyone = np.ones(len(centres), dtype=bool)
@@ -368,7 +374,7 @@ def walls(sc: Scenario, controller: str) -> np.ndarray | None:
     axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)
 
     def inside(p, j):  # points p (…, dim) strictly inside keep-out j
-        return (((p - centres[j]) / axes[j]) ** 2).sum(axis=-1) < 1.0
+        return _keep_out_level(p, centres[j:j + 1], axes[j:j + 1])[..., 0] < 1.0
 
     n = len(centres)
     group = np.eye(n, dtype=bool)
@@ -394,8 +400,7 @@ def ended_at_wall(sc: Scenario, controller: str, idx, position) -> bool | None:
         return None
     centres = sc.obstacles_at(0.0)[0][idx]
     axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)[idx]
-    return bool(((((np.asarray(position) - centres) / (axes + STUCK_M)) ** 2).sum(axis=1)
-                 <= 1.0).any())
+    return bool((_keep_out_level(position, centres, axes + STUCK_M) <= 1.0).any())
 
 
 def run_one(scenario_text: str, spec: str) -> dict:
