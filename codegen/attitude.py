@@ -43,12 +43,21 @@ def gain_fields(dim: int) -> tuple[str, ...]:
     return ("k_att_p", "k_att_d") if dim == 2 else ("k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d")
 
 
+def attitude_axes(dim: int) -> list[tuple[str, int, int]]:
+    """(angle field, gain pair of gain_fields, inertia index) per attitude axis: roll and
+    pitch under the attitude gains, yaw under the yaw gains."""
+    if dim == 2:
+        return [("theta", 0, 1)]
+    return [("phi", 0, 0), ("theta", 0, 1), ("psi", 1, 2)]
+
+
 def plant_input(dim: int, x, setpoint, gains):
     """The plant input u (layout.input_fields) that the attitude loop applies at state x."""
     if dim == 2:
         tau = attitude_pd(setpoint[1], x[4], setpoint[2], x[5], gains[0], gains[1])
         return ca.vertcat(tau, setpoint[0])
-    k_p = ca.vertcat(gains[0], gains[0], gains[2])
-    k_d = ca.vertcat(gains[1], gains[1], gains[3])
+    pairs = [g for _, g, _ in attitude_axes(dim)]
+    k_p = ca.vertcat(*(gains[2 * g] for g in pairs))
+    k_d = ca.vertcat(*(gains[2 * g + 1] for g in pairs))
     tau = attitude_pd(setpoint[1:4], x[6:9], setpoint[4:7], x[9:12], k_p, k_d)
     return ca.vertcat(setpoint[0], tau)

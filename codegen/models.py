@@ -8,7 +8,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from codegen.attitude import axis_system, gain_fields, setpoint_fields
+from codegen.attitude import attitude_axes, axis_system, gain_fields, setpoint_fields
 from codegen.expm import expm_function
 from codegen.layout import Signal, input_fields, position_velocity_indices, state_fields
 from codegen.params import Plant, Vehicle
@@ -122,12 +122,17 @@ def graded_levels(dim: int, plant: Plant) -> int:
     return plant.graded_levels_2d if dim == 2 else plant.graded_levels_3d
 
 
+def gauss_unit(q: int) -> tuple[np.ndarray, np.ndarray]:
+    """The q-point Gauss–Legendre nodes c_i and weights on [0, 1]."""
+    c, w = np.polynomial.legendre.leggauss(q)
+    return (c + 1) / 2, w / 2
+
+
 def graded_nodes(q: int, levels: int) -> tuple[list[float], list[float], list[tuple[int, int]]]:
     """Nodes and weights on the unit period: q-point Gauss–Legendre on [0, 2⁻ᴸ] and on each
     [2⁻ᵐ, 2¹⁻ᵐ], m = L … 1 (L = levels). Also, per node, (m, i): the node is 2⁻ᵐ (1 + c_i)
-    (m ≥ 1) or 2⁻ᴸ c_i (m = 0), c_i the i-th Gauss node on [0, 1]."""
-    c, w = np.polynomial.legendre.leggauss(q)
-    c, w = (c + 1) / 2, w / 2
+    (m ≥ 1) or 2⁻ᴸ c_i (m = 0), c_i the i-th Gauss node on [0, 1] (gauss_unit)."""
+    c, w = gauss_unit(q)
     L = levels
     nodes, weights, where = [], [], []
     for i in range(len(c)):
@@ -142,17 +147,9 @@ def graded_nodes(q: int, levels: int) -> tuple[list[float], list[float], list[tu
     return [float(v) for v in nodes], [float(v) for v in weights], where
 
 
-def _attitude_axes(dim: int) -> list[tuple[str, int, int]]:
-    """(angle field, gain pair index, inertia index) per attitude axis, as plant_input
-    assigns them: roll and pitch the attitude gains, yaw the yaw gains."""
-    if dim == 2:
-        return [("theta", 0, 1)]
-    return [("phi", 0, 0), ("theta", 0, 1), ("psi", 1, 2)]
-
-
 def _systems(dim: int, vehicle: Vehicle) -> list[tuple[int, float]]:
     """The distinct (gain pair, inertia) of the axes: roll and pitch share one if Ix = Iy."""
-    return sorted({(g, vehicle.inertia_kg_m2[i]) for _, g, i in _attitude_axes(dim)})
+    return sorted({(g, vehicle.inertia_kg_m2[i]) for _, g, i in attitude_axes(dim)})
 
 
 def attitude_plant(dim: int, vehicle: Vehicle, plant: Plant) -> AttitudePlant:
@@ -167,7 +164,6 @@ def attitude_transition(dim: int, vehicle: Vehicle, plant: Plant) -> ca.Function
     quadrature (2 × 4)], every row acting on [θ, θ̇, θd, θ̇d] at the period's start."""
     q, L = plant.gauss_nodes, graded_levels(dim, plant)
     nodes, weights, where = graded_nodes(q, L)
-    gl = np.polynomial.legendre.leggauss(q)[0]
     # MX, the exponentials called (one function per matrix size), so the C stays small
     k_att, h = ca.MX.sym("k_att", len(gain_fields(dim))), ca.MX.sym("h")
     exp4, exp6 = (expm_function(n_, plant.expm_squarings) for n_ in (4, 6))
@@ -198,7 +194,7 @@ def attitude_transition(dim: int, vehicle: Vehicle, plant: Plant) -> ca.Function
         dyadic = dyadic[::-1]
         # Each Gauss node's offset, the same way: gauss[i][m − 1] = exp(a c_i h 2⁻ᵐ)
         gauss = []
-        for ci in (gl + 1) / 2:
+        for ci in gauss_unit(q)[0]:
             e = [exp4(a_b * (float(ci) * h / 2**L))]
             for _ in range(L - 1):
                 e.append(e[-1] @ e[-1])
@@ -235,7 +231,7 @@ def exact_attitude_step(dim: int, vehicle: Vehicle, plant: Plant,
     hp = phi[0]
     sf = setpoint_fields(dim)
     angle_at, ends, corr = [], [], []
-    for name, g, i in _attitude_axes(dim):
+    for name, g, i in attitude_axes(dim):
         k = systems.index((g, vehicle.inertia_kg_m2[i]))
         block = phi[1 + k * size:1 + (k + 1) * size]
         node_rows = ca.reshape(block[:4 * n], 4, n).T
@@ -246,7 +242,7 @@ def exact_attitude_step(dim: int, vehicle: Vehicle, plant: Plant,
         angle_at.append(node_rows @ y0)
         ends.append(end @ y0)
         corr.append(cor @ y0)
-    angle_names = [a for a, _, _ in _attitude_axes(dim)]
+    angle_names = [a for a, _, _ in attitude_axes(dim)]
     x0_angles = ca.vertcat(*(x[fields.index(a)] for a in angle_names))
     thrust = sp[sf.index("thrust")]
     acc0 = attitude_acceleration(dim, thrust, x0_angles, vehicle)
