@@ -232,10 +232,16 @@ def look_ahead_s(manifest: dict) -> float:
     return mpc["horizon"] * mpc["ts_s"]
 
 
+def manifest_parameters(cls, values: dict):
+    """A codegen.params dataclass from the manifest's JSON of it (lists back to tuples)."""
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+
 def hover_input(manifest: dict) -> np.ndarray:
-    """u = [U1, U2] that holds the planar vehicle still: no torque, thrust m g."""
-    v = manifest["parameters"]["vehicle"]
-    return np.array([0.0, v["mass_kg"] * v["gravity_m_s2"]])
+    """u = [U1, U2] that holds the planar vehicle still (codegen.mpc.hover_input)."""
+    from codegen.mpc import hover_input as hover
+    from codegen.params import Vehicle
+    return np.array(hover(manifest_parameters(Vehicle, manifest["parameters"]["vehicle"])))
 
 
 def shifted_plan(w: np.ndarray, n_u: int) -> np.ndarray:
@@ -257,12 +263,8 @@ class _IpoptFromPython:
         edited since (and not regenerated)."""
         from codegen.mpc import Problem, ipopt_nlpsol  # the reference needs CasADi itself
         from codegen.params import MPC, Vehicle
-
-        def rebuilt(cls, values):  # JSON gave lists where the dataclass holds tuples
-            return cls(**{k: tuple(v) if isinstance(v, list) else v
-                          for k, v in values.items()})
-        self.problem = Problem(rebuilt(MPC, parameters["mpc"]),
-                               rebuilt(Vehicle, parameters["vehicle"]), safety)
+        self.problem = Problem(manifest_parameters(MPC, parameters["mpc"]),
+                               manifest_parameters(Vehicle, parameters["vehicle"]), safety)
         self.solver = ipopt_nlpsol(self.problem)
         self.fields, self.meta = like.fields, like.meta
         self.inputs = {k: np.zeros_like(v) for k, v in like.inputs.items()}
@@ -296,7 +298,7 @@ CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
 FALLBACK_KINDS = {0: "none", 1: "previous_plan", 2: "least_violation", 3: "hold"}
 
 
-def hold_gain(manifest: dict, period_s: float, iterations: int = 2000) -> np.ndarray:
+def hold_gain(manifest: dict, period_s: float) -> np.ndarray:
     """Discrete LQR gain K (u = u_hover − K (x − x_hold)) of the planar vehicle linearised
     at hover and held for one control period: the position-hold fallback of the MPCs.
 
@@ -306,9 +308,9 @@ def hold_gain(manifest: dict, period_s: float, iterations: int = 2000) -> np.nda
     import casadi as ca  # the linearisation only, once per controller
 
     from codegen.models import planar_dynamics, rk4_step
+    from codegen.mpc import riccati_fixed_point
     from codegen.params import Vehicle
-    v = manifest["parameters"]["vehicle"]
-    vehicle = Vehicle(**v)
+    vehicle = manifest_parameters(Vehicle, manifest["parameters"]["vehicle"])
     x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
     step = rk4_step(lambda x_, u_: planar_dynamics(x_, u_, vehicle), x, u, period_s)
     jac = ca.Function("hold_jac", [x, u], [ca.jacobian(step, x), ca.jacobian(step, u)])
@@ -316,11 +318,8 @@ def hold_gain(manifest: dict, period_s: float, iterations: int = 2000) -> np.nda
     mpc = manifest["parameters"]["mpc"]
     Q = np.diag(1 / np.square(mpc["hold_state_scale"]))
     R = np.diag(1 / np.square(mpc["hold_input_scale"]))
-    P = Q
-    for _ in range(iterations):  # Riccati recursion to its fixed point
-        K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-        P = Q + A.T @ P @ (A - B @ K)
-    return K
+    P = riccati_fixed_point(A, B, Q, R)
+    return np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
 
 
 class NMPC(_Generated):
