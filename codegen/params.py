@@ -192,6 +192,21 @@ class MPC:
     # rides on the plan, a long one must not: the whole 15-step plan, flown open loop,
     # carried a vehicle at 1.4 m/s into an obstacle on a head-on campaign scenario.
     stale_plan_steps: int = 2
+    # A solve that cannot be flown (status infeasible or numerical_failure, or a failed
+    # call) is solved again from the cold plan, the last applied input held over the
+    # horizon (it meets every hard input and Δu row), and the better of the two kept:
+    # flyable before not, then the lower penalised objective (harness.controllers.NMPC;
+    # docs/mpc.md, "Cold restart"). The shifted plan's local solution in front of a group
+    # of obstacles can need slack where the NLP has a slack-free one. False: one solve.
+    cold_restart: bool = True
+    # Wall detour (harness.controllers.wall_detour; not in the paper): the reference points
+    # of the horizon that fall in the convex hull of a group of static obstacles whose
+    # keep-outs (grown by detour_margin_m) overlap are moved, across the reference's
+    # direction, out to the hull's edge on the group's nearer side. The NLP is unchanged;
+    # its short horizon and obstacle-blind terminal cost make the notch between two
+    # keep-outs a minimum it cannot leave, so it is never asked to aim into one.
+    wall_detour: bool = True
+    detour_margin_m: float = 0.1  # m, added to each keep-out's semi-axes for the groups
     # Bryson scales of the position-hold fallback's LQR (weights 1/scale²): the largest
     # acceptable excursion of each state [m, m/s, m, m/s, rad, rad/s] and input [N·m, N].
     hold_state_scale: tuple[float, ...] = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)

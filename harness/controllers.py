@@ -294,6 +294,55 @@ class _IpoptFromPython:
         o["limit_slack"][0] = float(w[self.n_safety:].max())
 
 
+def ellipse_edges(centres, axes, samples: int = 64) -> np.ndarray:
+    """Points on the boundary of each ellipse (centres and semi-axes, (n, 2)): (n, samples, 2)."""
+    phi = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
+    ring = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    return np.asarray(centres)[:, None, :] + np.asarray(axes)[:, None, :] * ring
+
+
+def overlapping_groups(centres, axes) -> list[np.ndarray]:
+    """The groups of two or more ellipses (centres and semi-axes, (n, 2)) joined by a chain
+    of overlaps, as index arrays. Overlap is judged on ellipse_edges: a boundary point of
+    one strictly inside the other."""
+    centres, axes = np.asarray(centres, float), np.asarray(axes, float)
+    n = len(centres)
+    level = (((ellipse_edges(centres, axes)[:, :, None, :] - centres) / axes) ** 2).sum(-1)
+    joined = (level < 1.0).any(axis=1) | np.eye(n, dtype=bool)  # (i, j): i's edge in j
+    joined |= joined.T
+    for _ in range(n):  # the transitive closure
+        joined = (joined.astype(int) @ joined.astype(int)) > 0
+    return [np.flatnonzero(row) for row in np.unique(joined, axis=0) if row.sum() >= 2]
+
+
+def wall_detour(ref, centres, axes, direction) -> np.ndarray:
+    """The horizon's reference positions `ref` (N, 2) moved out of the convex hull of each
+    group of overlapping keep-out ellipses (overlapping_groups; centres and semi-axes,
+    (n, 2)): each point inside a hull goes along ±n, n ⟂ `direction` (the reference's
+    direction of travel), to the hull's edge, on the side to which the hull reaches less
+    far from the line through ref[0]. The hull's upper and lower chains are continuous, so
+    the detoured reference is too. Returns a copy; ref unchanged where no hull is entered."""
+    from scipy.spatial import ConvexHull
+    out = np.array(ref, dtype=float)
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    normal = np.array([-d[1], d[0]])
+    edges = ellipse_edges(centres, axes)
+    for group in overlapping_groups(centres, axes):
+        points = edges[group].reshape(-1, 2)
+        hull = ConvexHull(points)
+        A, b = hull.equations[:, :2], hull.equations[:, 2]  # A p + b ≤ 0 inside
+        inside = (out @ A.T + b < 0).all(axis=1)
+        if not inside.any():
+            continue
+        reach = (points - out[0]) @ normal
+        ray = normal if reach.max() <= -reach.min() else -normal
+        rate = A @ ray
+        exits = np.where(rate > 0, -(out[inside] @ A.T + b) / np.where(rate > 0, rate, 1.0),
+                         np.inf).min(axis=1)
+        out[inside] += exits[:, None] * ray
+    return out
+
+
 CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
 FALLBACK_KINDS = {0: "none", 1: "previous_plan", 2: "least_violation", 3: "hold"}
 
@@ -362,6 +411,12 @@ class NMPC(_Generated):
                    if solver == "ipopt" else fn)
         mpc = manifest["parameters"]["mpc"]
         self.horizon, self.stale_plan_steps = mpc["horizon"], mpc["stale_plan_steps"]
+        self.cold_restart = mpc["cold_restart"]
+        # the wall detour's keep-outs: MPC-DC's circle δ + r, the CBF's ellipse (δ + r)·shape
+        self.detour_margin_m = mpc["detour_margin_m"] if mpc["wall_detour"] else None
+        self.keep_out_shape = (np.ones(2) if cfg["safety"] == "dc"
+                               else np.asarray(mpc["cbf_shape"], dtype=float))
+        self.direction = None  # the reference's last direction of travel (wall_detour)
         self.status_names = {**fn.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}
         self._init_params(cfg["p"], overrides)
         self.hover = hover_input(manifest)
@@ -383,7 +438,8 @@ class NMPC(_Generated):
                                        look_ahead_s(manifest))
         self.outputs = {"u": np.zeros(2), "status": np.zeros(1), "iterations": np.zeros(1),
                         "fallback": np.zeros(1), "fallback_kind": np.zeros(1),
-                        "cost": np.zeros(1), "slack": np.zeros(1), "limit_slack": np.zeros(1)}
+                        "cost": np.zeros(1), "slack": np.zeros(1), "limit_slack": np.zeros(1),
+                        "restart": np.zeros(1)}
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
@@ -408,12 +464,13 @@ class NMPC(_Generated):
         ins["x0"][:], ins["u_prev"][:], ins["w_prev"][:] = x, self.u_prev, self.plan
         ins["active_prev"][:] = self.active
         self.obstacles.fill(x)
+        if self.detour_margin_m is not None:
+            self.detour(ref)
         t0 = time.perf_counter_ns()
-        try:
-            self.fn.call()
-            status = int(out["status"][0])
-        except RuntimeError:  # the generated call failed (its QP solver gave up): no plan
-            status = CALL_FAILED
+        status = self._call()
+        restart = 0
+        if self.cold_restart and self._rank(status)[0] > 0:
+            status, restart = self._restart(status)
         self.call_ns = time.perf_counter_ns() - t0
         finite = bool(np.isfinite(out["w"]).all())
         ok = status in (0, 1) and finite
@@ -442,5 +499,58 @@ class NMPC(_Generated):
         o["cost"][0], o["slack"][0], o["limit_slack"][0] = (
             (out["cost"][0], out["slack"][0], out["limit_slack"][0])
             if status != CALL_FAILED else (np.nan, np.nan, np.nan))
+        o["restart"][0] = restart
         self.u_prev[:] = u
         return o["u"]
+
+    def detour(self, ref: np.ndarray) -> None:
+        """Move the horizon's reference positions (ref (N, 3), in place) out of the hulls of
+        the walls of static obstacles in the slots (wall_detour), keep-outs grown by
+        detour_margin_m. Moving obstacles are left out: their groups change as they move.
+        A held reference (no travel over the horizon) keeps the last direction seen."""
+        travel = ref[-1, :2] - ref[0, :2]
+        if np.linalg.norm(travel) > 1e-6:
+            self.direction = travel
+        slots, dim = self.obstacles.slots, self.dim  # rows: centre, velocity, acc., r, active
+        static = (slots[:, 3 * dim + 1] > 0.5) & ~slots[:, dim:3 * dim].any(axis=1)
+        if self.direction is None or static.sum() < 2:
+            return
+        axes = ((self.params["delta"] + slots[static, 3 * dim:3 * dim + 1])
+                * self.keep_out_shape + self.detour_margin_m)
+        ref[:, :2] = wall_detour(ref[:, :2], slots[static, :dim], axes, self.direction)
+
+    def _call(self) -> int:
+        """One generated solve on the inputs as set; its status (CALL_FAILED if the call
+        itself failed: its QP solver gave up, and there is no plan)."""
+        try:
+            self.fn.call()
+        except RuntimeError:
+            return CALL_FAILED
+        return int(self.fn.outputs["status"][0])
+
+    def _rank(self, status: int) -> tuple[int, float]:
+        """Which of two solves to keep, the lesser: flyable (converged, iteration limit,
+        finite) first, then needing safety slack only, then no usable plan; within a
+        class, the lower penalised objective."""
+        out = self.fn.outputs
+        if status == CALL_FAILED or not np.isfinite(out["w"]).all():
+            return 2, math.inf
+        cost = float(out["cost"][0])
+        return (0 if status in (0, 1) else 1 if status == 2 else 2,
+                cost if math.isfinite(cost) else math.inf)
+
+    def _restart(self, status: int) -> tuple[int, int]:
+        """Solve again from the cold plan (the last applied input held over the horizon,
+        slacks 0, no active set) and keep the better solve (_rank). Returns the kept
+        solve's status and the restart's outcome: 1 the first solve kept, 2 the restart."""
+        ins, out = self.fn.inputs, self.fn.outputs
+        first, first_rank = {k: v.copy() for k, v in out.items()}, self._rank(status)
+        ins["w_prev"][:2 * self.horizon] = np.tile(self.u_prev, self.horizon)
+        ins["w_prev"][2 * self.horizon:] = 0.0
+        ins["active_prev"][:] = 0.0
+        second = self._call()
+        if self._rank(second) < first_rank:
+            return second, 2
+        for k, v in first.items():
+            out[k][:] = v
+        return status, 1
