@@ -316,30 +316,37 @@ def overlapping_groups(centres, axes) -> list[np.ndarray]:
 
 
 def wall_detour(ref, centres, axes, direction) -> np.ndarray:
-    """The horizon's reference positions `ref` (N, 2) moved out of the convex hull of each
-    group of overlapping keep-out ellipses (overlapping_groups; centres and semi-axes,
-    (n, 2)): each point inside a hull goes along ±n, n ⟂ `direction` (the reference's
-    direction of travel), to the hull's edge, on the side to which the hull reaches less
-    far from the line through ref[0]. The hull's upper and lower chains are continuous, so
-    the detoured reference is too. Returns a copy; ref unchanged where no hull is entered."""
+    """The horizon's reference positions `ref` (N, 2) taken round each group of overlapping
+    keep-out ellipses (overlapping_groups; centres and semi-axes, (n, 2)) that the
+    reference's line (through ref[0] along `direction`) crosses. The detour is the edge of
+    the convex hull of the group and of two points on that line, as far before and after
+    the group as the group reaches across it on the nearer side (ramps of at most 45°):
+    each point in that hull moves along ±n, n ⟂ direction, to its edge on the nearer
+    side. The edge leaves the line and returns to it, so the detour is continuous; points
+    outside every such hull are unchanged. Returns a copy."""
     from scipy.spatial import ConvexHull
-    out = np.array(ref, dtype=float)
+    ref = np.asarray(ref, dtype=float)
+    out = ref.copy()
     d = np.asarray(direction, float) / np.linalg.norm(direction)
     normal = np.array([-d[1], d[0]])
     edges = ellipse_edges(centres, axes)
     for group in overlapping_groups(centres, axes):
         points = edges[group].reshape(-1, 2)
-        hull = ConvexHull(points)
+        across, along = (points - ref[0]) @ normal, (points - ref[0]) @ d
+        if across.max() <= 0 or across.min() >= 0:
+            continue  # the group lies to one side of the reference's line
+        side = 1.0 if across.max() <= -across.min() else -1.0
+        reach = (side * across).max()
+        ramps = ref[0] + np.outer([along.min() - reach, along.max() + reach], d)
+        hull = ConvexHull(np.vstack([points, ramps]))
         A, b = hull.equations[:, :2], hull.equations[:, 2]  # A p + b ≤ 0 inside
         inside = (out @ A.T + b < 0).all(axis=1)
         if not inside.any():
             continue
-        reach = (points - out[0]) @ normal
-        ray = normal if reach.max() <= -reach.min() else -normal
-        rate = A @ ray
+        rate = A @ (side * normal)
         exits = np.where(rate > 0, -(out[inside] @ A.T + b) / np.where(rate > 0, rate, 1.0),
                          np.inf).min(axis=1)
-        out[inside] += exits[:, None] * ray
+        out[inside] += exits[:, None] * side * normal
     return out
 
 
@@ -416,7 +423,6 @@ class NMPC(_Generated):
         self.detour_margin_m = mpc["detour_margin_m"] if mpc["wall_detour"] else None
         self.keep_out_shape = (np.ones(2) if cfg["safety"] == "dc"
                                else np.asarray(mpc["cbf_shape"], dtype=float))
-        self.direction = None  # the reference's last direction of travel (wall_detour)
         self.status_names = {**fn.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}
         self._init_params(cfg["p"], overrides)
         self.hover = hover_input(manifest)
@@ -507,17 +513,16 @@ class NMPC(_Generated):
         """Move the horizon's reference positions (ref (N, 3), in place) out of the hulls of
         the walls of static obstacles in the slots (wall_detour), keep-outs grown by
         detour_margin_m. Moving obstacles are left out: their groups change as they move.
-        A held reference (no travel over the horizon) keeps the last direction seen."""
+        A held reference (no travel over the horizon) is a point to reach, not a path, and
+        is not detoured: a ramp after a wall would move the end."""
         travel = ref[-1, :2] - ref[0, :2]
-        if np.linalg.norm(travel) > 1e-6:
-            self.direction = travel
         slots, dim = self.obstacles.slots, self.dim  # rows: centre, velocity, acc., r, active
         static = (slots[:, 3 * dim + 1] > 0.5) & ~slots[:, dim:3 * dim].any(axis=1)
-        if self.direction is None or static.sum() < 2:
+        if np.linalg.norm(travel) <= 1e-6 or static.sum() < 2:
             return
         axes = ((self.params["delta"] + slots[static, 3 * dim:3 * dim + 1])
                 * self.keep_out_shape + self.detour_margin_m)
-        ref[:, :2] = wall_detour(ref[:, :2], slots[static, :dim], axes, self.direction)
+        ref[:, :2] = wall_detour(ref[:, :2], slots[static, :dim], axes, travel)
 
     def _call(self) -> int:
         """One generated solve on the inputs as set; its status (CALL_FAILED if the call

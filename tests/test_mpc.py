@@ -14,7 +14,8 @@ from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
 from harness.controllers import (CALL_FAILED, NMPC, NonFiniteInputError,
-                                 closest_approach, hover_input)
+                                 closest_approach, ellipse_edges, hover_input,
+                                 overlapping_groups, wall_detour)
 from harness.generated import CompiledFunction, load_manifest
 from harness.profile import recorded_inputs
 from harness.simulate import simulate
@@ -555,3 +556,112 @@ def test_python_ipopt_solves_the_nlp_generated_was_built_with():
     cost = [float(ca.Function("f", [pb.w, pb.P], [pb.f])(w, P)) for pb in
             (ours.problem, paper.problem)]
     assert cost[0] != pytest.approx(cost[1], rel=1e-6)
+
+
+def _two_circle_wall():
+    """Two overlapping keep-outs (circles of 0.7 m, centres 0.9 m apart) across level
+    flight at z = −2 m: they reach 1.0 m past it towards +z and 1.15 m towards −z."""
+    centres = np.array([[5.0, -1.7], [5.5, -2.45]])
+    return centres, np.full((2, 2), 0.7)
+
+
+def test_overlapping_groups_chain_and_skip_apart():
+    centres, axes = _two_circle_wall()
+    far = np.vstack([centres, [[9.0, -2.0]]])
+    groups = overlapping_groups(far, np.vstack([axes, [[0.7, 0.7]]]))
+    assert [g.tolist() for g in groups] == [[0, 1]]  # the third is alone: no group
+    chain = np.array([[0.0, 0.0], [1.2, 0.0], [2.4, 0.0]])  # 0–1 and 1–2 overlap, 0–2 not
+    assert [g.tolist() for g in overlapping_groups(chain, np.full((3, 2), 0.7))] == [[0, 1, 2]]
+
+
+def test_wall_detour_takes_the_reference_round_the_nearer_side_continuously():
+    """Reference points near two overlapping keep-outs go across the direction of travel,
+    towards the side the pair reaches less far, to the edge of the hull of the pair and
+    of two ramp points on the line; points before and after are unchanged, and the
+    detoured reference is continuous and outside both keep-outs."""
+    centres, axes = _two_circle_wall()
+    ref = np.stack([np.linspace(1.0, 10.0, 901), np.full(901, -2.0)], axis=1)
+    out = wall_detour(ref, centres, axes, direction=[1.0, 0.0])
+    moved = out[:, 1] != -2.0
+    np.testing.assert_array_equal(out[:, 0], ref[:, 0])  # moved across x only
+    assert (out[moved, 1] > -2.0).all()  # towards +z, the nearer side
+    x = ref[moved, 0]  # the ramps start 1.0 m (the reach) before and after the pair
+    assert x.min() == pytest.approx(4.3 - 1.0, abs=0.02)
+    assert x.max() == pytest.approx(6.2 + 1.0, abs=0.02)
+    assert out[:, 1].max() == pytest.approx(-1.0, abs=0.01)  # over the top, at the edge
+    assert np.abs(np.diff(out[:, 1])).max() < 0.02  # no jump (0.01 m steps along x)
+    distance = np.linalg.norm(out[:, None, :] - centres, axis=2)
+    assert distance.min() >= 0.7 - 1e-3  # the 64-point hull cuts a keep-out by < 1 mm
+    beside = ref + [0.0, 1.5]  # a line the pair lies to one side of: no detour
+    np.testing.assert_array_equal(wall_detour(beside, centres, axes, [1.0, 0.0]), beside)
+    single = wall_detour(ref, centres[:1], axes[:1], direction=[1.0, 0.0])
+    np.testing.assert_array_equal(single, ref)  # one obstacle: no wall, the NLP goes round
+
+
+WALLED_STEP = Path(__file__).parent / "data" / "walled_step_cold_restart.json"
+
+
+def _recorded_step(ctrl, rec):
+    """Set `ctrl` to the recorded step's state: previous plan, input, active set and
+    obstacles; returns (x0, reference_at) for NMPC.step at t = 0."""
+    ctrl.plan[:] = rec["w_prev"]
+    ctrl.u_prev[:] = rec["u_prev"]
+    ctrl.active[:] = rec["active_prev"]
+    rows = np.reshape(rec["obs"], (MPC["obstacle_slots"], -1))
+    rows = rows[rows[:, -1] == 1]
+    ctrl.set_obstacles(rows[:, 0:2], rows[:, 2:4], rows[:, 4:6], rows[:, 6])
+    ref = np.reshape(rec["ref"], (-1, 3))
+    return (np.array(rec["x0"]),
+            lambda t: np.r_[ref[round(t / MPC["ts_s"]) - 1, :2], np.zeros(4)])
+
+
+def test_cold_restart_recovers_a_solve_the_shifted_plan_did_not():
+    """A recorded step in front of a wall (before the detour): from the shifted plan the
+    full-step SQP runs to its iteration limit on an iterate that needs slack (status
+    infeasible, not flown); solved again from the last input held it converges, with no
+    slack, to converged IPOPT's objective, and that solve is flown."""
+    rec = json.loads(WALLED_STEP.read_text())
+    ctrl = NMPC("mpc-cbf", 2)
+    ctrl.detour_margin_m = None  # the cold restart alone
+    ctrl.cold_restart = False
+    x0, reference_at = _recorded_step(ctrl, rec)
+    ctrl.step(0.0, x0, reference_at)
+    assert ctrl.outputs["status"][0] == 2 and ctrl.outputs["fallback"][0] == 1
+    assert ctrl.fn.outputs["iterations"][0] == MPC["sqp_max_iter"]
+    shifted_cost = float(ctrl.outputs["cost"][0])
+    ctrl = NMPC("mpc-cbf", 2)
+    ctrl.detour_margin_m = None
+    x0, reference_at = _recorded_step(ctrl, rec)
+    ctrl.step(0.0, x0, reference_at)
+    assert ctrl.outputs["restart"][0] == 2  # the restart's solve kept
+    assert ctrl.outputs["status"][0] == 0 and ctrl.outputs["fallback"][0] == 0
+    assert ctrl.outputs["slack"][0] == 0
+    from codegen.mpc import ipopt_nlpsol
+    problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, "cbf")
+    P = np.concatenate([rec[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
+    sol = ipopt_nlpsol(problem, max_iter=500, tol=1e-10)(
+        x0=rec["w_prev"], p=P, lbx=problem.lbw, ubx=problem.ubw, lbg=problem.lbg,
+        ubg=problem.ubg)
+    assert ctrl.outputs["cost"][0] == pytest.approx(float(sol["f"]), rel=1e-4)
+    assert ctrl.outputs["cost"][0] < shifted_cost / 5
+
+
+WALLED = {name: Path(__file__).parent / "data" / f"walled-static-2d-s0-{name}.toml"
+          for name in ("0064", "0225")}
+
+
+@pytest.mark.parametrize("name, spec", [("0064", "mpc-cbf"), ("0064", "mpc-cbf:rti"),
+                                        ("0225", "mpc-dc")])
+def test_a_walled_campaign_scenario_goes_round(name, spec, monkeypatch):
+    """Campaign scenarios whose reference runs into two static obstacles with overlapping
+    keep-outs: before the wall detour (and the cold restart, for MPC-DC) each MPC stopped
+    in front of them for the rest of the flight; now it goes round to the end, safely."""
+    from harness import campaign
+    text = WALLED[name].read_text()
+    rec = campaign.run_one(text, spec)
+    assert not rec["aborted"] and not rec["collision"] and not rec["stuck"]
+    assert rec["end_error_m"] < 0.05
+    assert rec["msm_m"] >= rec["delta"] - (0.01 if "cbf" in spec else 0.1)
+    monkeypatch.setattr(NMPC, "detour", lambda self, ref: None)
+    monkeypatch.setattr(NMPC, "_restart", lambda self, status: (status, 1))
+    assert campaign.run_one(text, spec)["stuck"]  # it is a wall: without both, a stop
