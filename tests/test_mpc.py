@@ -14,7 +14,7 @@ from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
 from harness.controllers import (CALL_FAILED, NMPC, NonFiniteInputError,
-                                 closest_approach, ellipse_edges, hover_input,
+                                 closest_approach, hover_input,
                                  overlapping_groups, wall_detour)
 from harness.generated import CompiledFunction, load_manifest
 from harness.profile import recorded_inputs
