@@ -192,13 +192,15 @@ class MPC:
     # rides on the plan, a long one must not: the whole 15-step plan, flown open loop,
     # carried a vehicle at 1.4 m/s into an obstacle on a head-on campaign scenario.
     stale_plan_steps: int = 2
-    # A solve that cannot be flown (status infeasible or numerical_failure, or a failed
-    # call) is solved again from the cold plan, the last applied input held over the
-    # horizon (it meets every hard input and Δu row), and the better of the two kept:
+    # True: a solve that cannot be flown (status infeasible or numerical_failure, or a
+    # failed call) is solved again from the cold plan, the last applied input held over
+    # the horizon (it meets every hard input and Δu row), and the better of the two kept:
     # flyable before not, then the lower penalised objective (harness.controllers.NMPC;
-    # docs/mpc.md, "Cold restart"). The shifted plan's local solution in front of a group
-    # of obstacles can need slack where the NLP has a slack-free one. False: one solve.
-    cold_restart: bool = True
+    # docs/mpc.md, "Cold restart"). It recovers the full-step SQP's non-converged solves
+    # that need slack where the NLP has a slack-free solution, but with the wall detour it
+    # changed no campaign outcome (0.2 % of the fallback steps), for a second solve on
+    # every failed step: off.
+    cold_restart: bool = False
     # Wall detour (harness.controllers.wall_detour; not in the paper): the reference points
     # of the horizon that fall in the convex hull of a group of static obstacles whose
     # keep-outs (grown by detour_margin_m) overlap are moved, across the reference's

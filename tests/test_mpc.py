@@ -627,10 +627,12 @@ def test_cold_restart_recovers_a_solve_the_shifted_plan_did_not():
     x0, reference_at = _recorded_step(ctrl, rec)
     ctrl.step(0.0, x0, reference_at)
     assert ctrl.outputs["status"][0] == 2 and ctrl.outputs["fallback"][0] == 1
+    assert ctrl.outputs["restart"][0] == 0
     assert ctrl.fn.outputs["iterations"][0] == MPC["sqp_max_iter"]
     shifted_cost = float(ctrl.outputs["cost"][0])
     ctrl = NMPC("mpc-cbf", 2)
     ctrl.detour_margin_m = None
+    ctrl.cold_restart = True
     x0, reference_at = _recorded_step(ctrl, rec)
     ctrl.step(0.0, x0, reference_at)
     assert ctrl.outputs["restart"][0] == 2  # the restart's solve kept
@@ -654,8 +656,8 @@ WALLED = {name: Path(__file__).parent / "data" / f"walled-static-2d-s0-{name}.to
                                         ("0225", "mpc-dc")])
 def test_a_walled_campaign_scenario_goes_round(name, spec, monkeypatch):
     """Campaign scenarios whose reference runs into two static obstacles with overlapping
-    keep-outs: before the wall detour (and the cold restart, for MPC-DC) each MPC stopped
-    in front of them for the rest of the flight; now it goes round to the end, safely."""
+    keep-outs: before the wall detour each MPC stopped in front of them for the rest of
+    the flight; now it goes round to the end, safely."""
     from harness import campaign
     text = WALLED[name].read_text()
     rec = campaign.run_one(text, spec)
@@ -663,5 +665,4 @@ def test_a_walled_campaign_scenario_goes_round(name, spec, monkeypatch):
     assert rec["end_error_m"] < 0.05
     assert rec["msm_m"] >= rec["delta"] - (0.01 if "cbf" in spec else 0.1)
     monkeypatch.setattr(NMPC, "detour", lambda self, ref: None)
-    monkeypatch.setattr(NMPC, "_restart", lambda self, status: (status, 1))
-    assert campaign.run_one(text, spec)["stuck"]  # it is a wall: without both, a stop
+    assert campaign.run_one(text, spec)["stuck"]  # it is a wall: without the detour, a stop
