@@ -34,6 +34,12 @@ def _locate() -> Path | None:
 GENERATED = _locate()
 CSRC = Path(__file__).resolve().parent / "csrc"
 CFLAGS = ("-O2", "-std=c11")
+# The fast offline paths (codegen.loop) build apart, with these flags after CFLAGS. -fPIC
+# keeps calls to CasADi's file-global helpers (casadi_fmax, casadi_copy, …) behind the PLT,
+# where a shared object may interpose them; -fno-semantic-interposition lets GCC inline them
+# again. With -O3, a 3D closed-loop flight's C takes 20 % less time. Neither relaxes IEEE
+# semantics (no -ffast-math; -std=c11 contracts no multiply-adds): results bit-identical.
+LOOP_CFLAGS = ("-O3", "-fno-semantic-interposition")
 
 
 def _casadi_dir() -> Path:
@@ -47,8 +53,15 @@ def _casadi_dir() -> Path:
 def group_of(meta: dict) -> str:
     """Link group: functions that need nothing, or DAQP (static, under the heap-free QP step of
     csrc/qp_daqp.c), go in "core"; those that link IPOPT, whose allocations stay on the
-    heap, in "ipopt"."""
-    return "ipopt" if "ipopt" in meta["baked"].get("links", []) else "core"
+    heap, in "ipopt"; the fast offline paths (codegen.loop: many physics periods per call)
+    in "loop", built with LOOP_CFLAGS."""
+    if "ipopt" in meta["baked"].get("links", []):
+        return "ipopt"
+    return "loop" if "periods" in meta["baked"] else "core"
+
+
+def group_cflags(group: str) -> tuple[str, ...]:
+    return CFLAGS + (LOOP_CFLAGS if group == "loop" else ())
 
 
 _SZ_DEFINE = re.compile(r"#define \w+_SZ_(ARG|RES|IW|W) \d+$")
@@ -110,11 +123,12 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     link = {"core": {"extra_objects": [str(cas / "libdaqpstat.a")],
                      "define_macros": qp_defines(names, manifest)},
             "ipopt": {"library_dirs": [str(cas)], "libraries": ["ipopt"],
-                      "runtime_library_dirs": [str(cas)]}}[group]
+                      "runtime_library_dirs": [str(cas)]},
+            "loop": {}}[group]
     module = f"_quadcbf_{key}"
     ffi.set_source(module, "".join(f'#include "{h}"\n' for h in headers + own),
                    sources=sources, include_dirs=[str(folder), str(CSRC), str(cas / "include")],
-                   extra_compile_args=list(CFLAGS), **link)
+                   extra_compile_args=list(group_cflags(group)), **link)
     target = cache_dir() / key
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
@@ -150,7 +164,7 @@ def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
     the DAQP library linked in (core) or the casadi install linked against (ipopt: its
     rpath names it, so a build from another venv would not load). Not the folder: a
     checkout and a wheel of the same code, in any venv with the same casadi, share one
-    core build."""
+    core (and one loop) build."""
     manifest = load_manifest(folder)
     h = hashlib.sha256(group.encode())
     for name, meta in sorted(manifest["functions"].items()):
@@ -162,11 +176,15 @@ def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
         h.update(repr(qp_defines(names, manifest)).encode())
     for header in own_headers(group):  # what the build compiles, not whatever is beside it
         h.update((CSRC / header).read_bytes() + (CSRC / header.replace(".h", ".c")).read_bytes())
-    h.update(" ".join(CFLAGS).encode() + cffi.__version__.encode() + sys.version.encode())
+    h.update(" ".join(group_cflags(group)).encode() + cffi.__version__.encode()
+             + sys.version.encode())
     cas = _casadi_dir()
-    # core links DAQP statically: its content counts. ipopt's rpath names the install.
-    h.update(hashlib.sha256((cas / "libdaqpstat.a").read_bytes()).digest() if group == "core"
-             else str(cas).encode())
+    # core links DAQP statically: its content counts. ipopt's rpath names the install;
+    # loop links nothing of casadi's.
+    if group == "core":
+        h.update(hashlib.sha256((cas / "libdaqpstat.a").read_bytes()).digest())
+    elif group == "ipopt":
+        h.update(str(cas).encode())
     return h.hexdigest()[:20]
 
 
@@ -214,6 +232,10 @@ class CompiledFunction:
         self._res = ffi.new("double*[]", max(work["sz_res"], 1))
         self._iw = ffi.new("int[]", max(work["sz_iw"], 1))
         self._w = ffi.new("double[]", max(work["sz_w"], 1))
+        # Where each signal's pointer sits: (the argument or result array, its index)
+        self._slot = ({k: (self._arg, i) for i, k in enumerate(self.inputs)}
+                      | {k: (self._res, i) for i, k in enumerate(self.outputs)})
+        self._size = size
         self._bind_inputs()
         for i, r in enumerate(self.outputs.values()):
             self._res[i] = ffi.cast("double*", ffi.from_buffer(r))
@@ -232,6 +254,31 @@ class CompiledFunction:
     def call(self) -> None:
         if self._fn(self._arg, self._res, self._iw, self._w, 0):
             raise RuntimeError(f"{self.name} returned a non-zero status")
+
+    def call_on(self, arrays: dict[str, np.ndarray]) -> None:
+        """One call that reads and writes `arrays` (by signal name) in place of the own
+        buffers, with no copy in or out; the other signals use the own buffers. Each array
+        is C-contiguous float64 of the signal's size: a block of rows of a larger array
+        will do. The own buffers are bound again after the call."""
+        ffi = self.ffi
+        for k, a in arrays.items():
+            if k not in self._size:
+                raise KeyError(f"{self.name} has no signal {k!r}; has {sorted(self._size)}")
+            if not (isinstance(a, np.ndarray) and a.dtype == np.float64
+                    and a.flags.c_contiguous and a.size == self._size[k]):
+                raise ValueError(f"{self.name}.{k}: needs a C-contiguous float64 array of "
+                                 f"{self._size[k]} elements")
+        try:
+            for k, a in arrays.items():
+                ptrs, i = self._slot[k]
+                ptrs[i] = ffi.cast("double*", ffi.from_buffer(
+                    a, require_writable=k in self.outputs))
+            self.call()
+        finally:
+            for k in arrays:
+                ptrs, i = self._slot[k]
+                own = self.inputs.get(k, self.outputs.get(k))
+                ptrs[i] = ffi.cast("double*", ffi.from_buffer(own))
 
     def evaluate(self, **inputs) -> dict[str, np.ndarray]:
         for k, v in inputs.items():

@@ -208,7 +208,9 @@ class Airframe:
 class _ClosedLoop:
     """The closed form flown by its generated closed loop (codegen.loop.closed_loop):
     `periods` physics periods per call, the controller at each, given every period's
-    reference and obstacle slots at once (they depend on time only)."""
+    reference and obstacle slots at once (they depend on time only). Each call reads the
+    reference and the state from, and writes the states and outputs into, the flight's own
+    arrays (CompiledFunction.call_on): they hold whole calls (rows)."""
 
     def __init__(self, air: Airframe, folder: Path):
         self.air = air
@@ -223,41 +225,39 @@ class _ClosedLoop:
                 and air.per_control == 1 and air.refine == 1
                 and len(scenario.obstacles) <= air.ctrl.slots)
 
-    def fly(self, scenario: Scenario, refs: np.ndarray, obstacles: np.ndarray,
+    def rows(self, m: int) -> int:
+        """Periods the arrays of an m-period flight hold: whole calls. The periods past m
+        are flown on the reference and obstacles continued, and never read."""
+        return -(-m // self.periods) * self.periods
+
+    def fly(self, scenario: Scenario, m: int, refs: np.ndarray, centres: np.ndarray,
             state: np.ndarray, out: dict, decision: np.ndarray) -> None:
-        """Fly len(decision) periods from state[0]; refs and obstacles (centres) at each."""
+        """Fly m periods from state[0]; refs and obstacle centres at each. Every array
+        holds rows(m) periods (state and the per-sample ones one more)."""
         ctrl, fn, K = self.air.ctrl, self.fn, self.periods
-        m = len(decision)
         bad = ~np.isfinite(refs[:m]).all(axis=1)
         if bad.any():  # as the controller refuses it, at the first such period
             require_finite("reference", refs[np.argmax(bad)], ctrl.fn.fields["ref"])
         _, vel, acc = scenario.obstacles_at(0.0)
-        centres = obstacles[:m]
-        if not np.isfinite(centres).all():  # refused by slot_rows, naming the obstacles
-            slot_rows(centres, vel, acc, scenario.obstacle_radii)
+        if not np.isfinite(centres[:m]).all():  # refused by slot_rows, naming the obstacles
+            slot_rows(centres[:m], vel, acc, scenario.obstacle_radii)
         # Slot rows: the centres change from period to period, the rest (velocity,
-        # acceleration, radius, active) is written once for the whole chunk
+        # acceleration, radius, active) is written once for the whole flight
         rows = slot_rows(centres[0], vel, acc, scenario.obstacle_radii)
         n, dim = rows.shape[0], centres.shape[-1]
         fn.inputs["p"][:] = ctrl.fn.inputs["p"]
         fn.inputs["h"][:] = self.air.plant.inputs["h"]
-        ref_in = fn.rows("ref")
         obs_in = fn.rows("obs").reshape(K, ctrl.slots, rows.shape[-1])  # a view: writes go in
         obs_in[:] = 0.0  # unused slots 0, inactive (ObstacleSlots)
         obs_in[:, :n] = rows
         for j in range(0, m, K):
             c = min(K, m - j)
-            fn.inputs["x"][:] = state[j]
-            ref_in[:c], obs_in[:c, :n, :dim] = refs[j:j + c], centres[j:j + c]
-            ref_in[c:], obs_in[c:] = ref_in[c - 1], obs_in[c - 1]  # padding, never read
+            obs_in[:, :n, :dim] = centres[j:j + K]
             t0 = time.perf_counter_ns()
-            fn.call()
+            fn.call_on({"x": state[j], "ref": refs[j:j + K], "x_next": state[j + 1:j + K + 1]}
+                       | {k: v[j:j + K] for k, v in out.items()})
             decision[j:j + c] = (time.perf_counter_ns() - t0) * 1e-9 / c
-            states = fn.rows("x_next")[:c]
-            check_states(states, j)
-            state[j + 1:j + c + 1] = states
-            for k, v in out.items():
-                v[j:j + c] = fn.rows(k)[:c]
+            check_states(state[j + 1:j + c + 1], j)
 
 
 def _fly_steps(air: Airframe, scenario: Scenario, state: np.ndarray, out: dict,
@@ -301,25 +301,30 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
 
     m = int(round(scenario.duration_s / ctrl.period_s))  # control steps
     n = m * per_control + 1  # physics samples, both ends included
+    loop = (_ClosedLoop(air, folder)
+            if fast and not record_inputs and _ClosedLoop.applies(air, scenario) else None)
+    rows = loop.rows(m) if loop else m  # control steps the arrays hold
     sf = air.state_fields
-    t = seconds(np.arange(n) * air.physics_period_us)
-    state = np.empty((n, len(sf)))
+    t = seconds(np.arange(rows * per_control + 1) * air.physics_period_us)
+    state = np.empty((len(t), len(sf)))
     state[0] = scenario.initial_state(sf)
     decision = np.empty(m)
-    out = {k: np.empty((m, len(v))) for k, v in ctrl.outputs.items()}
+    out = {k: np.empty((rows, len(v))) for k, v in ctrl.outputs.items()}
     recorded = ({k: np.empty((m, len(v))) for k, v in ctrl.fn.inputs.items()}
                 if record_inputs else {})
     t_run = time.perf_counter()
     ref, obstacles = scenario.reference_at(t), scenario.obstacles_at(t)[0]
     try:
-        if fast and not record_inputs and _ClosedLoop.applies(air, scenario):
-            _ClosedLoop(air, folder).fly(scenario, ref, obstacles, state, out, decision)
+        if loop:
+            loop.fly(scenario, m, ref, obstacles, state, out, decision)
         else:
             _fly_steps(air, scenario, state, out, recorded, decision)
     except Diverged as e:
         raise SimulationError(f"{scenario.name}/{controller}: diverged at t = "
                               f"{(e.period + 1) * air.physics_period_s:.3f} s ({e})") from None
     execution = time.perf_counter() - t_run
+    t, state, ref, obstacles = t[:n], state[:n], ref[:n], obstacles[:n]
+    out = {k: v[:m] for k, v in out.items()}
     control_index = np.minimum(np.arange(n) // per_control, m - 1)
     u = out.pop("u")
     held = {k: (u if k == "u" else out[k]).copy() for k in air.commanded}  # as latched
