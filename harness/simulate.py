@@ -235,8 +235,8 @@ class _ClosedLoop:
         """Fly m periods from state[0]; refs and obstacle centres at each. Every array
         holds rows(m) periods (state and the per-sample ones one more)."""
         ctrl, fn, K = self.air.ctrl, self.fn, self.periods
-        bad = ~np.isfinite(refs[:m]).all(axis=1)
-        if bad.any():  # as the controller refuses it, at the first such period
+        if not np.isfinite(refs[:m]).all():  # refused as the controller does, at the first
+            bad = ~np.isfinite(refs[:m]).all(axis=1)
             require_finite("reference", refs[np.argmax(bad)], ctrl.fn.fields["ref"])
         _, vel, acc = scenario.obstacles_at(0.0)
         if not np.isfinite(centres[:m]).all():  # refused by slot_rows, naming the obstacles
@@ -250,9 +250,11 @@ class _ClosedLoop:
         obs_in = fn.rows("obs").reshape(K, ctrl.slots, rows.shape[-1])  # a view: writes go in
         obs_in[:] = 0.0  # unused slots 0, inactive (ObstacleSlots)
         obs_in[:, :n] = rows
+        moving = bool(np.any(vel))  # static centres are the same at every period: set once
         for j in range(0, m, K):
             c = min(K, m - j)
-            obs_in[:, :n, :dim] = centres[j:j + K]
+            if moving or not j:
+                obs_in[:, :n, :dim] = centres[j:j + K]
             t0 = time.perf_counter_ns()
             fn.call_on({"x": state[j], "ref": refs[j:j + K], "x_next": state[j + 1:j + K + 1]}
                        | {k: v[j:j + K] for k, v in out.items()})
