@@ -5,6 +5,10 @@ Python step per physics period) and on the fast path (the generated closed loop;
 plant one control period per call), their ratio and the issue's 50 ms target for the
 closed form; runs per second of every campaign controller in one process; and the
 speed-up of 2 Dask workers over 1 on the same tasks, all measured in the same run.
+
+`--baseline DIR` also times the closed form's fast path in another checkout (a
+`git worktree` of the revision to compare with), in subprocesses that alternate with this
+checkout's, round by round, so both see the same machine load.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -36,6 +42,51 @@ def flight_times_s(repeat: int) -> dict[str, dict[str, list[float]]]:
             path: [simulate(sc, controller, fast=fast).execution_s
                    for _ in range(1 if sc.dim == 3 and not fast else repeat)]
             for path, fast in (("step", False), ("fast", True))}
+    return out
+
+
+# One process's closed-form fast-path flights, as JSON: simulate()'s execution_s (what
+# the target is about) and the wall time of simulate() and metrics.summary() together.
+# Only the API every revision has, so that it times a baseline checkout as well.
+_FAST_FLIGHTS = """
+import json, sys, time
+from harness import metrics, scenario
+from harness.simulate import simulate
+out = {}
+for key in sys.argv[2:]:
+    name, controller = key.split("/")
+    sc = scenario.load(name)
+    for _ in range(2):  # compiled code loaded, the heap grown to a flight's arrays
+        simulate(sc, controller)
+    rows = out[key] = {"execution_s": [], "end_to_end_s": []}
+    for _ in range(int(sys.argv[1])):
+        t0 = time.perf_counter()
+        res = simulate(sc, controller)
+        metrics.summary(res)
+        rows["end_to_end_s"].append(time.perf_counter() - t0)
+        rows["execution_s"].append(res.execution_s)
+print(json.dumps(out))
+"""
+
+
+def fast_flights_ab(baseline: Path, rounds: int, repeat: int) -> dict:
+    """The closed form's fast-path flights of FLIGHTS in the baseline checkout and in this
+    one, `repeat` a process, the two alternating for `rounds` rounds; every flight's times,
+    by checkout and flight."""
+    here = Path(__file__).resolve().parents[1]
+    keys = [f"{n}/{c}" for n, c in FLIGHTS if c.startswith("cbf")]
+    out = {"baseline": {}, "this": {}}
+    for _ in range(rounds):
+        for label, tree in (("baseline", baseline), ("this", here)):
+            env = os.environ | {"PYTHONPATH": str(tree)}
+            run = subprocess.run([sys.executable, "-c", _FAST_FLIGHTS, str(repeat), *keys],
+                                 env=env, cwd=tree, capture_output=True, text=True)
+            if run.returncode:
+                raise RuntimeError(f"timing {tree} failed:\n{run.stderr}")
+            for key, rows in json.loads(run.stdout).items():
+                acc = out[label].setdefault(key, {k: [] for k in rows})
+                for k, v in rows.items():
+                    acc[k] += v
     return out
 
 
@@ -92,8 +143,23 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="timed closed-form flights")
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--baseline", type=Path, help="checkout to compare the fast path with")
+    ap.add_argument("--rounds", type=int, default=3, help="alternations with --baseline")
     args = ap.parse_args(argv)
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores")
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"load average {os.getloadavg()[0]:.2f}")
+    out = {}
+    if args.baseline:
+        ab = out["baseline_ab"] = fast_flights_ab(args.baseline, args.rounds, args.repeat)
+        for key, new in ab["this"].items():
+            old = ab["baseline"][key]
+            line = ", ".join(f"{k} {statistics.median(old[k]) * 1e3:.1f} → "
+                             f"{statistics.median(new[k]) * 1e3:.1f} ms "
+                             f"({statistics.median(old[k]) / statistics.median(new[k]):.2f}×)"
+                             for k in new)
+            print(f"fast path {key}, baseline → this checkout (medians of "
+                  f"{len(new['execution_s'])} flights each, alternating): {line}")
+        print(f"load average after the comparison: {os.getloadavg()[0]:.2f}")
     flights = flight_times_s(args.repeat)
     for key, paths in flights.items():
         step, fast = (statistics.median(paths[p]) for p in ("step", "fast"))
@@ -105,7 +171,7 @@ def main(argv=None) -> int:
     rates = throughput(args.runs)
     for c, r in rates.items():
         print(f"throughput {c:>12}: {r:.3f} runs/s in one process ({args.runs} runs)")
-    out = {"flight_s": flights, "target_s": TARGET_S, "runs_per_s": rates}
+    out |= {"flight_s": flights, "target_s": TARGET_S, "runs_per_s": rates}
     if not args.no_dask:
         d = dask_speedup(2 * args.runs)
         print(f"Dask LocalCluster, {d['runs']} cbf-eb runs: 1 worker {d['wall_1_worker_s']:.1f} s,"
