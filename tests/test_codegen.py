@@ -148,3 +148,29 @@ def test_generated_c_equals_casadi(name, casadi_functions):
             scale = max(np.abs(w).max(), 1e-300)
             worst = max(worst, np.abs(g - w).max() / scale)
     assert worst <= REL_TOL, f"{name}: worst relative error {worst:.2e}"
+
+
+def test_call_on_reads_and_writes_the_given_arrays_and_rebinds_its_own():
+    """CompiledFunction.call_on: a call on rows of the caller's arrays gives what a call on
+    the own buffers gives, writes nothing else, and leaves the own buffers bound; a wrong
+    array is refused before the call."""
+    fn = CompiledFunction("quadcbf_plant2d")
+    x = np.random.default_rng(7).normal(size=(4, 6))
+    want = [fn.evaluate(x=x[i], u=[1.2, 0.3], h=fn.meta["baked"]["h_default_s"])["x_next"]
+            for i in range(2)]
+    fn.outputs["x_next"][:] = 0.0
+    states = np.zeros((3, 6))
+    fn.call_on({"x": x[1], "x_next": states[2]})
+    np.testing.assert_array_equal(states[2], want[1])
+    assert not states[:2].any() and not fn.outputs["x_next"].any()
+    fn.inputs["x"][:] = x[0]
+    fn.call()  # on the own buffers again
+    np.testing.assert_array_equal(fn.outputs["x_next"], want[0])
+    np.testing.assert_array_equal(states[2], want[1])
+    for bad in (x[1, :5], np.zeros((6, 2))[:, 0], x[1].astype(np.float32), x[1] + 0j):
+        with pytest.raises(ValueError, match=r"quadcbf_plant2d\.x: needs a C-contiguous "
+                                             r"float64 array of 6 elements"):
+            fn.call_on({"x": bad, "x_next": states[0]})
+    with pytest.raises(KeyError, match="has no signal 'y'"):
+        fn.call_on({"y": x[0]})
+    assert not states[:2].any()
