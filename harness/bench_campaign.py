@@ -6,9 +6,9 @@ plant one control period per call), their ratio and the issue's 50 ms target for
 closed form; runs per second of every campaign controller in one process; and the
 speed-up of 2 Dask workers over 1 on the same tasks, all measured in the same run.
 
-`--baseline DIR` also times the closed form's fast path in another checkout (a
-`git worktree` of the revision to compare with), in subprocesses that alternate with this
-checkout's, round by round, so both see the same machine load.
+`--baseline DIR` also times the closed form's fast path in another tree of the project
+(a `git worktree` or `git archive` of the revision to compare with), in subprocesses that
+alternate with this checkout's, round by round, so both see the same machine load.
 """
 
 from __future__ import annotations
