@@ -97,13 +97,25 @@ static void gauss_newton(const c_float** arg, int n, int n_res, int hessian) {
   for (int k = 0; k < n_res; k++) {
     int nnz = 0, j;
     FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
-    if (nnz > 1 && cols[nnz - 1] >= n1) n1 = cols[nnz - 1] + 1;
-    for (int a = 0; a < nnz; a++) {
-      const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
-      ws.f[cols[a]] += ja * arg[RES][k];
-      if (!hessian) continue;
-      c_float* row = ws.Rinv + row_base(n, cols[a]);
-      for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
+    const int last = nnz ? cols[nnz - 1] : 0;
+    if (nnz > 1 && last >= n1) n1 = last + 1;
+    for (int a = 0; a < nnz; a++) ws.f[cols[a]] += jr[a] * arg[RES][k];
+    if (!hessian) {
+      jr += nnz;
+      continue;
+    }
+    if (nnz && last - cols[0] == nnz - 1) {  /* contiguous columns: no indexing */
+      for (int a = 0; a < nnz; a++) {
+        const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
+        c_float* row = ws.Rinv + row_base(n, cols[a]) + cols[0];
+        for (int b = a; b < nnz; b++) row[b] += ja * jr[b];
+      }
+    } else {
+      for (int a = 0; a < nnz; a++) {
+        const c_float ja = jr[a];
+        c_float* row = ws.Rinv + row_base(n, cols[a]);
+        for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
+      }
     }
     jr += nnz;
   }
