@@ -363,32 +363,36 @@ def active_set_size(n_constraints: int) -> int:
     return 2 * -(-n_constraints // MASK_BITS)
 
 
-def sparse_rows(J, mirrored=()) -> tuple[ca.DM, ca.MX]:
-    """The rows of sparse J as one mask per row (bit j set: column j is a structural
-    nonzero; exact in a double for ≤ MASK_BITS columns) and their nonzeros row by row (the
-    compressed columns of Jᵀ), the form in which the QP step takes them. A row in
+def sparse_rows(J, mirrored=()) -> tuple[list[int], list[int], ca.MX]:
+    """The rows of sparse J in the form the QP step takes them: each row's count of
+    structural nonzeros, their columns row by row, and their values row by row (the
+    compressed columns of Jᵀ). Counts and columns are constants of the generated code, a
+    byte each (the QP step walks a row's columns from a list, not from a bit mask). A row in
     `mirrored` equals the row before it but for its last entry, negated: it is stored as
-    the negated mask of that row and no nonzeros."""
-    if J.shape[1] > MASK_BITS:
-        raise ValueError(f"a row mask holds at most {MASK_BITS} columns, J has {J.shape[1]}")
+    the negated count of that row, with no columns nor values of its own."""
+    if J.shape[1] > 127:
+        raise ValueError(f"a row's columns are bytes below 128, J has {J.shape[1]}")
     JT = J.T
     cols, start = JT.sparsity().row(), JT.sparsity().colind()
-    masks = [sum(2.0 ** cols[p] for p in range(start[k], start[k + 1]))
-             for k in range(J.shape[0])]
+    counts = [start[k + 1] - start[k] for k in range(J.shape[0])]
+    row_cols = [cols[start[k]:start[k + 1]] for k in range(J.shape[0])]
     for k in mirrored:
-        if masks[k] != masks[k - 1] or k - 1 in mirrored:
+        if row_cols[k] != row_cols[k - 1] or k - 1 in mirrored or not counts[k]:
             raise ValueError(f"row {k} does not mirror row {k - 1}")
-        masks[k] = -masks[k - 1]
+        counts[k] = -counts[k - 1]
     skip = set(mirrored)
     kept = [p for k in range(J.shape[0]) if k not in skip for p in range(start[k], start[k + 1])]
-    return ca.DM(masks), JT.nz[kept]
+    return counts, [cols[p] for p in kept], JT.nz[kept]
 
 
 # quadcbf_qp's arguments, in order (harness/csrc/qp_daqp.c), and those of them that are
-# constants of the NLP: the glue of qp_step passes these from flash.
-QP_ARGUMENTS = ("dims", "jr_mask", "jr", "res", "cost", "jg_mask", "jg", "w", "lbw", "ubw", "g",
-                "lbg", "ubg", "active", "hessian", "active_to", "shift")
-QP_CONSTANTS = ("dims", "jr_mask", "cost", "jg_mask", "lbw", "ubw", "lbg", "ubg", "active_to")
+# constants of the NLP: the glue of qp_step passes these from flash. Then its arguments of
+# bytes, the Jacobians' patterns (sparse_rows), also from flash.
+QP_ARGUMENTS = ("dims", "jr", "res", "cost", "jg", "w", "lbw", "ubw", "g", "lbg", "ubg",
+                "active", "hessian", "active_to", "shift")
+QP_CONSTANTS = ("dims", "cost", "lbw", "ubw", "lbg", "ubg", "active_to")
+QP_PATTERN = (("jr_count", "signed char"), ("jr_cols", "unsigned char"),
+              ("jg_count", "signed char"), ("jg_cols", "unsigned char"))
 
 
 def shifted_constraints(problem: Problem) -> list[int]:
@@ -412,25 +416,30 @@ def shifted_constraints(problem: Problem) -> list[int]:
     return [*blocks(0, N, 2), *range(n_u, n_w), *rows]
 
 
-def _c_array(name: str, values) -> str:
+def _c_array(name: str, values, ctype: str = "casadi_real") -> str:
     """A static constant array of C doubles, each value exact (Python's repr round-trips and
-    the compiler rounds a literal correctly); ±∞ as CasADi's casadi_inf."""
+    the compiler rounds a literal correctly), ±∞ as CasADi's casadi_inf; or of integers of
+    `ctype`."""
     def literal(v: float) -> str:
+        if ctype != "casadi_real":
+            return str(int(v))
         return ("-" if v < 0 else "") + "casadi_inf" if np.isinf(v) else repr(float(v))
     items = [literal(v) for v in np.asarray(values, dtype=float).ravel()]
-    lines = [", ".join(items[i:i + 6]) for i in range(0, len(items), 6)]
-    return f"static const casadi_real {name}[{len(items)}] = {{\n  " + ",\n  ".join(lines) \
+    per_line = 6 if ctype == "casadi_real" else 16
+    lines = [", ".join(items[i:i + per_line]) for i in range(0, len(items), per_line)]
+    return f"static const {ctype} {name}[{len(items)}] = {{\n  " + ",\n  ".join(lines) \
         + "};"
 
 
-def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
-            rows_held: int) -> tuple[ca.Function, str]:
+def qp_step(name: str, constants: dict[str, ca.DM], pattern: dict[str, list[int]],
+            sizes: dict[str, int], rows_held: int) -> tuple[ca.Function, str]:
     """The Gauss–Newton QP of one SQP iteration as a call to the C function QP_FUNCTION:
 
         min ½ dwᵀ (2JᵣᵀJᵣ) dw + (2Jᵣᵀr + c)ᵀ dw
         s.t.  lbg − g ≤ J_g dw ≤ ubg − g,  lbw − w ≤ dw ≤ ubw − w,
 
-    Jᵣ and J_g as sparse_rows (√2 Jᵣ and √2 r given), the previous iteration's active set
+    Jᵣ and J_g as sparse_rows (√2 Jᵣ and √2 r given; their patterns `pattern`, keyed as
+    QP_PATTERN), the previous iteration's active set
     (active_set_size doubles; zeros: none) as the initial working set, or with `shift` 1
     the previous control step's final one, each constraint's state going to the one
     `active_to` names (shifted_constraints, inverted; a word that is no mask counts as
@@ -441,7 +450,7 @@ def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
 
     The generated code calls `<name>_qp` with the arguments that change (QP_ARGUMENTS less
     QP_CONSTANTS, `sizes` doubles each); that function, the C glue returned here and
-    appended to the generated source, adds the `constants` from flash and calls
+    appended to the generated source, adds the `constants` and `pattern` from flash and calls
     QP_FUNCTION. As MX constants they cost RAM: CasADi reserves work for each, though its C
     reads them in place. CasADi takes the call's signature from a stub library compiled
     here, which declares it and nothing else but its work: room for `rows_held` rows of
@@ -483,14 +492,19 @@ def qp_step(name: str, constants: dict[str, ca.DM], sizes: dict[str, int],
                          for a in QP_ARGUMENTS)
     signature = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, " \
                 "int mem)"
+    qp_signature = ", ".join(["(const casadi_real** arg", "casadi_real** res",
+                              *(f"const {t}* {a}" for a, t in QP_PATTERN), "casadi_real* w)"])
     glue = "\n".join(
         ["", f"/* {ext}: {QP_FUNCTION} (harness/csrc/qp_daqp.c) with its constant arguments from",
          " * flash (codegen/mpc.py: qp_step). */",
-         f"int {QP_FUNCTION}{signature};",
+         f"int {QP_FUNCTION}{qp_signature};",
          *(_c_array(f"qp_{a}", constants[a]) for a in QP_CONSTANTS),
+         *(_c_array(f"qp_{a}", pattern[a], t) for a, t in QP_PATTERN),
          f"int {ext}{signature} {{",
          f"  const casadi_real* all[{len(QP_ARGUMENTS)}] = {{{pointers}}};",
-         f"  return {QP_FUNCTION}(all, res, iw, w, mem);", "}", ""])
+         "  (void)iw, (void)mem;",
+         f"  return {QP_FUNCTION}(all, res, {', '.join(f'qp_{a}' for a, _ in QP_PATTERN)}, w);",
+         "}", ""])
     with tempfile.TemporaryDirectory() as tmp:
         src, lib = Path(tmp) / "stub.c", Path(tmp) / "stub.so"
         src.write_text(stub)
@@ -538,9 +552,9 @@ def sqp_solver(problem: Problem, name: str):
     # and 16 511 as MX), handed to the QP step as their sparse rows: the step builds
     # H = 2JᵣᵀJᵣ and the LDP's rows from them on its own static workspace and the room for
     # M it declares in the work array (docs/mpc.md).
-    jr_mask, jr = sparse_rows(ca.sqrt(2) * ca.jacobian(problem.residual, w))
+    jr_count, jr_cols, jr = sparse_rows(ca.sqrt(2) * ca.jacobian(problem.residual, w))
     Jg = ca.jacobian(problem.g, w)
-    jg_mask, jg = sparse_rows(Jg, problem.mirrored_rows)
+    jg_count, jg_cols, jg = sparse_rows(Jg, problem.mirrored_rows)
     _check_mirrored(Jg, problem)
     # CasADi's common-subexpression elimination on the expanded SX: the Jacobians' rows
     # repeat the same sensitivities (22 % fewer operations for MPC-CBF; its registers stay
@@ -554,10 +568,10 @@ def sqp_solver(problem: Problem, name: str):
     c = ca.vertcat(ca.DM.zeros(lay.n_u), m.slack_l1 * ca.DM.ones(m.obstacle_slots),
                    m.limit_slack_l1 * ca.DM.ones(len(LIMIT_KINDS)))
     qp, qp_glue = qp_step(
-        name, {"dims": ca.DM([lay.n_w, n_rows, n_res, rows_held]), "jr_mask": jr_mask,
-               "cost": c, "jg_mask": jg_mask, "lbw": problem.lbw, "ubw": problem.ubw,
-               "lbg": problem.lbg, "ubg": problem.ubg,
+        name, {"dims": ca.DM([lay.n_w, n_rows, n_res, rows_held]), "cost": c,
+               "lbw": problem.lbw, "ubw": problem.ubw, "lbg": problem.lbg, "ubg": problem.ubg,
                "active_to": ca.DM(_inverse(shifted_constraints(problem)))},
+        {"jr_count": jr_count, "jr_cols": jr_cols, "jg_count": jg_count, "jg_cols": jg_cols},
         {"jr": jr.shape[0], "res": n_res, "jg": jg.shape[0], "w": lay.n_w, "g": n_rows,
          "active": n_act, "hessian": 1, "shift": 1}, rows_held)
 

@@ -1,5 +1,6 @@
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <daqp/api.h>
 #include <daqp/daqp.h>
 #include <daqp/utils.h>
@@ -13,8 +14,8 @@
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
 _Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
-enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN,
-       ACTIVE_TO, SHIFT };
+enum { DIMS, JR, RES, COST, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN, ACTIVE_TO, SHIFT };
+_Static_assert(N <= 127, "a row's count of entries and each entry's column in a byte");
 enum { DW, ACTIVE_SET, RESIDUAL };
 enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
@@ -33,6 +34,10 @@ static struct {
    * as the static assertion above and codegen (qp_step) check */
   uint16_t row_of[C - N];      /* row of J_g of each row entered */
   uint16_t start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
+  /* The Jacobians' patterns, constants of the caller (codegen/mpc.py: sparse_rows): each
+   * row's count of entries (< 0: J_g's row mirrors the row before it) and their columns */
+  const signed char *jr_count, *jg_count;
+  const unsigned char *jr_cols, *jg_cols;
   unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual) */
   uint16_t aside[M];      /* bounds (k < n) and rows (n + row) set aside */
   int n_aside;
@@ -54,24 +59,22 @@ void quadcbf_qp_counts(size_t* totals) {
   for (int i = 0; i < QUADCBF_QP_COUNTS; i++) totals[i] = counts[i];
 }
 
-/* The columns of a row: its mask's set bits, in increasing order (codegen/mpc.py:
- * sparse_rows). A mask is an integer below 2^53, exact in a double. Its bits are taken in
- * two 32-bit words: a 32-bit core converts a double to a 32-bit integer and counts a
- * word's trailing zeros in an instruction each, where 64 bits are library calls (on the
- * Cortex-M7, 8 % of an MPC step's instructions). */
+/* The bits of an active-set mask (active_set_size), an integer below 2^53, exact in a double.
+ * Taken as two 32-bit words: a 32-bit core converts a double to a 32-bit integer and counts
+ * a word's bits in a few instructions, where 64 bits are library calls. */
 static uint64_t mask_bits(c_float mask) {
   const uint32_t hi = (uint32_t)(mask * 0x1p-32);  /* exact: the mask is an integer */
   return (uint64_t)hi << 32 | (uint32_t)(mask - hi * 0x1p32);
 }
-/* One word after the other, a column costs 32-bit operations only. */
-#define FOR_COLUMNS(j, mask) \
-  for (uint64_t all_ = mask_bits(mask), h_ = 0; h_ < 2; h_++) \
-    for (uint32_t b_ = h_ ? (uint32_t)(all_ >> 32) : (uint32_t)all_; \
-         b_ && ((j) = 32 * (int)h_ + __builtin_ctz(b_), 1); b_ &= b_ - 1)
 static int popcount64(uint64_t bits) {
   return __builtin_popcount((uint32_t)bits) + __builtin_popcount((uint32_t)(bits >> 32));
 }
-static int nonzeros(c_float mask) { return popcount64(mask_bits(mask)); }
+
+/* Row r of J_g: its entries (from ws.start[r] among the nonzeros, and in jg_cols) and
+ * whether it mirrors the row before it, the second of a softened state limit's one-sided
+ * rows, whose last entry is its twin's negated. */
+static int row_entries(int r) { return abs(ws.jg_count[r]); }
+static int mirrored(int r) { return ws.jg_count[r] < 0; }
 
 /* The bounds of the step dw: the NLP's bounds less the iterate, lbw − w ≤ dw ≤ ubw − w and
  * lbg − g ≤ J_g dw ≤ ubg − g (the constant bounds come from flash, not the work array). */
@@ -93,15 +96,14 @@ static void gauss_newton(const c_float** arg, int n, int n_res, int hessian) {
     for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
   for (int i = 0; i < n; i++) ws.f[i] = arg[COST][i];
   const c_float* jr = arg[JR];
-  int cols[N], n1 = 0;
+  const unsigned char* cols = ws.jr_cols;
+  int n1 = 0;
   for (int k = 0; k < n_res; k++) {
-    int nnz = 0, j;
-    FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
-    const int last = nnz ? cols[nnz - 1] : 0;
+    const int nnz = ws.jr_count[k], last = nnz ? cols[nnz - 1] : 0;
     if (nnz > 1 && last >= n1) n1 = last + 1;
     for (int a = 0; a < nnz; a++) ws.f[cols[a]] += jr[a] * arg[RES][k];
     if (!hessian) {
-      jr += nnz;
+      jr += nnz, cols += nnz;
       continue;
     }
     if (nnz && last - cols[0] == nnz - 1) {  /* contiguous columns: no indexing */
@@ -117,7 +119,7 @@ static void gauss_newton(const c_float** arg, int n, int n_res, int hessian) {
         for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
       }
     }
-    jr += nnz;
+    jr += nnz, cols += nnz;
   }
   if (hessian) ws.n1 = n1;
 }
@@ -171,18 +173,16 @@ static void qp_point(const DAQPWorkspace* work, c_float* x) {
   }
 }
 
-/* Row r of J_g at x. A negative mask marks a row that repeats the row before it with its
- * last entry negated (codegen/mpc.py: sparse_rows), the second of a softened state limit's
- * one-sided rows: its last term is kept apart for the sign. */
+/* Row r of J_g at x; a mirrored row's last term is kept apart for the sign. */
 static c_float row_at(const c_float** arg, int r, const c_float* x) {
-  const c_float mask = arg[JG_MASK][r], *a = arg[JG] + ws.start[r];
+  const c_float* a = arg[JG] + ws.start[r];
+  const unsigned char* col = ws.jg_cols + ws.start[r];
   c_float ax = 0, last = 0;
-  int j;
-  FOR_COLUMNS(j, fabs(mask)) {
+  for (int p = 0, nnz = row_entries(r); p < nnz; p++) {
     ax += last;
-    last = *a++ * x[j];
+    last = a[p] * x[col[p]];
   }
-  return mask < 0 ? ax - last : ax + last;
+  return mirrored(r) ? ax - last : ax + last;
 }
 
 /* Whether ax lies within (lo, hi) with a margin: DAQP meets rows to its primal tolerance,
@@ -204,13 +204,12 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   if (k - n == ws.held) return 0;
   c_float* mk = work->M + (size_t)(k - n) * n;
   for (int i = 0; i < n; i++) mk[i] = 0;
-  const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
-  const int nnz = nonzeros(fabs(mask));
-  int j, p = 0;
-  FOR_COLUMNS(j, fabs(mask)) {
-    const c_float vp = mask < 0 && p == nnz - 1 ? -v[p] : v[p];  /* mirrored: last negated */
+  const c_float* v = arg[JG] + ws.start[r];
+  const unsigned char* col = ws.jg_cols + ws.start[r];
+  for (int p = 0, nnz = row_entries(r); p < nnz; p++) {
+    const int j = col[p];
+    const c_float vp = mirrored(r) && p == nnz - 1 ? -v[p] : v[p];  /* last negated */
     const c_float aj = normalized ? vp / ws.scaling[j] : vp;
-    p++;
     const c_float* rinv = ws.Rinv + row_base(n, j) + j;  /* row j of R⁻¹, from column j */
     for (int i = j; i < row_end(j); i++) mk[i] += aj * rinv[i - j];
   }
@@ -242,18 +241,18 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
  * never be set aside. */
 enum { FOLDED = 1, MET = 2 };
 static int fold_bound_row(const c_float** arg, int r) {
-  const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
+  const c_float* v = arg[JG] + ws.start[r];
+  const int nnz = row_entries(r);
   c_float a = 0;
-  int j, col = 0, at = 0, p = 0;
-  FOR_COLUMNS(j, fabs(mask)) {
+  int at = 0;
+  for (int p = 0; p < nnz; p++)
     if (v[p] != 0) {
       if (a != 0) return 0;  /* a second entry: a row */
-      a = v[p], col = j, at = p;
+      a = v[p], at = p;
     }
-    p++;
-  }
   if (a == 0) return 0;
-  if (mask < 0 && at == p - 1) a = -a;  /* a mirrored row's last entry */
+  const int col = ws.jg_cols[ws.start[r] + at];
+  if (mirrored(r) && at == nnz - 1) a = -a;  /* a mirrored row's last entry */
   const c_float lo = lba(arg, r) / a, hi = uba(arg, r) / a;
   ws.blower[col] = fmax(ws.blower[col], a > 0 ? lo : hi);
   ws.bupper[col] = fmin(ws.bupper[col], a > 0 ? hi : lo);
@@ -334,9 +333,8 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
   for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
   for (int r = 0, p = 0; r < rows; r++) {
-    const c_float mask = arg[JG_MASK][r];
-    ws.start[r] = mask < 0 ? ws.start[r - 1] : p;  /* a mirrored row's entries are its twin's */
-    p += mask < 0 ? 0 : nonzeros(mask);
+    ws.start[r] = mirrored(r) ? ws.start[r - 1] : p;  /* a mirrored row's entries: its twin's */
+    p += mirrored(r) ? 0 : row_entries(r);
     ws.row_kind[r] = fold_bound_row(arg, r) ? FOLDED : 0;
     folded += ws.row_kind[r] == FOLDED;
   }
@@ -445,7 +443,7 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
     if (ws.row_kind[r] & MET) continue;
     const c_float* a = arg[JG] + ws.start[r];
     c_float scale = 1;
-    for (int p = 0, nnz = nonzeros(fabs(arg[JG_MASK][r])); p < nnz; p++) scale += fabs(a[p]);
+    for (int p = 0, nnz = row_entries(r); p < nnz; p++) scale += fabs(a[p]);
     const c_float ax = row_at(arg, r, x);
     worst = fmax(worst, fmax(lba(arg, r) - ax, ax - uba(arg, r)) / scale);
   }
@@ -458,14 +456,16 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
  * solution of the rows entered that meets those set aside is optimal for the whole QP (it
  * is strictly convex), with no multiplier on the rows set aside: the result is DAQP's on
  * all rows, reached on fewer. Returns non-zero if the QP is refused or DAQP fails. */
-int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem) {
-  (void)iw, (void)mem;
+int quadcbf_qp(const c_float** arg, c_float** res, const signed char* jr_count,
+               const unsigned char* jr_cols, const signed char* jg_count,
+               const unsigned char* jg_cols, c_float* w) {
   const int n = (int)arg[DIMS][0], rows = (int)arg[DIMS][1], n_res = (int)arg[DIMS][2];
   ws.held = (int)arg[DIMS][3];  /* w holds `held` rows of M */
   if (n < 1 || n > N || rows < 0 || rows > M - N || ws.held < 0 || ws.held > C - N) {
     refused++;  /* the arrays hold M − N rows, C − N of them entered */
     return 1;
   }
+  ws.jr_count = jr_count, ws.jr_cols = jr_cols, ws.jg_count = jg_count, ws.jg_cols = jg_cols;
   DAQPWorkspace* work = &ws.work;
   /* The Hessian kept from an earlier QP of the same size (the SQP's fixed Hessian), else
    * built from this one's Jᵣ */

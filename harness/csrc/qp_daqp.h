@@ -9,7 +9,11 @@
  * serves. Single-threaded, like the control loop. */
 #include <stddef.h>
 
-int quadcbf_qp(const double** arg, double** res, int* iw, double* w, int mem);
+/* jr_count, jr_cols, jg_count, jg_cols: the Jacobians' patterns (codegen/mpc.py:
+ * sparse_rows); w: room for the LDP's rows (the stub's work). */
+int quadcbf_qp(const double** arg, double** res, const signed char* jr_count,
+               const unsigned char* jr_cols, const signed char* jg_count,
+               const unsigned char* jg_cols, double* w);
 
 /* The static workspace in bytes, and how many QPs did not fit it (refused: the generated
  * call returns non-zero; 0 in a correct configuration). */
