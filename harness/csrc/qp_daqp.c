@@ -39,6 +39,7 @@ static struct {
   const signed char *jr_count, *jg_count;
   const unsigned char *jr_cols, *jg_cols;
   unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual) */
+  unsigned char warm[M];  /* each constraint's sense in the initial working set */
   uint16_t aside[M];      /* bounds (k < n) and rows (n + row) set aside */
   int n_aside;
   int held;               /* rows the caller's work array holds, at most C − N */
@@ -101,7 +102,8 @@ static void gauss_newton(const c_float** arg, int n, int n_res, int hessian) {
   for (int k = 0; k < n_res; k++) {
     const int nnz = ws.jr_count[k], last = nnz ? cols[nnz - 1] : 0;
     if (nnz > 1 && last >= n1) n1 = last + 1;
-    for (int a = 0; a < nnz; a++) ws.f[cols[a]] += jr[a] * arg[RES][k];
+    const c_float rk = arg[RES][k];  /* held: f might alias it, for the compiler */
+    for (int a = 0; a < nnz; a++) ws.f[cols[a]] += jr[a] * rk;
     if (!hessian) {
       jr += nnz, cols += nnz;
       continue;
@@ -265,11 +267,17 @@ static int words_of(int constraints) { return (constraints + MASK_BITS - 1) / MA
 
 enum { ACTIVE_WORDS = 2 * ((M + MASK_BITS - 1) / MASK_BITS) };
 
-/* DAQP's sense of constraint k in the previous QP's active set, its masks' bits `act`. */
-static int warm_sense(const uint64_t* act, int words, int k) {
-  const uint64_t bit = (uint64_t)1 << (k % MASK_BITS);
-  if (!(act[k / MASK_BITS] & bit)) return 0;
-  return act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
+/* DAQP's sense of each constraint in the initial working set, its masks' bits `act`, into
+ * ws.warm: a walk over the few set bits, not a test of each constraint's (64-bit shifts and
+ * divisions on a 32-bit core). */
+static void warm_senses(const uint64_t* act, int words, int constraints) {
+  for (int k = 0; k < constraints; k++) ws.warm[k] = 0;
+  for (int i = 0; i < words; i++)
+    for (int h = 0; h < 2; h++)
+      for (uint32_t b = (uint32_t)(act[i] >> 32 * h); b; b &= b - 1) {
+        const int bit = 32 * h + __builtin_ctz(b), k = MASK_BITS * i + bit;
+        if (k < constraints) ws.warm[k] = act[words + i] >> bit & 1 ? ACTIVE + LOWER : ACTIVE;
+      }
 }
 
 /* The bits of the initial working set's masks, `words` of each half: the previous QP's of
@@ -329,6 +337,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
   const int words = words_of(n + rows);
   uint64_t act[ACTIVE_WORDS];  /* the masks' bits, taken once */
   initial_active(arg, n, words, n + rows, act);
+  warm_senses(act, words, n + rows);
   ws.n_aside = 0;
   for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
@@ -342,7 +351,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
     if (hessian) ws.scaling[i] = 1;
     const c_float diff = ws.bupper[i] - ws.blower[i];
     if (diff < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
-    ws.sense[i] = diff < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : warm_sense(act, words, i);
+    ws.sense[i] = diff < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : ws.warm[i];
     if (!ws.sense[i] && met_with_margin(ws.blower[i], ws.bupper[i], 0)) {
       ws.sense[i] = IMMUTABLE;
       ws.aside[ws.n_aside++] = i;
@@ -361,8 +370,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
       const c_float lo = lba(arg, r), hi = uba(arg, r);
       if (ws.row_kind[r] == FOLDED) continue;
       if (must && hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
-      const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
-                                                       : warm_sense(act, words, n + r);
+      const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : ws.warm[n + r];
       if ((sense != 0) != must) continue;
       if (must ? enter_row(arg, r, !hessian, sense)
                : !met_with_margin(lo, hi, 0) && enter_row(arg, r, !hessian, 0))
