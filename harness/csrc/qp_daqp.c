@@ -179,12 +179,12 @@ static void qp_point(const DAQPWorkspace* work, c_float* x) {
 static c_float row_at(const c_float** arg, int r, const c_float* x) {
   const c_float* a = arg[JG] + ws.start[r];
   const unsigned char* col = ws.jg_cols + ws.start[r];
-  c_float ax = 0, last = 0;
-  for (int p = 0, nnz = row_entries(r); p < nnz; p++) {
-    ax += last;
-    last = a[p] * x[col[p]];
-  }
-  return mirrored(r) ? ax - last : ax + last;
+  const int last = row_entries(r) - 1;
+  if (last < 0) return 0;
+  c_float ax = 0;
+  for (int p = 0; p < last; p++) ax += a[p] * x[col[p]];
+  const c_float term = a[last] * x[col[last]];
+  return mirrored(r) ? ax - term : ax + term;
 }
 
 /* Whether ax lies within (lo, hi) with a margin: DAQP meets rows to its primal tolerance,
