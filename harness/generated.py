@@ -33,7 +33,10 @@ def _locate() -> Path | None:
 
 GENERATED = _locate()
 CSRC = Path(__file__).resolve().parent / "csrc"
-CFLAGS = ("-O2", "-std=c11")
+# The host build: loops unrolled, 7–10 % less C-loop time on the MPCs than -O2 alone and
+# the same bits (docs/mpc.md: -O3 gains less, -march=native loses); ISO C, so no
+# floating-point contraction.
+CFLAGS = ("-O2", "-funroll-loops", "-std=c11")
 
 
 def _casadi_dir() -> Path:

@@ -38,7 +38,8 @@ static struct {
    * row's count of entries (< 0: J_g's row mirrors the row before it) and their columns */
   const signed char *jr_count, *jg_count;
   const unsigned char *jr_cols, *jg_cols;
-  unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual) */
+  unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual),
+                                  * TO_ENTER or TO_SET_ASIDE (setup) */
   unsigned char warm[M];  /* each constraint's sense in the initial working set */
   uint16_t aside[M];      /* bounds (k < n) and rows (n + row) set aside */
   int n_aside;
@@ -162,6 +163,19 @@ static int factor_H(int n) {
 /* The columns j ≥ i of row i of R⁻¹ that can be nonzero end before this (block diagonal). */
 static int row_end(int i) { return i < ws.n1 ? ws.n1 : i + 1; }
 
+/* v = R⁻ᵀ f: DAQP's update_v in DAQP's order (`normalized`: R⁻¹'s rows scaled by the
+ * bounds' scaling, divided out here), less the terms of R⁻¹'s entries outside the blocks,
+ * zeros that add nothing. */
+static void update_v_blocks(const c_float* f, int n, int normalized) {
+  c_float* v = ws.v;
+  for (int j = n - 1; j >= 0; j--) {
+    const c_float* rinv = ws.Rinv + row_base(n, j);
+    const c_float fj = f[j], s = normalized ? ws.scaling[j] : 1;  /* held, for the compiler */
+    for (int i = row_end(j) - 1; i > j; i--) v[i] += (normalized ? rinv[i] / s : rinv[i]) * fj;
+    v[j] = (normalized ? rinv[j] / s : rinv[j]) * fj;
+  }
+}
+
 /* The QP point of DAQP's current LDP point u, into x (DAQP's ldp2qp_solution, skipping the
  * entries of R⁻¹ that the block diagonal makes zero). */
 static void qp_point(const DAQPWorkspace* work, c_float* x) {
@@ -241,7 +255,7 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
  * feasible set with no row of M. An inactive obstacle slot's safety rows are s_j ≥ 0
  * again (their other entries are 0·∂c): exactly at their bound while s_j = 0, they would
  * never be set aside. */
-enum { FOLDED = 1, MET = 2 };
+enum { FOLDED = 1, MET = 2, TO_ENTER = 4, TO_SET_ASIDE = 8 };  /* row_kind */
 static int fold_bound_row(const c_float** arg, int r) {
   const c_float* v = arg[JG] + ws.start[r];
   const int nnz = row_entries(r);
@@ -361,26 +375,25 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
     const int flag = factor_H(n);
     if (flag < 0) return flag;
   }
-  update_v(ws.f, work, hessian ? UPDATE_Rinv : 0);  /* 0: R⁻¹ normalised, as DAQP knows */
+  update_v_blocks(ws.f, n, !hessian);  /* without `hessian`, R⁻¹ as normalised before */
   /* First the rows that must be entered (equalities, the previous active set), then those
-   * that x = 0 does not meet with the margin, while there is room: the others are set
-   * aside, checked at the solution. */
-  for (int must = 1; must >= 0; must--) {
-    for (int r = 0; r < rows; r++) {
-      const c_float lo = lba(arg, r), hi = uba(arg, r);
-      if (ws.row_kind[r] == FOLDED) continue;
-      if (must && hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
-      const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : ws.warm[n + r];
-      if ((sense != 0) != must) continue;
-      if (must ? enter_row(arg, r, !hessian, sense)
-               : !met_with_margin(lo, hi, 0) && enter_row(arg, r, !hessian, 0))
-        continue;
-      if (must) {
-        refused++;
-        return EXIT_OVERDETERMINED_INITIAL;
-      }
-      ws.aside[ws.n_aside++] = n + r;
+   * that x = 0 does not meet with the margin (marked TO_ENTER by the first pass), while
+   * there is room: the others are set aside, checked at the solution. */
+  for (int r = 0; r < rows; r++) {
+    if (ws.row_kind[r] == FOLDED) continue;
+    const c_float lo = lba(arg, r), hi = uba(arg, r);
+    if (hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
+    const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : ws.warm[n + r];
+    if (sense == 0) {
+      ws.row_kind[r] = met_with_margin(lo, hi, 0) ? TO_SET_ASIDE : TO_ENTER;
+    } else if (!enter_row(arg, r, !hessian, sense)) {
+      refused++;
+      return EXIT_OVERDETERMINED_INITIAL;
     }
+  }
+  for (int r = 0; r < rows; r++) {
+    if (ws.row_kind[r] == TO_ENTER && enter_row(arg, r, !hessian, 0)) continue;
+    if (ws.row_kind[r] & (TO_ENTER | TO_SET_ASIDE)) ws.aside[ws.n_aside++] = n + r;
   }
   counts[0]++;
   counts[1] += n + rows;
