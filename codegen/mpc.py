@@ -392,7 +392,8 @@ QP_ARGUMENTS = ("dims", "jr", "res", "cost", "jg", "w", "lbw", "ubw", "g", "lbg"
                 "active", "hessian", "active_to", "shift")
 QP_CONSTANTS = ("dims", "cost", "lbw", "ubw", "lbg", "ubg", "active_to")
 QP_PATTERN = (("jr_count", "signed char"), ("jr_cols", "unsigned char"),
-              ("jg_count", "signed char"), ("jg_cols", "unsigned char"))
+              ("jg_count", "signed char"), ("jg_cols", "unsigned char"),
+              ("jg_linear", "unsigned char"))
 
 
 def shifted_constraints(problem: Problem) -> list[int]:
@@ -521,6 +522,17 @@ def _inverse(index_map: list[int]) -> list[int]:
     return inverse
 
 
+def linear_rows(Jg, problem: Problem) -> list[int]:
+    """1 for each row of g whose gradient does not depend on w (the rows of a linear
+    constraint: the input rates, the pitch and pitch-rate limits), else 0. Within a solve
+    such a row, and with the fixed Hessian its row of DAQP's M, is the same at every
+    iterate: the QP step keeps its factors from one QP to the next."""
+    J = ca.Function("J", [problem.w, problem.P], [Jg]).expand()
+    w, P = ca.SX.sym("w", problem.w.shape[0]), ca.SX.sym("P", problem.P.shape[0])
+    Jw = J(w, P)
+    return [0 if ca.depends_on(Jw[k, :], w) else 1 for k in range(Jw.shape[0])]
+
+
 def _check_mirrored(Jg, problem: Problem) -> None:
     """The mirrored rows are what sparse_rows assumes, at a random point (a guard on
     Problem's construction: their gradients are the same by construction)."""
@@ -571,7 +583,8 @@ def sqp_solver(problem: Problem, name: str):
         name, {"dims": ca.DM([lay.n_w, n_rows, n_res, rows_held]), "cost": c,
                "lbw": problem.lbw, "ubw": problem.ubw, "lbg": problem.lbg, "ubg": problem.ubg,
                "active_to": ca.DM(_inverse(shifted_constraints(problem)))},
-        {"jr_count": jr_count, "jr_cols": jr_cols, "jg_count": jg_count, "jg_cols": jg_cols},
+        {"jr_count": jr_count, "jr_cols": jr_cols, "jg_count": jg_count, "jg_cols": jg_cols,
+         "jg_linear": linear_rows(Jg, problem)},
         {"jr": jr.shape[0], "res": n_res, "jg": jg.shape[0], "w": lay.n_w, "g": n_rows,
          "active": n_act, "hessian": 1, "shift": 1}, rows_held)
 

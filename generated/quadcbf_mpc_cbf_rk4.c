@@ -39879,7 +39879,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_rk4_work_bytes(casadi_int *sz_arg, casa
 
 /* quadcbf_mpc_cbf_rk4_qp: quadcbf_qp (harness/csrc/qp_daqp.c) with its constant arguments from
  * flash (codegen/mpc.py: qp_step). */
-int quadcbf_qp(const casadi_real** arg, casadi_real** res, const signed char* jr_count, const unsigned char* jr_cols, const signed char* jg_count, const unsigned char* jg_cols, casadi_real* w);
+int quadcbf_qp(const casadi_real** arg, casadi_real** res, const signed char* jr_count, const unsigned char* jr_cols, const signed char* jg_count, const unsigned char* jg_cols, const unsigned char* jg_linear, casadi_real* w);
 static const casadi_real qp_dims[4] = {
   36.0, 195.0, 114.0, 40.0};
 static const casadi_real qp_cost[36] = {
@@ -40187,8 +40187,22 @@ static const unsigned char qp_jg_cols[1603] = {
   25, 26, 27, 32, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11,
   12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27,
   28, 29, 32};
+static const unsigned char qp_jg_linear[195] = {
+  0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1,
+  0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1,
+  0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1,
+  0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1,
+  0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1,
+  0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1,
+  0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1,
+  0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1,
+  1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1,
+  1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0};
 int quadcbf_mpc_cbf_rk4_qp(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   const casadi_real* all[15] = {qp_dims, arg[0], arg[1], qp_cost, arg[2], arg[3], qp_lbw, qp_ubw, arg[4], qp_lbg, qp_ubg, arg[5], arg[6], qp_active_to, arg[7]};
   (void)iw, (void)mem;
-  return quadcbf_qp(all, res, qp_jr_count, qp_jr_cols, qp_jg_count, qp_jg_cols, w);
+  return quadcbf_qp(all, res, qp_jr_count, qp_jr_cols, qp_jg_count, qp_jg_cols, qp_jg_linear, w);
 }

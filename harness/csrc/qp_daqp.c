@@ -37,7 +37,13 @@ static struct {
   /* The Jacobians' patterns, constants of the caller (codegen/mpc.py: sparse_rows): each
    * row's count of entries (< 0: J_g's row mirrors the row before it) and their columns */
   const signed char *jr_count, *jg_count;
-  const unsigned char *jr_cols, *jg_cols;
+  const unsigned char *jr_cols, *jg_cols, *jg_linear;  /* linear: J_g's row is constant */
+  /* The last QP's working set in the order it was activated (constraints as bounds k < n
+   * and rows n + row), and how many of its final working set's first constraints are
+   * still these, their LDLᵀ factors as activated (keep_factors) */
+  uint16_t activated[N + 1];
+  int n_activated, n_kept;
+  const signed char* kept_for;  /* the pattern of the QP those factors belong to */
   unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual),
                                   * TO_ENTER or TO_SET_ASIDE (setup) */
   unsigned char warm[M];  /* each constraint's sense in the initial working set */
@@ -328,6 +334,40 @@ static void initial_active(const c_float** arg, int n, int words, int constraint
     for (int i = 0; i < 2 * words; i++) act[i] = 0;
 }
 
+/* Constraint k of DAQP's as a bound (k < n) or a row of J_g (n + row): its name across QPs,
+ * whose rows entered are numbered anew. */
+static int constraint_id(int n, int k) { return k < n ? k : n + ws.row_of[k - n]; }
+
+/* DAQP's activate_constraints, keeping the LDLᵀ factors of the previous QP of the solve for
+ * the first constraints of the working set where they are the same constraints, in the
+ * same order, with the same rows of M: bounds (their rows of R⁻¹, the fixed Hessian's)
+ * and linear rows (constant J_g). DAQP's update_LDL_add would compute those factors anew
+ * from the same rows, in the same order: the same bits. DAQP's pivoting (pivot_last) is
+ * left to DAQP from the first constraint where it would pivot. `kept`: the previous QP's
+ * constraints (ws.activated) whose factors are in place, 0 if none. */
+static int activate_warm(DAQPWorkspace* work, int n, int kept) {
+  int same = 0;  /* the first constraints activated so far whose factors are kept */
+  for (int k = 0; k < work->m; k++) {
+    if (!IS_ACTIVE(k)) continue;
+    const int id = constraint_id(n, k), i = work->n_active;
+    const c_float lam = IS_LOWER(k) ? -1.0 : 1.0;
+    if (same == i && i < kept && ws.activated[i] == id
+        && (k < n || ws.jg_linear[id - n])
+        && !(i > 0 && work->D[i - 1] < work->settings->pivot_tol
+             && work->D[i - 1] < work->D[i])) {
+      work->WS[i] = k, work->lam[i] = lam;  /* add_constraint, its factors in place */
+      work->n_active = ++same;
+      continue;
+    }
+    add_constraint(work, k, lam);
+    if (work->sing_ind != EMPTY_IND) {
+      for (; k < work->m; k++) SET_INACTIVE(k);  /* as activate_constraints */
+      return EXIT_OVERDETERMINED_INITIAL;
+    }
+  }
+  return 1;
+}
+
 /* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
  * previous QP's active set as the initial working set, and with the bounds and rows that
  * x = 0 meets (with a margin) and the previous QP did not hold active set aside: in an
@@ -336,7 +376,8 @@ static void initial_active(const c_float** arg, int n, int words, int constraint
  * With `hessian`, H (built by gauss_newton) is factored and R⁻¹'s rows of the bounds
  * normalised; without, the previous QP's R⁻¹, normalised, and its scaling serve again.
  * Returns DAQP's flag (< 0: failed). */
-static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hessian) {
+static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hessian,
+                 int kept) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
   ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
@@ -410,12 +451,32 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
     ws.dupper[i] = ws.bupper[i] * ws.scaling[i] + rv;
     ws.dlower[i] = ws.blower[i] * ws.scaling[i] + rv;
   }
-  if (activate_constraints(work) > 0) return 1;
-  /* The previous active set is singular here: start from the equality constraints only. */
-  for (int k = 0; k < work->m; k++)
-    if (!IS_IMMUTABLE(k)) ws.sense[k] &= ~(ACTIVE + LOWER);
-  reset_daqp_workspace(work);
-  return activate_constraints(work);
+  int flag = activate_warm(work, n, kept);
+  if (flag <= 0) {
+    /* The previous active set is singular here: start from the equality constraints only. */
+    for (int k = 0; k < work->m; k++)
+      if (!IS_IMMUTABLE(k)) ws.sense[k] &= ~(ACTIVE + LOWER);
+    reset_daqp_workspace(work);
+    flag = activate_constraints(work);
+  }
+  for (int i = 0; i < work->n_active; i++) ws.activated[i] = constraint_id(n, work->WS[i]);
+  ws.n_activated = work->n_active;
+  return flag;
+}
+
+/* After a QP solved with the fixed Hessian: how many of the constraints activated first
+ * still open the working set, their factors as activated. DAQP only appends to its LDLᵀ
+ * factors or changes them from a constraint removed on (update_LDL_remove), which moves
+ * every later one up a place: a constraint in its place of activation with all before it
+ * has its factors of then. */
+static void keep_factors(int n) {
+  const DAQPWorkspace* work = &ws.work;
+  int kept = 0;
+  while (kept < work->n_active && kept < ws.n_activated
+         && ws.activated[kept] == constraint_id(n, work->WS[kept]))
+    kept++;
+  ws.n_kept = kept;
+  ws.kept_for = ws.jg_count;
 }
 
 /* Room for one more row in a full workspace: an entered row that is not in DAQP's working
@@ -479,7 +540,7 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
  * all rows, reached on fewer. Returns non-zero if the QP is refused or DAQP fails. */
 int quadcbf_qp(const c_float** arg, c_float** res, const signed char* jr_count,
                const unsigned char* jr_cols, const signed char* jg_count,
-               const unsigned char* jg_cols, c_float* w) {
+               const unsigned char* jg_cols, const unsigned char* jg_linear, c_float* w) {
   const int n = (int)arg[DIMS][0], rows = (int)arg[DIMS][1], n_res = (int)arg[DIMS][2];
   ws.held = (int)arg[DIMS][3];  /* w holds `held` rows of M */
   if (n < 1 || n > N || rows < 0 || rows > M - N || ws.held < 0 || ws.held > C - N) {
@@ -487,13 +548,17 @@ int quadcbf_qp(const c_float** arg, c_float** res, const signed char* jr_count,
     return 1;
   }
   ws.jr_count = jr_count, ws.jr_cols = jr_cols, ws.jg_count = jg_count, ws.jg_cols = jg_cols;
+  ws.jg_linear = jg_linear;
   DAQPWorkspace* work = &ws.work;
   /* The Hessian kept from an earlier QP of the same size (the SQP's fixed Hessian), else
    * built from this one's Jᵣ */
   const int hessian = arg[HESSIAN][0] != 0 || ws.factored != n;
   if (hessian) ws.factored = 0;  /* R⁻¹'s place holds H until it is factored */
   gauss_newton(arg, n, n_res, hessian);
-  int flag = setup(arg, n, rows, w, hessian), iterations = 0, at_x = 0;  /* ws.x: DAQP's point */
+  /* The previous QP's factors serve if it was of this solve and as this one, normalised */
+  const int kept = !hessian && ws.kept_for == jg_count ? ws.n_kept : 0;
+  ws.n_kept = 0;  /* until this QP is solved */
+  int flag = setup(arg, n, rows, w, hessian, kept), iterations = 0, at_x = 0;  /* x: DAQP's */
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
@@ -540,6 +605,7 @@ int quadcbf_qp(const c_float** arg, c_float** res, const signed char* jr_count,
   }
   counts[4] += iterations;
   if (flag != EXIT_OPTIMAL) return 1;
+  if (!hessian) keep_factors(n);  /* with `hessian`, its rows of M were not normalised */
   if (!at_x) qp_point(work, ws.x);  /* the point the rows set aside were checked at */
   if (res[DW]) for (int i = 0; i < n; i++) res[DW][i] = ws.x[i];
   if (res[ACTIVE_SET]) {

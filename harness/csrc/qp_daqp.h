@@ -10,10 +10,11 @@
 #include <stddef.h>
 
 /* jr_count, jr_cols, jg_count, jg_cols: the Jacobians' patterns (codegen/mpc.py:
- * sparse_rows); w: room for the LDP's rows (the stub's work). */
+ * sparse_rows); jg_linear: which rows of J_g are constant (linear_rows); w: room for the
+ * LDP's rows (the stub's work). */
 int quadcbf_qp(const double** arg, double** res, const signed char* jr_count,
                const unsigned char* jr_cols, const signed char* jg_count,
-               const unsigned char* jg_cols, double* w);
+               const unsigned char* jg_cols, const unsigned char* jg_linear, double* w);
 
 /* The static workspace in bytes, and how many QPs did not fit it (refused: the generated
  * call returns non-zero; 0 in a correct configuration). */
