@@ -8,8 +8,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from codegen.mpc import (SAFETY_KINDS, Problem, prediction_step, riccati_fixed_point,
-                         shifted_constraints, stage_weight, terminal_weight)
+from codegen.mpc import (SAFETY_KINDS, Problem, linear_rows, prediction_step,
+                         riccati_fixed_point, shifted_constraints, stage_weight, terminal_weight)
 from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
@@ -274,7 +274,7 @@ def test_the_carried_active_set_saves_qp_iterations_not_accuracy(controller):
     rows = recorded_inputs("moving-2d", controller, solver="rti")
     fn = NMPC(controller, 2, solver="rti").fn
     assert not rows["active_prev"][0].any() and rows["active_prev"][1:].any(axis=1).mean() > 0.9
-    counts = fn.ffi.new("size_t[6]")
+    counts = fn.ffi.new("size_t[7]")
     iterations, u = {}, {}
     for mode in ("cold", "warm"):
         fn.lib.quadcbf_qp_counts(counts)
@@ -292,6 +292,39 @@ def test_the_carried_active_set_saves_qp_iterations_not_accuracy(controller):
     for (uc, sc), (uw, sw) in zip(u["cold"], u["warm"]):
         assert sc == sw and np.abs(uc - uw).max() <= 1e-9
     assert iterations["warm"] < 0.8 * iterations["cold"]
+
+
+def test_linear_rows_are_the_input_rate_and_pitch_rows():
+    """The rows of g whose gradient does not depend on w: every input-rate row, every pitch
+    and pitch-rate limit, and no safety row (codegen.mpc.linear_rows)."""
+    problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, "cbf")
+    linear = linear_rows(ca.jacobian(problem.g, problem.w), problem)
+    N, per_step = DEFAULT.mpc.horizon, 8  # state-limit rows of a step: speed 4, θ 2, θ̇ 2
+    limits, rates = N * per_step, 2 * N
+    assert all(linear[k * per_step + i] for k in range(N) for i in range(4, 8))
+    assert all(linear[limits:limits + rates])
+    assert not any(linear[limits + rates:])
+    assert not all(linear[k * per_step] for k in range(N))  # speed: through sin θ, not linear
+
+
+@pytest.mark.parametrize("controller", ["mpc-dc", "mpc-cbf"])
+def test_converged_solves_keep_the_factors_of_unchanged_rows(controller):
+    """After a converged solve's first QP, the working set's leading bounds and linear rows
+    are activated on the previous QP's LDLᵀ factors (csrc/qp_daqp.c: activate_warm), which
+    an RTI step, one QP per solve, never has."""
+    rows = recorded_inputs("moving-2d", controller, solver="sqp")
+    kept = {}
+    for solver in ("rti", "sqp"):
+        fn = NMPC(controller, 2, solver=solver).fn
+        counts = fn.ffi.new("size_t[7]")
+        fn.lib.quadcbf_qp_counts(counts)
+        before = counts[6]
+        for s in range(len(rows["x0"])):
+            fn.evaluate(**{k: v[s] for k, v in rows.items() if k != "max_iter"},
+                        max_iter=[1 if solver == "rti" else MPC["sqp_max_iter"]])
+        fn.lib.quadcbf_qp_counts(counts)
+        kept[solver] = counts[6] - before
+    assert kept["rti"] == 0 and kept["sqp"] > len(rows["x0"])
 
 
 def test_unknown_solver_and_parameter():
@@ -320,11 +353,11 @@ def test_qp_rows_set_aside_are_checked():
     """The QP step enters fewer rows than the QPs have, and checks those set aside at least
     once per QP that set any aside (counts of csrc/qp_daqp.c)."""
     fn = CompiledFunction("quadcbf_mpc_dc")
-    before = fn.ffi.new("size_t[6]")
+    before = fn.ffi.new("size_t[7]")
     fn.lib.quadcbf_qp_counts(before)
     for a in problems(10):
         fn.evaluate(**a, max_iter=[1])
-    after = fn.ffi.new("size_t[6]")
+    after = fn.ffi.new("size_t[7]")
     fn.lib.quadcbf_qp_counts(after)
     qps, rows, entered, rounds, iterations = (a - b for a, b in zip(after[0:5], before[0:5]))
     assert qps == 10 and rows == 10 * MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["m"]
@@ -342,7 +375,7 @@ def test_a_full_qp_workspace_makes_room():
     for a in problems(50):
         for max_iter in (1, MPC["sqp_max_iter"]):
             fn.evaluate(**a, max_iter=[max_iter])
-    counts, refused = fn.ffi.new("size_t[6]"), fn.ffi.new("size_t*")
+    counts, refused = fn.ffi.new("size_t[7]"), fn.ffi.new("size_t*")
     fn.lib.quadcbf_qp_counts(counts)
     fn.lib.quadcbf_qp_stats(fn.ffi.new("size_t*"), refused)
     assert counts[5] == MANIFEST["functions"]["quadcbf_mpc_dc"]["baked"]["qp"]["rows"]

@@ -357,6 +357,7 @@ static int activate_warm(DAQPWorkspace* work, int n, int kept) {
              && work->D[i - 1] < work->D[i])) {
       work->WS[i] = k, work->lam[i] = lam;  /* add_constraint, its factors in place */
       work->n_active = ++same;
+      counts[6]++;
       continue;
     }
     add_constraint(work, k, lam);

@@ -22,6 +22,7 @@ void quadcbf_qp_stats(size_t* workspace_bytes, size_t* refused);
 
 /* Totals since start: QPs solved, their bounds and rows, those given to DAQP (entered), the
  * checks of those set aside (rounds) and DAQP's iterations; then the most rows of J_g
- * entered in one QP (what QUADCBF_QP_ROWS must hold). */
-#define QUADCBF_QP_COUNTS 6
+ * entered in one QP (what QUADCBF_QP_ROWS must hold); then the constraints activated with
+ * the previous QP's factors (kept, not computed again). */
+#define QUADCBF_QP_COUNTS 7
 void quadcbf_qp_counts(size_t* qps_rows_entered_rounds_iterations_most);
