@@ -296,15 +296,20 @@ def test_the_carried_active_set_saves_qp_iterations_not_accuracy(controller):
 
 def test_linear_rows_are_the_input_rate_and_pitch_rows():
     """The rows of g whose gradient does not depend on w: every input-rate row, every pitch
-    and pitch-rate limit, and no safety row (codegen.mpc.linear_rows)."""
-    problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, "cbf")
+    and pitch-rate limit, not the speed limits (through sin θ) nor the safety rows after
+    step 1 (whose position does not depend on the inputs: its row is the slack's alone)
+    (codegen.mpc.linear_rows)."""
+    problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, "dc")
     linear = linear_rows(ca.jacobian(problem.g, problem.w), problem)
     N, per_step = DEFAULT.mpc.horizon, 8  # state-limit rows of a step: speed 4, θ 2, θ̇ 2
     limits, rates = N * per_step, 2 * N
     assert all(linear[k * per_step + i] for k in range(N) for i in range(4, 8))
     assert all(linear[limits:limits + rates])
-    assert not any(linear[limits + rates:])
-    assert not all(linear[k * per_step] for k in range(N))  # speed: through sin θ, not linear
+    assert not all(linear[k * per_step] for k in range(N))
+    safety = linear[limits + rates:]
+    assert all(safety[j * N] for j in range(DEFAULT.mpc.obstacle_slots))
+    assert not any(safety[j * N + k] for j in range(DEFAULT.mpc.obstacle_slots)
+                   for k in range(1, N))
 
 
 @pytest.mark.parametrize("controller", ["mpc-dc", "mpc-cbf"])
