@@ -524,7 +524,8 @@ def _inverse(index_map: list[int]) -> list[int]:
 
 def linear_rows(Jg, problem: Problem) -> list[int]:
     """1 for each row of g whose gradient does not depend on w (the rows of a linear
-    constraint: the input rates, the pitch and pitch-rate limits), else 0. Within a solve
+    constraint: the input rates, the pitch and pitch-rate limits, the first steps' speed
+    limits, step 1's safety rows), else 0. Within a solve
     such a row, and with the fixed Hessian its row of DAQP's M, is the same at every
     iterate: the QP step keeps its factors from one QP to the next."""
     J = ca.Function("J", [problem.w, problem.P], [Jg]).expand()
