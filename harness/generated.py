@@ -34,6 +34,10 @@ def _locate() -> Path | None:
 GENERATED = _locate()
 CSRC = Path(__file__).resolve().parent / "csrc"
 CFLAGS = ("-O2", "-std=c11")
+# The core group (the MPCs and their QP step, the closed forms) with these flags after
+# CFLAGS: loops unrolled, 5–10 % less C-loop time on an MPC's RTI step than -O2 alone and
+# the same bits (docs/mpc.md: -O3 gains less, -march=native loses).
+CORE_CFLAGS = ("-funroll-loops",)
 # The fast offline paths (codegen.loop) build apart, with these flags after CFLAGS. -fPIC
 # keeps calls to CasADi's file-global helpers (casadi_fmax, casadi_copy, …) behind the PLT,
 # where a shared object may interpose them; -fno-semantic-interposition lets GCC inline them
@@ -61,7 +65,7 @@ def group_of(meta: dict) -> str:
 
 
 def group_cflags(group: str) -> tuple[str, ...]:
-    return CFLAGS + (LOOP_CFLAGS if group == "loop" else ())
+    return CFLAGS + {"core": CORE_CFLAGS, "loop": LOOP_CFLAGS}.get(group, ())
 
 
 _SZ_DEFINE = re.compile(r"#define \w+_SZ_(ARG|RES|IW|W) \d+$")

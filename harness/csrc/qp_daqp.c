@@ -1,5 +1,6 @@
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <daqp/api.h>
 #include <daqp/daqp.h>
 #include <daqp/utils.h>
@@ -13,8 +14,8 @@
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
 _Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
 /* The arguments and results of quadcbf_qp (codegen/mpc.py: qp_step). */
-enum { DIMS, JR_MASK, JR, RES, COST, JG_MASK, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN,
-       ACTIVE_TO, SHIFT };
+enum { DIMS, JR, RES, COST, JG, W, LBW, UBW, G, LBG, UBG, ACTIVE0, HESSIAN, ACTIVE_TO, SHIFT };
+_Static_assert(N <= 127, "a row's count of entries and each entry's column in a byte");
 enum { DW, ACTIVE_SET, RESIDUAL };
 enum { MASK_BITS = 52 };  /* codegen/mpc.py: MASK_BITS */
 
@@ -33,7 +34,19 @@ static struct {
    * as the static assertion above and codegen (qp_step) check */
   uint16_t row_of[C - N];      /* row of J_g of each row entered */
   uint16_t start[M - N + 1];   /* where each row of J_g starts among its nonzeros */
-  unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual) */
+  /* The Jacobians' patterns, constants of the caller (codegen/mpc.py: sparse_rows): each
+   * row's count of entries (< 0: J_g's row mirrors the row before it) and their columns */
+  const signed char *jr_count, *jg_count;
+  const unsigned char *jr_cols, *jg_cols, *jg_linear;  /* linear: J_g's row is constant */
+  /* The last QP's working set in the order it was activated (constraints as bounds k < n
+   * and rows n + row), and how many of its final working set's first constraints are
+   * still these, their LDLᵀ factors as activated (keep_factors) */
+  uint16_t activated[N + 1];
+  int n_activated, n_kept;
+  const signed char* kept_for;  /* the pattern of the QP those factors belong to */
+  unsigned char row_kind[M - N];  /* FOLDED into a bound (fold_bound_row), MET (residual),
+                                  * TO_ENTER or TO_SET_ASIDE (setup) */
+  unsigned char warm[M];  /* each constraint's sense in the initial working set */
   uint16_t aside[M];      /* bounds (k < n) and rows (n + row) set aside */
   int n_aside;
   int held;               /* rows the caller's work array holds, at most C − N */
@@ -54,24 +67,22 @@ void quadcbf_qp_counts(size_t* totals) {
   for (int i = 0; i < QUADCBF_QP_COUNTS; i++) totals[i] = counts[i];
 }
 
-/* The columns of a row: its mask's set bits, in increasing order (codegen/mpc.py:
- * sparse_rows). A mask is an integer below 2^53, exact in a double. Its bits are taken in
- * two 32-bit words: a 32-bit core converts a double to a 32-bit integer and counts a
- * word's trailing zeros in an instruction each, where 64 bits are library calls (on the
- * Cortex-M7, 8 % of an MPC step's instructions). */
+/* The bits of an active-set mask (active_set_size), an integer below 2^53, exact in a double.
+ * Taken as two 32-bit words: a 32-bit core converts a double to a 32-bit integer and counts
+ * a word's bits in a few instructions, where 64 bits are library calls. */
 static uint64_t mask_bits(c_float mask) {
   const uint32_t hi = (uint32_t)(mask * 0x1p-32);  /* exact: the mask is an integer */
   return (uint64_t)hi << 32 | (uint32_t)(mask - hi * 0x1p32);
 }
-/* One word after the other, a column costs 32-bit operations only. */
-#define FOR_COLUMNS(j, mask) \
-  for (uint64_t all_ = mask_bits(mask), h_ = 0; h_ < 2; h_++) \
-    for (uint32_t b_ = h_ ? (uint32_t)(all_ >> 32) : (uint32_t)all_; \
-         b_ && ((j) = 32 * (int)h_ + __builtin_ctz(b_), 1); b_ &= b_ - 1)
 static int popcount64(uint64_t bits) {
   return __builtin_popcount((uint32_t)bits) + __builtin_popcount((uint32_t)(bits >> 32));
 }
-static int nonzeros(c_float mask) { return popcount64(mask_bits(mask)); }
+
+/* Row r of J_g: its entries (from ws.start[r] among the nonzeros, and in jg_cols) and
+ * whether it mirrors the row before it, the second of a softened state limit's one-sided
+ * rows, whose last entry is its twin's negated. */
+static int row_entries(int r) { return abs(ws.jg_count[r]); }
+static int mirrored(int r) { return ws.jg_count[r] < 0; }
 
 /* The bounds of the step dw: the NLP's bounds less the iterate, lbw − w ≤ dw ≤ ubw − w and
  * lbg − g ≤ J_g dw ≤ ubg − g (the constant bounds come from flash, not the work array). */
@@ -93,19 +104,31 @@ static void gauss_newton(const c_float** arg, int n, int n_res, int hessian) {
     for (int i = 0; i < n * (n + 1) / 2; i++) ws.Rinv[i] = 0;
   for (int i = 0; i < n; i++) ws.f[i] = arg[COST][i];
   const c_float* jr = arg[JR];
-  int cols[N], n1 = 0;
+  const unsigned char* cols = ws.jr_cols;
+  int n1 = 0;
   for (int k = 0; k < n_res; k++) {
-    int nnz = 0, j;
-    FOR_COLUMNS(j, arg[JR_MASK][k]) cols[nnz++] = j;
-    if (nnz > 1 && cols[nnz - 1] >= n1) n1 = cols[nnz - 1] + 1;
-    for (int a = 0; a < nnz; a++) {
-      const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
-      ws.f[cols[a]] += ja * arg[RES][k];
-      if (!hessian) continue;
-      c_float* row = ws.Rinv + row_base(n, cols[a]);
-      for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
+    const int nnz = ws.jr_count[k], last = nnz ? cols[nnz - 1] : 0;
+    if (nnz > 1 && last >= n1) n1 = last + 1;
+    const c_float rk = arg[RES][k];  /* held: f might alias it, for the compiler */
+    for (int a = 0; a < nnz; a++) ws.f[cols[a]] += jr[a] * rk;
+    if (!hessian) {
+      jr += nnz, cols += nnz;
+      continue;
     }
-    jr += nnz;
+    if (nnz && last - cols[0] == nnz - 1) {  /* contiguous columns: no indexing */
+      for (int a = 0; a < nnz; a++) {
+        const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
+        c_float* row = ws.Rinv + row_base(n, cols[a]) + cols[0];
+        for (int b = a; b < nnz; b++) row[b] += ja * jr[b];
+      }
+    } else {
+      for (int a = 0; a < nnz; a++) {
+        const c_float ja = jr[a];
+        c_float* row = ws.Rinv + row_base(n, cols[a]);
+        for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
+      }
+    }
+    jr += nnz, cols += nnz;
   }
   if (hessian) ws.n1 = n1;
 }
@@ -146,6 +169,19 @@ static int factor_H(int n) {
 /* The columns j ≥ i of row i of R⁻¹ that can be nonzero end before this (block diagonal). */
 static int row_end(int i) { return i < ws.n1 ? ws.n1 : i + 1; }
 
+/* v = R⁻ᵀ f: DAQP's update_v in DAQP's order (`normalized`: R⁻¹'s rows scaled by the
+ * bounds' scaling, divided out here), less the terms of R⁻¹'s entries outside the blocks,
+ * zeros that add nothing. */
+static void update_v_blocks(const c_float* f, int n, int normalized) {
+  c_float* v = ws.v;
+  for (int j = n - 1; j >= 0; j--) {
+    const c_float* rinv = ws.Rinv + row_base(n, j);
+    const c_float fj = f[j], s = normalized ? ws.scaling[j] : 1;  /* held, for the compiler */
+    for (int i = row_end(j) - 1; i > j; i--) v[i] += (normalized ? rinv[i] / s : rinv[i]) * fj;
+    v[j] = (normalized ? rinv[j] / s : rinv[j]) * fj;
+  }
+}
+
 /* The QP point of DAQP's current LDP point u, into x (DAQP's ldp2qp_solution, skipping the
  * entries of R⁻¹ that the block diagonal makes zero). */
 static void qp_point(const DAQPWorkspace* work, c_float* x) {
@@ -159,18 +195,16 @@ static void qp_point(const DAQPWorkspace* work, c_float* x) {
   }
 }
 
-/* Row r of J_g at x. A negative mask marks a row that repeats the row before it with its
- * last entry negated (codegen/mpc.py: sparse_rows), the second of a softened state limit's
- * one-sided rows: its last term is kept apart for the sign. */
+/* Row r of J_g at x; a mirrored row's last term is kept apart for the sign. */
 static c_float row_at(const c_float** arg, int r, const c_float* x) {
-  const c_float mask = arg[JG_MASK][r], *a = arg[JG] + ws.start[r];
-  c_float ax = 0, last = 0;
-  int j;
-  FOR_COLUMNS(j, fabs(mask)) {
-    ax += last;
-    last = *a++ * x[j];
-  }
-  return mask < 0 ? ax - last : ax + last;
+  const c_float* a = arg[JG] + ws.start[r];
+  const unsigned char* col = ws.jg_cols + ws.start[r];
+  const int last = row_entries(r) - 1;
+  if (last < 0) return 0;
+  c_float ax = 0;
+  for (int p = 0; p < last; p++) ax += a[p] * x[col[p]];
+  const c_float term = a[last] * x[col[last]];
+  return mirrored(r) ? ax - term : ax + term;
 }
 
 /* Whether ax lies within (lo, hi) with a margin: DAQP meets rows to its primal tolerance,
@@ -192,13 +226,12 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
   if (k - n == ws.held) return 0;
   c_float* mk = work->M + (size_t)(k - n) * n;
   for (int i = 0; i < n; i++) mk[i] = 0;
-  const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
-  const int nnz = nonzeros(fabs(mask));
-  int j, p = 0;
-  FOR_COLUMNS(j, fabs(mask)) {
-    const c_float vp = mask < 0 && p == nnz - 1 ? -v[p] : v[p];  /* mirrored: last negated */
+  const c_float* v = arg[JG] + ws.start[r];
+  const unsigned char* col = ws.jg_cols + ws.start[r];
+  for (int p = 0, nnz = row_entries(r); p < nnz; p++) {
+    const int j = col[p];
+    const c_float vp = mirrored(r) && p == nnz - 1 ? -v[p] : v[p];  /* last negated */
     const c_float aj = normalized ? vp / ws.scaling[j] : vp;
-    p++;
     const c_float* rinv = ws.Rinv + row_base(n, j) + j;  /* row j of R⁻¹, from column j */
     for (int i = j; i < row_end(j); i++) mk[i] += aj * rinv[i - j];
   }
@@ -228,20 +261,20 @@ static int enter_row(const c_float** arg, int r, int normalized, int sense) {
  * feasible set with no row of M. An inactive obstacle slot's safety rows are s_j ≥ 0
  * again (their other entries are 0·∂c): exactly at their bound while s_j = 0, they would
  * never be set aside. */
-enum { FOLDED = 1, MET = 2 };
+enum { FOLDED = 1, MET = 2, TO_ENTER = 4, TO_SET_ASIDE = 8 };  /* row_kind */
 static int fold_bound_row(const c_float** arg, int r) {
-  const c_float mask = arg[JG_MASK][r], *v = arg[JG] + ws.start[r];
+  const c_float* v = arg[JG] + ws.start[r];
+  const int nnz = row_entries(r);
   c_float a = 0;
-  int j, col = 0, at = 0, p = 0;
-  FOR_COLUMNS(j, fabs(mask)) {
+  int at = 0;
+  for (int p = 0; p < nnz; p++)
     if (v[p] != 0) {
       if (a != 0) return 0;  /* a second entry: a row */
-      a = v[p], col = j, at = p;
+      a = v[p], at = p;
     }
-    p++;
-  }
   if (a == 0) return 0;
-  if (mask < 0 && at == p - 1) a = -a;  /* a mirrored row's last entry */
+  const int col = ws.jg_cols[ws.start[r] + at];
+  if (mirrored(r) && at == nnz - 1) a = -a;  /* a mirrored row's last entry */
   const c_float lo = lba(arg, r) / a, hi = uba(arg, r) / a;
   ws.blower[col] = fmax(ws.blower[col], a > 0 ? lo : hi);
   ws.bupper[col] = fmin(ws.bupper[col], a > 0 ? hi : lo);
@@ -254,11 +287,17 @@ static int words_of(int constraints) { return (constraints + MASK_BITS - 1) / MA
 
 enum { ACTIVE_WORDS = 2 * ((M + MASK_BITS - 1) / MASK_BITS) };
 
-/* DAQP's sense of constraint k in the previous QP's active set, its masks' bits `act`. */
-static int warm_sense(const uint64_t* act, int words, int k) {
-  const uint64_t bit = (uint64_t)1 << (k % MASK_BITS);
-  if (!(act[k / MASK_BITS] & bit)) return 0;
-  return act[words + k / MASK_BITS] & bit ? ACTIVE + LOWER : ACTIVE;
+/* DAQP's sense of each constraint in the initial working set, its masks' bits `act`, into
+ * ws.warm: a walk over the few set bits, not a test of each constraint's (64-bit shifts and
+ * divisions on a 32-bit core). */
+static void warm_senses(const uint64_t* act, int words, int constraints) {
+  for (int k = 0; k < constraints; k++) ws.warm[k] = 0;
+  for (int i = 0; i < words; i++)
+    for (int h = 0; h < 2; h++)
+      for (uint32_t b = (uint32_t)(act[i] >> 32 * h); b; b &= b - 1) {
+        const int bit = 32 * h + __builtin_ctz(b), k = MASK_BITS * i + bit;
+        if (k < constraints) ws.warm[k] = act[words + i] >> bit & 1 ? ACTIVE + LOWER : ACTIVE;
+      }
 }
 
 /* The bits of the initial working set's masks, `words` of each half: the previous QP's of
@@ -295,6 +334,41 @@ static void initial_active(const c_float** arg, int n, int words, int constraint
     for (int i = 0; i < 2 * words; i++) act[i] = 0;
 }
 
+/* Constraint k of DAQP's as a bound (k < n) or a row of J_g (n + row): its name across QPs,
+ * whose rows entered are numbered anew. */
+static int constraint_id(int n, int k) { return k < n ? k : n + ws.row_of[k - n]; }
+
+/* DAQP's activate_constraints, keeping the LDLᵀ factors of the previous QP of the solve for
+ * the first constraints of the working set where they are the same constraints, in the
+ * same order, with the same rows of M: bounds (their rows of R⁻¹, the fixed Hessian's)
+ * and linear rows (constant J_g). DAQP's update_LDL_add would compute those factors anew
+ * from the same rows, in the same order: the same bits. DAQP's pivoting (pivot_last) is
+ * left to DAQP from the first constraint where it would pivot. `kept`: the previous QP's
+ * constraints (ws.activated) whose factors are in place, 0 if none. */
+static int activate_warm(DAQPWorkspace* work, int n, int kept) {
+  int same = 0;  /* the first constraints activated so far whose factors are kept */
+  for (int k = 0; k < work->m; k++) {
+    if (!IS_ACTIVE(k)) continue;
+    const int id = constraint_id(n, k), i = work->n_active;
+    const c_float lam = IS_LOWER(k) ? -1.0 : 1.0;
+    if (same == i && i < kept && ws.activated[i] == id
+        && (k < n || ws.jg_linear[id - n])
+        && !(i > 0 && work->D[i - 1] < work->settings->pivot_tol
+             && work->D[i - 1] < work->D[i])) {
+      work->WS[i] = k, work->lam[i] = lam;  /* add_constraint, its factors in place */
+      work->n_active = ++same;
+      counts[6]++;
+      continue;
+    }
+    add_constraint(work, k, lam);
+    if (work->sing_ind != EMPTY_IND) {
+      for (; k < work->m; k++) SET_INACTIVE(k);  /* as activate_constraints */
+      return EXIT_OVERDETERMINED_INITIAL;
+    }
+  }
+  return 1;
+}
+
 /* setup_daqp of DAQP 0.5.1 (setup_daqp_ldp, update_ldp) on the static workspace, with the
  * previous QP's active set as the initial working set, and with the bounds and rows that
  * x = 0 meets (with a margin) and the previous QP did not hold active set aside: in an
@@ -303,7 +377,8 @@ static void initial_active(const c_float** arg, int n, int words, int constraint
  * With `hessian`, H (built by gauss_newton) is factored and R⁻¹'s rows of the bounds
  * normalised; without, the previous QP's R⁻¹, normalised, and its scaling serve again.
  * Returns DAQP's flag (< 0: failed). */
-static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hessian) {
+static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hessian,
+                 int kept) {
   DAQPWorkspace* work = &ws.work;
   daqp_default_settings(&ws.settings);
   ws.qp = (DAQPProblem){.n = n, .m = n + rows, .ms = n, .f = ws.f,
@@ -318,13 +393,13 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
   const int words = words_of(n + rows);
   uint64_t act[ACTIVE_WORDS];  /* the masks' bits, taken once */
   initial_active(arg, n, words, n + rows, act);
+  warm_senses(act, words, n + rows);
   ws.n_aside = 0;
   for (int i = 0; i < n; i++) ws.blower[i] = lbx(arg, i), ws.bupper[i] = ubx(arg, i);
   int folded = 0;
   for (int r = 0, p = 0; r < rows; r++) {
-    const c_float mask = arg[JG_MASK][r];
-    ws.start[r] = mask < 0 ? ws.start[r - 1] : p;  /* a mirrored row's entries are its twin's */
-    p += mask < 0 ? 0 : nonzeros(mask);
+    ws.start[r] = mirrored(r) ? ws.start[r - 1] : p;  /* a mirrored row's entries: its twin's */
+    p += mirrored(r) ? 0 : row_entries(r);
     ws.row_kind[r] = fold_bound_row(arg, r) ? FOLDED : 0;
     folded += ws.row_kind[r] == FOLDED;
   }
@@ -332,7 +407,7 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
     if (hessian) ws.scaling[i] = 1;
     const c_float diff = ws.bupper[i] - ws.blower[i];
     if (diff < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
-    ws.sense[i] = diff < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : warm_sense(act, words, i);
+    ws.sense[i] = diff < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : ws.warm[i];
     if (!ws.sense[i] && met_with_margin(ws.blower[i], ws.bupper[i], 0)) {
       ws.sense[i] = IMMUTABLE;
       ws.aside[ws.n_aside++] = i;
@@ -342,27 +417,25 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
     const int flag = factor_H(n);
     if (flag < 0) return flag;
   }
-  update_v(ws.f, work, hessian ? UPDATE_Rinv : 0);  /* 0: R⁻¹ normalised, as DAQP knows */
+  update_v_blocks(ws.f, n, !hessian);  /* without `hessian`, R⁻¹ as normalised before */
   /* First the rows that must be entered (equalities, the previous active set), then those
-   * that x = 0 does not meet with the margin, while there is room: the others are set
-   * aside, checked at the solution. */
-  for (int must = 1; must >= 0; must--) {
-    for (int r = 0; r < rows; r++) {
-      const c_float lo = lba(arg, r), hi = uba(arg, r);
-      if (ws.row_kind[r] == FOLDED) continue;
-      if (must && hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
-      const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE
-                                                       : warm_sense(act, words, n + r);
-      if ((sense != 0) != must) continue;
-      if (must ? enter_row(arg, r, !hessian, sense)
-               : !met_with_margin(lo, hi, 0) && enter_row(arg, r, !hessian, 0))
-        continue;
-      if (must) {
-        refused++;
-        return EXIT_OVERDETERMINED_INITIAL;
-      }
-      ws.aside[ws.n_aside++] = n + r;
+   * that x = 0 does not meet with the margin (marked TO_ENTER by the first pass), while
+   * there is room: the others are set aside, checked at the solution. */
+  for (int r = 0; r < rows; r++) {
+    if (ws.row_kind[r] == FOLDED) continue;
+    const c_float lo = lba(arg, r), hi = uba(arg, r);
+    if (hi - lo < -ws.settings.primal_tol) return EXIT_INFEASIBLE;
+    const int sense = hi - lo < ws.settings.zero_tol ? ACTIVE + IMMUTABLE : ws.warm[n + r];
+    if (sense == 0) {
+      ws.row_kind[r] = met_with_margin(lo, hi, 0) ? TO_SET_ASIDE : TO_ENTER;
+    } else if (!enter_row(arg, r, !hessian, sense)) {
+      refused++;
+      return EXIT_OVERDETERMINED_INITIAL;
     }
+  }
+  for (int r = 0; r < rows; r++) {
+    if (ws.row_kind[r] == TO_ENTER && enter_row(arg, r, !hessian, 0)) continue;
+    if (ws.row_kind[r] & (TO_ENTER | TO_SET_ASIDE)) ws.aside[ws.n_aside++] = n + r;
   }
   counts[0]++;
   counts[1] += n + rows;
@@ -379,12 +452,32 @@ static int setup(const c_float** arg, int n, int rows, c_float* M_rows, int hess
     ws.dupper[i] = ws.bupper[i] * ws.scaling[i] + rv;
     ws.dlower[i] = ws.blower[i] * ws.scaling[i] + rv;
   }
-  if (activate_constraints(work) > 0) return 1;
-  /* The previous active set is singular here: start from the equality constraints only. */
-  for (int k = 0; k < work->m; k++)
-    if (!IS_IMMUTABLE(k)) ws.sense[k] &= ~(ACTIVE + LOWER);
-  reset_daqp_workspace(work);
-  return activate_constraints(work);
+  int flag = activate_warm(work, n, kept);
+  if (flag <= 0) {
+    /* The previous active set is singular here: start from the equality constraints only. */
+    for (int k = 0; k < work->m; k++)
+      if (!IS_IMMUTABLE(k)) ws.sense[k] &= ~(ACTIVE + LOWER);
+    reset_daqp_workspace(work);
+    flag = activate_constraints(work);
+  }
+  for (int i = 0; i < work->n_active; i++) ws.activated[i] = constraint_id(n, work->WS[i]);
+  ws.n_activated = work->n_active;
+  return flag;
+}
+
+/* After a QP solved with the fixed Hessian: how many of the constraints activated first
+ * still open the working set, their factors as activated. DAQP only appends to its LDLᵀ
+ * factors or changes them from a constraint removed on (update_LDL_remove), which moves
+ * every later one up a place: a constraint in its place of activation with all before it
+ * has its factors of then. */
+static void keep_factors(int n) {
+  const DAQPWorkspace* work = &ws.work;
+  int kept = 0;
+  while (kept < work->n_active && kept < ws.n_activated
+         && ws.activated[kept] == constraint_id(n, work->WS[kept]))
+    kept++;
+  ws.n_kept = kept;
+  ws.kept_for = ws.jg_count;
 }
 
 /* Room for one more row in a full workspace: an entered row that is not in DAQP's working
@@ -433,7 +526,7 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
     if (ws.row_kind[r] & MET) continue;
     const c_float* a = arg[JG] + ws.start[r];
     c_float scale = 1;
-    for (int p = 0, nnz = nonzeros(fabs(arg[JG_MASK][r])); p < nnz; p++) scale += fabs(a[p]);
+    for (int p = 0, nnz = row_entries(r); p < nnz; p++) scale += fabs(a[p]);
     const c_float ax = row_at(arg, r, x);
     worst = fmax(worst, fmax(lba(arg, r) - ax, ax - uba(arg, r)) / scale);
   }
@@ -446,21 +539,27 @@ static c_float residual(const c_float** arg, int n, int rows, const c_float* x) 
  * solution of the rows entered that meets those set aside is optimal for the whole QP (it
  * is strictly convex), with no multiplier on the rows set aside: the result is DAQP's on
  * all rows, reached on fewer. Returns non-zero if the QP is refused or DAQP fails. */
-int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem) {
-  (void)iw, (void)mem;
+int quadcbf_qp(const c_float** arg, c_float** res, const signed char* jr_count,
+               const unsigned char* jr_cols, const signed char* jg_count,
+               const unsigned char* jg_cols, const unsigned char* jg_linear, c_float* w) {
   const int n = (int)arg[DIMS][0], rows = (int)arg[DIMS][1], n_res = (int)arg[DIMS][2];
   ws.held = (int)arg[DIMS][3];  /* w holds `held` rows of M */
   if (n < 1 || n > N || rows < 0 || rows > M - N || ws.held < 0 || ws.held > C - N) {
     refused++;  /* the arrays hold M − N rows, C − N of them entered */
     return 1;
   }
+  ws.jr_count = jr_count, ws.jr_cols = jr_cols, ws.jg_count = jg_count, ws.jg_cols = jg_cols;
+  ws.jg_linear = jg_linear;
   DAQPWorkspace* work = &ws.work;
   /* The Hessian kept from an earlier QP of the same size (the SQP's fixed Hessian), else
    * built from this one's Jᵣ */
   const int hessian = arg[HESSIAN][0] != 0 || ws.factored != n;
   if (hessian) ws.factored = 0;  /* R⁻¹'s place holds H until it is factored */
   gauss_newton(arg, n, n_res, hessian);
-  int flag = setup(arg, n, rows, w, hessian), iterations = 0, at_x = 0;  /* ws.x: DAQP's point */
+  /* The previous QP's factors serve if it was of this solve and as this one, normalised */
+  const int kept = !hessian && ws.kept_for == jg_count ? ws.n_kept : 0;
+  ws.n_kept = 0;  /* until this QP is solved */
+  int flag = setup(arg, n, rows, w, hessian, kept), iterations = 0, at_x = 0;  /* x: DAQP's */
   /* Each round enters a broken row, but eviction returns rows to those set aside, so the
    * rounds are capped too: more than one per bound and row is a cycle, refused. */
   for (int round = 0; flag > 0; round++) {
@@ -507,6 +606,7 @@ int quadcbf_qp(const c_float** arg, c_float** res, int* iw, c_float* w, int mem)
   }
   counts[4] += iterations;
   if (flag != EXIT_OPTIMAL) return 1;
+  if (!hessian) keep_factors(n);  /* with `hessian`, its rows of M were not normalised */
   if (!at_x) qp_point(work, ws.x);  /* the point the rows set aside were checked at */
   if (res[DW]) for (int i = 0; i < n; i++) res[DW][i] = ws.x[i];
   if (res[ACTIVE_SET]) {

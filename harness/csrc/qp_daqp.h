@@ -9,7 +9,12 @@
  * serves. Single-threaded, like the control loop. */
 #include <stddef.h>
 
-int quadcbf_qp(const double** arg, double** res, int* iw, double* w, int mem);
+/* jr_count, jr_cols, jg_count, jg_cols: the Jacobians' patterns (codegen/mpc.py:
+ * sparse_rows); jg_linear: which rows of J_g are constant (linear_rows); w: room for the
+ * LDP's rows (the stub's work). */
+int quadcbf_qp(const double** arg, double** res, const signed char* jr_count,
+               const unsigned char* jr_cols, const signed char* jg_count,
+               const unsigned char* jg_cols, const unsigned char* jg_linear, double* w);
 
 /* The static workspace in bytes, and how many QPs did not fit it (refused: the generated
  * call returns non-zero; 0 in a correct configuration). */
@@ -17,6 +22,7 @@ void quadcbf_qp_stats(size_t* workspace_bytes, size_t* refused);
 
 /* Totals since start: QPs solved, their bounds and rows, those given to DAQP (entered), the
  * checks of those set aside (rounds) and DAQP's iterations; then the most rows of J_g
- * entered in one QP (what QUADCBF_QP_ROWS must hold). */
-#define QUADCBF_QP_COUNTS 6
+ * entered in one QP (what QUADCBF_QP_ROWS must hold); then the constraints activated with
+ * the previous QP's factors (kept, not computed again). */
+#define QUADCBF_QP_COUNTS 7
 void quadcbf_qp_counts(size_t* qps_rows_entered_rounds_iterations_most);
