@@ -34,16 +34,19 @@ def _locate() -> Path | None:
 GENERATED = _locate()
 CSRC = Path(__file__).resolve().parent / "csrc"
 CFLAGS = ("-O2", "-std=c11")
+# -fPIC keeps calls to CasADi's file-global helpers (casadi_fmax, casadi_copy, …) behind the
+# PLT, where a shared object may interpose them; -fno-semantic-interposition lets GCC inline
+# them again. Neither it nor the flags below relaxes IEEE semantics (no -ffast-math;
+# -std=c11 contracts no multiply-adds): the results are bit-identical to -O2's.
+NO_INTERPOSITION = ("-fno-semantic-interposition",)
 # The core group (the MPCs and their QP step, the closed forms) with these flags after
-# CFLAGS: loops unrolled, 5–10 % less C-loop time on an MPC's RTI step than -O2 alone and
-# the same bits (docs/mpc.md: -O3 gains less, -march=native loses).
-CORE_CFLAGS = ("-funroll-loops",)
-# The fast offline paths (codegen.loop) build apart, with these flags after CFLAGS. -fPIC
-# keeps calls to CasADi's file-global helpers (casadi_fmax, casadi_copy, …) behind the PLT,
-# where a shared object may interpose them; -fno-semantic-interposition lets GCC inline them
-# again. With -O3, a 3D closed-loop flight's C takes 20 % less time. Neither relaxes IEEE
-# semantics (no -ffast-math; -std=c11 contracts no multiply-adds): results bit-identical.
-LOOP_CFLAGS = ("-O3", "-fno-semantic-interposition")
+# CFLAGS: loops unrolled, 5–10 % less C-loop time on an MPC's RTI step than -O2 alone
+# (docs/mpc.md: -O3 gains less, -march=native loses), and 5–9 % less again with the
+# helpers inlined.
+CORE_CFLAGS = ("-funroll-loops", *NO_INTERPOSITION)
+# The fast offline paths (codegen.loop) build apart, with these flags after CFLAGS: a 3D
+# closed-loop flight's C takes 20 % less time than at -O2.
+LOOP_CFLAGS = ("-O3", *NO_INTERPOSITION)
 
 
 def _casadi_dir() -> Path:
