@@ -39900,16 +39900,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w22 = casadi_mmax(w21, 3, 1);
   /* #67: output[7][0] = @22 */
   if (res[7]) res[7][0] = w22;
-  /* #68: @22 = cost(@15, @8) */
+  /* #68: @8 = vertcat(@3, @2, @5, @6, @7) */
+  rr=w08;
+  for (i=0, cs=w03; i<6; ++i) *rr++ = *cs++;
+  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr05; i<45; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr06; i<24; ++i) *rr++ = *cs++;
+  for (i=0, cs=w07; i<4; ++i) *rr++ = *cs++;
+  /* #69: @22 = cost(@15, @8) */
   arg1[0]=w15;
   arg1[1]=w08;
   res1[0]=(&w22);
   if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
-  /* #69: output[8][0] = @22 */
+  /* #70: output[8][0] = @22 */
   if (res[8]) res[8][0] = w22;
-  /* #70: @27 = zeros(10x1) */
+  /* #71: @27 = zeros(10x1) */
   casadi_clear(w27, 10);
-  /* #71: output[9][0] = @27 */
+  /* #72: output[9][0] = @27 */
   casadi_copy(w27, 10, res[9]);
   return 0;
 }
