@@ -352,9 +352,9 @@ class Problem:
 
     def violation(self) -> ca.Function:
         """(w, P) → the largest violation of g's and w's bounds (0 when feasible)."""
-        return ca.Function("viol", [self.w, self.P], [ca.fmax(
-            _violation(self.g, self.lbg, self.ubg),
-            _violation(self.w, self.lbw, self.ubw))]).expand()
+        return ca.Function("viol", [self.w, self.P], [_violation(
+            ca.vertcat(self.g, self.w), ca.vertcat(self.lbg, self.lbw),
+            ca.vertcat(self.ubg, self.ubw))]).expand()
 
     def shifted(self, w_prev):
         """Warm start: the previous plan advanced one step, its last input repeated."""
@@ -369,8 +369,11 @@ def _all_below(v, limit):
 
 
 def _violation(values, lower, upper):
-    """Largest amount by which lower ≤ values ≤ upper is broken (0 when met)."""
-    return ca.mmax(ca.vertcat(ca.fmax(lower - values, 0), ca.fmax(values - upper, 0), 0))
+    """Largest amount by which lower ≤ values ≤ upper is broken (0 when met), one fmax per
+    finite bound: an infinite bound is never broken (∞ − ∞ is NaN, which fmax drops, as it
+    drops any NaN), and the 0 covers a met one. Half of g's bounds are infinite."""
+    lo, hi = ([i for i in range(b.numel()) if np.isfinite(float(b[i]))] for b in (lower, upper))
+    return ca.mmax(ca.vertcat(lower[lo] - values[lo], values[hi] - upper[hi], 0))
 
 
 QP_FUNCTION = "quadcbf_qp"  # the QP step in C: harness/csrc/qp_daqp.c
