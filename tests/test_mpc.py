@@ -675,7 +675,7 @@ def test_cold_restart_recovers_a_solve_the_shifted_plan_did_not():
     ctrl.step(0.0, x0, reference_at)
     assert ctrl.outputs["restart"][0] == 2  # the restart's solve kept
     assert ctrl.outputs["status"][0] == 0 and ctrl.outputs["fallback"][0] == 0
-    assert ctrl.outputs["slack"][0] == 0
+    assert ctrl.outputs["slack"][0] == pytest.approx(0, abs=1e-15)  # none but rounding's
     from codegen.mpc import ipopt_nlpsol
     problem = Problem(DEFAULT.mpc, DEFAULT.vehicle, "cbf")
     P = np.concatenate([rec[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
