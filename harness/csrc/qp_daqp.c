@@ -95,6 +95,12 @@ static c_float uba(const c_float** arg, int r) { return arg[UBG][r] - arg[G][r];
  * (i, j), i ≤ j, is at row_base(n, i) + j. */
 static int row_base(int n, int i) { return i * n - i * (i - 1) / 2 - i; }
 
+static int same_columns(const unsigned char* a, const unsigned char* b, int nnz) {
+  for (int i = 0; i < nnz; i++)
+    if (a[i] != b[i]) return 0;
+  return 1;
+}
+
 /* f = 2Jᵣᵀr + c and, with `hessian`, H = 2JᵣᵀJᵣ (its upper triangle) into R⁻¹'s place, one
  * row of √2 Jᵣ at a time: a residual row touches the inputs before its step, or one slack.
  * Sets n1 with H: the variables from n1 on are each alone in their residual rows (the
@@ -115,20 +121,41 @@ static void gauss_newton(const c_float** arg, int n, int n_res, int hessian) {
       jr += nnz, cols += nnz;
       continue;
     }
+    /* The next row on the same columns (a step's x and z residuals) joins this row's
+     * pass over H: each entry still adds the rows' products in row order, so H is
+     * bit-identical, and is loaded and stored once for both. */
+    const c_float* j2 = jr + nnz;
+    const int pair = nnz > 1 && k + 1 < n_res && ws.jr_count[k + 1] == nnz
+                     && same_columns(cols, cols + nnz, nnz);
+    if (pair) {
+      const c_float r2 = arg[RES][++k];
+      for (int a = 0; a < nnz; a++) ws.f[cols[a]] += j2[a] * r2;
+    }
     if (nnz && last - cols[0] == nnz - 1) {  /* contiguous columns: no indexing */
       for (int a = 0; a < nnz; a++) {
         const c_float ja = jr[a];  /* held: row[…] might alias jr, for the compiler */
         c_float* row = ws.Rinv + row_base(n, cols[a]) + cols[0];
-        for (int b = a; b < nnz; b++) row[b] += ja * jr[b];
+        if (pair) {
+          const c_float ka = j2[a];
+          for (int b = a; b < nnz; b++) row[b] = row[b] + ja * jr[b] + ka * j2[b];
+        } else {
+          for (int b = a; b < nnz; b++) row[b] += ja * jr[b];
+        }
       }
     } else {
       for (int a = 0; a < nnz; a++) {
         const c_float ja = jr[a];
         c_float* row = ws.Rinv + row_base(n, cols[a]);
-        for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
+        if (pair) {
+          const c_float ka = j2[a];
+          for (int b = a; b < nnz; b++)
+            row[cols[b]] = row[cols[b]] + ja * jr[b] + ka * j2[b];
+        } else {
+          for (int b = a; b < nnz; b++) row[cols[b]] += ja * jr[b];
+        }
       }
     }
-    jr += nnz, cols += nnz;
+    jr += (1 + pair) * nnz, cols += (1 + pair) * nnz;
   }
   if (hessian) ws.n1 = n1;
 }
