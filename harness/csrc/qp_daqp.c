@@ -172,8 +172,17 @@ static int factor_H(int n) {
     for (int k = 0, d2 = i; k < k_end; k++, d2 += n - k) R[disp] -= R[d2] * R[d2];
     if (R[disp] <= 0) return EXIT_NONCONVEX;  /* not positive definite */
     R[disp] = sqrt(R[disp]);
-    for (int k = 0, d2 = i; k < k_end; k++, d2 += n - k) {
-      const c_float r_ki = R[d2];  /* held: R[disp + j] might alias it, for the compiler */
+    /* rows k and k + 1 in one pass: each entry still subtracts them in order */
+    int k = 0, d2 = i;
+    for (; k + 1 < k_end; k += 2) {
+      const int d3 = d2 + n - (k + 1);
+      const c_float r_ki = R[d2], r_k2 = R[d3];  /* held: R[disp + j] might alias them */
+      for (int j = 1; j < j_end; j++)
+        R[disp + j] = R[disp + j] - r_ki * R[d2 + j] - r_k2 * R[d3 + j];
+      d2 = d3 + n - (k + 2);
+    }
+    if (k < k_end) {
+      const c_float r_ki = R[d2];
       for (int j = 1; j < j_end; j++) R[disp + j] -= r_ki * R[d2 + j];
     }
     for (int j = 1; j < j_end; j++) R[disp + j] /= R[disp];
