@@ -189,15 +189,18 @@ static int factor_H(int n) {
     R[disp] = 1 / R[disp];  /* 1/r_ii: substitutions multiply; the diagonal block is done */
   }
   for (int k = 0; k < n1; k++) {  /* the dense block's rows, skipping their last n − n1 */
-    int disp = row_base(n, k) + k, d2 = disp + 1;
-    for (int j = k + 1; j < n1; j++) R[d2++] *= -R[disp];
-    d2 += n - n1;
-    disp++;
-    for (int i = k + 1; i < n1; i++, disp++) {
-      const c_float r = R[disp] *= R[d2++];
-      for (int j = 1; j < n1 - i; j++) R[disp + j] -= R[d2++] * r;
-      d2 += n - n1;
+    c_float* rk = R + row_base(n, k);
+    for (int j = k + 1; j < n1; j++) rk[j] *= -rk[k];
+    /* rows i and i + 1 in one pass, each entry subtracting them in order */
+    int i = k + 1;
+    for (; i + 1 < n1; i += 2) {
+      const c_float *ri = R + row_base(n, i), *ri1 = R + row_base(n, i + 1);
+      const c_float r = rk[i] *= ri[i];
+      rk[i + 1] -= ri[i + 1] * r;
+      const c_float r1 = rk[i + 1] *= ri1[i + 1];
+      for (int j = i + 2; j < n1; j++) rk[j] = rk[j] - ri[j] * r - ri1[j] * r1;
     }
+    if (i < n1) rk[i] *= R[row_base(n, i) + i];  /* the last row: no entries after i */
   }
   return 1;
 }
