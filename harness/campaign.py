@@ -406,19 +406,23 @@ def ended_at_wall(sc: Scenario, controller: str, idx, position) -> bool | None:
 def run_one(scenario_text: str, spec: str) -> dict:
     """Fly one scenario (TOML text) with one controller spec; the run's record. Any
     exception of the flight is caught and recorded: the run is aborted, not lost."""
-    from harness import metrics
     from harness.simulate import simulate
     sc = Scenario.model_validate(tomllib.loads(scenario_text))
     name, solver, prediction = parse_controller(spec)
     rec = dict.fromkeys(RUN_FIELDS, "")
     rec.update(run_id=f"{sc.name}__{spec}", scenario=sc.name, controller=spec,
                aborted=False, collision=False, **liveness_features(sc))
-    try:
+    try:  # the metrics too: a flight they cannot judge is an aborted run, not a lost one
         res = simulate(sc, name, solver=solver, prediction=prediction)
-        rec["end_allowed_m"] = end_allowed_m(sc, name)
+        rec.update(_outcome(sc, name, res), end_allowed_m=end_allowed_m(sc, name))
     except Exception as e:  # every failure of a flight is a result
         rec.update(aborted=True, error=f"{type(e).__name__}: {e}".replace("\n", " "))
-        return rec
+    return rec
+
+
+def _outcome(sc: Scenario, name: str, res) -> dict:
+    """A flown run's columns of RUN_FIELDS (run_one)."""
+    from harness import metrics
     m = metrics.summary(res)
     clear = metrics.clearance(res) - sc.vehicle_radius_m  # surface to surface
     k = int(np.argmin(clear.min(axis=1))) if clear.size else 0
@@ -437,7 +441,7 @@ def run_one(scenario_text: str, spec: str) -> dict:
         under = m["h1_min"] < delta
     else:  # MPC: clearance beyond the radius against δ [m]
         under = m["msm"] < delta - MPC_DELTA_TOL_M
-    rec.update(
+    return dict(
         collision=metrics.collisions(res) > 0, collision_samples=metrics.collisions(res),
         min_clearance_m=float(clear.min()) if clear.size else math.inf,
         min_clearance_t_s=float(res.t[k]), msm_m=m["msm"], min_h1=m.get("h1_min", ""),
@@ -453,7 +457,6 @@ def run_one(scenario_text: str, spec: str) -> dict:
         decision_p99_s=m["decision_time_s"]["p99"],
         decision_max_s=m["decision_time_s"]["max"], execution_s=m["execution_time_s"],
         dropped_barrier_steps=m.get("dropped_barrier_steps", ""))
-    return rec
 
 
 def _kind_steps(res, kind: str) -> int:
@@ -633,12 +636,14 @@ STUCK_REASONS = ("at_margin", "arrived_then_left", "walled", "never_arrived")
 
 
 def stuck_reason(row: dict) -> str:
-    """A stuck run ended within STUCK_M beyond the nearest point its margin allows
-    (end_allowed_m > 0: the end lies inside a keep-out), or came within STUCK_M of the end
-    and left it, or never came that close: stopped in front of a wall of keep-outs that the
-    reference runs into (ended_at_wall), or elsewhere."""
+    """A stuck run was forced by its margin (the nearest point the margin allows lies more
+    than STUCK_M from the end, end_allowed_m, and the run ended within STUCK_M beyond it),
+    or came within STUCK_M of the end and left it, or never came that close: stopped in
+    front of a wall of keep-outs that the reference runs into (ended_at_wall), or elsewhere.
+    A run that rests on its margin farther from the end than STUCK_M where the nearest
+    allowed point is not is not excused: another point of the margin would have done."""
     allowed = _number(row, "end_allowed_m")
-    if allowed > 0 and _number(row, "end_error_m") <= allowed + STUCK_M:
+    if allowed > STUCK_M and _number(row, "end_error_m") <= allowed + STUCK_M:
         return "at_margin"
     if _number(row, "end_closest_m") <= STUCK_M:
         return "arrived_then_left"
@@ -707,9 +712,9 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          f"Under δ: closed form h1 < δ, MPC clearance beyond the radius < δ − "
          f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: > {STUCK_M} m from the reference's end at "
          f"some time in the flight's last {STUCK_WINDOW_S:.0f} s (generated references hold "
-         "their end for the last seconds); of those, at margin: the end lies inside the "
-         "controller's own rest margin about an obstacle and the run ended within "
-         f"{STUCK_M} m beyond the nearest point it allows; arrived: came within {STUCK_M} m "
+         "their end for the last seconds); of those, at margin (forced by it): the nearest "
+         f"point the controller's own rest margin allows lies more than {STUCK_M} m from the "
+         f"end and the run ended within {STUCK_M} m beyond it; arrived: came within {STUCK_M} m "
          "of the end, then left it; walled: never came that close, and stopped within "
          f"{STUCK_M} m of a group of obstacles whose keep-outs overlap and which the "
          "reference runs into (static obstacles only); never: the rest. Not at margin: "

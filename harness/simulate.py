@@ -27,6 +27,11 @@ def seconds(t_us: int) -> float:
     return t_us * 1e-6
 
 
+# Physics samples one flight may hold: its arrays (state, reference, outputs) take about
+# 0.4 KB per sample, so 4 GB at this bound.
+MAX_SAMPLES = 10_000_000
+
+
 class SimulationError(RuntimeError):
     """The closed loop cannot start or went wrong (diverged, obstacle inside boundary)."""
 
@@ -303,6 +308,15 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
 
     m = int(round(scenario.duration_s / ctrl.period_s))  # control steps
     n = m * per_control + 1  # physics samples, both ends included
+    if m < 1:
+        raise SimulationError(f"{scenario.name}: duration_s = {scenario.duration_s:g} s is "
+                              f"less than one control period of {controller} "
+                              f"({ctrl.period_s:g} s)")
+    if n > MAX_SAMPLES:
+        raise SimulationError(f"{scenario.name}: duration_s = {scenario.duration_s:g} s is "
+                              f"{n:.3g} physics samples, more than one flight holds "
+                              f"({MAX_SAMPLES:.0e}: {MAX_SAMPLES * air.physics_period_s / 3600:.1f} "
+                              f"h); split it into shorter scenarios")
     loop = (_ClosedLoop(air, folder)
             if fast and not record_inputs and _ClosedLoop.applies(air, scenario) else None)
     rows = loop.rows(m) if loop else m  # control steps the arrays hold

@@ -102,6 +102,18 @@ def test_obstacle_in_contact_at_start(tmp_path):
         simulate(sc, "cbf-eb")
 
 
+@pytest.mark.parametrize("duration, controller, match", [
+    ("0.05", "mpc-dc", r"duration_s = 0.05 s is less than one control period of mpc-dc"),
+    ("0.0004", "cbf-eb", r"less than one control period of cbf-eb"),
+    ("1e12", "cbf-eb", r"1e\+15 physics samples, more than one flight holds"),
+])
+def test_durations_a_flight_cannot_hold_are_refused(tmp_path, duration, controller, match):
+    sc = scenario.load(write(tmp_path, GOOD.replace("duration_s = 24.0",
+                                                    f"duration_s = {duration}")))
+    with pytest.raises(SimulationError, match=match):
+        simulate(sc, controller)
+
+
 def test_bad_parameter_overrides():
     with pytest.raises(ValueError, match="unknown parameter 'kq'"):
         ClosedFormCBF("cbf-eb", 2, {"kq": 1.0})

@@ -94,6 +94,14 @@ def test_an_aborted_flight_is_a_record_with_its_message():
     assert rec["error"].startswith("SimulationError:") and "in contact" in rec["error"]
 
 
+def test_a_flight_the_metrics_cannot_judge_is_an_aborted_record(monkeypatch):
+    # a failure after the flight (here in the metrics) is a result too, not a dead campaign
+    from harness import metrics
+    monkeypatch.setattr(metrics, "summary", lambda res: 1 / 0)
+    rec = C.run_one(C.scenario_toml(level_flight([])), "cbf-eb")
+    assert rec["aborted"] is True and rec["error"].startswith("ZeroDivisionError:")
+
+
 def test_liveness_features_measure_the_end_and_the_narrowest_gap():
     # Reference end (9, −2). A static pair 1.6 m apart (centres), a head-on obstacle that
     # passes 1.0 m from the upper one at t = 8 s, at x = 6.
@@ -203,7 +211,8 @@ def test_stuck_runs_get_one_reason_each():
                  min_clearance_m="1.0", mae_m="0.1", decision_p99_s="1e-6",
                  ended_at_wall=str(at_wall))
         return r
-    rows = [row(True, 0.9, 1.5, 1.5),   # ended 0.6 m beyond the nearest allowed point
+    rows = [row(True, 1.6, 2.2, 2.2),   # forced: ended 0.6 m beyond the nearest allowed point
+            row(True, 0.9, 1.5, 1.5),   # not forced: that point is within 1 m of the end
             row(True, 0.9, 2.5, 0.3),   # too far beyond it, though it had arrived
             row(True, 0.0, 1.4, 0.2, True),  # arrived, then left (past its wall)
             row(True, 0.0, 3.0, 3.0, True),  # stopped at a wall
@@ -211,8 +220,8 @@ def test_stuck_runs_get_one_reason_each():
             row(True, 0.0, 3.0, 3.0),   # never arrived, moving obstacles (not judged)
             row(False, 0.9, 1.2, 1.2), row(False, 0.0, 0.1, 0.0)]
     s = C.summarise(rows)["controllers"]["c"]["all"]
-    assert [s[f"stuck_{w}_runs"] for w in C.STUCK_REASONS] == [1, 2, 1, 2]
-    assert s["stuck_not_at_margin_rate"]["rate"] == pytest.approx(5 / 8)
+    assert [s[f"stuck_{w}_runs"] for w in C.STUCK_REASONS] == [1, 2, 1, 3]
+    assert s["stuck_not_at_margin_rate"]["rate"] == pytest.approx(6 / 9)
 
 
 def test_journal_refuses_another_versions_columns(tmp_path):
