@@ -315,8 +315,9 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     if n > MAX_SAMPLES:
         raise SimulationError(f"{scenario.name}: duration_s = {scenario.duration_s:g} s is "
                               f"{n:.3g} physics samples, more than one flight holds "
-                              f"({MAX_SAMPLES:.0e}: {MAX_SAMPLES * air.physics_period_s / 3600:.1f} "
-                              f"h); split it into shorter scenarios")
+                              f"({MAX_SAMPLES:.0e}: "
+                              f"{MAX_SAMPLES * air.physics_period_s / 3600:.1f} h); split "
+                              f"it into shorter scenarios")
     loop = (_ClosedLoop(air, folder)
             if fast and not record_inputs and _ClosedLoop.applies(air, scenario) else None)
     rows = loop.rows(m) if loop else m  # control steps the arrays hold
