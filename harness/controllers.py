@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 from codegen.layout import boundary_axis_fields, position_velocity_indices
 from harness.generated import GENERATED, CompiledFunction, load_manifest
@@ -315,38 +316,95 @@ def overlapping_groups(centres, axes) -> list[np.ndarray]:
     return [np.flatnonzero(row) for row in np.unique(joined, axis=0) if row.sum() >= 2]
 
 
-def wall_detour(ref, centres, axes, direction) -> np.ndarray:
-    """The horizon's reference positions `ref` (N, 2) taken round each group of overlapping
-    keep-out ellipses (overlapping_groups; centres and semi-axes, (n, 2)) that the
-    reference's line (through ref[0] along `direction`) crosses. The detour is the edge of
-    the convex hull of the group and of two points on that line, as far before and after
-    the group as the group reaches across it on the nearer side (ramps of at most 45°):
-    each point in that hull moves along ±n, n ⟂ direction, to its edge on the nearer
-    side. The edge leaves the line and returns to it, so the detour is continuous; points
-    outside every such hull are unchanged. Returns a copy."""
-    from scipy.spatial import ConvexHull
-    ref = np.asarray(ref, dtype=float)
-    out = ref.copy()
+def segments_enter(path, centres, axes) -> bool:
+    """Whether the polyline `path` (N, 2) enters any of the ellipses (centres and
+    semi-axes, (n, 2)): in each ellipse's unit-circle coordinates, a segment's nearest
+    point to the origin lies inside."""
+    p = (np.asarray(path, float)[None, :, :] - np.asarray(centres)[:, None, :]) / \
+        np.asarray(axes)[:, None, :]
+    a, b = p[:, :-1], p[:, 1:]
+    ab = b - a
+    ll = (ab * ab).sum(-1)
+    s = np.clip(-(a * ab).sum(-1) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    near = a + s[..., None] * ab
+    return bool(((near ** 2).sum(-1) < 1.0).any() or ((p ** 2).sum(-1) < 1.0).any())
+
+
+def detour_hull(origin, direction, points, side=None, end=None):
+    """A group's detour (wall_detour): the convex hull of its keep-out boundary `points`
+    (m, 2) and of two points on the line through `origin` along `direction`, as far
+    before and after the group as the group reaches across the line on its `side` (±1
+    along n ⟂ direction; None: the nearer side), so the ramps are at most 45°; the one
+    after comes no further than `end` (a held end on the line, if not before the group's
+    back), so a reference that holds there is not moved. Returns (A, b, push, side):
+    inside is A p + b < 0, `push` = side·n; None if the group lies to one side of the
+    line."""
     d = np.asarray(direction, float) / np.linalg.norm(direction)
     normal = np.array([-d[1], d[0]])
-    edges = ellipse_edges(centres, axes)
-    for group in overlapping_groups(centres, axes):
-        points = edges[group].reshape(-1, 2)
-        across, along = (points - ref[0]) @ normal, (points - ref[0]) @ d
-        if across.max() <= 0 or across.min() >= 0:
-            continue  # the group lies to one side of the reference's line
+    across, along = (points - origin) @ normal, (points - origin) @ d
+    if across.max() <= 0 or across.min() >= 0:
+        return None
+    if side is None:
         side = 1.0 if across.max() <= -across.min() else -1.0
-        reach = (side * across).max()
-        ramps = ref[0] + np.outer([along.min() - reach, along.max() + reach], d)
-        hull = ConvexHull(np.vstack([points, ramps]))
-        A, b = hull.equations[:, :2], hull.equations[:, 2]  # A p + b ≤ 0 inside
-        inside = (out @ A.T + b < 0).all(axis=1)
-        if not inside.any():
+    reach = (side * across).max()
+    after = along.max() + reach
+    if end is not None:
+        after = max(along.max(), min(after, (end - origin) @ d))
+    ramps = origin + np.outer([along.min() - reach, after], d)
+    hull = ConvexHull(np.vstack([points, ramps]))
+    return hull.equations[:, :2], hull.equations[:, 2], side * normal, side
+
+
+def push_out(ref, A, b, push) -> np.ndarray:
+    """The points of `ref` (N, 2) inside the hull A p + b < 0 moved along `push` to its
+    edge; a copy."""
+    out = np.array(ref, dtype=float)
+    inside = (out @ A.T + b < 0).all(axis=1)
+    rate = A @ push
+    exits = np.where(rate > 0, -(out[inside] @ A.T + b) / np.where(rate > 0, rate, 1.0),
+                     np.inf).min(axis=1)
+    out[inside] += exits[:, None] * push
+    return out
+
+
+def wall_detour(ref, centres, axes, direction, passing: dict | None = None,
+                ids=None) -> np.ndarray:
+    """The horizon's reference positions `ref` (N, 2) taken round each group of
+    overlapping keep-out ellipses (overlapping_groups; centres and semi-axes, (n, 2))
+    that the reference itself reaches: its polyline, through the horizon's points and so
+    to its held end if it holds, enters one of the group's keep-outs. The detour is
+    detour_hull's, from the line through ref[0] along `direction` (None: a held
+    reference, which starts no detour): each point in that hull moves across the line,
+    to the hull's edge on the group's nearer side. The edge leaves the line and returns
+    to it, so one horizon's detour is continuous; points outside every hull are
+    unchanged. `passing` (kept by the caller between steps, updated in place) holds each
+    group's hull, keyed by the `ids` (default: indices) of its ellipses, for as long as
+    a horizon point is in it: the side and the line are chosen once, when the reference
+    first reaches the group, so a group is passed on one side along one edge, and
+    consecutive horizons move the same reference point alike. Returns a copy."""
+    ref = np.asarray(ref, dtype=float)
+    centres, axes = np.asarray(centres, float), np.asarray(axes, float)
+    ids = np.arange(len(centres)) if ids is None else np.asarray(ids)
+    held = {} if passing is None else passing
+    edges = ellipse_edges(centres, axes)
+    out, still = ref.copy(), {}
+    end = ref[-1] if (ref[-1] == ref[-2]).all() else None  # the horizon shows it holding
+    for group in overlapping_groups(centres, axes):
+        key = tuple(int(i) for i in ids[group])
+        line = held.get(key)  # (origin, direction, side) once reached
+        if line is None:
+            if direction is None or not segments_enter(ref, centres[group], axes[group]):
+                continue
+            line = (ref[0], direction, None)
+        hull = detour_hull(line[0], line[1], edges[group].reshape(-1, 2), line[2], end)
+        if hull is None:
             continue
-        rate = A @ (side * normal)
-        exits = np.where(rate > 0, -(out[inside] @ A.T + b) / np.where(rate > 0, rate, 1.0),
-                         np.inf).min(axis=1)
-        out[inside] += exits[:, None] * side * normal
+        moved = push_out(out, *hull[:3])
+        if (moved != out).any():
+            still[key] = (line[0], line[1], hull[3])
+        out = moved
+    held.clear()
+    held.update(still)
     return out
 
 
@@ -440,6 +498,8 @@ class NMPC(_Generated):
         self.active = np.zeros_like(ins["active_prev"])
         self.u_prev = self.hover.copy()
         self.slots = mpc["obstacle_slots"]
+        self.every = np.zeros((0, 3 * dim + 2))  # every obstacle set (slot_rows)
+        self.passing = {}  # the wall detour's groups being passed, and their hulls
         self.obstacles = ObstacleSlots(ins["obs"].reshape(self.slots, -1), dim,
                                        look_ahead_s(manifest))
         self.outputs = {"u": np.zeros(2), "status": np.zeros(1), "iterations": np.zeros(1),
@@ -449,6 +509,9 @@ class NMPC(_Generated):
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
+        # every obstacle, not only the slots': the detour's groups must not change with
+        # the slot selection
+        self.every = slot_rows(np.reshape(pos, (-1, self.dim)), vel, acc, radius)
 
     def hold(self, x: np.ndarray) -> np.ndarray:
         """Position-hold input at state x: LQR about hover at the held position, clipped to
@@ -510,19 +573,27 @@ class NMPC(_Generated):
         return o["u"]
 
     def detour(self, ref: np.ndarray) -> None:
-        """Move the horizon's reference positions (ref (N, 3), in place) out of the hulls of
-        the walls of static obstacles in the slots (wall_detour), keep-outs grown by
-        detour_margin_m. Moving obstacles are left out: their groups change as they move.
-        A held reference (no travel over the horizon) is a point to reach, not a path, and
-        is not detoured: a ramp after a wall would move the end."""
-        travel = ref[-1, :2] - ref[0, :2]
-        slots, dim = self.obstacles.slots, self.dim  # rows: centre, velocity, acc., r, active
-        static = (slots[:, 3 * dim + 1] > 0.5) & ~slots[:, dim:3 * dim].any(axis=1)
-        if np.linalg.norm(travel) <= 1e-6 or static.sum() < 2:
+        """Move the horizon's reference positions (ref (N, 3), in place) round the walls of
+        the static obstacles among all those set (wall_detour), keep-outs grown by
+        detour_margin_m; a group's side and line are held while it is passed
+        (self.passing). Static: moving less than detour_margin_m over the horizon at the
+        given velocity and acceleration; moving obstacles are left out, their groups
+        change as they move. A held reference (no travel over the horizon) starts no
+        detour: it is a point to reach, not a path."""
+        dim, rows = self.dim, self.every  # rows: centre, velocity, acc., r, active
+        span = self.horizon * self.period_s
+        drift = (np.linalg.norm(rows[:, dim:2 * dim], axis=1) * span
+                 + 0.5 * np.linalg.norm(rows[:, 2 * dim:3 * dim], axis=1) * span ** 2)
+        static = np.flatnonzero(drift < self.detour_margin_m)
+        if len(static) < 2:
+            self.passing.clear()
             return
-        axes = ((self.params["delta"] + slots[static, 3 * dim:3 * dim + 1])
+        travel = ref[-1, :2] - ref[0, :2]
+        axes = ((self.params["delta"] + rows[static, 3 * dim:3 * dim + 1])
                 * self.keep_out_shape + self.detour_margin_m)
-        ref[:, :2] = wall_detour(ref[:, :2], slots[static, :dim], axes, travel)
+        ref[:, :2] = wall_detour(ref[:, :2], rows[static, :dim], axes,
+                                 travel if np.linalg.norm(travel) > 1e-6 else None,
+                                 self.passing, ids=static)
 
     def _call(self) -> int:
         """One generated solve on the inputs as set; its status (CALL_FAILED if the call
