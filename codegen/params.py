@@ -244,3 +244,7 @@ class Parameters:
 
 
 DEFAULT = Parameters()
+# Runtime controller parameters, changed by `--set` or as the SITL vehicle's MAVLink
+# parameters, may be at most this multiple of their default where no narrower range
+# applies (the vehicle: every one; the harness: the MPCs' δ, harness.controllers.NMPC).
+RANGE_FACTOR = 5.0

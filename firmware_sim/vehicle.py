@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from codegen.params import RANGE_FACTOR
 from firmware_sim import commander, handlers, telemetry
 from firmware_sim.clock import Clock
 from firmware_sim.control_task import Config, ControlTask, Result, Step, run_step
@@ -44,9 +45,9 @@ NOTICE_BURST = 10  # STATUSTEXT below CRITICAL: a burst of this many, then …
 NOTICE_RATE_HZ = 5.0  # … this many per second of wall time; the rest counted
 PARAMS_PER_PASS = 4  # PARAM_VALUEs of a list request sent per loop pass and link
 CONTROL_TIMEOUT_US = 500_000  # a control step running longer than 5 MPC periods: failure
-# Controller parameters: [0, RANGE_FACTOR × default] unless CONTROLLER_RANGES says
-# otherwise; the positive ones (harness.controllers) exclude 0.
-RANGE_FACTOR = 5.0
+# Controller parameters: [0, RANGE_FACTOR × default] (codegen.params, the harness's rule
+# too) unless CONTROLLER_RANGES says otherwise; the positive ones (harness.controllers)
+# exclude 0.
 CONTROLLER_RANGES = {"gamma": (0.0, 1.0), "tilt_max": (0.0, math.pi / 2),
                      "att_rate_ff": (0.0, 1.0), "keep_outward": (0.0, 1.0),
                      "brake_ahead": (0.0, 1.0),

@@ -10,6 +10,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from codegen.layout import boundary_axis_fields, position_velocity_indices
+from codegen.params import DEFAULT, RANGE_FACTOR
 from harness.generated import GENERATED, CompiledFunction, load_manifest
 
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
@@ -99,9 +100,9 @@ def controller_config(manifest: dict, name: str, dim: int) -> dict:
 
 def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, float] | None,
                    positive=frozenset(), unit_interval=frozenset(),
-                   switches=frozenset()) -> dict[str, float]:
+                   switches=frozenset(), maxima=None) -> dict[str, float]:
     """defaults updated by overrides: known names, finite, ≥ 0; > 0 for `positive`,
-    in (0, 1] for `unit_interval`, 0 or 1 for `switches`."""
+    in (0, 1] for `unit_interval`, 0 or 1 for `switches`, at most `maxima` (name → max)."""
     params = dict(defaults)
     for k, v in (overrides or {}).items():
         if k not in params:
@@ -114,6 +115,9 @@ def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, f
         if not (math.isfinite(v) and low):
             raise ValueError(f"{name}: parameter {k} must be finite and "
                              f"{'> 0' if k in positive else '>= 0'}, got {v}")
+        if k in (maxima or {}) and v > maxima[k]:
+            raise ValueError(f"{name}: parameter {k} must be at most {maxima[k]:g} "
+                             f"({RANGE_FACTOR:g} × its default), got {v}")
         params[k] = float(v)
     return params
 
@@ -136,12 +140,13 @@ class _Generated:
     positive: frozenset = frozenset()
     unit_interval: frozenset = frozenset()
     switches: frozenset = frozenset()
+    maxima: dict = {}
 
     @classmethod
     def validated(cls, name: str, defaults: dict[str, float], overrides) -> dict[str, float]:
         """defaults updated by overrides, checked by this kind's rules (with_overrides)."""
         return with_overrides(name, defaults, overrides, cls.positive, cls.unit_interval,
-                              cls.switches)
+                              cls.switches, cls.maxima)
 
     def _init_params(self, defaults: dict[str, float], overrides) -> None:
         self.params = self.validated(self.name, defaults, overrides)
@@ -368,11 +373,12 @@ def push_out(ref, A, b, push) -> np.ndarray:
 
 
 def wall_detour(ref, centres, axes, direction, passing: dict | None = None,
-                ids=None) -> np.ndarray:
+                ids=None, ahead=None) -> np.ndarray:
     """The horizon's reference positions `ref` (N, 2) taken round each group of
     overlapping keep-out ellipses (overlapping_groups; centres and semi-axes, (n, 2))
-    that the reference itself reaches: its polyline, through the horizon's points and so
-    to its held end if it holds, enters one of the group's keep-outs. The detour is
+    that the reference itself reaches: its polyline, through the horizon's points and
+    the reference's positions `ahead` (M, 2) beyond it if given, and so to its held end
+    if it holds within them, enters one of the group's keep-outs. The detour is
     detour_hull's, from the line through ref[0] along `direction` (None: a held
     reference, which starts no detour): each point in that hull moves across the line,
     to the hull's edge on the group's nearer side. The edge leaves the line and returns
@@ -387,13 +393,14 @@ def wall_detour(ref, centres, axes, direction, passing: dict | None = None,
     ids = np.arange(len(centres)) if ids is None else np.asarray(ids)
     held = {} if passing is None else passing
     edges = ellipse_edges(centres, axes)
+    path = ref if ahead is None else np.vstack([ref, ahead])
     out, still = ref.copy(), {}
-    end = ref[-1] if (ref[-1] == ref[-2]).all() else None  # the horizon shows it holding
+    end = path[-1] if (path[-1] == path[-2]).all() else None  # it shows the hold
     for group in overlapping_groups(centres, axes):
         key = tuple(int(i) for i in ids[group])
         line = held.get(key)  # (origin, direction, side) once reached
         if line is None:
-            if direction is None or not segments_enter(ref, centres[group], axes[group]):
+            if direction is None or not segments_enter(path, centres[group], axes[group]):
                 continue
             line = (ref[0], direction, None)
         hull = detour_hull(line[0], line[1], edges[group].reshape(-1, 2), line[2], end)
@@ -452,6 +459,10 @@ class NMPC(_Generated):
     """
 
     unit_interval = frozenset({"gamma"})
+    # δ [m] beyond RANGE_FACTOR × its default is refused: deep inside a keep-out MPC-CBF's
+    # barrier is near its bound −1, so it cannot tell contact from the edge, and the
+    # detour's hulls grow with δ (a δ of 1e9 m put the reference 1e9 m away)
+    maxima = {"delta": RANGE_FACTOR * DEFAULT.mpc.delta_m}
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  solver: str = "sqp", prediction: str = "euler", folder: Path = GENERATED):
@@ -533,8 +544,9 @@ class NMPC(_Generated):
         ins["x0"][:], ins["u_prev"][:], ins["w_prev"][:] = x, self.u_prev, self.plan
         ins["active_prev"][:] = self.active
         self.obstacles.fill(x)
-        if self.detour_margin_m is not None:
-            self.detour(ref)
+        if self.detour_margin_m is not None:  # looking two horizons further ahead
+            self.detour(ref, np.array([reference_at(t + k * self.period_s)[:2] for k in
+                                       range(self.horizon + 1, 3 * self.horizon + 1)]))
         t0 = time.perf_counter_ns()
         status = self._call()
         restart = 0
@@ -572,11 +584,12 @@ class NMPC(_Generated):
         self.u_prev[:] = u
         return o["u"]
 
-    def detour(self, ref: np.ndarray) -> None:
+    def detour(self, ref: np.ndarray, ahead=None) -> None:
         """Move the horizon's reference positions (ref (N, 3), in place) round the walls of
         the static obstacles among all those set (wall_detour), keep-outs grown by
         detour_margin_m; a group's side and line are held while it is passed
-        (self.passing). Static: moving less than detour_margin_m over the horizon at the
+        (self.passing). `ahead` (M, 2): the reference's positions after the horizon, so a
+        group is reached, and its ramp begun, before the horizon's points are in it. Static: moving less than detour_margin_m over the horizon at the
         given velocity and acceleration; moving obstacles are left out, their groups
         change as they move. A held reference (no travel over the horizon) starts no
         detour: it is a point to reach, not a path."""
@@ -593,7 +606,7 @@ class NMPC(_Generated):
                 * self.keep_out_shape + self.detour_margin_m)
         ref[:, :2] = wall_detour(ref[:, :2], rows[static, :dim], axes,
                                  travel if np.linalg.norm(travel) > 1e-6 else None,
-                                 self.passing, ids=static)
+                                 self.passing, static, ahead)
 
     def _call(self) -> int:
         """One generated solve on the inputs as set; its status (CALL_FAILED if the call

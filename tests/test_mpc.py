@@ -636,6 +636,129 @@ def test_wall_detour_takes_the_reference_round_the_nearer_side_continuously():
     np.testing.assert_array_equal(single, ref)  # one obstacle: no wall, the NLP goes round
 
 
+TS, N = MPC["ts_s"], MPC["horizon"]
+# two r = 0.3 m obstacles 1.2 m apart across level flight at z = −2 m (a campaign's wall),
+# keep-outs MPC-DC's δ + r grown by the margin: they reach equally far to either side
+WALL = np.array([[19.6, -2.6], [19.6, -1.4]])
+WALL_AXES = np.full((2, 2), MPC["delta_m"] + 0.3 + MPC["detour_margin_m"])
+
+
+def _horizon(t, end_x=18.0, speed=0.75, wave_m=0.0, steps=N):
+    """The horizon NMPC.step builds at t (reference_at(t + (k+1)·Ts), k < steps) of a
+    line at z = −2 m (plus a sine of wave_m) that holds its end x = end_x from
+    t = end_x / speed."""
+    s = t + TS * np.arange(1, steps + 1)
+    x = np.minimum(speed * s, end_x)
+    return np.stack([x, -2.0 + wave_m * np.sin(0.3 * np.minimum(s, end_x / speed))], axis=1)
+
+
+def test_wall_detour_leaves_a_reference_alone_that_never_reaches_the_group():
+    """The line ends at x = 18 m and holds there; the group's keep-outs begin at 18.8 m,
+    so the reference never enters them: no step moves it (before, its end moved sideways
+    by up to 0.43 m, and back once the whole horizon was held)."""
+    passing = {}
+    for t in np.arange(20.0, 26.0, TS):
+        ref = _horizon(t)
+        travel = ref[-1] - ref[0]
+        out = wall_detour(ref, WALL, WALL_AXES, travel if travel.any() else None, passing)
+        np.testing.assert_array_equal(out, ref, err_msg=f"t = {t:.1f} s")
+
+
+@pytest.mark.parametrize("wave_m", [0.0, 0.3])
+def test_wall_detour_is_continuous_across_consecutive_steps(wave_m):
+    """Consecutive control steps see the same reference point (step k's point j + 1 is
+    step k + 1's point j); passing a near-symmetric group, straight or on a sine whose
+    chord direction turns every step, the detour (looking two horizons further ahead,
+    as NMPC.step does) moves it alike on both, on one side, and ends on the reference's
+    held end past the group. (Before, the side and the chord were chosen afresh each
+    step: jumps of 0.5–2.7 m in flights.)"""
+    passing, previous, sides = {}, None, set()
+    for t in np.arange(16.0, 34.0, TS):
+        path = _horizon(t, end_x=22.0, wave_m=wave_m, steps=3 * N)
+        ref, ahead = path[:N], path[N:]
+        travel = ref[-1] - ref[0]
+        out = wall_detour(ref, WALL, WALL_AXES, travel if travel.any() else None, passing,
+                          ahead=ahead)
+        sides |= {float(np.sign(d)) for d in (out - ref)[:, 1] if d != 0}
+        if previous is not None:
+            np.testing.assert_allclose(out[:-1], previous[1:], atol=1e-9,
+                                       err_msg=f"t = {t:.1f} s")
+        previous = out
+    assert len(sides) == 1  # one side all the way past
+    np.testing.assert_array_equal(out[-1], ref[-1])  # the held end is reached, unmoved
+    assert not passing  # passed: nothing held any more
+
+
+def _walled_controller(obstacle_velocity=0.0):
+    """MPC-DC with the wall ahead and three lone obstacles nearer the vehicle (at rest at
+    x = 18 m), which take the three slots."""
+    ctrl = NMPC("mpc-dc", 2)
+    lone = np.array([[18.0, -3.2], [18.0, -0.8], [16.6, -2.0]])
+    pos = np.vstack([lone, WALL])
+    vel = np.zeros_like(pos)
+    vel[3:, 1] = obstacle_velocity
+    ctrl.set_obstacles(pos, vel, np.zeros_like(pos), np.full(len(pos), 0.3))
+    x = np.array([18.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+    ctrl.obstacles.fill(x)
+    return ctrl, x
+
+
+def test_wall_detour_judges_groups_on_every_obstacle_not_the_slots():
+    """The MPC's three slots hold the lone obstacles, none of the wall's pair; the detour
+    still takes the reference round the pair (before, it judged the slots: no group)."""
+    ctrl, x = _walled_controller()
+    assert ctrl.obstacles.slots[:, -1].sum() == 3
+    assert not any(np.allclose(row[:2], w) for row in ctrl.obstacles.slots for w in WALL)
+    ref = np.zeros((N, 3))
+    ref[:, :2] = _horizon(23.0, end_x=40.0) + [1.0, 0.0]  # x 18.3–19.4 m, into the pair
+    before = ref.copy()
+    ctrl.detour(ref)
+    assert np.abs(ref - before).max() > 0.3
+
+
+@pytest.mark.parametrize("drift_m, moved", [(1e-9, True), (0.5 * MPC["detour_margin_m"], True),
+                                            (2 * MPC["detour_margin_m"], False)])
+def test_wall_detour_static_is_moving_less_than_the_margin_over_the_horizon(drift_m, moved):
+    """The wall's pair drifting drift_m over the horizon: an estimated drift of 1e-9 m
+    (before: velocity exactly 0 only) or half the margin is static, a wall; twice the
+    margin is moving, left out."""
+    speed = drift_m / (N * TS)
+    ctrl, x = _walled_controller(speed)
+    ref = np.zeros((N, 3))
+    ref[:, :2] = _horizon(23.0, end_x=40.0) + [1.0, 0.0]  # x 18.3–19.4 m, into the pair
+    before = ref.copy()
+    ctrl.detour(ref)
+    assert (np.abs(ref - before).max() > 0.3) == moved
+
+
+def test_scipy_is_imported_with_the_controllers_not_in_the_first_step():
+    """The detour's ConvexHull is imported with harness.controllers: imported lazily in
+    the first control step it took 0.6 s, and stalled a real-time SITL vehicle."""
+    import subprocess
+    import sys
+    code = "import sys, harness.controllers; print('scipy.spatial' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120)
+    assert out.stdout.strip() == "True"
+
+
+def test_mpc_delta_is_bounded_as_on_the_vehicle():
+    """δ above RANGE_FACTOR × its default (2 m), the SITL vehicle's bound too, is refused
+    with the bound named; the bound itself is accepted."""
+    from codegen.params import RANGE_FACTOR
+    from firmware_sim import vehicle
+    assert vehicle.RANGE_FACTOR is RANGE_FACTOR
+    top = RANGE_FACTOR * MPC["delta_m"]
+    for name in ("mpc-dc", "mpc-cbf"):
+        for bad in (20.0, 1e9):
+            with pytest.raises(ValueError, match=f"delta must be at most {top:g}"):
+                NMPC(name, 2, {"delta": bad})
+        ctrl = NMPC(name, 2, {"delta": top})
+        with pytest.raises(ValueError, match="at most"):
+            ctrl.set_params({"delta": top * 1.01})
+        assert ctrl.params["delta"] == top  # a refused change leaves it
+
+
 WALLED_STEP = Path(__file__).parent / "data" / "walled_step_cold_restart.json"
 
 
@@ -702,5 +825,5 @@ def test_a_walled_campaign_scenario_goes_round(name, spec, monkeypatch):
     assert not rec["aborted"] and not rec["collision"] and not rec["stuck"]
     assert rec["end_error_m"] < 0.05
     assert rec["msm_m"] >= rec["delta"] - (0.01 if "cbf" in spec else 0.1)
-    monkeypatch.setattr(NMPC, "detour", lambda self, ref: None)
+    monkeypatch.setattr(NMPC, "detour", lambda self, *reference: None)
     assert campaign.run_one(text, spec)["stuck"]  # it is a wall: without the detour, a stop
