@@ -589,10 +589,11 @@ class NMPC(_Generated):
         the static obstacles among all those set (wall_detour), keep-outs grown by
         detour_margin_m; a group's side and line are held while it is passed
         (self.passing). `ahead` (M, 2): the reference's positions after the horizon, so a
-        group is reached, and its ramp begun, before the horizon's points are in it. Static: moving less than detour_margin_m over the horizon at the
-        given velocity and acceleration; moving obstacles are left out, their groups
-        change as they move. A held reference (no travel over the horizon) starts no
-        detour: it is a point to reach, not a path."""
+        group is reached, and its ramp begun, before the horizon's points are in it.
+        Static: moving less than detour_margin_m over the horizon at the given velocity
+        and acceleration; moving obstacles are left out, their groups change as they move.
+        A held reference (no travel over the horizon) starts no detour: it is a point to
+        reach, not a path."""
         dim, rows = self.dim, self.every  # rows: centre, velocity, acc., r, active
         span = self.horizon * self.period_s
         drift = (np.linalg.norm(rows[:, dim:2 * dim], axis=1) * span
