@@ -402,7 +402,7 @@ def wall_detour(ref, centres, axes, direction, passing: dict | None = None,
         if line is None:
             if direction is None or not segments_enter(path, centres[group], axes[group]):
                 continue
-            line = (ref[0], direction, None)
+            line = (ref[0].copy(), np.array(direction, float), None)  # ref may be a view
         hull = detour_hull(line[0], line[1], edges[group].reshape(-1, 2), line[2], end)
         if hull is None:
             continue

@@ -672,10 +672,10 @@ def test_wall_detour_is_continuous_across_consecutive_steps(wave_m):
     as NMPC.step does) moves it alike on both, on one side, and ends on the reference's
     held end past the group. (Before, the side and the chord were chosen afresh each
     step: jumps of 0.5–2.7 m in flights.)"""
-    passing, previous, sides = {}, None, set()
+    passing, previous, sides, ref = {}, None, set(), np.zeros((N, 2))
     for t in np.arange(16.0, 34.0, TS):
         path = _horizon(t, end_x=22.0, wave_m=wave_m, steps=3 * N)
-        ref, ahead = path[:N], path[N:]
+        ref[:], ahead = path[:N], path[N:]  # one buffer, as NMPC's generated input
         travel = ref[-1] - ref[0]
         out = wall_detour(ref, WALL, WALL_AXES, travel if travel.any() else None, passing,
                           ahead=ahead)
