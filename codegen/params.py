@@ -208,7 +208,9 @@ class MPC:
     # its short horizon and obstacle-blind terminal cost make the notch between two
     # keep-outs a minimum it cannot leave, so it is never asked to aim into one.
     wall_detour: bool = True
-    detour_margin_m: float = 0.1  # m, added to each keep-out's semi-axes for the groups
+    # m, added to each keep-out's semi-axes for the groups; an obstacle moving less than
+    # this over the horizon counts as static
+    detour_margin_m: float = 0.1
     # Bryson scales of the position-hold fallback's LQR (weights 1/scale²): the largest
     # acceptable excursion of each state [m, m/s, m, m/s, rad, rad/s] and input [N·m, N].
     hold_state_scale: tuple[float, ...] = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)
