@@ -226,9 +226,14 @@ def rest_keep_out(controller: str, dim: int, vehicle_radius_m: float, radius,
         axes = np.array([p[k] for k in boundary_axis_fields(dim)])
         rho = p["radius_scale"] * (radius + p["r_vehicle"])
         return np.asarray(inflated_axes(axes, rho, p["delta"])) * math.sqrt(p["delta"])
-    shape = (np.ones(dim) if cfg["safety"] == "dc"
-             else np.asarray(manifest["parameters"]["mpc"]["cbf_shape"], dtype=float))
-    return (p["delta"] + radius) * shape
+    return (p["delta"] + radius) * keep_out_shape(cfg["safety"], manifest["parameters"]["mpc"],
+                                                  dim)
+
+
+def keep_out_shape(safety: str, mpc: dict, dim: int) -> np.ndarray:
+    """The aspect of an MPC's keep-out, which scales with δ + r: MPC-DC's circle (eq. 22),
+    the CBF variants' ellipse (codegen.mpc.cbf_barrier's shape)."""
+    return np.ones(dim) if safety == "dc" else np.asarray(mpc["cbf_shape"], dtype=float)
 
 
 def look_ahead_s(manifest: dict) -> float:
@@ -490,8 +495,7 @@ class NMPC(_Generated):
         self.cold_restart = mpc["cold_restart"]
         # the wall detour's keep-outs: MPC-DC's circle δ + r, the CBF's ellipse (δ + r)·shape
         self.detour_margin_m = mpc["detour_margin_m"] if mpc["wall_detour"] else None
-        self.keep_out_shape = (np.ones(2) if cfg["safety"] == "dc"
-                               else np.asarray(mpc["cbf_shape"], dtype=float))
+        self.keep_out_shape = keep_out_shape(cfg["safety"], mpc, dim)
         self.status_names = {**fn.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}
         self._init_params(cfg["p"], overrides)
         self.hover = hover_input(manifest)
