@@ -309,55 +309,19 @@ def liveness_features(sc: Scenario) -> dict:
             if r.size else math.inf, "narrowest_gap_m": gap}
 
 
-def _boundary_points(axes: np.ndarray) -> np.ndarray:
-    """Points on the ellipse (ellipsoid) of these semi-axes about 0, about 1 cm apart on the
-    closed form's: 1,440 angles in 2D, a 4,000-point Fibonacci sphere in 3D."""
-    if len(axes) == 2:
-        a = np.linspace(0.0, 2 * np.pi, 1440, endpoint=False)
-        unit = np.stack([np.cos(a), np.sin(a)], axis=1)
-    else:
-        k = np.arange(4000) + 0.5
-        z, phi = 1 - 2 * k / 4000, np.pi * (1 + 5**0.5) * k
-        rho = np.sqrt(1 - z**2)
-        unit = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
-    return unit * axes
-
-
-def _keep_out_level(points, centres, axes) -> np.ndarray:
-    """Σ ((p − c) / a)² of each point p (…, dim) for each keep-out ellipse (centres c and
-    semi-axes a, (n, dim)): (…, n), below 1 inside the ellipse."""
-    return (((np.asarray(points)[..., None, :] - centres) / axes) ** 2).sum(axis=-1)
-
-
 def end_allowed_m(sc: Scenario, controller: str) -> float:
     """How far from the reference's end the nearest point lies that `controller` can rest
     at and keep its own margin: outside every obstacle's rest keep-out
     (controllers.rest_keep_out), the obstacles where they are at the end; 0 if the end
     itself is. A stuck run that ended within STUCK_M beyond that is the margin doing its
     job, not a failure to arrive."""
-    from harness.controllers import rest_keep_out
+    from harness.controllers import nearest_outside, rest_keep_out
     if not sc.obstacles:
         return 0.0
     axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)
-    centres = sc.obstacles_at(sc.duration_s)[0]
     end = sc.reference_at(sc.duration_s)[:sc.dim]
-
-    def outside(p, others):
-        return _keep_out_level(p, centres[others], axes[others]).min(
-            axis=1, initial=np.inf) >= 1.0
-
-    everyone = np.ones(len(centres), dtype=bool)
-    if outside(end[None], everyone)[0]:
-        return 0.0
-    best = math.inf
-    for j, (c, a) in enumerate(zip(centres, axes)):  # each boundary, outside the others
-        edge = c + _boundary_points(a)
-        others = everyone.copy()
-        others[j] = False
-        edge = edge[outside(edge, others)]
-        if len(edge):
-            best = min(best, float(np.linalg.norm(edge - end, axis=1).min()))
-    return best
+    nearest = nearest_outside(end, sc.obstacles_at(sc.duration_s)[0], axes)
+    return math.inf if nearest is None else float(np.linalg.norm(nearest - end))
 
 
 def walls(sc: Scenario, controller: str) -> np.ndarray | None:
@@ -366,20 +330,20 @@ def walls(sc: Scenario, controller: str) -> np.ndarray | None:
     them, so that the gaps between them are narrower than the controller's margin, and
     whose keep-outs the reference enters. Empty if there is no such group, None for moving
     obstacles, whose groups change with time. Overlap is judged on boundary points about
-    1 cm apart (_boundary_points), the reference at 10 ms steps."""
-    from harness.controllers import rest_keep_out
+    1 cm apart (controllers.boundary_points), the reference at 10 ms steps."""
+    from harness.controllers import boundary_points, keep_out_level, rest_keep_out
     if not sc.obstacles or np.any(sc.obstacles_at(0.0)[1]):
         return None
     centres = sc.obstacles_at(0.0)[0]
     axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)
 
     def inside(p, j):  # points p (…, dim) strictly inside keep-out j
-        return _keep_out_level(p, centres[j:j + 1], axes[j:j + 1])[..., 0] < 1.0
+        return keep_out_level(p, centres[j:j + 1], axes[j:j + 1])[..., 0] < 1.0
 
     n = len(centres)
     group = np.eye(n, dtype=bool)
     for i in range(n):
-        edge = centres[i] + _boundary_points(axes[i])
+        edge = centres[i] + boundary_points(axes[i])
         for j in range(n):
             group[i, j] |= i != j and bool(inside(edge, j).any() or inside(centres[i], j))
     for _ in range(n):  # the transitive closure: obstacles joined by a chain of overlaps
@@ -395,12 +359,12 @@ def ended_at_wall(sc: Scenario, controller: str, idx, position) -> bool | None:
     """Whether `position`, where the flight ended, lies within STUCK_M of the keep-out of
     an obstacle of `idx` (walls; the keep-out's semi-axes grown by STUCK_M): stopped in
     front of the wall. None where walls are not judged (idx None)."""
-    from harness.controllers import rest_keep_out
+    from harness.controllers import keep_out_level, rest_keep_out
     if idx is None:
         return None
     centres = sc.obstacles_at(0.0)[0][idx]
     axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)[idx]
-    return bool((_keep_out_level(position, centres, axes + STUCK_M) <= 1.0).any())
+    return bool((keep_out_level(position, centres, axes + STUCK_M) <= 1.0).any())
 
 
 def run_one(scenario_text: str, spec: str) -> dict:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from codegen.cbf import inflated_axes
 from codegen.layout import boundary_axis_fields, position_velocity_indices
 from codegen.params import DEFAULT, RANGE_FACTOR
 from harness.generated import GENERATED, CompiledFunction, load_manifest
@@ -63,11 +64,12 @@ class ObstacleSlots:
         self.slots, self.horizon_s = slots, horizon_s
         self.p_idx, self.v_idx = position_velocity_indices(dim)
         self._pending = None
+        self.every = np.zeros((0, slots.shape[1]))  # every obstacle set, as slot rows
 
     def set(self, pos, vel, acc, radius) -> None:
         """Obstacles of this step; more than the slots are selected at :meth:`fill`."""
         dim = len(self.p_idx)
-        block = slot_rows(np.reshape(pos, (-1, dim)), vel, acc, radius)
+        self.every = block = slot_rows(np.reshape(pos, (-1, dim)), vel, acc, radius)
         if len(block) <= len(self.slots):
             self._write(block)
             self._pending = None
@@ -180,13 +182,51 @@ class ClosedFormCBF(_Generated):
         self.outputs = self.fn.outputs
         self.obstacles = ObstacleSlots(self.fn.inputs["obs"].reshape(self.slots, -1), dim,
                                        look_ahead_s(manifest))
+        self.hold_margin_m = cfg["hold_margin_m"]  # None: references are flown as given
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
 
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
-        """One control step at time t; reference_at(t) gives [O_d, Ȯ_d, Ö_d]."""
-        return self.step_ref(x, reference_at(t))
+        """One control step at time t; reference_at(t) gives [O_d, Ȯ_d, Ö_d], flown as
+        :meth:`held` leaves it."""
+        return self.step_ref(x, self.held(reference_at(t)[None], self.obstacles.every)[0])
+
+    def held(self, refs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The references `refs` (n, 3·dim) as the controller flies them: each at rest
+        (Ȯ_d = Ö_d = 0) inside the rest keep-out of a static obstacle of `rows` (slot
+        rows; static: no velocity or acceleration), the keep-outs grown by hold_margin_m,
+        moved to the nearest point outside all of them (nearest_outside). Not in the
+        paper: at a held point it cannot reach, eq. 13 leaves the vehicle on the boundary
+        where eq. 5's pull has no tangential part, with k_p ≠ k_zp not the nearest point
+        (docs/deviations.md). A moving obstacle is left to the filter alone: a held point
+        moved by it would follow it. Returns refs itself if nothing moves, else a copy."""
+        dim = self.dim
+        rest = ~refs[:, dim:].any(axis=1)
+        if self.hold_margin_m is None or not rest.any():
+            return refs
+        static = rows[~rows[:, dim:3 * dim].any(axis=1)]
+        out = refs
+        for p in refs[rest, :dim] if len(refs) == 1 else np.unique(refs[rest, :dim], axis=0):
+            q = self._hold_point(p, static)
+            if q is not None and (q != p).any():
+                out = refs.copy() if out is refs else out
+                out[rest & (refs[:, :dim] == p).all(axis=1), :dim] = q
+        return out
+
+    def _hold_point(self, p: np.ndarray, static: np.ndarray) -> np.ndarray | None:
+        """Where :meth:`held` moves the point p, kept from the last call: a held reference
+        is the same point for many steps."""
+        key = p.tobytes() + static.tobytes()
+        if self._last_hold[0] != key:
+            axes = cbf_keep_out(self.params, self.dim, static[:, 3 * self.dim])
+            self._last_hold = key, nearest_outside(p, static[:, :self.dim],
+                                                   axes + self.hold_margin_m)
+        return self._last_hold[1]
+
+    def _init_params(self, defaults: dict[str, float], overrides) -> None:
+        super()._init_params(defaults, overrides)
+        self._last_hold = (None, None)  # the keep-outs may have changed
 
     def step_ref(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
         require_finite("state", x, self.fn.fields["x"])
@@ -217,17 +257,64 @@ def rest_keep_out(controller: str, dim: int, vehicle_radius_m: float, radius,
     vehicle and obstacle are at rest: the boundary of its barrier there.
     Closed form dᵀM_i d = δ (codegen.cbf.inflated_axes: axes·√δ + s (r + r_vehicle));
     MPC-DC ‖d‖ = δ + r (eq. 22); MPC-CBF dᵀMd = 1 (codegen.mpc.cbf_barrier: (δ + r)·shape)."""
-    from codegen.cbf import inflated_axes  # CasADi, loaded only where this is asked
-    radius = np.asarray(radius, dtype=float)[:, None]
+    radius = np.asarray(radius, dtype=float)
     manifest = load_manifest(folder)
     cfg = controller_config(manifest, controller, dim)
     p = {**cfg["p"], **with_vehicle_radius(controller, vehicle_radius_m, None)}
     if cfg["kind"] == "cbf":
-        axes = np.array([p[k] for k in boundary_axis_fields(dim)])
-        rho = p["radius_scale"] * (radius + p["r_vehicle"])
-        return np.asarray(inflated_axes(axes, rho, p["delta"])) * math.sqrt(p["delta"])
-    return (p["delta"] + radius) * keep_out_shape(cfg["safety"], manifest["parameters"]["mpc"],
-                                                  dim)
+        return cbf_keep_out(p, dim, radius)
+    return (p["delta"] + radius[:, None]) * keep_out_shape(
+        cfg["safety"], manifest["parameters"]["mpc"], dim)
+
+
+def cbf_keep_out(p: dict, dim: int, radius) -> np.ndarray:
+    """Semi-axes [m], (n, dim), of the closed form's rest boundary dᵀM_i d = δ about
+    obstacles of these radii at runtime parameters p: a√δ + s (r + r_vehicle)
+    (codegen.cbf.inflated_axes)."""
+    axes = np.array([p[k] for k in boundary_axis_fields(dim)])
+    rho = p["radius_scale"] * (np.reshape(radius, (-1, 1)) + p["r_vehicle"])
+    return np.asarray(inflated_axes(axes, rho, p["delta"])) * math.sqrt(p["delta"])
+
+
+def boundary_points(axes: np.ndarray) -> np.ndarray:
+    """Points on the ellipse (ellipsoid) of these semi-axes about 0, about 1 cm apart on the
+    closed form's: 1,440 angles in 2D, a 4,000-point Fibonacci sphere in 3D."""
+    if len(axes) == 2:
+        a = np.linspace(0.0, 2 * np.pi, 1440, endpoint=False)
+        unit = np.stack([np.cos(a), np.sin(a)], axis=1)
+    else:
+        k = np.arange(4000) + 0.5
+        z, phi = 1 - 2 * k / 4000, np.pi * (1 + 5**0.5) * k
+        rho = np.sqrt(1 - z**2)
+        unit = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+    return unit * axes
+
+
+def keep_out_level(points, centres, axes) -> np.ndarray:
+    """Σ ((p − c) / a)² of each point p (…, dim) for each keep-out ellipse (centres c and
+    semi-axes a, (n, dim)): (…, n), below 1 inside the ellipse."""
+    return (((np.asarray(points)[..., None, :] - centres) / axes) ** 2).sum(axis=-1)
+
+
+def nearest_outside(point, centres, axes) -> np.ndarray | None:
+    """The nearest point to `point` (dim,) that lies outside every keep-out ellipse
+    (ellipsoid) of centres and semi-axes (n, dim): `point` itself if it does, else the
+    nearest of the boundary_points of the keep-outs that lie outside all the others (None
+    if no sampled point does)."""
+    point = np.asarray(point, dtype=float)
+    if not len(centres) or keep_out_level(point, centres, axes).min() >= 1.0:
+        return point
+    best, best_d = None, math.inf
+    for j, (c, a) in enumerate(zip(centres, axes)):
+        edge = c + boundary_points(a)
+        others = np.arange(len(centres)) != j
+        edge = edge[keep_out_level(edge, centres[others], axes[others]).min(
+            axis=1, initial=np.inf) >= 1.0]
+        if len(edge):
+            d = np.linalg.norm(edge - point, axis=1)
+            if d.min() < best_d:
+                best, best_d = edge[np.argmin(d)], d.min()
+    return best
 
 
 def keep_out_shape(safety: str, mpc: dict, dim: int) -> np.ndarray:
@@ -513,7 +600,6 @@ class NMPC(_Generated):
         self.active = np.zeros_like(ins["active_prev"])
         self.u_prev = self.hover.copy()
         self.slots = mpc["obstacle_slots"]
-        self.every = np.zeros((0, 3 * dim + 2))  # every obstacle set (slot_rows)
         self.passing = {}  # the wall detour's groups being passed, and their hulls
         self.obstacles = ObstacleSlots(ins["obs"].reshape(self.slots, -1), dim,
                                        look_ahead_s(manifest))
@@ -524,9 +610,6 @@ class NMPC(_Generated):
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
-        # every obstacle, not only the slots': the detour's groups must not change with
-        # the slot selection
-        self.every = slot_rows(np.reshape(pos, (-1, self.dim)), vel, acc, radius)
 
     def hold(self, x: np.ndarray) -> np.ndarray:
         """Position-hold input at state x: LQR about hover at the held position, clipped to
@@ -598,7 +681,8 @@ class NMPC(_Generated):
         and acceleration; moving obstacles are left out, their groups change as they move.
         A held reference (no travel over the horizon) starts no detour: it is a point to
         reach, not a path."""
-        dim, rows = self.dim, self.every  # rows: centre, velocity, acc., r, active
+        # every obstacle, not only the slots': the groups must not change with the selection
+        dim, rows = self.dim, self.obstacles.every  # rows: centre, velocity, acc., r, active
         span = self.horizon * self.period_s
         drift = (np.linalg.norm(rows[:, dim:2 * dim], axis=1) * span
                  + 0.5 * np.linalg.norm(rows[:, 2 * dim:3 * dim], axis=1) * span ** 2)

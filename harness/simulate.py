@@ -249,6 +249,7 @@ class _ClosedLoop:
         # Slot rows: the centres change from period to period, the rest (velocity,
         # acceleration, radius, active) is written once for the whole flight
         rows = slot_rows(centres[0], vel, acc, scenario.obstacle_radii)
+        refs = ctrl.held(refs, rows)  # the static obstacles' rows hold at every period
         n, dim = rows.shape[0], centres.shape[-1]
         fn.inputs["p"][:] = ctrl.fn.inputs["p"]
         fn.inputs["h"][:] = self.air.plant.inputs["h"]

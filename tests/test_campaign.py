@@ -160,6 +160,26 @@ def test_end_allowed_is_the_nearest_point_outside_every_keep_out():
     assert C.end_allowed_m(pair, "cbf-eb") > eb
 
 
+def test_nearest_outside_is_the_nearest_point_off_the_union_of_keep_outs():
+    from harness.controllers import keep_out_level, nearest_outside
+    unit = np.ones((1, 2))
+    np.testing.assert_array_equal(nearest_outside([1.5, 0.0], np.zeros((1, 2)), unit),
+                                  [1.5, 0.0])
+    # Inside a unit circle at 0.3 from its centre: radially out, 0.7 m; the 1,440 boundary
+    # samples are 4.4 mm apart, so the nearest lies within 2.2 mm of (1, 0).
+    q = nearest_outside(np.array([0.3, 0.0]), np.zeros((1, 2)), unit)
+    assert np.linalg.norm(q - [1.0, 0.0]) < 2.5e-3
+    # A second circle centred on (1, 0) covers that point: the nearest outside both is
+    # where the two boundaries cross, (0.5, ±√0.75), not through the second circle.
+    centres, axes = np.array([[0.0, 0.0], [1.0, 0.0]]), np.ones((2, 2))
+    q = nearest_outside(np.array([0.3, 0.0]), centres, axes)
+    assert keep_out_level(q, centres, axes).min() > 1.0 - 1e-12  # on a boundary, to rounding
+    assert abs(np.linalg.norm(q - [0.3, 0.0]) - np.hypot(0.2, 0.75**0.5)) < 5e-3
+    # 3D: inside an ellipsoid of semi-axes (1, 2, 3) near its centre, out along x.
+    q = nearest_outside(np.array([0.1, 0.0, 0.0]), np.zeros((1, 3)), np.array([[1.0, 2, 3]]))
+    assert abs(q[0] - 1.0) < 0.05 and np.linalg.norm(q[1:]) < 0.15
+
+
 def test_a_flight_ending_between_control_steps_is_recorded():
     # 10.04 s: the MPC's last 0.1 s step starts before the end, its samples stop short of it.
     sc = level_flight([{"position_m": [6.0, -2.0], "radius_m": 0.2}]).model_copy(

@@ -111,15 +111,64 @@ def test_tracks_reference_without_obstacles():
     assert metrics.tracking_error(res)[len(res.t) // 2:].max() < 0.05
 
 
+def held_in_keep_out() -> scenario.Scenario:
+    """Campaign seed 0's static-2d-s0-0017: the line holds its end from 24 s on, 1.97 m
+    from an obstacle of radius 0.35 m, inside the closed form's rest keep-out (CB: 2.73 m
+    about the centre)."""
+    return scenario.Scenario.model_validate({
+        "name": "held-in-keep-out", "dim": 2, "duration_s": 29.0, "vehicle_radius_m": 0.15,
+        "initial": {"position_m": [0.0, -2.0]},
+        "reference": {"kind": "line", "start_m": [0.0, -2.0],
+                      "velocity_m_s": [0.5821351024301795, 0.0], "hold_s": 24.0},
+        "obstacles": [{"position_m": [12.0319094947469, -1.6748689131003847],
+                       "radius_m": 0.34580178302076686}]})
+
+
+def test_a_held_end_inside_the_keep_out_is_flown_to_the_nearest_point_outside(monkeypatch):
+    """The vehicle rests hold_margin_m beyond the nearest point its keep-out allows
+    (campaign.end_allowed_m, 0.77 m from the end); left at the end, the filter holds it on
+    the boundary where eq. 5's pull (k_p = 12 k_zp) has no tangential part, 1.43 m away."""
+    from harness.campaign import end_allowed_m
+    sc = held_in_keep_out()
+    end, allowed = sc.reference_at(sc.duration_s)[:2], end_allowed_m(sc, "cbf-cb")
+    ctrl = ClosedFormCBF("cbf-cb", 2)
+    res = simulate(sc, "cbf-cb")
+    assert metrics.collisions(res) == 0
+    rest = np.linalg.norm(res.position[-1] - end)
+    assert abs(rest - (allowed + ctrl.hold_margin_m)) < 5e-3
+    monkeypatch.setattr(ClosedFormCBF, "held", lambda self, refs, rows: refs)
+    assert np.linalg.norm(simulate(sc, "cbf-cb").position[-1] - end) > allowed + 0.5
+
+
+def test_held_moves_only_a_reference_at_rest_and_only_for_static_obstacles():
+    ctrl = ClosedFormCBF("cbf-eb", 2, {"r_vehicle": 0.15})
+    inside = np.array([[6.0, -2.0, 0, 0, 0, 0]])  # 1 m from the obstacle, at rest
+    static = np.array([[7.0, -2.0, 0, 0, 0, 0, 0.3, 1.0]])
+    moved = ctrl.held(inside, static)
+    # On the rest boundary grown by the margin (semi-axes a√δ + r + r_vehicle + margin,
+    # 2.71 m along x, 1.81 m along z), nearer than straight ahead (1.71 m) or below.
+    axes = np.array([5.0, 3.0]) * ctrl.params["delta"] ** 0.5 + 0.45 + ctrl.hold_margin_m
+    level = (((moved[0, :2] - static[0, :2]) / axes) ** 2).sum()
+    assert abs(level - 1.0) < 1e-9
+    assert np.linalg.norm(moved[0, :2] - inside[0, :2]) < axes[0] - 1.0 - 0.1
+    np.testing.assert_array_equal(moved[0, 2:], inside[0, 2:])
+    moving_ref = inside + [[0, 0, 1e-3, 0, 0, 0]]
+    assert ctrl.held(moving_ref, static) is moving_ref
+    moving_obstacle = static + [[0, 0, 0, 0, 1e-3, 0, 0, 0]]
+    assert ctrl.held(inside, moving_obstacle) is inside
+
+
 # The fast paths against the step path: the generated closed loop (closed form, static and
-# moving obstacles, 2D and 3D) and the plant over a whole control period (MPC).
+# moving obstacles, 2D and 3D, a held reference moved out of a keep-out) and the plant over
+# a whole control period (MPC).
 FAST_CASES = [("static-2d", "cbf-eb"), ("moving-2d", "cbf-cb"), ("cluttered-3d", "cbf-eb"),
-              ("static-2d", "mpc-dc")]
+              ("held-in-keep-out", "cbf-cb"), ("static-2d", "mpc-dc")]
 
 
 @pytest.mark.parametrize("scenario_name,controller", FAST_CASES)
 def test_fast_path_equals_step_path_bit_for_bit(runs, scenario_name, controller):
-    sc = scenario.load(scenario_name)
+    sc = (held_in_keep_out() if scenario_name == "held-in-keep-out"
+          else scenario.load(scenario_name))
     fast = runs.get((scenario_name, controller)) or simulate(sc, controller)
     step = simulate(sc, controller, fast=False)
     if controller.startswith("cbf"):
@@ -218,7 +267,7 @@ def test_head_on_static_obstacle_is_passed_in_the_cascade(dim):
     assert metrics.tracking_error(res)[-1] < 0.05
 
 
-def test_start_inside_the_boundary_is_pushed_out():
+def test_start_inside_the_boundary_is_pushed_out(monkeypatch):
     """Hovering with an obstacle inside the boundary at t = 0 (h1 ≈ 0.3 δ): the cascade
     flies the recovery term out, h1 rising towards δ, clear of the obstacle."""
     sc = scenario.Scenario.model_validate({
@@ -231,5 +280,8 @@ def test_start_inside_the_boundary_is_pushed_out():
     assert h1[0] < 0.5 * delta
     assert metrics.collisions(res) == 0
     assert delta - h1[-1] < 0.5 * (delta - h1[0])
+    # Without the recovery (and the held reference, which would fly the vehicle out of the
+    # keep-out itself) it stays in.
+    monkeypatch.setattr(ClosedFormCBF, "held", lambda self, refs, rows: refs)
     stays = simulate(sc, "cbf-eb", overrides={"kappa": 0.0, "k_escape": 0.0})
     assert stays.info["h1"][-1] < h1[0] + 0.1 * (delta - h1[0])
