@@ -327,32 +327,23 @@ def end_allowed_m(sc: Scenario, controller: str) -> float:
 def walls(sc: Scenario, controller: str) -> np.ndarray | None:
     """Indices of the obstacles that wall the reference in: the groups of obstacles whose
     rest keep-outs (controllers.rest_keep_out) overlap, directly or through a chain of
-    them, so that the gaps between them are narrower than the controller's margin, and
-    whose keep-outs the reference enters. Empty if there is no such group, None for moving
-    obstacles, whose groups change with time. Overlap is judged on boundary points about
-    1 cm apart (controllers.boundary_points), the reference at 10 ms steps."""
-    from harness.controllers import boundary_points, keep_out_level, rest_keep_out
+    them (controllers.overlapping_groups, the MPC's wall detour's too), so that the gaps
+    between them are narrower than the controller's margin, and whose keep-outs the
+    reference enters. Empty if there is no such group, None for moving obstacles, whose
+    groups change with time. Overlap is judged on boundary points about 1 cm apart
+    (controllers.boundary_points), the reference at 10 ms steps."""
+    from harness.controllers import (boundary_points, keep_out_level, overlapping_groups,
+                                     rest_keep_out)
     if not sc.obstacles or np.any(sc.obstacles_at(0.0)[1]):
         return None
     centres = sc.obstacles_at(0.0)[0]
     axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)
-
-    def inside(p, j):  # points p (…, dim) strictly inside keep-out j
-        return keep_out_level(p, centres[j:j + 1], axes[j:j + 1])[..., 0] < 1.0
-
-    n = len(centres)
-    group = np.eye(n, dtype=bool)
-    for i in range(n):
-        edge = centres[i] + boundary_points(axes[i])
-        for j in range(n):
-            group[i, j] |= i != j and bool(inside(edge, j).any() or inside(centres[i], j))
-    for _ in range(n):  # the transitive closure: obstacles joined by a chain of overlaps
-        group |= (group.astype(int) @ group.astype(int)) > 0
+    edges = centres[:, None] + np.stack([boundary_points(a) for a in axes])
     t = np.arange(0.0, sc.duration_s, 0.01)
     ref = np.stack([sc.reference_at(x)[:sc.dim] for x in t])
-    entered = np.array([inside(ref, j).any() for j in range(n)])
-    walled = entered & (group.sum(axis=1) >= 2)
-    return np.flatnonzero(group[walled].any(axis=0)) if walled.any() else np.array([], int)
+    entered = (keep_out_level(ref, centres, axes) < 1.0).any(axis=0)
+    walled = [g for g in overlapping_groups(centres, axes, edges) if entered[g].any()]
+    return np.concatenate(walled) if walled else np.array([], int)
 
 
 def ended_at_wall(sc: Scenario, controller: str, idx, position) -> bool | None:

@@ -399,13 +399,15 @@ def ellipse_edges(centres, axes, samples: int = 64) -> np.ndarray:
     return np.asarray(centres)[:, None, :] + np.asarray(axes)[:, None, :] * ring
 
 
-def overlapping_groups(centres, axes) -> list[np.ndarray]:
-    """The groups of two or more ellipses (centres and semi-axes, (n, 2)) joined by a chain
-    of overlaps, as index arrays. Overlap is judged on ellipse_edges: a boundary point of
-    one strictly inside the other."""
+def overlapping_groups(centres, axes, edges=None) -> list[np.ndarray]:
+    """The groups of two or more ellipses (ellipsoids; centres and semi-axes, (n, dim))
+    joined by a chain of overlaps, as index arrays. Overlap is judged on `edges`, points
+    on each one's boundary (n, m, dim; default ellipse_edges, 2D): a boundary point of one
+    strictly inside the other."""
     centres, axes = np.asarray(centres, float), np.asarray(axes, float)
     n = len(centres)
-    level = (((ellipse_edges(centres, axes)[:, :, None, :] - centres) / axes) ** 2).sum(-1)
+    edges = ellipse_edges(centres, axes) if edges is None else edges
+    level = keep_out_level(edges, centres, axes)  # (n, m, n)
     joined = (level < 1.0).any(axis=1) | np.eye(n, dtype=bool)  # (i, j): i's edge in j
     joined |= joined.T
     for _ in range(n):  # the transitive closure
