@@ -1,5 +1,7 @@
 """Closed loop on every shipped scenario: safety, barrier invariance, integrator convergence."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -111,17 +113,10 @@ def test_tracks_reference_without_obstacles():
     assert metrics.tracking_error(res)[len(res.t) // 2:].max() < 0.05
 
 
-def held_in_keep_out() -> scenario.Scenario:
-    """Campaign seed 0's static-2d-s0-0017: the line holds its end from 24 s on, 1.97 m
-    from an obstacle of radius 0.35 m, inside the closed form's rest keep-out (CB: 2.73 m
-    about the centre)."""
-    return scenario.Scenario.model_validate({
-        "name": "held-in-keep-out", "dim": 2, "duration_s": 29.0, "vehicle_radius_m": 0.15,
-        "initial": {"position_m": [0.0, -2.0]},
-        "reference": {"kind": "line", "start_m": [0.0, -2.0],
-                      "velocity_m_s": [0.5821351024301795, 0.0], "hold_s": 24.0},
-        "obstacles": [{"position_m": [12.0319094947469, -1.6748689131003847],
-                       "radius_m": 0.34580178302076686}]})
+# Campaign seed 0's static-2d-s0-0017: the line holds its end from 24 s on, 1.97 m from an
+# obstacle of radius 0.35 m, inside the closed form's rest keep-out (CB: 2.73 m about the
+# centre).
+HELD = Path(__file__).parent / "data" / "held-static-2d-s0-0017.toml"
 
 
 def test_a_held_end_inside_the_keep_out_is_flown_to_the_nearest_point_outside(monkeypatch):
@@ -129,7 +124,7 @@ def test_a_held_end_inside_the_keep_out_is_flown_to_the_nearest_point_outside(mo
     (campaign.end_allowed_m, 0.77 m from the end); left at the end, the filter holds it on
     the boundary where eq. 5's pull (k_p = 12 k_zp) has no tangential part, 1.43 m away."""
     from harness.campaign import end_allowed_m
-    sc = held_in_keep_out()
+    sc = scenario.load(HELD)
     end, allowed = sc.reference_at(sc.duration_s)[:2], end_allowed_m(sc, "cbf-cb")
     ctrl = ClosedFormCBF("cbf-cb", 2)
     res = simulate(sc, "cbf-cb")
@@ -162,13 +157,12 @@ def test_held_moves_only_a_reference_at_rest_and_only_for_static_obstacles():
 # moving obstacles, 2D and 3D, a held reference moved out of a keep-out) and the plant over
 # a whole control period (MPC).
 FAST_CASES = [("static-2d", "cbf-eb"), ("moving-2d", "cbf-cb"), ("cluttered-3d", "cbf-eb"),
-              ("held-in-keep-out", "cbf-cb"), ("static-2d", "mpc-dc")]
+              (HELD.stem, "cbf-cb"), ("static-2d", "mpc-dc")]
 
 
 @pytest.mark.parametrize("scenario_name,controller", FAST_CASES)
 def test_fast_path_equals_step_path_bit_for_bit(runs, scenario_name, controller):
-    sc = (held_in_keep_out() if scenario_name == "held-in-keep-out"
-          else scenario.load(scenario_name))
+    sc = scenario.load(HELD if scenario_name == HELD.stem else scenario_name)
     fast = runs.get((scenario_name, controller)) or simulate(sc, controller)
     step = simulate(sc, controller, fast=False)
     if controller.startswith("cbf"):

@@ -16,6 +16,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -292,6 +293,20 @@ def test_lockstep_flight_matches_the_offline_simulation(flights, case):
     assert run["metrics"]["mae"] == pytest.approx(metrics.summary(off)["mae"], abs=1e-6)
     assert run["collisions"] == metrics.collisions(off)
     assert set(report.run_json(off)) <= set(run)  # the same metrics JSON as `simulate`
+
+
+def test_lockstep_flight_moves_a_held_end_out_of_the_keep_out(tmp_path):
+    """The vehicle's control step moves a mission's held end that lies inside a keep-out
+    (ClosedFormCBF.held) as the offline simulation does: the flight ends where that one
+    does, within 1 m of the end (left on the boundary it rested 1.43 m away). The whole
+    flight agrees to 7.5e-6 m, not EQUIVALENCE_TOL_M: the pass at the tilt limit
+    amplifies the float32 rounding of the mission's waypoints (mid-pass, t = 17.6 s)."""
+    sc = scenario.load(Path(__file__).parent / "data" / "held-static-2d-s0-0017.toml")
+    res, run = fly(sc, "cbf-cb", tmp_path, obstacle_period_s=0.0)
+    off = simulate(wire_rounded(sc), "cbf-cb")
+    assert run["sitl"]["samples_lost"] == 0
+    assert np.abs(res.position[-1] - off.position[-1]).max() <= EQUIVALENCE_TOL_M
+    assert np.linalg.norm(res.position[-1] - sc.reference_at(sc.duration_s)[:2]) < 1.0
 
 
 def test_flight_record_tlog_is_readable_by_pymavlink(flights):
