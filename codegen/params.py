@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Literal
 
@@ -246,7 +247,42 @@ class Parameters:
 
 
 DEFAULT = Parameters()
-# Runtime controller parameters, changed by `--set` or as the SITL vehicle's MAVLink
-# parameters, may be at most this multiple of their default where no narrower range
-# applies (the vehicle: every one; the harness: the MPCs' δ, harness.controllers.NMPC).
+
+# The flight envelope, local NED about home (z down), shared by the SITL vehicle
+# (firmware_sim.envelope: setpoints, missions, obstacles) and the offline scenarios
+# (harness.scenario). Not baked into the generated C, so not in the manifest's hash.
+MAX_RANGE_M = 1000.0  # horizontal distance from home
+MAX_ALTITUDE_M = 500.0  # above home; the vehicle refuses below home (NED z > 0)
+MAX_SPEED_M_S = 20.0
+MAX_ACCEL_M_S2 = 20.0  # about 2 g
+MAX_OBSTACLE_RADIUS_M = 100.0
+MAX_VEHICLE_RADIUS_M = 2.0  # the shipped scenarios' vehicles: 0.1–0.15 m
+
+# Runtime controller parameters, set by `--set`, by the campaign or as the SITL vehicle's
+# MAVLink parameters, are refused outside [0, RANGE_FACTOR × default] (a gain 5× its
+# tuned value is already far outside the tuned loop: μ = 1e12 s flew the vehicle 89 km
+# away), unless RUNTIME_RANGES gives the parameter its own [low, high] (None: the
+# factor's). harness.controllers further excludes 0 where a parameter is divided by or
+# is a level, and allows only 0 or 1 for a switch.
 RANGE_FACTOR = 5.0
+# v_max [m/s] up to 1e9: the literal reading's eq. 5 without the cap (docs/deviations.md)
+# sets it above any speed a flight reaches (the harness ends one as diverged at 1e6).
+V_MAX_OFF_M_S = 1e9
+RUNTIME_RANGES: dict[str, tuple[float, float | None]] = {
+    # s: the closed form divides by μ (2/μ in eq. 13); a μ of a few control periods or
+    # less turns the filter into a bang-bang the plant cannot follow
+    "mu": (0.01, None),
+    "gamma": (0.0, 1.0),  # 1, the share of h a step may lose (eq. 23)
+    "att_rate_ff": (0.0, 1.0),  # 1, the scale of θ̇d (0: the paper's, 1: the exact rate)
+    "keep_outward": (0.0, 1.0),  # switches
+    "brake_ahead": (0.0, 1.0),
+    "tilt_max": (0.0, math.pi),  # rad, a cone's half-angle about up; ≥ π/2 disables it
+    "r_vehicle": (0.0, MAX_VEHICLE_RADIUS_M),  # m, a scenario's vehicle_radius_m
+    "v_max": (0.0, V_MAX_OFF_M_S),
+}
+
+
+def runtime_range(name: str, default: float) -> tuple[float, float]:
+    """[low, high] of runtime parameter `name` whose generated default is `default`."""
+    low, high = RUNTIME_RANGES.get(name, (0.0, None))
+    return low, RANGE_FACTOR * default if high is None else high

@@ -6,12 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
-# The flight envelope, local NED about home. A value outside it is refused, not clipped.
-MAX_RANGE_M = 1000.0  # horizontal distance from home
-MAX_ALTITUDE_M = 500.0  # above home; below home (NED z > 0) is underground
-MAX_SPEED_M_S = 20.0
-MAX_ACCEL_M_S2 = 20.0
-MAX_OBSTACLE_RADIUS_M = 100.0
+# The envelope's bounds, shared with the offline scenarios (harness.scenario).
+from codegen.params import (MAX_ACCEL_M_S2, MAX_ALTITUDE_M, MAX_OBSTACLE_RADIUS_M,
+                            MAX_RANGE_M, MAX_SPEED_M_S)
+
 OBSTACLE_STAMP_S = 60.0  # an obstacle state stamped further from the vehicle's clock is refused
 
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from codegen.params import RANGE_FACTOR
+from codegen.params import runtime_range
 from firmware_sim import commander, handlers, telemetry
 from firmware_sim.clock import Clock
 from firmware_sim.control_task import Config, ControlTask, Result, Step, run_step
@@ -45,16 +45,6 @@ NOTICE_BURST = 10  # STATUSTEXT below CRITICAL: a burst of this many, then …
 NOTICE_RATE_HZ = 5.0  # … this many per second of wall time; the rest counted
 PARAMS_PER_PASS = 4  # PARAM_VALUEs of a list request sent per loop pass and link
 CONTROL_TIMEOUT_US = 500_000  # a control step running longer than 5 MPC periods: failure
-# Controller parameters: [0, RANGE_FACTOR × default] (codegen.params, the harness's rule
-# too) unless CONTROLLER_RANGES says otherwise; the positive ones (harness.controllers)
-# exclude 0.
-CONTROLLER_RANGES = {"gamma": (0.0, 1.0), "tilt_max": (0.0, math.pi / 2),
-                     "att_rate_ff": (0.0, 1.0), "keep_outward": (0.0, 1.0),
-                     "brake_ahead": (0.0, 1.0),
-                     "r_vehicle": (0.0, 2.0)}
-# … and at least these: the closed form divides by μ (2/μ in eq. 13); a μ of a few
-# control periods or less turns the filter into a bang-bang the plant cannot follow.
-CONTROLLER_MINIMA = {"mu": 0.01}  # s
 # Changing these in flight is refused: the inner attitude loop's gains and the limits.
 DISARMED_ONLY = frozenset({"k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d", "tilt_max", "up_min"})
 
@@ -211,8 +201,7 @@ class Vehicle:
             defaults = manifest["controllers"][f"{c}/{self.dim}d"]["p"]
             kind = NMPC if c.startswith("mpc-") else ClosedFormCBF
             for name, value in defaults.items():
-                low, high = CONTROLLER_RANGES.get(
-                    name, (CONTROLLER_MINIMA.get(name, 0.0), RANGE_FACTOR * value))
+                low, high = runtime_range(name, value)  # the harness's too
                 params.append(Parameter(param_name(c, name), float(value), low, high,
                                         integer=name in kind.switches,
                                         check=self._controller_check(c, name, kind)))

@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from codegen.layout import boundary_axis_fields, position_velocity_indices
-from codegen.params import DEFAULT, RANGE_FACTOR
+from codegen.params import runtime_range
 from harness.generated import GENERATED, CompiledFunction, load_manifest
 
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
@@ -98,26 +98,29 @@ def controller_config(manifest: dict, name: str, dim: int) -> dict:
     return manifest["controllers"][key]
 
 
+def runtime_ranges(defaults: dict[str, float]) -> dict[str, tuple[float, float]]:
+    """Each runtime parameter's [low, high] from its generated default (the manifest's):
+    codegen.params.runtime_range, the SITL vehicle's MAVLink parameter ranges too."""
+    return {k: runtime_range(k, v) for k, v in defaults.items()}
+
+
 def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, float] | None,
-                   positive=frozenset(), unit_interval=frozenset(),
-                   switches=frozenset(), maxima=None) -> dict[str, float]:
-    """defaults updated by overrides: known names, finite, ≥ 0; > 0 for `positive`,
-    in (0, 1] for `unit_interval`, 0 or 1 for `switches`, at most `maxima` (name → max)."""
+                   positive=frozenset(), switches=frozenset(), ranges=None) -> dict[str, float]:
+    """defaults updated by overrides: known names, finite, within `ranges` (name → [low,
+    high]; ≥ 0 without one), low excluded for `positive`, 0 or 1 for `switches`."""
     params = dict(defaults)
     for k, v in (overrides or {}).items():
         if k not in params:
             raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(params)})")
         if k in switches and v not in (0, 1):
             raise ValueError(f"{name}: parameter {k} is a switch, 0 (off) or 1 (on), got {v}")
-        if k in unit_interval and not 0 < v <= 1:
-            raise ValueError(f"{name}: parameter {k} must be in (0, 1], got {v}")
-        low = v > 0 if k in positive else v >= 0
-        if not (math.isfinite(v) and low):
-            raise ValueError(f"{name}: parameter {k} must be finite and "
-                             f"{'> 0' if k in positive else '>= 0'}, got {v}")
-        if k in (maxima or {}) and v > maxima[k]:
-            raise ValueError(f"{name}: parameter {k} must be at most {maxima[k]:g} "
-                             f"({RANGE_FACTOR:g} × its default), got {v}")
+        low, high = (ranges or {}).get(k, (0.0, math.inf))
+        open_low = k in positive and low == 0
+        if not math.isfinite(v):
+            raise ValueError(f"{name}: parameter {k} must be finite, got {v}")
+        if not ((low < v) if open_low else (low <= v)) or v > high:
+            interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
+            raise ValueError(f"{name}: parameter {k} must be in {interval}, got {v:g}")
         params[k] = float(v)
     return params
 
@@ -138,23 +141,26 @@ class _Generated:
 
     call_ns = 0
     positive: frozenset = frozenset()
-    unit_interval: frozenset = frozenset()
     switches: frozenset = frozenset()
-    maxima: dict = {}
 
     @classmethod
-    def validated(cls, name: str, defaults: dict[str, float], overrides) -> dict[str, float]:
+    def validated(cls, name: str, defaults: dict[str, float], overrides,
+                  ranges=None) -> dict[str, float]:
         """defaults updated by overrides, checked by this kind's rules (with_overrides)."""
-        return with_overrides(name, defaults, overrides, cls.positive, cls.unit_interval,
-                              cls.switches, cls.maxima)
+        return with_overrides(name, defaults, overrides, cls.positive, cls.switches, ranges)
 
     def _init_params(self, defaults: dict[str, float], overrides) -> None:
-        self.params = self.validated(self.name, defaults, overrides)
+        """`defaults`: the manifest's, which also set the ranges (runtime_ranges)."""
+        self.ranges = runtime_ranges(defaults)
+        self._set(defaults, overrides)
+
+    def _set(self, current: dict[str, float], overrides) -> None:
+        self.params = self.validated(self.name, current, overrides, self.ranges)
         self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
 
     def set_params(self, overrides: dict[str, float]) -> None:
         """Change parameters between steps; on a bad value nothing changes."""
-        self._init_params(self.params, overrides)
+        self._set(self.params, overrides)
 
 
 class ClosedFormCBF(_Generated):
@@ -164,8 +170,8 @@ class ClosedFormCBF(_Generated):
     plant input. ``outputs`` holds the last call's diagnostics (h1, active, closest, …).
     """
 
-    # divided by, or a level
-    positive = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max"})
+    # divided by, or a level (kd, kzd: eq. 5's velocity setpoint divides by them)
+    positive = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max", "kd", "kzd"})
     switches = frozenset({"keep_outward", "brake_ahead"})  # the generated C tests ≥ 0.5
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
@@ -463,11 +469,11 @@ class NMPC(_Generated):
     ``fallback_kind`` says which (FALLBACK_KINDS).
     """
 
-    unit_interval = frozenset({"gamma"})
-    # δ [m] beyond RANGE_FACTOR × its default is refused: deep inside a keep-out MPC-CBF's
-    # barrier is near its bound −1, so it cannot tell contact from the edge, and the
-    # detour's hulls grow with δ (a δ of 1e9 m put the reference 1e9 m away)
-    maxima = {"delta": RANGE_FACTOR * DEFAULT.mpc.delta_m}
+    # γ = 0 keeps no decay at all. δ is bounded as every parameter (runtime_ranges): deep
+    # inside a keep-out MPC-CBF's barrier is near its bound −1, so it cannot tell contact
+    # from the edge, and the detour's hulls grow with δ (a δ of 1e9 m put the reference
+    # 1e9 m away)
+    positive = frozenset({"gamma"})
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  solver: str = "sqp", prediction: str = "euler", folder: Path = GENERATED):

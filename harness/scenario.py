@@ -1,12 +1,13 @@
 """Scenario files (TOML): reference trajectory, obstacles, initial state, duration.
 
-Every scenario is validated on load: unknown keys, vectors of the wrong length and
-non-finite numbers are refused with the file and the field named. Positions are local
-NED in metres (z down: an altitude of 2 m is z = −2).
+Every scenario is validated on load: unknown keys, vectors of the wrong length,
+non-finite numbers and magnitudes outside the bounds below are refused with the file and
+the field named. Positions are local NED in metres (z down: an altitude of 2 m is z = −2).
 """
 
 from __future__ import annotations
 
+import math
 import tomllib
 from functools import cached_property
 from pathlib import Path
@@ -15,7 +16,22 @@ from typing import Annotated, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from codegen.params import (DEFAULT, MAX_ACCEL_M_S2, MAX_ALTITUDE_M, MAX_OBSTACLE_RADIUS_M,
+                            MAX_RANGE_M, MAX_SPEED_M_S, MAX_VEHICLE_RADIUS_M)
+
 SCENARIOS = Path(__file__).resolve().parent / "scenarios"
+
+# A scenario stays within the SITL vehicle's flight envelope (codegen.params: range,
+# altitude, speed, acceleration, obstacle and vehicle radius), which the vehicle would
+# refuse it beyond, except that the offline world has no ground: a position may be as far
+# below home as the envelope allows above it. And:
+MAX_DURATION_S = 3600.0  # a run, a hold or a segment: past a small quadrotor's battery
+# a reference sinusoid at most at the Nyquist rate of the fastest controller (the closed
+# form's 1 kHz): faster, its samples alias to another motion than the one written
+MAX_ANGULAR_RATE_RAD_S = math.pi / DEFAULT.simulation.control_period_s
+# Peak speed and acceleration of a rest-to-rest quintic segment, per metre over its
+# duration T [s]: 15/8 Δ/T (s' at τ = 1/2) and 10/√3 Δ/T² (s'' at τ = (3 − √3)/6).
+QUINTIC_PEAK_SPEED, QUINTIC_PEAK_ACCEL = 15 / 8, 10 / math.sqrt(3)
 
 AXES = {2: ("x", "z"), 3: ("x", "y", "z")}  # the position axes of a scenario, by dim
 Vec = list[float]
@@ -127,7 +143,7 @@ class Obstacle(_Strict):
 
     position_m: Vec
     velocity_m_s: Vec | None = None
-    radius_m: Annotated[float, Field(ge=0)] = 0.0
+    radius_m: Annotated[float, Field(ge=0, le=MAX_OBSTACLE_RADIUS_M)] = 0.0
 
 
 class Initial(_Strict):
@@ -139,8 +155,8 @@ class Scenario(_Strict):
     name: str
     description: str = ""
     dim: Literal[2, 3]
-    duration_s: Positive
-    vehicle_radius_m: Annotated[float, Field(ge=0)]
+    duration_s: Annotated[float, Field(gt=0, le=MAX_DURATION_S)]
+    vehicle_radius_m: Annotated[float, Field(ge=0, le=MAX_VEHICLE_RADIUS_M)]
     initial: Initial
     reference: Annotated[Union[LineReference, WaypointReference], Field(discriminator="kind")]
     obstacles: list[Obstacle] = []
@@ -158,6 +174,58 @@ class Scenario(_Strict):
         for i, o in enumerate(self.obstacles):
             check(f"obstacles[{i}].position_m", o.position_m)
             check(f"obstacles[{i}].velocity_m_s", o.velocity_m_s)
+        return self
+
+    @model_validator(mode="after")
+    def _bounded(self):
+        """Every magnitude within the bounds above; the first one beyond is named. Speeds
+        are checked before the positions they move, so that no product overflows."""
+        def at_most(where: str, value: float, limit: float, unit: str):
+            if not value <= limit:
+                raise ValueError(f"{where} is {value:.3g} {unit}, more than {limit:g} {unit}")
+
+        def speed(where: str, v, limit=MAX_SPEED_M_S, unit="m/s"):
+            at_most(where, math.hypot(*v or []), limit, unit)
+
+        def position(where: str, p, what=("distance from home", "height above or below home")):
+            at_most(f"{where}: the horizontal {what[0]}", math.hypot(*p[:-1]), MAX_RANGE_M, "m")
+            at_most(f"{where}: the {what[1]}", abs(p[-1]), MAX_ALTITUDE_M, "m")
+
+        position("initial.position_m", self.initial.position_m)
+        speed("initial.velocity_m_s: the speed", self.initial.velocity_m_s)
+        for i, o in enumerate(self.obstacles):
+            position(f"obstacles[{i}].position_m", o.position_m)
+            speed(f"obstacles[{i}].velocity_m_s: the speed", o.velocity_m_s)
+        ref = self.reference
+        if isinstance(ref, WaypointReference):
+            quintic = ref.profile == "quintic"
+            for i, p0 in enumerate(ref.points_m):
+                position(f"reference.points_m[{i}]", p0)
+            for i, T in enumerate(ref.segment_duration_s):
+                at_most(f"reference.segment_duration_s[{i}]", T, MAX_DURATION_S, "s")
+                length, where = math.dist(ref.points_m[i], ref.points_m[i + 1]), f"segment {i}"
+                at_most(f"reference {where}: the peak speed",
+                        (QUINTIC_PEAK_SPEED if quintic else 1.0) * length / T, MAX_SPEED_M_S,
+                        "m/s")
+                at_most(f"reference {where}: the peak acceleration",
+                        QUINTIC_PEAK_ACCEL * length / T / T if quintic else 0.0,
+                        MAX_ACCEL_M_S2, "m/s²")
+            return self
+        amp = ref.amplitude_m or [0.0] * self.dim
+        rate = [abs(w) for w in ref.angular_rate_rad_s or [0.0] * self.dim]
+        at_most("reference.hold_s", ref.hold_s or 0.0, MAX_DURATION_S, "s")
+        at_most("reference.angular_rate_rad_s: the fastest", max(rate), MAX_ANGULAR_RATE_RAD_S,
+                "rad/s")
+        position("reference.amplitude_m", amp, ("amplitude", "vertical amplitude"))
+        swing = [a * w for a, w in zip(amp, rate)]  # m/s, the sinusoid's peak velocity
+        at_most("reference: the speed bound ‖velocity_m_s‖ + ‖amplitude_m ⊙ angular_rate_rad_s‖",
+                math.hypot(*ref.velocity_m_s) + math.hypot(*swing), MAX_SPEED_M_S, "m/s")
+        speed("reference: the acceleration bound ‖amplitude_m ⊙ angular_rate_rad_s²‖",
+              [s * w for s, w in zip(swing, rate)], MAX_ACCEL_M_S2, "m/s²")
+        position("reference.start_m", ref.start_m)
+        t_end = self.reference_end_s()
+        position("reference.start_m + velocity_m_s · the reference's end time",
+                 [p + v * t_end for p, v in zip(ref.start_m, ref.velocity_m_s)])
         return self
 
     def reference_end_s(self) -> float:

@@ -57,7 +57,7 @@ class VehicleBench:
         here = ("127.0.0.1", self.raw.getsockname()[1])
         cfgs = [LinkConfig(f"link{i}", ("127.0.0.1", 0), here, GCS_RATES, sign)
                 for i in range(links)]
-        self.v = Vehicle(Options(controller=controller, start_m=tuple(start),
+        self.v = Vehicle(Options(controller=controller, dim=len(start), start_m=tuple(start),
                                  lockstep=lockstep, links=cfgs))
         self.mav = self.v.mav
         self.codec = Codec(255, 190, sign)

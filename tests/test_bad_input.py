@@ -1,15 +1,18 @@
 """Bad inputs give clear errors naming what is wrong, and leave nothing half-written."""
 
 import json
+import re
 
 import numpy as np
 import pytest
 
+from codegen.params import runtime_range
 from harness import scenario
 from harness.cli import main
 from harness.controllers import ClosedFormCBF, NonFiniteInputError
+from harness.reproduce import LITERAL
 from harness.scenario import ScenarioError
-from harness.simulate import SimulationError, simulate
+from harness.simulate import SimulationError, make_controller, simulate
 
 GOOD = (scenario.SCENARIOS / "static-2d.toml").read_text()
 
@@ -103,28 +106,148 @@ def test_obstacle_in_contact_at_start(tmp_path):
 
 
 @pytest.mark.parametrize("duration, controller, match", [
-    ("0.05", "mpc-dc", r"duration_s = 0.05 s is less than one control period of mpc-dc"),
-    ("0.0004", "cbf-eb", r"less than one control period of cbf-eb"),
-    ("1e12", "cbf-eb", r"1e\+15 physics samples, more than one flight holds"),
+    (0.05, "mpc-dc", r"duration_s = 0.05 s is less than one control period of mpc-dc"),
+    (0.0004, "cbf-eb", r"less than one control period of cbf-eb"),
+    # a scenario file is refused beyond MAX_DURATION_S; one made in code is not checked
+    (1e12, "cbf-eb", r"1e\+15 physics samples, more than one flight holds"),
 ])
-def test_durations_a_flight_cannot_hold_are_refused(tmp_path, duration, controller, match):
-    sc = scenario.load(write(tmp_path, GOOD.replace("duration_s = 24.0",
-                                                    f"duration_s = {duration}")))
+def test_durations_a_flight_cannot_hold_are_refused(duration, controller, match):
+    sc = scenario.load("static-2d").model_copy(update={"duration_s": duration})
     with pytest.raises(SimulationError, match=match):
         simulate(sc, controller)
+
+
+# (edit of the static-2d file, the field the refusal names, the bound it names)
+TOO_LARGE = {
+    "reference speed": ("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [1e300, 0.0]",
+                        "velocity_m_s", "20 m/s"),
+    "reference end": ("start_m = [0.0, -2.0]", "start_m = [990.0, -2.0]",
+                      "start_m + velocity_m_s", "1000 m"),
+    "start": ("start_m = [0.0, -2.0]", "start_m = [0.0, -2e3]", "reference.start_m", "500 m"),
+    "amplitude": ("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [0.75, 0.0]\n"
+                  "amplitude_m = [0.0, 1e300]\nangular_rate_rad_s = [0.0, 1e-300]",
+                  "reference.amplitude_m", "500 m"),
+    "angular rate": ("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [0.75, 0.0]\n"
+                     "amplitude_m = [0.0, 1e-9]\nangular_rate_rad_s = [0.0, 1e6]",
+                     "reference.angular_rate_rad_s", "3141.59 rad/s"),
+    "reference acceleration": ("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [0.75, 0.0]\n"
+                               "amplitude_m = [0.0, 1.0]\nangular_rate_rad_s = [0.0, 5.0]",
+                               "angular_rate_rad_s²", "20 m/s²"),
+    "hold": ("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [0.75, 0.0]\nhold_s = 1e300",
+             "reference.hold_s", "3600 s"),
+    "duration": ("duration_s = 24.0", "duration_s = 1e12", "duration_s", "3600"),
+    "initial position": ("position_m = [0.0, -2.0]", "position_m = [1e300, -2.0]",
+                         "initial.position_m", "1000 m"),
+    "initial velocity": ("position_m = [0.0, -2.0]",
+                         "position_m = [0.0, -2.0]\nvelocity_m_s = [0.0, -1e300]",
+                         "initial.velocity_m_s", "20 m/s"),
+    "obstacle position": ("position_m = [6.0, -1.8]", "position_m = [6.0, 1e300]",
+                          "obstacles[0].position_m", "500 m"),
+    "obstacle velocity": ("position_m = [6.0, -1.8]",
+                          "position_m = [6.0, -1.8]\nvelocity_m_s = [-30.0, 0.0]",
+                          "obstacles[0].velocity_m_s", "20 m/s"),
+    "obstacle radius": ("radius_m = 0.25", "radius_m = 1e300", "obstacles.0.radius_m", "100"),
+    "vehicle radius": ("vehicle_radius_m = 0.15", "vehicle_radius_m = 3.0", "vehicle_radius_m",
+                       "2"),
+}
+WAYPOINTS = GOOD.replace('''kind = "line"
+start_m = [0.0, -2.0]
+velocity_m_s = [0.75, 0.0]''', '''kind = "waypoints"
+points_m = [[0.0, -2.0], [5.0, -2.0], [10.0, -3.0]]
+segment_duration_s = [5.0, 4.0]''')
+TOO_LARGE_WAYPOINTS = {
+    "point": ("[10.0, -3.0]", "[1e300, -3.0]", "reference.points_m[2]", "1000 m"),
+    "quintic speed": ("[5.0, 4.0]", "[5.0, 0.2]", "segment 1: the peak speed", "20 m/s"),
+    "quintic acceleration": ("[5.0, 4.0]", "[5.0, 0.6]", "segment 1: the peak acceleration",
+                             "20 m/s²"),
+    "linear speed": ("[5.0, 4.0]", "[5.0, 0.2]\nprofile = \"linear\"",
+                     "segment 1: the peak speed", "20 m/s"),
+    "segment": ("[5.0, 4.0]", "[5.0, 1e300]", "reference.segment_duration_s[1]", "3600 s"),
+}
+
+
+@pytest.mark.parametrize("case", [*TOO_LARGE, *TOO_LARGE_WAYPOINTS])
+def test_magnitudes_beyond_the_envelope_are_refused(tmp_path, case):
+    """Finite but absurd numbers (1e300 m/s) are refused on load, the file, the field and
+    the bound named; each within its bound loads."""
+    text, edits = ((GOOD, TOO_LARGE) if case in TOO_LARGE else (WAYPOINTS, TOO_LARGE_WAYPOINTS))
+    old, bad, field, bound = edits[case]
+    assert old in text
+    p = write(tmp_path, text.replace(old, bad, 1))
+    with pytest.raises(ScenarioError) as e:
+        scenario.load(p)
+    assert str(p) in str(e.value) and field in str(e.value) and bound in str(e.value)
+
+
+def test_magnitudes_at_the_bounds_load(tmp_path):
+    """Within the bounds loads: 15 m/s and 15 m/s² on a line 0.9 km long, a linear segment
+    at 19.6 m/s, an hour's run."""
+    line = GOOD.replace("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [12.0, 0.0]\n"
+                        "amplitude_m = [0.0, 0.6]\nangular_rate_rad_s = [0.0, 5.0]\n"
+                        "hold_s = 75.0").replace("duration_s = 24.0", "duration_s = 3600.0")
+    sc = scenario.load(write(tmp_path, line))
+    assert sc.reference_at(75.0)[0] == 900.0
+    fast = WAYPOINTS.replace("[5.0, 4.0]", "[5.0, 0.26]\nprofile = \"linear\"")
+    assert scenario.load(write(tmp_path, fast, "w.toml")).reference.profile == "linear"
 
 
 def test_bad_parameter_overrides():
     with pytest.raises(ValueError, match="unknown parameter 'kq'"):
         ClosedFormCBF("cbf-eb", 2, {"kq": 1.0})
-    with pytest.raises(ValueError, match="mu must be finite and > 0"):
+    with pytest.raises(ValueError, match=r"mu must be in \[0.01, 0.5\], got 0"):
         ClosedFormCBF("cbf-eb", 2, {"mu": 0.0})
+    with pytest.raises(ValueError, match=r"kd must be in \(0, 50\], got 0"):  # divided by
+        ClosedFormCBF("cbf-eb", 2, {"kd": 0.0})
+    with pytest.raises(ValueError, match="mu must be finite, got nan"):
+        ClosedFormCBF("cbf-eb", 2, {"mu": float("nan")})
     with pytest.raises(ValueError, match="no controller 'cbf-cb' for a 3D"):
         ClosedFormCBF("cbf-cb", 3)
     for bad in (0.4, 2.0):  # a switch read as a gain would be silently on or off
         with pytest.raises(ValueError, match="brake_ahead is a switch, 0 .off. or 1 .on."):
             ClosedFormCBF("cbf-eb", 3, {"brake_ahead": bad})
     assert ClosedFormCBF("cbf-eb", 2, {"keep_outward": 0}).params["keep_outward"] == 0
+
+
+# Every runtime controller, by dim: its generated parameters' ranges are those of the SITL
+# vehicle (tests/test_vehicle.py), from one definition (codegen.params.runtime_range).
+RUNTIME = [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3), ("mpc-dc", 2), ("mpc-cbf", 2),
+           ("mpc-cbf-cont", 2)]
+
+
+@pytest.mark.parametrize("controller, dim", RUNTIME)
+def test_overrides_beyond_their_range_are_refused_naming_it(controller, dim):
+    """μ = 1e12 s flew a vehicle 89 km away: every parameter is refused beyond its range
+    (the message names it) and accepted at its top; a refused change leaves the rest."""
+    ctrl = make_controller(controller, dim)
+    assert ctrl.ranges == {k: runtime_range(k, v) for k, v in ctrl.params.items()}
+    for k, (low, high) in ctrl.ranges.items():
+        assert make_controller(controller, dim, {k: high}).params[k] == high
+        shown = ("is a switch" if k in ctrl.switches
+                 else rf"must be in .{re.escape(f'{low:g}, {high:g}]')}, got")
+        with pytest.raises(ValueError, match=rf"parameter {k} {shown}"):
+            ctrl.set_params({k: high * (1 + 1e-9)})
+    before = dict(ctrl.params)
+    with pytest.raises(ValueError, match=r"mu must be in \[0.01, "):
+        ctrl.set_params({"delta": ctrl.ranges["delta"][1], "mu": 1e12})
+    assert ctrl.params == before
+
+
+def test_cli_set_refuses_out_of_range(tmp_path, capsys):
+    assert main(["simulate", "--scenario", "moving-2d", "--controller", "cbf-eb",
+                 "--set", "mu=1e12", "--out", str(tmp_path)]) == 2
+    assert "parameter mu must be in [0.01, 0.5], got 1e+12" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_documented_ablations_stay_within_the_ranges():
+    """The readings docs/usage.md and docs/deviations.md fly with --set: the paper's filter
+    (v_max = 1e9 m/s is eq. 5 without the cap), the literal cascade (tilt_max ≥ π/2)."""
+    paper = {"radius_scale": 0, "kappa": 0, "k_escape": 0, "keep_outward": 0, "v_max": 1e9}
+    for dim in (2, 3):
+        for overrides in (paper | ({"brake_ahead": 0} if dim == 3 else {}), LITERAL[dim],
+                          {"tilt_max": 2.0, "mu": 0.2}):
+            assert ClosedFormCBF("cbf-eb", dim, overrides).params.items() >= {
+                k: float(v) for k, v in overrides.items()}.items()
 
 
 def test_more_obstacles_than_slots_are_still_checked():

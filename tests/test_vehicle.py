@@ -20,7 +20,8 @@ from firmware_sim.codec import Codec
 from firmware_sim.links import FRAMES_PER_TICK
 from firmware_sim.vehicle import NOTICE_BURST
 from harness.ground import mission_item
-from harness.protocol import FORCE_ARM, MODE_OF, VEHICLE_SOLVERS, signing_key
+from harness.protocol import FORCE_ARM, MODE_OF, VEHICLE_SOLVERS, param_name, signing_key
+from harness.simulate import make_controller
 
 NAN, INF = math.nan, math.inf
 FLT_MAX = 3.4028234663852886e38
@@ -105,6 +106,24 @@ def test_gains_are_bounded_and_the_attitude_loop_is_locked_in_flight(bench):
     assert param_echo(b, "EB_K_ATT_P", 40.0) == 35.0  # the inner loop: disarmed only
     assert param_echo(b, "EB_KP", 2 * kp) == 2 * kp  # bounded outer gains may change
     assert b.v.air.ctrl.params["kp"] == 2 * kp
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_parameter_ranges_are_the_harness_ones(bench, dim):
+    """Every controller parameter's MAVLink range is the one the offline harness checks
+    `--set` against (codegen.params.runtime_range, one definition): μ = 1e12 s is refused
+    on both; the documented ablations (v_max = 1e9, tilt_max = 2) are accepted on both."""
+    b = bench(start=(0.0, -2.0) if dim == 2 else (0.0, 0.0, -2.0))
+    for c in b.v.controllers:
+        ctrl = make_controller(c, dim)
+        for k, (low, high) in ctrl.ranges.items():
+            p = b.v.params.lookup(param_name(c, k), -1)
+            assert (p.minimum, p.maximum) == (low, high), (c, k)
+    mu = b.v.params["EB_MU"]
+    assert param_echo(b, "EB_MU", 1e12) == np.float32(mu)
+    assert any("EB_MU: 1e+12 outside [0.01, 0.5]" in t for t in texts(b, b.received()))
+    for name, value in (("EB_V_MAX", 1e9), ("EB_TILT_MAX", 2.0)):
+        assert param_echo(b, name, value) == np.float32(value)
 
 
 def test_an_obstacle_on_the_vehicle_is_announced(bench):
