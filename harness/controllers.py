@@ -146,7 +146,8 @@ class _Generated:
     @classmethod
     def validated(cls, name: str, defaults: dict[str, float], overrides,
                   ranges=None) -> dict[str, float]:
-        """defaults updated by overrides, checked by this kind's rules (with_overrides)."""
+        """defaults updated by overrides, checked by this kind's rules (with_overrides);
+        without `ranges` (the SITL vehicle's table holds them) only ≥ 0."""
         return with_overrides(name, defaults, overrides, cls.positive, cls.switches, ranges)
 
     def _init_params(self, defaults: dict[str, float], overrides) -> None:
@@ -469,10 +470,10 @@ class NMPC(_Generated):
     ``fallback_kind`` says which (FALLBACK_KINDS).
     """
 
-    # γ = 0 keeps no decay at all. δ is bounded as every parameter (runtime_ranges): deep
-    # inside a keep-out MPC-CBF's barrier is near its bound −1, so it cannot tell contact
-    # from the edge, and the detour's hulls grow with δ (a δ of 1e9 m put the reference
-    # 1e9 m away)
+    # γ = 0 would forbid h to decrease at all (eq. 23). δ is bounded as every parameter
+    # (runtime_ranges), which matters most here: deep inside a keep-out MPC-CBF's barrier
+    # is near its bound −1, so it cannot tell contact from the edge, and the detour's
+    # hulls grow with δ (a δ of 1e9 m put the reference 1e9 m away)
     positive = frozenset({"gamma"})
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
