@@ -260,8 +260,8 @@ MAX_VEHICLE_RADIUS_M = 2.0  # the shipped scenarios' vehicles: 0.1–0.15 m
 
 # Runtime controller parameters, set by `--set`, by the campaign or as the SITL vehicle's
 # MAVLink parameters, are refused outside [0, RANGE_FACTOR × default] (a gain 5× its
-# tuned value is already far outside the tuned loop: μ = 1e12 s flew the vehicle 89 km
-# away), unless RUNTIME_RANGES gives the parameter its own [low, high] (None: the
+# tuned value is already far outside the tuned loop: μ = 1e12 s flew static-2d's CB
+# vehicle 923 km away), unless RUNTIME_RANGES gives the parameter its own [low, high] (None: the
 # factor's). harness.controllers further excludes 0 where a parameter is divided by or
 # is a level, and allows only 0 or 1 for a switch.
 RANGE_FACTOR = 5.0

@@ -25,7 +25,7 @@ SCENARIOS = Path(__file__).resolve().parent / "scenarios"
 # altitude, speed, acceleration, obstacle and vehicle radius), which the vehicle would
 # refuse it beyond, except that the offline world has no ground: a position may be as far
 # below home as the envelope allows above it. And:
-MAX_DURATION_S = 3600.0  # a run, a hold or a segment: past a small quadrotor's battery
+MAX_DURATION_S = 3600.0  # s, a run, a hold or a segment: past a small quadrotor's battery
 # a reference sinusoid at most at the Nyquist rate of the fastest controller (the closed
 # form's 1 kHz): faster, its samples alias to another motion than the one written
 MAX_ANGULAR_RATE_RAD_S = math.pi / DEFAULT.simulation.control_period_s
@@ -184,7 +184,7 @@ class Scenario(_Strict):
             if not value <= limit:
                 raise ValueError(f"{where} is {value:.3g} {unit}, more than {limit:g} {unit}")
 
-        def speed(where: str, v, limit=MAX_SPEED_M_S, unit="m/s"):
+        def magnitude(where: str, v, limit=MAX_SPEED_M_S, unit="m/s"):
             at_most(where, math.hypot(*v or []), limit, unit)
 
         def position(where: str, p, what=("distance from home", "height above or below home")):
@@ -192,10 +192,10 @@ class Scenario(_Strict):
             at_most(f"{where}: the {what[1]}", abs(p[-1]), MAX_ALTITUDE_M, "m")
 
         position("initial.position_m", self.initial.position_m)
-        speed("initial.velocity_m_s: the speed", self.initial.velocity_m_s)
+        magnitude("initial.velocity_m_s: the speed", self.initial.velocity_m_s)
         for i, o in enumerate(self.obstacles):
             position(f"obstacles[{i}].position_m", o.position_m)
-            speed(f"obstacles[{i}].velocity_m_s: the speed", o.velocity_m_s)
+            magnitude(f"obstacles[{i}].velocity_m_s: the speed", o.velocity_m_s)
         ref = self.reference
         if isinstance(ref, WaypointReference):
             quintic = ref.profile == "quintic"
@@ -220,7 +220,7 @@ class Scenario(_Strict):
         swing = [a * w for a, w in zip(amp, rate)]  # m/s, the sinusoid's peak velocity
         at_most("reference: the speed bound ‖velocity_m_s‖ + ‖amplitude_m ⊙ angular_rate_rad_s‖",
                 math.hypot(*ref.velocity_m_s) + math.hypot(*swing), MAX_SPEED_M_S, "m/s")
-        speed("reference: the acceleration bound ‖amplitude_m ⊙ angular_rate_rad_s²‖",
+        magnitude("reference: the acceleration bound ‖amplitude_m ⊙ angular_rate_rad_s²‖",
               [s * w for s, w in zip(swing, rate)], MAX_ACCEL_M_S2, "m/s²")
         position("reference.start_m", ref.start_m)
         t_end = self.reference_end_s()

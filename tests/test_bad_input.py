@@ -216,7 +216,7 @@ RUNTIME = [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3), ("mpc-dc", 2), ("mpc-cbf
 
 @pytest.mark.parametrize("controller, dim", RUNTIME)
 def test_overrides_beyond_their_range_are_refused_naming_it(controller, dim):
-    """μ = 1e12 s flew a vehicle 89 km away: every parameter is refused beyond its range
+    """μ = 1e12 s flew a vehicle 923 km away: every parameter is refused beyond its range
     (the message names it) and accepted at its top; a refused change leaves the rest."""
     ctrl = make_controller(controller, dim)
     assert ctrl.ranges == {k: runtime_range(k, v) for k, v in ctrl.params.items()}
