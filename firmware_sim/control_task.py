@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from firmware_sim.clock import die_with_parent, request_fifo
+from harness.scenario import reference_at
 from harness.simulate import make_controller
 
 
@@ -127,7 +128,7 @@ def run_step(ctrl, airframe: int, step: Step, trajectory, dim: int) -> Result:
     t0 = time.perf_counter_ns()
     try:
         ctrl.set_obstacles(*step.obstacles)
-        ctrl.step(step.t_s, step.x, lambda t: np.concatenate(trajectory.evaluate(t, dim)))
+        ctrl.step(step.t_s, step.x, lambda t: reference_at(trajectory, t, dim))
     except Exception as e:  # noqa: BLE001 — handed to the loop, which terminates
         return Result(airframe, step.t_us, None, error=e)
     return Result(airframe, step.t_us, {k: v.copy() for k, v in ctrl.outputs.items()},

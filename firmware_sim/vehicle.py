@@ -36,7 +36,7 @@ from harness.controllers import CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInput
 from harness.generated import load_manifest
 from harness.protocol import (DLL_ACTIONS, MODE_OF, PROFILES, VEHICLE_SOLVERS, Home,
                               controller_params, dialect, param_name)
-from harness.scenario import AXES, ned_index
+from harness.scenario import AXES, ned_index, reference_at
 from harness.simulate import Airframe, Diverged, SimulationError, seconds
 
 STATUSTEXT_MAX = 50
@@ -433,7 +433,7 @@ class Vehicle:
             commander.progress(self)
 
     def _reference_at(self, t: float) -> np.ndarray:
-        return np.concatenate(self.trajectory.evaluate(t, self.dim))
+        return reference_at(self.trajectory, t, self.dim)
 
     def _obstacles_now(self):
         live = [o for s, o in sorted(self.obstacles.items()) if s < self.air.ctrl.slots]

@@ -630,19 +630,21 @@ class NMPC(_Generated):
         return np.clip(self.hover - self.hold_k @ err, self.u_low, self.u_high)
 
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
-        """Solve at time t from state x; reference_at(t) gives [O_d, Ȯ_d, Ö_d]."""
+        """Solve at time t from state x; reference_at(times) gives [O_d, Ȯ_d, Ö_d] at each
+        of an array of times, (n, 6)."""
         ins, out = self.fn.inputs, self.fn.outputs
         require_finite("state", x, self.fn.fields["x0"])
-        ref = ins["ref"].reshape(self.horizon, 3)
-        for k in range(self.horizon):  # positions along the horizon, θ_ref = 0
-            ref[k, :2] = reference_at(t + (k + 1) * self.period_s)[:2]
+        N = self.horizon
+        detour = self.detour_margin_m is not None  # it looks two horizons further ahead
+        path = reference_at(t + np.arange(1, (3 if detour else 1) * N + 1) * self.period_s)
+        ref = ins["ref"].reshape(N, 3)
+        ref[:, :2] = path[:N, :2]  # positions along the horizon, θ_ref = 0
         require_finite("reference", ins["ref"], self.fn.fields["ref"])
         ins["x0"][:], ins["u_prev"][:], ins["w_prev"][:] = x, self.u_prev, self.plan
         ins["active_prev"][:] = self.active
         self.obstacles.fill(x)
-        if self.detour_margin_m is not None:  # looking two horizons further ahead
-            self.detour(ref, np.array([reference_at(t + k * self.period_s)[:2] for k in
-                                       range(self.horizon + 1, 3 * self.horizon + 1)]))
+        if detour:
+            self.detour(ref, path[N:, :2])
         t0 = time.perf_counter_ns()
         status = self._call()
         restart = 0

@@ -138,6 +138,13 @@ class WaypointReference(_Strict):
         return np.where(held, pts[-1], p), np.where(held, 0.0, v), np.where(held, 0.0, a)
 
 
+def reference_at(reference: LineReference | WaypointReference, t, dim: int) -> np.ndarray:
+    """[O_d, Ȯ_d, Ö_d] of `reference` at time t: (3·dim,), or (n, 3·dim) for n times (the
+    reference_at a controller's step is given)."""
+    parts = reference.evaluate(t, dim)
+    return np.concatenate(parts, axis=-1, out=np.empty((*np.shape(t), 3 * dim)))
+
+
 class Obstacle(_Strict):
     """A sphere (a disc in 2D) moving at constant velocity: P(t) = position + velocity·t."""
 
@@ -238,8 +245,7 @@ class Scenario(_Strict):
 
     def reference_at(self, t) -> np.ndarray:
         """[O_d, Ȯ_d, Ö_d] at time t, NED: (3·dim,), or (n, 3·dim) for n times."""
-        parts = self.reference.evaluate(t, self.dim)
-        return np.concatenate(parts, axis=-1, out=np.empty((*np.shape(t), 3 * self.dim)))
+        return reference_at(self.reference, t, self.dim)
 
     @cached_property
     def _obstacle_arrays(self):

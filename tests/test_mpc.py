@@ -233,8 +233,8 @@ def test_the_shift_gives_each_constraint_its_successors_place(kind):
     pb = Problem(DEFAULT.mpc, DEFAULT.vehicle, kind)
     n_w, n_u, N = pb.layout.n_w, pb.layout.n_u, MPC["horizon"]
     pattern = np.array(ca.DM(ca.jacobian(pb.g, pb.w).sparsity(), 1)) != 0
-    lo = np.r_[np.ravel(pb.lbw), np.ravel(pb.lbg)]
-    hi = np.r_[np.ravel(pb.ubw), np.ravel(pb.ubg)]
+    lo = np.r_[pb.lbw.full().ravel(), pb.lbg.full().ravel()]
+    hi = np.r_[pb.ubw.full().ravel(), pb.ubg.full().ravel()]
     shift = shifted_constraints(pb)
     assert len(shift) == n_w + pb.g.shape[0]
     for k, f in enumerate(shift):
@@ -773,7 +773,8 @@ def _recorded_step(ctrl, rec):
     ctrl.set_obstacles(rows[:, 0:2], rows[:, 2:4], rows[:, 4:6], rows[:, 6])
     ref = np.reshape(rec["ref"], (-1, 3))
     return (np.array(rec["x0"]),
-            lambda t: np.r_[ref[round(t / MPC["ts_s"]) - 1, :2], np.zeros(4)])
+            lambda t: np.c_[ref[np.rint(t / MPC["ts_s"]).astype(int) - 1, :2],
+                            np.zeros((len(t), 4))])
 
 
 def test_cold_restart_recovers_a_solve_the_shifted_plan_did_not():
