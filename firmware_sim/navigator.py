@@ -31,8 +31,10 @@ class Hold:
     def end(self) -> np.ndarray:
         return self.point
 
-    def evaluate(self, t: float, dim: int):
-        return self.point, np.zeros(dim), np.zeros(dim)
+    def evaluate(self, t, dim: int):
+        """As a scenario's reference: (dim,) each, or (n, dim) for n times."""
+        shape = (*np.shape(t), dim)
+        return np.broadcast_to(self.point, shape).copy(), np.zeros(shape), np.zeros(shape)
 
 
 @dataclass
@@ -46,9 +48,12 @@ class Setpoint:
     acceleration: np.ndarray
     received_us: int
 
-    def evaluate(self, t: float, dim: int):
+    def evaluate(self, t, dim: int):
+        """As a scenario's reference: (dim,) each, or (n, dim) for n times."""
+        t = np.asarray(t, dtype=float)[..., None]
         return (self.position + self.velocity * t + 0.5 * self.acceleration * t * t,
-                self.velocity + self.acceleration * t, self.acceleration)
+                self.velocity + self.acceleration * t,
+                np.broadcast_to(self.acceleration, (*t.shape[:-1], dim)).copy())
 
 
 @dataclass

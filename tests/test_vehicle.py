@@ -344,3 +344,15 @@ def test_the_status_of_a_solver_that_counts_no_iterations_is_sent(bench):
     b.run(periods=1)
     status = b.until(lambda m: m.get_type() == "QUADCBF_CONTROLLER_STATUS", "a status")
     assert status.solver_iterations == 0 and b.v.internal_errors == 0
+
+
+def test_hold_and_setpoint_references_evaluate_many_times_as_one_at_a_time():
+    """An MPC step evaluates its horizon's reference at an array of times: the vehicle's
+    own references give, time by time, the floats of one call per time."""
+    from firmware_sim.navigator import Hold, Setpoint
+    from harness.scenario import reference_at
+    t = np.linspace(0.0, 4.5, 46)
+    for ref in (Hold([1.0, -2.0]), Setpoint(np.array([1.0, -2.0]), np.array([0.3, -0.1]),
+                                            np.array([0.05, 0.02]), 0)):
+        np.testing.assert_array_equal(reference_at(ref, t, 2),
+                                      [reference_at(ref, s, 2) for s in t])
