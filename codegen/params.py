@@ -68,10 +68,11 @@ class ClosedFormCBF:
     keep_outward: float = 1.0  # 1: D⊥ also needs the nominal to break eq. 18; 0: h1 < δ alone
     brake_ahead: float = 1.0  # 1 (3D only): closing speed capped so that it can stop in time
     # Held reference (harness.controllers.ClosedFormCBF.held; not in the paper): a reference
-    # at rest (Ȯ_d = Ö_d = 0) inside a static obstacle's rest keep-out, the boundary h1 = δ
-    # grown by hold_margin_m [m], is moved to the nearest point outside every one. Left
-    # there, the vehicle rests on the boundary where eq. 5's pull has no tangential part,
-    # which with k_p = 12 k_zp is not the nearest point it may rest at (docs/deviations.md).
+    # held (Ȯ_d = Ö_d = 0, where it was a step before) inside a static obstacle's rest
+    # keep-out, the boundary h1 = δ grown by hold_margin_m [m], is moved to the nearest
+    # point outside every one. Left there, the vehicle rests on the boundary where eq. 5's
+    # pull has no tangential part, which with k_p = 12 k_zp is not the nearest point it may
+    # rest at (docs/deviations.md).
     hold_outside: bool = True
     hold_margin_m: float = 0.02
     attitude_gain_reading: AttitudeGainReading = "torque"

@@ -190,6 +190,7 @@ class ClosedFormCBF(_Generated):
         self.obstacles = ObstacleSlots(self.fn.inputs["obs"].reshape(self.slots, -1), dim,
                                        look_ahead_s(manifest))
         self.hold_margin_m = cfg["hold_margin_m"]  # None: references are flown as given
+        self._last_ref = None  # the previous step's reference position, for held()
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
@@ -197,20 +198,30 @@ class ClosedFormCBF(_Generated):
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
         """One control step at time t; reference_at(t) gives [O_d, Ȯ_d, Ö_d], flown as
         :meth:`held` leaves it."""
-        return self.step_ref(x, self.held(reference_at(t)[None], self.obstacles.every)[0])
+        ref = reference_at(t)
+        flown = self.held(ref[None], self.obstacles.every, self._last_ref)[0]
+        self._last_ref = ref[:self.dim].copy()
+        return self.step_ref(x, flown)
 
-    def held(self, refs: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """The references `refs` (n, 3·dim) as the controller flies them: each at rest
-        (Ȯ_d = Ö_d = 0) inside the rest keep-out of a static obstacle of `rows` (slot
-        rows; static: no velocity or acceleration), the keep-outs grown by hold_margin_m,
-        moved to the nearest point outside all of them (nearest_outside). Not in the
-        paper: at a held point it cannot reach, eq. 13 leaves the vehicle on the boundary
-        where eq. 5's pull has no tangential part, with k_p ≠ k_zp not the nearest point
-        (docs/deviations.md). A moving obstacle is left to the filter alone: a held point
-        moved by it would follow it. Returns refs itself if nothing moves, else a copy."""
+    def held(self, refs: np.ndarray, rows: np.ndarray, before=None) -> np.ndarray:
+        """The references `refs` (n, 3·dim) of consecutive control steps as the controller
+        flies them: each held (Ȯ_d = Ö_d = 0, at the position of the step before; the
+        position `before` for refs[0], None: none) inside the rest keep-out of a static
+        obstacle of `rows` (slot rows; static: no velocity or acceleration), the keep-outs
+        grown by hold_margin_m, moved to the nearest point outside all of them
+        (nearest_outside). Not in the paper: at a held point it cannot reach, eq. 13
+        leaves the vehicle on the boundary where eq. 5's pull has no tangential part, with
+        k_p ≠ k_zp not the nearest point (docs/deviations.md). A reference that passes
+        through rest (a quintic waypoint) is not held; a moving obstacle is left to the
+        filter alone: a held point moved by it would follow it. Returns refs itself if
+        nothing moves, else a copy."""
         dim = self.dim
         rest = ~refs[:, dim:].any(axis=1)
         if self.hold_margin_m is None or not rest.any():
+            return refs
+        rest[0] &= before is not None and (refs[0, :dim] == before).all()
+        rest[1:] &= (refs[1:, :dim] == refs[:-1, :dim]).all(axis=1)
+        if not rest.any():
             return refs
         static = rows[~rows[:, dim:3 * dim].any(axis=1)]
         out = refs

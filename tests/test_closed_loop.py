@@ -139,7 +139,7 @@ def test_held_moves_only_a_reference_at_rest_and_only_for_static_obstacles():
     ctrl = ClosedFormCBF("cbf-eb", 2, {"r_vehicle": 0.15})
     inside = np.array([[6.0, -2.0, 0, 0, 0, 0]])  # 1 m from the obstacle, at rest
     static = np.array([[7.0, -2.0, 0, 0, 0, 0, 0.3, 1.0]])
-    moved = ctrl.held(inside, static)
+    moved = ctrl.held(inside, static, before=inside[0, :2])
     # On the rest boundary grown by the margin (semi-axes a√δ + r + r_vehicle + margin,
     # 2.71 m along x, 1.81 m along z), nearer than straight ahead (1.71 m) or below.
     axes = np.array([5.0, 3.0]) * ctrl.params["delta"] ** 0.5 + 0.45 + ctrl.hold_margin_m
@@ -148,9 +148,16 @@ def test_held_moves_only_a_reference_at_rest_and_only_for_static_obstacles():
     assert np.linalg.norm(moved[0, :2] - inside[0, :2]) < axes[0] - 1.0 - 0.1
     np.testing.assert_array_equal(moved[0, 2:], inside[0, 2:])
     moving_ref = inside + [[0, 0, 1e-3, 0, 0, 0]]
-    assert ctrl.held(moving_ref, static) is moving_ref
+    assert ctrl.held(moving_ref, static, before=inside[0, :2]) is moving_ref
+    # At rest for an instant only (a quintic waypoint): the step before was elsewhere.
+    assert ctrl.held(inside, static, before=inside[0, :2] - [1e-9, 0]) is inside
+    assert ctrl.held(inside, static) is inside  # no step before
     moving_obstacle = static + [[0, 0, 0, 0, 1e-3, 0, 0, 0]]
-    assert ctrl.held(inside, moving_obstacle) is inside
+    assert ctrl.held(inside, moving_obstacle, before=inside[0, :2]) is inside
+    # Consecutive steps: the first of a hold is not held yet, the second is.
+    two = ctrl.held(np.vstack([inside, inside]), static, before=inside[0, :2] - [0.01, 0])
+    np.testing.assert_array_equal(two[0], inside[0])
+    np.testing.assert_array_equal(two[1], moved[0])
 
 
 # The fast paths against the step path: the generated closed loop (closed form, static and
