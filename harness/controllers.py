@@ -242,8 +242,8 @@ class ClosedFormCBF(_Generated):
                                                    axes + self.hold_margin_m)
         return self._last_hold[1]
 
-    def _init_params(self, defaults: dict[str, float], overrides) -> None:
-        super()._init_params(defaults, overrides)
+    def _set(self, current: dict[str, float], overrides) -> None:
+        super()._set(current, overrides)
         self._last_hold = (None, None)  # the keep-outs may have changed
 
     def step_ref(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:

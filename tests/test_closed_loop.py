@@ -152,6 +152,12 @@ def test_held_moves_only_a_reference_at_rest_and_only_for_static_obstacles():
     # At rest for an instant only (a quintic waypoint): the step before was elsewhere.
     assert ctrl.held(inside, static, before=inside[0, :2] - [1e-9, 0]) is inside
     assert ctrl.held(inside, static) is inside  # no step before
+    # A wider keep-out (δ set in flight) moves the held point farther out.
+    ctrl.set_params({"delta": 0.3})
+    wider = ctrl.held(inside, static, before=inside[0, :2])
+    assert np.linalg.norm(wider[0, :2] - inside[0, :2]) > np.linalg.norm(
+        moved[0, :2] - inside[0, :2]) + 0.1
+    ctrl.set_params({"delta": 0.2})
     moving_obstacle = static + [[0, 0, 0, 0, 1e-3, 0, 0, 0]]
     assert ctrl.held(inside, moving_obstacle, before=inside[0, :2]) is inside
     # Consecutive steps: the first of a hold is not held yet, the second is.
