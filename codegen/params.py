@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from dataclasses import asdict, dataclass, field
 from typing import Literal
 
@@ -284,7 +283,9 @@ RUNTIME_RANGES: dict[str, tuple[float, float | None]] = {
     "att_rate_ff": (0.0, 1.0),  # 1, the scale of θ̇d (0: the paper's, 1: the exact rate)
     "keep_outward": (0.0, 1.0),  # switches
     "brake_ahead": (0.0, 1.0),
-    "tilt_max": (0.0, math.pi),  # rad, a cone's half-angle about up; ≥ π/2 disables it
+    # rad, a cone's half-angle about up; ≥ π/2 disables it. 3, not π: a MAVLink REAL32
+    # carries π as 3.1415927, above π, so the range's end could not be set
+    "tilt_max": (0.0, 3.0),
     "r_vehicle": (0.0, MAX_VEHICLE_RADIUS_M),  # m, a scenario's vehicle_radius_m
     "v_max": (0.0, V_MAX_OFF_M_S),
 }

@@ -71,7 +71,8 @@ class ParameterTable:
                 raise ParameterError(f"{name} takes whole numbers, got {value}")
             value = float(round(value))
         if not p.minimum <= value <= p.maximum:
-            raise ParameterError(f"{name}: {value:g} outside [{p.minimum:g}, {p.maximum:g}]")
+            raise ParameterError(f"{name}: {value:.9g} outside [{p.minimum:.9g}, "
+                                 f"{p.maximum:.9g}]")
         if p.check is not None:
             p.check(value)
         p.value = value

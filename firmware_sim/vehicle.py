@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from codegen.params import runtime_range
 from firmware_sim import commander, handlers, telemetry
 from firmware_sim.clock import Clock
 from firmware_sim.control_task import Config, ControlTask, Result, Step, run_step
@@ -32,7 +31,8 @@ from firmware_sim.links import Link, LinkConfig
 from firmware_sim.mission import MissionStore
 from firmware_sim.navigator import Hold, ObstacleState
 from firmware_sim.parameters import Parameter, ParameterError, ParameterTable
-from harness.controllers import CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInputError
+from harness.controllers import (CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInputError,
+                                 runtime_ranges)
 from harness.generated import load_manifest
 from harness.protocol import (DLL_ACTIONS, MODE_OF, PROFILES, VEHICLE_SOLVERS, Home,
                               controller_params, dialect, param_name)
@@ -200,14 +200,14 @@ class Vehicle:
         for c in self.controllers:
             defaults = manifest["controllers"][f"{c}/{self.dim}d"]["p"]
             kind = NMPC if c.startswith("mpc-") else ClosedFormCBF
+            ranges = runtime_ranges(defaults)  # the harness's too
             for name, value in defaults.items():
-                low, high = runtime_range(name, value)  # the harness's too
-                params.append(Parameter(param_name(c, name), float(value), low, high,
+                params.append(Parameter(param_name(c, name), float(value), *ranges[name],
                                         integer=name in kind.switches,
-                                        check=self._controller_check(c, name, kind)))
+                                        check=self._controller_check(c, name, kind, ranges)))
         return ParameterTable(params)
 
-    def _controller_check(self, controller: str, name: str, kind):
+    def _controller_check(self, controller: str, name: str, kind, ranges: dict):
         def check(value: float) -> None:
             if self.armed and controller == self.controller and name in DISARMED_ONLY:
                 raise ParameterError(f"{param_name(controller, name)} can only change "
@@ -218,7 +218,7 @@ class Vehicle:
                     self.air.set_params(update)
                 else:  # validate now, apply when selected
                     current = controller_params(self.params.values(), controller)
-                    kind.validated(controller, current, update)
+                    kind.validated(controller, current, update, ranges)
             except ValueError as e:
                 raise ParameterError(str(e)) from None
             self.overrides[controller][name] = value

@@ -122,7 +122,7 @@ def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, f
             raise ValueError(f"{name}: parameter {k} must be finite, got {v}")
         if not ((low < v) if open_low else (low <= v)) or v > high:
             interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
-            raise ValueError(f"{name}: parameter {k} must be in {interval}, got {v:g}")
+            raise ValueError(f"{name}: parameter {k} must be in {interval}, got {v:.15g}")
         params[k] = float(v)
     return params
 
@@ -190,61 +190,62 @@ class ClosedFormCBF(_Generated):
         self.obstacles = ObstacleSlots(self.fn.inputs["obs"].reshape(self.slots, -1), dim,
                                        look_ahead_s(manifest))
         self.hold_margin_m = cfg["hold_margin_m"]  # None: references are flown as given
-        self._last_ref = None  # the previous step's reference position, for held()
+        self._last_ref = None  # the previous step's reference position: is it held?
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
 
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
         """One control step at time t; reference_at(t) gives [O_d, Ȯ_d, Ö_d], flown as
-        :meth:`held` leaves it."""
+        :meth:`held` leaves it while it is held (Ȯ_d = Ö_d = 0, where it was a step
+        before: a quintic waypoint, at rest for an instant, is not held)."""
         ref = reference_at(t)
-        flown = self.held(ref[None], self.obstacles.every, self._last_ref)[0]
+        held = (self._last_ref is not None and not ref[self.dim:].any()
+                and (ref[:self.dim] == self._last_ref).all())
         self._last_ref = ref[:self.dim].copy()
-        return self.step_ref(x, flown)
+        if not held:
+            self._hold = None  # the next hold is decided afresh
+            return self.step_ref(x, ref)
+        return self.step_ref(x, self.held(ref, x, self.obstacles.every))
 
-    def held(self, refs: np.ndarray, rows: np.ndarray, before=None) -> np.ndarray:
-        """The references `refs` (n, 3·dim) of consecutive control steps as the controller
-        flies them: each held (Ȯ_d = Ö_d = 0, at the position of the step before; the
-        position `before` for refs[0], None: none) inside the rest keep-out of a static
-        obstacle of `rows` (slot rows; static: no velocity or acceleration), the keep-outs
-        grown by hold_margin_m, moved to the nearest point outside all of them
-        (nearest_outside). Not in the paper: at a held point it cannot reach, eq. 13
-        leaves the vehicle on the boundary where eq. 5's pull has no tangential part, with
-        k_p ≠ k_zp not the nearest point (docs/deviations.md). A reference that passes
-        through rest (a quintic waypoint) is not held; a moving obstacle is left to the
-        filter alone: a held point moved by it would follow it. Returns refs itself if
-        nothing moves, else a copy."""
+    def held(self, ref: np.ndarray, x: np.ndarray, rows: np.ndarray,
+             fresh: bool = False) -> np.ndarray:
+        """A held reference `ref` (3·dim,) as the controller flies it from state x among
+        the obstacles `rows` (slot rows): if it lies inside the rest keep-out of a static
+        obstacle (no velocity or acceleration), the keep-outs grown by hold_margin_m, its
+        position is moved to the nearest point outside every keep-out, moving obstacles'
+        too (nearest_outside), on the vehicle's side of it: in the half-plane (half-space)
+        through it that faces the vehicle.
+        Decided at the hold's first step (`fresh`, or the first call since :meth:`step`
+        saw a reference that is not held) and kept while the point, the static obstacles
+        and the parameters are (a held point that followed the vehicle or a moving
+        obstacle would never settle). Not in the paper: at a held point it cannot reach,
+        eq. 13 leaves the vehicle on the boundary where eq. 5's pull has no tangential
+        part, with k_p ≠ k_zp not the nearest point; and pulled at a point across the
+        obstacle, it stays (docs/deviations.md). Returns ref itself if it is not moved."""
+        if self.hold_margin_m is None:
+            return ref
         dim = self.dim
-        rest = ~refs[:, dim:].any(axis=1)
-        if self.hold_margin_m is None or not rest.any():
-            return refs
-        rest[0] &= before is not None and (refs[0, :dim] == before).all()
-        rest[1:] &= (refs[1:, :dim] == refs[:-1, :dim]).all(axis=1)
-        if not rest.any():
-            return refs
-        static = rows[~rows[:, dim:3 * dim].any(axis=1)]
-        out = refs
-        for p in refs[rest, :dim] if len(refs) == 1 else np.unique(refs[rest, :dim], axis=0):
-            q = self._hold_point(p, static)
-            if q is not None and (q != p).any():
-                out = refs.copy() if out is refs else out
-                out[rest & (refs[:, :dim] == p).all(axis=1), :dim] = q
+        end = ref[:dim]
+        static = ~rows[:, dim:3 * dim].any(axis=1)
+        key = end.tobytes() + rows[static].tobytes()
+        if fresh or self._hold is None or self._hold[0] != key:
+            axes = cbf_keep_out(self.params, dim, rows[:, 3 * dim]) + self.hold_margin_m
+            centres, q = rows[:, :dim], None
+            if keep_out_level(end, centres[static], axes[static]).min(initial=np.inf) < 1.0:
+                toward = x[position_velocity_indices(dim)[0]] - end
+                q = nearest_outside(end, centres, axes, lambda e: (e - end) @ toward >= 0)
+            self._hold = key, q
+        q = self._hold[1]
+        if q is None:
+            return ref
+        out = ref.copy()
+        out[:dim] = q
         return out
-
-    def _hold_point(self, p: np.ndarray, static: np.ndarray) -> np.ndarray | None:
-        """Where :meth:`held` moves the point p, kept from the last call: a held reference
-        is the same point for many steps."""
-        key = p.tobytes() + static.tobytes()
-        if self._last_hold[0] != key:
-            axes = cbf_keep_out(self.params, self.dim, static[:, 3 * self.dim])
-            self._last_hold = key, nearest_outside(p, static[:, :self.dim],
-                                                   axes + self.hold_margin_m)
-        return self._last_hold[1]
 
     def _set(self, current: dict[str, float], overrides) -> None:
         super()._set(current, overrides)
-        self._last_hold = (None, None)  # the keep-outs may have changed
+        self._hold = None  # the keep-outs may have changed: decided again
 
     def step_ref(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
         require_finite("state", x, self.fn.fields["x"])
@@ -314,24 +315,32 @@ def keep_out_level(points, centres, axes) -> np.ndarray:
     return (((np.asarray(points)[..., None, :] - centres) / axes) ** 2).sum(axis=-1)
 
 
-def nearest_outside(point, centres, axes) -> np.ndarray | None:
+def nearest_outside(point, centres, axes, allowed=None) -> np.ndarray | None:
     """The nearest point to `point` (dim,) that lies outside every keep-out ellipse
     (ellipsoid) of centres and semi-axes (n, dim): `point` itself if it does, else the
-    nearest of the boundary_points of the keep-outs that lie outside all the others (None
-    if no sampled point does)."""
+    nearest of the boundary_points of the keep-outs that lie outside all the others and,
+    if given, for which allowed(points (m, dim)) is True; None if no sampled point does.
+    Keep-outs are searched nearest first, and one whose boundary lies farther than the
+    best point found so far is not searched."""
     point = np.asarray(point, dtype=float)
     if not len(centres) or keep_out_level(point, centres, axes).min() >= 1.0:
         return point
+    edges = [c + boundary_points(a) for c, a in zip(centres, axes)]
+    dists = [np.linalg.norm(e - point, axis=1) for e in edges]
     best, best_d = None, math.inf
-    for j, (c, a) in enumerate(zip(centres, axes)):
-        edge = c + boundary_points(a)
+    for j in np.argsort([d.min() for d in dists], kind="stable"):
+        near = dists[j] < best_d
+        if not near.any():
+            break
+        edge, d = edges[j][near], dists[j][near]
         others = np.arange(len(centres)) != j
-        edge = edge[keep_out_level(edge, centres[others], axes[others]).min(
-            axis=1, initial=np.inf) >= 1.0]
-        if len(edge):
-            d = np.linalg.norm(edge - point, axis=1)
-            if d.min() < best_d:
-                best, best_d = edge[np.argmin(d)], d.min()
+        ok = keep_out_level(edge, centres[others], axes[others]).min(
+            axis=1, initial=np.inf) >= 1.0
+        if allowed is not None:
+            ok &= allowed(edge)
+        if ok.any():
+            k = np.flatnonzero(ok)[np.argmin(d[ok])]
+            best, best_d = edge[k], d[k]
     return best
 
 
@@ -570,11 +579,12 @@ class NMPC(_Generated):
     ``fallback_kind`` says which (FALLBACK_KINDS).
     """
 
-    # γ = 0 would forbid h to decrease at all (eq. 23). δ is bounded as every parameter
+    # γ = 0 would forbid h to decrease at all (eq. 23); δ = 0 is a keep-out of the bare
+    # radius (MPC-CBF: 120 of 120 calls failed). δ is bounded as every parameter
     # (runtime_ranges), which matters most here: deep inside a keep-out MPC-CBF's barrier
     # is near its bound −1, so it cannot tell contact from the edge, and the detour's
     # hulls grow with δ (a δ of 1e9 m put the reference 1e9 m away)
-    positive = frozenset({"gamma"})
+    positive = frozenset({"gamma", "delta"})
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  solver: str = "sqp", prediction: str = "euler", folder: Path = GENERATED):

@@ -62,8 +62,10 @@ class LineReference(_Strict):
     angular_rate_rad_s: Vec | None = None
     hold_s: Positive | None = None
 
-    def vectors(self):
-        return [self.start_m, self.velocity_m_s, self.amplitude_m, self.angular_rate_rad_s]
+    def vectors(self) -> dict[str, Vec | None]:
+        """Each vector field by name, for the length check."""
+        return {k: getattr(self, k)
+                for k in ("start_m", "velocity_m_s", "amplitude_m", "angular_rate_rad_s")}
 
     def evaluate(self, t, dim: int):
         """Position, velocity, acceleration at time t [s]: each (dim,), or (n, dim) for an
@@ -113,8 +115,9 @@ class WaypointReference(_Strict):
                              f"(one per segment), has {len(self.segment_duration_s)}")
         return self
 
-    def vectors(self):
-        return list(self.points_m)
+    def vectors(self) -> dict[str, Vec | None]:
+        """Each vector field by name, for the length check."""
+        return {f"points_m[{i}]": p for i, p in enumerate(self.points_m)}
 
     def evaluate(self, t, dim: int):
         """As LineReference.evaluate: (dim,) each, or (n, dim) for n times."""
@@ -176,8 +179,8 @@ class Scenario(_Strict):
                                  f"needs {self.dim}")
         check("initial.position_m", self.initial.position_m)
         check("initial.velocity_m_s", self.initial.velocity_m_s)
-        for i, v in enumerate(self.reference.vectors()):
-            check(f"reference vector {i}", v)
+        for name, v in self.reference.vectors().items():
+            check(f"reference.{name}", v)
         for i, o in enumerate(self.obstacles):
             check(f"obstacles[{i}].position_m", o.position_m)
             check(f"obstacles[{i}].velocity_m_s", o.velocity_m_s)
@@ -189,20 +192,27 @@ class Scenario(_Strict):
         are checked before the positions they move, so that no product overflows."""
         def at_most(where: str, value: float, limit: float, unit: str):
             if not value <= limit:
-                raise ValueError(f"{where} is {value:.3g} {unit}, more than {limit:g} {unit}")
+                raise ValueError(f"{where} is {value:.15g} {unit}, more than {limit:g} {unit}")
 
         def magnitude(where: str, v, limit=MAX_SPEED_M_S, unit="m/s"):
             at_most(where, math.hypot(*v or []), limit, unit)
 
-        def position(where: str, p, what=("distance from home", "height above or below home")):
-            at_most(f"{where}: the horizontal {what[0]}", math.hypot(*p[:-1]), MAX_RANGE_M, "m")
-            at_most(f"{where}: the {what[1]}", abs(p[-1]), MAX_ALTITUDE_M, "m")
+        def position(where: str, p, what=("distance from home", "height above or below home"),
+                     spread=None):
+            """p, or (spread: a sinusoid's amplitude about p) the farthest it reaches."""
+            reach = [abs(x) + abs(a) for x, a in zip(p, spread or [0.0] * len(p))]
+            at_most(f"{where}: the horizontal {what[0]}", math.hypot(*reach[:-1]), MAX_RANGE_M,
+                    "m")
+            at_most(f"{where}: the {what[1]}", reach[-1], MAX_ALTITUDE_M, "m")
 
         position("initial.position_m", self.initial.position_m)
         magnitude("initial.velocity_m_s: the speed", self.initial.velocity_m_s)
         for i, o in enumerate(self.obstacles):
             position(f"obstacles[{i}].position_m", o.position_m)
             magnitude(f"obstacles[{i}].velocity_m_s: the speed", o.velocity_m_s)
+            position(f"obstacles[{i}]: the position at duration_s",
+                     [p + v * self.duration_s
+                      for p, v in zip(o.position_m, o.velocity_m_s or [0.0] * self.dim)])
         ref = self.reference
         if isinstance(ref, WaypointReference):
             quintic = ref.profile == "quintic"
@@ -228,11 +238,12 @@ class Scenario(_Strict):
         at_most("reference: the speed bound ‖velocity_m_s‖ + ‖amplitude_m ⊙ angular_rate_rad_s‖",
                 math.hypot(*ref.velocity_m_s) + math.hypot(*swing), MAX_SPEED_M_S, "m/s")
         magnitude("reference: the acceleration bound ‖amplitude_m ⊙ angular_rate_rad_s²‖",
-              [s * w for s, w in zip(swing, rate)], MAX_ACCEL_M_S2, "m/s²")
-        position("reference.start_m", ref.start_m)
+                  [s * w for s, w in zip(swing, rate)], MAX_ACCEL_M_S2, "m/s²")
+        position("reference.start_m (with amplitude_m)", ref.start_m, spread=amp)
         t_end = self.reference_end_s()
-        position("reference.start_m + velocity_m_s · the reference's end time",
-                 [p + v * t_end for p, v in zip(ref.start_m, ref.velocity_m_s)])
+        position("reference.start_m + velocity_m_s · the reference's end time (with "
+                 "amplitude_m)", [p + v * t_end for p, v in zip(ref.start_m, ref.velocity_m_s)],
+                 spread=amp)
         return self
 
     def reference_end_s(self) -> float:

@@ -212,10 +212,12 @@ class Airframe:
 
 class _ClosedLoop:
     """The closed form flown by its generated closed loop (codegen.loop.closed_loop):
-    `periods` physics periods per call, the controller at each, given every period's
-    reference and obstacle slots at once (they depend on time only). Each call reads the
-    reference and the state from, and writes the states and outputs into, the flight's own
-    arrays (CompiledFunction.call_on): they hold whole calls (rows)."""
+    up to `periods` physics periods per call, the controller at each, given every period's
+    reference and obstacle slots at once (they depend on time only, but for a held
+    reference's point, ClosedFormCBF.held, decided from the state at the hold's first
+    period: a call ends there). Each call reads the reference and the state from, and
+    writes the states and outputs into, the flight's own arrays (CompiledFunction.call_on):
+    they hold a whole call from any period (rows)."""
 
     def __init__(self, air: Airframe, folder: Path):
         self.air = air
@@ -231,9 +233,20 @@ class _ClosedLoop:
                 and len(scenario.obstacles) <= air.ctrl.slots)
 
     def rows(self, m: int) -> int:
-        """Periods the arrays of an m-period flight hold: whole calls. The periods past m
-        are flown on the reference and obstacles continued, and never read."""
-        return -(-m // self.periods) * self.periods
+        """Periods the arrays of an m-period flight hold: a whole call from its last
+        period. The periods past m are flown on the reference and obstacles continued,
+        and never read."""
+        return m + self.periods - 1
+
+    @staticmethod
+    def holds(refs: np.ndarray, m: int, dim: int) -> list[tuple[int, int]]:
+        """The periods [start, end) of each hold among the first m: the reference held
+        (ClosedFormCBF.step: at rest where it was a period before)."""
+        held = np.zeros(m + 1, dtype=bool)  # one more, False: every run ends
+        held[1:m] = (~refs[1:m, dim:].any(axis=1)
+                     & (refs[1:m, :dim] == refs[:m - 1, :dim]).all(axis=1))
+        edges = np.flatnonzero(np.diff(np.r_[False, held].astype(int)))
+        return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
     def fly(self, scenario: Scenario, m: int, refs: np.ndarray, centres: np.ndarray,
             state: np.ndarray, out: dict, decision: np.ndarray) -> None:
@@ -249,7 +262,6 @@ class _ClosedLoop:
         # Slot rows: the centres change from period to period, the rest (velocity,
         # acceleration, radius, active) is written once for the whole flight
         rows = slot_rows(centres[0], vel, acc, scenario.obstacle_radii)
-        refs = ctrl.held(refs, rows)  # the static obstacles' rows hold at every period
         n, dim = rows.shape[0], centres.shape[-1]
         fn.inputs["p"][:] = ctrl.fn.inputs["p"]
         fn.inputs["h"][:] = self.air.plant.inputs["h"]
@@ -257,15 +269,28 @@ class _ClosedLoop:
         obs_in[:] = 0.0  # unused slots 0, inactive (ObstacleSlots)
         obs_in[:, :n] = rows
         moving = bool(np.any(vel))  # static centres are the same at every period: set once
-        for j in range(0, m, K):
-            c = min(K, m - j)
+        holds = self.holds(refs, m, dim)
+        flown, j = refs, 0  # flown: refs with the held points moved (a copy once one is)
+        while j < m:
+            if holds and holds[0][0] == j:  # as the step path decides it, from state[j]
+                start, end = holds.pop(0)
+                given = refs[start]
+                ref = ctrl.held(given, state[start],
+                                slot_rows(centres[start], vel, acc, scenario.obstacle_radii),
+                                fresh=True)
+                if ref is not given:
+                    flown = refs.copy() if flown is refs else flown
+                    flown[start:end, :dim] = ref[:dim]
+            c = min(K, m - j, holds[0][0] - j if holds else K)
             if moving or not j:
                 obs_in[:, :n, :dim] = centres[j:j + K]
             t0 = time.perf_counter_ns()
-            fn.call_on({"x": state[j], "ref": refs[j:j + K], "x_next": state[j + 1:j + K + 1]}
+            fn.call_on({"x": state[j], "ref": flown[j:j + K],
+                        "x_next": state[j + 1:j + K + 1]}
                        | {k: v[j:j + K] for k, v in out.items()})
             decision[j:j + c] = (time.perf_counter_ns() - t0) * 1e-9 / c
             check_states(state[j + 1:j + c + 1], j)
+            j += c
 
 
 def _fly_steps(air: Airframe, scenario: Scenario, state: np.ndarray, out: dict,

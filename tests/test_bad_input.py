@@ -33,6 +33,8 @@ def test_shipped_scenarios_load(path):
     (lambda t: t + "\nwind_m_s = 3\n", "wind_m_s"),  # unknown key
     (lambda t: t.replace("position_m = [6.0, -1.8]", "position_m = [6.0, -1.8, 0.0]"),
      "obstacles[0].position_m"),  # wrong shape
+    (lambda t: t.replace("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [0.75, 0.0, 0.0]"),
+     "reference.velocity_m_s"),
     (lambda t: t.replace("radius_m = 0.25", "radius_m = nan", 1), "obstacles.0.radius_m"),
     (lambda t: t.replace("duration_s = 24.0", "duration_s = inf"), "duration_s"),
     (lambda t: t.replace("duration_s = 24.0", "duration_s = -1.0"), "duration_s"),
@@ -149,6 +151,13 @@ TOO_LARGE = {
     "obstacle radius": ("radius_m = 0.25", "radius_m = 1e300", "obstacles.0.radius_m", "100"),
     "vehicle radius": ("vehicle_radius_m = 0.15", "vehicle_radius_m = 3.0", "vehicle_radius_m",
                        "2"),
+    # each position within, what the motion reaches beyond
+    "sinusoid's reach": ("velocity_m_s = [0.75, 0.0]", "velocity_m_s = [0.0, 0.0]\n"
+                         "amplitude_m = [0.0, 499.0]\nangular_rate_rad_s = [0.0, 0.01]",
+                         "reference.start_m (with amplitude_m)", "500 m"),
+    "obstacle's path": ("position_m = [6.0, -1.8]",
+                        "position_m = [990.0, -1.8]\nvelocity_m_s = [1.0, 0.0]",
+                        "obstacles[0]: the position at duration_s", "1000 m"),
 }
 WAYPOINTS = GOOD.replace('''kind = "line"
 start_m = [0.0, -2.0]
@@ -235,7 +244,7 @@ def test_overrides_beyond_their_range_are_refused_naming_it(controller, dim):
 def test_cli_set_refuses_out_of_range(tmp_path, capsys):
     assert main(["simulate", "--scenario", "moving-2d", "--controller", "cbf-eb",
                  "--set", "mu=1e12", "--out", str(tmp_path)]) == 2
-    assert "parameter mu must be in [0.01, 0.5], got 1e+12" in capsys.readouterr().err
+    assert "parameter mu must be in [0.01, 0.5], got 1000000000000" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
 
 

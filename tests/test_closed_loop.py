@@ -131,39 +131,50 @@ def test_a_held_end_inside_the_keep_out_is_flown_to_the_nearest_point_outside(mo
     assert metrics.collisions(res) == 0
     rest = np.linalg.norm(res.position[-1] - end)
     assert abs(rest - (allowed + ctrl.hold_margin_m)) < 5e-3
-    monkeypatch.setattr(ClosedFormCBF, "held", lambda self, refs, rows: refs)
+    monkeypatch.setattr(ClosedFormCBF, "held", lambda self, ref, x, rows, fresh=False: ref)
     assert np.linalg.norm(simulate(sc, "cbf-cb").position[-1] - end) > allowed + 0.5
 
 
-def test_held_moves_only_a_reference_at_rest_and_only_for_static_obstacles():
+def test_a_held_point_is_moved_once_on_the_vehicles_side_and_only_for_static_obstacles():
     ctrl = ClosedFormCBF("cbf-eb", 2, {"r_vehicle": 0.15})
-    inside = np.array([[6.0, -2.0, 0, 0, 0, 0]])  # 1 m from the obstacle, at rest
+    end = np.array([6.0, -2.0, 0, 0, 0, 0])  # held 1 m in front of the obstacle
     static = np.array([[7.0, -2.0, 0, 0, 0, 0, 0.3, 1.0]])
-    moved = ctrl.held(inside, static, before=inside[0, :2])
+    above, below = (np.array([6.5, 0, z, 0, 0, 0]) for z in (-4.0, -0.5))  # NED: up is −z
+    moved = ctrl.held(end, above, static, fresh=True)
     # On the rest boundary grown by the margin (semi-axes a√δ + r + r_vehicle + margin,
-    # 2.71 m along x, 1.81 m along z), nearer than straight ahead (1.71 m) or below.
+    # 2.71 m along x, 1.81 m along z), on the vehicle's side, nearer than straight ahead.
     axes = np.array([5.0, 3.0]) * ctrl.params["delta"] ** 0.5 + 0.45 + ctrl.hold_margin_m
-    level = (((moved[0, :2] - static[0, :2]) / axes) ** 2).sum()
-    assert abs(level - 1.0) < 1e-9
-    assert np.linalg.norm(moved[0, :2] - inside[0, :2]) < axes[0] - 1.0 - 0.1
-    np.testing.assert_array_equal(moved[0, 2:], inside[0, 2:])
-    moving_ref = inside + [[0, 0, 1e-3, 0, 0, 0]]
-    assert ctrl.held(moving_ref, static, before=inside[0, :2]) is moving_ref
-    # At rest for an instant only (a quintic waypoint): the step before was elsewhere.
-    assert ctrl.held(inside, static, before=inside[0, :2] - [1e-9, 0]) is inside
-    assert ctrl.held(inside, static) is inside  # no step before
-    # A wider keep-out (δ set in flight) moves the held point farther out.
+    assert abs((((moved[:2] - static[0, :2]) / axes) ** 2).sum() - 1.0) < 1e-9
+    assert np.linalg.norm(moved[:2] - end[:2]) < axes[0] - 1.0 - 0.1
+    assert moved[1] < end[1]  # above, as the vehicle is
+    np.testing.assert_array_equal(moved[2:], end[2:])
+    # Decided once: a vehicle that has since moved below does not move it ...
+    np.testing.assert_array_equal(ctrl.held(end, below, static), moved)
+    # ... a fresh hold decides from where the vehicle is: the mirror image, below.
+    mirror = ctrl.held(end, below, static, fresh=True)
+    assert mirror[1] > end[1] and abs(mirror[0] - moved[0]) < 0.02
+    # A wider keep-out (δ set in flight) is decided again, farther out.
     ctrl.set_params({"delta": 0.3})
-    wider = ctrl.held(inside, static, before=inside[0, :2])
-    assert np.linalg.norm(wider[0, :2] - inside[0, :2]) > np.linalg.norm(
-        moved[0, :2] - inside[0, :2]) + 0.1
+    wider = ctrl.held(end, below, static)
+    assert np.linalg.norm(wider[:2] - end[:2]) > np.linalg.norm(mirror[:2] - end[:2]) + 0.1
     ctrl.set_params({"delta": 0.2})
-    moving_obstacle = static + [[0, 0, 0, 0, 1e-3, 0, 0, 0]]
-    assert ctrl.held(inside, moving_obstacle, before=inside[0, :2]) is inside
-    # Consecutive steps: the first of a hold is not held yet, the second is.
-    two = ctrl.held(np.vstack([inside, inside]), static, before=inside[0, :2] - [0.01, 0])
-    np.testing.assert_array_equal(two[0], inside[0])
-    np.testing.assert_array_equal(two[1], moved[0])
+    moving = static + [[0, 0, 0, 0, 1e-3, 0, 0, 0]]
+    assert ctrl.held(end, above, moving, fresh=True) is end
+    outside = end + [[-3.0, 0, 0, 0, 0, 0]][0]
+    assert ctrl.held(outside, above, static, fresh=True) is outside
+
+
+def test_step_moves_a_reference_only_from_its_second_step_at_rest():
+    """A reference at rest for one step (a quintic waypoint) is flown as given; held, from
+    the second step on, it is moved."""
+    ctrl = ClosedFormCBF("cbf-eb", 2, {"r_vehicle": 0.15})
+    ctrl.set_obstacles(np.array([[7.0, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
+    x = np.array([6.5, 0, -4.0, 0, 0, 0])
+    end = np.array([6.0, -2.0, 0, 0, 0, 0])
+    for t, ref, flown_as_given in ((0.0, end + [-5e-4, 0, 0.5, 0, 0, 0], True),
+                                   (0.001, end, True), (0.002, end, False)):
+        ctrl.step(t, x, lambda _t: ref)
+        assert (ctrl.fn.inputs["ref"] == ref).all() == flown_as_given, t
 
 
 # The fast paths against the step path: the generated closed loop (closed form, static and
@@ -289,6 +300,6 @@ def test_start_inside_the_boundary_is_pushed_out(monkeypatch):
     assert delta - h1[-1] < 0.5 * (delta - h1[0])
     # Without the recovery (and the held reference, which would fly the vehicle out of the
     # keep-out itself) it stays in.
-    monkeypatch.setattr(ClosedFormCBF, "held", lambda self, refs, rows: refs)
+    monkeypatch.setattr(ClosedFormCBF, "held", lambda self, ref, x, rows, fresh=False: ref)
     stays = simulate(sc, "cbf-eb", overrides={"kappa": 0.0, "k_escape": 0.0})
     assert stays.info["h1"][-1] < h1[0] + 0.1 * (delta - h1[0])

@@ -299,12 +299,13 @@ def test_lockstep_flight_moves_a_held_end_out_of_the_keep_out(tmp_path):
     """The vehicle's control step moves a mission's held end that lies inside a keep-out
     (ClosedFormCBF.held) as the offline simulation does: the flight ends where that one
     does, within 1 m of the end (left on the boundary it rested 1.43 m away). The whole
-    flight agrees to 7.5e-6 m, not EQUIVALENCE_TOL_M: the pass at the tilt limit
-    amplifies the float32 rounding of the mission's waypoints (mid-pass, t = 17.6 s)."""
+    flight agrees to 1e-5 m (measured 7.5e-6 m), not EQUIVALENCE_TOL_M: the pass at the
+    tilt limit amplifies the float32 rounding of the mission's waypoints (at t = 17.6 s)."""
     sc = scenario.load(Path(__file__).parent / "data" / "held-static-2d-s0-0017.toml")
     res, run = fly(sc, "cbf-cb", tmp_path, obstacle_period_s=0.0)
     off = simulate(wire_rounded(sc), "cbf-cb")
     assert run["sitl"]["samples_lost"] == 0
+    assert np.abs(res.position - off.position).max() <= 1e-5
     assert np.abs(res.position[-1] - off.position[-1]).max() <= EQUIVALENCE_TOL_M
     assert np.linalg.norm(res.position[-1] - sc.reference_at(sc.duration_s)[:2]) < 1.0
 

@@ -121,7 +121,9 @@ def test_parameter_ranges_are_the_harness_ones(bench, dim):
             assert (p.minimum, p.maximum) == (low, high), (c, k)
     mu = b.v.params["EB_MU"]
     assert param_echo(b, "EB_MU", 1e12) == np.float32(mu)
-    assert any("EB_MU: 1e+12 outside [0.01, 0.5]" in t for t in texts(b, b.received()))
+    # the value as it arrived, float32 1e12, to 9 digits
+    assert any("EB_MU: 9.99999996e+11 outside [0.01, 0.5]" in t
+               for t in texts(b, b.received()))
     for name, value in (("EB_V_MAX", 1e9), ("EB_TILT_MAX", 2.0)):
         assert param_echo(b, name, value) == np.float32(value)
 
