@@ -69,9 +69,10 @@ class ClosedFormCBF:
     # Held reference (harness.controllers.ClosedFormCBF.held; not in the paper): a reference
     # held (Ȯ_d = Ö_d = 0, where it was a step before) inside a static obstacle's rest
     # keep-out, the boundary h1 = δ grown by hold_margin_m [m], is moved to the nearest
-    # point outside every one. Left there, the vehicle rests on the boundary where eq. 5's
-    # pull has no tangential part, which with k_p = 12 k_zp is not the nearest point it may
-    # rest at (docs/deviations.md).
+    # point outside every one on the vehicle's side, decided at the hold's first step.
+    # Left there, the vehicle rests on the boundary where eq. 5's pull has no tangential
+    # part, which with k_p = 12 k_zp is not the nearest point it may rest at
+    # (docs/deviations.md).
     hold_outside: bool = True
     hold_margin_m: float = 0.02
     attitude_gain_reading: AttitudeGainReading = "torque"

@@ -10,6 +10,7 @@ controllers' runtime parameters are `<PREFIX>_<NAME>`, one block per controller.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -18,6 +19,14 @@ NAME_MAX = 16  # PARAM_VALUE.param_id is char[16]
 
 class ParameterError(ValueError):
     """A PARAM_SET the vehicle refuses; the message goes out as STATUSTEXT."""
+
+
+def real32(x: float) -> float:
+    """x rounded to IEEE single precision, as PARAM_SET's param_value carries it."""
+    try:
+        return struct.unpack("<f", struct.pack("<f", x))[0]
+    except OverflowError:  # beyond float32's range: no REAL32 carries it
+        return x
 
 
 @dataclass
@@ -70,6 +79,9 @@ class ParameterTable:
             if value != round(value):
                 raise ParameterError(f"{name} takes whole numbers, got {value}")
             value = float(round(value))
+        for bound in (p.minimum, p.maximum):  # a REAL32 carries a bound only as float32:
+            if real32(value) == real32(bound):  # 0.01 arrives as 0.00999999978, below it
+                value = bound
         if not p.minimum <= value <= p.maximum:
             raise ParameterError(f"{name}: {value:.9g} outside [{p.minimum:.9g}, "
                                  f"{p.maximum:.9g}]")

@@ -122,7 +122,7 @@ def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, f
             raise ValueError(f"{name}: parameter {k} must be finite, got {v}")
         if not ((low < v) if open_low else (low <= v)) or v > high:
             interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
-            raise ValueError(f"{name}: parameter {k} must be in {interval}, got {v:.15g}")
+            raise ValueError(f"{name}: parameter {k} must be in {interval}, got {v!r}")
         params[k] = float(v)
     return params
 
@@ -200,10 +200,10 @@ class ClosedFormCBF(_Generated):
         :meth:`held` leaves it while it is held (Ȯ_d = Ö_d = 0, where it was a step
         before: a quintic waypoint, at rest for an instant, is not held)."""
         ref = reference_at(t)
-        held = (self._last_ref is not None and not ref[self.dim:].any()
-                and (ref[:self.dim] == self._last_ref).all())
+        at_rest = (self._last_ref is not None and not ref[self.dim:].any()
+                   and (ref[:self.dim] == self._last_ref).all())
         self._last_ref = ref[:self.dim].copy()
-        if not held:
+        if not at_rest:
             self._hold = None  # the next hold is decided afresh
             return self.step_ref(x, ref)
         return self.step_ref(x, self.held(ref, x, self.obstacles.every))
@@ -296,8 +296,9 @@ def cbf_keep_out(p: dict, dim: int, radius) -> np.ndarray:
 
 
 def boundary_points(axes: np.ndarray) -> np.ndarray:
-    """Points on the ellipse (ellipsoid) of these semi-axes about 0, about 1 cm apart on the
-    closed form's: 1,440 angles in 2D, a 4,000-point Fibonacci sphere in 3D."""
+    """Points on the ellipse (ellipsoid) of these semi-axes about 0: 1,440 angles in 2D
+    (about 1 cm apart on the closed form's keep-outs), a 4,000-point Fibonacci sphere in
+    3D (5–8 cm apart on the 3D closed form's)."""
     if len(axes) == 2:
         a = np.linspace(0.0, 2 * np.pi, 1440, endpoint=False)
         unit = np.stack([np.cos(a), np.sin(a)], axis=1)

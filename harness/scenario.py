@@ -192,7 +192,7 @@ class Scenario(_Strict):
         are checked before the positions they move, so that no product overflows."""
         def at_most(where: str, value: float, limit: float, unit: str):
             if not value <= limit:
-                raise ValueError(f"{where} is {value:.15g} {unit}, more than {limit:g} {unit}")
+                raise ValueError(f"{where} is {value!r} {unit}, more than {limit:g} {unit}")
 
         def magnitude(where: str, v, limit=MAX_SPEED_M_S, unit="m/s"):
             at_most(where, math.hypot(*v or []), limit, unit)

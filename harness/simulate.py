@@ -270,14 +270,16 @@ class _ClosedLoop:
         obs_in[:, :n] = rows
         moving = bool(np.any(vel))  # static centres are the same at every period: set once
         holds = self.holds(refs, m, dim)
-        flown, j = refs, 0  # flown: refs with the held points moved (a copy once one is)
+        flown, j, decided_ns = refs, 0, 0  # flown: refs, held points moved (copied once)
         while j < m:
             if holds and holds[0][0] == j:  # as the step path decides it, from state[j]
                 start, end = holds.pop(0)
                 given = refs[start]
+                t0 = time.perf_counter_ns()
                 ref = ctrl.held(given, state[start],
                                 slot_rows(centres[start], vel, acc, scenario.obstacle_radii),
                                 fresh=True)
+                decided_ns = time.perf_counter_ns() - t0  # the step path times it too
                 if ref is not given:
                     flown = refs.copy() if flown is refs else flown
                     flown[start:end, :dim] = ref[:dim]
@@ -288,7 +290,11 @@ class _ClosedLoop:
             fn.call_on({"x": state[j], "ref": flown[j:j + K],
                         "x_next": state[j + 1:j + K + 1]}
                        | {k: v[j:j + K] for k, v in out.items()})
-            decision[j:j + c] = (time.perf_counter_ns() - t0) * 1e-9 / c
+            # a call flies K periods however many are kept: each period's share
+            decision[j:j + c] = (time.perf_counter_ns() - t0) * 1e-9 / K
+            if decided_ns:
+                decision[j] += decided_ns * 1e-9
+                decided_ns = 0
             check_states(state[j + 1:j + c + 1], j)
             j += c
 

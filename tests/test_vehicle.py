@@ -126,6 +126,9 @@ def test_parameter_ranges_are_the_harness_ones(bench, dim):
                for t in texts(b, b.received()))
     for name, value in (("EB_V_MAX", 1e9), ("EB_TILT_MAX", 2.0)):
         assert param_echo(b, name, value) == np.float32(value)
+    # A range's end as a REAL32 carries it (float32 0.01 < 0.01) is the end itself.
+    assert param_echo(b, "EB_MU", 0.01) == np.float32(0.01)
+    assert b.v.air.ctrl.params["mu"] == 0.01
 
 
 def test_an_obstacle_on_the_vehicle_is_announced(bench):
