@@ -331,14 +331,14 @@ def walls(sc: Scenario, controller: str) -> np.ndarray | None:
     between them are narrower than the controller's margin, and whose keep-outs the
     reference enters. Empty if there is no such group, None for moving obstacles, whose
     groups change with time. Overlap is judged on boundary points about 1 cm apart
-    (controllers.boundary_points), the reference at 10 ms steps."""
-    from harness.controllers import (boundary_points, keep_out_level, overlapping_groups,
+    (controllers.ellipse_edges), the reference at 10 ms steps."""
+    from harness.controllers import (ellipse_edges, keep_out_level, overlapping_groups,
                                      rest_keep_out)
     if not sc.obstacles or np.any(sc.obstacles_at(0.0)[1]):
         return None
     centres = sc.obstacles_at(0.0)[0]
     axes = rest_keep_out(controller, sc.dim, sc.vehicle_radius_m, sc.obstacle_radii)
-    edges = centres[:, None] + np.stack([boundary_points(a) for a in axes])
+    edges = ellipse_edges(centres, axes)
     t = np.arange(0.0, sc.duration_s, 0.01)
     ref = np.stack([sc.reference_at(x)[:sc.dim] for x in t])
     entered = (keep_out_level(ref, centres, axes) < 1.0).any(axis=0)

@@ -295,19 +295,22 @@ def cbf_keep_out(p: dict, dim: int, radius) -> np.ndarray:
     return np.asarray(inflated_axes(axes, rho, p["delta"])) * math.sqrt(p["delta"])
 
 
-def boundary_points(axes: np.ndarray) -> np.ndarray:
-    """Points on the ellipse (ellipsoid) of these semi-axes about 0: 1,440 angles in 2D
-    (about 1 cm apart on the closed form's keep-outs), a 4,000-point Fibonacci sphere in
-    3D (5–8 cm apart on the 3D closed form's)."""
-    if len(axes) == 2:
-        a = np.linspace(0.0, 2 * np.pi, 1440, endpoint=False)
+def ellipse_edges(centres, axes, samples: int | None = None) -> np.ndarray:
+    """Points on the boundary of each keep-out ellipse (ellipsoid) of centres and semi-axes
+    (n, dim): (n, m, dim). In 2D m = `samples` angles (default 1,440: about 1 cm apart on
+    the closed form's keep-outs), in 3D a Fibonacci sphere of m = `samples` points
+    (default 4,000: 5–8 cm apart on the 3D closed form's)."""
+    centres, axes = np.asarray(centres, float), np.asarray(axes, float)
+    if axes.shape[-1] == 2:
+        a = np.linspace(0.0, 2 * np.pi, samples or 1440, endpoint=False)
         unit = np.stack([np.cos(a), np.sin(a)], axis=1)
     else:
-        k = np.arange(4000) + 0.5
-        z, phi = 1 - 2 * k / 4000, np.pi * (1 + 5**0.5) * k
+        m = samples or 4000
+        k = np.arange(m) + 0.5
+        z, phi = 1 - 2 * k / m, np.pi * (1 + 5**0.5) * k
         rho = np.sqrt(1 - z**2)
         unit = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
-    return unit * axes
+    return centres[:, None, :] + axes[:, None, :] * unit
 
 
 def keep_out_level(points, centres, axes) -> np.ndarray:
@@ -319,17 +322,17 @@ def keep_out_level(points, centres, axes) -> np.ndarray:
 def nearest_outside(point, centres, axes, allowed=None) -> np.ndarray | None:
     """The nearest point to `point` (dim,) that lies outside every keep-out ellipse
     (ellipsoid) of centres and semi-axes (n, dim): `point` itself if it does, else the
-    nearest of the boundary_points of the keep-outs that lie outside all the others and,
+    nearest of the ellipse_edges of the keep-outs that lie outside all the others and,
     if given, for which allowed(points (m, dim)) is True; None if no sampled point does.
     Keep-outs are searched nearest first, and one whose boundary lies farther than the
     best point found so far is not searched."""
     point = np.asarray(point, dtype=float)
     if not len(centres) or keep_out_level(point, centres, axes).min() >= 1.0:
         return point
-    edges = [c + boundary_points(a) for c, a in zip(centres, axes)]
-    dists = [np.linalg.norm(e - point, axis=1) for e in edges]
+    edges = ellipse_edges(centres, axes)
+    dists = np.linalg.norm(edges - point, axis=-1)  # (n, m)
     best, best_d = None, math.inf
-    for j in np.argsort([d.min() for d in dists], kind="stable"):
+    for j in np.argsort(dists.min(axis=1), kind="stable"):
         near = dists[j] < best_d
         if not near.any():
             break
@@ -420,21 +423,16 @@ class _IpoptFromPython:
         o["limit_slack"][0] = float(w[self.n_safety:].max())
 
 
-def ellipse_edges(centres, axes, samples: int = 64) -> np.ndarray:
-    """Points on the boundary of each ellipse (centres and semi-axes, (n, 2)): (n, samples, 2)."""
-    phi = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
-    ring = np.stack([np.cos(phi), np.sin(phi)], axis=1)
-    return np.asarray(centres)[:, None, :] + np.asarray(axes)[:, None, :] * ring
+DETOUR_EDGE_SAMPLES = 64  # boundary points of each keep-out for the wall detour's groups
 
 
-def overlapping_groups(centres, axes, edges=None) -> list[np.ndarray]:
+def overlapping_groups(centres, axes, edges) -> list[np.ndarray]:
     """The groups of two or more ellipses (ellipsoids; centres and semi-axes, (n, dim))
     joined by a chain of overlaps, as index arrays. Overlap is judged on `edges`, points
-    on each one's boundary (n, m, dim; default ellipse_edges, 2D): a boundary point of one
-    strictly inside the other."""
+    on each one's boundary (ellipse_edges, (n, m, dim)): a boundary point of one strictly
+    inside the other."""
     centres, axes = np.asarray(centres, float), np.asarray(axes, float)
     n = len(centres)
-    edges = ellipse_edges(centres, axes) if edges is None else edges
     level = keep_out_level(edges, centres, axes)  # (n, m, n)
     joined = (level < 1.0).any(axis=1) | np.eye(n, dtype=bool)  # (i, j): i's edge in j
     joined |= joined.T
@@ -514,11 +512,11 @@ def wall_detour(ref, centres, axes, direction, passing: dict | None = None,
     centres, axes = np.asarray(centres, float), np.asarray(axes, float)
     ids = np.arange(len(centres)) if ids is None else np.asarray(ids)
     held = {} if passing is None else passing
-    edges = ellipse_edges(centres, axes)
+    edges = ellipse_edges(centres, axes, DETOUR_EDGE_SAMPLES)
     path = ref if ahead is None else np.vstack([ref, ahead])
     out, still = ref.copy(), {}
     end = path[-1] if (path[-1] == path[-2]).all() else None  # it shows the hold
-    for group in overlapping_groups(centres, axes):
+    for group in overlapping_groups(centres, axes, edges):
         key = tuple(int(i) for i in ids[group])
         line = held.get(key)  # (origin, direction, side) once reached
         if line is None:

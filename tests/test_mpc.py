@@ -14,7 +14,7 @@ from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
 from harness.controllers import (CALL_FAILED, NMPC, NonFiniteInputError,
-                                 closest_approach, hover_input,
+                                 closest_approach, ellipse_edges, hover_input,
                                  overlapping_groups, wall_detour)
 from harness.generated import CompiledFunction, load_manifest
 from harness.profile import recorded_inputs
@@ -605,11 +605,12 @@ def _two_circle_wall():
 
 def test_overlapping_groups_chain_and_skip_apart():
     centres, axes = _two_circle_wall()
+    def groups(c, a):
+        return [g.tolist() for g in overlapping_groups(c, a, ellipse_edges(c, a, 64))]
     far = np.vstack([centres, [[9.0, -2.0]]])
-    groups = overlapping_groups(far, np.vstack([axes, [[0.7, 0.7]]]))
-    assert [g.tolist() for g in groups] == [[0, 1]]  # the third is alone: no group
+    assert groups(far, np.vstack([axes, [[0.7, 0.7]]])) == [[0, 1]]  # the third: no group
     chain = np.array([[0.0, 0.0], [1.2, 0.0], [2.4, 0.0]])  # 0–1 and 1–2 overlap, 0–2 not
-    assert [g.tolist() for g in overlapping_groups(chain, np.full((3, 2), 0.7))] == [[0, 1, 2]]
+    assert groups(chain, np.full((3, 2), 0.7)) == [[0, 1, 2]]
 
 
 def test_wall_detour_takes_the_reference_round_the_nearer_side_continuously():
