@@ -6,10 +6,10 @@ import math
 from typing import NamedTuple
 
 import casadi as ca
-import numpy as np
 
 from codegen.attitude import attitude_axes, axis_system, gain_fields, setpoint_fields
 from codegen.expm import expm_function
+from codegen.fixed_order import gauss_legendre
 from codegen.layout import Signal, input_fields, position_velocity_indices, state_fields
 from codegen.params import Plant, Vehicle
 
@@ -122,10 +122,11 @@ def graded_levels(dim: int, plant: Plant) -> int:
     return plant.graded_levels_2d if dim == 2 else plant.graded_levels_3d
 
 
-def gauss_unit(q: int) -> tuple[np.ndarray, np.ndarray]:
-    """The q-point Gauss–Legendre nodes c_i and weights on [0, 1]."""
-    c, w = np.polynomial.legendre.leggauss(q)
-    return (c + 1) / 2, w / 2
+def gauss_unit(q: int) -> tuple[list[float], list[float]]:
+    """The q-point Gauss–Legendre nodes c_i and weights on [0, 1] (fixed_order: they are
+    baked into generated/, so no LAPACK)."""
+    c, w = gauss_legendre(q)
+    return [(v + 1) / 2 for v in c], [v / 2 for v in w]
 
 
 def graded_nodes(q: int, levels: int) -> tuple[list[float], list[float], list[tuple[int, int]]]:

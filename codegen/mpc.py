@@ -27,6 +27,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from codegen import fixed_order as fo
 from codegen.layout import Signal, input_fields, obstacle_fields, obstacle_slot_fields, state_fields
 from codegen.models import planar_dynamics, rk4_step
 from codegen.params import MPC, Vehicle
@@ -66,34 +67,44 @@ def stage_weight(mpc: MPC) -> np.ndarray:
     return Q
 
 
-def riccati_fixed_point(A, B, Q, R, rtol: float = 1e-12, max_iter: int = 10_000):
+def riccati_fixed_point(A, B, Q, R, rtol: float = 1e-12, max_iter: int = 10_000) -> np.ndarray:
     """P of the infinite-horizon discrete LQR, the fixed point of the Riccati recursion
 
         P = Q + Aᵀ P A − Aᵀ P B (R + Bᵀ P B)⁻¹ Bᵀ P A,
 
-    iterated from P = Q in Joseph's form P ← (A − BK)ᵀ P (A − BK) + Kᵀ R K + Q,
-    K = (R + Bᵀ P B)⁻¹ Bᵀ P A (the same map in exact arithmetic; it keeps P symmetric
-    positive semidefinite in rounding, where the first form drifted off for the RK4
-    model), until no entry changes by more than rtol of P's largest. Raises unless the
-    recursion converges to a positive definite P whose gain stabilises A − BK."""
+    iterated from P = Q in Joseph's form P ← (A − BK)ᵀ P (A − BK) + Kᵀ R K + Q (the same
+    map in exact arithmetic; it keeps P symmetric positive semidefinite in rounding, where
+    the first form drifted off for the RK4 model), until no entry changes by more than
+    rtol of P's largest. P is baked into generated/, so it is computed in codegen.
+    fixed_order's arithmetic, the same on every machine, not by numpy's BLAS. Raises
+    unless the recursion converges to a positive definite P whose gain stabilises A − BK."""
+    A, B, Q, R = (fo.matrix(m) for m in (A, B, Q, R))
     P = Q
     for _ in range(max_iter):
-        K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-        A_cl = A - B @ K
-        P_next = A_cl.T @ P @ A_cl + K.T @ R @ K + Q
-        P_next = (P_next + P_next.T) / 2
-        converged = np.abs(P_next - P).max() <= rtol * np.abs(P_next).max()
+        K = lqr_gain(A, B, R, P)
+        A_cl = fo.sub(A, fo.matmul(B, K))
+        P_next = fo.symmetrised(fo.add(fo.matmul(fo.transpose(A_cl), P, A_cl),
+                                       fo.matmul(fo.transpose(K), R, K), Q))
+        converged = fo.max_abs(fo.sub(P_next, P)) <= rtol * fo.max_abs(P_next)
         P = P_next
         if converged:
             break
     else:
         raise ValueError(f"the Riccati recursion did not converge in {max_iter} iterations")
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-    radius = np.abs(np.linalg.eigvals(A - B @ K)).max()
-    if radius >= 1 or np.linalg.eigvalsh(P).min() <= 0:
+    # a guard only: nothing below reaches generated/
+    A_cl = np.asarray(A) - np.asarray(B) @ np.asarray(lqr_gain(A, B, R, P))
+    radius = np.abs(np.linalg.eigvals(A_cl)).max()
+    if radius >= 1 or np.linalg.eigvalsh(np.asarray(P)).min() <= 0:
         raise ValueError(f"the Riccati fixed point is not a stabilising positive definite "
                          f"P (spectral radius of A − BK {radius:.4g})")
-    return P
+    return np.asarray(P)
+
+
+def lqr_gain(A, B, R, P) -> fo.Matrix:
+    """K = (R + Bᵀ P B)⁻¹ Bᵀ P A, in codegen.fixed_order's arithmetic."""
+    A, B, R, P = (fo.matrix(m) for m in (A, B, R, P))
+    BtP = fo.matmul(fo.transpose(B), P)
+    return fo.solve_spd(fo.add(R, fo.matmul(BtP, B)), fo.matmul(BtP, A))
 
 
 def terminal_weight(mpc: MPC, vehicle: Vehicle) -> np.ndarray:
@@ -205,8 +216,8 @@ class Problem:
             raise ValueError("the LQR terminal cost needs a horizon of 2 steps or more")
         self.mpc, self.vehicle, self.safety = mpc, vehicle, safety
         # L with LᵀL = P (upper triangular): the terminal cost as 6 residual rows
-        self.terminal_root = (np.linalg.cholesky(terminal_weight(mpc, vehicle)).T
-                              if mpc.terminal_cost == "lqr" else None)
+        self.terminal_root = (np.asarray(fo.transpose(fo.cholesky(fo.matrix(
+            terminal_weight(mpc, vehicle))))) if mpc.terminal_cost == "lqr" else None)
         self.layout = Layout(mpc)
         N, slots = mpc.horizon, mpc.obstacle_slots
         sizes = [sig.size for sig in self.layout.signals()]

@@ -299,7 +299,7 @@ static const casadi_int casadi_s10[3] = {7, 1, 1};
 static const casadi_int casadi_s11[3] = {4, 1, 1};
 static const casadi_int casadi_s12[3] = {1, 1, 1};
 
-static const casadi_real casadi_c0[3] = {2.7777777777777785e-01, 4.4444444444444442e-01, 2.7777777777777785e-01};
+static const casadi_real casadi_c0[3] = {2.7777777777777779e-01, 4.4444444444444442e-01, 2.7777777777777779e-01};
 static const casadi_real casadi_c1[3] = {1.1270166537925830e-01, 5.0000000000000000e-01, 8.8729833462074170e-01};
 
 static const casadi_real casadi_zeros[36] = 
@@ -8454,7 +8454,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=(a21+a11);
   a11=(a18*a21);
   a20=(a20+a11);
-  a11=2.7777777777777785e-01;
+  a11=2.7777777777777779e-01;
   a26=(a11*a02);
   a27=1.1270166537925830e-01;
   a27=(a27*a02);

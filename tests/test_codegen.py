@@ -1,15 +1,21 @@
 """generated/ is reproducible, matches its manifest, and computes what CasADi computes."""
 
 import getpass
+import json
+import math
+import os
 import re
 import shutil
 import socket
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from codegen import fixed_order
 from codegen.emit import drift
 from codegen.layout import boundary_axis_fields, cbf_param_fields, obstacle_slot_fields
 from codegen.params import DEFAULT
@@ -50,6 +56,44 @@ def test_generation_does_not_depend_on_day_zone_user_or_folder(monkeypatch, tmp_
     finally:
         monkeypatch.undo()
         time.tzset()
+
+
+def _blas_kernels() -> list[str]:
+    """OpenBLAS kernels this CPU can run that compute differently from each other:
+    Prescott (SSE3, every x86-64 CPU) and, where the CPU has AVX2, Haswell. A kernel the
+    CPU lacks (SkylakeX without AVX-512) crashes instead of computing."""
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        flags = ""
+    return ["Prescott"] + (["Haswell"] if " avx2" in flags else [])
+
+
+KERNEL_NAMES = {"Katmai": "Prescott"}  # what OpenBLAS reports when told Prescott
+_GENERATE_UNDER_KERNEL = """
+import json, numpy, threadpoolctl
+from codegen import fixed_order
+from codegen.emit import drift
+from harness.generated import GENERATED
+blas = [i for i in threadpoolctl.threadpool_info() if i["internal_api"] == "openblas"]
+print(json.dumps({"blas": blas, "drift": drift(GENERATED)}))
+"""
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("kernel", _blas_kernels())
+def test_generation_does_not_depend_on_the_blas_kernel_or_threads(kernel, threads):
+    """Regenerated in a process whose numpy runs another OpenBLAS kernel and thread
+    count: no drift (every baked number is computed in codegen.fixed_order's arithmetic).
+    The process reports the kernel it ran, so the check cannot pass by not switching."""
+    env = {**os.environ, "OPENBLAS_CORETYPE": kernel, "OPENBLAS_NUM_THREADS": str(threads)}
+    out = subprocess.run([sys.executable, "-c", _GENERATE_UNDER_KERNEL], env=env,
+                         capture_output=True, text=True, timeout=300, check=True)
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    ran = [(KERNEL_NAMES.get(b["architecture"], b["architecture"]), b["num_threads"])
+           for b in report["blas"]]
+    assert ran == [(kernel, threads)]
+    assert report["drift"] == [], f"generated/ depends on the BLAS kernel ({kernel})"
 
 
 def test_generated_names_no_date_host_user_or_checkout_path():
@@ -174,3 +218,36 @@ def test_call_on_reads_and_writes_the_given_arrays_and_rebinds_its_own():
     with pytest.raises(KeyError, match="has no signal 'y'"):
         fn.call_on({"y": x[0]})
     assert not states[:2].any()
+
+
+@pytest.mark.parametrize("q", [1, 2, 3, 4, 5, 8])
+def test_gauss_legendre_integrates_degree_2q_minus_1_exactly(q):
+    nodes, weights = fixed_order.gauss_legendre(q)
+    assert nodes == [-v for v in reversed(nodes)] and weights == weights[::-1]
+    for degree in range(2 * q):
+        exact = 0.0 if degree % 2 else 2 / (degree + 1)
+        assert math.fsum(w * x**degree for x, w in zip(nodes, weights)) == pytest.approx(
+            exact, rel=0, abs=1e-15)
+    c, w = np.polynomial.legendre.leggauss(q)
+    np.testing.assert_allclose(nodes, c, rtol=0, atol=4e-16)
+    np.testing.assert_allclose(weights, w, rtol=0, atol=1e-15)
+
+
+def test_fixed_order_algebra_agrees_with_lapack_and_refuses_what_it_cannot_do():
+    rng = np.random.default_rng(1)
+    G = rng.normal(size=(6, 6))
+    S, B = G @ G.T + np.eye(6), rng.normal(size=(6, 2))
+    C = np.asarray(fixed_order.cholesky(fixed_order.matrix(S)))
+    np.testing.assert_allclose(C, np.linalg.cholesky(S), rtol=0, atol=1e-13)
+    X = np.asarray(fixed_order.solve_spd(fixed_order.matrix(S), fixed_order.matrix(B)))
+    np.testing.assert_allclose(X, np.linalg.solve(S, B), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(np.asarray(fixed_order.matmul(*map(fixed_order.matrix, (S, B)))),
+                               S @ B, rtol=1e-14)
+    with pytest.raises(ValueError, match="not positive definite"):
+        fixed_order.cholesky(fixed_order.matrix(-S))
+    with pytest.raises(ValueError, match="cannot multiply"):
+        fixed_order.matmul(fixed_order.matrix(B), fixed_order.matrix(B))
+    with pytest.raises(ValueError, match="one or more rows of one length"):
+        fixed_order.matrix([[1.0], [1.0, 2.0]])
+    with pytest.raises(ValueError, match="q ≥ 1"):
+        fixed_order.gauss_legendre(0)
