@@ -7,13 +7,15 @@ d̈ = Ö − P̈. Each obstacle has its own constant M_i, the paper's M with the
 inflated by the obstacle's and the vehicle's radii; in D⊥ a recovery and a tangential
 escape term are added to eq. 13, and the least change of that command that keeps the
 eq.-18 bound of each of the dim active barriers of least h1 is flown (docs/deviations.md,
-"Closed-form fixes").
+"Closed-form fixes"), within the airframe's thrust, and never at the cost of a hard floor
+at contact + a margin ("A hard floor under δ").
 """
 
 from __future__ import annotations
 
 import functools
 import itertools
+from typing import NamedTuple
 
 import casadi as ca
 
@@ -22,7 +24,7 @@ from codegen.layout import (Signal, boundary_axis_fields, cbf_param_fields, inpu
                             obstacle_fields, obstacle_slot_fields, position_velocity_indices,
                             reference_fields, state_fields)
 from codegen.models import translational_acceleration
-from codegen.params import Vehicle
+from codegen.params import ClosedFormCBF, Vehicle
 
 H1_NONE = 1e30  # h1 reported when no obstacle slot is active (the filter is then off)
 _TINY = 1e-300  # guards the divisions at d = 0 and T = 0, points that are collisions already
@@ -30,10 +32,15 @@ _DEGENERATE = 1e-12  # rows this close to dependent give no candidate of all_bar
 _FEASIBLE = 1e-9  # m/s², a row met to this is met (rounding of the equality solves)
 
 
+def _root(x):
+    """√x for x > 0, else 0, with derivative 0 there (the θ̇d sweep differentiates it; √ at
+    0 would give NaN)."""
+    return ca.if_else(x > 0, ca.sqrt(x), 0)
+
+
 def _norm(v):
-    """‖v‖, with derivative 0 at v = 0 (the θ̇d sweep differentiates it; √ would give NaN)."""
-    vv = ca.dot(v, v)
-    return ca.if_else(vv > 0, ca.sqrt(vv), 0)
+    """‖v‖, with derivative 0 at v = 0 (`_root`)."""
+    return _root(ca.dot(v, v))
 
 
 def boundary_axes(P, dim: int):
@@ -44,6 +51,13 @@ def boundary_axes(P, dim: int):
 def boundary_matrix(axes):
     """Eq. 10: M = diag(1/a², 1/c²) (3D: diag(1/a², 1/b², 1/c²)), axes in metres."""
     return ca.diag(1 / axes**2)
+
+
+def floor_matrix(contact, delta, dim: int):
+    """Not in the paper: the M of an obstacle's hard floor, (δ/R²) I, whose rest boundary
+    dᵀM d = δ is the sphere ‖d‖ = R, R [m] the contact distance (both radii) + the floor's
+    margin. At the level δ, so that eqs. 11–15 and the recovery read it as any barrier."""
+    return (delta / contact**2) * ca.SX.eye(dim)
 
 
 def stopping_speed(gap, lag, decel):
@@ -158,8 +172,9 @@ def safe_acceleration(n, d_dot, d_ddot_nominal, h1, P):
 
 
 def most_relevant(keys, slots, k: int):
-    """Issue 10: the k obstacle slots of least key (h1 of each active slot, H1_NONE for the
-    others), in that order, as onboard code keeps a fixed budget of barriers.
+    """Issue 10: the k obstacle slots of least key (`relevance`: h1 of each active slot, a
+    floor's depth first, H1_NONE for the others), in that order, as onboard code keeps a
+    fixed budget of barriers.
 
     Branch-free: each slot's rank among the others (a tie goes to the lower slot, so the
     ranks are a permutation), then output j is Σᵢ [rankᵢ = j] slotᵢ, a product rather than
@@ -215,34 +230,105 @@ def _equality_candidate(a0, rows):
     return (b1 * c23 + b2 * c31 + b3 * c12) / safe, ca.fabs(det) > _DEGENERATE
 
 
-def all_barriers(a0, rows, active):
-    """Not in the paper: the least change of a0 that keeps every active barrier's row,
-    min ‖a − a0‖² subject to nᵢᵀa ≥ bᵢ for each active i (a QP, solved exactly).
-
-    Its solution lies on at most dim of the rows, so it is the nearest to a0 among the
-    solutions of every set of ≤ dim rows taken as equalities that meet all the others: a
-    fixed enumeration, branch-free, no iteration. a0 itself (no row binding) is the first
-    candidate and is kept whenever it meets every row, so one active barrier gives eq. 13
-    (+ recovery, escape) exactly. Rows that cannot all be met (a vehicle squeezed between
-    boundaries that each push it out) leave the candidate of least worst violation.
-    """
-    dim = a0.shape[0]
-
-    def violation(a):
-        return ca.mmax(ca.vertcat(0, *(ca.if_else(on, b - ca.dot(n, a), 0)
-                                       for (n, b), on in zip(rows, active))))
-
-    best, best_v, best_dist = a0, violation(a0), ca.SX(0)
+def _least_change(centre, start, rows, active, score):
+    """The candidate of least `score` (the candidate as the airframe takes it, its
+    violation, its distance; the violation compared within _FEASIBLE) among `start` and
+    the solutions nearest `centre` of every set of ≤ dim of the active rows taken as
+    equalities (_equality_candidate): the best, as score takes it."""
+    dim = centre.shape[0]
+    best, best_v, best_dist = score(start)
     for k in range(1, dim + 1):
         for subset in itertools.combinations(range(len(rows)), k):
-            a, ok = _equality_candidate(a0, [rows[i] for i in subset])
+            a, ok = _equality_candidate(centre, [rows[i] for i in subset])
             ok = functools.reduce(ca.logic_and, (active[i] for i in subset), ok)
-            v, dist = violation(a), ca.sumsqr(a - a0)
+            a, v, dist = score(a)
             take = ca.logic_and(ok, ca.logic_or(
                 v < best_v - _FEASIBLE, ca.logic_and(v <= best_v + _FEASIBLE, dist < best_dist)))
             best = ca.if_else(take, a, best)
             best_v, best_dist = ca.if_else(take, v, best_v), ca.if_else(take, dist, best_dist)
     return best
+
+
+def violation(a, rows, active):
+    """The worst amount by which `a` breaks an active row nᵢᵀa ≥ bᵢ (0 if it meets all)."""
+    return ca.mmax(ca.vertcat(0, *(ca.if_else(on, b - ca.dot(n, a), 0)
+                                   for (n, b), on in zip(rows, active))))
+
+
+def all_barriers(a0, rows, active, floor_rows, floor_on, reach, flown):
+    """Not in the paper: the least change of a0 that keeps every active barrier's row,
+    min ‖a − a0‖² subject to nᵢᵀa ≥ bᵢ for each active i (a QP, solved exactly), among
+    the accelerations the airframe can fly, and never at the cost of an active floor row
+    (`floor_matrix`).
+
+    Its solution lies on at most dim of the rows, so it is the nearest to a0 among the
+    solutions of every set of ≤ dim rows taken as equalities that meet all the others: a
+    fixed enumeration, branch-free, no iteration (`_least_change`). Each candidate is
+    taken as `reach` leaves it (the airframe's thrust, `limit_thrust`): two nearly opposed
+    rows that both push out (a vehicle squeezed between two boundaries) meet only far out
+    along their bisector, ‖a‖ ~ 1/sin of the angle between them, and the airframe flies
+    that as far as its thrust goes. a0 itself (no row binding) is the first candidate and
+    is kept whenever it meets every row, so one active barrier gives eq. 13 (+ recovery,
+    escape) exactly. Rows that cannot all be met leave the candidate of least worst
+    violation.
+
+    That command is kept if what the vehicle flies of it (`flown`: the tilt limit, which
+    may clip a command into a floor) meets every active floor row. Else δ and the
+    reference give way: the floor rows are met by the least change of hover (a = 0), by
+    the same enumeration, the candidate nearest δ's command among those that meet them
+    (far from hover, the reference's pull would be clipped by the tilt limit into the
+    floor it was to keep off).
+    """
+    def score(a, rows, on, near, judged=lambda a: a):
+        a = reach(a)
+        return a, violation(judged(a), rows, on), ca.sumsqr(a - near)
+
+    safe = _least_change(a0, a0, rows, active, lambda a: score(a, rows, active, a0))
+    return _least_change(ca.DM.zeros(a0.shape), safe, floor_rows, floor_on,
+                         lambda a: score(a, floor_rows, floor_on, safe, flown))
+
+
+def limit_thrust(acc, thrust_max, vehicle: Vehicle):
+    """Not in the paper: `acc` (NED) as the airframe can fly it, thrust at most thrust_max
+    [N]: the specific force's vertical part g − a_z kept within ±thrust_max/m first, then
+    its horizontal part scaled into what is left (a flight stack's thrust limit keeps the
+    vertical first, as PX4's does). acc itself where it is within the limit."""
+    g, f_max = vehicle.gravity_m_s2, thrust_max / vehicle.mass_kg
+    up = g - acc[-1]
+    vertical = ca.fmin(ca.fmax(up, -f_max), f_max)
+    horizontal = acc[:-1]
+    room, hh = ca.fmax(f_max**2 - vertical**2, 0), ca.sumsqr(horizontal)  # squared
+    scale = ca.if_else(hh > room, _root(room / hh), 1)  # one root; exactly 1 if unlimited
+    # a_z moved by the vertical's change, not g − vertical: exactly a_z where unlimited
+    return ca.vertcat(horizontal * scale, acc[-1] + (up - vertical))
+
+
+def limit_torque(u, dim: int, torque_max):
+    """Not in the paper: u (layout.input_fields) with each torque within ±torque_max
+    [N·m]; the thrust is the setpoint's, already within the airframe's."""
+    lo, hi = -torque_max, torque_max
+    if dim == 2:
+        return ca.vertcat(ca.fmin(ca.fmax(u[0], lo), hi), u[1])
+    return ca.vertcat(u[0], ca.fmin(ca.fmax(u[1:], lo), hi))
+
+
+class AirframeLimits(NamedTuple):
+    """The most the closed-form cascade commands, baked into its generated C."""
+
+    thrust_max_n: float
+    torque_max_n_m: float
+
+
+def airframe_limits(cbf: ClosedFormCBF, vehicle: Vehicle) -> AirframeLimits:
+    """codegen.params.ClosedFormCBF's limits in newtons; refused if the vehicle could not
+    hover on that thrust or the torque bound is not positive."""
+    if not cbf.thrust_max_to_weight > 1:
+        raise ValueError(f"thrust_max_to_weight must be > 1 (the vehicle must hover), got "
+                         f"{cbf.thrust_max_to_weight!r}")
+    if not cbf.torque_max_n_m > 0:
+        raise ValueError(f"torque_max_n_m must be > 0, got {cbf.torque_max_n_m!r}")
+    return AirframeLimits(cbf.thrust_max_to_weight * vehicle.mass_kg * vehicle.gravity_m_s2,
+                          cbf.torque_max_n_m)
 
 
 def limit_tilt(acc, tilt_max, up_min, vehicle: Vehicle):
@@ -303,20 +389,43 @@ def attitude_rate(acc, wrt, rate, vehicle: Vehicle):
     return d_att_d_acc @ ca.jtimes(acc, wrt, rate)
 
 
-def relevance(obstacle, pos, vel, axes, P, dim: int):
-    """The key by which `most_relevant` ranks an obstacle slot: its h1 (eq. 11, with its
-    own M_i; the barrier the filter will act on first) if the slot is active, else
-    H1_NONE. Returns (key, d, ḋ, M_i, h1)."""
+class Barriers(NamedTuple):
+    """An obstacle slot's barrier and its hard floor at the vehicle's state (`relevance`)."""
+
+    key: ca.SX  # the rank key of most_relevant
+    level: ca.SX  # h1 if the slot is active, else H1_NONE
+    d: ca.SX  # d, ḋ: vehicle minus obstacle
+    d_dot: ca.SX
+    M: ca.SX  # the obstacle's own M_i
+    h1: ca.SX
+    F: ca.SX  # its floor's M (floor_matrix) and h1, and whether that floor is active
+    h_floor: ca.SX
+    floor_on: ca.SX
+
+
+def relevance(obstacle, pos, vel, axes, P, dim: int) -> Barriers:
+    """An obstacle slot's barrier (eq. 11, with its own M_i) and its hard floor's, and the
+    key by which `most_relevant` ranks it: its h1 (the barrier the filter will act on
+    first) if the slot is active, else H1_NONE; but a slot within its active floor ranks
+    by h_floor − δ < 0, before every slot outside its floor at h1 ≥ 0 and among such slots
+    the deepest first (near contact the floors bind first, whatever the shape of M_i)."""
     own = inflated_axes(axes, P["radius_scale"] * (obstacle[3 * dim] + P["r_vehicle"]),
                         P["delta"])
     M = boundary_matrix(own)
     d, d_dot = pos - obstacle[0:dim], vel - obstacle[dim:2 * dim]
     h = barrier_h1(d, d_dot, M, P["mu"])
-    return ca.if_else(obstacle[-1] > 0.5, h, H1_NONE), d, d_dot, M, h
+    F = floor_matrix(obstacle[3 * dim] + P["r_vehicle"] + P["floor_margin"], P["delta"], dim)
+    hf = barrier_h1(d, d_dot, F, P["mu"])
+    on = obstacle[-1] > 0.5
+    floor_on = ca.logic_and(ca.logic_and(on, P["hard_floor"] > 0.5), hf < P["delta"])
+    level = ca.if_else(on, h, H1_NONE)
+    return Barriers(ca.if_else(floor_on, hf - P["delta"], level), level, d, d_dot, M, h, F,
+                    hf, floor_on)
 
 
-def control_law(dim: int, vehicle: Vehicle, relevant: int):
-    """PD law + projection CBF filter over the `relevant` chosen obstacle slots + cascade:
+def control_law(dim: int, vehicle: Vehicle, limits: AirframeLimits, relevant: int):
+    """PD law + projection CBF filter over the `relevant` chosen obstacle slots + cascade,
+    its thrust and torques within `limits`:
     (x, ref, chosen, p) → (setpoint, u, acc, acc_safe, acc_nominal, h1, active), chosen[0]
     the most relevant. θ̇d differentiates it along the chosen obstacles' motion: the choice
     is piecewise constant in time (differentiated through, it gives the same C after
@@ -350,19 +459,29 @@ def control_law(dim: int, vehicle: Vehicle, relevant: int):
     u_star = pd_law(pos, vel, ref[0:dim], ref[dim:2 * dim], ref[2 * dim:], k_pos, k_vel)
     acc_nominal = limit_speed(u_star + k_vel * (capped - vel_sp), capped, k_vel, P["v_max"])
     # Every chosen barrier's row on the vehicle's acceleration, nᵢᵀP̈ ≥ bᵢ = βᵢ + nᵢᵀÖᵢ,
-    # kept while it is active.
-    rows, barrier_on = [], []
+    # kept while it is active; and its floor's, the same with M the floor's.
+    rows, barrier_on, floor_rows, floor_on = [], [], [], []
     for oi in o:
-        key, d, d_dot, M, h = relevance(oi, pos, vel, axes, P, dim)
-        ni = outward_normal(d, M)
-        rows.append((ni, barrier_row(ni, d_dot, h, P) + ca.dot(ni, oi[2 * dim:3 * dim])))
-        barrier_on.append(key < P["delta"])
+        b, o_acc = relevance(oi, pos, vel, axes, P, dim), oi[2 * dim:3 * dim]
+        ni, nf = outward_normal(b.d, b.M), outward_normal(b.d, b.F)
+        rows.append((ni, barrier_row(ni, b.d_dot, b.h1, P) + ca.dot(ni, o_acc)))
+        barrier_on.append(b.level < P["delta"])
+        floor_rows.append((nf, barrier_row(nf, b.d_dot, b.h_floor, P) + ca.dot(nf, o_acc)))
+        floor_on.append(b.floor_on)
         if oi is o[0]:  # eq. 13 is taken against the most relevant
-            h1, o_acc = key, oi[2 * dim:3 * dim]
-            filtered = safe_acceleration(ni, d_dot, acc_nominal - o_acc, h, P) + o_acc
+            h1 = b.level
+            filtered = safe_acceleration(ni, b.d_dot, acc_nominal - o_acc, b.h1, P) + o_acc
     active = in_filter_region(h1, ca.dot(rows[0][0], acc_nominal) < rows[0][1], P)
-    acc_safe = all_barriers(ca.if_else(active, filtered, acc_nominal), rows, barrier_on)
-    acc = limit_tilt(acc_safe, P["tilt_max"], P["up_min"], vehicle)
+
+    def reach(a):
+        return limit_thrust(a, limits.thrust_max_n, vehicle)
+
+    def flown(a):  # the tilt limit's least upward force may lift the thrust past the limit
+        return reach(limit_tilt(a, P["tilt_max"], P["up_min"], vehicle))
+
+    acc_safe = all_barriers(ca.if_else(active, filtered, acc_nominal), rows, barrier_on,
+                            floor_rows, floor_on, reach, flown)
+    acc = flown(acc_safe)
 
     thrust, att_d = thrust_and_attitude(acc, vehicle)
     if "att_rate_ff" in P:
@@ -372,22 +491,25 @@ def control_law(dim: int, vehicle: Vehicle, relevant: int):
     else:  # 2D flies the literal attitude law (codegen.layout.cbf_param_fields): θ̇d = 0
         att_rate_d = ca.SX(1, 1)
     setpoint = ca.vertcat(thrust, att_d, att_rate_d)
-    u = plant_input(dim, x, setpoint, ca.vertcat(*(P[k] for k in gain_fields(dim))))
+    gains = ca.vertcat(*(P[k] for k in gain_fields(dim)))
+    u = limit_torque(plant_input(dim, x, setpoint, gains), dim, limits.torque_max_n_m)
     return ca.Function("law", [x, ref, chosen, p],
                        [setpoint, u, acc, acc_safe, acc_nominal, h1, active])
 
 
-def cbf_controller(dim: int, vehicle: Vehicle, slots: int, relevant: int, name: str):
+def cbf_controller(dim: int, vehicle: Vehicle, limits: AirframeLimits, slots: int,
+                   relevant: int, name: str):
     """One control step: the `relevant` most relevant of `slots` obstacle slots
     (`most_relevant`), then `control_law` on them.
 
     Inputs: x (state), ref (O_d, Ȯ_d, Ö_d), obs (`slots` obstacle slots), p (runtime
     gains, boundary axes, δ, μ, radii, recovery and escape gains, speed cap, D⊥ reading,
-    tilt limit). Outputs:
+    tilt limit, hard floor). Outputs:
     setpoint (thrust and attitude for the inner loop), u (the torques that loop applies
-    now), acc (the command flown: acc_safe after the tilt limit), acc_safe (the filter's
-    output), acc_nominal (u* of eq. 5), h1 (closest obstacle), active (1 in D⊥), closest
-    (slot), dropped (active barriers beyond the `relevant` kept, which the filter ignores).
+    now, within ±limits.torque_max_n_m), acc (the command flown: acc_safe after the tilt
+    limit, its thrust within limits.thrust_max_n), acc_safe (the filter's output),
+    acc_nominal (u* of eq. 5), h1 (closest obstacle), active (1 in D⊥), closest (slot),
+    dropped (active barriers beyond the `relevant` kept, which the filter ignores).
     """
     sx, sref = state_fields(dim), reference_fields(dim)
     sslot, spar = obstacle_slot_fields(dim), cbf_param_fields(dim)
@@ -399,12 +521,13 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, relevant: int, name: 
     axes = boundary_axes(P, dim)
     n = len(sslot)
     o = [obs[i * n:(i + 1) * n] for i in range(slots)]
-    keys = [relevance(oi, x[pos_i], x[vel_i], axes, P, dim)[0] for oi in o]
-    chosen, first = most_relevant(keys, o, relevant)
-    setpoint, u, acc, acc_safe, acc_nominal, h1, active = control_law(dim, vehicle, relevant)(
+    each = [relevance(oi, x[pos_i], x[vel_i], axes, P, dim) for oi in o]
+    chosen, first = most_relevant([b.key for b in each], o, relevant)
+    setpoint, u, acc, acc_safe, acc_nominal, h1, active = control_law(
+        dim, vehicle, limits, relevant)(
         x, ref, ca.vertcat(*chosen), p)
     closest = ca.if_else(h1 < H1_NONE, first, -1)
-    dropped = ca.fmax(sum(k < P["delta"] for k in keys) - relevant, 0)
+    dropped = ca.fmax(sum(b.level < P["delta"] for b in each) - relevant, 0)
 
     signals_in = (Signal("x", sx), Signal("ref", sref),
                   Signal("obs", obstacle_fields(dim, slots)), Signal("p", spar))
@@ -421,7 +544,7 @@ def cbf_controller(dim: int, vehicle: Vehicle, slots: int, relevant: int, name: 
                               dropped)]),
                      [s.name for s in signals_in], [s.name for s in signals_out])
     return fn, signals_in, signals_out, {"slots": slots, "relevant": relevant,
-                                         "h1_none": H1_NONE}
+                                         "h1_none": H1_NONE, **limits._asdict()}
 
 
 def barrier_function(dim: int, name: str):

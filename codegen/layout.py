@@ -79,6 +79,7 @@ def cbf_param_fields(dim: int) -> tuple[str, ...]:
             *_CBF_SAFETY_FIELDS, "brake_ahead")
 
 
-# Not in the paper (docs/deviations.md): radius-aware boundary, recovery, escape, speed cap.
+# Not in the paper (docs/deviations.md): radius-aware boundary, recovery, escape, speed cap,
+# D⊥'s reading, the hard floor.
 _CBF_SAFETY_FIELDS = ("r_vehicle", "radius_scale", "kappa", "k_escape", "escape_bias",
-                      "v_max", "keep_outward")
+                      "v_max", "keep_outward", "floor_margin", "hard_floor")

@@ -66,6 +66,16 @@ class ClosedFormCBF:
     v_max: float = 3.0  # m/s, cap on eq. 5's velocity setpoint (chosen on campaign seed 1)
     keep_outward: float = 1.0  # 1: D⊥ also needs the nominal to break eq. 18; 0: h1 < δ alone
     brake_ahead: float = 1.0  # 1 (3D only): closing speed capped so that it can stop in time
+    # Hard floor (docs/deviations.md, "A hard floor under δ"): each kept obstacle's contact
+    # sphere grown by floor_margin [m] is a barrier of its own whose rows are never given
+    # up for δ's; hard_floor = 0 leaves δ's rows alone, as before.
+    floor_margin: float = 0.05  # m
+    hard_floor: float = 1.0  # switch
+    # The airframe's limits on what the cascade commands (docs/deviations.md, "Commands
+    # within the airframe"; baked, so no input to the generated C exceeds them): thrust at
+    # most thrust_max_to_weight · m g, each torque of u at most torque_max_n_m.
+    thrust_max_to_weight: float = 4.0  # 1
+    torque_max_n_m: float = 200.0  # N·m
     # Held reference (harness.controllers.ClosedFormCBF.held; not in the paper): a reference
     # held (Ȯ_d = Ö_d = 0, where it was a step before) inside a static obstacle's rest
     # keep-out, the boundary h1 = δ grown by hold_margin_m [m], is moved to the nearest
@@ -284,6 +294,7 @@ RUNTIME_RANGES: dict[str, tuple[float, float | None]] = {
     "att_rate_ff": (0.0, 1.0),  # 1, the scale of θ̇d (0: the paper's, 1: the exact rate)
     "keep_outward": (0.0, 1.0),  # switches
     "brake_ahead": (0.0, 1.0),
+    "hard_floor": (0.0, 1.0),
     # rad, a cone's half-angle about up; ≥ π/2 disables it. 3, not π: a MAVLink REAL32
     # carries π as 3.1415927, above π, so the range's end could not be set
     "tilt_max": (0.0, 3.0),

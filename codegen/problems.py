@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import casadi as ca
 
-from codegen.cbf import cbf_controller
+from codegen.cbf import airframe_limits, cbf_controller
 from codegen.layout import Signal, boundary_axis_fields, cbf_param_fields
 from codegen.loop import closed_loop, plant_periods
 from codegen.models import attitude_plant, plant_function
@@ -32,8 +32,9 @@ def specs(params: Parameters) -> list[Spec]:
     plant_att = {dim: plant_function(dim, v, params.plant, f"{pre}plant{dim}d_att",
                                      attitude_loop=True) for dim in (2, 3)}
     relevant = {2: sim.relevant_slots_2d, 3: sim.relevant_slots_3d}
-    cbf = {dim: cbf_controller(dim, v, sim.obstacle_slots, relevant[dim], f"{pre}cbf{dim}d")
-           for dim in (2, 3)}
+    cbf = {dim: cbf_controller(dim, v, airframe_limits(c, v), sim.obstacle_slots,
+                               relevant[dim], f"{pre}cbf{dim}d")
+           for dim, c in ((2, params.cbf2d), (3, params.cbf3d))}
     mpc_periods = round(params.mpc.ts_s / params.plant.physics_period_s)
     return [
         Spec(*plant2d),
@@ -76,6 +77,7 @@ def cbf_runtime_params(cbf: ClosedFormCBF, vehicle: Vehicle, dim: int,
               "radius_scale": cbf.radius_scale, "kappa": cbf.kappa,
               "k_escape": cbf.k_escape, "escape_bias": cbf.escape_bias,
               "v_max": cbf.v_max, "keep_outward": cbf.keep_outward,
+              "floor_margin": cbf.floor_margin, "hard_floor": cbf.hard_floor,
               "brake_ahead": cbf.brake_ahead}
     values.update(zip(boundary_axis_fields(dim), axes))
     return {f: float(values[f]) for f in cbf_param_fields(dim)}

@@ -34,7 +34,7 @@ int quadcbf_loop3d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define quadcbf_loop3d_SZ_ARG 30
 #define quadcbf_loop3d_SZ_RES 69
 #define quadcbf_loop3d_SZ_IW 7
-#define quadcbf_loop3d_SZ_W 165689
+#define quadcbf_loop3d_SZ_W 168209
 void quadcbf_loop3d_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_loop3d_casadi_int_size(void);
 int quadcbf_loop3d_casadi_real_size(void);

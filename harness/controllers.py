@@ -175,7 +175,7 @@ class ClosedFormCBF(_Generated):
 
     # divided by, or a level (kd, kzd: eq. 5's velocity setpoint divides by them)
     positive = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max", "kd", "kzd"})
-    switches = frozenset({"keep_outward", "brake_ahead"})  # the generated C tests ≥ 0.5
+    switches = frozenset({"keep_outward", "brake_ahead", "hard_floor"})  # C tests ≥ 0.5
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):

@@ -251,7 +251,8 @@ def test_cli_set_refuses_out_of_range(tmp_path, capsys):
 def test_documented_ablations_stay_within_the_ranges():
     """The readings docs/usage.md and docs/deviations.md fly with --set: the paper's filter
     (v_max = 1e9 m/s is eq. 5 without the cap), the literal cascade (tilt_max ≥ π/2)."""
-    paper = {"radius_scale": 0, "kappa": 0, "k_escape": 0, "keep_outward": 0, "v_max": 1e9}
+    paper = {"radius_scale": 0, "kappa": 0, "k_escape": 0, "keep_outward": 0, "v_max": 1e9,
+             "hard_floor": 0}
     for dim in (2, 3):
         for overrides in (paper | ({"brake_ahead": 0} if dim == 3 else {}), LITERAL[dim],
                           {"tilt_max": 2.0, "mu": 0.2}):

@@ -8,6 +8,7 @@ import pytest
 from codegen.cbf import barrier_function
 from codegen.layout import boundary_axis_fields
 from harness.controllers import ClosedFormCBF
+from harness.generated import load_manifest
 
 
 AXES = {2: ("x", "z"), 3: ("x", "y", "z")}
@@ -18,6 +19,23 @@ def own_axes(params, dim, radius):
     axes = np.array([params[a] for a in boundary_axis_fields(dim)])
     rho = params["radius_scale"] * (radius + params["r_vehicle"])
     return axes + rho / np.sqrt(params["delta"])
+
+
+def floor_h1(params, d, d_dot, radius):
+    """h1 (eq. 11) of an obstacle's hard floor: M = (δ/R²) I, R = both radii + the margin."""
+    R = radius + params["r_vehicle"] + params["floor_margin"]
+    return params["delta"] * (d @ d + params["mu"] * d @ d_dot) / R**2
+
+
+def specific_force_limit(ctrl):
+    """The airframe's largest specific force [m/s²], baked into the controller."""
+    return ctrl.fn.meta["baked"]["thrust_max_n"] / load_manifest()["parameters"]["vehicle"][
+        "mass_kg"]
+
+
+def specific_force(acc):
+    """‖(horizontal, g − a_z)‖ of an acceleration (NED)."""
+    return np.linalg.norm(np.append(acc[:-1], 9.81 - acc[-1]))
 
 
 def safety_case(ctrl, dim, rng, speed=2.0):
@@ -44,15 +62,18 @@ def test_filtered_command_makes_h1_dot_equal_mu_vMv(name, dim, terms):
     filtered input is μ ḋᵀMḋ (eq. 18) plus the recovery's μ κ (δ − h1) ‖M d‖; the
     tangential escape adds nothing to ḣ1. Each
     obstacle has its own radius, so its own M_i. With both terms off, the tangent part of
-    the command is the nominal's (eq. 13)."""
+    the command is the nominal's (eq. 13). Where the hard floor is active, or the command
+    needs more thrust than the airframe has, those come first (tested below)."""
     ctrl = ClosedFormCBF(name, dim, terms)
     barrier = barrier_function(dim, "h1")
     mu, delta, kappa = (ctrl.params[k] for k in ("mu", "delta", "kappa"))
+    f_max = specific_force_limit(ctrl)
     rng = np.random.default_rng(18)
     checked = recovering = 0
-    for _ in range(4000):
+    for _ in range(6000):
         d, d_dot, oa, radius = safety_case(ctrl, dim, rng)
-        if ctrl.outputs["active"][0] < 0.5:
+        if (ctrl.outputs["active"][0] < 0.5 or floor_h1(ctrl.params, d, d_dot, radius) < delta
+                or specific_force(ctrl.outputs["acc_safe"]) >= f_max * (1 - 1e-12)):
             continue
         axes = own_axes(ctrl.params, dim, radius)
         M = np.diag(1 / axes**2)
@@ -237,6 +258,21 @@ def nonnegative_combination(rows, g, tol) -> bool:
     return False
 
 
+def least_change(a0, rows, b, tol):
+    """The QP min ‖a − a0‖² s.t. rows a ≥ b by enumeration (an independent numpy one): the
+    nearest to a0 of the solutions of every set of ≤ dim rows as equalities that meet all
+    rows; None if none does."""
+    best = a0 if (rows @ a0 - b).min() >= -tol else None
+    for k in range(1, min(len(b), len(a0)) + 1):
+        for subset in itertools.combinations(range(len(b)), k):
+            n = rows[list(subset)]
+            a = a0 + n.T @ np.linalg.lstsq(n @ n.T, b[list(subset)] - n @ a0, rcond=None)[0]
+            if (rows @ a - b).min() >= -tol and (
+                    best is None or np.linalg.norm(a - a0) < np.linalg.norm(best - a0)):
+                best = a
+    return best
+
+
 @pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
 @pytest.mark.parametrize("moving", [False, True])
 def test_several_active_barriers_keep_their_rows_at_least_change(name, dim, moving):
@@ -246,7 +282,9 @@ def test_several_active_barriers_keep_their_rows_at_least_change(name, dim, movi
     change of the single-barrier command a0 (eq. 13 against the closest) that does:
     a − a0 = Σ λᵢ nᵢ over the rows it meets with equality, λᵢ ≥ 0 (the QP's KKT
     conditions). Static obstacles with κ = 0 always admit such a command (a = −(2/μ) ḋ
-    meets every row); moving ones, or κ > 0, may not (skipped, and counted)."""
+    meets every row); moving ones, or κ > 0, may not (skipped, and counted). Cases where
+    a hard floor is active, or a command needs more thrust than the airframe has, are
+    skipped: those come first (tested below)."""
     # 3D's closing-speed cap shapes the nominal by every kept obstacle: off, so that a0 is
     # the single-barrier command of the closest alone
     terms = ({} if moving else {"kappa": 0.0}) | ({"brake_ahead": 0.0} if dim == 3 else {})
@@ -255,8 +293,9 @@ def test_several_active_barriers_keep_their_rows_at_least_change(name, dim, movi
     pos_i = [x_fields.index(a) for a in AXES[dim]]
     vel_i = [x_fields.index(f"v{a}") for a in AXES[dim]]
     rng = np.random.default_rng(13)
+    f_max = specific_force_limit(ctrl)
     checked = corrected = infeasible = 0
-    for _ in range(1500):
+    for _ in range(3000):
         k = rng.integers(2, 6)
         x = np.zeros(len(x_fields))
         x[vel_i] = rng.uniform(-1.5, 1.5, dim)
@@ -276,7 +315,13 @@ def test_several_active_barriers_keep_their_rows_at_least_change(name, dim, movi
         single.set_obstacles(o[c:c + 1], ov[c:c + 1], oa[c:c + 1], radii[c:c + 1])
         single.step_ref(x, ref)
         a0, a = single.outputs["acc_safe"].copy(), ctrl.outputs["acc_safe"].copy()
+        floors = [floor_h1(ctrl.params, x[pos_i] - oi, x[vel_i] - vi, r)
+                  for oi, vi, r in zip(o, ov, radii)]
         scale = 1 + np.abs(b).max()
+        qp = least_change(a0, N, b, 1e-9 * scale)
+        if min(floors) < ctrl.params["delta"] or max(
+                specific_force(v) for v in (a0, a, a if qp is None else qp)) >= f_max - 1e-9:
+            continue
         slack = N @ a - b
         if slack.min() < -1e-7 * scale:
             infeasible += 1
@@ -408,3 +453,90 @@ def test_eq5_velocity_setpoint_is_capped_far_behind_the_reference(dim):
         np.testing.assert_allclose(ctrl.outputs["acc_nominal"], expected, rtol=1e-12,
                                    atol=1e-12 * np.abs(eq5).max())
     assert 20 < capped < 180
+
+
+@pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
+def test_commands_stay_within_the_airframe_whatever_the_input(name, dim):
+    """States, references and obstacles from hovering to absurd (positions to 1 km, speeds
+    to 1 km/s, rates to 1e4 rad/s), obstacles about the vehicle up to contact: the thrust
+    setpoint is within [0, thrust_max_n] and each torque of u within ±torque_max_n_m (both
+    baked), every output finite."""
+    ctrl = ClosedFormCBF(name, dim)
+    thrust_max, torque_max = (ctrl.fn.meta["baked"][k] for k in ("thrust_max_n",
+                                                                 "torque_max_n_m"))
+    torques = slice(0, 1) if dim == 2 else slice(1, 4)
+    n_x = len(ctrl.fn.fields["x"])
+    rng = np.random.default_rng(21)
+    at_limit = 0
+    for scale in (1e-3, 1.0, 1e3):
+        for _ in range(300):
+            x = rng.uniform(-scale, scale, n_x)
+            ref = rng.uniform(-scale, scale, 3 * dim)
+            k = rng.integers(1, 6)
+            pos = x[[0, 2] if dim == 2 else [0, 1, 2]]
+            radii = rng.uniform(0.1, 0.5, k)
+            u = rng.normal(size=(k, dim))
+            o = pos + u / np.linalg.norm(u, axis=1, keepdims=True) * (
+                radii + ctrl.params["r_vehicle"] + rng.uniform(0, 1, k))[:, None]
+            ctrl.set_obstacles(o, rng.uniform(-scale, scale, (k, dim)),
+                               rng.uniform(-scale, scale, (k, dim)), radii)
+            ctrl.step_ref(x, ref)
+            for key, value in ctrl.outputs.items():
+                assert np.isfinite(value).all(), key
+            thrust = ctrl.outputs["setpoint"][0]
+            assert 0 <= thrust <= thrust_max
+            assert np.abs(ctrl.outputs["u"][torques]).max() <= torque_max
+            at_limit += thrust == pytest.approx(thrust_max)
+    assert at_limit > 100  # the limits were exercised
+
+
+@pytest.mark.parametrize("name,dim", [("cbf-eb", 2), ("cbf-cb", 2), ("cbf-eb", 3)])
+def test_the_hard_floor_is_kept_where_delta_gives_way(name, dim):
+    """Two to dim obstacles about a moving vehicle, 0–30 cm clear of it: where δ's command
+    (hard_floor = 0), as the vehicle flies it (acc), keeps every floor row of the obstacles
+    whose contact sphere grown by floor_margin the vehicle is within (h_floor < δ: nᵀa ≥
+    −(2/μ) nᵀḋ + κ (δ − h_floor), n = d/‖d‖), it is flown unchanged; where it does not, the
+    command flown breaks them by no more, and mostly by less: δ gives way for them."""
+    # 3D's closing-speed cap shapes the nominal by the kept obstacles in their order, which
+    # the floors change: off
+    terms = {"brake_ahead": 0.0} if dim == 3 else {}
+    on, off = ClosedFormCBF(name, dim, terms), ClosedFormCBF(name, dim,
+                                                             terms | {"hard_floor": 0.0})
+    P = on.params
+    mu, delta, kappa = P["mu"], P["delta"], P["kappa"]
+    x_fields = on.fn.fields["x"]
+    pos_i = [x_fields.index(a) for a in AXES[dim]]
+    vel_i = [x_fields.index(f"v{a}") for a in AXES[dim]]
+    rng = np.random.default_rng(7)
+    kept = improved = 0
+    for _ in range(1500):
+        k = rng.integers(2, dim + 1)
+        x = np.zeros(len(x_fields))
+        x[vel_i] = rng.uniform(-1, 1, dim)
+        ref = rng.uniform(-2, 2, 3 * dim)
+        radii = rng.uniform(0.15, 0.4, k)
+        u = rng.normal(size=(k, dim))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        d = u * (radii + P["r_vehicle"] + rng.uniform(0.0, 0.3, k))[:, None]
+        for c in (on, off):
+            c.set_obstacles(x[pos_i] - d, np.zeros((k, dim)), np.zeros((k, dim)), radii)
+            c.step_ref(x, ref)
+        if on.outputs["closest"][0] != off.outputs["closest"][0]:
+            continue  # eq. 13 taken against another obstacle: another δ command
+        rows = []
+        for di, r in zip(d, radii):
+            hf = floor_h1(P, di, x[vel_i], r)
+            if hf < delta:
+                n = di / np.linalg.norm(di)
+                rows.append((n, -(2 / mu) * n @ x[vel_i] + kappa * (delta - hf)))
+
+        def broken(acc):
+            return max([b - n @ acc for n, b in rows], default=0.0)
+
+        if broken(off.outputs["acc"]) <= 1e-9:
+            np.testing.assert_array_equal(on.outputs["acc"], off.outputs["acc"])
+            kept += 1
+        else:
+            assert broken(on.outputs["acc"]) <= broken(off.outputs["acc"])
+            improved += broken(on.outputs["acc"]) < broken(off.outputs["acc"]) - 1e-9
+    assert kept > 100 and improved > 100

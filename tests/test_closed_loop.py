@@ -1,10 +1,12 @@
 """Closed loop on every shipped scenario: safety, barrier invariance, integrator convergence."""
 
+import itertools
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import harness.simulate
 from harness import metrics, scenario
 from harness.controllers import ClosedFormCBF, NonFiniteInputError, with_vehicle_radius
 from harness.simulate import Airframe, SimulationError, _ClosedLoop, replay, simulate
@@ -201,17 +203,19 @@ def test_fast_path_equals_step_path_bit_for_bit(runs, scenario_name, controller)
         np.testing.assert_array_equal(fast.plant_inputs[k], step.plant_inputs[k], err_msg=k)
 
 
-def test_divergence_is_reported_alike_on_both_paths():
+def test_divergence_is_reported_alike_on_both_paths(monkeypatch):
     """Without the tilt limit and the speed cap, a reference running away at 1e5 m/s
     drives the state past the divergence bound; both paths stop at the same period, with
-    one message."""
+    one message. The bound is lowered to 1 km: within the airframe's thrust no flight of
+    a test's length reaches 1e6."""
+    monkeypatch.setattr(harness.simulate, "DIVERGED", 1e3)
     sc = scenario.load("static-2d")
     ref = sc.reference.model_copy(update={"velocity_m_s": [1e5, 0.0]})
     sc = sc.model_copy(update={"reference": ref, "obstacles": []})
     messages = []
     for fast in (True, False):
         with pytest.raises(SimulationError, match=r"^static-2d/cbf-eb: diverged at t = "
-                           r"\d+\.\d{3} s \(plant state non-finite or beyond 1e\+06\)$") as err:
+                           r"\d+\.\d{3} s \(plant state non-finite or beyond 1000\)$") as err:
             simulate(sc, "cbf-eb", overrides={"tilt_max": 2.0, "v_max": 1e9}, fast=fast)
         messages.append(str(err.value))
     assert messages[0] == messages[1]
@@ -303,3 +307,54 @@ def test_start_inside_the_boundary_is_pushed_out(monkeypatch):
     monkeypatch.setattr(ClosedFormCBF, "held", lambda self, ref, x, rows, fresh=False: ref)
     stays = simulate(sc, "cbf-eb", overrides={"kappa": 0.0, "k_escape": 0.0})
     assert stays.info["h1"][-1] < h1[0] + 0.1 * (delta - h1[0])
+
+
+def ring(dim: int, count: int, gap_m: float, offset_rad: float, radius_m: float,
+         plane: str = "xz") -> scenario.Scenario:
+    """A vehicle hovering (its reference held where it starts) at the centre of a ring of
+    `count` static obstacles of radius radius_m, each gap_m clear of it surface to
+    surface, the first offset_rad from +x, in the x–z plane (3D: or the x–y plane)."""
+    vehicle_r = 0.15 if dim == 2 else 0.1
+    start = np.array([0.0, -2.0] if dim == 2 else [0.0, 0.0, -2.0])
+    axes = [0, dim - 1] if plane == "xz" else [0, 1]
+    centres = []
+    for k in range(count):
+        angle = offset_rad + 2 * np.pi * k / count
+        c = start.copy()
+        c[axes] += (radius_m + vehicle_r + gap_m) * np.array([np.cos(angle), np.sin(angle)])
+        centres.append({"position_m": c.tolist(), "radius_m": radius_m})
+    return scenario.Scenario.model_validate({
+        "name": f"ring-{count}", "dim": dim, "duration_s": 6.0, "vehicle_radius_m": vehicle_r,
+        "initial": {"position_m": start.tolist()},
+        "reference": {"kind": "line", "start_m": start.tolist(), "velocity_m_s": [0.0] * dim},
+        "obstacles": centres})
+
+
+@pytest.mark.parametrize("controller,dim,plane", [("cbf-eb", 2, "xz"), ("cbf-cb", 2, "xz"),
+                                                  ("cbf-eb", 3, "xy"), ("cbf-eb", 3, "xz")])
+def test_a_start_among_obstacles_is_flown_out_within_the_airframe(controller, dim, plane):
+    """A hovering vehicle in a ring of 2–4 obstacles, at contact (1 mm) or 5 cm–1 m clear
+    of each, of two radii, at two offsets, its held reference inside their keep-outs:
+    every command stays within the airframe (thrust ≤ the baked thrust_max_n, each torque
+    within ±torque_max_n_m) and the flight within a few metres of its start. The rows of
+    two keep-outs that both push the vehicle out are met only far out along their
+    bisector: before the airframe's limits in the filter, two obstacles 1 mm clear
+    commanded 7.2e5 N at the second step (hover: 2.9 N), and the vehicle was 4.7 km away
+    after 2 s. From a start outside the hard floor no obstacle is touched wherever at most
+    dim + 1 of them are about the vehicle (with more, the barriers beyond the dim kept are
+    dropped)."""
+    ctrl = ClosedFormCBF(controller, dim)
+    thrust_max, torque_max = (ctrl.fn.meta["baked"][k] for k in ("thrust_max_n",
+                                                                 "torque_max_n_m"))
+    torques = slice(0, 1) if dim == 2 else slice(1, 4)
+    margin = ctrl.params["floor_margin"]
+    for count, gap, offset, radius in itertools.product((2, 3, 4), (1e-3, 0.05, 0.3, 1.0),
+                                                        (0.0, 0.3), (0.15, 0.35)):
+        sc = ring(dim, count, gap, offset, radius, plane)
+        res = simulate(sc, controller)  # raises if it diverged
+        case = f"{count} obstacles of {radius} m, {gap} m clear, offset {offset}"
+        assert res.info["setpoint"][:, 0].max() <= thrust_max, case
+        assert np.abs(res.u[:, torques]).max() <= torque_max, case
+        assert np.linalg.norm(res.position - res.position[0], axis=1).max() < 6.0, case
+        if gap >= margin and count <= dim + 1:
+            assert metrics.collisions(res) == 0, case
