@@ -1,9 +1,10 @@
 """`quadcbf campaign`: a seeded Monte Carlo safety campaign over fair random scenarios.
 
-Four families of scenarios are drawn from seeded generators; each draw is kept only if
-it is fair (the start is safe, obstacles stay apart, and a collision-free flight to the
-reference's end exists, found by a reachability search over the time-expanded free
-space) and is redrawn otherwise. Every scenario is written as a TOML file that
+Seven families of scenarios are drawn from seeded generators; each draw is kept only if
+it is fair (the start is safe, obstacles stay apart in the first four families, and a
+collision-free flight to the reference's end exists, with a margin in the clutter
+families, found by a reachability search over the time-expanded free space) and is
+redrawn otherwise. Every scenario is written as a TOML file that
 `quadcbf simulate` flies again; every (scenario, controller) run is an independent task
 for a local process pool or a Dask cluster, appended to the run journal (runs.csv) the
 moment it finishes, so an interrupted campaign resumes where it stopped.
@@ -26,20 +27,29 @@ import tomli_w
 
 from harness.scenario import Scenario, ScenarioError, load
 
-FAMILIES = ("static-2d", "moving-2d", "head-on-2d", "static-3d")
+FAMILIES = ("static-2d", "moving-2d", "head-on-2d", "static-3d",  # appended only: a family's
+            "cluttered-2d", "mixed-2d", "cluttered-3d")  # index seeds its draws
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf:rti")
 
-# Scenario geometry [m, m/s, s], the issue's ranges.
+# Scenario geometry [m, m/s, s, rad], the issue's ranges.
 RADIUS_M = (0.15, 0.4)
 SPEED_2D_M_S = (0.5, 1.0)
 SPEED_3D_M_S = (0.5, 0.8)
 VEHICLE_RADIUS_M = {2: 0.15, 3: 0.1}  # as the shipped scenarios
 DURATION_S = {2: 24.0, 3: 25.0}  # the reference moves this long, then holds its end
 SETTLE_S = 5.0  # and the flight goes on this long, so that liveness is judged at rest
+ALTITUDE_M = 2.0  # a 2D path's lower end (a level one's altitude)
+MAX_SLOPE_RAD = 0.14  # the clutter families' 2D paths climb or descend at up to ±8°
+# (a reviewer's reproducer climbed at 7.9°); the level families fly at 0
+CLUTTER_NEAR_M = 0.8  # a clutter obstacle's centre lies within this of a point of the path
 OBSTACLE_SPACING_M = 1.2  # least centre distance between two obstacles, at all times
 START_CLEARANCE_M = 2.5  # least centre distance from the start to any obstacle at t = 0:
 # outside the paper's closed-form boundary at rest (a·√δ ≤ 2.24 m); the radius-inflated
 # one reaches 2.79 m, and a start inside it is flown out by the recovery term
+FAIRNESS_MARGIN_M = 0.15  # the clutter families' searched flight keeps this clearance
+# beyond every obstacle's surface and the vehicle's radius, in place of OBSTACLE_SPACING_M:
+# a flight with room to spare, not one outside the controllers' keep-out δ, which a
+# cluttered path may make impossible
 
 # Fairness search: a vehicle whose speed along each axis is at most SEARCH_SPEED (below
 # the MPC's 1.5 m/s box limit) moves one grid cell per axis per step.
@@ -78,87 +88,211 @@ def _obstacle(rng, position, velocity=None) -> dict:
     return o
 
 
-def _level_flight(rng, name: str, description: str, obstacles) -> dict:
-    """A 2D scenario: level flight at 2 m altitude from x = 0 at speed v."""
+def _flight_2d(rng, name: str, description: str, max_slope_rad: float = 0.0) -> dict:
+    """A 2D scenario: flight from x = 0 at speed v, level at ALTITUDE_M, or climbing or
+    descending at an angle drawn up to max_slope_rad with the path's lower end at
+    ALTITUDE_M (the angle is drawn only if max_slope_rad > 0)."""
+    speed = float(rng.uniform(*SPEED_2D_M_S))
+    # positive descends (NED z is down); 0.0, not −0.0: the level velocity is [v, 0.0]
+    dive = float(rng.uniform(-max_slope_rad, max_slope_rad)) if max_slope_rad else 0.0
+    velocity = [speed * math.cos(dive), speed * math.sin(dive)]
+    start = [0.0, -ALTITUDE_M - max(0.0, velocity[1] * DURATION_S[2])]
     return {"name": name, "description": description, "dim": 2,
             "duration_s": DURATION_S[2] + SETTLE_S, "vehicle_radius_m": VEHICLE_RADIUS_M[2],
-            "initial": {"position_m": [0.0, -2.0]},
-            "reference": {"kind": "line", "start_m": [0.0, -2.0],
-                          "velocity_m_s": [float(rng.uniform(*SPEED_2D_M_S)), 0.0],
+            "initial": {"position_m": start},
+            "reference": {"kind": "line", "start_m": start, "velocity_m_s": velocity,
                           "hold_s": DURATION_S[2]},
-            "obstacles": obstacles}
+            "obstacles": []}
+
+
+@dataclass(frozen=True)
+class _Path2D:
+    """A 2D line reference's straight path: its start, speed, unit direction u and unit
+    normal n (u turned a quarter towards +z: +z itself on a level path)."""
+
+    start: np.ndarray
+    speed: float
+    u: np.ndarray
+    n: np.ndarray
+
+    @classmethod
+    def of(cls, sc: dict) -> "_Path2D":
+        v = np.asarray(sc["reference"]["velocity_m_s"])
+        speed = math.hypot(*v)
+        u = v / speed
+        return cls(np.asarray(sc["reference"]["start_m"]), speed, u, np.array([-u[1], u[0]]))
+
+    def point(self, along: float, across: float) -> np.ndarray:
+        return self.start + along * self.u + across * self.n
+
+    def velocity(self, along: float, across: float) -> np.ndarray:
+        return along * self.u + across * self.n + 0.0  # + 0.0: no −0.0 in the file
+
+
+def _discs_near_path(rng, sc: dict, count: int, across_m: float) -> None:
+    """`count` static obstacles along a 2D path, from START_CLEARANCE_M along it to 90 %
+    of its length, each up to across_m off it."""
+    path = _Path2D.of(sc)
+    for _ in range(count):
+        along = rng.uniform(START_CLEARANCE_M, 0.9 * path.speed * DURATION_S[2])
+        sc["obstacles"].append(_obstacle(rng, path.point(along, rng.uniform(-across_m,
+                                                                             across_m))))
+
+
+def _movers(rng, sc: dict, count: int) -> None:
+    """`count` obstacles meeting a 2D path's reference at 5–20 s, each crossing the path
+    (along its normal) at 0.2–0.5 m/s where the reference then is, within 0.3 m, or
+    flying head-on along it at 0.2–0.6 m/s, 5–40 cm off it."""
+    path = _Path2D.of(sc)
+    for _ in range(count):
+        t_meet = rng.uniform(5.0, 20.0)
+        if rng.random() < 0.5:  # crossing
+            vn = rng.choice([-1, 1]) * rng.uniform(0.2, 0.5)
+            along = path.speed * t_meet + rng.uniform(-0.3, 0.3)
+            o = _obstacle(rng, path.point(along, -vn * t_meet), path.velocity(0.0, vn))
+        else:  # head-on
+            speed = rng.uniform(0.2, 0.6)
+            across = rng.choice([-1, 1]) * rng.uniform(0.05, 0.4)
+            o = _obstacle(rng, path.point((path.speed + speed) * t_meet, across),
+                          path.velocity(-speed, 0.0))
+        sc["obstacles"].append(o)
 
 
 def draw_static_2d(rng, name: str) -> dict:
-    """1–4 static obstacles within 0.6 m of the path, anywhere along it."""
-    sc = _level_flight(rng, name, "2D level flight past static obstacles near the path", [])
-    v = sc["reference"]["velocity_m_s"][0]
-    for _ in range(rng.integers(1, 5)):
-        x = rng.uniform(START_CLEARANCE_M, 0.9 * v * DURATION_S[2])
-        sc["obstacles"].append(_obstacle(rng, [x, -2.0 + rng.uniform(-0.6, 0.6)]))
+    """1–4 static obstacles within 0.6 m of the level path, anywhere along it."""
+    sc = _flight_2d(rng, name, "2D level flight past static obstacles near the path")
+    _discs_near_path(rng, sc, rng.integers(1, 5), 0.6)
     return sc
 
 
 def draw_moving_2d(rng, name: str) -> dict:
-    """1–3 obstacles, each crossing the path vertically as the reference passes it, or
-    flying head-on along it, offset by up to 0.4 m."""
-    sc = _level_flight(rng, name, "2D level flight; obstacles cross the path or come head-on",
-                       [])
-    v = sc["reference"]["velocity_m_s"][0]
-    for _ in range(rng.integers(1, 4)):
-        t_meet = rng.uniform(5.0, 20.0)
-        if rng.random() < 0.5:  # crossing at x = v·t_meet, at time t_meet
-            vz = rng.choice([-1, 1]) * rng.uniform(0.2, 0.5)
-            x = v * t_meet + rng.uniform(-0.3, 0.3)
-            sc["obstacles"].append(_obstacle(rng, [x, -2.0 - vz * t_meet], [0.0, vz]))
-        else:  # head-on, meeting the reference at t_meet
-            speed = rng.uniform(0.2, 0.6)
-            z = -2.0 + rng.choice([-1, 1]) * rng.uniform(0.05, 0.4)
-            sc["obstacles"].append(_obstacle(rng, [(v + speed) * t_meet, z], [-speed, 0.0]))
+    """1–3 obstacles, each crossing the level path vertically as the reference passes it,
+    or flying head-on along it, offset by up to 0.4 m."""
+    sc = _flight_2d(rng, name, "2D level flight; obstacles cross the path or come head-on")
+    _movers(rng, sc, rng.integers(1, 4))
     return sc
 
 
 def draw_head_on_2d(rng, name: str) -> dict:
     """One static obstacle on the path, offset by 1–8 cm: the projection filter's
     symmetric case."""
-    sc = _level_flight(rng, name, "2D level flight at a static obstacle on the path", [])
+    sc = _flight_2d(rng, name, "2D level flight at a static obstacle on the path")
     v = sc["reference"]["velocity_m_s"][0]
     x = rng.uniform(max(4.0, START_CLEARANCE_M), v * 18.0)
-    z = -2.0 + rng.choice([-1, 1]) * rng.uniform(0.01, 0.08)
+    z = -ALTITUDE_M + rng.choice([-1, 1]) * rng.uniform(0.01, 0.08)
     sc["obstacles"].append(_obstacle(rng, [x, z]))
     return sc
 
 
-def draw_static_3d(rng, name: str) -> dict:
-    """A weaving climb (as cluttered-3d) past 2–6 static obstacles placed where the
-    reference passes, each offset by up to 0.3 m on every axis."""
+def draw_cluttered_2d(rng, name: str) -> dict:
+    """5–9 static obstacles within CLUTTER_NEAR_M of a sloped path, free to overlap."""
+    sc = _flight_2d(rng, name, "2D sloped flight through static clutter", MAX_SLOPE_RAD)
+    _discs_near_path(rng, sc, rng.integers(5, 10), CLUTTER_NEAR_M)
+    return sc
+
+
+def draw_mixed_2d(rng, name: str) -> dict:
+    """3–5 static obstacles as cluttered-2d's, then 2–3 movers as moving-2d's, meeting the
+    sloped path's reference, with no spacing between any two."""
+    sc = _flight_2d(rng, name, "2D sloped flight through static clutter and crossing or "
+                    "head-on movers", MAX_SLOPE_RAD)
+    _discs_near_path(rng, sc, rng.integers(3, 6), CLUTTER_NEAR_M)
+    _movers(rng, sc, rng.integers(2, 4))
+    return sc
+
+
+def _weaving_climb(rng, name: str, description: str) -> dict:
+    """A 3D scenario: a weaving climb (as the shipped scenario cluttered-3d) at
+    0.5–0.8 m/s along x, ±0.5–1.2 m in y, ±0.2–0.6 m in altitude."""
     ref = {"kind": "line", "start_m": [0.0, 0.0, -2.0],
            "velocity_m_s": [float(rng.uniform(*SPEED_3D_M_S)), 0.0, 0.0],
            "amplitude_m": [0.0, float(rng.uniform(0.5, 1.2)), float(rng.uniform(0.2, 0.6))],
            "angular_rate_rad_s": [0.0, float(rng.uniform(0.25, 0.5)),
                                   float(rng.uniform(0.15, 0.35))], "hold_s": DURATION_S[3]}
-    sc = {"name": name, "description": "3D weaving path through static clutter", "dim": 3,
-          "duration_s": DURATION_S[3] + SETTLE_S, "vehicle_radius_m": VEHICLE_RADIUS_M[3],
-          "initial": {"position_m": [0.0, 0.0, -2.0]}, "reference": ref, "obstacles": []}
+    return {"name": name, "description": description, "dim": 3,
+            "duration_s": DURATION_S[3] + SETTLE_S, "vehicle_radius_m": VEHICLE_RADIUS_M[3],
+            "initial": {"position_m": [0.0, 0.0, -2.0]}, "reference": ref, "obstacles": []}
+
+
+def _spheres_near_path(rng, sc: dict, count: int, times_s: tuple[float, float],
+                       offset_m: float) -> None:
+    """`count` static obstacles where the 3D reference is at a time drawn in times_s,
+    each offset by up to offset_m on every axis."""
     path = Scenario.model_validate(sc)
-    for _ in range(rng.integers(2, 7)):
-        p = path.reference_at(rng.uniform(4.0, 22.0))[:3] + rng.uniform(-0.3, 0.3, 3)
+    for _ in range(count):
+        p = path.reference_at(rng.uniform(*times_s))[:3] + rng.uniform(-offset_m, offset_m, 3)
         sc["obstacles"].append(_obstacle(rng, p))
+
+
+def draw_static_3d(rng, name: str) -> dict:
+    """2–6 static obstacles placed where the weaving climb passes at 4–22 s, each offset
+    by up to 0.3 m on every axis."""
+    sc = _weaving_climb(rng, name, "3D weaving path through static clutter")
+    _spheres_near_path(rng, sc, rng.integers(2, 7), (4.0, 22.0), 0.3)
     return sc
 
 
-DRAW: dict[str, Callable] = dict(zip(FAMILIES, (draw_static_2d, draw_moving_2d,
-                                                draw_head_on_2d, draw_static_3d)))
+def draw_cluttered_3d(rng, name: str) -> dict:
+    """6–12 static obstacles within CLUTTER_NEAR_M of the weaving climb (up to
+    CLUTTER_NEAR_M/√3 on every axis), free to overlap; from where every one is
+    START_CLEARANCE_M from the start whatever its offset (the path's distance from the
+    start is at least its x, speed·t) to 90 % of the climb's time."""
+    sc = _weaving_climb(rng, name, "3D weaving path through dense static clutter")
+    offset = CLUTTER_NEAR_M / math.sqrt(3)
+    speed = sc["reference"]["velocity_m_s"][0]
+    _spheres_near_path(rng, sc, rng.integers(6, 13),
+                       ((START_CLEARANCE_M + offset) / speed, 0.9 * DURATION_S[3]), offset)
+    return sc
+
+
+DRAW: dict[str, Callable] = dict(zip(FAMILIES, (
+    draw_static_2d, draw_moving_2d, draw_head_on_2d, draw_static_3d, draw_cluttered_2d,
+    draw_mixed_2d, draw_cluttered_3d)))
 
 
 # ------------------------------------------------------------------------------ fairness
 
-def _dilate(mask: np.ndarray) -> np.ndarray:
-    """Cells reachable in one step: at most one cell along each axis (Chebyshev)."""
-    out = mask.copy()
-    for ax in range(mask.ndim):
+@dataclass(frozen=True)
+class Fairness:
+    """What a family's draw must meet beyond a safe start (unfair_reason): obstacles
+    spacing_m apart (centres, at all times; None: no rule), and a searched flight that
+    keeps margin_m of clearance beyond every obstacle's surface and the vehicle's radius."""
+
+    spacing_m: float | None
+    margin_m: float
+
+    def __post_init__(self):
+        if self.spacing_m is not None and not self.spacing_m > 0:
+            raise ValueError(f"Fairness.spacing_m must be > 0 or None, got {self.spacing_m!r}")
+        if not 0 <= self.margin_m < math.inf:
+            raise ValueError(f"Fairness.margin_m must be a finite number ≥ 0 m, got "
+                             f"{self.margin_m!r}")
+
+
+SPACED = Fairness(spacing_m=OBSTACLE_SPACING_M, margin_m=0.0)  # the first four families
+CLUTTERED = Fairness(spacing_m=None, margin_m=FAIRNESS_MARGIN_M)
+FAIRNESS = dict(zip(FAMILIES, (SPACED,) * 4 + (CLUTTERED,) * 3))
+
+
+def _pack(mask: np.ndarray) -> np.ndarray:
+    """A boolean grid as 64-bit words along its last axis: cell j of that axis is bit
+    j % 64 of word j // 64 (zero beyond the axis), so one word op steps 64 cells."""
+    b = np.packbits(mask, axis=-1, bitorder="little")
+    out = np.zeros((*b.shape[:-1], -(-b.shape[-1] // 8) * 8), dtype=np.uint8)
+    out[..., :b.shape[-1]] = b
+    return out.view("<u8")
+
+
+def _dilate(words: np.ndarray) -> np.ndarray:
+    """Cells reachable in one step: at most one cell along each axis (Chebyshev), on a
+    _pack'ed grid (bits shifted across words along the packed axis). Bits past the axis's
+    end may be set: the free mask, zero there, clears them."""
+    out = words | (words << 1) | (words >> 1)
+    out[..., 1:] |= words[..., :-1] >> 63
+    out[..., :-1] |= words[..., 1:] << 63
+    for ax in range(words.ndim - 1):
         grown = out.copy()
-        lo, hi = [slice(None)] * mask.ndim, [slice(None)] * mask.ndim
+        lo, hi = [slice(None)] * words.ndim, [slice(None)] * words.ndim
         lo[ax], hi[ax] = slice(1, None), slice(None, -1)
         grown[tuple(lo)] |= out[tuple(hi)]
         grown[tuple(hi)] |= out[tuple(lo)]
@@ -166,15 +300,30 @@ def _dilate(mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def unfair_reason(sc: Scenario) -> str | None:
-    """Why `sc` is not a fair test (None if it is): a start inside an obstacle's reach,
-    obstacles closer than OBSTACLE_SPACING_M, or no collision-free flight to the end.
+def _near(axes: list[np.ndarray], centre: np.ndarray, reach: float):
+    """The box of grid cells within `reach` of `centre` along every axis, one cell wider
+    (no cell outside it is nearer), as slices, and its cells' distances from `centre`:
+    the squares summed in axis order, the floats of np.linalg.norm over the grid."""
+    box = tuple(slice(np.searchsorted(a, c - reach - GRID_M),
+                      np.searchsorted(a, c + reach + GRID_M, side="right"))
+                for a, c in zip(axes, centre))
+    square = 0.0
+    for i, (a, c, s) in enumerate(zip(axes, centre, box)):
+        d = a[s] - c
+        square = square + (d * d).reshape([-1 if j == i else 1 for j in range(len(axes))])
+    return box, np.sqrt(square)
+
+
+def unfair_reason(sc: Scenario, fairness: Fairness = SPACED) -> str | None:
+    """Why `sc` is not a fair test under `fairness` (None if it is): a start inside an
+    obstacle's reach, obstacles closer than fairness.spacing_m, or no collision-free
+    flight to the end with fairness.margin_m to spare.
 
     The flight search steps a grid of GRID_M cells every GRID_M / SEARCH_SPEED_M_S
     seconds; a cell is blocked while any obstacle's centre is within radius + vehicle
-    radius + the cell's diagonal + the obstacle's travel in one step (conservative: a grid
-    path is a continuous collision-free flight). The flight must reach the reference's
-    end to within GOAL_RADIUS_M at the scenario's end time.
+    radius + margin + the cell's diagonal + the obstacle's travel in one step
+    (conservative: a grid path is a continuous flight with that margin). The flight must
+    reach the reference's end to within GOAL_RADIUS_M at the scenario's end time.
     """
     dim = sc.dim
     dt = GRID_M / SEARCH_SPEED_M_S
@@ -185,44 +334,48 @@ def unfair_reason(sc: Scenario) -> str | None:
     start = np.asarray(sc.initial.position_m)
     p0, vel, _ = sc.obstacles_at(0.0)
     radii = sc.obstacle_radii
-    tracks = np.stack([sc.obstacles_at(t)[0] for t in times])  # (T, n, dim)
+    tracks = sc.obstacles_at(times)[0]  # (T, n, dim)
     if np.linalg.norm(p0 - start, axis=1).min() < START_CLEARANCE_M:
         return f"an obstacle starts within {START_CLEARANCE_M} m of the vehicle"
-    if len(radii) > 1:
+    if fairness.spacing_m is not None and len(radii) > 1:
         gaps = np.linalg.norm(tracks[:, :, None] - tracks[:, None, :], axis=3)
         gaps[:, np.arange(len(radii)), np.arange(len(radii))] = np.inf
-        if gaps.min() < OBSTACLE_SPACING_M:
+        if gaps.min() < fairness.spacing_m:
             return f"two obstacles come within {gaps.min():.2f} m of each other"
 
-    ref_path = np.stack([sc.reference_at(t)[:dim] for t in times])
+    ref_path = sc.reference_at(times)[:, :dim]
     lo = np.minimum(ref_path.min(0), start) - 2.0
     hi = np.maximum(ref_path.max(0), start) + 2.0
     axes = [np.arange(lo[i], hi[i] + GRID_M, GRID_M) for i in range(dim)]
-    cells = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)  # (..., dim)
-    inflate = (radii + sc.vehicle_radius_m + GRID_M * math.sqrt(dim)
+    shape = tuple(len(a) for a in axes)
+    inflate = (radii + sc.vehicle_radius_m + fairness.margin_m + GRID_M * math.sqrt(dim)
                + np.linalg.norm(vel, axis=1) * dt)
+    moving = np.flatnonzero(np.any(vel, axis=1))
 
-    static = not np.any(vel)
-    cache: dict[int, np.ndarray] = {}
+    def clear(ok: np.ndarray, k: int, which) -> np.ndarray:
+        """ok, with the cells near obstacles `which` at step k blocked."""
+        for j in which:
+            box, d = _near(axes, tracks[k, j], inflate[j])
+            ok[box] &= d >= inflate[j]
+        return ok
+
+    fixed = clear(np.ones(shape, dtype=bool), 0, np.flatnonzero(~np.any(vel, axis=1)))
+    fixed_words = _pack(fixed)
 
     def free(k: int) -> np.ndarray:
-        k = 0 if static else k
-        if k not in cache:
-            ok = np.ones(cells.shape[:-1], dtype=bool)
-            for j in range(len(radii)):
-                ok &= np.linalg.norm(cells - tracks[k, j], axis=-1) >= inflate[j]
-            cache.clear()
-            cache[k] = ok
-        return cache[k]
+        return _pack(clear(fixed.copy(), k, moving)) if moving.size else fixed_words
 
-    reach = np.zeros(cells.shape[:-1], dtype=bool)
+    reach = np.zeros(shape, dtype=bool)
     reach[tuple(np.rint((start - lo) / GRID_M).astype(int))] = True
-    reach &= free(0)
+    reach = _pack(reach) & free(0)
+    near_goal = np.zeros(shape, dtype=bool)
+    box, d = _near(axes, ref_path[-1], GOAL_RADIUS_M)
+    near_goal[box] = d <= GOAL_RADIUS_M
+    near_goal = _pack(near_goal)
     for k in range(1, steps + 1):
         reach = _dilate(reach) & free(k)
         if not reach.any():
             return f"no collision-free flight past t = {times[k]:.1f} s"
-    near_goal = np.linalg.norm(cells - ref_path[-1], axis=-1) <= GOAL_RADIUS_M
     if not (reach & near_goal).any():
         return "no collision-free flight reaches the reference's end"
     return None
@@ -234,14 +387,15 @@ def scenario_id(family: str, seed: int, index: int) -> str:
 
 def generate(family: str, seed: int, index: int) -> tuple[Scenario, int]:
     """Scenario `index` of `family` under `seed`, and how many draws were rejected as
-    unfair before it. The same (family, seed, index) always gives the same scenario."""
+    unfair (FAIRNESS[family]) before it. The same (family, seed, index) always gives the
+    same scenario."""
     if family not in DRAW:
         raise CampaignError(f"unknown family {family!r} (have: {', '.join(FAMILIES)})")
     rng = np.random.default_rng([seed, FAMILIES.index(family), index])
     name = scenario_id(family, seed, index)
     for rejected in range(MAX_DRAWS):
         sc = Scenario.model_validate(DRAW[family](rng, name))
-        if unfair_reason(sc) is None:
+        if unfair_reason(sc, FAIRNESS[family]) is None:
             return sc, rejected
     raise CampaignError(f"{name}: no fair draw in {MAX_DRAWS} attempts")
 
