@@ -126,7 +126,7 @@ class _Path2D:
         return self.start + along * self.u + across * self.n
 
     def velocity(self, along: float, across: float) -> np.ndarray:
-        return along * self.u + across * self.n + 0.0  # + 0.0: no −0.0 in the file
+        return along * self.u + across * self.n
 
 
 def _discs_near_path(rng, sc: dict, count: int, across_m: float) -> None:

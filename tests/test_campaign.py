@@ -1,6 +1,7 @@
 """quadcbf campaign: fair seeded scenarios, run records, resume, engines, worker death."""
 
 import json
+import math
 import os
 
 import numpy as np
@@ -33,17 +34,30 @@ def level_flight(obstacles, start=(0.0, -2.0)) -> Scenario:
         "obstacles": obstacles})
 
 
+# Each family's (static, moving) obstacle counts, inclusive: the issue's ranges.
+COUNTS = {"static-2d": ((1, 4), (0, 0)), "moving-2d": ((0, 0), (1, 3)),
+          "head-on-2d": ((1, 1), (0, 0)), "static-3d": ((2, 6), (0, 0)),
+          "cluttered-2d": ((5, 9), (0, 0)), "mixed-2d": ((3, 5), (2, 3)),
+          "cluttered-3d": ((6, 12), (0, 0))}
+CLUTTER = ("cluttered-2d", "mixed-2d", "cluttered-3d")
+
+
+def counts(sc: Scenario) -> tuple[int, int]:
+    """(static, moving) obstacles of a scenario."""
+    moving = sum(bool(o.velocity_m_s and any(o.velocity_m_s)) for o in sc.obstacles)
+    return len(sc.obstacles) - moving, moving
+
+
 @pytest.mark.parametrize("family", C.FAMILIES)
 def test_generators_are_seeded_fair_and_round_trip(family, tmp_path):
     a, _ = C.generate(family, 7, 3)
     assert C.generate(family, 7, 3)[0].model_dump() == a.model_dump()
     assert C.generate(family, 7, 4)[0].model_dump()["obstacles"] != a.model_dump()["obstacles"]
-    assert C.unfair_reason(a) is None
+    assert C.unfair_reason(a, C.FAIRNESS[family]) is None
     r = a.obstacle_radii
     assert ((r >= 0.15) & (r <= 0.4)).all()
-    low, high = {"static-2d": (1, 4), "moving-2d": (1, 3), "head-on-2d": (1, 1),
-                 "static-3d": (2, 6)}[family]
-    assert low <= len(r) <= high
+    for n, (low, high) in zip(counts(a), COUNTS[family]):
+        assert low <= n <= high
     path = tmp_path / "s.toml"
     path.write_text(C.scenario_toml(a))
     assert load(path).model_dump() == a.model_dump()
@@ -53,6 +67,67 @@ def test_generators_are_seeded_fair_and_round_trip(family, tmp_path):
     assert a.reference_at(moving_s - 1.0)[a.dim:2 * a.dim].any()
     np.testing.assert_array_equal(a.reference_at(a.duration_s), a.reference_at(moving_s))
     assert not a.reference_at(a.duration_s)[a.dim:].any()
+
+
+def test_the_first_families_draw_as_before_the_clutter_families():
+    """Scenarios 0–4 of seed 0 of each of the first four families, as scenario_toml wrote
+    them before the clutter families were added (bd5e264): a family's index seeds its
+    draws, and the draws and the fairness check are shared code."""
+    import hashlib
+    recorded = {"static-2d": "205934ddf753e852", "moving-2d": "140c1b5dba329665",
+                "head-on-2d": "7fc3e6edcce00584", "static-3d": "6815b52345f32429"}
+    for family, digest in recorded.items():
+        text = "".join(C.scenario_toml(C.generate(family, 0, i)[0]) for i in range(5))
+        assert hashlib.sha256(text.encode()).hexdigest()[:16] == digest, family
+
+
+@pytest.mark.parametrize("family", CLUTTER)
+def test_clutter_families_draw_near_the_path_with_a_safe_start(family):
+    """Ten scenarios each: fair under the clutter rule, obstacle counts in range, every
+    obstacle START_CLEARANCE_M from the start at t = 0, static ones within 0.8 m of the
+    path (of its samples 1 cm apart in time: to 1 cm); 2D paths straight at up to ±8° with
+    their lower end at 2 m altitude."""
+    for i in range(10):
+        sc, _ = C.generate(family, 1, i)
+        assert C.FAIRNESS[family] == C.CLUTTERED
+        assert C.unfair_reason(sc, C.CLUTTERED) is None
+        for n, (low, high) in zip(counts(sc), COUNTS[family]):
+            assert low <= n <= high
+        start = np.asarray(sc.initial.position_m)
+        p0, vel, _ = sc.obstacles_at(0.0)
+        assert (np.linalg.norm(p0 - start, axis=1) >= C.START_CLEARANCE_M).all()
+        path = sc.reference_at(np.arange(0.0, sc.reference_end_s(), 0.01))[:, :sc.dim]
+        static = p0[~np.any(vel, axis=1)]
+        near = np.linalg.norm(static[:, None] - path[None], axis=2).min(axis=1)
+        assert (near <= 0.8 + 0.01).all(), near
+        if sc.dim == 2:
+            vx, vz = sc.reference.velocity_m_s
+            assert abs(math.atan2(vz, vx)) <= math.radians(8.03)
+            ends = sc.reference_at(np.array([0.0, sc.reference_end_s()]))[:, 1]
+            assert ends.max() == pytest.approx(-2.0)
+            np.testing.assert_array_equal(start, sc.reference.start_m)
+
+
+def test_mixed_movers_meet_the_sloped_path():
+    """Each mover of mixed-2d passes within 0.45 m of the reference's centre line at
+    5–20 s (crossing within 0.3 m of the reference, or head-on 5–40 cm off it), crossing
+    along the path's normal or flying along it."""
+    seen = set()
+    for i in range(10):
+        sc, _ = C.generate("mixed-2d", 2, i)
+        u = np.asarray(sc.reference.velocity_m_s) / math.hypot(*sc.reference.velocity_m_s)
+        t = np.linspace(5.0, 20.0, 1501)
+        ref = sc.reference_at(t)[:, :2]
+        for o in sc.obstacles:
+            if not o.velocity_m_s:
+                continue
+            v = np.asarray(o.velocity_m_s)
+            kind = "crossing" if abs(v @ u) < 1e-12 else "head-on"
+            assert kind == "crossing" or v @ u < 0 and abs(u[0] * v[1] - u[1] * v[0]) < 1e-12
+            seen.add(kind)
+            track = np.asarray(o.position_m) + v * t[:, None]
+            assert np.linalg.norm(track - ref, axis=1).min() <= 0.45
+    assert seen == {"crossing", "head-on"}
 
 
 def test_unfair_scenarios_are_named():
@@ -65,10 +140,59 @@ def test_unfair_scenarios_are_named():
     close = level_flight([{"position_m": [6.0, -2.5], "radius_m": 0.2},
                           {"position_m": [6.0, -1.5], "radius_m": 0.2}])
     assert "come within 1.00 m" in C.unfair_reason(close)
+    assert C.unfair_reason(close, C.CLUTTERED) is None  # the clutter rule has no spacing
     # a moving obstacle that sits on the reference's end when the flight ends
     late = level_flight([{"position_m": [9.0, 4.0], "velocity_m_s": [0.0, -0.5],
                           "radius_m": 0.4}])
     assert C.unfair_reason(late) == "no collision-free flight reaches the reference's end"
+
+
+def test_the_fairness_margin_closes_a_gap_narrower_than_it():
+    # A wall across the whole searched grid at x = 6 with one gap on the path: discs of
+    # 0.4 m, 0.5 m apart, the two beside the path 0.77 m from it. A cell there is 0.77 m
+    # from both centres: passable as 0.4 + 0.15 (vehicle) + 0.141 (cell diagonal) =
+    # 0.69 m, not with a 0.15 m margin more (0.84 m).
+    wall = level_flight([{"position_m": [6.0, -2.0 + side * (0.77 + 0.5 * k)],
+                          "radius_m": 0.4} for side in (-1, 1) for k in range(9)])
+    assert C.unfair_reason(wall, C.Fairness(spacing_m=None, margin_m=0.0)) is None
+    assert "no collision-free flight" in C.unfair_reason(wall, C.CLUTTERED)
+    assert "come within 0.50 m" in C.unfair_reason(wall)  # the spacing rule's reason
+    for bad, match in [({"spacing_m": 0.0, "margin_m": 0.1}, "spacing_m"),
+                       ({"spacing_m": None, "margin_m": -0.1}, "margin_m"),
+                       ({"spacing_m": None, "margin_m": float("nan")}, "margin_m")]:
+        with pytest.raises(ValueError, match=match):
+            C.Fairness(**bad)
+
+
+def test_a_reviewers_cluttered_reproducer_is_fair_only_without_spacing():
+    # An outside reviewer's reproducer (MPC-CBF collided): five static discs, two movers
+    # and a climb at 7.9°, no hold. Its movers pass within 0.46 m of its discs: the first
+    # families' spacing rule rejects it, the clutter rule's search flies it with margin.
+    def disc(x, z, r, v=None):
+        return {"position_m": [x, z], "radius_m": r, **({"velocity_m_s": v} if v else {})}
+    sc = Scenario.model_validate({
+        "name": "reviewer", "dim": 2, "duration_s": 26.7, "vehicle_radius_m": 0.15,
+        "initial": {"position_m": [0.0, -2.966]},
+        "reference": {"kind": "line", "start_m": [0.0, -2.966],
+                      "velocity_m_s": [0.5462, -0.07562]},
+        "obstacles": [disc(5.42, -3.68, 0.326), disc(6.37, -4.60, 0.297),
+                      disc(11.76, -4.52, 0.214), disc(8.65, -3.95, 0.279),
+                      disc(4.20, -4.04, 0.296), disc(3.70, -1.94, 0.342, [0.004, -0.219]),
+                      disc(8.61, -6.01, 0.312, [0.061, 0.093])]})
+    assert "come within 0.46 m" in C.unfair_reason(sc)
+    assert C.unfair_reason(sc, C.CLUTTERED) is None
+
+
+def test_packed_dilation_is_the_chebyshev_step():
+    # Across word boundaries (130 cells: three 64-bit words) and in 2D and 3D, against
+    # scipy's binary dilation by the full 3×…×3 neighbourhood.
+    from scipy import ndimage
+    rng = np.random.default_rng(0)
+    for shape in [(7, 130), (5, 6, 70), (9, 64)]:
+        mask = rng.random(shape) < 0.05
+        inside = C._pack(np.ones(shape, dtype=bool))
+        expected = ndimage.binary_dilation(mask, np.ones((3,) * len(shape), dtype=bool))
+        np.testing.assert_array_equal(C._dilate(C._pack(mask)) & inside, C._pack(expected))
 
 
 def test_wilson_interval():
