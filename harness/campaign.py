@@ -93,7 +93,8 @@ def _flight_2d(rng, name: str, description: str, max_slope_rad: float = 0.0) -> 
     descending at an angle drawn up to max_slope_rad with the path's lower end at
     ALTITUDE_M (the angle is drawn only if max_slope_rad > 0)."""
     speed = float(rng.uniform(*SPEED_2D_M_S))
-    # positive descends (NED z is down); 0.0, not −0.0: the level velocity is [v, 0.0]
+    # drawn as a descent angle (NED z is down): a level path's sine is 0.0, not −0.0, and
+    # its velocity [v, 0.0] as the level families have always written it
     dive = float(rng.uniform(-max_slope_rad, max_slope_rad)) if max_slope_rad else 0.0
     velocity = [speed * math.cos(dive), speed * math.sin(dive)]
     start = [0.0, -ALTITUDE_M - max(0.0, velocity[1] * DURATION_S[2])]
