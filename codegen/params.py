@@ -85,6 +85,13 @@ class ClosedFormCBF:
     # (docs/deviations.md).
     hold_outside: bool = True
     hold_margin_m: float = 0.02
+    # Wall detour (harness.controllers.ClosedFormCBF.detoured; not in the paper): the MPC's
+    # (MPC.wall_detour) on the closed form's rest keep-outs grown by detour_margin_m [m],
+    # decided at the MPC's period on its window, the reference flown between its points
+    # (2D only). Without it, eq. 5 pulls the vehicle into the notch between two keep-outs
+    # that overlap across the reference, where it rests (docs/deviations.md).
+    wall_detour: bool = True
+    detour_margin_m: float = 0.1
     attitude_gain_reading: AttitudeGainReading = "torque"
 
 

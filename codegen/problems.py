@@ -94,6 +94,7 @@ def controllers(params: Parameters) -> dict[str, dict]:
                 "plant": f"{pre}plant{dim}d_att", "loop": f"{pre}loop{dim}d",
                 "control_period_s": params.simulation.control_period_s,
                 "hold_margin_m": cbf.hold_margin_m if cbf.hold_outside else None,
+                "detour_margin_m": cbf.detour_margin_m if cbf.wall_detour else None,
                 "p": cbf_runtime_params(cbf, v, dim, boundary)}
     m = params.mpc
     for kind in SAFETY_KINDS:

@@ -213,9 +213,9 @@ class Airframe:
 class _ClosedLoop:
     """The closed form flown by its generated closed loop (codegen.loop.closed_loop):
     up to `periods` physics periods per call, the controller at each, given every period's
-    reference and obstacle slots at once (they depend on time only, but for a held
-    reference's point, ClosedFormCBF.held, decided from the state at the hold's first
-    period: a call ends there). Each call reads the reference and the state from, and
+    reference and obstacle slots at once (they depend on time only, the wall detour's too,
+    ClosedFormCBF.detoured, but for a held reference's point, ClosedFormCBF.held, decided
+    from the state at the hold's first period: a call ends there). Each call reads the reference and the state from, and
     writes the states and outputs into, the flight's own arrays (CompiledFunction.call_on):
     they hold a whole call from any period (rows)."""
 
@@ -270,7 +270,15 @@ class _ClosedLoop:
         obs_in[:, :n] = rows
         moving = bool(np.any(vel))  # static centres are the same at every period: set once
         holds = self.holds(refs, m, dim)
-        flown, j, decided_ns = refs, 0, 0  # flown: refs, held points moved (copied once)
+        # the wall detour on every period not held, as the step path decides it; the
+        # periods past m are never read
+        skip = np.ones(len(refs), dtype=bool)
+        skip[:m] = False
+        for start, end in holds:
+            skip[start:end] = True
+        t = seconds(np.arange(len(refs)) * self.air.physics_period_us)
+        flown = ctrl.detoured(t, refs, skip, scenario.reference_at, rows)
+        j, decided_ns = 0, 0  # flown: refs, detoured and held points moved (copied once)
         while j < m:
             if holds and holds[0][0] == j:  # as the step path decides it, from state[j]
                 start, end = holds.pop(0)

@@ -137,6 +137,26 @@ def test_a_held_end_inside_the_keep_out_is_flown_to_the_nearest_point_outside(mo
     assert np.linalg.norm(simulate(sc, "cbf-cb").position[-1] - end) > allowed + 0.5
 
 
+# Campaign seed 0's cluttered-2d-s0-0001: pairs of obstacles across the path at x ≈ 5, 13
+# and 19.5 m whose closed-form keep-outs overlap, walls.
+WALLED = Path(__file__).parent / "data" / "walled-cluttered-2d-s0-0001.toml"
+
+
+@pytest.mark.parametrize("controller", ["cbf-eb", "cbf-cb"])
+def test_a_wall_of_keep_outs_is_passed_by_the_detour(monkeypatch, controller):
+    """The wall detour takes the reference round the groups of overlapping keep-outs, and
+    the vehicle follows it to the end, clear of every obstacle; flown as given, EB's eq. 5
+    pulls the vehicle into the notch of the last pair, 19.2 and 19.9 m, where it rests."""
+    sc = scenario.load(WALLED)
+    res = simulate(sc, controller)
+    assert metrics.collisions(res) == 0
+    assert metrics.tracking_error(res)[-1] < 0.05
+    if controller == "cbf-eb":
+        monkeypatch.setattr(ClosedFormCBF, "detoured", lambda self, t, refs, *_: refs)
+        stays = simulate(sc, controller)
+        assert metrics.tracking_error(stays)[-1] > 5.0 and stays.position[-1, 0] < 18.0
+
+
 def test_a_held_point_is_moved_once_on_the_vehicles_side_and_only_for_static_obstacles():
     ctrl = ClosedFormCBF("cbf-eb", 2, {"r_vehicle": 0.15})
     end = np.array([6.0, -2.0, 0, 0, 0, 0])  # held 1 m in front of the obstacle
@@ -183,12 +203,13 @@ def test_step_moves_a_reference_only_from_its_second_step_at_rest():
 # moving obstacles, 2D and 3D, a held reference moved out of a keep-out) and the plant over
 # a whole control period (MPC).
 FAST_CASES = [("static-2d", "cbf-eb"), ("moving-2d", "cbf-cb"), ("cluttered-3d", "cbf-eb"),
-              (HELD.stem, "cbf-cb"), ("static-2d", "mpc-dc")]
+              (HELD.stem, "cbf-cb"), (WALLED.stem, "cbf-eb"), ("static-2d", "mpc-dc")]
 
 
 @pytest.mark.parametrize("scenario_name,controller", FAST_CASES)
 def test_fast_path_equals_step_path_bit_for_bit(runs, scenario_name, controller):
-    sc = scenario.load(HELD if scenario_name == HELD.stem else scenario_name)
+    data = {HELD.stem: HELD, WALLED.stem: WALLED}
+    sc = scenario.load(data.get(scenario_name, scenario_name))
     fast = runs.get((scenario_name, controller)) or simulate(sc, controller)
     step = simulate(sc, controller, fast=False)
     if controller.startswith("cbf"):
