@@ -217,8 +217,11 @@ class ClosedFormCBF(_Generated):
         self._last_ref = ref[:self.dim].copy()
         if not at_rest:
             self._hold = None  # the next hold is decided afresh
-            return self.step_ref(x, self.detoured(np.array([t]), ref[None], np.zeros(1, bool),
-                                                  reference_at, self.obstacles.every)[0])
+            w = self._window  # a decided period that left the reference as given: no numpy
+            if w is None or w[3] or w[0] != round(t / self.period_s) // self.detour_every:
+                ref = self.detoured(np.array([t]), ref[None], np.zeros(1, bool), reference_at,
+                                    self.obstacles.every)[0]
+            return self.step_ref(x, ref)
         return self.step_ref(x, self.held(ref, x, self.obstacles.every))
 
     def detoured(self, t: np.ndarray, refs: np.ndarray, held: np.ndarray, reference_at,
