@@ -68,7 +68,7 @@ class ClosedFormCBF:
     brake_ahead: float = 1.0  # 1 (3D only): closing speed capped so that it can stop in time
     # Hard floor (docs/deviations.md, "A hard floor under δ"): each kept obstacle's contact
     # sphere grown by floor_margin [m] is a barrier of its own whose rows are never given
-    # up for δ's; hard_floor = 0 leaves δ's rows alone, as before.
+    # up for δ's; hard_floor = 0 flies δ's command whatever the floors.
     floor_margin: float = 0.05  # m
     hard_floor: float = 1.0  # switch
     # The airframe's limits on what the cascade commands (docs/deviations.md, "Commands
