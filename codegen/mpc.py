@@ -41,6 +41,9 @@ LIMIT_KINDS = (("speed", (1, 3), "v_max_m_s"), ("theta", (4,), "theta_max_rad"),
                ("theta_dot", (5,), "theta_dot_max_rad_s"))
 TRACKED = [0, 2, 4]  # the states eq. 21 tracks: x, z, θ
 TERMINAL_COSTS = ("none", "lqr")
+# The runtime parameters p: δ [m], μ [s], γ, α [1/s], and the vehicle's radius [m], which
+# only the hard floor reads (the soft keep-out δ is measured from the obstacle's radius)
+RUNTIME_PARAMETERS = ("delta", "mu", "gamma", "alpha", "r_vehicle")
 
 
 def euler_step(f, x, u, ts):
@@ -139,6 +142,14 @@ def distance_constraint(pos, obs_pos, radius, delta):
     return ca.dot(d, d) - (delta + radius) ** 2
 
 
+def slack_room(delta, radius, r_vehicle, margin):
+    """Not in the paper: how far MPC-DC's soft row ‖d‖² − (δ + r)² + s ≥ 0 may be
+    loosened before it reaches the hard floor ‖d‖ ≥ r + r_vehicle + margin [m²]: the
+    bound s ≤ (δ + r)² − (r + r_vehicle + margin)² (0 when δ's keep-out is inside the
+    floor: the soft row is then hard)."""
+    return ca.fmax(0, (delta + radius) ** 2 - (radius + r_vehicle + margin) ** 2)
+
+
 def cbf_barrier(pos, vel, obs_pos, obs_vel, radius, delta, mu, shape):
     """Velocity-aware barrier of the MPC-CBF: h = dᵀMd + μ dᵀMḋ − 1.
 
@@ -187,7 +198,7 @@ class Layout:
                 Signal("ref", tuple(f"r{k}.{a}" for k in range(1, N + 1)
                                     for a in ("x", "z", "theta"))),
                 Signal("obs", obstacle_fields(2, slots)),
-                Signal("p", ("delta", "mu", "gamma", "alpha")))
+                Signal("p", RUNTIME_PARAMETERS))
 
     def w_signal(self, name: str) -> Signal:
         N = self.mpc.horizon
@@ -265,6 +276,15 @@ class Problem:
                 g.append(slot[7] * c + s[j])  # inactive slot (active = 0): always met
                 lbg.append(0)
                 ubg.append(ca.inf)
+        if mpc.hard_floor:  # after the soft rows, so that their indices are unchanged
+            for j in range(slots):
+                slot = obs[j * n_slot:(j + 1) * n_slot]
+                for c in self.floor_rows(X, s[j], slot, p):
+                    # an inactive slot's row is 1: met, so the QP step sets it aside
+                    # (a row identically 0 sits on its bound and would be entered)
+                    g.append(slot[7] * c + (1 - slot[7]))
+                    lbg.append(0)
+                    ubg.append(ca.inf)
         self.g = ca.vertcat(*g)
         self.lbg, self.ubg = ca.DM(lbg), ca.DM(ubg)
         n_s = self.layout.n_s
@@ -327,7 +347,7 @@ class Problem:
         m, N = self.mpc, self.mpc.horizon
         if self.safety == "cbf":
             x, sl = ca.SX.sym("x", 6), ca.SX.sym("slot", slot.shape[0])
-            ps, t = ca.SX.sym("p", 4), ca.SX.sym("t")
+            ps, t = ca.SX.sym("p", len(RUNTIME_PARAMETERS)), ca.SX.sym("t")
             h = ca.Function("barrier", [x, sl, ps, t], [self.barrier(x, sl, ps, t)])
             hs = [h(X[k], slot, p, k * m.ts_s) for k in range(N + 1)]
             gamma = p[2]
@@ -336,12 +356,27 @@ class Problem:
         return [row(X[k - 1], X[k], U[:, min(k, N - 1)], slot, p, k * m.ts_s)
                 for k in range(1, N + 1)]
 
+    def floor_rows(self, X, s, slot, p) -> list:
+        """The hard floor under one slot's soft rows (≥ 0 met; never slackened): contact
+        plus MPC.floor_margin_m. MPC-DC's soft rows are its distance, so one linear row
+        bounds their slack by slack_room; MPC-CBF's barrier is not a distance, so each
+        step 1…N gets eq. 22's row at the floor, ‖p_k − o(t_k)‖ ≥ r + r_vehicle + margin."""
+        m = self.mpc
+        delta, r_vehicle = p[0], p[4]
+        if self.safety == "dc":
+            return [slack_room(delta, slot[6], r_vehicle, m.floor_margin_m) - s]
+        rows = []
+        for k in range(1, m.horizon + 1):
+            o, _, r = obstacle_at(slot, k * m.ts_s)
+            rows.append(distance_constraint(X[k][[0, 2]], o, r + r_vehicle, m.floor_margin_m))
+        return rows
+
     def safety_row(self) -> ca.Function:
         """(x_{k−1}, x_k, u_k, obstacle slot, p, t_k) → the safety row of step k (≥ 0 safe),
         for a stage-wise formulation (the acados peer); `safety_rows` builds the NLP's."""
         x_prev, x, u = ca.SX.sym("x_prev", 6), ca.SX.sym("x", 6), ca.SX.sym("u", 2)
         slot = ca.SX.sym("slot", len(obstacle_slot_fields(2)))
-        p, t = ca.SX.sym("p", 4), ca.SX.sym("t")
+        p, t = ca.SX.sym("p", len(RUNTIME_PARAMETERS)), ca.SX.sym("t")
         delta, _, gamma, alpha = (p[i] for i in range(4))
 
         def h(xi, ti):
@@ -446,6 +481,11 @@ def shifted_constraints(problem: Problem) -> list[int]:
     rows = [*blocks(n_w, N, per_step), *blocks(n_w + N * per_step, N, 2)]
     for j in range(slots):
         rows += blocks(n_w + N * (per_step + 2) + j * N, N, 1)
+    if problem.mpc.hard_floor:  # MPC-DC's one row per slot is its own; the CBF's a step's
+        start = n_w + N * (per_step + 2 + slots)
+        for j in range(slots):
+            rows += ([start + j] if problem.safety == "dc"
+                     else blocks(start + j * N, N, 1))
     if len(rows) != problem.g.shape[0]:
         raise ValueError(f"the shift map covers {len(rows)} rows, g has {problem.g.shape[0]}")
     return [*blocks(0, N, 2), *range(n_u, n_w), *rows]

@@ -174,6 +174,14 @@ class MPC:
     alpha_1_s: float = 3.0  # continuous variant: ḣ + α h ≥ 0
     cbf_shape: tuple[float, float] = (5.0 / 3.0, 1.0)  # EB aspect (a/c, 1): M ∝ EB matrix
     obstacle_slots: int = 3
+    # Hard floor (not in the paper): under the soft keep-out δ, which a slack may loosen
+    # where it cannot be kept (a gap narrower than 2δ), the predicted centre distance to
+    # every slot's obstacle never goes below contact (r + the vehicle's radius, runtime
+    # parameter r_vehicle) plus floor_margin_m, with no slack (codegen.mpc.Problem.
+    # floor_rows). False: the slack is unbounded, as before the floor.
+    hard_floor: bool = True
+    floor_margin_m: float = 0.05  # m; also covers the chord between two 0.1 s samples
+    r_vehicle_m: float = 0.15  # default of r_vehicle: the campaign's 2D vehicles
     slack_l1: float = 1e3  # exact-penalty weight on safety-constraint slack (per m²)
     slack_l2: float = 1e2  # per m⁴
     # Softened state limits (not in the paper, where they are hard and, with the hard Δu
@@ -224,6 +232,9 @@ class MPC:
     # acceptable excursion of each state [m, m/s, m, m/s, rad, rad/s] and input [N·m, N].
     hold_state_scale: tuple[float, ...] = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)
     hold_input_scale: tuple[float, float] = (0.01, 1.0)
+    # m: the farthest that last resort's point of rest is pushed out of the keep-outs the
+    # vehicle is in (harness.controllers.escape_point), within the LQR's 0.5 m scale
+    escape_step_m: float = 0.5
 
 
 @dataclass(frozen=True)

@@ -102,5 +102,6 @@ def controllers(params: Parameters) -> dict[str, dict]:
             "safety": kind,
             "plant": f"{pre}plant2d", "plant_periods": f"{pre}plant2d_periods",
             "control_period_s": m.ts_s,
-            "p": {"delta": m.delta_m, "mu": m.mu_s, "gamma": m.gamma, "alpha": m.alpha_1_s}}
+            "p": {"delta": m.delta_m, "mu": m.mu_s, "gamma": m.gamma, "alpha": m.alpha_1_s,
+                  "r_vehicle": m.r_vehicle_m}}
     return out

@@ -34,7 +34,7 @@ int quadcbf_mpc_cbf_cont_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define quadcbf_mpc_cbf_cont_SZ_ARG 31
 #define quadcbf_mpc_cbf_cont_SZ_RES 18
 #define quadcbf_mpc_cbf_cont_SZ_IW 0
-#define quadcbf_mpc_cbf_cont_SZ_W 4587
+#define quadcbf_mpc_cbf_cont_SZ_W 5197
 void quadcbf_mpc_cbf_cont_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_mpc_cbf_cont_casadi_int_size(void);
 int quadcbf_mpc_cbf_cont_casadi_real_size(void);

@@ -34,7 +34,7 @@ int quadcbf_mpc_cbf_ipopt_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define quadcbf_mpc_cbf_ipopt_SZ_ARG 20
 #define quadcbf_mpc_cbf_ipopt_SZ_RES 20
 #define quadcbf_mpc_cbf_ipopt_SZ_IW 0
-#define quadcbf_mpc_cbf_ipopt_SZ_W 5561
+#define quadcbf_mpc_cbf_ipopt_SZ_W 6655
 void quadcbf_mpc_cbf_ipopt_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_mpc_cbf_ipopt_casadi_int_size(void);
 int quadcbf_mpc_cbf_ipopt_casadi_real_size(void);

@@ -34,7 +34,7 @@ int quadcbf_mpc_dc_rk4_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define quadcbf_mpc_dc_rk4_SZ_ARG 31
 #define quadcbf_mpc_dc_rk4_SZ_RES 18
 #define quadcbf_mpc_dc_rk4_SZ_IW 0
-#define quadcbf_mpc_dc_rk4_SZ_W 4783
+#define quadcbf_mpc_dc_rk4_SZ_W 4793
 void quadcbf_mpc_dc_rk4_casadi_version(int* major, int* minor, int* patch);
 int quadcbf_mpc_dc_rk4_casadi_int_size(void);
 int quadcbf_mpc_dc_rk4_casadi_real_size(void);

@@ -31,7 +31,8 @@ def random_problem(rng, mpc: dict, hover: np.ndarray) -> dict[str, np.ndarray]:
             if np.linalg.norm(p - x0[[0, 2]]) > mpc["delta_m"] + 0.2 + 0.15:
                 break
         obs[j] = [*p, *rng.uniform(-0.3, 0.3, 2), 0, 0, 0.2, 1]
-    p = np.array([mpc["delta_m"], mpc["mu_s"], mpc["gamma"], mpc["alpha_1_s"]])
+    p = np.array([mpc["delta_m"], mpc["mu_s"], mpc["gamma"], mpc["alpha_1_s"],
+                  mpc["r_vehicle_m"]])
     w_prev = np.concatenate([np.tile(hover, N), np.zeros(slots + len(LIMIT_KINDS))])
     return {"x0": x0, "u_prev": u_prev, "ref": ref, "obs": obs.ravel(), "p": p,
             "w_prev": w_prev}

@@ -56,7 +56,7 @@ MPC_DELTA_TOL_M = 0.01  # an MPC run is "under δ" below δ − 1 cm of clearanc
 RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", "collision",
               "collision_samples", "min_clearance_m", "min_clearance_t_s", "msm_m", "min_h1",
               "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
-              "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
+              "least_violation_steps", "escape_steps", "solver_status", "decision_median_s",
               "decision_p99_s", "decision_max_s", "execution_s", "dropped_barrier_steps",
               "end_clearance_m", "narrowest_gap_m", "end_window_max_m", "end_closest_m",
               "end_allowed_m", "reference_walled", "ended_at_wall")
@@ -406,7 +406,7 @@ def _outcome(sc: Scenario, name: str, res) -> dict:
         ended_at_wall="" if at_wall is None else at_wall,
         mae_m=m["mae"], fallbacks=m.get("fallbacks", 0),
         least_violation_steps=_kind_steps(res, "least_violation"),
-        hold_steps=_kind_steps(res, "hold"),
+        escape_steps=_kind_steps(res, "escape"),
         solver_status=json.dumps(m.get("solver_status", {}), sort_keys=True),
         decision_median_s=m["decision_time_s"]["median"],
         decision_p99_s=m["decision_time_s"]["p99"],

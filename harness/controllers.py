@@ -129,11 +129,11 @@ def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, f
 
 def with_vehicle_radius(controller: str, vehicle_radius_m: float,
                         overrides: dict[str, float] | None) -> dict[str, float]:
-    """The overrides a scenario's flight uses: a closed-form controller's ``r_vehicle``
-    [m] is the scenario's vehicle radius unless `overrides` set it (the MPCs have none)."""
+    """The overrides a scenario's flight uses: the controller's ``r_vehicle`` [m] (the
+    closed form's radius-aware barriers, the MPCs' hard floor) is the scenario's vehicle
+    radius unless `overrides` set it."""
     out = dict(overrides or {})
-    if not controller.startswith("mpc-"):
-        out.setdefault("r_vehicle", float(vehicle_radius_m))
+    out.setdefault("r_vehicle", float(vehicle_radius_m))
     return out
 
 
@@ -158,8 +158,13 @@ class _Generated:
         self._set(defaults, overrides)
 
     def _set(self, current: dict[str, float], overrides) -> None:
-        self.params = self.validated(self.name, current, overrides, self.ranges)
+        params = self.validated(self.name, current, overrides, self.ranges)
+        self.check(params)
+        self.params = params
         self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
+
+    def check(self, params: dict[str, float]) -> None:
+        """Rules across parameters, beyond each one's range (none here)."""
 
     def set_params(self, overrides: dict[str, float]) -> None:
         """Change parameters between steps; on a bad value nothing changes."""
@@ -536,7 +541,22 @@ def wall_detour(ref, centres, axes, direction, passing: dict | None = None,
 
 
 CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
-FALLBACK_KINDS = {0: "none", 1: "previous_plan", 2: "least_violation", 3: "hold"}
+FALLBACK_KINDS = {0: "none", 1: "previous_plan", 2: "least_violation", 3: "escape"}
+
+
+def escape_point(pos, rows, dim: int, delta: float, step_m: float) -> np.ndarray:
+    """Where the MPC's last resort steers from position `pos`: pushed, for each obstacle
+    (slot rows, every one set) whose keep-out δ + r it is in, straight away from the
+    obstacle's centre by the depth, the sum capped at step_m [m]; `pos` itself when it is
+    in none (the LQR then only brakes)."""
+    d = pos - rows[:, :dim]
+    dist = np.linalg.norm(d, axis=1)
+    depth = np.maximum(delta + rows[:, 3 * dim] - dist, 0.0)
+    away = d / np.where(dist > 0, dist, 1.0)[:, None]
+    away[dist == 0, -1] = -1.0  # at a centre: up (NED), any direction would do
+    push = (depth[:, None] * away).sum(axis=0)
+    size = np.linalg.norm(push)
+    return pos + (push * min(1.0, step_m / size) if size > 0 else push)
 
 
 def hold_gain(manifest: dict, period_s: float) -> np.ndarray:
@@ -573,8 +593,9 @@ class NMPC(_Generated):
     its previous plan instead (the shifted previous plan) and counts a fallback. After
     ``stale_plan_steps`` (codegen.params.MPC) such steps it flies the solve's own plan if
     the solve only needed safety slack (the exact-penalty, least-violation plan: it steers
-    out of the violation), and otherwise holds its position by the LQR of
-    :func:`hold_gain`.
+    out of the violation of δ, never through the hard floor), and otherwise escapes: the
+    LQR of :func:`hold_gain` brakes towards a point pushed out of every keep-out it is
+    in (:meth:`escape`).
     ``fallback_kind`` says which (FALLBACK_KINDS).
     """
 
@@ -613,12 +634,14 @@ class NMPC(_Generated):
         self.detour_margin_m = mpc["detour_margin_m"] if mpc["wall_detour"] else None
         self.keep_out_shape = keep_out_shape(cfg["safety"], mpc, dim)
         self.status_names = {**fn.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}
+        self.floor_m = mpc["floor_margin_m"] if mpc["hard_floor"] else None
         self._init_params(cfg["p"], overrides)
         self.hover = hover_input(manifest)
         self.hold_k = hold_gain(manifest, self.period_s)
+        self.escape_step_m = mpc["escape_step_m"]
+        self.rest_at = None  # the last resort's point of rest, once no plan can be flown
         self.u_low = np.array([-mpc["u1_max_n_m"], mpc["u2_range_n"][0]])
         self.u_high = np.array([mpc["u1_max_n_m"], mpc["u2_range_n"][1]])
-        self.hold_at = None  # the position held once the plan ran out
         ins = self.fn.inputs
         ins["max_iter"][0] = 1 if solver == "rti" else mpc["sqp_max_iter"]
         self.plan = np.concatenate([np.tile(self.hover, self.horizon),
@@ -637,16 +660,27 @@ class NMPC(_Generated):
                         "cost": np.zeros(1), "slack": np.zeros(1), "limit_slack": np.zeros(1),
                         "restart": np.zeros(1)}
 
+    def check(self, params: dict[str, float]) -> None:
+        if self.floor_m is not None and params["delta"] < params["r_vehicle"] + self.floor_m:
+            raise ValueError(
+                f"{self.name}: delta ({params['delta']:g} m) must be at least r_vehicle "
+                f"({params['r_vehicle']:g} m) + the floor margin ({self.floor_m:g} m): the soft "
+                f"keep-out lies outside the hard floor")
+
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         self.obstacles.set(pos, vel, acc, radius)
 
-    def hold(self, x: np.ndarray) -> np.ndarray:
-        """Position-hold input at state x: LQR about hover at the held position, clipped to
-        the MPC's input bounds."""
-        if self.hold_at is None:
-            self.hold_at = x[[0, 2]].copy()
+    def escape(self, x: np.ndarray) -> np.ndarray:
+        """The last resort, when no plan can be flown: the LQR about hover (hold_gain)
+        towards rest at a point outside the keep-outs, clipped to the MPC's input bounds.
+        The point is the vehicle's position at the first such step, then the point kept,
+        each time pushed out of the keep-outs it is in (escape_point): the vehicle brakes
+        and steers away from the obstacles around it, not to where it is."""
+        self.rest_at = escape_point(x[[0, 2]] if self.rest_at is None else self.rest_at,
+                                    self.obstacles.every, 2, self.params["delta"],
+                                    self.escape_step_m)
         err = x.copy()
-        err[[0, 2]] -= self.hold_at
+        err[[0, 2]] -= self.rest_at
         return np.clip(self.hover - self.hold_k @ err, self.u_low, self.u_high)
 
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
@@ -677,7 +711,7 @@ class NMPC(_Generated):
         if ok:
             self.plan[:] = out["w"]
             self.plan_left = self.stale_plan_steps + 1
-            self.hold_at = None
+            self.rest_at = None
             u, kind = out["w"][:2], 0
         else:  # the shifted previous plan, then the least-violation plan or position hold
             self.plan[:] = shifted_plan(self.plan, 2 * self.horizon)
@@ -686,10 +720,10 @@ class NMPC(_Generated):
                 u, kind = self.plan[:2], 1
             elif status == 2 and finite:  # solved, but needs slack
                 self.plan[:] = out["w"]
-                self.hold_at = None
+                self.rest_at = None
                 u, kind = out["w"][:2], 2
             else:
-                u, kind = self.hold(x), 3
+                u, kind = self.escape(x), 3
         o = self.outputs
         o["u"][:] = u
         o["status"][0] = status

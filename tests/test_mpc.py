@@ -125,8 +125,9 @@ def test_rti_does_one_iteration_and_says_so():
 
 
 def test_unmeetable_constraint_is_reported_and_falls_back():
-    """An obstacle on top of the vehicle: the plan needs slack → infeasible → the
-    controller flies the next input of its previous plan and counts a fallback."""
+    """An obstacle whose keep-out δ + r holds the vehicle, its floor not (centre 0.6 m
+    away; floor 0.3 + 0.15 + 0.05 m, keep-out 0.7 m): the plan needs slack → infeasible →
+    the controller flies the next input of its previous plan and counts a fallback."""
     ctrl = NMPC("mpc-dc", 2)
     sc = scenario.load("static-2d")
     x = sc.initial_state(ctrl.fn.fields["x0"])
@@ -135,7 +136,7 @@ def test_unmeetable_constraint_is_reported_and_falls_back():
     ctrl.step(0.0, x, sc.reference_at)
     assert ctrl.outputs["fallback"][0] == 0
     expected = ctrl.plan[2:4].copy()  # the previous plan's next input
-    ctrl.set_obstacles(np.array([[0.05, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
+    ctrl.set_obstacles(np.array([[0.6, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
     u = ctrl.step(0.1, x, sc.reference_at)
     assert ctrl.outputs["status"][0] == 2
     assert ctrl.outputs["fallback"][0] == 1
@@ -467,11 +468,11 @@ def test_a_failing_generated_call_is_a_counted_fallback():
         assert ctrl.outputs["status"][0] == CALL_FAILED and ctrl.outputs["fallback"][0] == 1
         assert np.isfinite(ctrl.outputs["u"]).all()
         kinds.append(int(ctrl.outputs["fallback_kind"][0]))
-    assert kinds == [1] * STALE + [3, 3]  # previous plan, then position hold
+    assert kinds == [1] * STALE + [3, 3]  # previous plan, then the escape
     assert ctrl.status_names[str(CALL_FAILED)] == "call_failed"
-    del ctrl.fn.call  # the compiled call again: an obstacle on the vehicle needs slack
+    del ctrl.fn.call  # the compiled call again: a keep-out holding the vehicle needs slack
     ctrl.step(0.9, x, sc.reference_at)
-    ctrl.set_obstacles(np.array([[0.05, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
+    ctrl.set_obstacles(np.array([[0.6, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
     kinds = []
     for k in range(STALE + 1):
         ctrl.step(1.0 + 0.1 * k, x, sc.reference_at)
@@ -481,8 +482,28 @@ def test_a_failing_generated_call_is_a_counted_fallback():
     np.testing.assert_array_equal(ctrl.outputs["u"], ctrl.fn.outputs["w"][:2])
 
 
-def test_position_hold_stops_a_drifting_vehicle():
-    """The hold fallback, flown on the torque plant at the MPC's rate from a 0.4 m/s drift
+def test_an_obstacle_inside_the_floor_fails_the_call_and_the_vehicle_escapes():
+    """The vehicle within contact + margin of an obstacle (0.45 m from its centre, floor
+    0.5 m): no plan meets the hard floor, the QP step refuses (call_failed), and once the
+    previous plan is used up the escape steers away from the obstacle (−x) and brakes."""
+    ctrl = NMPC("mpc-dc", 2)
+    sc = scenario.load("static-2d")
+    x = sc.initial_state(ctrl.fn.fields["x0"])
+    none = np.zeros((0, 2))
+    ctrl.set_obstacles(none, none, none, np.zeros(0))
+    ctrl.step(0.0, x, sc.reference_at)  # a plan to fall back on
+    ctrl.set_obstacles(np.array([[0.45, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
+    kinds = []
+    for k in range(1, STALE + 3):
+        ctrl.step(0.1 * k, x, sc.reference_at)
+        assert ctrl.outputs["status"][0] == CALL_FAILED
+        kinds.append(int(ctrl.outputs["fallback_kind"][0]))
+    assert kinds == [1] * STALE + [3, 3]
+    np.testing.assert_allclose(ctrl.rest_at, [0.45 - 0.7, -2.0], rtol=0, atol=1e-12)
+
+
+def test_the_escape_stops_a_drifting_vehicle():
+    """The escape fallback, clear of obstacles, flown on the torque plant at the MPC's rate from a 0.4 m/s drift
     (the drift that carried the old open-loop hover into an obstacle), stops the vehicle
     within 0.15 m and holds it."""
     ctrl = NMPC("mpc-dc", 2)
@@ -493,7 +514,7 @@ def test_position_hold_stops_a_drifting_vehicle():
     x = np.array([0.0, 0.4, -2.0, -0.3, 0.05, 0.0])
     path = []
     for _ in range(80):  # 8 s
-        plant.inputs["u"][:] = ctrl.hold(x)
+        plant.inputs["u"][:] = ctrl.escape(x)
         for _ in range(per_step):
             plant.inputs["x"][:] = x
             plant.call()
@@ -770,7 +791,11 @@ def _recorded_step(ctrl, rec):
     obstacles; returns (x0, reference_at) for NMPC.step at t = 0."""
     ctrl.plan[:] = rec["w_prev"]
     ctrl.u_prev[:] = rec["u_prev"]
-    ctrl.active[:] = rec["active_prev"]
+    # recorded before the floor rows were appended to the constraints: their bits, the
+    # last of each half of the masks (held, then lower), are 0
+    held, lower = np.split(np.asarray(rec["active_prev"]), 2)
+    ctrl.active[:] = np.concatenate([np.resize(np.r_[h, np.zeros(len(ctrl.active) // 2)],
+                                               len(ctrl.active) // 2) for h in (held, lower)])
     rows = np.reshape(rec["obs"], (MPC["obstacle_slots"], -1))
     rows = rows[rows[:, -1] == 1]
     ctrl.set_obstacles(rows[:, 0:2], rows[:, 2:4], rows[:, 4:6], rows[:, 6])
@@ -831,3 +856,73 @@ def test_a_walled_campaign_scenario_goes_round(name, spec, monkeypatch):
     assert rec["msm_m"] >= rec["delta"] - (0.01 if "cbf" in spec else 0.1)
     monkeypatch.setattr(NMPC, "detour", lambda self, *reference: None)
     assert campaign.run_one(text, spec)["stuck"]  # it is a wall: without the detour, a stop
+
+
+MIXED = Path(__file__).parent / "data" / "mixed-2d-example.toml"
+
+
+@pytest.mark.parametrize("spec", ["mpc-cbf", "mpc-cbf:rti", "mpc-dc"])
+def test_a_gap_narrower_than_two_delta_is_passed_above_the_floor(spec):
+    """Static clutter with crossing movers, where δ cannot be kept: MPC-CBF's slack, one
+    per slot for the whole horizon, let its least-violation plan cut 0.056 m into a static
+    disc (SQP and RTI alike). With the hard floor it gives up δ, never contact: the
+    closest surface-to-surface approach stays above 0 and the flight is not aborted."""
+    from harness import campaign
+    rec = campaign.run_one(MIXED.read_text(), spec)
+    assert not rec["aborted"], rec["error"]
+    assert not rec["collision"] and rec["min_clearance_m"] > 0
+
+
+def test_the_floor_bounds_mpc_dc_slack_and_holds_mpc_cbf_at_every_step():
+    """The floor's rows: MPC-DC's slack bound is (δ + r)² − (r + r_vehicle + margin)², so
+    every soft row implies the floor; MPC-CBF's floor rows are eq. 22 at the floor, one a
+    step, and each kind's rows are never slackened (no slack in their gradient)."""
+    p = [0.4, 0.6, 0.3, 3.0, 0.15]
+    slot = [1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.3, 1.0]
+    for kind in ("dc", "cbf"):
+        pb = Problem(DEFAULT.mpc, DEFAULT.vehicle, kind)
+        n_floor = 1 if kind == "dc" else MPC["horizon"]
+        floor = pb.g[-MPC["obstacle_slots"] * n_floor:]
+        slacks = slice(pb.layout.n_u, pb.layout.n_u + MPC["obstacle_slots"])
+        grad = ca.Function("J", [pb.w, pb.P], [ca.jacobian(floor, pb.w)[:, slacks]])
+        w = np.r_[np.tile(HOVER, MPC["horizon"]), np.zeros(pb.layout.n_s)]
+        P = np.r_[[0.0, 0.0, -2.0, 0.0, 0.0, 0.0], HOVER, np.zeros(3 * MPC["horizon"]),
+                  slot, np.zeros(16), p]
+        J = np.asarray(grad(w, P))
+        if kind == "dc":
+            # s_0 ≤ room: the bound itself; the inactive slots' rows are the constant 1
+            np.testing.assert_array_equal(J, -np.diag([1.0, 0.0, 0.0]))
+            room = float(ca.Function("g", [pb.w, pb.P], [floor[0]])(w, P))
+            assert room == pytest.approx((0.4 + 0.3) ** 2 - (0.3 + 0.15 + 0.05) ** 2)
+        else:
+            assert not J.any()
+            values = np.asarray(ca.Function("g", [pb.w, pb.P], [floor])(w, P)).ravel()
+            # at hover on the spot, 1 m from the centre: 1 − 0.5², then the inactive slots' 1
+            np.testing.assert_allclose(values[:MPC["horizon"]], 1.0 - 0.5 ** 2, rtol=1e-12)
+            np.testing.assert_array_equal(values[MPC["horizon"]:], 1.0)
+
+
+def test_the_escape_brakes_and_steers_out_of_a_keep_out():
+    """The last resort, flown on the torque plant at the MPC's rate: a vehicle drifting at
+    0.4 m/s towards an obstacle 0.55 m ahead (centre; r = 0.2 m, inside δ + r = 0.6 m)
+    brakes without contact and comes to rest outside the keep-out, on its own side. A hold
+    in place would rest inside it."""
+    ctrl = NMPC("mpc-dc", 2)
+    centre = np.array([0.55, -2.0])
+    ctrl.set_obstacles(centre[None], np.zeros((1, 2)), np.zeros((1, 2)), [0.2])
+    plant = CompiledFunction("quadcbf_plant2d")
+    plant.inputs["h"][0] = plant.meta["baked"]["h_default_s"]
+    baked = plant.meta["baked"]
+    per_step = round(MPC["ts_s"] / (baked["h_default_s"] * baked["substeps"]))
+    x = np.array([0.0, 0.4, -2.0, 0.0, 0.0, 0.0])
+    gaps = []
+    for _ in range(100):  # 10 s
+        plant.inputs["u"][:] = ctrl.escape(x)
+        for _ in range(per_step):
+            plant.inputs["x"][:] = x
+            plant.call()
+            x = plant.outputs["x_next"].copy()
+            gaps.append(np.linalg.norm(x[[0, 2]] - centre))
+    assert min(gaps) > 0.2 + 0.15  # no contact (vehicle radius 0.15 m)
+    assert gaps[-1] >= 0.6 - 0.01 and x[0] < centre[0]
+    assert np.abs(x[[1, 3]]).max() < 0.01  # at rest
