@@ -230,7 +230,14 @@ def test_overrides_beyond_their_range_are_refused_naming_it(controller, dim):
     ctrl = make_controller(controller, dim)
     assert ctrl.ranges == {k: runtime_range(k, v) for k, v in ctrl.params.items()}
     for k, (low, high) in ctrl.ranges.items():
-        assert make_controller(controller, dim, {k: high}).params[k] == high
+        top = high
+        if k == "r_vehicle" and controller.startswith("mpc-"):
+            # the MPCs' hard floor lies under δ's keep-out: r_vehicle ≤ δ − floor margin
+            with pytest.raises(ValueError, match=r"delta \(0.4 m\) must be at least "
+                                                 r"r_vehicle \(2 m\) \+ the floor margin"):
+                make_controller(controller, dim, {k: high})
+            top = ctrl.params["delta"] - ctrl.floor_m
+        assert make_controller(controller, dim, {k: top}).params[k] == top
         shown = ("is a switch" if k in ctrl.switches
                  else rf"must be in .{re.escape(f'{low:g}, {high:g}]')}, got")
         with pytest.raises(ValueError, match=rf"parameter {k} {shown}"):
