@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import tomli_w
+from scipy.stats import binomtest
 
 from harness.scenario import Scenario, ScenarioError, load
 
@@ -714,14 +715,12 @@ class Journal:
 
 # ---------------------------------------------------------------------------- summaries
 
-def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n (95 % for the default z)."""
+def wilson(k: int, n: int) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion k/n (scipy's)."""
     if n == 0:
         return (0.0, 1.0)
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 def _flag(row: dict, key: str) -> bool:
