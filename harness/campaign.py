@@ -63,10 +63,13 @@ MAX_DRAWS = 200
 STUCK_M = 1.0  # a run farther than this from the reference's end in its last
 STUCK_WINDOW_S = 3.0  # seconds is stuck (one still swinging about the end is not there)
 MPC_DELTA_TOL_M = 0.01  # an MPC run is "under δ" below δ − 1 cm of clearance (the target)
+# a run had its hard floor as the binding limit if its closest surface-to-surface approach
+# came within the controller's floor margin + this of contact
+FLOOR_TOL_M = 0.01
 
 RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", "collision",
               "collision_samples", "min_clearance_m", "min_clearance_t_s", "msm_m", "min_h1",
-              "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
+              "delta", "under_delta", "at_floor", "end_error_m", "stuck", "mae_m", "fallbacks",
               "least_violation_steps", "escape_steps", "solver_status", "decision_median_s",
               "decision_p99_s", "decision_max_s", "execution_s", "dropped_barrier_steps",
               "end_clearance_m", "narrowest_gap_m", "end_window_max_m", "end_closest_m",
@@ -530,6 +533,15 @@ def run_one(scenario_text: str, spec: str) -> dict:
     return rec
 
 
+def floor_margin_m(name: str, dim: int) -> float | None:
+    """How far above contact controller `name`'s hard floor lies [m]; None if it has none."""
+    from harness.generated import load_manifest
+    params = load_manifest()["parameters"]
+    if name.startswith("mpc-"):
+        return params["mpc"]["floor_margin_m"] if params["mpc"]["hard_floor"] else None
+    return params[f"cbf{dim}d"].get("floor_margin_m")
+
+
 def _outcome(sc: Scenario, name: str, res) -> dict:
     """A flown run's columns of RUN_FIELDS (run_one)."""
     from harness import metrics
@@ -547,6 +559,9 @@ def _outcome(sc: Scenario, name: str, res) -> dict:
     closest = float(to_end[res.t >= min(sc.reference_end_s(), res.t[-1])].min())
     wall = walls(sc, name)
     at_wall = ended_at_wall(sc, name, wall, res.position[-1])
+    floor = floor_margin_m(name, sc.dim)
+    at_floor = "" if floor is None or not clear.size else bool(
+        clear.min() < floor + FLOOR_TOL_M)
     if "h1" in res.info:  # closed form: the certificate h1 against its level δ
         under = m["h1_min"] < delta
     else:  # MPC: clearance beyond the radius against δ [m]
@@ -555,7 +570,7 @@ def _outcome(sc: Scenario, name: str, res) -> dict:
         collision=metrics.collisions(res) > 0, collision_samples=metrics.collisions(res),
         min_clearance_m=float(clear.min()) if clear.size else math.inf,
         min_clearance_t_s=float(res.t[k]), msm_m=m["msm"], min_h1=m.get("h1_min", ""),
-        delta=delta, under_delta=bool(under), end_error_m=end_error,
+        delta=delta, under_delta=bool(under), at_floor=at_floor, end_error_m=end_error,
         stuck=window_max > STUCK_M, end_window_max_m=window_max, end_closest_m=closest,
         reference_walled="" if wall is None else bool(len(wall)),
         ended_at_wall="" if at_wall is None else at_wall,
@@ -760,8 +775,8 @@ def stuck_reason(row: dict) -> str:
 
 def summarise(rows: list[dict]) -> dict:
     """controllers.<controller>.<family | all>.{runs, collision_runs, aborted_runs,
-    under_delta_runs, stuck_runs, fallback_runs, min_clearance_m, …} with 95 % Wilson
-    intervals of every rate."""
+    under_delta_runs, at_floor_runs, stuck_runs, fallback_runs, min_clearance_m, …} with
+    95 % Wilson intervals of every rate."""
     out: dict = {}
     groups: dict = {}
     for r in rows:
@@ -772,7 +787,7 @@ def summarise(rows: list[dict]) -> dict:
             n = len(rs)
             flown = [r for r in rs if not _flag(r, "aborted")]
             s = {"runs": n, "flown_runs": len(flown)}
-            for key in ("collision", "aborted", "under_delta", "stuck"):
+            for key in ("collision", "aborted", "under_delta", "at_floor", "stuck"):
                 k = sum(_flag(r, key) for r in rs)
                 lo, hi = wilson(k, n)
                 s[f"{key}_runs"] = k
@@ -785,6 +800,7 @@ def summarise(rows: list[dict]) -> dict:
             k = s["stuck_runs"] - s["stuck_at_margin_runs"]
             lo, hi = wilson(k, n)
             s["stuck_not_at_margin_rate"] = {"rate": k / n, "ci95": [lo, hi]}
+            s["floor_judged"] = any(r["at_floor"] != "" for r in flown)
             s["fallback_runs"] = sum(_number(r, "fallbacks") > 0 for r in flown)
             clear = [_number(r, "min_clearance_m") for r in flown]
             s["min_clearance_m"] = min(clear) if clear else None
@@ -818,7 +834,10 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          "Counts with the rate and its 95 % Wilson interval. Clearance is surface to surface "
          "(centre distance − obstacle radius − vehicle radius; < 0 is a collision). "
          f"Under δ: closed form h1 < δ, MPC clearance beyond the radius < δ − "
-         f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: > {STUCK_M} m from the reference's end at "
+         f"{MPC_DELTA_TOL_M * 100:.0f} cm. At the floor: the run's worst clearance came "
+         f"within the controller's hard floor margin + {FLOOR_TOL_M * 100:.0f} cm of contact "
+         "(the floor, not δ, was the binding limit; — where the controller has no floor). "
+         "Stuck: > {STUCK_M} m from the reference's end at "
          f"some time in the flight's last {STUCK_WINDOW_S:.0f} s (generated references hold "
          "their end for the last seconds); of those, at margin (forced by it): the nearest "
          f"point the controller's own rest margin allows lies more than {STUCK_M} m from the "
@@ -827,15 +846,16 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          f"{STUCK_M} m of a group of obstacles whose keep-outs overlap and which the "
          "reference runs into (static obstacles only); never: the rest. Not at margin: "
          "all stuck runs but those at margin, of all runs.",
-         "", "| controller | family | runs | collisions | aborted | under δ | stuck | "
-         "at margin / arrived / walled / never | stuck, not at margin | worst clearance (m) | "
-         "median MAE (m) | fallback runs |", "|---" * 12 + "|"]
+         "", "| controller | family | runs | collisions | aborted | under δ | at the floor | "
+         "stuck | at margin / arrived / walled / never | stuck, not at margin | "
+         "worst clearance (m) | median MAE (m) | fallback runs |", "|---" * 13 + "|"]
     for ctrl, fams in summary["controllers"].items():
         for fam, s in fams.items():
             worst = "—" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.3f}"
             mae = "—" if s["mae_median_m"] is None else f"{s['mae_median_m']:.3f}"
             L.append(f"| {ctrl} | {fam} | {s['runs']} | {rate(s, 'collision')} | "
-                     f"{rate(s, 'aborted')} | {rate(s, 'under_delta')} | {rate(s, 'stuck')} "
+                     f"{rate(s, 'aborted')} | {rate(s, 'under_delta')} | "
+                     f"{rate(s, 'at_floor') if s['floor_judged'] else '—'} | {rate(s, 'stuck')} "
                      f"| {' / '.join(str(s[f'stuck_{w}_runs']) for w in STUCK_REASONS)} "
                      f"| {not_at_margin(s)} "
                      f"| {worst} | {mae} | {s['fallback_runs']} |")

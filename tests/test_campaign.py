@@ -9,6 +9,7 @@ import pytest
 
 from harness import campaign as C
 from harness.cli import main
+from harness.generated import load_manifest
 from harness.scenario import Scenario, load
 
 SPECS = ("cbf-eb", "mpc-cbf:rti")
@@ -366,6 +367,21 @@ def test_stuck_runs_get_one_reason_each():
     s = C.summarise(rows)["controllers"]["c"]["all"]
     assert [s[f"stuck_{w}_runs"] for w in C.STUCK_REASONS] == [1, 2, 1, 3]
     assert s["stuck_not_at_margin_rate"]["rate"] == pytest.approx(6 / 9)
+
+
+def test_the_floor_binding_rate_counts_runs_at_the_floor_where_judged():
+    def row(controller, at_floor):
+        r = dict.fromkeys(C.RUN_FIELDS, "")
+        r.update(controller=controller, family="f", aborted="False", collision="False",
+                 under_delta="False", stuck="False", fallbacks="0", min_clearance_m="0.05",
+                 mae_m="0.1", decision_p99_s="1e-6", at_floor=at_floor)
+        return r
+    s = C.summarise([row("m", "True"), row("m", "False"), row("m", "True"), row("c", "")])
+    m, c = s["controllers"]["m"]["all"], s["controllers"]["c"]["all"]
+    assert m["at_floor_runs"] == 2 and m["at_floor_rate"]["rate"] == pytest.approx(2 / 3)
+    assert m["floor_judged"] and not c["floor_judged"] and c["at_floor_runs"] == 0
+    assert C.floor_margin_m("mpc-cbf", 2) == load_manifest()["parameters"]["mpc"][
+        "floor_margin_m"]
 
 
 def test_journal_refuses_another_versions_columns(tmp_path):

@@ -871,6 +871,7 @@ def test_a_gap_narrower_than_two_delta_is_passed_above_the_floor(spec):
     rec = campaign.run_one(MIXED.read_text(), spec)
     assert not rec["aborted"], rec["error"]
     assert not rec["collision"] and rec["min_clearance_m"] > 0
+    assert rec["at_floor"] is (spec != "mpc-dc")  # MPC-DC keeps 0.2 m here: δ, not the floor
 
 
 def test_the_floor_bounds_mpc_dc_slack_and_holds_mpc_cbf_at_every_step():
