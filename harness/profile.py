@@ -47,6 +47,11 @@ TARGETS = ("host", *embedded.TARGETS)
 WHERE = ("c", "cffi", "sitl", "sitl-step", "casadi", "ipopt-c", "ipopt", "acados-rti")
 SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status is the point
 OVERRUNS_LISTED = 10  # overrunning samples named in the markdown; the JSON holds every one
+ACADOS_PASSES = 3  # C-loop passes of ours and of every acados configuration, alternating
+SLACK_ACTIVE = 1e-9  # our slack above which a step counts as relaxing a constraint
+# |Δu₀| [N or N·m] a fair acados configuration keeps where no slack is active: HPIPM's
+# stopping tolerances alone move it by up to about 1e-3
+AGREE_MAX_N = 1e-2
 
 
 def paper_decision_s(controller: str) -> float:
@@ -152,26 +157,122 @@ def _host_times(fn, name, solver, rows, samples, repeat, reference, acados) -> t
              "ipopt-c": time_calls(NMPC(name, 2, solver="ipopt-c").fn, rows, 1),
              "ipopt": time_calls(NMPC(name, 2, solver="ipopt").fn, rows, 1)}
     if solver == "rti" and acados["available"]:
-        peer = acados_rti.time_rti(name, rows)
-        times["acados-rti"] = peer["ns"]
-        acados.setdefault("vs_ours", {})[name] = acados_agreement(fn, rows, peer)
+        peer = acados_comparison(fn, name, rows)
+        times["acados-rti"] = peer.pop("ns")
+        acados.setdefault("vs_ours", {})[name] = peer
     return times, "ipopt-c"
 
 
-def acados_agreement(fn, rows, peer: dict) -> dict:
+def _ours(fn, rows) -> dict[str, np.ndarray]:
+    """Our RTI step on every recorded input: first input and largest slack."""
+    out = [fn.evaluate(**{k: v[s] for k, v in rows.items()}) for s in range(len(rows["x0"]))]
+    return {"u": np.array([o["u"] for o in out]),
+            "slack": np.array([max(np.max(o["slack"]), np.max(o["limit_slack"])) for o in out])}
+
+
+def _spread(d: np.ndarray) -> dict:
+    return ({"median": float(np.median(d)), "p90": float(np.percentile(d, 90)),
+             "max": float(d.max())} if d.size else {}) | {"samples": int(d.size)}
+
+
+def acados_agreement(fn, rows, peer: dict, ours: dict | None = None) -> dict:
     """How acados' RTI step compares with ours on the same inputs: |Δu₀| (the largest of
-    the two inputs) median/p90/max, its status counts and QP iterations."""
-    ours = np.array([fn.evaluate(**{k: v[s] for k, v in rows.items()})["u"]
-                     for s in range(len(peer["u0"]))])
-    du0 = np.abs(ours - peer["u0"]).max(axis=1)
+    the two inputs) median/p90/max, over all steps and split by whether a slack of ours is
+    active (> SLACK_ACTIVE), its status counts and QP iterations."""
+    ours = ours or _ours(fn, rows)
+    du0 = np.abs(ours["u"] - peer["u0"]).max(axis=1)
+    active = ours["slack"] > SLACK_ACTIVE
     it = peer["qp_iter"]
-    return {"du0": {"median": float(np.median(du0)), "p90": float(np.percentile(du0, 90)),
-                    "max": float(du0.max())},
+    return {"du0": _spread(du0), "du0_slack_active": _spread(du0[active]),
+            "du0_no_slack": _spread(du0[~active]),
             "status": {int(k): int(v) for k, v in zip(*np.unique(peer["status"],
                                                                  return_counts=True))},
             "qp_iter": {"median": float(np.median(it)), "max": int(it.max()),
                         "at_cap": int((it >= acados_rti.QP_ITER_MAX).sum())},
             "samples": len(du0)}
+
+
+def fair(a: dict) -> bool:
+    """A configuration an acados user would fly: every solve a success, none stopped at
+    the QP iteration cap, the first input ours wherever no slack is active."""
+    return (set(a["status"]) == {0} and a["qp_iter"]["at_cap"] == 0
+            and a["du0_no_slack"].get("max", 0) <= AGREE_MAX_N)
+
+
+def acados_comparison(fn, name, rows) -> dict:
+    """Every acados configuration of acados_rti.CONFIGS on the recorded inputs: agreement,
+    status, QP iterations, and C-loop times in ACADOS_PASSES passes alternating with ours.
+    The fastest fair configuration's fields are the top level (its per-step times, the
+    median over passes, in "ns"); the others are under "configs"."""
+    ours = _ours(fn, rows)
+    with acados_rti.Peer(name, rows, acados_rti.CONFIGS) as peer:
+        ours_ns, passes = [], []
+        for _ in range(ACADOS_PASSES):
+            ours_ns.append(fn.time_in_c(rows, acados_rti.REPEAT))
+            passes.append(peer.time_pass())
+        solves = peer.solves
+    ours_med = np.array([np.median(t) for t in ours_ns])
+    configs, ns = {}, {}
+    for c in acados_rti.CONFIGS:
+        for p in passes:  # every pass solved as the Python loop did
+            if not (np.array_equal(p[c]["u0"], solves[c]["u0"])
+                    and np.array_equal(p[c]["status"], solves[c]["status"])):
+                raise RuntimeError(f"acados {c.key}: its C loop and Python loop differ")
+        ns[c] = np.median([p[c]["solve_ns"] for p in passes], axis=0)
+        med = np.array([np.median(p[c]["solve_ns"]) for p in passes])
+        ratio = med / ours_med
+        configs[c.key] = acados_agreement(fn, rows, solves[c], ours) | {
+            "label": label(c),
+            "time_s": {"median": float(np.median(med)) * 1e-9,
+                       "time_tot_median": float(np.median(solves[c]["time_tot_ns"])) * 1e-9,
+                       "set_inputs_median": float(np.median(
+                           [p[c]["set_ns"] for p in passes])) * 1e-9},
+            "ratio": {"median": float(np.median(ratio)), "min": float(ratio.min()),
+                      "max": float(ratio.max()), "passes": ACADOS_PASSES}}
+        configs[c.key]["fair"] = fair(configs[c.key])
+    candidates = [c for c in acados_rti.CONFIGS if configs[c.key]["fair"]] or list(
+        acados_rti.CONFIGS)
+    best = min(candidates, key=lambda c: configs[c.key]["time_s"]["median"])
+    return configs[best.key] | {"config": best.key, "ours_c_median_s": float(
+        np.median(ours_med)) * 1e-9, "configs": configs, "ns": ns[best]}
+
+
+def label(c: acados_rti.Config) -> str:
+    """A configuration in words, e.g. "identical NLP, PARTIAL_CONDENSING_HPIPM
+    (qp_solver_cond_N 3), SPEED_ABS, μ0 100"."""
+    words = ["identical NLP" if c.formulation == "same" else "per-stage soft constraints",
+             c.qp_solver + (f" (qp_solver_cond_N {c.cond_n})" if c.cond_n else "")]
+    if c.hpipm_mode:
+        words.append(c.hpipm_mode)
+        words.append(f"μ0 {c.mu0:g}" if c.mu0 else "default μ0")
+    return ", ".join(words)
+
+
+def acados_statement(acados: dict) -> str:
+    """The one statement of how acados compares, for the printout and profile.md."""
+    if not acados["available"]:
+        return f"acados: not measured: {acados['reason']}."
+    vs = acados.get("vs_ours", {})
+    if not vs:
+        return "acados: available, no RTI case profiled."
+    parts = []
+    for name, v in vs.items():
+        t, r = v["time_s"], v["ratio"]
+        parts.append(
+            f"{name}: {label(acados_rti.Config.parse(v['config']))}"
+            f"{'' if v['fair'] else ' (no configuration was fair)'}, {t['median'] * 1e6:.1f} µs "
+            f"median in acados' C API loop (time_tot from Python {t['time_tot_median'] * 1e6:.1f}"
+            f" µs), ours {v['ours_c_median_s'] * 1e6:.1f} µs in the same run: "
+            f"{r['median']:.1f}× ({r['min']:.1f}–{r['max']:.1f}× over {r['passes']} passes); "
+            f"|Δu₀| median {v['du0']['median']:.1e}, max {v['du0']['max']:.1e} N")
+    return ("acados, the fastest fair configuration of harness/acados_rti.py (every solve "
+            f"status 0, none at HPIPM's {acados_rti.QP_ITER_MAX}-iteration cap, first inputs "
+            f"within {AGREE_MAX_N:g} N of ours where no slack is active): "
+            + "; ".join(parts) + f". Caveats: {acados['version']} is acados "
+            f"{acados_rti.ACADOS_RELEASE}, the newest on PyPI for Python 3.11, built "
+            "without DAQP: its QPs go to HPIPM, an interior-point method stopping at "
+            "residuals of 1e-6 (stationarity) and 1e-8, where ours are solved by DAQP, an "
+            "active-set method; both one Gauss–Newton step from the same shifted plan.")
 
 
 def embedded_targets(targets) -> dict[str, str | None]:
@@ -256,6 +357,7 @@ def _print(results: dict) -> None:
             print(f"{key:<14}{'sitl':<11}deadline misses in real time: "
                   f"{entry['sitl_deadline_misses']}, control instants skipped: "
                   f"{entry['sitl_control_skipped']}")
+    print(acados_statement(results["acados"]))
 
 
 def plot_cdf(raw: dict[str, dict[str, np.ndarray]], path: Path) -> None:
@@ -297,7 +399,9 @@ def _host_markdown(results: dict) -> list[str]:
     for key, e in results["controllers"].items():
         paper = paper_decision_s(key)
         peers = [f"{w} {cell(e[w])}: c is {e[w]['median'] / e['c']['median']:.0f}× faster"
-                 for w in ("casadi", "ipopt-c", "ipopt", "acados-rti") if w in e]
+                 for w in ("casadi", "ipopt-c", "ipopt") if w in e]
+        if "acados-rti" in e:  # its ratio: the statement below, on alternating passes
+            peers.append(f"acados-rti {cell(e['acados-rti'])}")
         lines.append(f"| {key} | {paper * 1e6:.0f} | {cell(e['c'])} | {cell(e['cffi'])} | "
                      f"{cell(e.get('sitl'))} | {cell(e.get('sitl-step'))} | "
                      f"{e['c']['speedup_vs_paper']:.0f} | {e['static_workspace_bytes']} | "
@@ -307,18 +411,27 @@ def _host_markdown(results: dict) -> list[str]:
     if misses:
         lines += ["", "Real-time SITL deadline misses (physics periods started more than one "
                   "period late): " + ", ".join(misses) + "."]
-    a = results["acados"]
-    if a["available"]:
-        agree = "; ".join(
-            f"{k}: |Δu₀| median {v['du0']['median']:.1e}, p90 {v['du0']['p90']:.1e}, max "
-            f"{v['du0']['max']:.1e}; status {v['status']} (0 = success); QP iterations "
-            f"median {v['qp_iter']['median']:.0f}, max {v['qp_iter']['max']}, "
-            f"{v['qp_iter']['at_cap']} of {v['samples']} at the cap"
-            for k, v in a.get("vs_ours", {}).items())
-        lines += ["", f"acados: SQP-RTI on the identical NLP ({a['version']}; one slack per "
-                  f"obstacle slot, HPIPM, harness/acados_rti.py). Against our RTI: {agree}."]
-    else:
-        lines += ["", f"acados: not measured: {a['reason']}."]
+    lines += ["", acados_statement(results["acados"])]
+    vs = results["acados"].get("vs_ours", {})
+    if vs:
+        lines += ["", "Every acados configuration (harness/acados_rti.py; µs medians in acados' "
+                  "C API loop over the passes, × = over ours in the same pass; |Δu₀| in N "
+                  "against our RTI, and on the steps where a slack of ours is active):", "",
+                  "| MPC | configuration | fair | status | QP iterations median / max / at "
+                  "cap | \\|Δu₀\\| median / p90 / max | \\|Δu₀\\| with a slack active: "
+                  "steps, max | C loop | time_tot | × ours |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for name, v in vs.items():
+            for key, c in v["configs"].items():
+                d, da, it, t, r = (c["du0"], c["du0_slack_active"], c["qp_iter"],
+                                   c["time_s"], c["ratio"])
+                best = " (the statement's)" if key == v["config"] else ""
+                lines.append(
+                    f"| {name} | {c['label']}{best} | {'yes' if c['fair'] else 'no'} | "
+                    f"{c['status']} | {it['median']:.0f} / {it['max']} / {it['at_cap']} | "
+                    f"{d['median']:.1e} / {d['p90']:.1e} / {d['max']:.1e} | "
+                    f"{da['samples']}, {da.get('max', 0):.1e} | {t['median'] * 1e6:.1f} | "
+                    f"{t['time_tot_median'] * 1e6:.1f} | {r['median']:.1f} "
+                    f"({r['min']:.1f}–{r['max']:.1f}) |")
     return lines
 
 

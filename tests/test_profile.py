@@ -9,7 +9,7 @@ import pytest
 from harness import acados_rti
 from harness.controllers import NMPC
 from harness.profile import (CASES, PAPER_DECISION_S, acados_agreement, embedded_markdown,
-                             profile, recorded_inputs)
+                             fair, profile, recorded_inputs)
 
 
 def test_profile_one_controller_end_to_end(tmp_path):
@@ -47,14 +47,24 @@ def test_profile_one_controller_end_to_end(tmp_path):
 @pytest.mark.parametrize("name", ["mpc-dc", "mpc-cbf"])
 def test_acados_rti_solves_the_same_ocp(name):
     rows = recorded_inputs("moving-2d", name, samples=40, solver="rti")
-    peer = acados_rti.time_rti(name, rows)
+    peer = acados_rti.time_rti(name, rows)  # the C loop solved as the Python loop, or raises
     a = acados_agreement(NMPC(name, 2, solver="rti").fn, rows, peer)
-    assert (peer["ns"] > 0).all() and a["status"] == {0: 40}
-    # finite bounds: HPIPM meets its stopping test (with 1e9 it hit the cap on every step)
-    assert a["qp_iter"]["at_cap"] <= 4 and a["qp_iter"]["median"] < 30
-    # the identical NLP, one Gauss-Newton step from the same point: the same first input
-    # up to the QP solvers' tolerances (interior point vs active set)
-    assert a["du0"]["median"] < 1e-8 and a["du0"]["p90"] < 1e-6 and a["du0"]["max"] < 1e-3
+    assert (peer["ns"] > 0).all() and (peer["time_tot_ns"] > 0).all()
+    # partial condensing: HPIPM meets its stopping test on every solve (on the fully
+    # condensed QP it stalled at the cap on a few)
+    assert a["status"] == {0: 40} and a["qp_iter"]["at_cap"] == 0 and fair(a)
+    # the identical NLP, one Gauss–Newton step from the same point: the same first input
+    # up to the QP solvers' tolerances (HPIPM stops at a stationarity residual of 1e-6,
+    # DAQP's active set is exact); a weight off by Ts moved the median to 4e-4
+    assert a["du0"]["median"] < 1e-5 and a["du0"]["p90"] < 1e-4 and a["du0"]["max"] < 1e-3
+
+
+def test_acados_configurations_are_named_and_parsed():
+    for c in acados_rti.CONFIGS:
+        assert acados_rti.Config.parse(c.key) == c
+    assert acados_rti.DEFAULT.key == "same/PARTIAL_CONDENSING_HPIPM/3/SPEED_ABS/100"
+    with pytest.raises(ValueError):  # condensing horizon without partial condensing
+        acados_rti.Config("same", "FULL_CONDENSING_HPIPM", 3, "SPEED", None)
 
 
 def test_a_missing_toolchain_is_named_and_the_rest_of_the_profile_runs(tmp_path, monkeypatch):
