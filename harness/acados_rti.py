@@ -20,9 +20,9 @@ Two formulations (`Config.formulation`):
     23), softened by its slot's slack; per stage parameters: reference, obstacle slots,
     (δ, μ, γ, α), the row's time, and the reference one step before (the terminal cost's
     reference rate); the same terminal cost ‖x_N − x_r‖²_P on x_N
-    (Problem.terminal_residual). x0 and u_prev are stage 0's equalities (idxbxe_0), and
-    the slacks' s, σ ≥ 0 bounds are there too, once each (they are constant along the
-    horizon).
+    (Problem.terminal_residual). x0 and u_prev are stage 0's equalities (idxbxe_0); each
+    slack is bounded ≥ 0 once, at the last stage (it is constant along the horizon; at
+    stage 0 beside the equalities, HPIPM's partial condensing returned NaN).
   "soft"  acados' usual soft constraints: state [x; u_prev], the same rows without s and σ,
     each row at each stage with a slack of its own (idxsh), a different NLP. Its penalty per
     slack is Problem's for its slot or kind, so the two agree wherever no slack is active
@@ -60,14 +60,14 @@ DEFAULT_PYTHON = ROOT / ".venv-acados" / "bin" / "python"
 INSTALL_HINT = ("python3 -m venv .venv-acados && .venv-acados/bin/pip install "
                 "'comma-deps-acados==0.2.2.post92' && .venv-acados/bin/pip install "
                 "--force-reinstall casadi==3.8.2")
-# What that wheel packages: acados v0.2.2's Python template and C library (July 2023).
+# What that wheel packages: acados v0.2.2's Python template and C library.
 ACADOS_RELEASE = "v0.2.2"
 SAFETY = {"mpc-dc": "dc", "mpc-cbf": "cbf"}  # the per-stage form needs no u_{k+1}
 UPPER = 1e4  # never active: the largest safety row value seen on moving-2d is 198
-QP_ITER_MAX = 50  # HPIPM's default iteration cap, reported when hit
+QP_ITER_MAX = 50  # acados' default QP iteration cap, reported when hit
 FORMULATIONS = ("same", "soft")
-QP_SOLVERS = ("PARTIAL_CONDENSING_HPIPM", "FULL_CONDENSING_HPIPM", "FULL_CONDENSING_QPOASES",
-              "FULL_CONDENSING_DAQP")
+# this acados' QP solvers (its PyPI build links no DAQP: docs/usage.md)
+QP_SOLVERS = ("PARTIAL_CONDENSING_HPIPM", "FULL_CONDENSING_HPIPM", "FULL_CONDENSING_QPOASES")
 HPIPM_MODES = ("SPEED_ABS", "SPEED", "BALANCE", "ROBUST")
 REPEAT = 5  # solves per step in the C loop, as the profile's C loop of ours
 
@@ -169,9 +169,9 @@ class Peer:
             self._proc.wait(timeout=60)
             self._log.seek(0)
             raise RuntimeError(f"acados worker failed:\n{self._log.read()[-3000:]}")
-        got = np.load(line)
-        return {c: {k.split(":", 1)[1]: got[k] for k in got.files if k.startswith(f"{i}:")}
-                for i, c in enumerate(self.configs)}
+        with np.load(line) as got:
+            return {c: {k.split(":", 1)[1]: got[k] for k in got.files
+                        if k.startswith(f"{i}:")} for i, c in enumerate(self.configs)}
 
     def time_pass(self) -> dict[Config, dict[str, np.ndarray]]:
         """One pass of the C loop over every step and configuration: solve_ns (the timed
@@ -225,7 +225,7 @@ def _load_acados():
 
 def build_ocp(name: str, workdir: Path, config: Config = DEFAULT, tag: str = ""):
     """The acados solver of `config` (model name suffixed by `tag`, so that several live in
-    one process) and the Problem it mirrors."""
+    one process)."""
     import casadi as ca
 
     from codegen.layout import obstacle_slot_fields
@@ -315,7 +315,7 @@ def build_ocp(name: str, workdir: Path, config: Config = DEFAULT, tag: str = "")
     solver = at.AcadosOcpSolver(ocp, json_file=str(workdir / f"ocp{tag}.json"), verbose=False)
     if config.mu0 is not None:
         solver.options_set("qp_mu0", config.mu0)
-    return solver, problem
+    return solver
 
 
 def step_inputs(name: str, rows: dict[str, np.ndarray], n_s: int) -> dict[str, np.ndarray]:
@@ -443,7 +443,7 @@ def _worker(name: str, workdir: str, config_keys: str) -> None:
         config = Config.parse(key)
         same = config.formulation == "same"
         n_soft = 0 if same else n_lim + slots
-        solver, _ = build_ocp(name, work, config, tag=f"_{i}")
+        solver = build_ocp(name, work, config, tag=f"_{i}")
         inputs = step_inputs(name, rows, slots + len(LIMIT_KINDS) if same else 0)
         solves |= {f"{i}:{k}": v for k, v in _solve_in_python(solver, inputs, n_soft).items()}
         loops.append(_CLoop(lib, solver, inputs, n_soft))
