@@ -69,7 +69,7 @@ FORMULATIONS = ("same", "soft")
 # this acados' QP solvers (its PyPI build links no DAQP: docs/usage.md)
 QP_SOLVERS = ("PARTIAL_CONDENSING_HPIPM", "FULL_CONDENSING_HPIPM", "FULL_CONDENSING_QPOASES")
 HPIPM_MODES = ("SPEED_ABS", "SPEED", "BALANCE", "ROBUST")
-REPEAT = 5  # solves per step in the C loop, as the profile's C loop of ours
+REPEAT = 5  # solves per step in the C loop (the fastest counts), and calls of ours
 
 
 @dataclasses.dataclass(frozen=True)

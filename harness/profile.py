@@ -207,8 +207,9 @@ def acados_comparison(fn, name, rows) -> dict:
     ours = _ours(fn, rows)
     with acados_rti.Peer(name, rows, acados_rti.CONFIGS) as peer:
         ours_ns, passes = [], []
-        for _ in range(ACADOS_PASSES):
-            ours_ns.append(fn.time_in_c(rows, acados_rti.REPEAT))
+        for _ in range(ACADOS_PASSES):  # per step the fastest of REPEAT calls, as acados'
+            ours_ns.append(np.min([fn.time_in_c(rows, 1) for _ in range(acados_rti.REPEAT)],
+                                  axis=0))
             passes.append(peer.time_pass())
         solves = peer.solves
     ours_med = np.array([np.median(t) for t in ours_ns])
@@ -257,22 +258,32 @@ def acados_statement(acados: dict) -> str:
         return "acados: available, no RTI case profiled."
     parts = []
     for name, v in vs.items():
-        t, r = v["time_s"], v["ratio"]
+        t, r, d = v["time_s"], v["ratio"], v["du0"]
+        config = acados_rti.Config.parse(v["config"])
+        where = ""
+        if config.formulation == "soft":
+            a, no = v["du0_slack_active"], v["du0_no_slack"]
+            where = (f" (on the {a['samples']} steps where a slack of ours is active, where "
+                     f"the NLPs differ: max {a.get('max', 0):.1e} N; elsewhere max "
+                     f"{no.get('max', 0):.1e} N)")
         parts.append(
-            f"{name}: {label(acados_rti.Config.parse(v['config']))}"
-            f"{'' if v['fair'] else ' (no configuration was fair)'}, {t['median'] * 1e6:.1f} µs "
-            f"median in acados' C API loop (time_tot from Python {t['time_tot_median'] * 1e6:.1f}"
-            f" µs), ours {v['ours_c_median_s'] * 1e6:.1f} µs in the same run: "
-            f"{r['median']:.1f}× ({r['min']:.1f}–{r['max']:.1f}× over {r['passes']} passes); "
-            f"|Δu₀| median {v['du0']['median']:.1e}, max {v['du0']['max']:.1e} N")
-    return ("acados, the fastest fair configuration of harness/acados_rti.py (every solve "
-            f"status 0, none at HPIPM's {acados_rti.QP_ITER_MAX}-iteration cap, first inputs "
-            f"within {AGREE_MAX_N:g} N of ours where no slack is active): "
-            + "; ".join(parts) + f". Caveats: {acados['version']} is acados "
-            f"{acados_rti.ACADOS_RELEASE}, the newest on PyPI for Python 3.11, built "
-            "without DAQP: its QPs go to HPIPM, an interior-point method stopping at "
-            "residuals of 1e-6 (stationarity) and 1e-8, where ours are solved by DAQP, an "
-            "active-set method; both one Gauss–Newton step from the same shifted plan.")
+            f"{name}: {label(config)}{'' if v['fair'] else ' (no configuration was fair)'}, "
+            f"{t['median'] * 1e6:.1f} µs (acados' time_tot from Python "
+            f"{t['time_tot_median'] * 1e6:.1f} µs), ours {v['ours_c_median_s'] * 1e6:.1f} µs "
+            f"in the same passes: {r['median']:.1f}× ({r['min']:.1f}–{r['max']:.1f}× over "
+            f"{r['passes']} passes); first inputs |Δu₀| median {d['median']:.1e}, max "
+            f"{d['max']:.1e} N{where}")
+    return ("acados against our RTI: the fastest fair configuration of harness/acados_rti.py "
+            f"(every solve status 0, none at the {acados_rti.QP_ITER_MAX}-iteration QP cap, "
+            f"first inputs within {AGREE_MAX_N:.0e} N of ours where no slack is active); times "
+            "are medians over the steps of each step's fastest of "
+            f"{acados_rti.REPEAT} solves in C. " + "; ".join(parts)
+            + f". Caveats: {acados['version']} is acados {acados_rti.ACADOS_RELEASE}, the "
+            "newest installable here, built without DAQP (acados with DAQP, the like-for-like "
+            "peer, is not compared: docs/usage.md says why), so its QPs go to HPIPM, an "
+            "interior-point method stopping at residuals of 1e-6 (stationarity) and 1e-8, "
+            "where ours are solved by DAQP's active set; both take one Gauss–Newton step from "
+            "the same shifted plan.")
 
 
 def embedded_targets(targets) -> dict[str, str | None]:

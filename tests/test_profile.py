@@ -1,6 +1,7 @@
 """`quadcbf profile` end to end on one controller: C loop, cffi, onboard SITL, baseline,
 report and figure. (The full profile flies seven real-time SITL runs: a user job.)"""
 
+import dataclasses
 import json
 import os
 
@@ -45,18 +46,24 @@ def test_profile_one_controller_end_to_end(tmp_path):
 @pytest.mark.skipif(not acados_rti.availability()["available"],
                     reason="acados extra not installed (docs/usage.md: quadcbf profile)")
 @pytest.mark.parametrize("name", ["mpc-dc", "mpc-cbf"])
-def test_acados_rti_solves_the_same_ocp(name):
+@pytest.mark.parametrize("formulation", acados_rti.FORMULATIONS)
+def test_acados_rti_solves_the_same_ocp(name, formulation):
     rows = recorded_inputs("moving-2d", name, samples=40, solver="rti")
-    peer = acados_rti.time_rti(name, rows)  # the C loop solved as the Python loop, or raises
+    config = dataclasses.replace(acados_rti.DEFAULT, formulation=formulation)
+    peer = acados_rti.time_rti(name, rows, config)  # its C loop solved as Python's, or raises
     a = acados_agreement(NMPC(name, 2, solver="rti").fn, rows, peer)
     assert (peer["ns"] > 0).all() and (peer["time_tot_ns"] > 0).all()
     # partial condensing: HPIPM meets its stopping test on every solve (on the fully
     # condensed QP it stalled at the cap on a few)
     assert a["status"] == {0: 40} and a["qp_iter"]["at_cap"] == 0 and fair(a)
-    # the identical NLP, one Gauss–Newton step from the same point: the same first input
-    # up to the QP solvers' tolerances (HPIPM stops at a stationarity residual of 1e-6,
-    # DAQP's active set is exact); a weight off by Ts moved the median to 4e-4
-    assert a["du0"]["median"] < 1e-5 and a["du0"]["p90"] < 1e-4 and a["du0"]["max"] < 1e-3
+    # one Gauss–Newton step from the same point: the same first input up to the QP
+    # solvers' tolerances (HPIPM stops at a stationarity residual of 1e-6, DAQP's active
+    # set is exact), on every step for the identical NLP, and where no slack is active for
+    # the per-stage soft constraints (fair: within 1e-2); the peer with W = I and per-stage
+    # slacks was 4e-4 off at the median
+    d = a["du0"] if formulation == "same" else a["du0_no_slack"]
+    assert d["median"] < 1e-5 and d["p90"] < 1e-4
+    assert formulation == "soft" or d["max"] < 1e-3
 
 
 def test_acados_configurations_are_named_and_parsed():

@@ -47,16 +47,17 @@ void quadcbf_acados_time(const quadcbf_acados* a, const quadcbf_acados_samples* 
                          double* u0, int* status) {
   int s, r;
   for (s = 0; s < in->n; ++s) {
-    double solve = 0, set = 0;
+    double solve = -1, set = 0;
     for (r = 0; r < repeat; ++r) {
-      double t0 = now_ns(), t1;
+      double t0 = now_ns(), t1, t;
       set_inputs(a, in, s, zeros);
       t1 = now_ns();
       status[s] = a->solve(a->capsule);
-      solve += now_ns() - t1;
+      t = now_ns() - t1;
+      if (solve < 0 || t < solve) solve = t;
       set += t1 - t0;
     }
-    solve_ns[s] = solve / repeat;
+    solve_ns[s] = solve;
     set_ns[s] = set / repeat;
     ocp_nlp_out_get(a->config, a->dims, a->out, 0, "u", u0 + (long)s * a->nu);
   }

@@ -20,8 +20,10 @@ typedef struct {
 } quadcbf_acados_samples;
 
 /* For each step s: `repeat` times, set its inputs (set_ns[s]: mean ns) and solve
- * (solve_ns[s]: mean ns, the interval acados' time_tot measures); then its first input
- * u0[s * nu …] and the last solve's status. zeros: ≥ ns doubles of 0. */
+ * (solve_ns[s]: the fastest solve in ns, the interval acados' time_tot measures; the solves
+ * of a step are identical, so the fastest is the one the machine's other work least
+ * delayed); then its first input u0[s * nu …] and the last solve's status. zeros: ≥ ns
+ * doubles of 0. */
 void quadcbf_acados_time(const quadcbf_acados* a, const quadcbf_acados_samples* in,
                          int repeat, double* zeros, double* solve_ns, double* set_ns,
                          double* u0, int* status);
