@@ -261,11 +261,13 @@ def acados_statement(acados: dict) -> str:
         t, r, d = v["time_s"], v["ratio"], v["du0"]
         config = acados_rti.Config.parse(v["config"])
         where = ""
-        if config.formulation == "soft":
-            a, no = v["du0_slack_active"], v["du0_no_slack"]
+        a, no = v["du0_slack_active"], v["du0_no_slack"]
+        if config.formulation == "soft" and a["samples"]:
             where = (f" (on the {a['samples']} steps where a slack of ours is active, where "
-                     f"the NLPs differ: max {a.get('max', 0):.1e} N; elsewhere max "
+                     f"the NLPs differ: max {a['max']:.1e} N; elsewhere max "
                      f"{no.get('max', 0):.1e} N)")
+        elif config.formulation == "soft":
+            where = " (no slack of ours active on these steps, where the NLPs would differ)"
         parts.append(
             f"{name}: {label(config)}{'' if v['fair'] else ' (no configuration was fair)'}, "
             f"{t['median'] * 1e6:.1f} µs (acados' time_tot from Python "
@@ -425,12 +427,14 @@ def _host_markdown(results: dict) -> list[str]:
     lines += ["", acados_statement(results["acados"])]
     vs = results["acados"].get("vs_ours", {})
     if vs:
-        lines += ["", "Every acados configuration (harness/acados_rti.py; µs medians in acados' "
-                  "C API loop over the passes, × = over ours in the same pass; |Δu₀| in N "
-                  "against our RTI, and on the steps where a slack of ours is active):", "",
+        lines += ["", "Every acados configuration (harness/acados_rti.py). C loop: µs, the "
+                  "median over the passes of the statement's times; time_tot: acados' own, "
+                  "from Python; × ours: over ours in the same pass (median, range); |Δu₀| in "
+                  "N against our RTI, and on the steps where a slack of ours is active:", "",
                   "| MPC | configuration | fair | status | QP iterations median / max / at "
                   "cap | \\|Δu₀\\| median / p90 / max | \\|Δu₀\\| with a slack active: "
-                  "steps, max | C loop | time_tot | × ours |", "|---|---|---|---|---|---|---|---|---|---|"]
+                  "steps, max | C loop | time_tot | × ours |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for name, v in vs.items():
             for key, c in v["configs"].items():
                 d, da, it, t, r = (c["du0"], c["du0_slack_active"], c["qp_iter"],
