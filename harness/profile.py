@@ -282,7 +282,8 @@ def acados_statement(acados: dict) -> str:
             f"{acados_rti.REPEAT} solves in C. " + "; ".join(parts)
             + f". Caveats: {acados['version']} is acados {acados_rti.ACADOS_RELEASE}, the "
             "newest installable here, built without DAQP (acados with DAQP, the like-for-like "
-            "peer, is not compared: docs/usage.md says why), so its QPs go to HPIPM, an "
+            "peer and possibly a faster one, is not compared: docs/usage.md says why), so its "
+            "QPs go to HPIPM, an "
             "interior-point method stopping at residuals of 1e-6 (stationarity) and 1e-8, "
             "where ours are solved by DAQP's active set; both take one Gauss–Newton step from "
             "the same shifted plan.")
