@@ -142,6 +142,13 @@ def distance_constraint(pos, obs_pos, radius, delta):
     return ca.dot(d, d) - (delta + radius) ** 2
 
 
+def floor_constraint(pos, slot, p, t, margin):
+    """Not in the paper: eq. 22 at the hard floor, ‖p − o(t)‖² − (r + r_vehicle + margin)²
+    ≥ 0 [m²], against one obstacle slot predicted t s ahead (p: the runtime parameters)."""
+    o, _, r = obstacle_at(slot, t)
+    return distance_constraint(pos, o, r + p[4], margin)
+
+
 def slack_room(delta, radius, r_vehicle, margin):
     """Not in the paper: how far MPC-DC's soft row ‖d‖² − (δ + r)² + s ≥ 0 may be
     loosened before it reaches the hard floor ‖d‖ ≥ r + r_vehicle + margin [m²]: the
@@ -362,14 +369,10 @@ class Problem:
         bounds their slack by slack_room; MPC-CBF's barrier is not a distance, so each
         step 1…N gets eq. 22's row at the floor, ‖p_k − o(t_k)‖ ≥ r + r_vehicle + margin."""
         m = self.mpc
-        delta, r_vehicle = p[0], p[4]
         if self.safety == "dc":
-            return [slack_room(delta, slot[6], r_vehicle, m.floor_margin_m) - s]
-        rows = []
-        for k in range(1, m.horizon + 1):
-            o, _, r = obstacle_at(slot, k * m.ts_s)
-            rows.append(distance_constraint(X[k][[0, 2]], o, r + r_vehicle, m.floor_margin_m))
-        return rows
+            return [slack_room(p[0], slot[6], p[4], m.floor_margin_m) - s]
+        return [floor_constraint(X[k][[0, 2]], slot, p, k * m.ts_s, m.floor_margin_m)
+                for k in range(1, m.horizon + 1)]
 
     def safety_row(self) -> ca.Function:
         """(x_{k−1}, x_k, u_k, obstacle slot, p, t_k) → the safety row of step k (≥ 0 safe),

@@ -18,13 +18,16 @@ Two formulations (`Config.formulation`):
     discrete dynamics; the same residuals (eq. 21); the same input and Δu bounds; at stage
     k, on x_{k+1}: the same softened state-limit rows and the same safety row (eq. 22 or
     23), softened by its slot's slack; per stage parameters: reference, obstacle slots,
-    (δ, μ, γ, α), the row's time, and the reference one step before (the terminal cost's
-    reference rate); the same terminal cost ‖x_N − x_r‖²_P on x_N
+    (δ, μ, γ, α, r_vehicle), the row's time, and the reference one step before (the
+    terminal cost's reference rate); the same hard floor (MPC-DC: each slot's slack bound,
+    once, at the last stage; MPC-CBF: eq. 22 at the floor at each stage); the same
+    terminal cost ‖x_N − x_r‖²_P on x_N
     (Problem.terminal_residual). x0 and u_prev are stage 0's equalities (idxbxe_0); each
     slack is bounded ≥ 0 once, at the last stage (it is constant along the horizon; at
     stage 0 beside the equalities, HPIPM's partial condensing returned NaN).
   "soft"  acados' usual soft constraints: state [x; u_prev], the same rows without s and σ,
-    each row at each stage with a slack of its own (idxsh), a different NLP. Its penalty per
+    each row at each stage with a slack of its own (idxsh), a different NLP; the floor is
+    eq. 22 at the floor at each stage, hard, for both MPCs. Its penalty per
     slack is Problem's for its slot or kind, so the two agree wherever no slack is active
     and charge alike a slack active on one row: per-stage slacks pay for every row and
     stage they relax where Problem pays once for the largest. The limit rows are x_i / l_i
@@ -229,7 +232,8 @@ def build_ocp(name: str, workdir: Path, config: Config = DEFAULT, tag: str = "")
     import casadi as ca
 
     from codegen.layout import obstacle_slot_fields
-    from codegen.mpc import LIMIT_KINDS, Problem, hover_input, prediction_step
+    from codegen.mpc import (LIMIT_KINDS, RUNTIME_PARAMETERS, Problem, floor_constraint,
+                             hover_input, prediction_step, slack_room)
     from codegen.params import DEFAULT as PARAMS
     at = _load_acados()
     mpc, vehicle = PARAMS.mpc, PARAMS.vehicle
@@ -241,7 +245,7 @@ def build_ocp(name: str, workdir: Path, config: Config = DEFAULT, tag: str = "")
     s, sigma = ca.SX.sym("s", slots), ca.SX.sym("sigma", len(LIMIT_KINDS))
     ref, ref_before = ca.SX.sym("ref", 3), ca.SX.sym("ref_before", 3)
     obs = ca.SX.sym("obs", slots * n_slot)
-    prm, t_row = ca.SX.sym("prm", 4), ca.SX.sym("t")
+    prm, t_row = ca.SX.sym("prm", len(RUNTIME_PARAMETERS)), ca.SX.sym("t")
     x_next = prediction_step(mpc, vehicle, x, u)
 
     model = at.AcadosModel()
@@ -271,7 +275,24 @@ def build_ocp(name: str, workdir: Path, config: Config = DEFAULT, tag: str = "")
         limits = [(i, getattr(mpc, limit)) for _, idx, limit in LIMIT_KINDS for i in idx]
         limit_rows = ca.vertcat(*[x_next[i] / lim for i, lim in limits])
         limit_lo, limit_hi = [-1.0] * len(limits), [1.0] * len(limits)
-    model.con_h_expr = ca.vertcat(limit_rows, *safety)
+    # The hard floor (codegen.mpc.Problem.floor_rows), never slackened; an inactive slot's
+    # row is 1. MPC-DC's identical NLP bounds each slot's slack once, at the last stage;
+    # MPC-CBF's, and every per-stage soft formulation, keep eq. 22 at the floor per stage.
+    def slot(j):
+        return obs[j * n_slot:(j + 1) * n_slot]
+
+    def masked(j, row):
+        return obs[j * n_slot + 7] * row + (1 - obs[j * n_slot + 7])
+    floor, floor_e = [], []
+    if mpc.hard_floor and same and SAFETY[name] == "dc":
+        floor_e = [masked(j, slack_room(prm[0], slot(j)[6], prm[4], mpc.floor_margin_m) - s[j])
+                   for j in range(slots)]
+    elif mpc.hard_floor:
+        floor = [masked(j, floor_constraint(x_next[[0, 2]], slot(j), prm, t_row,
+                                            mpc.floor_margin_m)) for j in range(slots)]
+    model.con_h_expr = ca.vertcat(limit_rows, *safety, *floor)
+    if floor_e:
+        model.con_h_expr_e = ca.vertcat(*floor_e)
 
     ocp = at.AcadosOcp()
     ocp.model = model
@@ -292,8 +313,11 @@ def build_ocp(name: str, workdir: Path, config: Config = DEFAULT, tag: str = "")
     c.C = np.hstack([np.zeros((2, 6)), -np.eye(2), np.zeros((2, n_s))])  # Δu = u − u_prev
     c.D = np.eye(2)
     c.lg, c.ug = -mpc.du_max * np.ones(2), mpc.du_max * np.ones(2)
-    c.lh = np.clip(np.concatenate([limit_lo, np.zeros(slots)]), -UPPER, UPPER)
-    c.uh = np.clip(np.concatenate([limit_hi, np.full(slots, np.inf)]), -UPPER, UPPER)
+    c.lh = np.clip(np.concatenate([limit_lo, np.zeros(slots + len(floor))]), -UPPER, UPPER)
+    c.uh = np.clip(np.concatenate([limit_hi, np.full(slots + len(floor), np.inf)]),
+                   -UPPER, UPPER)
+    if floor_e:
+        c.lh_e, c.uh_e = np.zeros(len(floor_e)), np.full(len(floor_e), UPPER)
     if not same:  # every row soft; its slack's penalty as Problem's (half of f, over Ts)
         n_lim = len(limit_lo)
         c.idxsh = np.arange(n_lim + slots)
