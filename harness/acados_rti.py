@@ -108,7 +108,8 @@ class Config:
 
 # The profile's configurations; the fastest fair one among them is the peer's headline.
 # SPEED_ABS with μ0 = 100 is the usual RTI setting; partial condensing to 2–5 stages timed
-# alike here (3 and 5 listed); qpOASES is listed for completeness: it stops at its cap.
+# alike here (3 and 5 listed); qpOASES is listed for completeness: it needs more than the
+# harness's QP iteration cap (QP_ITER_MAX) on many steps, so it is not fair here.
 CONFIGS = (
     Config("same", "PARTIAL_CONDENSING_HPIPM", 3, "SPEED_ABS", 100.0),
     Config("soft", "PARTIAL_CONDENSING_HPIPM", 3, "SPEED_ABS", 100.0),

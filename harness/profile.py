@@ -49,9 +49,10 @@ SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status 
 OVERRUNS_LISTED = 10  # overrunning samples named in the markdown; the JSON holds every one
 ACADOS_PASSES = 3  # C-loop passes of ours and of every acados configuration, alternating
 SLACK_ACTIVE = 1e-9  # our slack above which a step counts as relaxing a constraint
-# |Δu₀| [N or N·m] a fair acados configuration keeps where no slack is active: HPIPM's
-# stopping tolerances alone move it by up to about 1e-3
-AGREE_MAX_N = 1e-2
+# |Δu₀| (the larger of the torque [N·m] and thrust [N] differences) a fair acados
+# configuration keeps where no slack is active: HPIPM's stopping tests alone move it by up
+# to about 1e-3
+AGREE_MAX = 1e-2
 
 
 def paper_decision_s(controller: str) -> float:
@@ -196,7 +197,7 @@ def fair(a: dict) -> bool:
     """A configuration an acados user would fly: every solve a success, none stopped at
     the QP iteration cap, the first input ours wherever no slack is active."""
     return (set(a["status"]) == {0} and a["qp_iter"]["at_cap"] == 0
-            and a["du0_no_slack"].get("max", 0) <= AGREE_MAX_N)
+            and a["du0_no_slack"].get("max", 0) <= AGREE_MAX)
 
 
 def acados_comparison(fn, name, rows) -> dict:
@@ -234,8 +235,11 @@ def acados_comparison(fn, name, rows) -> dict:
     candidates = [c for c in acados_rti.CONFIGS if configs[c.key]["fair"]] or list(
         acados_rti.CONFIGS)
     best = min(candidates, key=lambda c: configs[c.key]["time_s"]["median"])
+    same = [c for c in candidates if c.formulation == "same"]
+    best_same = min(same, key=lambda c: configs[c.key]["time_s"]["median"]) if same else None
     return configs[best.key] | {"config": best.key, "ours_c_median_s": float(
-        np.median(ours_med)) * 1e-9, "configs": configs, "ns": ns[best]}
+        np.median(ours_med)) * 1e-9, "configs": configs, "ns": ns[best],
+        "identical_nlp_config": best_same.key if best_same else None}
 
 
 def label(c: acados_rti.Config) -> str:
@@ -264,29 +268,36 @@ def acados_statement(acados: dict) -> str:
         a, no = v["du0_slack_active"], v["du0_no_slack"]
         if config.formulation == "soft" and a["samples"]:
             where = (f" (on the {a['samples']} steps where a slack of ours is active, where "
-                     f"the NLPs differ: max {a['max']:.1e} N; elsewhere max "
-                     f"{no.get('max', 0):.1e} N)")
+                     f"the NLPs differ: max {a['max']:.1e}; elsewhere max "
+                     f"{no.get('max', 0):.1e})")
         elif config.formulation == "soft":
             where = " (no slack of ours active on these steps, where the NLPs would differ)"
+        same = v["configs"].get(v.get("identical_nlp_config") or "")
+        if config.formulation == "soft" and same:
+            st, sr = same["time_s"], same["ratio"]
+            where += (f"; the fastest fair identical NLP, {same['label']}: "
+                      f"{st['median'] * 1e6:.1f} µs, {sr['median']:.1f}× "
+                      f"({sr['min']:.1f}–{sr['max']:.1f}×)")
         parts.append(
             f"{name}: {label(config)}{'' if v['fair'] else ' (no configuration was fair)'}, "
             f"{t['median'] * 1e6:.1f} µs (acados' time_tot from Python "
             f"{t['time_tot_median'] * 1e6:.1f} µs), ours {v['ours_c_median_s'] * 1e6:.1f} µs "
             f"in the same passes: {r['median']:.1f}× ({r['min']:.1f}–{r['max']:.1f}× over "
             f"{r['passes']} passes); first inputs |Δu₀| median {d['median']:.1e}, max "
-            f"{d['max']:.1e} N{where}")
+            f"{d['max']:.1e}{where}")
     return ("acados against our RTI: the fastest fair configuration of harness/acados_rti.py "
             f"(every solve status 0, none at the {acados_rti.QP_ITER_MAX}-iteration QP cap, "
-            f"first inputs within {AGREE_MAX_N:.0e} N of ours where no slack is active); times "
+            f"first inputs within {AGREE_MAX:.0e} of ours where no slack is active; |Δu₀| is "
+            "the larger of the torque [N·m] and thrust [N] differences); times "
             "are medians over the steps of each step's fastest of "
             f"{acados_rti.REPEAT} solves in C. " + "; ".join(parts)
             + f". Caveats: {acados['version']} is acados {acados_rti.ACADOS_RELEASE}, the "
             "newest installable here, built without DAQP (acados with DAQP, the like-for-like "
             "peer and possibly a faster one, is not compared: docs/usage.md says why), so its "
-            "QPs go to HPIPM, an "
-            "interior-point method stopping at residuals of 1e-6 (stationarity) and 1e-8, "
-            "where ours are solved by DAQP's active set; both take one Gauss–Newton step from "
-            "the same shifted plan.")
+            "QPs go to HPIPM, an interior-point method with its own stopping tests (in "
+            "SPEED_ABS mode on its complementarity measure, its step length and its iteration "
+            "cap), where ours are solved by DAQP's active set; both take one Gauss–Newton step "
+            "from the same shifted plan. The ratio's range is over the passes of this one run.")
 
 
 def embedded_targets(targets) -> dict[str, str | None]:

@@ -58,8 +58,8 @@ def test_acados_rti_solves_the_same_ocp(name, formulation):
     # condensed QP it stalled at the cap on a few)
     assert a["status"] == {0: 40} and a["qp_iter"]["at_cap"] == 0 and fair(a)
     # one Gauss–Newton step from the same point: the same first input up to the QP
-    # solvers' tolerances (HPIPM stops at a stationarity residual of 1e-6, DAQP's active
-    # set is exact), on every step for the identical NLP, and where no slack is active for
+    # solvers' stopping tests (HPIPM's interior point stops short of the exact solution,
+    # DAQP's active set is exact), on every step for the identical NLP, and where no slack is active for
     # the per-stage soft constraints (fair: within 1e-2); the peer with W = I and per-stage
     # slacks was 4e-4 off at the median
     d = a["du0"] if formulation == "same" else a["du0_no_slack"]
@@ -98,3 +98,26 @@ def test_embedded_markdown_names_a_few_overruns_not_all():
     row = embedded_markdown("cortex-m4f", {"cbf-eb/3d": entry})[-1]
     assert "2000 of 2000 calls over the period" in row
     assert "samples 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, …, all with their inputs in the JSON" in row
+
+
+def test_the_acados_statement_gives_the_identical_nlp_beside_a_soft_headline():
+    from harness import acados_rti
+    from harness.profile import acados_statement, label
+    soft, same = (acados_rti.Config(f, "PARTIAL_CONDENSING_HPIPM", 3, "SPEED_ABS", 100.0)
+                  for f in ("soft", "same"))
+
+    def entry(us, ratio):
+        spread = {"median": 1e-7, "p90": 1e-6, "max": 1e-4, "samples": 240}
+        return {"time_s": {"median": us * 1e-6, "time_tot_median": 2 * us * 1e-6},
+                "ratio": {"median": ratio, "min": ratio - 0.5, "max": ratio + 0.5,
+                          "passes": 3}, "du0": spread, "du0_no_slack": spread,
+                "du0_slack_active": {"samples": 0}, "fair": True}
+    configs = {soft.key: entry(190.0, 7.0) | {"label": label(soft)},
+               same.key: entry(220.0, 8.0) | {"label": label(same)}}
+    vs = configs[soft.key] | {"config": soft.key, "ours_c_median_s": 27e-6,
+                              "configs": configs, "identical_nlp_config": same.key}
+    text = acados_statement({"available": True, "version": "comma-deps-acados 0.2.2.post92",
+                             "vs_ours": {"mpc-dc": vs}})
+    assert "mpc-dc: per-stage soft constraints" in text and "7.0× (6.5–7.5×" in text
+    assert "the fastest fair identical NLP, identical NLP" in text and "8.0× (7.5–8.5×)" in text
+    assert text.count("Caveats") == 1
