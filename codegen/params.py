@@ -269,14 +269,28 @@ MAX_VEHICLE_RADIUS_M = 2.0  # the shipped scenarios' vehicles: 0.1–0.15 m
 # Runtime controller parameters, set by `--set`, by the campaign or as the SITL vehicle's
 # MAVLink parameters, are refused outside [0, RANGE_FACTOR × default] (a gain 5× its
 # tuned value is already far outside the tuned loop: μ = 1e12 s flew static-2d's CB
-# vehicle 923 km away), unless RUNTIME_RANGES gives the parameter its own [low, high] (None: the
-# factor's). harness.controllers further excludes 0 where a parameter is divided by or
-# is a level, and allows only 0 or 1 for a switch.
+# vehicle 923 km away), unless RUNTIME_RANGES gives the parameter its own [low, high].
+# harness.controllers further excludes 0 where a parameter is divided by or is a level,
+# and allows only 0 or 1 for a switch.
 RANGE_FACTOR = 5.0
 # v_max [m/s] up to 1e9: the literal reading's eq. 5 without the cap (docs/deviations.md)
 # sets it above any speed a flight reaches (the harness ends one as diverged at 1e6).
 V_MAX_OFF_M_S = 1e9
-RUNTIME_RANGES: dict[str, tuple[float, float | None]] = {
+# In RUNTIME_RANGES, a low of FLOOR is default / RANGE_FACTOR, as far below the tuned value
+# as the ceiling is above it, and a high of None is RANGE_FACTOR × default. The floored
+# gains and shapes mean nothing at zero or a denormal, where the open low of "divided by"
+# let them through: k_att_d = 0 is an undamped attitude loop (95.7 km below home after 6 s),
+# kp or k_att_p = 0 no stiffness, a or δ = 1e-45 a barrier with no extent (the vehicle flew
+# 0.05–0.23 m into the obstacle), tilt_max or v_max = 1e-45 a vehicle that cannot move.
+# Those that mean something at 0 (radius_scale, kappa, k_escape, escape_bias, up_min, the
+# MPCs' alpha) are the paper's readings or ablations, and keep it.
+FLOOR = "floor"
+RUNTIME_RANGES: dict[str, tuple[float | str, float | None]] = {
+    **{name: (FLOOR, None) for name in (
+        "kp", "kd", "kzp", "kzd",  # 1/s², 1/s: eq. 5's gains (kd, kzd: divided by)
+        "k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d",  # N·m/rad, N·m·s/rad: the inner loop
+        "a", "b", "c",  # m, semi-axes of M (eq. 10)
+        "delta")},  # closed form: a level of h1; MPCs: m beyond the radius
     # s: the closed form divides by μ (2/μ in eq. 13); a μ of a few control periods or
     # less turns the filter into a bang-bang the plant cannot follow
     "mu": (0.01, None),
@@ -286,13 +300,14 @@ RUNTIME_RANGES: dict[str, tuple[float, float | None]] = {
     "brake_ahead": (0.0, 1.0),
     # rad, a cone's half-angle about up; ≥ π/2 disables it. 3, not π: a MAVLink REAL32
     # carries π as 3.1415927, above π, so the range's end could not be set
-    "tilt_max": (0.0, 3.0),
+    "tilt_max": (FLOOR, 3.0),
     "r_vehicle": (0.0, MAX_VEHICLE_RADIUS_M),  # m, a scenario's vehicle_radius_m
-    "v_max": (0.0, V_MAX_OFF_M_S),
+    "v_max": (FLOOR, V_MAX_OFF_M_S),  # m/s
 }
 
 
 def runtime_range(name: str, default: float) -> tuple[float, float]:
     """[low, high] of runtime parameter `name` whose generated default is `default`."""
     low, high = RUNTIME_RANGES.get(name, (0.0, None))
-    return low, RANGE_FACTOR * default if high is None else high
+    return (default / RANGE_FACTOR if low == FLOOR else low,
+            RANGE_FACTOR * default if high is None else high)

@@ -6,8 +6,8 @@ import re
 import numpy as np
 import pytest
 
-from codegen.params import runtime_range
-from harness import scenario
+from codegen.params import RANGE_FACTOR, runtime_range
+from harness import metrics, scenario
 from harness.cli import main
 from harness.controllers import ClosedFormCBF, NonFiniteInputError
 from harness.reproduce import LITERAL
@@ -205,7 +205,7 @@ def test_bad_parameter_overrides():
         ClosedFormCBF("cbf-eb", 2, {"kq": 1.0})
     with pytest.raises(ValueError, match=r"mu must be in \[0.01, 0.5\], got 0"):
         ClosedFormCBF("cbf-eb", 2, {"mu": 0.0})
-    with pytest.raises(ValueError, match=r"kd must be in \(0, 50\], got 0"):  # divided by
+    with pytest.raises(ValueError, match=r"kd must be in \[2, 50\], got 0"):  # divided by
         ClosedFormCBF("cbf-eb", 2, {"kd": 0.0})
     with pytest.raises(ValueError, match="mu must be finite, got nan"):
         ClosedFormCBF("cbf-eb", 2, {"mu": float("nan")})
@@ -239,6 +239,44 @@ def test_overrides_beyond_their_range_are_refused_naming_it(controller, dim):
     with pytest.raises(ValueError, match=r"mu must be in \[0.01, "):
         ctrl.set_params({"delta": ctrl.ranges["delta"][1], "mu": 1e12})
     assert ctrl.params == before
+
+
+# The gains and shapes that mean nothing at zero or a denormal (codegen.params: FLOOR)
+FLOORED = {"kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d", "a", "b",
+           "c", "delta", "tilt_max", "v_max"}
+
+
+@pytest.mark.parametrize("controller, dim", RUNTIME)
+def test_zero_and_denormal_gains_and_shapes_are_refused_at_their_floor(controller, dim):
+    """EB_K_ATT_D = 0 flew a vehicle 95.7 km below home and a = 1e-45 into the obstacle,
+    both accepted: each floored parameter is refused at 0, at the smallest denormal and
+    just under its floor (default / RANGE_FACTOR), the refusal naming the range; the
+    floor itself is accepted."""
+    ctrl = make_controller(controller, dim)
+    floored = FLOORED & set(ctrl.params)
+    assert floored >= {"delta"}
+    for k in floored:
+        low, high = ctrl.ranges[k]
+        assert low == pytest.approx(ctrl.params[k] / RANGE_FACTOR)
+        for bad in (0.0, 1.4e-45, low * (1 - 1e-9)):
+            with pytest.raises(ValueError, match=rf"parameter {k} must be in "
+                                                 rf"\[{re.escape(f'{low:g}, {high:g}')}\]"):
+                ctrl.set_params({k: bad})
+        assert make_controller(controller, dim, {k: low}).params[k] == low
+
+
+@pytest.mark.parametrize("case", [("static-2d", "cbf-eb"), ("moving-2d", "cbf-cb"),
+                                  ("cluttered-3d", "cbf-eb")], ids="/".join)
+def test_flights_at_the_floors_stay_clear_of_the_obstacles(case):
+    """Each floor is a value that still flies: every floored gain or shape at its floor,
+    one at a time, and the boundary's axes and δ at theirs together, collide with
+    nothing (measured clearance at least 0.18 m)."""
+    sc = scenario.load(case[0])
+    ctrl = make_controller(case[1], sc.dim)
+    floors = {k: ctrl.ranges[k][0] for k in FLOORED & set(ctrl.params)}
+    shape = {k: v for k, v in floors.items() if k in ("a", "b", "c", "delta")}
+    for overrides in [{k: v} for k, v in floors.items()] + [shape]:
+        assert metrics.collisions(simulate(sc, case[1], overrides=overrides)) == 0, overrides
 
 
 def test_cli_set_refuses_out_of_range(tmp_path, capsys):

@@ -362,9 +362,12 @@ def test_3d_closing_speed_is_capped_to_stop_behind_the_attitude_lag():
                                    {"k_att_d": 0.0}, {"tilt_max": 5e-324}])
 def test_closing_speed_cap_stays_finite_at_degenerate_gains(gains):
     """The cap's lag k_θd/k_θp and deceleration g·tan(tilt_max) reach ∞, 0/0 and ~0 at
-    these accepted settings; the command stays finite, and with no attitude stiffness
-    (infinite lag) the closing speed on the obstacle ahead is capped at 0."""
-    ctrl = ClosedFormCBF("cbf-eb", 3, gains)
+    these settings, which the ranges refuse (codegen.params.RUNTIME_RANGES: floors) but
+    the generated function takes: the command stays finite, and with no attitude
+    stiffness (infinite lag) the closing speed on the obstacle ahead is capped at 0."""
+    ctrl = ClosedFormCBF("cbf-eb", 3)
+    ctrl.params = {**ctrl.params, **gains}  # past the ranges, into the generated input
+    ctrl.fn.inputs["p"][:] = [ctrl.params[f] for f in ctrl.fn.fields["p"]]
     x = np.zeros(len(ctrl.fn.fields["x"]))
     ref = np.concatenate([[0.0, 0, 0], [1.5, 0, 0], np.zeros(3)])
     ctrl.set_obstacles(np.array([[3.0, 0.2, 0.0]]), np.zeros((1, 3)), np.zeros((1, 3)), [0.3])

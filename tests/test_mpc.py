@@ -744,18 +744,19 @@ def test_scipy_is_imported_with_the_controllers_not_in_the_first_step():
 
 
 def test_mpc_delta_is_bounded_as_on_the_vehicle():
-    """δ above RANGE_FACTOR × its default (2 m), the SITL vehicle's bound too, or 0 (a
-    keep-out of the bare radius) is refused with the range named; the bound itself is
-    accepted."""
+    """δ above RANGE_FACTOR × its default (2 m), the SITL vehicle's bound too, or below
+    its floor (default / RANGE_FACTOR; 0 is a keep-out of the bare radius) is refused with
+    the range named; the bounds themselves are accepted."""
     from codegen.params import RANGE_FACTOR
     from firmware_sim import vehicle
     from harness.controllers import runtime_ranges
     assert vehicle.runtime_ranges is runtime_ranges
-    top = RANGE_FACTOR * MPC["delta_m"]
+    top, floor = RANGE_FACTOR * MPC["delta_m"], MPC["delta_m"] / RANGE_FACTOR
     for name in ("mpc-dc", "mpc-cbf"):
-        for bad in (0.0, 20.0, 1e9):
-            with pytest.raises(ValueError, match=rf"delta must be in \(0, {top:g}\]"):
+        for bad in (0.0, 1e-45, 20.0, 1e9):
+            with pytest.raises(ValueError, match=rf"delta must be in \[{floor:g}, {top:g}\]"):
                 NMPC(name, 2, {"delta": bad})
+        assert NMPC(name, 2, {"delta": floor}).params["delta"] == floor
         ctrl = NMPC(name, 2, {"delta": top})
         with pytest.raises(ValueError, match="must be in"):
             ctrl.set_params({"delta": top * 1.01})

@@ -102,8 +102,11 @@ def test_gains_are_bounded_and_the_attitude_loop_is_locked_in_flight(bench):
     assert param_echo(b, "EB_KEEP_OUTWARD", 0.4) == 1.0  # a switch: 0 or 1 only
     assert param_echo(b, "EB_KEEP_OUTWARD", 0.0) == 0.0
     assert b.v.air.ctrl.params["keep_outward"] == 0.0
+    assert param_echo(b, "EB_K_ATT_D", 0.0) == 2.0  # undamped: below its floor
     b.command(400, 1)
     assert param_echo(b, "EB_K_ATT_P", 40.0) == 35.0  # the inner loop: disarmed only
+    assert param_echo(b, "EB_A", 1.4e-45) == 5.0  # a barrier with no extent
+    assert param_echo(b, "EB_DELTA", 0.0) == np.float32(0.2)
     assert param_echo(b, "EB_KP", 2 * kp) == 2 * kp  # bounded outer gains may change
     assert b.v.air.ctrl.params["kp"] == 2 * kp
 
