@@ -62,6 +62,9 @@ def parser() -> argparse.ArgumentParser:
                     help="HEARTBEAT.autopilot; both encode modes the PX4 way")
     ap.add_argument("--home", default=None, help="LAT,LON,ALT of the local origin "
                                                   "(default PX4 SITL's home)")
+    ap.add_argument("--ground-depth", type=float, default=0.0, metavar="M",
+                    help="how far below home the ground lies, in metres (default 0: home is "
+                         "on the ground); `quadcbf fly` sets the offline world's 500")
     ap.add_argument("--inline-control", action="store_true",
                     help="real time: run the control step inside the physics period (the "
                          "lockstep way) instead of in its own task; for comparison")
@@ -103,7 +106,7 @@ def options(args) -> Options:
                          f"--lockstep), got {args.rt_priority}")
     return Options(args.controller, args.dim, start, args.lockstep, args.speed, args.sysid,
                    args.compid, args.autopilot, home, links, not args.inline_control,
-                   args.rt_priority)
+                   args.ground_depth, args.rt_priority)
 
 
 def main(argv: list[str] | None = None) -> int:

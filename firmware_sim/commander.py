@@ -23,7 +23,6 @@ def in_air(v) -> bool:
 def begin(v, mode: str, altitude_amsl: float = math.nan) -> str | None:
     """Enter `mode` while armed; returns why not, or None."""
     here = v.x[v.axes].copy()
-    mav = v.mav
     if mode == "LOITER":
         navigator.hold_here(v)
     elif mode == "TAKEOFF":
@@ -35,16 +34,12 @@ def begin(v, mode: str, altitude_amsl: float = math.nan) -> str | None:
         target = here.copy()
         target[-1] = -up
         trajectory = navigator.segment(v, target)
-        if isinstance(trajectory, navigator.Hold):  # already there: airborne, holding
-            v.landed_state = mav.MAV_LANDED_STATE_IN_AIR
-            navigator.fly(v, "LOITER", trajectory)
-        else:
-            v.landed_state = mav.MAV_LANDED_STATE_TAKEOFF
-            navigator.fly(v, "TAKEOFF", trajectory)
+        # already there: airborne, holding
+        navigator.fly(v, "LOITER" if isinstance(trajectory, navigator.Hold) else "TAKEOFF",
+                      trajectory)
     elif mode == "LAND":
         target = here.copy()
         target[-1] = 0.0
-        v.landed_state = mav.MAV_LANDED_STATE_LANDING
         navigator.fly(v, "LAND", navigator.segment(v, target))
     elif mode == "RTL":
         target = here.copy()
@@ -71,7 +66,8 @@ def set_mode(v, mode: str) -> str | None:
 
 
 def arm(v, want_armed: bool, force: bool) -> str | None:
-    """Arm or disarm. As on PX4, a disarm that is not forced is refused in the air."""
+    """Arm or disarm. A disarm that is not forced is refused in the air, as on PX4, and so
+    is an arm (a vehicle falling after a disarm is caught only if forced)."""
     mav = v.mav
     if not want_armed:
         if in_air(v) and not force:
@@ -84,8 +80,11 @@ def arm(v, want_armed: bool, force: bool) -> str | None:
         return None
     if not force and not np.isfinite(v.x).all():
         return "arming refused: state not finite"
+    if not force and not navigator.on_ground(v):
+        return "arming refused: in the air (force it with param2 = 21196)"
     v.prepare_control()
     v.armed = True
+    v.on_stand = False
     v.fallbacks = 0
     v.in_fallback = False
     v.next_control_us = v.t_us
@@ -141,16 +140,15 @@ def progress(v) -> None:
                 navigator.hold_here(v, at=navigator.end_point(v.trajectory))
     done = t_rel >= navigator.duration_s(v.trajectory)
     if v.mode == MODE_OF["TAKEOFF"] and done:
-        v.landed_state = mav.MAV_LANDED_STATE_IN_AIR
         navigator.hold_here(v, at=navigator.end_point(v.trajectory))
     elif v.mode == MODE_OF["RTL"] and done:
         begin(v, "LAND")
     elif v.mode == MODE_OF["LAND"] and done and navigator.on_ground(v):
         v.armed = False
-        v.landed_state = mav.MAV_LANDED_STATE_ON_GROUND
         v.say(mav.MAV_SEVERITY_INFO, "landed, disarmed")
 
 
 def terminate(v, why: str) -> None:
+    """Flight termination: the motors stop, and the vehicle falls (firmware_sim.world)."""
     v.say(v.mav.MAV_SEVERITY_EMERGENCY, f"terminated: {why}")
     v.armed = False

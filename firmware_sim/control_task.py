@@ -16,13 +16,15 @@ do not differ beyond the machine's noise: docs/sitl.md.)
 
 The task holds its own copy of the controller, built from the same generated code with
 the same parameters (`Config`): the loop sends the configuration at start-up and when it
-changes (the task builds the controller then, before any step), and the trajectory
-before the first step after it changed. Steps and results cross the pipe as flat float64
-records, not pickles: pickling the outputs' arrays cost more than the step. The task
-dies with the vehicle: it exits when its pipe closes, and the kernel kills it when the
-vehicle dies (PR_SET_PDEATHSIG), even while it is stopped or stuck. Under SCHED_FIFO
-(`priority`) it runs one level below the loop, so that on a busy core an MPC step yields
-to the physics periods, as a flight stack's controller yields to its rate loop.
+changes (the task builds the controller then, before any step), and the trajectory with
+the first step after it changed. The two talk by request and reply, one request at a
+time (ControlTask), so the loop never blocks on the pipe. Steps and results cross it as
+flat float64 records, not pickles: pickling the outputs' arrays cost more than the step.
+The task dies with the vehicle: it exits when its pipe closes, and the kernel kills it
+when the vehicle dies (PR_SET_PDEATHSIG), even while it is stopped or stuck. Under
+SCHED_FIFO (`priority`) it runs one level below the loop, so that on a busy core an MPC
+step yields to the physics periods, as a flight stack's controller yields to its rate
+loop.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import multiprocessing
 import os
 import pickle
 import signal
+import struct
 import time
 from dataclasses import dataclass, field
 
@@ -79,15 +82,32 @@ class Result:
     error: Exception | None = None
 
 
-# The wire: a tag byte, then a flat float64 record (steps, results) or a pickle (the rest).
-STEP, RESULT, CONFIG, TRAJECTORY, FAILED, CLOSE = b"S", b"R", b"C", b"T", b"E", b"X"
+# The wire. Vehicle to task: one request at a time, a tag byte, the length of a pickle of
+# (configuration or None, trajectory or None), that pickle, then a step's flat float64
+# record or nothing. Task to vehicle: exactly one reply per request (and HELLO once, first):
+# a result's flat record, a pickled failed result, or ACK for a request without a step.
+REQUEST, HELLO, RESULT, FAILED, ACK, CLOSE = b"Q", b"H", b"R", b"E", b"A", b"X"
+LENGTH = struct.Struct("<I")
+
+
+def _encode_request(config, trajectory, step) -> bytes:
+    head = pickle.dumps((config, trajectory))
+    return REQUEST + LENGTH.pack(len(head)) + head + (b"" if step is None
+                                                       else _encode_step(step))
+
+
+def _decode_request(data: bytes):
+    (n,) = LENGTH.unpack_from(data, 1)
+    config, trajectory = pickle.loads(data[5:5 + n])
+    rest = data[5 + n:]
+    return config, trajectory, (np.frombuffer(rest, dtype=float) if rest else None)
 
 
 def _encode_step(step: Step) -> bytes:
     pos, vel, acc, radii = step.obstacles
     head = np.array([step.t_us, step.t_s, len(step.x), len(radii)], dtype=float)
-    return STEP + np.concatenate([head, step.x, pos.ravel(), vel.ravel(), acc.ravel(),
-                                  radii]).tobytes()
+    return np.concatenate([head, step.x, pos.ravel(), vel.ravel(), acc.ravel(),
+                           radii]).tobytes()
 
 
 def _decode_step(record: np.ndarray, dim: int) -> Step:
@@ -136,8 +156,8 @@ def run_step(ctrl, airframe: int, step: Step, trajectory, dim: int) -> Result:
 
 
 def _serve(conn, vehicle_end, vehicle_pid: int, priority: int) -> None:
-    """The task's process: a configuration, then steps in and results out, until the pipe
-    closes or the vehicle dies."""
+    """The task's process: requests in, one reply each, until the pipe closes or the
+    vehicle dies."""
     vehicle_end.close()  # forked open: kept, the vehicle's death would not close the pipe
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the vehicle, which closes us
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
@@ -146,16 +166,17 @@ def _serve(conn, vehicle_end, vehicle_pid: int, priority: int) -> None:
     except (ValueError, OSError):
         return
     granted = priority if priority and request_fifo(priority) is None else 0
-    conn.send_bytes(pickle.dumps(granted or os.sched_getparam(0).sched_priority))
+    conn.send_bytes(HELLO + pickle.dumps(granted or os.sched_getparam(0).sched_priority))
     config = ctrl = trajectory = failure = None
     while True:
         try:
             data = conn.recv_bytes()
         except (EOFError, OSError):
             return
-        tag = data[:1]
-        if tag == CONFIG:
-            new = pickle.loads(data[1:])
+        if data[:1] != REQUEST:
+            return  # CLOSE
+        new, new_trajectory, record = _decode_request(data)
+        if new is not None:
             try:
                 if config is None or new.airframe != config.airframe:
                     ctrl = make_controller(new.controller, new.dim, new.overrides, new.solver)
@@ -167,30 +188,36 @@ def _serve(conn, vehicle_end, vehicle_pid: int, priority: int) -> None:
             except Exception as e:  # noqa: BLE001 — reported with the next step
                 failure = e
             config = new
-        elif tag == TRAJECTORY:
-            trajectory = pickle.loads(data[1:])
-        elif tag == STEP:
-            step = _decode_step(np.frombuffer(data, dtype=float, offset=1), config.dim)
-            result = (Result(config.airframe, step.t_us, None, error=failure) if failure
-                      else run_step(ctrl, config.airframe, step, trajectory, config.dim))
-            try:
-                conn.send_bytes(_encode_result(result))
-            except OSError:
-                return
+        if new_trajectory is not None:
+            trajectory = new_trajectory
+        if record is None:
+            reply = ACK
         else:
-            return  # CLOSE
+            step = _decode_step(record, config.dim)
+            reply = _encode_result(
+                Result(config.airframe, step.t_us, None, error=failure) if failure
+                else run_step(ctrl, config.airframe, step, trajectory, config.dim))
+        try:
+            conn.send_bytes(reply)
+        except OSError:
+            return
 
 
 class ControlTask:
-    """The task as the vehicle loop sees it. `config` is sent at once (the controller is
-    built before the vehicle arms), and again whenever :meth:`configure` changes it."""
+    """The task as the vehicle loop sees it. The loop never blocks on it: it writes a
+    request only when the task has answered the previous one, so the pipe holds at most
+    one request (a stopped task cannot fill it: 300 configurations did, and the loop
+    stopped), and reads only what has arrived. A configuration goes out alone when the
+    vehicle says it may (`idle`: disarmed, so that the controller is built before it
+    arms) and a fresh process's at once, else with the next step; changes made while a
+    request is out are sent as one."""
 
     def __init__(self, config: Config, priority: int = 0):
         self._priority = priority
         self.skipped = 0  # control instants skipped because the previous step still ran
-        self._start(config)
+        self._start(config, 0)
 
-    def _start(self, config: Config) -> None:
+    def _start(self, config: Config, now_us: int) -> None:
         # fork: the child starts at once from the loaded generated code (no re-import);
         # the vehicle has no thread of its own.
         ctx = multiprocessing.get_context("fork")
@@ -200,11 +227,13 @@ class ControlTask:
                                     name="quadcbf-controller", daemon=True)
         self._process.start()
         child.close()
-        self.priority = pickle.loads(self._conn.recv_bytes())  # what it runs at; 0: ordinary
+        self.priority: int | None = None  # what it runs at (0: ordinary), once it has said
+        self.waiting: str | None = "start"  # the reply awaited: "start", "config", "step"
+        self.since_us = now_us  # when the awaited reply was asked for
         self.busy_since_us: int | None = None  # the running step's t_us
         self._failed: Result | None = None  # the pipe broke: reported by take()
         self._trajectory = None  # the trajectory the task has
-        self.configure(config)
+        self._config, self._config_sent = config, False
 
     @property
     def pid(self) -> int:
@@ -214,51 +243,69 @@ class ControlTask:
     def alive(self) -> bool:
         return self._process.is_alive()
 
-    def configure(self, config: Config) -> None:
-        self._config = config
-        self._send(CONFIG + pickle.dumps(config))
+    @property
+    def stepping(self) -> bool:
+        """Up and built, and taking steps (running one, or free for the next)."""
+        return self._failed is None and self.waiting in (None, "step")
 
-    def restart(self) -> None:
+    def configure(self, config: Config, now_us: int, idle: bool) -> None:
+        self._config, self._config_sent = config, False
+        if idle and self.waiting is None:
+            self._request(None, None, now_us, "config")
+
+    def restart(self, now_us: int) -> None:
         """A fresh process with the current configuration, the old one (dead or stuck)
-        killed."""
+        killed; it answers with HELLO when it is up, which take() reads."""
         self._process.kill()
         self._process.join()
         self._conn.close()
-        self._start(self._config)
+        self._start(self._config, now_us)
 
     def submit(self, step: Step, trajectory) -> bool:
-        """Hand the step to the task; False (and counted) if a step is still running."""
-        if self.busy_since_us is not None:
+        """Hand the step to the task; False (and counted) if it is still busy."""
+        if self.waiting is not None:
             self.skipped += 1
             return False
         self.busy_since_us = step.t_us
-        if trajectory is not self._trajectory:
-            self._send(TRAJECTORY + pickle.dumps(trajectory))
-            self._trajectory = trajectory
-        self._send(_encode_step(step))
+        self._request(step, trajectory, step.t_us, "step")
         return True
 
-    def take(self, like: dict) -> Result | None:
-        """The last finished step, once, its outputs shaped as `like`; None if there is
-        none new."""
-        if self._failed is not None:
-            failed, self._failed, self.busy_since_us = self._failed, None, None
-            return failed
-        if self.busy_since_us is None or not self._conn.poll():
-            return None
-        self.busy_since_us = None
+    def _request(self, step: Step | None, trajectory, now_us: int, waiting: str) -> None:
+        new_trajectory = trajectory if trajectory is not self._trajectory else None
+        self._trajectory = trajectory if step is not None else self._trajectory
+        config = None if self._config_sent else self._config
+        self._config_sent = True
+        self.waiting, self.since_us = waiting, now_us
         try:
-            return _decode_result(self._conn.recv_bytes(), like)
-        except (EOFError, OSError):
-            return self._died()
-
-    def _send(self, data: bytes) -> None:
-        if self._failed is not None:
-            return
-        try:
-            self._conn.send_bytes(data)
+            self._conn.send_bytes(_encode_request(config, new_trajectory, step))
         except OSError:  # the process is gone: take() reports it
             self._failed = self._died()
+
+    def take(self, like: dict, now_us: int, idle: bool) -> Result | None:
+        """The last finished step, once, its outputs shaped as `like`; None if there is
+        none new. A HELLO or ACK is read here too; then, or after a step while `idle`, a
+        configuration still to send goes out."""
+        if self._failed is not None:
+            failed, self._failed = self._failed, None
+            self.busy_since_us = self.waiting = None
+            return failed
+        if self.waiting is None or not self._conn.poll():
+            return None
+        try:
+            data = self._conn.recv_bytes()
+        except (EOFError, OSError):
+            self.busy_since_us = self.waiting = None
+            return self._died()
+        self.waiting = None
+        tag = data[:1]
+        if tag == HELLO:
+            self.priority = pickle.loads(data[1:])
+        if not self._config_sent and (idle or tag == HELLO):
+            self._request(None, None, now_us, "config")
+        if tag in (HELLO, ACK):
+            return None
+        self.busy_since_us = None
+        return _decode_result(data, like)
 
     def _died(self) -> Result:
         self._process.join(timeout=1.0)
@@ -266,11 +313,13 @@ class ControlTask:
             f"the controller task's process ended (exit code {self._process.exitcode})"))
 
     def close(self) -> None:
-        try:
-            self._conn.send_bytes(CLOSE)
-        except OSError:
-            pass
-        self._process.join(timeout=5.0)
+        """End the task: asked to, if it is idle; killed at once if it is busy or stuck."""
+        if self.waiting is None:
+            try:
+                self._conn.send_bytes(CLOSE)
+            except OSError:
+                pass
+            self._process.join(timeout=1.0)
         if self._process.is_alive():
             self._process.kill()
             self._process.join()

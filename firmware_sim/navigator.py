@@ -17,7 +17,7 @@ from firmware_sim.mission import mission_reference
 from harness.protocol import MODE_OF, PROFILES
 from harness.scenario import WaypointReference
 
-LANDED_Z_M = -0.05  # NED z above which (and slow) the vehicle is on the ground
+LANDED_Z_M = -0.05  # NED z from the ground above which (and slow) the vehicle is on it
 LANDED_SPEED_M_S = 0.2
 
 
@@ -127,7 +127,6 @@ def start_mission(v) -> str | None:
     if ref is None:
         return "MISSION refused: no mission waypoint away from here"
     v.mission_reached = 0
-    v.landed_state = mav.MAV_LANDED_STATE_IN_AIR
     fly(v, "MISSION", ref,
         land_after=bool(items) and items[-1].command == mav.MAV_CMD_NAV_LAND)
     v.say(mav.MAV_SEVERITY_INFO, f"mission started: {len(ref.segment_duration_s)} "
@@ -148,6 +147,18 @@ def mission_progress(v) -> bool:
 
 
 def on_ground(v) -> bool:
-    """The land detector: at ground level and slow."""
-    return bool(v.position_ned()[2] > LANDED_Z_M
-                and np.linalg.norm(v.velocity_ned()) < LANDED_SPEED_M_S)
+    """The land detector: at ground level and slow, or on the stand it was spawned on."""
+    return v.on_stand or bool(v.position_ned()[2] > v.ground_z + LANDED_Z_M
+                              and np.linalg.norm(v.velocity_ned()) < LANDED_SPEED_M_S)
+
+
+def landed_state(v) -> int:
+    """MAV_LANDED_STATE from the land detector and the mode, as PX4 reports it."""
+    mav = v.mav
+    if on_ground(v):
+        return mav.MAV_LANDED_STATE_ON_GROUND
+    if v.armed and v.mode == MODE_OF["TAKEOFF"]:
+        return mav.MAV_LANDED_STATE_TAKEOFF
+    if v.armed and v.mode == MODE_OF["LAND"]:
+        return mav.MAV_LANDED_STATE_LANDING
+    return mav.MAV_LANDED_STATE_IN_AIR

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from firmware_sim import navigator
 from harness.protocol import MODE_OF
 from harness.simulate import seconds
 
@@ -34,7 +35,7 @@ def sys_status(v):
 
 
 def extended_sys_state(v):
-    return v.mav.MAVLink_extended_sys_state_message(0, v.landed_state)
+    return v.mav.MAVLink_extended_sys_state_message(0, navigator.landed_state(v))
 
 
 def system_time(v):

@@ -12,7 +12,10 @@ instant (so a sample stamped t carries the state at t), then the plant. In locks
 control step runs in the period itself, so a flight is the offline simulation bit for
 bit. In real time it runs in its own task (control_task) at the controller's rate, and
 the physics never waits for it: the latest finished command is applied at the period
-after it finished. Modes, commands and encoding follow PX4 (docs/sitl.md).
+after it finished. A task that fails (stuck, dead, raising) is restarted, and the
+vehicle flies on with its own copy of the controller, in the period. Disarmed, the
+vehicle falls (world), except on the stand it was spawned on, until its first arming.
+Modes, commands and encoding follow PX4 (docs/sitl.md).
 """
 
 from __future__ import annotations
@@ -24,9 +27,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from firmware_sim import commander, handlers, telemetry
+from firmware_sim import commander, handlers, navigator, telemetry, world
 from firmware_sim.clock import Clock
 from firmware_sim.control_task import Config, ControlTask, Result, Step, run_step
+from firmware_sim.envelope import MAX_ALTITUDE_M, check_position
 from firmware_sim.links import Link, LinkConfig
 from firmware_sim.mission import MissionStore
 from firmware_sim.navigator import Hold, ObstacleState
@@ -34,7 +38,7 @@ from firmware_sim.parameters import Parameter, ParameterError, ParameterTable
 from harness.controllers import (CONTROLLERS, NMPC, ClosedFormCBF, NonFiniteInputError,
                                  runtime_ranges)
 from harness.generated import load_manifest
-from harness.protocol import (DLL_ACTIONS, MODE_OF, PROFILES, VEHICLE_SOLVERS, Home,
+from harness.protocol import (DLL_ACTIONS, MODE_OF, MODES, PROFILES, VEHICLE_SOLVERS, Home,
                               controller_params, dialect, param_name)
 from harness.scenario import AXES, ned_index, reference_at
 from harness.simulate import Airframe, Diverged, SimulationError, seconds
@@ -44,7 +48,13 @@ REFUSAL_NOTICE_S = 5.0  # wall time between notices of refused unsigned frames
 NOTICE_BURST = 10  # STATUSTEXT below CRITICAL: a burst of this many, then …
 NOTICE_RATE_HZ = 5.0  # … this many per second of wall time; the rest counted
 PARAMS_PER_PASS = 4  # PARAM_VALUEs of a list request sent per loop pass and link
-CONTROL_TIMEOUT_US = 500_000  # a control step running longer than 5 MPC periods: failure
+# A control step running longer than this many control periods, and at least this long,
+# is a failed task (the command in force grows old): 50 ms for the closed form, 0.5 s for
+# an MPC. A task not up and built this long after its start has failed too.
+CONTROL_TIMEOUT_PERIODS = 5
+CONTROL_TIMEOUT_MIN_US = 50_000
+TASK_START_TIMEOUT_US = 5_000_000
+IMPACT_NOTICE_M_S = 1.0  # a ground contact faster than this is announced (touchdown: 0.2)
 # Changing these in flight is refused: the inner attitude loop's gains and the limits.
 DISARMED_ONLY = frozenset({"k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d", "tilt_max", "up_min"})
 
@@ -73,6 +83,7 @@ class Options:
     home: Home = field(default_factory=Home)
     links: list[LinkConfig] = field(default_factory=list)
     control_task: bool = True  # real time: the controller in its own task (else in-period)
+    ground_depth_m: float = 0.0  # how far below home the ground lies
     rt_priority: int = 0  # real time: SCHED_FIFO priority of the loop (0: ordinary scheduling)
 
 
@@ -107,8 +118,13 @@ class Vehicle:
         if len(opts.start_m) != opts.dim:
             raise ValueError(f"start position needs {opts.dim} coordinates, got "
                              f"{len(opts.start_m)}")
-        if not all(math.isfinite(v) for v in opts.start_m):
-            raise ValueError(f"start position is not finite: {opts.start_m}")
+        start = np.zeros(3)
+        start[ned_index(opts.dim)] = opts.start_m
+        check_position(start, "start position")  # a ValueError: finite, within the envelope
+        if not 0.0 <= opts.ground_depth_m <= MAX_ALTITUDE_M:
+            raise ValueError(f"ground depth {opts.ground_depth_m:g} m outside "
+                             f"[0, {MAX_ALTITUDE_M:g}] m below home")
+        self.ground_z = opts.ground_depth_m  # NED z of the ground
         manifest = load_manifest()
         self.controllers = [c for c in CONTROLLERS if f"{c}/{opts.dim}d" in
                             manifest["controllers"]]
@@ -122,6 +138,10 @@ class Vehicle:
         self.air = Airframe(opts.controller, opts.dim)
         self.controller = opts.controller
         self.airframes = 0  # airframe switches so far: a step for an earlier one is dropped
+        # Airframes built but never flown, by (controller, solver): switching back and forth
+        # while disarmed builds each once (an MPC's build takes 0.1 s)
+        self.spares: dict[tuple, Airframe] = {}
+        self.flown = False  # the airframe in use has run a control step
         self.clock = Clock(round(self.air.physics_period_s * 1e6), opts.lockstep, opts.speed)
         self.params = self._parameter_table(manifest)
         replay: dict[bytes, dict] = {}  # one replay table per signing key, across links
@@ -139,8 +159,9 @@ class Vehicle:
         self.x = np.zeros(len(sf))
         self.x[self.axes] = opts.start_m
         self.armed = False
+        self.on_stand = True  # held where it was spawned until first armed (not falling)
+        self.airborne = False  # left the ground since it last touched it
         self.mode = MODE_OF["LOITER"]
-        self.landed_state = mav.MAV_LANDED_STATE_ON_GROUND
         self.trajectory = Hold(opts.start_m)
         self.trajectory_t0_us = 0
         self.mission_segments: list[int] = []  # mission seq each segment ends at
@@ -161,6 +182,7 @@ class Vehicle:
         self.internal_errors = 0  # handler exceptions caught (a bug if ever non-zero)
         self.control_steps = 0  # control steps run (inline) or handed to the task
         self._inline_step = False  # the next control step runs in the period (see arming)
+        self.task_lost = False  # the task failed in this flight: the loop runs the steps
         self.task = (ControlTask(self._config(), max(opts.rt_priority - 1, 0))
                      if opts.control_task and not opts.lockstep else None)
         self.notices = Notices()
@@ -226,16 +248,26 @@ class Vehicle:
                 self._reconfigure()
         return check
 
+    def _key(self, controller: str, solver: str) -> tuple:
+        return controller, solver if controller.startswith("mpc-") else None
+
     def _switch(self, controller: str, solver: str) -> None:
-        mpc = controller.startswith("mpc-")
+        key = self._key(controller, solver)
+        air = self.spares.pop(key, None)
         try:
-            air = Airframe(controller, self.dim, self.overrides[controller],
-                           solver if mpc else None)  # a running step keeps the old one
+            if air is None:  # a running step keeps the old one
+                air = Airframe(controller, self.dim, self.overrides[controller], key[1])
+            else:
+                air.set_params(self.overrides[controller])
         except (ValueError, SimulationError) as e:
             raise ParameterError(str(e)) from None
         if air.state_fields != self.air.state_fields:
+            self.spares[key] = air
             raise ParameterError(f"{controller} flies another state")
+        if not self.flown:
+            self.spares[self._key(self.controller, self.solver)] = self.air
         self.air, self.controller, self.solver = air, controller, solver
+        self.flown = False
         self.airframes += 1
         self._reconfigure()
         self.obstacles = {s: o for s, o in self.obstacles.items() if s < air.ctrl.slots}
@@ -249,16 +281,17 @@ class Vehicle:
 
     def _reconfigure(self) -> None:
         if self.task is not None:
-            self.task.configure(self._config())
+            self.task.configure(self._config(), self.t_us, idle=not self.armed)
 
     def prepare_control(self) -> None:
         """On arming: a controller task that died is started afresh, and the first control
         step runs in the period itself, so that the plant never flies without a command
         while the task delivers its first (as a flight computer runs its controller
-        before it arms)."""
+        before it arms). The task flies the steps again from here."""
         if self.task is not None and not self.task.alive:
-            self.task.restart()
+            self.task.restart(self.t_us)
         self._inline_step = True
+        self.task_lost = False
 
     def param_value(self, name: str):
         return self.mav.MAVLink_param_value_message(
@@ -415,8 +448,9 @@ class Vehicle:
         """One physics period."""
         t = self.t_us
         if self.task is not None:
-            if (done := self.task.take(self.air.ctrl.outputs)) is not None:
-                self._apply(done)
+            if (done := self.task.take(self.air.ctrl.outputs, t, idle=not self.armed)) \
+                    is not None:
+                self._apply(done, inline=False)
             self._watch_task()
         if self.armed and t >= self.next_control_us:
             commander.failsafes(self)
@@ -428,9 +462,26 @@ class Vehicle:
                 self.x = self.air.advance(self.x)
             except Diverged as e:
                 commander.terminate(self, f"plant diverged: {e}")
+        elif not self.on_stand:
+            self.x = world.fall(self.x, self.air.state_fields, self.air.physics_period_s)
+        self._touch_ground()
         self.clock.tick()
         if self.armed:
             commander.progress(self)
+
+    def _touch_ground(self) -> None:
+        """The ground at home altitude stops the vehicle; an impact, or a contact while
+        flying anything but a landing, is announced."""
+        impact = world.ground(self.x, self.air.state_fields, not self.armed, self.ground_z)
+        if impact is None:
+            self.airborne |= self.x[self.axes[-1]] < self.ground_z + navigator.LANDED_Z_M
+            return
+        if impact > IMPACT_NOTICE_M_S:
+            self.say(self.mav.MAV_SEVERITY_CRITICAL, f"ground impact at {impact:.1f} m/s")
+        elif self.airborne and self.armed and self.mode != MODE_OF["LAND"]:
+            self.say(self.mav.MAV_SEVERITY_WARNING,
+                     f"ground contact in {MODES[self.mode]}, not landing")
+        self.airborne = False
 
     def _reference_at(self, t: float) -> np.ndarray:
         return reference_at(self.trajectory, t, self.dim)
@@ -448,37 +499,60 @@ class Vehicle:
 
     def _control(self) -> None:
         """A control step on a snapshot of now (state, time, obstacles). Lockstep: run now,
-        applied now. Real time: handed to the task."""
+        applied now. Real time: handed to the task, unless it is not up and built yet or
+        has failed in this flight (then run now, from the vehicle's own copy)."""
         step = Step(self.t_us, seconds(self.t_us - self.trajectory_t0_us), self.x.copy(),
                     self._obstacles_now())
-        if self.task is not None and not self._inline_step:
-            if self.task.submit(step, self.trajectory):
+        self.flown = True
+        task = self.task
+        if task is not None and task.stepping and not self._inline_step and not self.task_lost:
+            if task.submit(step, self.trajectory):
                 self.control_steps += 1
         else:
             self._inline_step = False
             self.control_steps += 1
             self._apply(run_step(self.air.ctrl, self.airframes, step, self.trajectory,
-                                 self.dim))
+                                 self.dim), inline=True)
 
     def _watch_task(self) -> None:
-        """A step running longer than CONTROL_TIMEOUT_US ends the flight, and the task is
-        started afresh: the command in force would otherwise grow ever older."""
-        since = self.task.busy_since_us
-        if since is None or self.t_us - since <= CONTROL_TIMEOUT_US:
+        """A task that has not answered a step within the controller's timeout, or is not
+        up within TASK_START_TIMEOUT_US, has failed: the command in force would otherwise
+        grow ever older."""
+        task = self.task
+        if task.waiting is None:
             return
-        if self.armed:
-            commander.terminate(self, f"controller task not responding for "
-                                      f"{seconds(self.t_us - since):.2f} s; restarted")
-        self.task.restart()
+        limit = (max(CONTROL_TIMEOUT_PERIODS * round(self.air.ctrl.period_s * 1e6),
+                     CONTROL_TIMEOUT_MIN_US) if task.waiting == "step"
+                 else TASK_START_TIMEOUT_US)
+        if self.t_us - task.since_us > limit:
+            self._task_failed(f"controller task not responding for "
+                              f"{seconds(self.t_us - task.since_us):.2f} s")
 
-    def _apply(self, done: Result) -> None:
-        """Latch a finished step's command into the plant; report it."""
-        if done.error is not None:  # a dead task is started afresh at the next arm
-            if self.armed:
-                e = done.error
-                commander.terminate(self, f"controller refused its input: {e}"
-                                    if isinstance(e, NonFiniteInputError) else
-                                    f"controller failed: {type(e).__name__}: {e}")
+    def _task_failed(self, why: str) -> None:
+        """The task is started afresh; a flight goes on, its steps run in the loop from the
+        vehicle's own copy of the controller (the same generated code and parameters)."""
+        self.task.restart(self.t_us)
+        if self.armed:
+            self.task_lost = True
+            self.say(self.mav.MAV_SEVERITY_CRITICAL, f"{why}: flying on with the vehicle's "
+                                                     f"own controller; task restarted")
+        else:
+            self.say(self.mav.MAV_SEVERITY_WARNING, f"{why}; task restarted")
+
+    def _apply(self, done: Result, inline: bool) -> None:
+        """Latch a finished step's command into the plant; report it. A failed step
+        terminates the flight only if the vehicle's own controller failed, or refused its
+        input (a state not finite, which no controller flies)."""
+        if done.error is not None:
+            e = done.error
+            if isinstance(e, NonFiniteInputError):
+                if self.armed:
+                    commander.terminate(self, f"controller refused its input: {e}")
+            elif inline:
+                if self.armed:
+                    commander.terminate(self, f"controller failed: {type(e).__name__}: {e}")
+            else:
+                self._task_failed(f"controller task failed: {type(e).__name__}: {e}")
             return
         if not self.armed or done.airframe != self.airframes:  # disarmed or switched meanwhile
             return

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.params import MAX_ALTITUDE_M
 from harness import metrics, report
 from harness.controllers import CONTROLLERS, controller_config, with_vehicle_radius
 from harness.generated import load_manifest
@@ -208,8 +209,10 @@ def fly(sc: Scenario, controller: str, out: Path, *, connect: str | None = None,
     rec = _Record()
     if connect is None:
         start = ",".join(f"{v:.17g}" for v in sc.initial.position_m)
+        # The offline world has no ground within its envelope: the vehicle's lies as deep
         args = ["--controller", controller, "--dim", str(sc.dim), f"--start={start}",
-                "--speed", str(speed), *(["--lockstep"] if lockstep else [])]
+                "--speed", str(speed), "--ground-depth", f"{MAX_ALTITUDE_M:g}",
+                *(["--lockstep"] if lockstep else [])]
         session = spawned(*args, sign=sign, tlog=stem.with_suffix(".tlog"))
     else:
         session = contextlib.closing(GroundStation(connect, sign=sign,

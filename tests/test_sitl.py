@@ -7,6 +7,7 @@ is fixed by the simulation clock, not by how busy the machine is.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -398,6 +399,39 @@ def test_the_controller_task_dies_with_its_vehicle_even_stopped_and_on_sigkill()
         proc.kill()
         proc.communicate(timeout=10)
     wait_until(lambda: _gone(task))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc is Linux")
+def test_a_stopped_controller_task_blocks_neither_the_links_nor_sigterm():
+    """With the task stopped, ~300 PARAM_SETs filled its pipe: the loop blocked, with no
+    heartbeat, no physics, no watchdog, and ignored SIGTERM. Every PARAM_SET is echoed,
+    and SIGTERM stops the vehicle with its stop record."""
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    raw.bind(("127.0.0.1", 0))
+    raw.settimeout(0.2)
+    proc, ready = spawn_vehicle("--no-api", "--gcs-bind", "127.0.0.1:0",
+                                "--gcs-remote", f"127.0.0.1:{raw.getsockname()[1]}")
+    try:
+        (task,) = _children(proc.pid)
+        os.kill(task, signal.SIGSTOP)
+        codec = Codec(255, 190)
+        vehicle = ("127.0.0.1", ready["ports"]["gcs"])
+        echoes = 0
+        for i in range(400):
+            raw.sendto(codec.encode(codec.mav.MAVLink_param_set_message(
+                1, 1, b"EB_KP", 50.0 + i % 2, 9)), vehicle)
+        deadline = time.monotonic() + 30
+        while echoes < 400 and time.monotonic() < deadline:
+            with contextlib.suppress(TimeoutError):
+                echoes += sum(m.get_type() == "PARAM_VALUE"
+                              for m in codec.decode(raw.recv(65535)))
+        assert echoes == 400
+        proc.terminate()
+        proc.wait(timeout=10)
+    finally:
+        raw.close()
+        stop = stop_vehicle(proc)
+    assert proc.returncode == 0 and stop["stopped"] and stop["internal_errors"] == 0
 
 
 def test_sigterm_writes_the_stop_record_even_when_stdout_is_closed():

@@ -4,8 +4,10 @@ bounded work per pass."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import re
 import signal
 import time
 
@@ -14,6 +16,7 @@ import pytest
 from conftest import process_state, wait_until
 
 from firmware_sim import clock as clock_module
+from firmware_sim import navigator
 from firmware_sim import vehicle as vehicle_module
 from firmware_sim.clock import MAX_LAG_PERIODS, Clock
 from firmware_sim.codec import Codec
@@ -58,7 +61,7 @@ def test_takeoff_to_the_current_altitude_holds_there(bench):
     assert b.command(22, 0, 0, 0, 0, 0, 0, NAN) == b.mav.MAV_RESULT_ACCEPTED
     b.run(periods=50)
     assert b.v.mode == MODE_OF["LOITER"] and b.v.armed
-    assert b.v.landed_state == b.mav.MAV_LANDED_STATE_IN_AIR
+    assert navigator.landed_state(b.v) == b.mav.MAV_LANDED_STATE_IN_AIR
 
 
 @pytest.mark.parametrize("field, value", [("x", FLT_MAX), ("vx", 3.4e38), ("afz", -FLT_MAX),
@@ -85,6 +88,48 @@ def test_disarm_in_the_air_is_refused_unless_forced(bench):
     assert b.v.armed
     assert b.command(400, 0, FORCE_ARM) == b.mav.MAV_RESULT_ACCEPTED
     assert not b.v.armed
+
+
+def extended_sys_state(b):
+    assert b.command(512, b.mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE) == b.mav.MAV_RESULT_ACCEPTED
+    return b.until(lambda m: m.get_type() == "EXTENDED_SYS_STATE", "EXTENDED_SYS_STATE")
+
+
+def test_a_vehicle_disarmed_in_the_air_falls_and_cannot_be_re_armed_unforced(bench):
+    """A disarmed plant was frozen in the air, and a non-forced ARM there accepted: it
+    falls, freely (z = ½ g t²), until it hits the ground, and is re-armed mid-fall only
+    if forced; landed_state says where it is all along."""
+    b = bench(start=(0.0, -2.0))
+    mav, v = b.mav, b.v
+    assert extended_sys_state(b).landed_state == mav.MAV_LANDED_STATE_ON_GROUND  # its stand
+    b.command(400, 1)
+    b.run(periods=100)
+    assert extended_sys_state(b).landed_state == mav.MAV_LANDED_STATE_IN_AIR
+    z = v.air.state_fields.index("z")
+    b.command(400, 0, FORCE_ARM)
+    z0 = v.x[z]
+    b.run(periods=300, passes=0)
+    assert v.x[z] - z0 == pytest.approx(0.5 * 9.81 * 0.3 ** 2, abs=0.02)
+    assert b.command(400, 1) == mav.MAV_RESULT_DENIED  # in the air
+    assert any("arming refused: in the air" in t for t in texts(b, b.received()))
+    assert extended_sys_state(b).landed_state == mav.MAV_LANDED_STATE_IN_AIR
+    b.run(periods=500)
+    assert v.x[z] == 0.0 and not v.x[v.air.state_fields.index("vz")]  # on the ground
+    assert any(re.search(r"ground impact at 6\.\d m/s", t) for t in texts(b, b.received()))
+    assert extended_sys_state(b).landed_state == mav.MAV_LANDED_STATE_ON_GROUND
+    assert b.command(400, 1) == mav.MAV_RESULT_ACCEPTED  # landed: armed as usual
+
+
+def test_a_forced_arm_catches_a_falling_vehicle(bench):
+    b = bench(start=(0.0, -2.0))
+    b.command(400, 1)
+    b.run(periods=50)
+    b.command(400, 0, FORCE_ARM)
+    b.run(periods=100, passes=0)
+    assert b.command(400, 1, FORCE_ARM) == b.mav.MAV_RESULT_ACCEPTED
+    b.run(periods=3000)
+    vz = b.v.x[b.v.air.state_fields.index("vz")]
+    assert b.v.armed and b.v.x[b.v.axes[-1]] < -0.5 and abs(vz) < 0.05
 
 
 def param_echo(b, name: str, value: float, param_type: int = 9) -> float:
@@ -141,6 +186,22 @@ def test_an_obstacle_on_the_vehicle_is_announced(bench):
     b.run()
     assert any("inside the safety boundary" in t for t in texts(b, b.received()))
     assert 0 in b.v.obstacles  # kept: the filter's handling is documented
+
+
+def test_nothing_is_pushed_below_home_the_ground_stops_it(bench):
+    """An obstacle's recovery term pushed a vehicle 1–2.5 m below home: hovering 0.6 m
+    up with an obstacle just above it, it is pushed onto the ground and no further, and
+    the contact is announced (it is not landing)."""
+    b = bench(start=(0.0, -0.6))
+    b.command(400, 1)
+    b.send(b.mav.MAVLink_quadcbf_obstacle_message(0, 1, 1, 0, 1, 0.0, 0, -1.2, 0, 0, 0,
+                                                  0, 0, 0, 0.3))
+    lowest = -math.inf
+    for _ in range(30):
+        b.run(periods=100, passes=1)
+        lowest = max(lowest, b.v.x[b.v.axes[-1]])
+    assert lowest == 0.0  # on the ground, not below it
+    assert any("ground contact in LOITER, not landing" in t for t in texts(b, b.received()))
 
 
 def upload(b, items, mission_type: int = 0) -> int:
@@ -299,35 +360,94 @@ def test_handler_state_survives_a_burst_of_valid_commands(bench):
     assert np.isfinite(b.v.x).all()
 
 
-def test_a_dead_controller_task_ends_the_flight_and_the_next_arm_starts_a_new_one(bench):
+def hovers(b, periods: int = 500) -> bool:
+    """Still armed after `periods` more, within 5 cm of the 2 m it hovers at."""
+    b.run(periods=periods, passes=0)
+    return b.v.armed and abs(b.v.x[b.v.axes[-1]] + 2.0) < 0.05
+
+
+def test_a_dead_controller_task_is_replaced_and_the_flight_goes_on(bench):
+    """A task that crashed cut the motors in flight: the vehicle flies on with its own
+    copy of the controller, says so, and starts a new task, which flies again from the
+    next arming."""
     b = bench(start=(0.0, -2.0), lockstep=False)
     assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
-    b.run(periods=20)
-    assert b.v.armed and b.v.control_steps > 1  # the first in the period, then the task's
+    flying_the_task(b)
     dead = b.v.task.pid
     os.kill(dead, signal.SIGKILL)
     wait_until(lambda: not b.v.task.alive)  # else the watchdog may see it first, as stuck
     deadline = time.monotonic() + 10
-    while b.v.armed and time.monotonic() < deadline:
+    while not b.v.task_lost and time.monotonic() < deadline:
         b.run(periods=1, passes=0)
-    assert not b.v.armed
-    assert any("controller task's process ended" in t for t in texts(b, b.received()))
-    assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
-    b.run(periods=200)
-    assert b.v.armed and b.v.task.alive and b.v.task.pid != dead
+    assert any(re.search(r"controller task's process ended .*: flying on with the "
+                         r"vehicle's own controller", t) for t in texts(b, b.received()))
+    steps = b.v.control_steps
+    assert hovers(b) and b.v.control_steps >= steps + 500  # every period, in the loop
+    wait_until(lambda: b.v.task.alive and b.v.task.pid != dead)
+    b.command(400, 0, FORCE_ARM)
+    assert b.command(400, 1, FORCE_ARM) == b.mav.MAV_RESULT_ACCEPTED
+    wait_until(lambda: (b.run(periods=1, passes=0), b.v.task.stepping)[1])
+    flying_the_task(b)
+    assert not b.v.task_lost and hovers(b, 200)
 
 
-def test_a_stuck_controller_task_ends_the_flight_within_its_timeout(bench):
+def flying_the_task(b) -> None:
+    """Wait for the task to take the steps (it is up and built a little after start)."""
+    wait_until(lambda: (b.run(periods=1, passes=0), b.v.task.busy_since_us is not None)[1])
+
+
+def test_a_stuck_controller_task_is_replaced_within_its_timeout(bench):
     b = bench(start=(0.0, -2.0), lockstep=False)
     assert b.command(400, 1) == b.mav.MAV_RESULT_ACCEPTED
-    b.run(periods=20)
+    flying_the_task(b)
     stuck = b.v.task.pid
     os.kill(stuck, signal.SIGSTOP)
     wait_until(lambda: process_state(stuck) == "T")
-    b.run(periods=vehicle_module.CONTROL_TIMEOUT_US // 1000 + 10)
-    assert not b.v.armed
+    b.run(periods=vehicle_module.CONTROL_TIMEOUT_MIN_US // 1000 + 10)
+    assert b.v.task_lost
     assert any("controller task not responding" in t for t in texts(b, b.received()))
-    assert b.v.task.alive and b.v.task.pid != stuck  # started afresh; the stuck one killed
+    assert hovers(b)
+    assert b.v.task.pid != stuck and _gone(stuck)  # started afresh; the stuck one killed
+
+
+def _gone(pid: int) -> bool:
+    return process_state(pid) in (None, "Z")
+
+
+@contextlib.contextmanager
+def deadline(seconds: int):
+    """Raise TimeoutError in this thread after `seconds` of wall time, even inside a
+    blocking system call (the loop blocked forever on a full pipe)."""
+    def expired(*_):
+        raise TimeoutError(f"still running after {seconds} s")
+    old = signal.signal(signal.SIGALRM, expired)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def test_the_loop_never_blocks_on_a_stopped_controller_task(bench):
+    """With the task stopped, 300 PARAM_SETs filled its pipe and the loop blocked for
+    good: no heartbeat, no physics, no watchdog. Every one is answered, and the watchdog
+    replaces the task."""
+    b = bench(start=(0.0, -2.0), lockstep=False)
+    wait_until(lambda: (b.run(periods=1, passes=0), b.v.task.stepping)[1])
+    stuck = b.v.task.pid
+    os.kill(stuck, signal.SIGSTOP)
+    wait_until(lambda: process_state(stuck) == "T")
+    echoes = []
+    with deadline(60):
+        for i in range(300):
+            b.send(b.mav.MAVLink_param_set_message(1, 1, b"EB_KP", 50.0 + i % 2, 9))
+            b.run(periods=1)
+            echoes += [m for m in b.received() if m.get_type() == "PARAM_VALUE"]
+        b.run(periods=vehicle_module.TASK_START_TIMEOUT_US // 1000 + 10, passes=0)
+    assert len(echoes) == 300 and b.v.params["EB_KP"] == 51.0
+    assert b.v.task.pid != stuck and _gone(stuck)
+    wait_until(lambda: (b.run(periods=1, passes=0), b.v.task.stepping)[1])
 
 
 def test_arming_in_the_air_in_real_time_flies_a_command_from_the_first_period(bench):
