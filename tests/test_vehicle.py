@@ -24,7 +24,7 @@ from firmware_sim.links import FRAMES_PER_TICK
 from firmware_sim.vehicle import NOTICE_BURST
 from harness.ground import mission_item
 from harness.protocol import FORCE_ARM, MODE_OF, VEHICLE_SOLVERS, param_name, signing_key
-from harness.simulate import make_controller
+from harness.simulate import Airframe, make_controller
 
 NAN, INF = math.nan, math.inf
 FLT_MAX = 3.4028234663852886e38
@@ -472,6 +472,32 @@ def test_the_status_of_a_solver_that_counts_no_iterations_is_sent(bench):
     b.run(periods=1)
     status = b.until(lambda m: m.get_type() == "QUADCBF_CONTROLLER_STATUS", "a status")
     assert status.solver_iterations == 0 and b.v.internal_errors == 0
+
+
+def test_switching_controllers_back_and_forth_builds_each_once(bench, monkeypatch):
+    """400 QC_CTRL switches kept the loop busy for 2.65 s, an MPC built at each: an
+    airframe switched away from unflown is kept, and switching back reuses it, with the
+    parameters set meanwhile."""
+    b = bench()
+    built = []
+    monkeypatch.setattr(vehicle_module, "Airframe",
+                        lambda *a, **k: built.append(a[0]) or Airframe(*a, **k))
+    mpc = float(b.v.controllers.index("mpc-dc"))
+    for i in range(400):
+        b.send(b.mav.MAVLink_param_set_message(1, 1, b"QC_CTRL", mpc * (i % 2 == 0), 9))
+        if i == 201:
+            b.send(b.mav.MAVLink_param_set_message(1, 1, b"DC_DELTA", 0.5, 9))
+        b.run(periods=0, passes=1)
+    assert b.v.controller == "cbf-eb" and built == ["mpc-dc"]
+    param_echo(b, "QC_CTRL", mpc)
+    assert b.v.air.ctrl.params["delta"] == np.float32(0.5) and built == ["mpc-dc"]
+    b.command(400, 1)
+    b.run(periods=1)
+    param_echo(b, "QC_CTRL", 0.0)  # refused in flight
+    b.command(400, 0, FORCE_ARM)
+    param_echo(b, "QC_CTRL", 0.0)
+    param_echo(b, "QC_CTRL", mpc)  # the flown one is not reused: built afresh
+    assert built == ["mpc-dc", "mpc-dc"]
 
 
 def test_hold_and_setpoint_references_evaluate_many_times_as_one_at_a_time():
