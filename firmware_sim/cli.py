@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import gc
 import json
-import math
 import os
 import signal
 import sys
@@ -24,6 +23,9 @@ from firmware_sim.links import LinkConfig, parse_address
 from firmware_sim.vehicle import API_RATES, GCS_RATES, Options, Vehicle
 from harness.controllers import CONTROLLERS
 from harness.protocol import Home, signing_key
+
+ANY, LOOPBACK = "0.0.0.0", "127.0.0.1"
+BIND_PORTS = {"gcs": 18570, "api": 14580}  # PX4's
 
 
 def _floats(text: str, what: str, count: int | None = None) -> tuple[float, ...]:
@@ -48,9 +50,13 @@ def parser() -> argparse.ArgumentParser:
                     help="advance the clock only as QUADCBF_LOCKSTEP grants it (deterministic)")
     ap.add_argument("--speed", type=float, default=1.0,
                     help="real-time mode: simulation seconds per wall second")
-    ap.add_argument("--gcs-bind", default="0.0.0.0:18570")
+    ap.add_argument("--gcs-bind", default=None,
+                    help=f"HOST:PORT (default {ANY}:{BIND_PORTS['gcs']}; {LOOPBACK} if only "
+                         f"the API link is signed)")
     ap.add_argument("--gcs-remote", default="127.0.0.1:14550")
-    ap.add_argument("--api-bind", default="0.0.0.0:14580")
+    ap.add_argument("--api-bind", default=None,
+                    help=f"HOST:PORT (default {ANY}:{BIND_PORTS['api']}; {LOOPBACK} if only "
+                         f"the GCS link is signed)")
     ap.add_argument("--api-remote", default="127.0.0.1:14540")
     ap.add_argument("--no-api", action="store_true", help="open the GCS link only")
     ap.add_argument("--sign-gcs", metavar="PASSPHRASE",
@@ -87,18 +93,37 @@ def _record(line: str) -> None:
                 sys.stdout = open(os.devnull, "w")
 
 
+def binds(args) -> tuple[dict[str, str], str | None]:
+    """Each link's bind address, and the warning a half-signed set-up gets: the unsigned
+    link takes commands (ARM, NAV_DLL_ACT = 0) from anyone who reaches it, so it binds to
+    loopback unless told otherwise."""
+    names = ("gcs",) if args.no_api else ("gcs", "api")
+    signed = {"gcs": args.sign_gcs is not None, "api": args.sign_api is not None}
+    given = {"gcs": args.gcs_bind, "api": args.api_bind}
+    half = len(names) == 2 and signed["gcs"] != signed["api"]
+    out = {n: given[n] or f"{LOOPBACK if half and not signed[n] else ANY}:{BIND_PORTS[n]}"
+           for n in names}
+    if not half:
+        return out, None
+    bare = "api" if signed["gcs"] else "gcs"
+    host = parse_address(out[bare])[0]
+    where = ("on loopback only" if host == LOOPBACK else
+             f"open to the network at {host} (--{bare}-bind)")
+    return out, (f"the {'GCS' if bare == 'api' else 'API'} link is signed and the "
+                 f"{bare.upper()} link is not: it takes any station's commands, {where}; "
+                 f"sign it with --sign-{bare}")
+
+
 def options(args) -> Options:
     if not 1 <= args.sysid <= 255 or not 1 <= args.compid <= 255:
         raise ValueError("--sysid and --compid must be in 1..255")
     start = _floats(args.start, "--start") if args.start else (0.0,) * args.dim
     home = Home(*_floats(args.home, "--home", 3)) if args.home else Home()
-    if not (-90 <= home.lat_deg <= 90 and -180 <= home.lon_deg <= 180
-            and math.isfinite(home.alt_m)):
-        raise ValueError(f"--home: not a place on earth: {args.home}")
-    links = [LinkConfig("gcs", parse_address(args.gcs_bind), parse_address(args.gcs_remote),
+    bind, _ = binds(args)
+    links = [LinkConfig("gcs", parse_address(bind["gcs"]), parse_address(args.gcs_remote),
                         GCS_RATES, signing_key(args.sign_gcs))]
     if not args.no_api:
-        links.append(LinkConfig("api", parse_address(args.api_bind),
+        links.append(LinkConfig("api", parse_address(bind["api"]),
                                 parse_address(args.api_remote), API_RATES,
                                 signing_key(args.sign_api)))
     if args.rt_priority and (args.lockstep or args.rt_priority not in FIFO_PRIORITIES):
@@ -115,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.parent_pid is not None:
             die_with_parent(args.parent_pid)
         opts = options(args)
+        if (warning := binds(args)[1]) is not None:
+            print(f"quadcbf sitl: warning: {warning}", file=sys.stderr)
         # Before the vehicle starts its controller task, which sets its own priority.
         if opts.rt_priority and (why := request_fifo(opts.rt_priority)) is not None:
             print(f"quadcbf sitl: warning: {why}", file=sys.stderr)
@@ -135,7 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGHUP, stop)  # the terminal closed: stop as cleanly
     ports = {link.config.name: link.port for link in vehicle.links}
-    _record(json.dumps({"ready": True, "ports": ports, "rt_priority": opts.rt_priority,
+    bound = {link.config.name: link.sock.getsockname()[0] for link in vehicle.links}
+    _record(json.dumps({"ready": True, "ports": ports, "hosts": bound,
+                        "rt_priority": opts.rt_priority,
                         "controller": vehicle.controller, "lockstep": args.lockstep}))
     try:
         vehicle.run()

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from firmware_sim import navigator
-from firmware_sim.envelope import MAX_ALTITUDE_M
+from firmware_sim.envelope import FENCE_MARGIN_M, MAX_ALTITUDE_M, nearest_inside, outside
 from harness.protocol import DLL_ACTIONS, MODE_OF, MODES
 
 OFFBOARD_ENTRY_S = 0.5  # OFFBOARD needs a setpoint this fresh (setpoints streamed ≥ 2 Hz)
@@ -46,7 +46,10 @@ def begin(v, mode: str, altitude_amsl: float = math.nan) -> str | None:
         target[:-1] = 0.0
         navigator.fly(v, "RTL", navigator.segment(v, target))
     elif mode == "MISSION":
-        return navigator.start_mission(v)
+        why = navigator.start_mission(v)
+        if why is None and not v.mission_segments:  # at its last waypoint already
+            finish_mission(v)
+        return why
     elif mode == "OFFBOARD":
         sp = v.setpoint
         if sp is None or (v.t_us - sp.received_us) * 1e-6 > OFFBOARD_ENTRY_S:
@@ -60,9 +63,24 @@ def set_mode(v, mode: str) -> str | None:
     if not v.armed:
         if mode == "OFFBOARD" and v.setpoint is None:
             return "OFFBOARD refused: stream setpoints (>= 2 Hz) first"
+        if mode == "MISSION" and not navigator.has_mission(v):
+            return navigator.NO_MISSION
         v.mode = MODE_OF[mode]
         return None
     return begin(v, mode)
+
+
+def set_current_item(v, seq: int) -> None:
+    """MISSION_SET_CURRENT, as PX4 takes it: the mission goes on from item `seq`, at once
+    if it is being flown (from here to that item), else when it is next started."""
+    v.mission_seq, v.mission_disarmed = seq, False
+    if v.armed and v.mode == MODE_OF["MISSION"]:
+        begin(v, "MISSION")
+
+
+def disarmed(v) -> None:
+    v.armed = False
+    v.mission_disarmed = True
 
 
 def arm(v, want_armed: bool, force: bool) -> str | None:
@@ -73,7 +91,7 @@ def arm(v, want_armed: bool, force: bool) -> str | None:
         if in_air(v) and not force:
             return "disarm refused: not landed (force it with param2 = 21196)"
         if v.armed:
-            v.armed = False
+            disarmed(v)
             v.say(mav.MAV_SEVERITY_INFO, "disarmed")
         return None
     if v.armed:
@@ -106,7 +124,7 @@ def gcs_alive(v) -> None:
 
 
 def failsafes(v) -> None:
-    """Offboard setpoint loss and GCS loss, checked at every control step."""
+    """Offboard setpoint loss, the geofence and GCS loss, checked at every control step."""
     mav = v.mav
     if v.mode == MODE_OF["OFFBOARD"]:
         age = (v.t_us - v.setpoint.received_us) * 1e-6
@@ -114,6 +132,17 @@ def failsafes(v) -> None:
             navigator.hold_here(v)
             v.say(mav.MAV_SEVERITY_CRITICAL,
                   f"failsafe: offboard setpoints lost for {age:.2f} s, holding")
+        elif (why := navigator.setpoint_outside(v)) is not None:
+            navigator.hold_here(v, at=nearest_inside(v.position_ned())[v.ned])
+            v.say(mav.MAV_SEVERITY_CRITICAL,
+                  f"geofence: the setpoint, extrapolated, leaves the envelope ({why}); "
+                  f"holding")
+    why = outside(v.position_ned(), FENCE_MARGIN_M)
+    if why is not None and not v.fence_breached:
+        navigator.hold_here(v, at=nearest_inside(v.position_ned())[v.ned])
+        v.say(mav.MAV_SEVERITY_CRITICAL,
+              f"geofence: the vehicle is outside the envelope ({why}); holding at its edge")
+    v.fence_breached = why is not None
     if v.last_gcs_heartbeat_us is None:
         return
     silent = (v.t_us - v.last_gcs_heartbeat_us) * 1e-6
@@ -132,23 +161,29 @@ def progress(v) -> None:
     t_rel = (v.t_us - v.trajectory_t0_us) * 1e-6
     if v.mode == MODE_OF["MISSION"] and v.mission_segments:
         if navigator.mission_progress(v):
-            v.say(mav.MAV_SEVERITY_INFO, "mission complete")
-            v.mission_segments = []
-            if v.land_after:
-                begin(v, "LAND")
-            else:
-                navigator.hold_here(v, at=navigator.end_point(v.trajectory))
+            finish_mission(v)
     done = t_rel >= navigator.duration_s(v.trajectory)
     if v.mode == MODE_OF["TAKEOFF"] and done:
         navigator.hold_here(v, at=navigator.end_point(v.trajectory))
     elif v.mode == MODE_OF["RTL"] and done:
         begin(v, "LAND")
     elif v.mode == MODE_OF["LAND"] and done and navigator.on_ground(v):
-        v.armed = False
+        disarmed(v)
         v.say(mav.MAV_SEVERITY_INFO, "landed, disarmed")
+
+
+def finish_mission(v) -> None:
+    """The mission's last item is reached: land if it is a landing, else hold there."""
+    v.say(v.mav.MAV_SEVERITY_INFO, "mission complete")
+    v.mission_segments = []
+    v.mission_finished = True
+    if v.land_after:
+        begin(v, "LAND")
+    else:
+        navigator.hold_here(v, at=navigator.end_point(v.trajectory))
 
 
 def terminate(v, why: str) -> None:
     """Flight termination: the motors stop, and the vehicle falls (firmware_sim.world)."""
     v.say(v.mav.MAV_SEVERITY_EMERGENCY, f"terminated: {why}")
-    v.armed = False
+    disarmed(v)

@@ -1,6 +1,8 @@
 """The flight envelope of the SITL vehicle: every commanded position, velocity and
 acceleration (offboard setpoints, mission items, takeoff altitude, obstacles) is checked
-against it. A value outside is refused with a reason, never clipped."""
+against it. A value outside is refused with a reason, never clipped. In flight, the
+reference as it is flown and the vehicle itself are held to it too, as PX4's geofence
+holds them (firmware_sim.commander.failsafes)."""
 
 from __future__ import annotations
 
@@ -11,21 +13,42 @@ from codegen.params import (MAX_ACCEL_M_S2, MAX_ALTITUDE_M, MAX_OBSTACLE_RADIUS_
                             MAX_RANGE_M, MAX_SPEED_M_S)
 
 OBSTACLE_STAMP_S = 60.0  # an obstacle state stamped further from the vehicle's clock is refused
+# The vehicle itself may overshoot a reference at the envelope's edge by this much before
+# the geofence holds it (a quintic arrival overshoots by millimetres)
+FENCE_MARGIN_M = 1.0
 
 
 class EnvelopeError(ValueError):
     """A commanded value outside the flight envelope; the text says which."""
 
 
-def check_position(p_ned: np.ndarray, what: str) -> None:
-    """Refuse a NED position outside the envelope (non-finite included)."""
+def outside(p_ned: np.ndarray, margin_m: float = 0.0) -> str | None:
+    """Why a NED position lies outside the envelope grown by `margin_m` (non-finite
+    included), or None."""
     p = np.asarray(p_ned, dtype=float)
     if not np.isfinite(p).all():
-        raise EnvelopeError(f"{what}: position not finite")
-    if np.hypot(p[0], p[1]) > MAX_RANGE_M:
-        raise EnvelopeError(f"{what}: more than {MAX_RANGE_M:g} m from home")
-    if not -MAX_ALTITUDE_M <= p[2] <= 0.0:
-        raise EnvelopeError(f"{what}: altitude {-p[2]:g} m outside [0, {MAX_ALTITUDE_M:g}] m")
+        return "position not finite"
+    if (r := np.hypot(p[0], p[1])) > MAX_RANGE_M + margin_m:
+        return f"{r:.6g} m from home, more than {MAX_RANGE_M:g} m"
+    if not -MAX_ALTITUDE_M - margin_m <= p[2] <= margin_m:
+        return f"altitude {-p[2]:.6g} m outside [0, {MAX_ALTITUDE_M:g}] m"
+    return None
+
+
+def nearest_inside(p_ned: np.ndarray) -> np.ndarray:
+    """The point of the envelope nearest a finite NED position."""
+    p = np.array(p_ned, dtype=float)
+    r = np.hypot(p[0], p[1])
+    if r > MAX_RANGE_M:
+        p[:2] *= MAX_RANGE_M / r
+    p[2] = min(max(p[2], -MAX_ALTITUDE_M), 0.0)
+    return p
+
+
+def check_position(p_ned: np.ndarray, what: str) -> None:
+    """Refuse a NED position outside the envelope (non-finite included)."""
+    if (why := outside(p_ned)) is not None:
+        raise EnvelopeError(f"{what}: {why}")
 
 
 def check_motion(velocity, acceleration, what: str) -> None:

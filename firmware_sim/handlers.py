@@ -5,7 +5,8 @@ command_table() builds.
 Every numeric field is validated before use (NaN, ±Inf, float32 extremes, ranges, enums),
 and a refusal answers in protocol terms: COMMAND_ACK with a result, the PARAM_VALUE echo
 of the value kept, MISSION_ACK with a MAV_MISSION_RESULT (firmware_sim.mission), each
-with a STATUSTEXT saying why (rate-limited by the vehicle).
+with a STATUSTEXT saying why (rate-limited by the vehicle). Answers go to the request's
+sender (a links.Sender), not to the link's other stations.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 
 from firmware_sim import commander, navigator, telemetry
 from firmware_sim.envelope import EnvelopeError, check_obstacle
+from firmware_sim.links import Sender
 from firmware_sim.navigator import ObstacleState
 from firmware_sim.parameters import ParameterError
 from harness.protocol import FORCE_ARM, MODE_OF, MODES
@@ -23,6 +25,9 @@ from harness.simulate import seconds
 
 MSG_ID_MAX = 65535  # MESSAGE_INTERVAL carries message ids as uint16 (found by the fuzzer)
 INTERVAL_MAX_US = 100e6  # SET_MESSAGE_INTERVAL: at most one message per 100 s
+# A lockstep grant may reach at most this far past the vehicle's clock: one of 2^62 µs
+# ran the clock away for good, whatever the real ground granted after it.
+GRANT_MAX_US = 60_000_000
 
 
 class Refused(Exception):
@@ -41,16 +46,16 @@ def whole(v, value: float, low: int, high: int, what: str) -> int:
     return int(value)
 
 
-# ---- commands: fn(v, link, p, msg) -> reply message or None; p = param1..param7 -------
+# ---- commands: fn(v, sender, p, msg) -> reply message or None; p = param1..param7 -----
 
-def cmd_arm_disarm(v, link, p, msg):
+def cmd_arm_disarm(v, sender, p, msg):
     arm = p[0] == 1.0
     if not arm and p[0] != 0.0:
         raise Refused(v.mav.MAV_RESULT_DENIED, f"arm/disarm: param1 must be 0 or 1, got {p[0]:g}")
     _run(v, commander.arm(v, arm, p[1] == FORCE_ARM))
 
 
-def cmd_set_mode(v, link, p, msg):
+def cmd_set_mode(v, sender, p, msg):
     base = whole(v, p[0], 0, 255, "DO_SET_MODE base mode")
     key = (whole(v, p[1], 0, 255, "DO_SET_MODE main mode"),
            whole(v, p[2], 0, 255, "DO_SET_MODE sub mode"))
@@ -60,7 +65,7 @@ def cmd_set_mode(v, link, p, msg):
     _run(v, commander.set_mode(v, name))
 
 
-def cmd_takeoff(v, link, p, msg):
+def cmd_takeoff(v, sender, p, msg):
     altitude = p[6]
     if msg.get_type() == "COMMAND_INT" and msg.frame in (
             v.mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, v.mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
@@ -72,7 +77,7 @@ def cmd_takeoff(v, link, p, msg):
 
 
 def _mode_command(mode: str, armed_only: bool = True):
-    def run(v, link, p, msg):
+    def run(v, sender, p, msg):
         if armed_only:
             _require_armed(v, mode)
         _run(v, commander.set_mode(v, mode))
@@ -80,7 +85,8 @@ def _mode_command(mode: str, armed_only: bool = True):
     return run
 
 
-def cmd_set_message_interval(v, link, p, msg):
+def cmd_set_message_interval(v, sender, p, msg):
+    link = sender.link
     msg_id = whole(v, p[0], 0, MSG_ID_MAX, "SET_MESSAGE_INTERVAL message id")
     interval_us = p[1]
     if not (interval_us in (-1.0, 0.0) or 0 < interval_us <= INTERVAL_MAX_US):
@@ -101,20 +107,20 @@ def cmd_set_message_interval(v, link, p, msg):
     s.next_us = v.t_us
 
 
-def cmd_get_message_interval(v, link, p, msg):
+def cmd_get_message_interval(v, sender, p, msg):
     msg_id = whole(v, p[0], 0, MSG_ID_MAX, "GET_MESSAGE_INTERVAL message id")
     name = _message_name(v, msg_id)
-    s = link.streams.get(name)
+    s = sender.link.streams.get(name)
     interval = (s.interval_us if s and s.interval_us > 0 else -1) if name else 0
     return v.mav.MAVLink_message_interval_message(msg_id, interval)
 
 
-def cmd_request_message(v, link, p, msg):
+def cmd_request_message(v, sender, p, msg):
     msg_id = whole(v, p[0], 0, MSG_ID_MAX, "REQUEST_MESSAGE message id")
     return _requested(v, msg_id)
 
 
-def cmd_request_capabilities(v, link, p, msg):
+def cmd_request_capabilities(v, sender, p, msg):
     return _requested(v, v.mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
 
 
@@ -153,9 +159,9 @@ def command_table(mav) -> dict:
             mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: cmd_request_capabilities}
 
 
-# ---- messages: fn(v, link, peer, msg) -------------------------------------------------
+# ---- messages: fn(v, sender, msg) -------------------------------------------------------
 
-def command(v, link, peer, msg):
+def command(v, sender, msg):
     """COMMAND_LONG and COMMAND_INT: exactly one COMMAND_ACK, then any reply."""
     mav = v.mav
     tail = ((msg.param5, msg.param6, msg.param7) if msg.get_type() == "COMMAND_LONG"
@@ -166,45 +172,44 @@ def command(v, link, peer, msg):
     try:
         if run is None:
             raise Refused(mav.MAV_RESULT_UNSUPPORTED)
-        reply = run(v, link, p, msg)
+        reply = run(v, sender, p, msg)
     except Refused as r:
         result = r.result
         if r.why is not None:
-            v.say(mav.MAV_SEVERITY_WARNING, r.why)
-    link.send(mav.MAVLink_command_ack_message(msg.command, result, 0, 0, peer[1], peer[2]))
+            v.tell(sender, mav.MAV_SEVERITY_WARNING, r.why)
+    sender.reply(mav.MAVLink_command_ack_message(msg.command, result, 0, 0, sender.system,
+                                                 sender.component))
     if reply is not None:  # after the ACK, as the command protocol orders it
-        link.send(reply)
+        sender.reply(reply)
 
 
-def param_request_list(v, link, peer, msg):
-    """Paced, as PX4 paces it: the vehicle sends a few per loop pass. A request while a
-    list is going out continues it (a flood of requests cannot restart it forever)."""
-    if link.param_cursor is None:
-        link.param_cursor = 0
+def param_request_list(v, sender, msg):
+    """Paced, to the requester (Vehicle.request_param_list)."""
+    v.request_param_list(sender)
 
 
-def param_request_read(v, link, peer, msg):
+def param_request_read(v, sender, msg):
     name = _param_id(msg)
     p = v.params.lookup(name, msg.param_index)
     if p is None:
-        v.say(v.mav.MAV_SEVERITY_WARNING, f"no parameter {name or msg.param_index}")
+        v.tell(sender, v.mav.MAV_SEVERITY_WARNING, f"no parameter {name or msg.param_index}")
         return
-    link.send(v.param_value(p.name))
+    sender.reply(v.param_value(p.name))
 
 
-def param_set(v, link, peer, msg):
+def param_set(v, sender, msg):
     mav = v.mav
     name = _param_id(msg)
     if v.params.lookup(name, -1) is None:
-        v.say(mav.MAV_SEVERITY_WARNING, f"PARAM_SET refused: no parameter {name!r}")
+        v.tell(sender, mav.MAV_SEVERITY_WARNING, f"PARAM_SET refused: no parameter {name!r}")
         return
     try:
         if msg.param_type != mav.MAV_PARAM_TYPE_REAL32:
             raise ParameterError(f"{name} is REAL32, got type {msg.param_type}")
         v.params.set(name, float(msg.param_value))
     except ParameterError as e:
-        v.say(mav.MAV_SEVERITY_WARNING, f"PARAM_SET refused: {e}")
-    link.send(v.param_value(name))  # the echo is the ack (old value if refused)
+        v.tell(sender, mav.MAV_SEVERITY_WARNING, f"PARAM_SET refused: {e}")
+    sender.reply(v.param_value(name))  # the echo is the ack (old value if refused)
 
 
 def _param_id(msg) -> str:
@@ -213,27 +218,27 @@ def _param_id(msg) -> str:
     return text.rstrip("\0")
 
 
-def set_position_target_local_ned(v, link, peer, msg):
+def set_position_target_local_ned(v, sender, msg):
     try:
         sp = navigator.setpoint_of(v, msg)
     except EnvelopeError as e:
-        v.say(v.mav.MAV_SEVERITY_WARNING, str(e))
+        v.tell(sender, v.mav.MAV_SEVERITY_WARNING, str(e))
         return
     v.setpoint = sp
     if v.armed and v.mode == MODE_OF["OFFBOARD"]:
         v.trajectory, v.trajectory_t0_us = sp, sp.received_us
 
 
-def quadcbf_obstacle(v, link, peer, msg):
+def quadcbf_obstacle(v, sender, msg):
     mav = v.mav
     slots = v.air.ctrl.slots
     if msg.slot >= slots:
-        v.say(mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: {v.controller} "
-                                        f"has slots 0..{slots - 1}")
+        v.tell(sender, mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: "
+                                                 f"{v.controller} has slots 0..{slots - 1}")
         return
     if msg.active > 1:
-        v.say(mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: active must be "
-                                        f"0 or 1, got {msg.active}")
+        v.tell(sender, mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: active "
+                                                 f"must be 0 or 1, got {msg.active}")
         return
     if not msg.active:
         v.obstacles.pop(msg.slot, None)
@@ -243,36 +248,49 @@ def quadcbf_obstacle(v, link, peer, msg):
     try:
         check_obstacle(p, vel, a, msg.radius, seconds(v.t_us - msg.time_usec))
     except EnvelopeError as e:
-        v.say(mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: {e}")
+        v.tell(sender, mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: {e}")
         return
     v.set_obstacle(msg.slot, ObstacleState(p[v.ned], vel[v.ned], a[v.ned],
                                            float(msg.radius), int(msg.time_usec)))
 
 
-def quadcbf_lockstep(v, link, peer, msg):
+def quadcbf_lockstep(v, sender, msg):
     """A grant is also a sign of life: the ground's 1 Hz heartbeat is wall time, which a
     lockstep clock may outrun many times over."""
-    if v.clock.lockstep:
-        commander.gcs_alive(v)
-        v.clock.granted_us = max(v.clock.granted_us, int(msg.time_usec))
-        v.lockstep_peer = link
-        if not v.clock.ready():
-            v.report_lockstep()
+    if not v.clock.lockstep:
+        return
+    if msg.time_usec > v.t_us + GRANT_MAX_US:
+        v.tell(sender, v.mav.MAV_SEVERITY_WARNING,
+               f"lockstep grant refused: {msg.time_usec} us is more than "
+               f"{GRANT_MAX_US * 1e-6:g} s past the clock ({v.t_us} us)")
+        return
+    commander.gcs_alive(v)
+    v.clock.granted_us = max(v.clock.granted_us, int(msg.time_usec))
+    v.lockstep_peer = sender
+    if not v.clock.ready():
+        v.report_lockstep()
 
 
-def mission_set_current(v, link, peer, msg):
-    if msg.seq < max(1, len(v.mission_items())):
-        v.mission_seq = msg.seq
+def mission_set_current(v, sender, msg):
+    """As PX4: refused during an upload, or for an item the mission does not have."""
+    mav = v.mav
+    n = len(v.mission_items())
+    if v.missions.uploading(mav.MAV_MISSION_TYPE_MISSION):
+        v.tell(sender, mav.MAV_SEVERITY_WARNING,
+               "MISSION_SET_CURRENT refused: a mission upload is in progress")
+    elif msg.seq >= n:
+        v.tell(sender, mav.MAV_SEVERITY_WARNING,
+               f"MISSION_SET_CURRENT refused: no item {msg.seq} (the mission has {n})")
     else:
-        v.say(v.mav.MAV_SEVERITY_WARNING, f"MISSION_SET_CURRENT refused: no item {msg.seq}")
-    link.send(telemetry.mission_current(v))
+        commander.set_current_item(v, msg.seq)
+    sender.reply(telemetry.mission_current(v))
 
 
-def mission(v, link, peer, msg):
-    v.missions.handle(peer, msg)
+def mission(v, sender, msg):
+    v.missions.handle(sender, msg)
 
 
-def ignored(v, link, peer, msg):
+def ignored(v, sender, msg):
     """REQUEST_DATA_STREAM: legacy; the streams are on already."""
 
 
@@ -287,30 +305,28 @@ MESSAGES = {"COMMAND_LONG": command, "COMMAND_INT": command,
                                     "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_ACK")}}
 
 
-def heartbeat(v, link, msg):
+def heartbeat(v, sender, msg):
     if msg.type == v.mav.MAV_TYPE_GCS:
         commander.gcs_alive(v)
 
 
-def timesync(v, link, msg):
+def timesync(v, sender, msg):
     if msg.tc1 == 0:
-        link.send(v.mav.MAVLink_timesync_message(v.t_us * 1000, msg.ts1))
+        sender.reply(v.mav.MAVLink_timesync_message(v.t_us * 1000, msg.ts1))
 
 
 BROADCAST = {"HEARTBEAT": heartbeat, "TIMESYNC": timesync}  # not addressed to anyone
 
 
-def handle(v, link, msg) -> None:
-    """Dispatch one received message."""
+def handle(v, link, address, msg) -> None:
+    """Dispatch one message received on `link` from `address`."""
     kind = msg.get_type()
-    broadcast = BROADCAST.get(kind)
-    if broadcast is not None:
-        broadcast(v, link, msg)
-        return
-    handler = MESSAGES.get(kind)
-    if handler is None or not _addressed(v, msg):
-        return
-    handler(v, link, (link, msg.get_srcSystem(), msg.get_srcComponent()), msg)
+    handler = BROADCAST.get(kind)
+    if handler is None:
+        handler = MESSAGES.get(kind)
+        if handler is None or not _addressed(v, msg):
+            return
+    handler(v, Sender(link, address, msg.get_srcSystem(), msg.get_srcComponent()), msg)
 
 
 def _addressed(v, msg) -> bool:

@@ -1,24 +1,33 @@
 """UDP links of the SITL vehicle: its transport.
 
-A link binds a local port and sends to a remote one, PX4 style, and then replies to
-whoever last sent it a valid message. Every datagram goes through its own codec (fresh
-parser state, signing policy of the link). Work per call is bounded (datagrams read,
-frames decoded) so a flood delays the loop by at most one budget per physics period; the
-kernel buffer holds the rest.
+A link binds a local port and talks to the ground stations it hears, as a careful
+autopilot does: a reply goes to the sender of its request (Sender.reply), telemetry to
+every station heard on the link within PEER_TIMEOUT_S (the configured remote until one
+is), at most MAX_PEERS of them, the first come keeping their places. Every datagram goes
+through the link's codec (fresh parser state, the link's signing policy), after a cheap
+look at its header (Link.glance) that drops, unparsed, what a flood is made of: a frame
+of the vehicle's own system, an unsigned one on a signed link, a station's HEARTBEAT
+repeated within HEARTBEAT_HOLDOFF_S. The loop reads one datagram at a time, within a
+time budget per pass; the kernel buffer holds the rest.
 """
 
 from __future__ import annotations
 
 import math
 import socket
+import time
 from dataclasses import dataclass, field
 
-from firmware_sim.codec import Codec
+from firmware_sim.codec import (CRC_B, HEADER_V1_B, HEADER_V2_B, IFLAG_SIGNED, MAGIC_V1,
+                                MAGIC_V2, SIGNATURE_B, Codec)
 from harness.protocol import RECEIVE_BUFFER_B
 
 DATAGRAM_MAX_B = 65535
-DATAGRAMS_PER_TICK = 32  # read per link per physics period (32k datagrams/s at 1 kHz)
-FRAMES_PER_TICK = 32  # decoded per link per physics period; a datagram's rest is dropped
+FRAMES_PER_DATAGRAM = 32  # decoded at most; a datagram's rest is dropped ("overflow")
+PEER_TIMEOUT_S = 5.0  # wall time: a station not heard this long gets no more telemetry
+MAX_PEERS = 4  # stations a link sends telemetry to; a new one waits for a free place
+HEARTBEAT_HOLDOFF_S = 0.1  # a station's HEARTBEAT sooner than this after its last: dropped
+HEARTBEAT_ID = 0
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -54,18 +63,38 @@ class Stream:
 
 
 @dataclass
+class Peer:
+    """A station heard on a link, by address (wall times)."""
+
+    heard: float
+    heartbeat: float = -math.inf  # its last HEARTBEAT that was decoded
+
+
+@dataclass(frozen=True)
+class Sender:
+    """Who sent a request: its link, address and MAVLink identity. Replies go back to
+    it, not to the link's other stations."""
+
+    link: Link
+    address: tuple[str, int]
+    system: int
+    component: int
+
+    def reply(self, msg) -> None:
+        self.link.send_to(self.address, msg)
+
+
+@dataclass(eq=False)
 class Link:
     config: LinkConfig
     codec: Codec
     sock: socket.socket
-    remote: tuple[str, int] | None
     streams: dict[str, Stream] = field(default_factory=dict)
+    peers: dict[tuple[str, int], Peer] = field(default_factory=dict)
     sent: int = 0
     send_errors: int = 0
     refusals_announced: int = 0  # unsigned frames already reported by STATUSTEXT
     refusal_notice: float = -math.inf  # wall time of the last such report
-    param_cursor: int | None = None  # next index of a PARAM_REQUEST_LIST being answered
-    saturated: bool = False  # the last receive used its whole budget: more may wait
 
     @classmethod
     def open(cls, config: LinkConfig, system_id: int, component_id: int, link_id: int,
@@ -80,7 +109,7 @@ class Link:
                           f"{config.bind[1]}: {e.strerror}") from None
         sock.setblocking(False)
         codec = Codec(system_id, component_id, config.signing_key, link_id, replay_table)
-        link = cls(config, codec, sock, config.remote)
+        link = cls(config, codec, sock)
         link.reset_streams()
         return link
 
@@ -92,32 +121,80 @@ class Link:
         self.streams = {name: Stream(round(1e6 / hz) if hz > 0 else 0)
                         for name, hz in self.config.rates_hz.items()}
 
-    def receive(self) -> list:
-        """The valid messages of at most DATAGRAMS_PER_TICK waiting datagrams, at most
-        FRAMES_PER_TICK of them."""
-        out = []
-        self.saturated = True
-        for _ in range(DATAGRAMS_PER_TICK):
+    def recipients(self) -> list[tuple[str, int]]:
+        """Where telemetry goes: the stations heard lately, else the configured remote."""
+        now = time.monotonic()
+        for address in [a for a, p in self.peers.items() if now - p.heard > PEER_TIMEOUT_S]:
+            del self.peers[address]
+        if self.peers:
+            return list(self.peers)
+        return [self.config.remote] if self.config.remote is not None else []
+
+    def receive(self) -> list[tuple[tuple[str, int], object]] | None:
+        """The valid messages of the next waiting datagram, with its sender's address;
+        None if none is waiting."""
+        while True:
             try:
-                data, addr = self.sock.recvfrom(DATAGRAM_MAX_B)
+                data, address = self.sock.recvfrom(DATAGRAM_MAX_B)
             except (BlockingIOError, InterruptedError):
-                self.saturated = False
-                break
+                return None
             except OSError:  # ICMP port unreachable from a departed peer, on Linux
                 continue
-            msgs = self.codec.decode(data, FRAMES_PER_TICK - len(out))
-            if msgs:
-                self.remote = addr
-                out.extend(msgs)
-            if len(out) >= FRAMES_PER_TICK:
-                break
-        return out
+            break
+        now = time.monotonic()
+        if not self.glance(data, address, now):
+            return []
+        msgs = self.codec.decode(data, FRAMES_PER_DATAGRAM)
+        if msgs:
+            peer = self.peers.get(address)
+            if peer is None and len(self.peers) < MAX_PEERS:
+                peer = self.peers[address] = Peer(now)
+            if peer is not None:
+                peer.heard = now
+                if any(m.get_msgId() == HEARTBEAT_ID for m in msgs):
+                    peer.heartbeat = now
+        return [(address, m) for m in msgs]
+
+    def glance(self, data: bytes, address: tuple[str, int], now: float) -> bool:
+        """Worth decoding? A datagram of one frame is looked at by its header alone, and
+        dropped (counted by reason) if the codec would refuse it anyway or if it is a
+        HEARTBEAT repeated too soon: these cost a CRC and a parse otherwise, and are what
+        a flood is made of."""
+        if len(data) < HEADER_V1_B or data[0] not in (MAGIC_V1, MAGIC_V2):
+            return True  # junk: the codec skips it as cheaply
+        v2 = data[0] == MAGIC_V2
+        if v2 and len(data) < HEADER_V2_B:
+            return True
+        signed = v2 and data[2] & IFLAG_SIGNED
+        size = (HEADER_V2_B if v2 else HEADER_V1_B) + data[1] + CRC_B + (
+            SIGNATURE_B if signed else 0)
+        if size != len(data):
+            return True
+        system, msg_id = (data[5], data[7] | data[8] << 8 | data[9] << 16) if v2 else (
+            data[3], data[5])
+        reason = ("own_system" if system == self.codec.system_id else
+                  "unsigned" if self.codec.signing is not None and not signed else
+                  "repeated_heartbeat" if msg_id == HEARTBEAT_ID and address in self.peers
+                  and now - self.peers[address].heartbeat < HEARTBEAT_HOLDOFF_S else None)
+        if reason is None:
+            return True
+        self.codec.dropped[reason] += 1
+        return False
 
     def send(self, msg) -> None:
-        if self.remote is None:
-            return
+        """To every recipient (telemetry, announcements)."""
+        to = self.recipients()
+        if to:
+            data = self.codec.encode(msg)
+            for address in to:
+                self._sendto(data, address)
+
+    def send_to(self, address: tuple[str, int], msg) -> None:
+        self._sendto(self.codec.encode(msg), address)
+
+    def _sendto(self, data: bytes, address: tuple[str, int]) -> None:
         try:
-            self.sock.sendto(self.codec.encode(msg), self.remote)
+            self.sock.sendto(data, address)
             self.sent += 1
         except OSError:  # full buffer or vanished peer: telemetry is best effort
             self.send_errors += 1

@@ -12,13 +12,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from firmware_sim.envelope import EnvelopeError, check_motion, check_position
+from firmware_sim.envelope import (MAX_SPEED_M_S, EnvelopeError, check_motion, check_position,
+                                   outside)
 from firmware_sim.mission import mission_reference
 from harness.protocol import MODE_OF, PROFILES
 from harness.scenario import WaypointReference
 
 LANDED_Z_M = -0.05  # NED z from the ground above which (and slow) the vehicle is on it
 LANDED_SPEED_M_S = 0.2
+NO_MISSION = "MISSION refused: no mission waypoint uploaded"
 
 
 class Hold:
@@ -117,20 +119,36 @@ def setpoint_of(v, msg) -> Setpoint:
     return Setpoint(p, vel, a, v.t_us)
 
 
+def has_mission(v) -> bool:
+    """A stored mission with an item to fly to (not only speed changes)."""
+    return any(item.command != v.mav.MAV_CMD_DO_CHANGE_SPEED for item in v.mission_items())
+
+
 def start_mission(v) -> str | None:
-    """Fly the stored mission from here; returns why not, or None."""
+    """Fly the stored mission from here, as PX4 does: from its current item on (a
+    resume goes on where the mission was left), or from its first if it was flown to its
+    last item and the vehicle disarmed since. Returns why not, or None; with no segment
+    left (already at the last waypoint) v.mission_segments is empty."""
     mav = v.mav
     items = v.mission_items()
-    ref, v.mission_segments = mission_reference(
+    if not has_mission(v):
+        return NO_MISSION
+    if v.mission_disarmed and v.mission_seq + 1 >= len(items):
+        v.mission_seq = 0
+    v.mission_disarmed = v.mission_finished = False
+    ref, segments = mission_reference(
         mav, items, v.x[v.axes], v.opts.home, v.params["QC_CRUISE"],
-        PROFILES[int(v.params["QC_WP_PROFILE"])], v.dim)
-    if ref is None:
-        return "MISSION refused: no mission waypoint away from here"
+        PROFILES[int(v.params["QC_WP_PROFILE"])], v.dim, first=v.mission_seq)
     v.mission_reached = 0
-    fly(v, "MISSION", ref,
-        land_after=bool(items) and items[-1].command == mav.MAV_CMD_NAV_LAND)
-    v.say(mav.MAV_SEVERITY_INFO, f"mission started: {len(ref.segment_duration_s)} "
-                                 f"segment(s), {duration_s(ref):.1f} s")
+    land = items[-1].command == mav.MAV_CMD_NAV_LAND
+    if ref is None:
+        hold_here(v, "MISSION")
+        v.mission_segments, v.land_after = [], land
+        return None
+    v.mission_segments = segments
+    fly(v, "MISSION", ref, land_after=land)
+    v.say(mav.MAV_SEVERITY_INFO, f"mission started at item {v.mission_seq}: "
+                                 f"{len(segments)} segment(s), {duration_s(ref):.1f} s")
     return None
 
 
@@ -144,6 +162,20 @@ def mission_progress(v) -> bool:
         v.mission_reached += 1
         v.mission_seq = min(seq + 1, len(v.mission_items()) - 1)
     return v.mission_reached == len(ends)
+
+
+def setpoint_outside(v) -> str | None:
+    """Why the offboard setpoint, extrapolated to now, has left the envelope (a position
+    outside it, a speed above MAX_SPEED_M_S), or None: one setpoint at the limits flew a
+    vehicle to 4,396 m at 420 m/s in 20 s."""
+    sp = v.trajectory
+    t = (v.t_us - v.trajectory_t0_us) * 1e-6
+    p, vel = np.zeros(3), np.zeros(3)
+    p[v.ned] = sp.position + sp.velocity * t + 0.5 * sp.acceleration * t * t
+    vel[v.ned] = sp.velocity + sp.acceleration * t
+    if (speed := float(np.linalg.norm(vel))) > MAX_SPEED_M_S:
+        return f"speed {speed:.3g} m/s above {MAX_SPEED_M_S:g} m/s"
+    return outside(p)
 
 
 def on_ground(v) -> bool:

@@ -108,6 +108,8 @@ def mission_current(v):
     n = len(v.mission_items())
     state = (mav.MISSION_STATE_NO_MISSION if n == 0 else
              mav.MISSION_STATE_ACTIVE if v.mission_segments else
+             mav.MISSION_STATE_COMPLETE if v.mission_finished else
+             mav.MISSION_STATE_PAUSED if v.mission_seq > 0 else
              mav.MISSION_STATE_NOT_STARTED)
     return mav.MAVLink_mission_current_message(v.mission_seq, n, state,
                                                int(v.mode == MODE_OF["MISSION"]))

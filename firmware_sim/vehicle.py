@@ -43,11 +43,27 @@ from harness.protocol import (DLL_ACTIONS, MODE_OF, MODES, PROFILES, VEHICLE_SOL
 from harness.scenario import AXES, ned_index, reference_at
 from harness.simulate import Airframe, Diverged, SimulationError, seconds
 
-STATUSTEXT_MAX = 50
+STATUSTEXT_MAX = 50  # bytes of one chunk
+STATUSTEXT_CHUNKS = 4  # a longer text is cut
 REFUSAL_NOTICE_S = 5.0  # wall time between notices of refused unsigned frames
 NOTICE_BURST = 10  # STATUSTEXT below CRITICAL: a burst of this many, then …
-NOTICE_RATE_HZ = 5.0  # … this many per second of wall time; the rest counted
-PARAMS_PER_PASS = 4  # PARAM_VALUEs of a list request sent per loop pass and link
+NOTICE_RATE_HZ = 5.0  # … this many per second of wall time, the rest counted; per station
+TOLD_MAX = 64  # for the texts that answer a request (the stations they go to, at most)
+# Per loop pass, the links are served for at most SERVICE_BUDGET_S of wall time (a
+# datagram at a time, the links in turn), and in real time the telemetry due in a physics
+# period is sent within TELEMETRY_BUDGET_S (the rest, in turn, at the next period): the
+# period's own work is bounded in time, not in frames, however the links are flooded.
+SERVICE_BUDGET_S = 250e-6
+TELEMETRY_BUDGET_S = 250e-6
+# PARAM_REQUEST_LIST: the values of the lists a link sends, to each requester, paced at
+# PARAM_LIST_RATE_HZ after a burst of PARAM_LIST_BURST (wall time), at most
+# MAX_PARAM_LISTS at once, a station's next list no sooner than PARAM_LIST_HOLDOFF_S after
+# its last ended: list requests from spoofed addresses cannot make the vehicle a reflector
+# (one request was 100 values, 22k/s).
+PARAM_LIST_RATE_HZ = 1000.0
+PARAM_LIST_BURST = 16
+MAX_PARAM_LISTS = 4
+PARAM_LIST_HOLDOFF_S = 1.0
 # A control step running longer than this many control periods, and at least this long,
 # is a failed task (the command in force grows old): 50 ms for the closed form, 0.5 s for
 # an MPC. A task not up and built this long after its start has failed too.
@@ -87,22 +103,45 @@ class Options:
     rt_priority: int = 0  # real time: SCHED_FIFO priority of the loop (0: ordinary scheduling)
 
 
-class Notices:
-    """The STATUSTEXT rate limit: a token bucket on the wall clock. Held-back texts are
-    counted, and the count is said with the next text that passes."""
+class Bucket:
+    """A rate limit: a token bucket on the wall clock, `burst` deep, refilled at `rate_hz`.
+    What it holds back is counted (a text says the count with the next that passes)."""
 
-    def __init__(self):
-        self.tokens, self.stamp, self.suppressed = float(NOTICE_BURST), time.monotonic(), 0
+    def __init__(self, burst: int = NOTICE_BURST, rate_hz: float = NOTICE_RATE_HZ):
+        self.burst, self.rate_hz = burst, rate_hz
+        self.tokens, self.stamp, self.suppressed = float(burst), time.monotonic(), 0
 
     def admit(self) -> bool:
         now = time.monotonic()
-        self.tokens = min(NOTICE_BURST, self.tokens + (now - self.stamp) * NOTICE_RATE_HZ)
+        self.tokens = min(self.burst, self.tokens + (now - self.stamp) * self.rate_hz)
         self.stamp = now
         if self.tokens < 1:
             self.suppressed += 1
             return False
         self.tokens -= 1
         return True
+
+
+@dataclass
+class ParamLists:
+    """A link's PARAM_REQUEST_LISTs going out: requester address → [Sender, next index]."""
+
+    going: dict = field(default_factory=dict)
+    ended: dict = field(default_factory=dict)  # requester address → wall time its list ended
+    pace: Bucket = field(default_factory=lambda: Bucket(PARAM_LIST_BURST, PARAM_LIST_RATE_HZ))
+
+
+def utf8_chunks(text: str, size: int, count: int) -> list[bytes]:
+    """`text` in UTF-8, in at most `count` chunks of at most `size` bytes, each cut at a
+    character's boundary (a cut character's bytes would be invalid UTF-8 on both sides)."""
+    data, chunks, at = text.encode(), [], 0
+    while at < len(data) and len(chunks) < count:
+        end = min(at + size, len(data))
+        while end < len(data) and data[end] & 0xC0 == 0x80:  # a continuation byte
+            end -= 1
+        chunks.append(data[at:end])
+        at = end
+    return chunks
 
 
 class Vehicle:
@@ -121,6 +160,7 @@ class Vehicle:
         start = np.zeros(3)
         start[ned_index(opts.dim)] = opts.start_m
         check_position(start, "start position")  # a ValueError: finite, within the envelope
+        opts.home.check()
         if not 0.0 <= opts.ground_depth_m <= MAX_ALTITUDE_M:
             raise ValueError(f"ground depth {opts.ground_depth_m:g} m outside "
                              f"[0, {MAX_ALTITUDE_M:g}] m below home")
@@ -149,8 +189,7 @@ class Vehicle:
                                 replay.setdefault(cfg.signing_key, {})
                                 if cfg.signing_key is not None else None)
                       for i, cfg in enumerate(opts.links)]
-        self.missions = MissionStore(mav, opts.home, lambda peer, msg: peer[0].send(msg),
-                                     self.say, self._mission_committed,
+        self.missions = MissionStore(mav, opts.home, self.tell, self._mission_committed,
                                      lambda: self.armed and self.mode == MODE_OF["MISSION"])
         self.commands = handlers.command_table(mav)
         sf = self.air.state_fields
@@ -166,8 +205,11 @@ class Vehicle:
         self.trajectory_t0_us = 0
         self.mission_segments: list[int] = []  # mission seq each segment ends at
         self.mission_reached = 0
-        self.mission_seq = 0
+        self.mission_seq = 0  # the current item (PX4's current_seq): a resume starts there
+        self.mission_disarmed = False  # disarmed since the mission was last started
+        self.mission_finished = False  # its last item reached since it was last started
         self.land_after = False  # the trajectory ends in a landing
+        self.fence_breached = False  # the vehicle is outside the envelope (geofence)
         self.setpoint = None  # the last valid offboard setpoint (navigator.Setpoint)
         self.obstacles: dict[int, ObstacleState] = {}
         self.last_gcs_heartbeat_us: int | None = None
@@ -185,10 +227,17 @@ class Vehicle:
         self.task_lost = False  # the task failed in this flight: the loop runs the steps
         self.task = (ControlTask(self._config(), max(opts.rt_priority - 1, 0))
                      if opts.control_task and not opts.lockstep else None)
-        self.notices = Notices()
+        self.notices = Bucket()  # the announcements'
+        self.told: dict[tuple, Bucket] = {}  # the answers', by station (oldest first)
+        self.param_lists = {link: ParamLists() for link in self.links}
+        self._streams = [(link, name, s) for link in self.links
+                         for name, s in link.streams.items()
+                         if name != "QUADCBF_CONTROLLER_STATUS"]
+        self._stream_turn = 0  # where the telemetry of the next period starts
         self._wall_heartbeat = 0.0
         self._text_id = 0
-        self._busy = False  # the last service pass left work waiting
+        self._busy = False  # the last service pass left datagrams waiting
+        self._listing = False  # … or values of parameter lists
         self.stopped = False
 
     # ---- parameters -------------------------------------------------------------------
@@ -305,22 +354,39 @@ class Vehicle:
             link.send(msg)
 
     def say(self, severity: int, text: str) -> None:
-        """STATUSTEXT on every link, split in 50-character chunks; below CRITICAL, rate
-        limited (Notices)."""
+        """An announcement: STATUSTEXT to every station of every link; below CRITICAL,
+        rate limited."""
+        for msg in self._statustexts(severity, text, self.notices):
+            self.broadcast(msg)
+
+    def tell(self, to, severity: int, text: str) -> None:
+        """The text that answers a request (why it was refused): to its sender (a
+        links.Sender) only, rate limited per station, so that one station's flood of
+        refusals neither reaches the others nor silences their answers."""
+        key = (to.link.config.name, to.address)
+        bucket = self.told.pop(key, None) or Bucket()
+        self.told[key] = bucket
+        if len(self.told) > TOLD_MAX:
+            del self.told[next(iter(self.told))]
+        for msg in self._statustexts(severity, text, bucket):
+            to.reply(msg)
+
+    def _statustexts(self, severity: int, text: str, bucket: Bucket) -> list:
+        """STATUSTEXT chunks of `text` (none if `bucket` holds a text below CRITICAL
+        back); chunks of one text share a non-zero id."""
         if severity > self.mav.MAV_SEVERITY_CRITICAL:
-            if not self.notices.admit():
-                return
-            if self.notices.suppressed:
-                text += f" ({self.notices.suppressed} more notice(s) suppressed)"
-                self.notices.suppressed = 0
-        data = text.encode()[:STATUSTEXT_MAX * 4]
-        chunks = [data[i:i + STATUSTEXT_MAX] for i in range(0, len(data), STATUSTEXT_MAX)]
+            if not bucket.admit():
+                return []
+            if bucket.suppressed:
+                text += f" ({bucket.suppressed} more notice(s) suppressed)"
+                bucket.suppressed = 0
+        chunks = utf8_chunks(text, STATUSTEXT_MAX, STATUSTEXT_CHUNKS)
         ident = 0  # 0: a single-chunk text
         if len(chunks) > 1:
             self._text_id = self._text_id % 65535 + 1
             ident = self._text_id
-        for seq, chunk in enumerate(chunks):
-            self.broadcast(self.mav.MAVLink_statustext_message(severity, chunk, ident, seq))
+        return [self.mav.MAVLink_statustext_message(severity, chunk, ident, seq)
+                for seq, chunk in enumerate(chunks)]
 
     # ---- time, state ------------------------------------------------------------------
 
@@ -359,7 +425,7 @@ class Vehicle:
 
     def _mission_committed(self, mission_type: int) -> None:
         if mission_type == self.mav.MAV_MISSION_TYPE_MISSION:
-            self.mission_seq = 0
+            self.mission_seq, self.mission_finished = 0, False
 
     def set_obstacle(self, slot: int, obstacle: ObstacleState) -> None:
         """Store an obstacle; announce it if the vehicle is inside its safety boundary
@@ -394,26 +460,36 @@ class Vehicle:
                 self.step()
                 if self.clock.lockstep and self.t_us >= self.clock.granted_us:
                     self.report_lockstep()
-            elif not self._busy:
-                select.select(socks, [], [], min(self.clock.wait_s(), 0.05))
+            elif not self._busy:  # a list going out is paced at PARAM_LIST_RATE_HZ
+                idle_s = 1.0 / PARAM_LIST_RATE_HZ if self._listing else 0.05
+                select.select(socks, [], [], min(self.clock.wait_s(), idle_s))
 
     def service(self) -> None:
-        """One bounded pass over the links: receive (Link.receive's budget), answer,
-        and send the next few PARAM_VALUEs of a list request."""
-        busy = False
+        """One pass over the links, bounded in time (SERVICE_BUDGET_S): a datagram from
+        each link in turn, its messages answered, until none waits or the time is up (at
+        least one round); then the next PARAM_VALUEs of the lists going out."""
+        end = time.perf_counter() + SERVICE_BUDGET_S
+        waiting = list(self.links)
+        while waiting:
+            for link in list(waiting):
+                got = link.receive()
+                if got is None:
+                    waiting.remove(link)
+                    continue
+                for address, msg in got:
+                    try:
+                        handlers.handle(self, link, address, msg)
+                    except Exception as e:  # noqa: BLE001 — a handler bug must not stop the flight
+                        self.internal_errors += 1
+                        self.say(self.mav.MAV_SEVERITY_ERROR,
+                                 f"internal error on {msg.get_type()}: {type(e).__name__}: {e}")
+            if time.perf_counter() >= end:
+                break
+        self._busy = bool(waiting)
+        self._listing = False
         for link in self.links:
-            msgs = link.receive()
-            busy |= link.saturated
-            for msg in msgs:
-                try:
-                    handlers.handle(self, link, msg)
-                except Exception as e:  # noqa: BLE001 — a handler bug must not stop the flight
-                    self.internal_errors += 1
-                    self.say(self.mav.MAV_SEVERITY_ERROR,
-                             f"internal error on {msg.get_type()}: {type(e).__name__}: {e}")
             self._announce_refusals(link)
-            busy |= self._send_params(link)
-        self._busy = busy
+            self._listing |= self._send_params(link)
         self.missions.service()
         if self.clock.lockstep and not self.clock.ready():
             now = time.monotonic()  # a paused clock still shows itself to clients
@@ -421,16 +497,40 @@ class Vehicle:
                 self._wall_heartbeat = now
                 self.broadcast(telemetry.heartbeat(self))
 
+    def request_param_list(self, sender) -> None:
+        """PARAM_REQUEST_LIST from `sender` (a links.Sender): its list starts unless it is
+        going out (a request then continues it: a flood of requests costs one list), or
+        ended less than PARAM_LIST_HOLDOFF_S ago, or MAX_PARAM_LISTS are going out."""
+        lists = self.param_lists[sender.link]
+        now = time.monotonic()
+        if sender.address in lists.going or now - lists.ended.get(
+                sender.address, -math.inf) < PARAM_LIST_HOLDOFF_S:
+            return
+        if len(lists.going) >= MAX_PARAM_LISTS:
+            self.tell(sender, self.mav.MAV_SEVERITY_WARNING,
+                      f"parameter list refused: {MAX_PARAM_LISTS} going out already")
+            return
+        lists.going[sender.address] = [sender, 0]
+
     def _send_params(self, link: Link) -> bool:
-        """The next PARAMS_PER_PASS values of a list request; True while more remain."""
-        if link.param_cursor is None:
-            return False
+        """The next values of the lists going out, one list after the other, as the pace
+        admits; True while values remain."""
+        lists = self.param_lists[link]
         names = self.params.names
-        end = min(link.param_cursor + PARAMS_PER_PASS, len(names))
-        for name in names[link.param_cursor:end]:
-            link.send(self.param_value(name))
-        link.param_cursor = end if end < len(names) else None
-        return link.param_cursor is not None
+        for address, entry in list(lists.going.items()):
+            sender, at = entry
+            while at < len(names) and lists.pace.admit():
+                sender.reply(self.param_value(names[at]))
+                at += 1
+            entry[1] = at
+            if at < len(names):
+                return True
+            del lists.going[address]
+            lists.ended[address] = now = time.monotonic()
+            if len(lists.ended) > 4 * TOLD_MAX:  # forget the holdoffs that are over
+                lists.ended = {a: t for a, t in lists.ended.items()
+                               if now - t < PARAM_LIST_HOLDOFF_S}
+        return False
 
     def _announce_refusals(self, link: Link) -> None:
         """STATUSTEXT for frames a signed link refused, at most every REFUSAL_NOTICE_S."""
@@ -588,17 +688,25 @@ class Vehicle:
 
     def report_lockstep(self) -> None:
         if self.lockstep_peer is not None:
-            self.lockstep_peer.send(self.mav.MAVLink_quadcbf_lockstep_message(self.t_us, 0, 0))
+            self.lockstep_peer.reply(self.mav.MAVLink_quadcbf_lockstep_message(self.t_us, 0, 0))
             self.lockstep_peer = None
 
     def _telemetry(self) -> None:
-        for link in self.links:
-            for name, s in link.streams.items():
-                if name == "QUADCBF_CONTROLLER_STATUS" or s.interval_us <= 0:
-                    continue
-                if self.t_us >= s.next_us:
-                    s.next_us = self.t_us + s.interval_us
-                    link.send(telemetry.BUILDERS[name](self))
+        """The streams due now. In real time within TELEMETRY_BUDGET_S: the streams left
+        over stay due, and the next period starts with them (all streams at 1 kHz on two
+        links ran the vehicle at 0.31× real time)."""
+        streams, n = self._streams, len(self._streams)
+        end = math.inf if self.clock.lockstep else time.perf_counter() + TELEMETRY_BUDGET_S
+        for k in range(n):
+            i = (self._stream_turn + k) % n
+            link, name, s = streams[i]
+            if s.interval_us <= 0 or self.t_us < s.next_us:
+                continue
+            s.next_us = self.t_us + s.interval_us
+            link.send(telemetry.BUILDERS[name](self))
+            if time.perf_counter() >= end:
+                self._stream_turn = (i + 1) % n
+                return
 
     def close(self) -> None:
         if self.task is not None:

@@ -32,6 +32,12 @@ def dialect():
 FORCE_ARM = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips checks (PX4)
 RECEIVE_BUFFER_B = 1 << 21  # a 5000-datagram burst overflowed Linux's default (about 200 KiB)
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial; flat-earth projection about home
+# Where home may be. Within 89° of the equator the flat earth about home holds over the
+# envelope (1000 m east at 89° is 0.5° of longitude; at 90° it is infinite), and from the
+# Dead Sea's shore to above Everest an altitude is well within the int32 millimetres of
+# GLOBAL_POSITION_INT (a home at 1e12 m ended the vehicle at its first sample).
+HOME_LAT_MAX_DEG = 89.0
+HOME_ALT_RANGE_M = (-1000.0, 10000.0)  # AMSL
 
 
 @dataclass(frozen=True)
@@ -39,6 +45,15 @@ class Home:
     lat_deg: float = 47.397742  # PX4 SITL's default home (Zürich)
     lon_deg: float = 8.545594
     alt_m: float = 488.0  # AMSL
+
+    def check(self) -> None:
+        """Raise ValueError unless home is a place the vehicle can fly about."""
+        low, high = HOME_ALT_RANGE_M
+        if not (abs(self.lat_deg) <= HOME_LAT_MAX_DEG and abs(self.lon_deg) <= 180.0
+                and low <= self.alt_m <= high):  # NaN fails too
+            raise ValueError(f"home {self.lat_deg:g}, {self.lon_deg:g}, {self.alt_m:g}: "
+                             f"latitude within ±{HOME_LAT_MAX_DEG:g}°, longitude within "
+                             f"±180°, altitude in [{low:g}, {high:g}] m AMSL")
 
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """North, east [m] of a point, flat earth about home."""
@@ -51,7 +66,7 @@ class Home:
         lat = self.lat_deg + math.degrees(north / EARTH_RADIUS_M)
         lon = self.lon_deg + math.degrees(
             east / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))))
-        return lat, lon
+        return lat, (lon + 180.0) % 360.0 - 180.0  # across the antimeridian
 
 
 # PX4 custom modes: custom_mode = main << 16 | sub << 24 (px4_custom_mode.h).

@@ -39,6 +39,36 @@ def casadi_functions():
     return {s.function.name(): s for s in specs(DEFAULT)}
 
 
+class Station:
+    """Another ground station on its own loopback port, talking to a VehicleBench."""
+
+    def __init__(self, bench, system_id: int = 255, component_id: int = 190):
+        import socket
+
+        from firmware_sim.codec import Codec
+        self.bench = bench
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.codec = Codec(system_id, component_id)
+        self.port = self.sock.getsockname()[1]
+
+    def send(self, *msgs, link: int = 0) -> None:
+        for m in msgs:
+            self.sock.sendto(self.codec.encode(m), ("127.0.0.1", self.bench.ports[link]))
+
+    def received(self) -> list:
+        out = []
+        while True:
+            try:
+                out.extend(self.codec.decode(self.sock.recv(65535)))
+            except BlockingIOError:
+                return out
+
+    def close(self) -> None:
+        self.sock.close()
+
+
 class VehicleBench:
     """A lockstep SITL vehicle in this process on a loopback link, stepped by the test:
     what it does between two sends is fixed by the calls made, not by scheduling.
@@ -63,6 +93,12 @@ class VehicleBench:
         self.codec = Codec(255, 190, sign)
         self.ports = [link.port for link in self.v.links]
         self._inbox: list = []
+        self.stations: list[Station] = []
+
+    def station(self, **kw) -> Station:
+        """Another ground station (closed with the bench)."""
+        self.stations.append(Station(self, **kw))
+        return self.stations[-1]
 
     def send(self, *msgs, link: int = 0) -> None:
         for m in msgs:
@@ -117,6 +153,8 @@ class VehicleBench:
     def close(self) -> None:
         self.v.close()
         self.raw.close()
+        for s in self.stations:
+            s.close()
 
 
 @pytest.fixture

@@ -20,7 +20,8 @@ from firmware_sim import navigator
 from firmware_sim import vehicle as vehicle_module
 from firmware_sim.clock import MAX_LAG_PERIODS, Clock
 from firmware_sim.codec import Codec
-from firmware_sim.links import FRAMES_PER_TICK
+from firmware_sim.envelope import FENCE_MARGIN_M
+from firmware_sim.links import FRAMES_PER_DATAGRAM, MAX_PEERS
 from firmware_sim.vehicle import NOTICE_BURST
 from harness.ground import mission_item
 from harness.protocol import FORCE_ARM, MODE_OF, VEHICLE_SOLVERS, param_name, signing_key
@@ -253,17 +254,29 @@ def test_the_mission_can_change_in_hold_after_a_gcs_loss(bench):
     assert upload(b, items) == mav.MAV_MISSION_ACCEPTED
 
 
-def test_refusal_notices_are_rate_limited(bench):
+def test_refusal_notices_go_to_the_requester_rate_limited_per_station(bench):
+    """Refusal texts were rate-limited away by another station's flood, or sent to the
+    wrong client: each station's refusals are told to it alone, each rate-limited apart."""
     b = bench()
+    other = b.station()
+    bad = b.mav.MAVLink_command_long_message(1, 1, 176, 0, NAN, 0, 0, 0, 0, 0, 0)
     for _ in range(100):
-        b.send(b.mav.MAVLink_command_long_message(1, 1, 176, 0, NAN, 0, 0, 0, 0, 0, 0))
+        b.send(bad)
     for _ in range(20):
         b.run()
     got = b.received()
     acks = [m for m in got if m.get_type() == "COMMAND_ACK"]
     assert len(acks) == 100 and {m.result for m in acks} == {b.mav.MAV_RESULT_DENIED}
     assert len(texts(b, got)) == NOTICE_BURST
-    b.v.notices.tokens = 1.0  # as after a quiet while
+    other.send(b.mav.MAVLink_command_long_message(1, 1, 176, 0, INF, 0, 0, 0, 0, 0, 0))
+    b.run()
+    theirs = other.received()
+    assert [m.result for m in theirs if m.get_type() == "COMMAND_ACK"] == [
+        b.mav.MAV_RESULT_DENIED]
+    assert any("base mode must be a whole number" in t for t in texts(b, theirs))
+    assert not texts(b, b.received())  # not told to the first station
+    (bucket,) = [v for (_, a), v in b.v.told.items() if a[1] == b.raw.getsockname()[1]]
+    bucket.tokens = 1.0  # as after a quiet while
     b.command(176, NAN)
     assert any("more notice(s) suppressed" in t for t in texts(b, b.received()))
 
@@ -276,11 +289,12 @@ def test_one_flood_datagram_costs_one_bounded_pass(bench):
     b.run(passes=1, periods=0)
     assert b.v.links[0].codec.dropped["overflow"] == 1  # the rest of it never parsed
     assert b.command(512, b.mav.MAVLINK_MSG_ID_HEARTBEAT) == b.mav.MAV_RESULT_ACCEPTED
-    values = {m.param_index for m in b.received() if m.get_type() == "PARAM_VALUE"}
-    b.run(passes=len(b.v.params))
-    values |= {m.param_index for m in b.received() if m.get_type() == "PARAM_VALUE"}
-    assert values == set(range(len(b.v.params)))  # one paced list, complete
-    assert FRAMES_PER_TICK < len(flood) // len(frame)
+    values = []
+    wait_until(lambda: (b.run(periods=0, passes=1), values.extend(
+        m.param_index for m in b.received() if m.get_type() == "PARAM_VALUE"),
+        len(values) >= len(b.v.params))[-1])
+    assert sorted(values) == list(range(len(b.v.params)))  # one paced list, complete
+    assert FRAMES_PER_DATAGRAM < len(flood) // len(frame)
 
 
 def test_frames_replayed_on_another_link_with_the_same_key_are_refused(bench):
@@ -314,7 +328,7 @@ def test_the_vehicles_own_frames_are_refused(bench):
     b.run()
     assert not b.v.armed
     assert b.v.links[1].codec.dropped["own_system"] == 2
-    assert b.v.links[1].remote == b.v.links[0].remote  # telemetry not redirected
+    assert not b.v.links[1].peers  # no station heard: telemetry not redirected
 
 
 def test_a_forged_frame_cannot_advance_the_senders_stream(bench):
@@ -510,3 +524,308 @@ def test_hold_and_setpoint_references_evaluate_many_times_as_one_at_a_time():
                                             np.array([0.05, 0.02]), 0)):
         np.testing.assert_array_equal(reference_at(ref, t, 2),
                                       [reference_at(ref, s, 2) for s in t])
+
+
+# ---- links: replies, telemetry, bounded work ------------------------------------------
+
+def test_replies_go_to_the_sender_and_telemetry_to_every_station(bench):
+    """A 20k/s HEARTBEAT flood from a second station's port took the ACKs and the
+    telemetry (the link replied to the last sender): each command's ACK goes to its
+    sender, telemetry to both, and the flood's repeated HEARTBEATs are dropped unparsed."""
+    b = bench()
+    mav = b.mav
+    flood = b.station()
+    beat = flood.codec.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, 8, 0, 0, 0, 3))
+    for k in range(10):
+        for _ in range(200):
+            flood.sock.sendto(beat, ("127.0.0.1", b.ports[0]))
+        assert b.command(400, k % 2) == mav.MAV_RESULT_ACCEPTED  # each ACK, to us
+        b.run(periods=100, passes=4)
+    ours, theirs = b.received(), flood.received()
+    assert not [m for m in theirs if m.get_type() == "COMMAND_ACK"]
+    for got in (ours, theirs):
+        assert sum(m.get_type() == "ATTITUDE" for m in got) >= 9  # 10 Hz over 1 s
+    assert b.v.links[0].codec.dropped["repeated_heartbeat"] > 1000
+
+
+def test_a_station_beyond_the_peer_table_is_answered_but_gets_no_telemetry(bench):
+    b = bench()
+    stations = [b.station() for _ in range(MAX_PEERS + 1)]
+    for s in stations:
+        s.send(b.mav.MAVLink_command_long_message(1, 1, 512, 0, 0, 0, 0, 0, 0, 0, 0))
+        b.run(periods=0, passes=2)
+    b.run(periods=200)
+    late = stations[-1].received()
+    assert [m.get_type() for m in late].count("COMMAND_ACK") == 1  # answered
+    assert not any(m.get_type() == "ATTITUDE" for m in late)  # the first come keep theirs
+    assert all(any(m.get_type() == "ATTITUDE" for m in s.received()) for s in stations[:2])
+
+
+def test_a_service_pass_is_bounded_in_time_not_in_frames(bench, monkeypatch):
+    """The work budget counted frames (10k valid PARAM_SETs/s in flight: 4–5 s without a
+    HEARTBEAT): with no time to spare a pass answers one datagram and leaves the rest."""
+    b = bench()
+    monkeypatch.setattr(vehicle_module, "SERVICE_BUDGET_S", 0.0)
+    for _ in range(10):
+        b.send(b.mav.MAVLink_param_set_message(1, 1, b"EB_KP", 61.0, 9))
+    b.run(periods=0, passes=1)
+    assert [m.get_type() for m in b.received()].count("PARAM_VALUE") == 1
+    assert b.v._busy  # and the loop comes back for the rest without sleeping
+    b.run(periods=0, passes=9)
+    assert [m.get_type() for m in b.received()].count("PARAM_VALUE") == 9
+
+
+def test_telemetry_is_bounded_in_time_and_every_stream_gets_its_turn(bench, monkeypatch):
+    """All streams at 1 kHz on a link ran the vehicle at 0.31× real time: in real time a
+    period sends what its budget allows, and the streams left over go first next time."""
+    b = bench(lockstep=False)
+    monkeypatch.setattr(vehicle_module, "TELEMETRY_BUDGET_S", 0.0)
+    streams = [(name, s) for name, s in b.v.links[0].streams.items()
+               if name != "QUADCBF_CONTROLLER_STATUS"]
+    for _, s in streams:
+        s.interval_us = 1000
+    b.received()
+    b.run(periods=3 * len(streams), passes=0)
+    kinds = [m.get_type() for m in b.received() if m.get_type() != "STATUSTEXT"]
+    assert len(kinds) == 3 * len(streams)  # one a period
+    assert {name: kinds.count(name) for name, _ in streams} == {name: 3 for name, _ in streams}
+
+
+def test_parameter_lists_cannot_be_amplified(bench):
+    """PARAM_REQUEST_LIST re-requests amplified about 100× (22k PARAM_VALUE/s to the
+    requester, a reflector): one list per station at a time, none again for
+    PARAM_LIST_HOLDOFF_S after it ended, MAX_PARAM_LISTS going out at once."""
+    b = bench()
+    request = b.mav.MAVLink_param_request_list_message(1, 1)
+    n = len(b.v.params)
+    values = []
+
+    def listen():
+        b.run(periods=0, passes=1)
+        values.extend(m.param_index for m in b.received() if m.get_type() == "PARAM_VALUE")
+        return len(values) >= n
+    b.send(request)
+    wait_until(listen)
+    for _ in range(50):  # right after the list: not sent again
+        b.send(request)
+        listen()
+    assert sorted(values) == list(range(n))
+    others = [b.station() for _ in range(vehicle_module.MAX_PARAM_LISTS + 1)]
+    for s in others:
+        s.send(request)
+        b.run(periods=0, passes=1)
+    lists = b.v.param_lists[b.v.links[0]]
+    assert len(lists.going) == vehicle_module.MAX_PARAM_LISTS
+    assert any("parameter list refused" in t for t in texts(b, others[-1].received()))
+    lists.ended = {a: t - vehicle_module.PARAM_LIST_HOLDOFF_S for a, t in lists.ended.items()}
+    ours = ("127.0.0.1", b.raw.getsockname()[1])
+    lists.going.pop(next(iter(lists.going)))  # one of the others' is done: a place
+    b.send(request)  # and our holdoff is over: a list again
+    b.run(periods=0, passes=1)
+    assert ours in lists.going
+
+
+def test_a_grant_far_past_the_clock_is_refused(bench):
+    """An unsigned lockstep grant of 2^62 ran the clock away for good."""
+    b = bench()
+    b.send(b.mav.MAVLink_quadcbf_lockstep_message(2 ** 62, 1, 1))
+    b.run(periods=0)
+    assert b.v.clock.granted_us == 0
+    assert any("lockstep grant refused" in t for t in texts(b, b.received()))
+    b.send(b.mav.MAVLink_quadcbf_lockstep_message(1000, 1, 1))
+    b.run(periods=0)
+    assert b.v.clock.granted_us == 1000
+
+
+def test_chunked_texts_are_cut_at_character_boundaries(bench):
+    """Chunked STATUSTEXTs cut UTF-8 in half: every chunk is valid UTF-8 by itself."""
+    text = "δ ≥ 0.2 — " * 30
+    chunks = vehicle_module.utf8_chunks(text, vehicle_module.STATUSTEXT_MAX,
+                                        vehicle_module.STATUSTEXT_CHUNKS)
+    assert all(len(c) <= vehicle_module.STATUSTEXT_MAX for c in chunks)
+    assert len(chunks) == vehicle_module.STATUSTEXT_CHUNKS
+    joined = "".join(c.decode() for c in chunks)  # strict: raises on a cut character
+    assert text.startswith(joined) and len(joined.encode()) > 190
+    b = bench()
+    b.v.say(b.mav.MAV_SEVERITY_CRITICAL, text)
+    raw = [m for m in b.received() if m.get_type() == "STATUSTEXT"]
+    assert [m.id for m in raw] == [raw[0].id] * len(chunks) and raw[0].id != 0
+
+
+# ---- missions, as PX4 runs them --------------------------------------------------------
+
+def upload_as(b, station, items, mission_type: int = 0, interleave=None, seen=None) -> int:
+    """upload() from another station (its own port); `interleave()` after each item, and
+    what the station received meanwhile added to `seen`."""
+    mav = b.mav
+    station.send(mav.MAVLink_mission_count_message(1, 1, len(items), mission_type))
+    for _ in range(50 * (len(items) + 1)):
+        b.run(periods=0, passes=1)
+        got = station.received()
+        if seen is not None:
+            seen.extend(got)
+        for m in got:
+            if m.get_type() == "MISSION_ACK":
+                return m.type
+            if m.get_type() == "MISSION_REQUEST_INT":
+                station.send(items[m.seq])
+                if interleave is not None:
+                    interleave()
+    raise AssertionError("upload did not end")
+
+
+def line(mav, *xs, z=-2.0):
+    return [mission_item(mav, i, 16, (x, 0.0, z)) for i, x in enumerate(xs)]
+
+
+def test_two_stations_with_the_same_ids_cannot_mix_one_mission(bench):
+    """Two stations with the same ids on two ports uploading at once stored a mixed
+    mission, ACCEPTED: the transfer is its sender's (address included); the other's
+    MISSION_COUNT is refused as PX4 refuses it (MAV_MISSION_ERROR), its items ignored."""
+    b = bench()
+    mav = b.mav
+    other = b.station()  # the same system and component ids, another port
+    ours, theirs = line(mav, 1.0, 2.0, 3.0), line(mav, 10.0, 20.0, 30.0, z=-5.0)
+    answers = []
+
+    def meddle():
+        other.send(mav.MAVLink_mission_count_message(1, 1, 3, 0), *theirs)
+        answers.extend(m.type for m in other.received() if m.get_type() == "MISSION_ACK")
+    assert upload_as(b, b.station(), ours, interleave=meddle) == mav.MAV_MISSION_ACCEPTED
+    assert answers and set(answers) == {mav.MAV_MISSION_ERROR}
+    assert [i.x for i in b.v.mission_items()] == [i.x for i in ours]
+
+
+def test_an_upload_begun_on_the_ground_is_not_committed_in_flight(bench):
+    b = bench(start=(0.0, -2.0))
+    mav = b.mav
+    first = line(mav, 5.0)
+    assert upload(b, first) == mav.MAV_MISSION_ACCEPTED
+    station = b.station()
+
+    def take_off():
+        if not b.v.armed:
+            b.command(176, 1, 4, 4)  # AUTO.MISSION, the stored one
+            b.command(400, 1)
+    seen = []
+    assert upload_as(b, station, line(mav, 8.0, 9.0), interleave=take_off, seen=seen) == \
+        mav.MAV_MISSION_DENIED
+    assert b.v.armed and b.v.mode == MODE_OF["MISSION"]
+    assert [i.x for i in b.v.mission_items()] == [first[0].x]
+    assert any("mission upload refused: the mission is being flown" in t
+               for t in texts(b, seen))
+
+
+def reached(b, seq: int, periods: int = 20_000) -> None:
+    for _ in range(periods // 100):
+        b.run(periods=100, passes=1)
+        if any(m.get_type() == "MISSION_ITEM_REACHED" and m.seq == seq
+               for m in b.received()):
+            return
+    raise AssertionError(f"item {seq} not reached")
+
+
+def test_a_mission_resumes_at_its_current_item_and_restarts_after_a_landing(bench):
+    """Resume restarted at item 0: as PX4, a mission left and entered again goes on from
+    its current item, from where the vehicle is; flown to its end and disarmed since, it
+    starts again from item 0."""
+    b = bench(start=(0.0, -2.0))
+    mav = b.mav
+    assert upload(b, line(mav, 2.0, 4.0, 6.0)) == mav.MAV_MISSION_ACCEPTED
+    b.command(176, 1, 4, 4)
+    b.command(400, 1)
+    reached(b, 0)
+    b.command(176, 1, 4, 3)  # LOITER
+    b.run(periods=200)
+    here = b.v.x[b.v.axes].copy()
+    b.received()
+    assert b.command(176, 1, 4, 4) == mav.MAV_RESULT_ACCEPTED
+    assert any("mission started at item 1" in t for t in texts(b, b.received()))
+    assert b.v.mission_segments == [1, 2]
+    np.testing.assert_array_equal(b.v.trajectory.points_m[0], here)
+    np.testing.assert_allclose(b.v.trajectory.points_m[1], [4.0, -2.0])
+    reached(b, 2)
+    b.command(400, 0, FORCE_ARM)
+    wait_until(lambda: (b.run(periods=10, passes=0), navigator.on_ground(b.v))[1])
+    b.command(176, 1, 4, 4)
+    b.command(400, 1)  # landed since: from item 0 again
+    assert b.v.mission_segments == [0, 1, 2]
+
+
+def test_mission_set_current_is_flown_at_once(bench):
+    """MISSION_SET_CURRENT was echoed but not flown: in flight the mission turns to the
+    item at once, from where the vehicle is; a missing item is refused."""
+    b = bench(start=(0.0, -2.0))
+    mav = b.mav
+    assert upload(b, line(mav, 2.0, 4.0, 6.0)) == mav.MAV_MISSION_ACCEPTED
+    b.command(176, 1, 4, 4)
+    b.command(400, 1)
+    b.run(periods=500)
+    b.received()
+    b.send(mav.MAVLink_mission_set_current_message(1, 1, 2))
+    current = b.until(lambda m: m.get_type() == "MISSION_CURRENT", "MISSION_CURRENT")
+    assert current.seq == 2 and b.v.mission_segments == [2]
+    np.testing.assert_allclose(b.v.trajectory.points_m[-1], [6.0, -2.0])
+    assert len(b.v.trajectory.points_m) == 2  # straight there
+    b.received()
+    b.send(mav.MAVLink_mission_set_current_message(1, 1, 3))
+    assert b.until(lambda m: m.get_type() == "MISSION_CURRENT", "MISSION_CURRENT").seq == 2
+    assert any("no item 3" in t for t in texts(b, b.received()))
+
+
+def test_mission_start_without_a_mission_is_denied(bench):
+    b = bench(start=(0.0, -2.0))
+    mav = b.mav
+    assert b.command(mav.MAV_CMD_MISSION_START) == mav.MAV_RESULT_DENIED
+    assert b.command(176, 1, 4, 4) == mav.MAV_RESULT_DENIED  # nor the mode
+    b.command(400, 1)
+    assert b.command(mav.MAV_CMD_MISSION_START) == mav.MAV_RESULT_DENIED
+    assert b.v.mode == MODE_OF["LOITER"]
+    assert any("no mission waypoint uploaded" in t for t in texts(b, b.received()))
+
+
+# ---- the envelope on the flown reference and on the vehicle ----------------------------
+
+def offboard(b, position, velocity=(0.0, 0.0, 0.0), acceleration=(0.0, 0.0, 0.0)) -> None:
+    b.send(b.mav.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, b.mav.MAV_FRAME_LOCAL_NED, 0b110000000000, *position, *velocity,
+        *acceleration, 0, 0))
+    b.run(periods=1)
+    b.command(176, 1, 6, 0)
+    assert b.v.mode == MODE_OF["OFFBOARD"]
+
+
+def test_an_extrapolated_setpoint_that_leaves_the_envelope_is_a_failsafe(bench):
+    """One setpoint at the limits, extrapolated, flew to 4,396 m at 420 m/s in 20 s with
+    no text: the geofence holds the vehicle where the setpoint leaves the envelope."""
+    b = bench(start=(0.0, -498.0))
+    param_echo(b, "COM_OF_LOSS_T", 60.0)  # the one setpoint is not "lost" meanwhile
+    b.command(400, 1)
+    offboard(b, (0.0, 0.0, -498.0), velocity=(0.0, 0.0, -1.0))  # 1 m/s up, 2 m to go
+    b.run(periods=3000)
+    assert b.v.mode == MODE_OF["LOITER"]
+    assert any("geofence: the setpoint, extrapolated, leaves the envelope (altitude 500"
+               in t for t in texts(b, b.received()))
+    b.run(periods=3000)
+    assert -500.0 - FENCE_MARGIN_M < b.v.x[b.v.axes[-1]] < -499.0
+    b.command(400, 0, FORCE_ARM)  # falls 500 m otherwise; a fresh vehicle for speed:
+    b = bench(start=(0.0, -2.0))
+    b.command(400, 1)
+    offboard(b, (0.0, 0.0, -2.0), velocity=(15.0, 0.0, 0.0), acceleration=(20.0, 0.0, 0.0))
+    b.run(periods=400)  # 20 m/s after 0.25 s
+    assert b.v.mode == MODE_OF["LOITER"]
+    assert any("speed 2" in t and "above 20 m/s" in t for t in texts(b, b.received()))
+
+
+def test_the_vehicle_outside_the_envelope_is_held_at_its_edge(bench):
+    b = bench(start=(0.0, -499.0))
+    b.command(400, 1)
+    b.run(periods=10)
+    sf = b.v.air.state_fields
+    b.v.x[sf.index("z")], b.v.x[sf.index("vz")] = -502.0, -3.0  # overshot, climbing
+    b.run(periods=4000)
+    assert any("geofence: the vehicle is outside the envelope (altitude 50" in t
+               for t in texts(b, b.received()))
+    assert b.v.mode == MODE_OF["LOITER"] and not b.v.fence_breached
+    np.testing.assert_allclose(b.v.trajectory.end, [0.0, -500.0])
+    assert abs(b.v.x[sf.index("z")] + 500.0) < 0.1
