@@ -137,7 +137,7 @@ def failsafes(v) -> None:
             v.say(mav.MAV_SEVERITY_CRITICAL,
                   f"geofence: the setpoint, extrapolated, leaves the envelope ({why}); "
                   f"holding")
-    why = outside(v.position_ned(), FENCE_MARGIN_M)
+    why = outside(v.position_ned(), FENCE_MARGIN_M, v.ground_z)  # below: the ground's
     if why is not None and not v.fence_breached:
         navigator.hold_here(v, at=nearest_inside(v.position_ned())[v.ned])
         v.say(mav.MAV_SEVERITY_CRITICAL,

@@ -22,15 +22,16 @@ class EnvelopeError(ValueError):
     """A commanded value outside the flight envelope; the text says which."""
 
 
-def outside(p_ned: np.ndarray, margin_m: float = 0.0) -> str | None:
+def outside(p_ned: np.ndarray, margin_m: float = 0.0, bottom_z: float = 0.0) -> str | None:
     """Why a NED position lies outside the envelope grown by `margin_m` (non-finite
-    included), or None."""
+    included), or None. Its bottom is home, or NED z `bottom_z` below it (the vehicle
+    itself may go down to a lower ground)."""
     p = np.asarray(p_ned, dtype=float)
     if not np.isfinite(p).all():
         return "position not finite"
     if (r := np.hypot(p[0], p[1])) > MAX_RANGE_M + margin_m:
         return f"{r:.6g} m from home, more than {MAX_RANGE_M:g} m"
-    if not -MAX_ALTITUDE_M - margin_m <= p[2] <= margin_m:
+    if not -MAX_ALTITUDE_M - margin_m <= p[2] <= bottom_z + margin_m:
         return f"altitude {-p[2]:.6g} m outside [0, {MAX_ALTITUDE_M:g}] m"
     return None
 

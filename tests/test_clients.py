@@ -7,12 +7,14 @@ is installed and says so where it is not.
 
 import pytest
 
+from firmware_sim.vehicle import Options, Vehicle
 from harness.clients import MISSION_LOCAL, check_mavproxy, check_mavsdk, mavproxy_executable
 
 
 def test_mavsdk_params_mission_arm_offboard():
     seen = check_mavsdk()
-    assert seen["parameters"] == 58  # 2D: no att_rate_ff for cbf-eb and cbf-cb
+    table = Vehicle(Options(lockstep=True)).params  # the default vehicle's (2D, cbf-eb)
+    assert seen["parameters"] == len(table)
     assert seen["EB_DELTA"] == pytest.approx(0.25)
     assert seen["mission"] == MISSION_LOCAL
     assert seen["flight_mode"] == "OFFBOARD"

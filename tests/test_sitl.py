@@ -68,6 +68,8 @@ def test_heartbeat_identity_and_px4_mode_encoding():
         assert hb.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         assert hb.system_status == mav.MAV_STATE_STANDBY
         assert mode_of(hb) == "LOITER"
+        assert gs.upload_mission([mission_item(mav, 0, mav.MAV_CMD_NAV_WAYPOINT,
+                                               (1.0, 0.0, -1.0))]) == mav.MAV_MISSION_ACCEPTED
         gs.set_mode("MISSION")
         assert mode_of(heartbeat(gs, lambda hb: mode_of(hb) != "LOITER")) == "MISSION"
 
@@ -336,11 +338,42 @@ def test_bad_vehicle_options_exit_with_a_message():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "HOST:PORT" in r.stderr
     assert cli.main(["sitl", "--lockstep", "--dim", "3", "--controller", "mpc-dc"]) == 2
+    # outside the envelope, or a home no flat earth or int32 altitude holds: exit 2 before
+    # the ready line (a real-time vehicle at home 1e12 m ended with exit 1 after it)
+    for bad, says in ((["--start", "0,1"], "altitude -1 m outside"),
+                      (["--start", "1e9,-1"], "more than 1000 m"),
+                      (["--home", "90,0,0"], "latitude within"),
+                      (["--home", "0,0,1e12"], "altitude in [-1000, 10000] m AMSL"),
+                      (["--ground-depth", "-1"], "ground depth")):
+        r = subprocess.run([sys.executable, "-m", "firmware_sim", "--no-api", "--gcs-bind",
+                            "127.0.0.1:0", *bad], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and says in r.stderr and not r.stdout, bad
     for bad in (["--rt-priority", "1"], ["--rt-priority", "100"],
                 ["--rt-priority", "10", "--lockstep"]):
         r = subprocess.run([sys.executable, "-m", "firmware_sim", "--no-api", *bad],
                            capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and "SCHED_FIFO priority in 2..99" in r.stderr, bad
+
+
+def test_a_half_signed_set_up_warns_and_binds_the_unsigned_link_to_loopback():
+    """`--sign-gcs` alone left the API link unsigned on 0.0.0.0, with no warning (an
+    unsigned ARM was accepted there): it binds to loopback by default, and start-up says
+    so, or says it is open if told to bind elsewhere."""
+    from firmware_sim import cli as sitl_cli
+    bind, warning = sitl_cli.binds(sitl_cli.parser().parse_args(["--sign-gcs", "pw"]))
+    assert bind == {"gcs": "0.0.0.0:18570", "api": "127.0.0.1:14580"}
+    assert "API link is not" in warning and "on loopback only" in warning
+    bind, warning = sitl_cli.binds(sitl_cli.parser().parse_args(["--sign-api", "pw"]))
+    assert bind["gcs"] == "127.0.0.1:18570" and "GCS link is not" in warning
+    assert sitl_cli.binds(sitl_cli.parser().parse_args([])) == (
+        {"gcs": "0.0.0.0:18570", "api": "0.0.0.0:14580"}, None)
+    proc, ready = spawn_vehicle("--lockstep", "--sign-gcs", "pw", "--gcs-bind", "127.0.0.1:0",
+                                "--gcs-remote", "127.0.0.1:9", "--api-bind", "0.0.0.0:0",
+                                "--api-remote", "127.0.0.1:9")
+    stop = stop_vehicle(proc)
+    assert ready["hosts"] == {"gcs": "127.0.0.1", "api": "0.0.0.0"}
+    assert "warning: the GCS link is signed and the API link is not" in stop["stderr"]
+    assert "open to the network at 0.0.0.0" in stop["stderr"]
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SCHED_FIFO is Linux")
