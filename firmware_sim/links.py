@@ -7,8 +7,12 @@ is), at most MAX_PEERS of them, the first come keeping their places. Every datag
 through the link's codec (fresh parser state, the link's signing policy), after a cheap
 look at its header (Link.glance) that drops, unparsed, what a flood is made of: a frame
 of the vehicle's own system, an unsigned one on a signed link, a station's HEARTBEAT
-repeated within HEARTBEAT_HOLDOFF_S. The loop reads one datagram at a time, within a
-time budget per pass; the kernel buffer holds the rest.
+repeated within HEARTBEAT_HOLDOFF_S. What is left waits in a queue per station, read
+from the socket as fast as it comes (a few hundred datagrams a call), and the loop
+decodes and answers one datagram at a time, the stations in turn, within a time budget
+per pass: one station's flood fills its own queue (the excess is dropped, counted as
+"flood") and the kernel buffer never fills behind it, so the others' requests still get
+through.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import math
 import socket
 import time
+from collections import OrderedDict, deque
 from dataclasses import dataclass, field
 
 from firmware_sim.codec import (CRC_B, HEADER_V1_B, HEADER_V2_B, IFLAG_SIGNED, MAGIC_V1,
@@ -28,6 +33,11 @@ PEER_TIMEOUT_S = 5.0  # wall time: a station not heard this long gets no more te
 MAX_PEERS = 4  # stations a link sends telemetry to; a new one waits for a free place
 HEARTBEAT_HOLDOFF_S = 0.1  # a station's HEARTBEAT sooner than this after its last: dropped
 HEARTBEAT_ID = 0
+READ_MAX = 256  # datagrams read from the socket per receive call, at about 2 µs each
+# Datagrams waiting per station address (a station's burst fits; a flood's excess is
+# dropped), and bytes waiting in all (spoofed addresses), twice the kernel buffer's.
+QUEUE_PER_STATION = 256
+QUEUED_MAX_B = 2 * RECEIVE_BUFFER_B
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -95,6 +105,8 @@ class Link:
     send_errors: int = 0
     refusals_announced: int = 0  # unsigned frames already reported by STATUSTEXT
     refusal_notice: float = -math.inf  # wall time of the last such report
+    queues: OrderedDict = field(default_factory=OrderedDict)  # address → datagrams, in turn
+    queued_b: int = 0
 
     @classmethod
     def open(cls, config: LinkConfig, system_id: int, component_id: int, link_id: int,
@@ -130,20 +142,40 @@ class Link:
             return list(self.peers)
         return [self.config.remote] if self.config.remote is not None else []
 
-    def receive(self) -> list[tuple[tuple[str, int], object]] | None:
-        """The valid messages of the next waiting datagram, with its sender's address;
-        None if none is waiting."""
-        while True:
+    def _read(self, now: float) -> None:
+        """Move what waits in the socket to the stations' queues, glanced at."""
+        for _ in range(READ_MAX):
             try:
                 data, address = self.sock.recvfrom(DATAGRAM_MAX_B)
             except (BlockingIOError, InterruptedError):
-                return None
+                return
             except OSError:  # ICMP port unreachable from a departed peer, on Linux
                 continue
-            break
+            if not self.glance(data, address, now):
+                continue
+            queue = self.queues.get(address)
+            if queue is None:
+                queue = self.queues[address] = deque()
+            if len(queue) >= QUEUE_PER_STATION or self.queued_b >= QUEUED_MAX_B:
+                self.codec.dropped["flood"] += 1
+                continue
+            queue.append(data)
+            self.queued_b += len(data)
+
+    def receive(self) -> list[tuple[tuple[str, int], object]] | None:
+        """The valid messages of the next datagram, the next station's in turn, with its
+        sender's address; None if none is waiting."""
         now = time.monotonic()
-        if not self.glance(data, address, now):
-            return []
+        self._read(now)
+        if not self.queues:
+            return None
+        address, queue = next(iter(self.queues.items()))
+        data = queue.popleft()
+        self.queued_b -= len(data)
+        if queue:
+            self.queues.move_to_end(address)  # the next station goes first
+        else:
+            del self.queues[address]
         msgs = self.codec.decode(data, FRAMES_PER_DATAGRAM)
         if msgs:
             peer = self.peers.get(address)

@@ -21,7 +21,7 @@ from firmware_sim import vehicle as vehicle_module
 from firmware_sim.clock import MAX_LAG_PERIODS, Clock
 from firmware_sim.codec import Codec
 from firmware_sim.envelope import FENCE_MARGIN_M
-from firmware_sim.links import FRAMES_PER_DATAGRAM, MAX_PEERS
+from firmware_sim.links import FRAMES_PER_DATAGRAM, MAX_PEERS, QUEUE_PER_STATION, READ_MAX
 from firmware_sim.vehicle import NOTICE_BURST
 from harness.ground import mission_item
 from harness.protocol import FORCE_ARM, MODE_OF, VEHICLE_SOLVERS, param_name, signing_key
@@ -573,6 +573,24 @@ def test_a_service_pass_is_bounded_in_time_not_in_frames(bench, monkeypatch):
     assert b.v._busy  # and the loop comes back for the rest without sleeping
     b.run(periods=0, passes=9)
     assert [m.get_type() for m in b.received()].count("PARAM_VALUE") == 9
+
+
+def test_a_flood_from_one_station_does_not_hold_back_another(bench, monkeypatch):
+    """The link read datagrams in arrival order, so a command waited behind a flood of
+    valid frames from another port, or was lost when the kernel buffer filled: the
+    stations take turns, and the flood's excess is dropped as it is read."""
+    b = bench()
+    monkeypatch.setattr(vehicle_module, "SERVICE_BUDGET_S", 0.0)  # a datagram a pass
+    flood = b.station()
+    for _ in range(1000):
+        flood.send(b.mav.MAVLink_param_set_message(1, 1, b"EB_KP", 61.0, 9))
+    b.send(b.mav.MAVLink_command_long_message(1, 1, 512, 0, 0, 0, 0, 0, 0, 0, 0))
+    acks = []
+    for _ in range(-(-1001 // READ_MAX) + 2):  # the reads to reach it, then its turn
+        b.run(periods=0, passes=1)
+        acks += [m for m in b.received() if m.get_type() == "COMMAND_ACK"]
+    assert len(acks) == 1
+    assert b.v.links[0].codec.dropped["flood"] >= 1000 - QUEUE_PER_STATION - 4
 
 
 def test_telemetry_is_bounded_in_time_and_every_stream_gets_its_turn(bench, monkeypatch):
