@@ -132,7 +132,12 @@ def check_mavsdk(timeout_s: float = 10.0) -> dict:
 
 
 def check_mavproxy(workdir: Path, timeout_s: float = 15.0) -> dict:
-    """MAVProxy's console: parameters, waypoint upload and download, arm, mode, disarm."""
+    """MAVProxy's console: every parameter of the vehicle received, waypoint upload and
+    download, arm, mode, disarm."""
+    from firmware_sim.vehicle import Options, Vehicle
+    table = Vehicle(Options(lockstep=True))  # the default vehicle's parameters
+    parameters = len(table.params)
+    table.close()
     exe = mavproxy_executable()
     if exe is None:
         raise ClientCheckError("mavproxy.py not found: pip install --no-deps mavproxy "
@@ -176,7 +181,7 @@ def check_mavproxy(workdir: Path, timeout_s: float = 15.0) -> dict:
 
     seen = {}
     try:
-        seen["parameters"] = console(None, "Received 58 parameters")  # PARAM_REQUEST_LIST
+        seen["parameters"] = console(None, f"Received {parameters} parameters")  # the list
         seen["mode_shown"] = console(None, "LOITER>")  # the PX4 mode, decoded
         mp.stdin.write("param set EB_DELTA 0.3\n")  # silent; the echo updates the cache
         seen["EB_DELTA"] = console("param show EB_DELTA", "EB_DELTA         0.3000000",

@@ -13,8 +13,9 @@ from harness.clients import MISSION_LOCAL, check_mavproxy, check_mavsdk, mavprox
 
 def test_mavsdk_params_mission_arm_offboard():
     seen = check_mavsdk()
-    table = Vehicle(Options(lockstep=True)).params  # the default vehicle's (2D, cbf-eb)
-    assert seen["parameters"] == len(table)
+    vehicle = Vehicle(Options(lockstep=True))  # the default one (2D, cbf-eb)
+    assert seen["parameters"] == len(vehicle.params)
+    vehicle.close()
     assert seen["EB_DELTA"] == pytest.approx(0.25)
     assert seen["mission"] == MISSION_LOCAL
     assert seen["flight_mode"] == "OFFBOARD"
@@ -25,7 +26,7 @@ def test_mavsdk_params_mission_arm_offboard():
 @pytest.mark.skipif(mavproxy_executable() is None,
                     reason="MAVProxy not installed (docs/sitl.md: the scripted MAVProxy check)")
 def test_mavproxy_params_waypoints_arm_mode(tmp_path):
-    seen = check_mavproxy(tmp_path)
+    seen = check_mavproxy(tmp_path)  # raises unless MAVProxy received every parameter
     assert "0.3000000" in seen["EB_DELTA"]
     assert "ACCEPTED" in seen["upload"]
     assert "MISSION" in seen["mission_mode"]
