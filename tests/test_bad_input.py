@@ -269,7 +269,10 @@ def test_zero_and_denormal_gains_and_shapes_are_refused_at_their_floor(controlle
             with pytest.raises(ValueError, match=rf"parameter {k} must be in "
                                                  rf"\[{re.escape(f'{low:g}, {high:g}')}\]"):
                 ctrl.set_params({k: bad})
-        assert make_controller(controller, dim, {k: low}).params[k] == low
+        # an MPC's δ at its floor needs a vehicle small enough for the hard floor under it
+        small = ({"r_vehicle": low - ctrl.floor_m}
+                 if k == "delta" and controller.startswith("mpc-") else {})
+        assert make_controller(controller, dim, {k: low, **small}).params[k] == low
 
 
 @pytest.mark.parametrize("case", [("static-2d", "cbf-eb"), ("moving-2d", "cbf-cb"),

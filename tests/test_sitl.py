@@ -449,16 +449,19 @@ def test_a_stopped_controller_task_blocks_neither_the_links_nor_sigterm():
         os.kill(task, signal.SIGSTOP)
         codec = Codec(255, 190)
         vehicle = ("127.0.0.1", ready["ports"]["gcs"])
-        echoes = 0
+        # as a ground station sets parameters: each PARAM_SET until its echo, resent on
+        # a timeout (UDP may drop a datagram; the pipe held ~300 before it blocked)
+        deadline = time.monotonic() + 60
         for i in range(400):
-            raw.sendto(codec.encode(codec.mav.MAVLink_param_set_message(
-                1, 1, b"EB_KP", 50.0 + i % 2, 9)), vehicle)
-        deadline = time.monotonic() + 30
-        while echoes < 400 and time.monotonic() < deadline:
-            with contextlib.suppress(TimeoutError):
-                echoes += sum(m.get_type() == "PARAM_VALUE"
-                              for m in codec.decode(raw.recv(65535)))
-        assert echoes == 400
+            want = 50.0 + i % 2
+            echoed = False
+            while not echoed and time.monotonic() < deadline:
+                raw.sendto(codec.encode(codec.mav.MAVLink_param_set_message(
+                    1, 1, b"EB_KP", want, 9)), vehicle)
+                with contextlib.suppress(TimeoutError):
+                    echoed = any(m.get_type() == "PARAM_VALUE" and m.param_value == want
+                                 for m in codec.decode(raw.recv(65535)))
+            assert echoed, f"PARAM_SET {i} of 400 never echoed"
         proc.terminate()
         proc.wait(timeout=10)
     finally:
