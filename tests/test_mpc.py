@@ -502,28 +502,32 @@ def test_an_obstacle_inside_the_floor_fails_the_call_and_the_vehicle_escapes():
     np.testing.assert_allclose(ctrl.rest_at, [0.45 - 0.7, -2.0], rtol=0, atol=1e-12)
 
 
-def test_the_escape_stops_a_drifting_vehicle():
-    """The escape fallback, clear of obstacles, flown on the torque plant at the MPC's rate from a 0.4 m/s drift
-    (the drift that carried the old open-loop hover into an obstacle), stops the vehicle
-    within 0.15 m and holds it."""
-    ctrl = NMPC("mpc-dc", 2)
+def _fly_escape(ctrl, x, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    """The escape flown on the torque plant at the MPC's rate from state x: the positions
+    of every physics period and the final state."""
     plant = CompiledFunction("quadcbf_plant2d")
     plant.inputs["h"][0] = plant.meta["baked"]["h_default_s"]
     baked = plant.meta["baked"]
     per_step = round(MPC["ts_s"] / (baked["h_default_s"] * baked["substeps"]))
-    x = np.array([0.0, 0.4, -2.0, -0.3, 0.05, 0.0])
     path = []
-    for _ in range(80):  # 8 s
+    for _ in range(round(seconds / MPC["ts_s"])):
         plant.inputs["u"][:] = ctrl.escape(x)
         for _ in range(per_step):
             plant.inputs["x"][:] = x
             plant.call()
             x = plant.outputs["x_next"].copy()
-        path.append(x[[0, 2]])
-    drift = np.linalg.norm(np.array(path) - [0.0, -2.0], axis=1)
+            path.append(x[[0, 2]])
+    return np.array(path), x
+
+
+def test_the_escape_stops_a_drifting_vehicle():
+    """The escape fallback, clear of obstacles, from a 0.4 m/s drift (the drift that
+    carried the old open-loop hover into an obstacle) stops the vehicle within 0.15 m and
+    holds it."""
+    path, x = _fly_escape(NMPC("mpc-dc", 2), np.array([0.0, 0.4, -2.0, -0.3, 0.05, 0.0]), 8.0)
+    drift = np.linalg.norm(path - [0.0, -2.0], axis=1)
     assert drift.max() < 0.15
     assert drift[-1] < 1e-3 and np.abs(x[[1, 3]]).max() < 1e-3
-
 
 
 def _linearised_at_hover(mpc):
@@ -905,26 +909,14 @@ def test_the_floor_bounds_mpc_dc_slack_and_holds_mpc_cbf_at_every_step():
 
 
 def test_the_escape_brakes_and_steers_out_of_a_keep_out():
-    """The last resort, flown on the torque plant at the MPC's rate: a vehicle drifting at
-    0.4 m/s towards an obstacle 0.55 m ahead (centre; r = 0.2 m, inside δ + r = 0.6 m)
-    brakes without contact and comes to rest outside the keep-out, on its own side. A hold
-    in place would rest inside it."""
+    """The last resort: a vehicle drifting at 0.4 m/s towards an obstacle 0.55 m ahead
+    (centre; r = 0.2 m, inside δ + r = 0.6 m) brakes without contact and comes to rest
+    outside the keep-out, on its own side. A hold in place would rest inside it."""
     ctrl = NMPC("mpc-dc", 2)
     centre = np.array([0.55, -2.0])
     ctrl.set_obstacles(centre[None], np.zeros((1, 2)), np.zeros((1, 2)), [0.2])
-    plant = CompiledFunction("quadcbf_plant2d")
-    plant.inputs["h"][0] = plant.meta["baked"]["h_default_s"]
-    baked = plant.meta["baked"]
-    per_step = round(MPC["ts_s"] / (baked["h_default_s"] * baked["substeps"]))
-    x = np.array([0.0, 0.4, -2.0, 0.0, 0.0, 0.0])
-    gaps = []
-    for _ in range(100):  # 10 s
-        plant.inputs["u"][:] = ctrl.escape(x)
-        for _ in range(per_step):
-            plant.inputs["x"][:] = x
-            plant.call()
-            x = plant.outputs["x_next"].copy()
-            gaps.append(np.linalg.norm(x[[0, 2]] - centre))
-    assert min(gaps) > 0.2 + 0.15  # no contact (vehicle radius 0.15 m)
+    path, x = _fly_escape(ctrl, np.array([0.0, 0.4, -2.0, 0.0, 0.0, 0.0]), 10.0)
+    gaps = np.linalg.norm(path - centre, axis=1)
+    assert gaps.min() > 0.2 + 0.15  # no contact (vehicle radius 0.15 m)
     assert gaps[-1] >= 0.6 - 0.01 and x[0] < centre[0]
     assert np.abs(x[[1, 3]]).max() < 0.01  # at rest
