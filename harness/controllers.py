@@ -713,7 +713,7 @@ class NMPC(_Generated):
             self.plan_left = self.stale_plan_steps + 1
             self.rest_at = None
             u, kind = out["w"][:2], 0
-        else:  # the shifted previous plan, then the least-violation plan or position hold
+        else:  # the shifted previous plan, then the least-violation plan or the escape
             self.plan[:] = shifted_plan(self.plan, 2 * self.horizon)
             self.plan_left -= 1
             if self.plan_left > 0:
