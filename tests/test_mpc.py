@@ -781,7 +781,11 @@ def test_mpc_delta_is_bounded_as_on_the_vehicle():
         for bad in (0.0, 1e-45, 20.0, 1e9):
             with pytest.raises(ValueError, match=rf"delta must be in \[{floor:g}, {top:g}\]"):
                 NMPC(name, 2, {"delta": bad})
-        assert NMPC(name, 2, {"delta": floor}).params["delta"] == floor
+        # the floor, with a vehicle small enough for the hard floor under it (below: refused)
+        small = {"r_vehicle": floor - MPC["floor_margin_m"]}
+        assert NMPC(name, 2, {"delta": floor, **small}).params["delta"] == floor
+        with pytest.raises(ValueError, match="must be at least r_vehicle"):
+            NMPC(name, 2, {"delta": floor})
         ctrl = NMPC(name, 2, {"delta": top})
         with pytest.raises(ValueError, match="must be in"):
             ctrl.set_params({"delta": top * 1.01})
