@@ -72,7 +72,6 @@ def _blas_kernels() -> list[str]:
 KERNEL_NAMES = {"Katmai": "Prescott"}  # what OpenBLAS reports when told Prescott
 _GENERATE_UNDER_KERNEL = """
 import json, numpy, threadpoolctl
-from codegen import fixed_order
 from codegen.emit import drift
 from harness.generated import GENERATED
 blas = [i for i in threadpoolctl.threadpool_info() if i["internal_api"] == "openblas"]
