@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from firmware_sim import navigator
 from harness.protocol import MODE_OF
 from harness.simulate import seconds
 
@@ -34,7 +35,7 @@ def sys_status(v):
 
 
 def extended_sys_state(v):
-    return v.mav.MAVLink_extended_sys_state_message(0, v.landed_state)
+    return v.mav.MAVLink_extended_sys_state_message(0, navigator.landed_state(v))
 
 
 def system_time(v):
@@ -107,6 +108,8 @@ def mission_current(v):
     n = len(v.mission_items())
     state = (mav.MISSION_STATE_NO_MISSION if n == 0 else
              mav.MISSION_STATE_ACTIVE if v.mission_segments else
+             mav.MISSION_STATE_COMPLETE if v.mission_finished else
+             mav.MISSION_STATE_PAUSED if v.mission_seq > 0 else
              mav.MISSION_STATE_NOT_STARTED)
     return mav.MAVLink_mission_current_message(v.mission_seq, n, state,
                                                int(v.mode == MODE_OF["MISSION"]))

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import tomli_w
+from scipy.stats import binomtest
 
 from harness.scenario import Scenario, ScenarioError, load
 
@@ -62,11 +63,14 @@ MAX_DRAWS = 200
 STUCK_M = 1.0  # a run farther than this from the reference's end in its last
 STUCK_WINDOW_S = 3.0  # seconds is stuck (one still swinging about the end is not there)
 MPC_DELTA_TOL_M = 0.01  # an MPC run is "under δ" below δ − 1 cm of clearance (the target)
+# a run had its hard floor as the binding limit if its closest surface-to-surface approach
+# came within the controller's floor margin + this of contact
+FLOOR_TOL_M = 0.01
 
 RUN_FIELDS = ("run_id", "scenario", "family", "controller", "aborted", "error", "collision",
               "collision_samples", "min_clearance_m", "min_clearance_t_s", "msm_m", "min_h1",
-              "delta", "under_delta", "end_error_m", "stuck", "mae_m", "fallbacks",
-              "least_violation_steps", "hold_steps", "solver_status", "decision_median_s",
+              "delta", "under_delta", "at_floor", "end_error_m", "stuck", "mae_m", "fallbacks",
+              "least_violation_steps", "escape_steps", "solver_status", "decision_median_s",
               "decision_p99_s", "decision_max_s", "execution_s", "dropped_barrier_steps",
               "end_clearance_m", "narrowest_gap_m", "end_window_max_m", "end_closest_m",
               "end_allowed_m", "reference_walled", "ended_at_wall")
@@ -530,6 +534,15 @@ def run_one(scenario_text: str, spec: str) -> dict:
     return rec
 
 
+def floor_margin_m(name: str, dim: int) -> float | None:
+    """How far above contact controller `name`'s hard floor lies [m]; None if it has none."""
+    from harness.generated import load_manifest
+    params = load_manifest()["parameters"]
+    if name.startswith("mpc-"):
+        return params["mpc"]["floor_margin_m"] if params["mpc"]["hard_floor"] else None
+    return params[f"cbf{dim}d"].get("floor_margin_m")
+
+
 def _outcome(sc: Scenario, name: str, res) -> dict:
     """A flown run's columns of RUN_FIELDS (run_one)."""
     from harness import metrics
@@ -547,6 +560,9 @@ def _outcome(sc: Scenario, name: str, res) -> dict:
     closest = float(to_end[res.t >= min(sc.reference_end_s(), res.t[-1])].min())
     wall = walls(sc, name)
     at_wall = ended_at_wall(sc, name, wall, res.position[-1])
+    floor = floor_margin_m(name, sc.dim)
+    at_floor = "" if floor is None or not clear.size else bool(
+        clear.min() < floor + FLOOR_TOL_M)
     if "h1" in res.info:  # closed form: the certificate h1 against its level δ
         under = m["h1_min"] < delta
     else:  # MPC: clearance beyond the radius against δ [m]
@@ -555,13 +571,13 @@ def _outcome(sc: Scenario, name: str, res) -> dict:
         collision=metrics.collisions(res) > 0, collision_samples=metrics.collisions(res),
         min_clearance_m=float(clear.min()) if clear.size else math.inf,
         min_clearance_t_s=float(res.t[k]), msm_m=m["msm"], min_h1=m.get("h1_min", ""),
-        delta=delta, under_delta=bool(under), end_error_m=end_error,
+        delta=delta, under_delta=bool(under), at_floor=at_floor, end_error_m=end_error,
         stuck=window_max > STUCK_M, end_window_max_m=window_max, end_closest_m=closest,
         reference_walled="" if wall is None else bool(len(wall)),
         ended_at_wall="" if at_wall is None else at_wall,
         mae_m=m["mae"], fallbacks=m.get("fallbacks", 0),
         least_violation_steps=_kind_steps(res, "least_violation"),
-        hold_steps=_kind_steps(res, "hold"),
+        escape_steps=_kind_steps(res, "escape"),
         solver_status=json.dumps(m.get("solver_status", {}), sort_keys=True),
         decision_median_s=m["decision_time_s"]["median"],
         decision_p99_s=m["decision_time_s"]["p99"],
@@ -715,14 +731,12 @@ class Journal:
 
 # ---------------------------------------------------------------------------- summaries
 
-def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n (95 % for the default z)."""
+def wilson(k: int, n: int) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion k/n (scipy's)."""
     if n == 0:
         return (0.0, 1.0)
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 def _flag(row: dict, key: str) -> bool:
@@ -762,8 +776,8 @@ def stuck_reason(row: dict) -> str:
 
 def summarise(rows: list[dict]) -> dict:
     """controllers.<controller>.<family | all>.{runs, collision_runs, aborted_runs,
-    under_delta_runs, stuck_runs, fallback_runs, min_clearance_m, …} with 95 % Wilson
-    intervals of every rate."""
+    under_delta_runs, at_floor_runs, stuck_runs, fallback_runs, min_clearance_m, …} with
+    95 % Wilson intervals of every rate."""
     out: dict = {}
     groups: dict = {}
     for r in rows:
@@ -774,7 +788,7 @@ def summarise(rows: list[dict]) -> dict:
             n = len(rs)
             flown = [r for r in rs if not _flag(r, "aborted")]
             s = {"runs": n, "flown_runs": len(flown)}
-            for key in ("collision", "aborted", "under_delta", "stuck"):
+            for key in ("collision", "aborted", "under_delta", "at_floor", "stuck"):
                 k = sum(_flag(r, key) for r in rs)
                 lo, hi = wilson(k, n)
                 s[f"{key}_runs"] = k
@@ -787,6 +801,7 @@ def summarise(rows: list[dict]) -> dict:
             k = s["stuck_runs"] - s["stuck_at_margin_runs"]
             lo, hi = wilson(k, n)
             s["stuck_not_at_margin_rate"] = {"rate": k / n, "ci95": [lo, hi]}
+            s["floor_judged"] = any(r["at_floor"] != "" for r in flown)
             s["fallback_runs"] = sum(_number(r, "fallbacks") > 0 for r in flown)
             clear = [_number(r, "min_clearance_m") for r in flown]
             s["min_clearance_m"] = min(clear) if clear else None
@@ -820,7 +835,10 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          "Counts with the rate and its 95 % Wilson interval. Clearance is surface to surface "
          "(centre distance − obstacle radius − vehicle radius; < 0 is a collision). "
          f"Under δ: closed form h1 < δ, MPC clearance beyond the radius < δ − "
-         f"{MPC_DELTA_TOL_M * 100:.0f} cm. Stuck: > {STUCK_M} m from the reference's end at "
+         f"{MPC_DELTA_TOL_M * 100:.0f} cm. At the floor: the run's worst clearance came "
+         f"within the controller's hard floor margin + {FLOOR_TOL_M * 100:.0f} cm of contact "
+         "(the floor, not δ, was the binding limit; — where the controller has no floor). "
+         "Stuck: > {STUCK_M} m from the reference's end at "
          f"some time in the flight's last {STUCK_WINDOW_S:.0f} s (generated references hold "
          "their end for the last seconds); of those, at margin (forced by it): the nearest "
          f"point the controller's own rest margin allows lies more than {STUCK_M} m from the "
@@ -829,15 +847,16 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          f"{STUCK_M} m of a group of obstacles whose keep-outs overlap and which the "
          "reference runs into (static obstacles only); never: the rest. Not at margin: "
          "all stuck runs but those at margin, of all runs.",
-         "", "| controller | family | runs | collisions | aborted | under δ | stuck | "
-         "at margin / arrived / walled / never | stuck, not at margin | worst clearance (m) | "
-         "median MAE (m) | fallback runs |", "|---" * 12 + "|"]
+         "", "| controller | family | runs | collisions | aborted | under δ | at the floor | "
+         "stuck | at margin / arrived / walled / never | stuck, not at margin | "
+         "worst clearance (m) | median MAE (m) | fallback runs |", "|---" * 13 + "|"]
     for ctrl, fams in summary["controllers"].items():
         for fam, s in fams.items():
             worst = "—" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.3f}"
             mae = "—" if s["mae_median_m"] is None else f"{s['mae_median_m']:.3f}"
             L.append(f"| {ctrl} | {fam} | {s['runs']} | {rate(s, 'collision')} | "
-                     f"{rate(s, 'aborted')} | {rate(s, 'under_delta')} | {rate(s, 'stuck')} "
+                     f"{rate(s, 'aborted')} | {rate(s, 'under_delta')} | "
+                     f"{rate(s, 'at_floor') if s['floor_judged'] else '—'} | {rate(s, 'stuck')} "
                      f"| {' / '.join(str(s[f'stuck_{w}_runs']) for w in STUCK_REASONS)} "
                      f"| {not_at_margin(s)} "
                      f"| {worst} | {mae} | {s['fallback_runs']} |")
