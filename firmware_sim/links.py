@@ -107,6 +107,8 @@ class Link:
     refusal_notice: float = -math.inf  # wall time of the last such report
     queues: OrderedDict = field(default_factory=OrderedDict)  # address → datagrams, in turn
     queued_b: int = 0
+    _to: list = field(default_factory=list)  # recipients(), as of _to_at (wall time)
+    _to_at: float = -math.inf
 
     @classmethod
     def open(cls, config: LinkConfig, system_id: int, component_id: int, link_id: int,
@@ -134,13 +136,16 @@ class Link:
                         for name, hz in self.config.rates_hz.items()}
 
     def recipients(self) -> list[tuple[str, int]]:
-        """Where telemetry goes: the stations heard lately, else the configured remote."""
+        """Where telemetry goes: the stations heard lately, else the configured remote
+        (worked out again when a station is added, or 0.1 s on: it is asked per message)."""
         now = time.monotonic()
+        if now - self._to_at < 0.1:
+            return self._to
         for address in [a for a, p in self.peers.items() if now - p.heard > PEER_TIMEOUT_S]:
             del self.peers[address]
-        if self.peers:
-            return list(self.peers)
-        return [self.config.remote] if self.config.remote is not None else []
+        self._to = list(self.peers) or ([self.config.remote] if self.config.remote else [])
+        self._to_at = now
+        return self._to
 
     def _read(self, now: float) -> None:
         """Move what waits in the socket to the stations' queues, glanced at."""
@@ -181,6 +186,7 @@ class Link:
             peer = self.peers.get(address)
             if peer is None and len(self.peers) < MAX_PEERS:
                 peer = self.peers[address] = Peer(now)
+                self._to_at = -math.inf
             if peer is not None:
                 peer.heard = now
                 if any(m.get_msgId() == HEARTBEAT_ID for m in msgs):

@@ -450,14 +450,15 @@ def test_a_stopped_controller_task_blocks_neither_the_links_nor_sigterm():
         codec = Codec(255, 190)
         vehicle = ("127.0.0.1", ready["ports"]["gcs"])
         echoes = 0
-        for i in range(400):
-            raw.sendto(codec.encode(codec.mav.MAVLink_param_set_message(
-                1, 1, b"EB_KP", 50.0 + i % 2, 9)), vehicle)
-        deadline = time.monotonic() + 30
-        while echoes < 400 and time.monotonic() < deadline:
-            with contextlib.suppress(TimeoutError):
-                echoes += sum(m.get_type() == "PARAM_VALUE"
-                              for m in codec.decode(raw.recv(65535)))
+        for burst in range(1, 5):  # bursts of 100, each within a station's queue
+            for i in range(100):
+                raw.sendto(codec.encode(codec.mav.MAVLink_param_set_message(
+                    1, 1, b"EB_KP", 50.0 + i % 2, 9)), vehicle)
+            deadline = time.monotonic() + 30
+            while echoes < 100 * burst and time.monotonic() < deadline:
+                with contextlib.suppress(TimeoutError):
+                    echoes += sum(m.get_type() == "PARAM_VALUE"
+                                  for m in codec.decode(raw.recv(65535)))
         assert echoes == 400
         proc.terminate()
         proc.wait(timeout=10)
