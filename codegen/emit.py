@@ -18,7 +18,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen import dialect
+from codegen import dialect, onboard
 from codegen.params import DEFAULT, Parameters
 from codegen.problems import controllers, specs
 
@@ -78,6 +78,7 @@ def _write_all(folder: Path, params: Parameters) -> None:
                      "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()},
             "baked": spec.baked,
         }
+    flight = onboard.write(folder, params, functions)
     dialect.generate(folder)
     (folder / "__init__.py").write_text(PACKAGE_INIT)
     manifest = {
@@ -86,6 +87,7 @@ def _write_all(folder: Path, params: Parameters) -> None:
         "parameters": params.to_dict(),
         "parameter_hash": params.digest(),
         "functions": functions,
+        "onboard": flight,
         "controllers": controllers(params),
         "files": {name: _sha256(folder / name) for name in _files(folder)},
     }

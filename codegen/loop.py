@@ -1,11 +1,12 @@
-"""Closed loops in generated C: many physics periods per call, for fast offline flights.
+"""The plant in the pieces the fast offline paths fly.
 
-The step path (harness.simulate.Airframe) calls the controller and the plant from Python
-once per period. The functions here compose the same generated CasADi functions (called,
-not re-derived, so a change to either flows through) in a CasADi ``mapaccum``: one call
-flies a chunk of periods and returns every state and every controller output. mapaccum
-generates a loop around the step function (nested by its ``base``, 10 calls per level),
-so the C stays small whatever the chunk.
+The step path (harness.simulate.Airframe) calls the controller and the plant once per
+period. The offline fast paths fly many periods per call: the closed form's in C
+(harness/csrc/closed_loop.c, its onboard step and the attitude plant's advance each
+period, the plant's transition once per flight), an MPC's plant over its control period
+in a CasADi ``mapaccum``, a loop around the plant function (nested by its ``base``, 10
+calls per level), so the C stays small whatever the count. Both compose the same
+generated CasADi functions (called, not re-derived, so a change to either flows through).
 """
 
 from __future__ import annotations
@@ -44,50 +45,28 @@ def _fold_periods(step: ca.Function, periods: int, held: list[int], name: str,
                        [s.name for s in signals_out])
 
 
-def closed_loop(controller, plant, parts, chunk: int, name: str):
-    """`chunk` physics periods of controller then plant, the controller at every period
-    (the closed form's control period is the physics period).
-
-    controller, plant: (function, inputs, outputs, baked) as codegen.cbf.cbf_controller
-    and codegen.models.plant_function return them; parts: the plant's
-    codegen.models.AttitudePlant, whose transition (the exponentials) the call computes
-    once, from the gains in p and h, and whose advance runs every period. Inputs: x
-    (initial state), each controller input but x and p with one column per period, p (the
-    controller's runtime parameters, by its layout) and h (the plant's step). Outputs:
-    x_next, the state after each period, and every controller output at each period.
-    """
-    c_fn, c_in, c_out, _ = controller
-    p_fn, p_in, p_out, _ = plant
-    by_name = {s.name: s for s in c_in}
-    per_period = [s for s in c_in if s.name not in ("x", "p")]
-    step_in = [by_name["x"], *per_period, by_name["p"]]
-    sym = {s.name: ca.MX.sym(s.name, s.size) for s in c_in}
-    phi = ca.MX.sym("phi", parts.transition.size1_out(0))
-    out = c_fn.call(sym)
-    # The plant's commanded input by name; the rest (the inner loop's gains) are read from
-    # the controller's p by field name, as harness.simulate.Airframe latches them.
-    commanded = next(s for s in p_in if s.name in out)
-    gains = next(s for s in p_in if s.name not in ("x", "h", commanded.name))
-    p_fields = by_name["p"].fields
-    x_next = parts.advance(sym["x"], out[commanded.name], phi)
-    # Every generated signal is dense (codegen.emit refuses others), so the outputs stack
-    # into one column per period.
-    step = ca.Function(f"{name}_period", [*(sym[s.name] for s in step_in), phi],
-                       [x_next, *(out[s.name] for s in c_out)])
-    signals_in = (by_name["x"], *(Signal(s.name, s.fields, chunk) for s in per_period),
-                  by_name["p"], next(s for s in p_in if s.name == "h"))
-
-    def prepare(held):
-        p, h = held
-        k_att = ca.vertcat(*(p[p_fields.index(f)] for f in gains.fields))
-        return [p, parts.transition(k_att, h)]
-
-    signals_out = (Signal(p_out[0].name, p_out[0].fields, chunk),
-                   *(Signal(s.name, s.fields, chunk) for s in c_out))
-    fn = _fold_periods(step, chunk, [len(step_in) - 1, len(step_in)], name, signals_in,
-                       signals_out, prepare)
-    return fn, signals_in, signals_out, {"periods": chunk, "controller": c_fn.name(),
-                                         "plant": p_fn.name()}
+def attitude_plant_parts(parts, plant, name: str):
+    """The attitude plant (codegen.models.plant_function, attitude_loop=True) as its two
+    pieces, for the closed form's offline flight (harness/csrc/closed_loop.c), which
+    computes the transition once per flight and advances by it every physics period:
+    `name`_transition (k_att, h) → phi, the exponentials of the inner loop's gains, and
+    `name`_advance (x, setpoint, phi) → x_next. plant: (function, inputs, outputs, baked)
+    of that plant; parts: its codegen.models.AttitudePlant."""
+    _, p_in, p_out, _ = plant
+    by_name = {s.name: s for s in p_in}
+    k_att, h = (ca.MX.sym(by_name[k].name, by_name[k].size) for k in ("k_att", "h"))
+    n_phi = parts.transition.size1_out(0)
+    phi_signal = Signal("phi", tuple(f"phi{i}" for i in range(n_phi)))
+    transition = ca.Function(f"{name}_transition", [k_att, h], [parts.transition(k_att, h)],
+                             ["k_att", "h"], ["phi"])
+    x, setpoint = (ca.MX.sym(by_name[k].name, by_name[k].size) for k in ("x", "setpoint"))
+    phi = ca.MX.sym("phi", n_phi)
+    advance = ca.Function(f"{name}_advance", [x, setpoint, phi],
+                          [parts.advance(x, setpoint, phi)], ["x", "setpoint", "phi"],
+                          [p_out[0].name])
+    return [(transition, (by_name["k_att"], by_name["h"]), (phi_signal,), {"plant": name}),
+            (advance, (by_name["x"], by_name["setpoint"], phi_signal), p_out,
+             {"plant": name})]
 
 
 def plant_periods(plant, periods: int, name: str):

@@ -85,6 +85,9 @@ class ClosedFormCBF:
     # (docs/deviations.md).
     hold_outside: bool = True
     hold_margin_m: float = 0.02
+    # boundary points searched per keep-out for it: 2D angles (1,440: about 1 cm apart on
+    # the default keep-outs), 3D a Fibonacci sphere (4,000: 5–8 cm apart)
+    hold_samples: int = 1440
     # Wall detour (harness.controllers.ClosedFormCBF.detoured; not in the paper): the MPC's
     # (MPC.wall_detour) on the closed form's rest keep-outs grown by detour_margin_m [m],
     # decided at the MPC's period on its window, the reference flown between its points
@@ -111,6 +114,7 @@ def cbf3d_defaults() -> ClosedFormCBF:
         delta=0.15,
         r_vehicle=0.1,
         boundaries_m={"eb": (1.0, 2.0, 3.0)},
+        hold_samples=4000,
     )
 
 
@@ -150,11 +154,13 @@ class Simulation:
 
     control_period_s: float = 1e-3  # closed-form CBF at 1 kHz (the paper gives no rate)
     obstacle_slots: int = 8  # obstacles one closed-form controller call sees
+    # obstacles an onboard step takes (codegen/flight/quadcbf_onboard.h) and ranks into
+    # its slots: the static memory it reserves, and its worst-case work
+    obstacles_max: int = 32
     # Of those, the barriers its filter keeps, the active ones of least h1 (issue 10's
     # "K most relevant"; docs/deviations.md): as many as the vehicle has axes.
     relevant_slots_2d: int = 2
     relevant_slots_3d: int = 3
-    loop_chunk: int = 1000  # physics periods one generated closed-loop call flies (codegen.loop)
 
 
 @dataclass(frozen=True)
@@ -333,6 +339,13 @@ RUNTIME_RANGES: dict[str, tuple[float | str, float | None]] = {
     "r_vehicle": (0.0, MAX_VEHICLE_RADIUS_M),  # m, a scenario's vehicle_radius_m
     "v_max": (FLOOR, V_MAX_OFF_M_S),  # m/s
 }
+
+
+# Runtime parameters whose low end is refused where it is 0: divided by, or a level (the
+# closed form's eq. 5 divides by kd and kzd; γ = 0 forbids h to decrease at all, eq. 23).
+OPEN_LOW_PARAMETERS = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max", "kd",
+                                 "kzd", "gamma"})
+SWITCH_PARAMETERS = frozenset({"keep_outward", "brake_ahead", "hard_floor"})  # 0 or 1
 
 
 def runtime_range(name: str, default: float) -> tuple[float, float]:

@@ -8,7 +8,7 @@ import casadi as ca
 
 from codegen.cbf import airframe_limits, cbf_controller
 from codegen.layout import Signal, boundary_axis_fields, cbf_param_fields
-from codegen.loop import closed_loop, plant_periods
+from codegen.loop import attitude_plant_parts, plant_periods
 from codegen.models import attitude_plant, plant_function
 from codegen.mpc import SAFETY_KINDS, Problem, ipopt_solver, sqp_solver
 from codegen.params import ClosedFormCBF, Parameters, Vehicle
@@ -40,11 +40,11 @@ def specs(params: Parameters) -> list[Spec]:
         Spec(*plant2d),
         *(Spec(*plant_att[dim]) for dim in (2, 3)),
         *(Spec(*cbf[dim]) for dim in (2, 3)),
-        # The fast offline paths (codegen.loop): the closed form's closed loop, a chunk
-        # of periods per call, and one MPC control period of the plant per call.
-        *(Spec(*closed_loop(cbf[dim], plant_att[dim], attitude_plant(dim, v, params.plant),
-                            sim.loop_chunk, f"{pre}loop{dim}d"))
-          for dim in (2, 3)),
+        # The fast offline paths (codegen.loop): the closed form's attitude plant in its
+        # two pieces, and one MPC control period of the plant per call.
+        *(Spec(*part) for dim in (2, 3)
+          for part in attitude_plant_parts(attitude_plant(dim, v, params.plant),
+                                           plant_att[dim], f"{pre}plant{dim}d")),
         Spec(*plant_periods(plant2d, mpc_periods, pre + "plant2d_periods")),
         *(Spec(*sqp_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}"))
           for kind in SAFETY_KINDS),
@@ -91,7 +91,8 @@ def controllers(params: Parameters) -> dict[str, dict]:
         for boundary in cbf.boundaries_m:
             out[f"cbf-{boundary}/{dim}d"] = {
                 "dim": dim, "kind": "cbf", "function": f"{pre}cbf{dim}d",
-                "plant": f"{pre}plant{dim}d_att", "loop": f"{pre}loop{dim}d",
+                "plant": f"{pre}plant{dim}d_att",
+                "plant_parts": [f"{pre}plant{dim}d_transition", f"{pre}plant{dim}d_advance"],
                 "control_period_s": params.simulation.control_period_s,
                 "hold_margin_m": cbf.hold_margin_m if cbf.hold_outside else None,
                 "detour_margin_m": cbf.detour_margin_m if cbf.wall_detour else None,

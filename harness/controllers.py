@@ -12,7 +12,7 @@ from scipy.spatial import ConvexHull
 from codegen.cbf import inflated_axes
 from codegen.layout import boundary_axis_fields, position_velocity_indices
 from codegen.params import runtime_range
-from harness.generated import GENERATED, CompiledFunction, load_manifest
+from harness.generated import GENERATED, CompiledFunction, library, load_manifest
 
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
 MPC_SOLVERS = ("sqp", "rti", "ipopt-c", "ipopt")  # converged SQP, one QP, IPOPT C, IPOPT Python
@@ -171,16 +171,18 @@ class _Generated:
         self._set(self.params, overrides)
 
 
-class ClosedFormCBF(_Generated):
-    """Generated PD + projection CBF filter (eqs. 5, 11–15) with its runtime parameters.
+STEP_STATUS = {0: "ok", 1: "refused_state", 2: "refused_reference", 3: "refused_obstacles",
+               4: "failed"}  # quadcbf_step_status (codegen/flight/quadcbf_onboard.h)
+REF_KINDS = {0: "as_given", 1: "held", 2: "held_moved", 3: "held_trapped"}  # quadcbf_ref_kind
+PARAM_STATUS = {1: "unknown", 2: "not finite", 3: "out of range", 4: "not a switch"}
 
-    Obstacles are set once per step with :meth:`set_obstacles`; :meth:`step` returns the
-    plant input. ``outputs`` holds the last call's diagnostics (h1, active, closest, …).
-    """
 
-    # divided by, or a level (kd, kzd: eq. 5's velocity setpoint divides by them)
-    positive = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max", "kd", "kzd"})
-    switches = frozenset({"keep_outward", "brake_ahead", "hard_floor"})  # C tests ≥ 0.5
+class ClosedFormCBF:
+    """The closed form's onboard step (codegen/flight/quadcbf_cbf_step.c: input checks,
+    obstacle ranking, the held reference, then the generated filter of eqs. 5, 11–15),
+    behind cffi. Obstacles are set once per step with :meth:`set_obstacles`; :meth:`step`
+    returns the plant input. ``outputs`` holds the last step's diagnostics (h1, active,
+    closest, …; views into the step's output, valid until the next step)."""
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):
@@ -188,14 +190,35 @@ class ClosedFormCBF(_Generated):
         cfg = controller_config(manifest, name, dim)
         self.name, self.dim, self.period_s = name, dim, cfg["control_period_s"]
         self.plant_name = cfg["plant"]
-        self.fn = CompiledFunction(cfg["function"], folder)
-        self.slots = self.fn.meta["baked"]["slots"]
-        self._init_params(cfg["p"], overrides)
-        self.outputs = self.fn.outputs
-        self.obstacles = ObstacleSlots(self.fn.inputs["obs"].reshape(self.slots, -1), dim,
-                                       look_ahead_s(manifest))
-        self.hold_margin_m = cfg["hold_margin_m"]  # None: references are flown as given
-        self._last_ref = None  # the previous step's reference position: is it held?
+        self.ffi, self.lib, _ = library(folder, "core")
+        ffi = self.ffi
+        self.model = next(m for m in self.lib.quadcbf_cbf_models
+                          if ffi.string(m.name).decode() == f"{name}/{dim}d")
+        self.state = ffi.new("quadcbf_cbf_state*")
+        self.lib.quadcbf_cbf_init(self.state, self.model)
+        self._in, self._out = ffi.new("quadcbf_cbf_in*"), ffi.new("quadcbf_cbf_out*")
+        self.fn = CompiledFunction(cfg["function"], folder)  # the filter the step calls
+        self.slots, self.obstacles_max = self.model.slots, self.lib.QUADCBF_OBSTACLES_MAX
+        m = self.model
+        self.param_names = [ffi.string(m.params.names[i]).decode() for i in range(m.params.count)]
+        self.ranges = {n: (m.params.low[i], m.params.high[i])
+                       for i, n in enumerate(self.param_names)}
+        self._p = self._view(self.state.p, m.params.count)
+        self._x = self._view(self._in.x, m.n_x)
+        self._ref = self._view(self._in.ref, m.n_ref)
+        self._obstacles = np.frombuffer(ffi.buffer(self._in.obstacles), dtype=float).reshape(
+            self.obstacles_max, -1)  # quadcbf_obstacle: position, velocity, accel., radius
+        sizes = {s["name"]: len(s["fields"]) for s in self.fn.meta["outputs"]}
+        self.outputs = {k: self._view(ffi.addressof(self._out, OUT_FIELDS.get(k, k)), sizes[k])
+                        for k in sizes}
+        self.ref_flown = self._view(self._out.ref_flown, m.n_ref)
+        # the filter's inputs are the step's own buffers: fn.call() repeats the last step's
+        # filter call (profiling, recording) and fn.inputs shows what it was given
+        self.fn.inputs.update(x=self._x, ref=self.ref_flown, p=self._p,
+                              obs=self._view(self.state.rows, self.fn.inputs["obs"].size))
+        self.fn._bind_inputs()
+        self.set_params(overrides or {})
+        self.call_ns = 0
         # The wall detour (2D: wall_detour's hulls are plane ones), decided as the MPC's
         # is, on its window: 3 horizons of its period, every period
         mpc = manifest["parameters"]["mpc"]
@@ -207,27 +230,70 @@ class ClosedFormCBF(_Generated):
                              f"number of control periods ({self.period_s} s)")
         self.passing = {}  # the groups being passed (wall_detour)
         self._window = None  # (detour step, its start, its first two points, moved)
+        self._last_ref = None  # the previous step's reference position, for the detour
+
+    def _view(self, cdata, n: int) -> np.ndarray:
+        return np.frombuffer(self.ffi.buffer(cdata), dtype=float)[:n]
+
+    @property
+    def params(self) -> dict[str, float]:
+        return dict(zip(self.param_names, self._p.tolist()))
+
+    def set_params(self, overrides: dict[str, float]) -> None:
+        """Change parameters between steps, each checked by the step's own rules
+        (quadcbf_param_check); on a bad value nothing changes."""
+        index = {n: i for i, n in enumerate(self.param_names)}
+        saved = self._p.copy()
+        for k, v in overrides.items():
+            if k not in index:
+                raise ValueError(f"{self.name}: unknown parameter {k!r} "
+                                 f"(have: {', '.join(self.param_names)})")
+            status = self.lib.quadcbf_cbf_set_param(self.state, index[k], float(v))
+            if status:
+                self._p[:] = saved
+                low, high = self.ranges[k]
+                raise ValueError(f"{self.name}: parameter {k} = {v!r} refused "
+                                 f"({PARAM_STATUS[status]}; range [{low:g}, {high:g}])")
+        self._window = None  # the keep-outs may have changed: the detour is decided again
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
-        self.obstacles.set(pos, vel, acc, radius)
+        """This step's obstacles, any number up to QUADCBF_OBSTACLES_MAX."""
+        pos = np.reshape(pos, (-1, self.dim))
+        n = len(pos)
+        if n > self.obstacles_max:
+            raise ValueError(f"{self.name}: {n} obstacles, the onboard step takes at most "
+                             f"{self.obstacles_max}")
+        o, d = self._obstacles, self.dim
+        o[:n] = 0.0
+        o[:n, :d] = pos
+        o[:n, 3:3 + d] = np.reshape(vel, (-1, d))
+        o[:n, 6:6 + d] = np.reshape(acc, (-1, d))
+        o[:n, 9] = np.reshape(radius, -1)
+        self._in.n_obstacles = n
+
+    @property
+    def every(self) -> np.ndarray:
+        """Every obstacle set, as slot rows (centre, velocity, acceleration, radius,
+        active): the wall detour's view of them."""
+        o, d, n = self._obstacles, self.dim, self._in.n_obstacles
+        return np.concatenate([o[:n, :d], o[:n, 3:3 + d], o[:n, 6:6 + d], o[:n, 9:10],
+                               np.ones((n, 1))], axis=1)
 
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
         """One control step at time t; reference_at(t) gives [O_d, Ȯ_d, Ö_d] (and, for the
-        wall detour's window, at each of an array of times), flown as :meth:`held` leaves
-        it while it is held (Ȯ_d = Ö_d = 0, where it was a step before: a quintic
-        waypoint, at rest for an instant, is not held), else as :meth:`detoured` does."""
+        wall detour's window, at each of an array of times). A reference at rest where it
+        was a step before is the step's to hold; any other is shaped by :meth:`detoured`
+        first."""
         ref = reference_at(t)
         at_rest = (self._last_ref is not None and not ref[self.dim:].any()
                    and (ref[:self.dim] == self._last_ref).all())
         self._last_ref = ref[:self.dim].copy()
-        if not at_rest:
-            self._hold = None  # the next hold is decided afresh
+        if not at_rest and np.isfinite(ref).all():
             w = self._window  # a decided period that left the reference as given: no numpy
             if w is None or w[3] or w[0] != round(t / self.period_s) // self.detour_every:
                 ref = self.detoured(np.array([t]), ref[None], np.zeros(1, bool), reference_at,
-                                    self.obstacles.every)[0]
-            return self.step_ref(x, ref)
-        return self.step_ref(x, self.held(ref, x, self.obstacles.every))
+                                    self.every)[0]
+        return self._step(x, ref)
 
     def detoured(self, t: np.ndarray, refs: np.ndarray, held: np.ndarray, reference_at,
                  rows: np.ndarray) -> np.ndarray:
@@ -272,65 +338,67 @@ class ClosedFormCBF(_Generated):
                              static, path[N:])
         return start, shaped[:2], bool((shaped[:2] != path[:2]).any())
 
-    def held(self, ref: np.ndarray, x: np.ndarray, rows: np.ndarray,
-             fresh: bool = False) -> np.ndarray:
-        """A held reference `ref` (3·dim,) as the controller flies it from state x among
-        the obstacles `rows` (slot rows): if it lies inside the rest keep-out of a static
-        obstacle (no velocity or acceleration), the keep-outs grown by hold_margin_m, its
-        position is moved to the nearest point outside every keep-out, moving obstacles'
-        too (nearest_outside), on the vehicle's side of it: in the half-plane (half-space)
-        through it that faces the vehicle.
-        Decided at the hold's first step (`fresh`, or the first call since :meth:`step`
-        saw a reference that is not held) and kept while the point, the static obstacles
-        and the parameters are (a held point that followed the vehicle or a moving
-        obstacle would never settle). Not in the paper: at a held point it cannot reach,
-        eq. 13 leaves the vehicle on the boundary where eq. 5's pull has no tangential
-        part, with k_p ≠ k_zp not the nearest point; and pulled at a point across the
-        obstacle, it stays (docs/deviations.md). Returns ref itself if it is not moved."""
-        if self.hold_margin_m is None:
-            return ref
-        dim = self.dim
-        end = ref[:dim]
-        static = ~rows[:, dim:3 * dim].any(axis=1)
-        key = end.tobytes() + rows[static].tobytes()
-        if fresh or self._hold is None or self._hold[0] != key:
-            axes = cbf_keep_out(self.params, dim, rows[:, 3 * dim]) + self.hold_margin_m
-            centres, q = rows[:, :dim], None
-            if keep_out_level(end, centres[static], axes[static]).min(initial=np.inf) < 1.0:
-                toward = x[position_velocity_indices(dim)[0]] - end
-                q = nearest_outside(end, centres, axes, lambda e: (e - end) @ toward >= 0)
-            self._hold = key, q
-        q = self._hold[1]
-        if q is None:
-            return ref
-        out = ref.copy()
-        out[:dim] = q
-        return out
-
-    def _set(self, current: dict[str, float], overrides) -> None:
-        super()._set(current, overrides)
-        self._hold = self._window = None  # the keep-outs may have changed: decided again
-
-    def step_ref(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        require_finite("state", x, self.fn.fields["x"])
-        require_finite("reference", ref, self.fn.fields["ref"])
-        self.obstacles.fill(x)
-        self.fn.inputs["x"][:] = x
-        self.fn.inputs["ref"][:] = ref
+    def _step(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        self._x[:], self._ref[:] = x, ref
         t0 = time.perf_counter_ns()
-        self.fn.call()
+        status = self.lib.quadcbf_cbf_step(self._in, self._out, self.state)
         self.call_ns = time.perf_counter_ns() - t0
+        if status:
+            raise NonFiniteInputError(self.refusal(status))
         return self.outputs["u"]
 
+    def refusal(self, status: int) -> str:
+        """What a refusal status means, naming the offending fields or obstacles."""
+        if status == 1:
+            return describe_non_finite("state", self._x, self.fn.fields["x"])
+        if status == 2:
+            return describe_non_finite("reference", self._ref, self.fn.fields["ref"])
+        if status == 3:
+            o = self._obstacles[:self._in.n_obstacles]
+            bad = np.flatnonzero(~np.isfinite(o).all(axis=1) | (o[:, 9] < 0)).tolist()
+            return f"obstacle state is not finite, or a radius negative, for obstacle(s) {bad}"
+        return f"{self.name}: the filter's output is not finite ({STEP_STATUS[status]})"
+
+    @property
+    def out_dtype(self) -> np.dtype:
+        """quadcbf_cbf_out as a numpy record of the filter's outputs (``outputs``' names)."""
+        ffi = self.ffi
+        names = list(self.outputs)
+        return np.dtype({"names": names,
+                         "formats": [(float, (len(self.outputs[k]),)) for k in names],
+                         "offsets": [ffi.offsetof("quadcbf_cbf_out", OUT_FIELDS.get(k, k))
+                                     for k in names],
+                         "itemsize": ffi.sizeof("quadcbf_cbf_out")})
+
+    @property
+    def ref_kind(self) -> str:
+        """How the last step flew its reference (REF_KINDS)."""
+        return REF_KINDS[self._out.ref_kind]
+
+    def step_ref(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """One onboard step at reference `ref`, flown as given: any hold is forgotten."""
+        self.state.have_last = 0
+        return self._step(x, ref)
+
     def h1_each(self, x: np.ndarray, ref: np.ndarray, pos, vel, acc, radius) -> np.ndarray:
-        """h1 (eq. 11) of every obstacle alone, by calling the generated controller."""
-        out = []
+        """h1 (eq. 11) of every obstacle alone, by the filter the step calls."""
+        out, saved = [], self.ffi.new("quadcbf_cbf_state*", self.state[0])
         for i in range(len(pos)):
             self.set_obstacles(pos[i:i + 1], vel[i:i + 1], acc[i:i + 1], radius[i:i + 1])
             self.step_ref(x, ref)
             out.append(float(self.outputs["h1"][0]))
+        self.ffi.memmove(self.state, saved, self.ffi.sizeof("quadcbf_cbf_state"))
         self.set_obstacles(pos, vel, acc, radius)
         return np.array(out)
+
+
+# The filter's outputs (the generated function's) where the step's output names them apart
+OUT_FIELDS = {"closest": "closest_m"}
+
+
+def describe_non_finite(what: str, values: np.ndarray, names) -> str:
+    bad = [n for n, v in zip(names, values) if not math.isfinite(v)]
+    return f"{what} is not finite in {', '.join(bad)}"
 
 
 def rest_keep_out(controller: str, dim: int, vehicle_radius_m: float, radius,

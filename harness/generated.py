@@ -121,6 +121,11 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     for h in headers:
         ffi.cdef(cdef_from_header((folder / h).read_text(), opts["casadi_real"],
                                   opts["casadi_int"]))
+    if group == "core":  # the onboard steps (codegen/flight) over the generated functions
+        for h in ONBOARD_HEADERS:
+            ffi.cdef(onboard_cdef((folder / h).read_text()))
+        sources += [str(folder / f) for f in manifest["onboard"] if f.endswith(".c")]
+        headers += [ONBOARD_HEADERS[-1]]
     own = own_headers(group)
     for h in own:  # declarations after the header's leading comment, no directives
         body = (CSRC / h).read_text().split("*/", 1)[1]
@@ -151,9 +156,29 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     return next(target.glob(f"{module}*.so"))
 
 
+# The onboard steps' headers, in the order their declarations depend on each other.
+ONBOARD_HEADERS = ("quadcbf_model.h", "quadcbf_controllers.h", "quadcbf_onboard.h")
+_COMMENT = re.compile(r"/\*.*?\*/", re.S)
+_INT_DEFINE = re.compile(r"#define (QUADCBF_[A-Z0-9_]+) \d+u?\s*$")
+_SIZED = re.compile(r"\[[A-Z_][A-Z0-9_ *]*\]")
+
+
+def onboard_cdef(text: str) -> str:
+    """cffi's declarations of an onboard header: no comments or directives but its
+    integer constants, and arrays sized by a macro left to the compiler (``[...]``)."""
+    text = _COMMENT.sub("", text)
+    lines = []
+    for ln in text.splitlines():
+        if (d := _INT_DEFINE.match(ln)) is not None:
+            lines.append(f"#define {d[1]} ...")  # the compiler's value
+        elif not ln.lstrip().startswith("#"):
+            lines.append(ln)
+    return _SIZED.sub("[...]", "\n".join(lines))
+
+
 def own_headers(group: str) -> list[str]:
     """The harness C a link group compiles (csrc/<name>.h and its .c)."""
-    return ["timing.h"] + (["qp_daqp.h"] if group == "core" else [])
+    return ["timing.h"] + (["qp_daqp.h", "closed_loop.h"] if group == "core" else [])
 
 
 def qp_defines(names, manifest: dict) -> list[tuple[str, str]]:
@@ -177,6 +202,10 @@ def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
     for name, meta in sorted(manifest["functions"].items()):
         if group_of(meta) == group:
             h.update(" ".join(manifest["files"][meta[k]] for k in ("source", "header")).encode())
+    if group == "core":  # the onboard C, and the declarations cffi is given of it
+        h.update(" ".join(manifest["files"][f] for f in manifest["onboard"]).encode())
+        for header in ONBOARD_HEADERS:
+            h.update(onboard_cdef((folder / header).read_text()).encode())
     h.update(json.dumps(manifest["codegen_options"], sort_keys=True).encode())
     if group == "core":  # the QP step's workspace is sized by -D, not by the generated C
         names = [n for n, m in manifest["functions"].items() if group_of(m) == group]

@@ -13,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.controllers import (NMPC, ClosedFormCBF, controller_config, require_finite,
-                                  slot_rows, with_vehicle_radius)
+from harness.controllers import NMPC, ClosedFormCBF, controller_config, with_vehicle_radius
 from harness.generated import GENERATED, CompiledFunction, load_manifest
 from harness.scenario import AXES, Scenario
 
@@ -211,100 +210,72 @@ class Airframe:
 
 
 class _ClosedLoop:
-    """The closed form flown by its generated closed loop (codegen.loop.closed_loop):
-    up to `periods` physics periods per call, the controller at each, given every period's
-    reference and obstacle slots at once (they depend on time only, the wall detour's too,
-    ClosedFormCBF.detoured, but for a held reference's point, ClosedFormCBF.held, decided
-    from the state at the hold's first period: a call ends there). Each call reads the reference and the state from, and
-    writes the states and outputs into, the flight's own arrays (CompiledFunction.call_on):
-    they hold a whole call from any period (rows)."""
+    """The closed form's offline flight in C (csrc/closed_loop.c): its onboard step and
+    the plant at every physics period with no Python between them, the onboard step
+    deciding what it decides on the step path (ranking, held points). The reference is
+    shaped by the wall detour beforehand, as the step path decides it
+    (ClosedFormCBF.detoured: it depends on time only, but for a held reference's periods,
+    which it leaves alone)."""
 
     def __init__(self, air: Airframe, folder: Path):
         self.air = air
-        self.fn = CompiledFunction(air.config["loop"], folder)
-        self.periods = self.fn.columns["x_next"]
+        self.transition, self.advance = (CompiledFunction(f, folder)
+                                         for f in air.config["plant_parts"])
 
     @staticmethod
     def applies(air: Airframe, scenario: Scenario) -> bool:
-        """The loop runs the controller at every physics period on the slots filled in
-        the given order: no closest-approach selection (more obstacles than slots)."""
-        return (isinstance(air.ctrl, ClosedFormCBF) and bool(air.config.get("loop"))
-                and air.per_control == 1 and air.refine == 1
-                and len(scenario.obstacles) <= air.ctrl.slots)
-
-    def rows(self, m: int) -> int:
-        """Periods the arrays of an m-period flight hold: a whole call from its last
-        period. The periods past m are flown on the reference and obstacles continued,
-        and never read."""
-        return m + self.periods - 1
+        return (isinstance(air.ctrl, ClosedFormCBF) and air.per_control == 1
+                and air.refine == 1)
 
     @staticmethod
-    def holds(refs: np.ndarray, m: int, dim: int) -> list[tuple[int, int]]:
-        """The periods [start, end) of each hold among the first m: the reference held
-        (ClosedFormCBF.step: at rest where it was a period before)."""
-        held = np.zeros(m + 1, dtype=bool)  # one more, False: every run ends
+    def holds(refs: np.ndarray, m: int, dim: int) -> np.ndarray:
+        """Which of the first m periods hold the reference (at rest where it was a period
+        before): the detour leaves them to the onboard step."""
+        held = np.zeros(m, dtype=bool)
         held[1:m] = (~refs[1:m, dim:].any(axis=1)
                      & (refs[1:m, :dim] == refs[:m - 1, :dim]).all(axis=1))
-        edges = np.flatnonzero(np.diff(np.r_[False, held].astype(int)))
-        return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+        return held
 
     def fly(self, scenario: Scenario, m: int, refs: np.ndarray, centres: np.ndarray,
             state: np.ndarray, out: dict, decision: np.ndarray) -> None:
-        """Fly m periods from state[0]; refs and obstacle centres at each. Every array
-        holds rows(m) periods (state and the per-sample ones one more)."""
-        ctrl, fn, K = self.air.ctrl, self.fn, self.periods
-        if not np.isfinite(refs[:m]).all():  # refused as the controller does, at the first
-            bad = ~np.isfinite(refs[:m]).all(axis=1)
-            require_finite("reference", refs[np.argmax(bad)], ctrl.fn.fields["ref"])
+        """Fly m periods from state[0]; refs and obstacle centres at each."""
+        ctrl, plant, ffi = self.air.ctrl, self.air.plant, self.air.ctrl.ffi
+        dim, n = centres.shape[-1], len(scenario.obstacles)
         _, vel, acc = scenario.obstacles_at(0.0)
-        if not np.isfinite(centres[:m]).all():  # refused by slot_rows, naming the obstacles
-            slot_rows(centres[:m], vel, acc, scenario.obstacle_radii)
-        # Slot rows: the centres change from period to period, the rest (velocity,
-        # acceleration, radius, active) is written once for the whole flight
-        rows = slot_rows(centres[0], vel, acc, scenario.obstacle_radii)
-        n, dim = rows.shape[0], centres.shape[-1]
-        fn.inputs["p"][:] = ctrl.fn.inputs["p"]
-        fn.inputs["h"][:] = self.air.plant.inputs["h"]
-        obs_in = fn.rows("obs").reshape(K, ctrl.slots, rows.shape[-1])  # a view: writes go in
-        obs_in[:] = 0.0  # unused slots 0, inactive (ObstacleSlots)
-        obs_in[:, :n] = rows
-        moving = bool(np.any(vel))  # static centres are the same at every period: set once
-        holds = self.holds(refs, m, dim)
-        # the wall detour on every period not held, as the step path decides it; the
-        # periods past m are never read
-        skip = np.ones(len(refs), dtype=bool)
-        skip[:m] = False
-        for start, end in holds:
-            skip[start:end] = True
-        t = seconds(np.arange(len(refs)) * self.air.physics_period_us)
-        flown = ctrl.detoured(t, refs, skip, scenario.reference_at, rows)
-        j, decided_ns = 0, 0  # flown: refs, detoured and held points moved (copied once)
-        while j < m:
-            if holds and holds[0][0] == j:  # as the step path decides it, from state[j]
-                start, end = holds.pop(0)
-                given = refs[start]
-                t0 = time.perf_counter_ns()
-                ref = ctrl.held(given, state[start],
-                                slot_rows(centres[start], vel, acc, scenario.obstacle_radii),
-                                fresh=True)
-                decided_ns = time.perf_counter_ns() - t0  # the step path times it too
-                if ref is not given:
-                    flown = refs.copy() if flown is refs else flown
-                    flown[start:end, :dim] = ref[:dim]
-            c = min(K, m - j, holds[0][0] - j if holds else K)
-            if moving or not j:
-                obs_in[:, :n, :dim] = centres[j:j + K]
-            t0 = time.perf_counter_ns()
-            fn.call_on({"x": state[j], "ref": flown[j:j + K],
-                        "x_next": state[j + 1:j + K + 1]}
-                       | {k: v[j:j + K] for k, v in out.items()})
-            # a call flies K periods however many are kept: each period's share
-            decision[j:j + c] = (time.perf_counter_ns() - t0) * 1e-9 / K
-            if decided_ns:
-                decision[j] += decided_ns * 1e-9
-                decided_ns = 0
-            check_states(state[j + 1:j + c + 1], j)
-            j += c
+        moving = bool(np.any(vel) or np.any(acc))  # static: one set of obstacles for all
+        obstacles = np.zeros((m if moving else 1, n, 10))  # quadcbf_obstacle
+        obstacles[:, :, :dim] = centres[:m] if moving else centres[:1]
+        obstacles[:, :, 3:3 + dim] = np.reshape(vel, (-1, dim))
+        obstacles[:, :, 6:6 + dim] = np.reshape(acc, (-1, dim))
+        obstacles[:, :, 9] = scenario.obstacle_radii
+        ctrl.set_obstacles(centres[0], vel, acc, scenario.obstacle_radii)  # ≤ the most
+        flown = refs[:m]
+        if np.isfinite(obstacles).all() and np.isfinite(flown).all():  # else refused below
+            t = seconds(np.arange(m) * self.air.physics_period_us)
+            flown = ctrl.detoured(t, flown, self.holds(refs, m, dim), scenario.reference_at,
+                                  ctrl.every)
+        flown = np.ascontiguousarray(flown)
+        outs, ns = ffi.new("quadcbf_cbf_out[]", m), np.zeros(m)
+        phi = self.transition.evaluate(k_att=plant.inputs["k_att"], h=plant.inputs["h"])["phi"]
+        work = self.advance.meta["work"]
+        ptr = lambda a, kind="double*": ffi.cast(kind, ffi.from_buffer(a))  # noqa: E731
+        flown_to = ctrl.lib.quadcbf_fly_cbf(
+            ctrl.state, ffi.cast("quadcbf_generated_fn", self.advance._fn), ptr(phi),
+            ffi.new("const double*[]", work["sz_arg"]), ffi.new("double*[]", work["sz_res"]),
+            self.advance._iw, self.advance._w, m, ptr(flown), flown.shape[1],
+            ptr(obstacles, "quadcbf_obstacle*"), n, n if moving else 0, ptr(state), outs,
+            ptr(ns))
+        steps = np.frombuffer(ffi.buffer(outs), dtype=ctrl.out_dtype)
+        for k, v in out.items():
+            v[:m] = steps[k].reshape(m, -1)
+        decision[:] = ns * 1e-9
+        check_states(state[1:flown_to + 1])
+        if flown_to < m:  # refused: the step path's error, from the step's own message
+            ctrl.set_obstacles(obstacles[flown_to if moving else 0, :, :dim], vel, acc,
+                               scenario.obstacle_radii)
+            ctrl._step(state[flown_to], flown[flown_to])
+            raise SimulationError(f"{scenario.name}: the onboard step stopped at period "
+                                  f"{flown_to}")
 
 
 def _fly_steps(air: Airframe, scenario: Scenario, state: np.ndarray, out: dict,
@@ -360,7 +331,7 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
                               f"it into shorter scenarios")
     loop = (_ClosedLoop(air, folder)
             if fast and not record_inputs and _ClosedLoop.applies(air, scenario) else None)
-    rows = loop.rows(m) if loop else m  # control steps the arrays hold
+    rows = m  # control steps the arrays hold
     sf = air.state_fields
     t = seconds(np.arange(rows * per_control + 1) * air.physics_period_us)
     state = np.empty((len(t), len(sf)))

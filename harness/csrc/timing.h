@@ -1,5 +1,8 @@
 /* Timing loop for CasADi-generated functions, so decision time is measured with no
  * Python in the loop. */
+/* CLOCK_MONOTONIC now, in nanoseconds. */
+double quadcbf_now_ns(void);
+
 typedef int (*quadcbf_casadi_fn)(const double** arg, double** res, int* iw, double* w, int mem);
 
 /* For each of n_samples recorded argument sets (argv[s * n_in + i] is input i of sample

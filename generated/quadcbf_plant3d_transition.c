@@ -15,7 +15,7 @@ extern "C" {
   #define _CASADI_NAMESPACE_CONCAT(NS, ID) NS ## ID
   #define CASADI_PREFIX(ID) CASADI_NAMESPACE_CONCAT(CODEGEN_PREFIX, ID)
 #else
-  #define CASADI_PREFIX(ID) quadcbf_loop2d_ ## ID
+  #define CASADI_PREFIX(ID) quadcbf_plant3d_transition_ ## ID
 #endif
 
 #include <math.h>
@@ -37,13 +37,6 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
-#define casadi_f11 CASADI_PREFIX(f11)
-#define casadi_f12 CASADI_PREFIX(f12)
-#define casadi_f13 CASADI_PREFIX(f13)
-#define casadi_f14 CASADI_PREFIX(f14)
-#define casadi_f15 CASADI_PREFIX(f15)
-#define casadi_f16 CASADI_PREFIX(f16)
-#define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -62,11 +55,6 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
-#define casadi_s12 CASADI_PREFIX(s12)
-#define casadi_s13 CASADI_PREFIX(s13)
-#define casadi_s14 CASADI_PREFIX(s14)
-#define casadi_s15 CASADI_PREFIX(s15)
-#define casadi_s16 CASADI_PREFIX(s16)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -210,6 +198,24 @@ void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y
   }
 }
 
+void casadi_mtimes_dense_sparse(const casadi_real* x, casadi_int nrow_x,
+    const casadi_real* y, const casadi_int* sp_y, casadi_real* z) {
+  casadi_int j, kk, i, ncol_y;
+  const casadi_int *colind_y, *row_y;
+  ncol_y = sp_y[1];
+  colind_y = sp_y + 2;
+  row_y = sp_y + 2 + ncol_y + 1;
+  for (j = 0; j < ncol_y; ++j) {
+    casadi_real* zj = z + j * nrow_x;
+    for (kk = colind_y[j]; kk < colind_y[j + 1]; ++kk) {
+      casadi_int rr = row_y[kk];
+      casadi_real yk = y[kk];
+      const casadi_real* x_col = x + rr * nrow_x;
+      for (i = 0; i < nrow_x; ++i) zj[i] += x_col[i] * yk;
+    }
+  }
+}
+
 void casadi_trans(const casadi_real* x, const casadi_int* sp_x, casadi_real* y,
     const casadi_int* sp_y, casadi_int* tmp) {
   casadi_int ncol_x, nnz_x, ncol_y, k;
@@ -247,32 +253,14 @@ void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int nco
   }
 }
 
-void casadi_mtimes_dense_sparse(const casadi_real* x, casadi_int nrow_x,
-    const casadi_real* y, const casadi_int* sp_y, casadi_real* z) {
-  casadi_int j, kk, i, ncol_y;
-  const casadi_int *colind_y, *row_y;
-  ncol_y = sp_y[1];
-  colind_y = sp_y + 2;
-  row_y = sp_y + 2 + ncol_y + 1;
-  for (j = 0; j < ncol_y; ++j) {
-    casadi_real* zj = z + j * nrow_x;
-    for (kk = colind_y[j]; kk < colind_y[j + 1]; ++kk) {
-      casadi_int rr = row_y[kk];
-      casadi_real yk = y[kk];
-      const casadi_real* x_col = x + rr * nrow_x;
-      for (i = 0; i < nrow_x; ++i) zj[i] += x_col[i] * yk;
-    }
-  }
-}
-
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void quadcbf_loop2d_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void quadcbf_plant3d_transition_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int quadcbf_loop2d_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int quadcbf_loop2d_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int quadcbf_plant3d_transition_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int quadcbf_plant3d_transition_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[12] = 
   {4, 4, 0, 1, 3, 4, 5, 1,
@@ -304,23 +292,14 @@ static const casadi_int casadi_s8[23] =
   {4, 4, 0, 4, 8, 12, 16, 0,
   1, 2, 3, 0, 1, 2, 3, 0,
   1, 2, 3, 0, 1, 2, 3};
-static const casadi_int casadi_s9[3] = {6, 1, 1};
-static const casadi_int casadi_s10[3] = {6, 1000, 1};
-static const casadi_int casadi_s11[3] = {64, 1000, 1};
-static const casadi_int casadi_s12[3] = {21, 1, 1};
-static const casadi_int casadi_s13[3] = {1, 1, 1};
-static const casadi_int casadi_s14[3] = {3, 1000, 1};
-static const casadi_int casadi_s15[3] = {2, 1000, 1};
-static const casadi_int casadi_s16[3] = {1, 1000, 1};
+static const casadi_int casadi_s9[3] = {4, 1, 1};
+static const casadi_int casadi_s10[3] = {1, 1, 1};
+static const casadi_int casadi_s11[3] = {57, 1, 1};
 
-static const casadi_real casadi_c0[15] = 
-  {1.7361111111111112e-02, 2.7777777777777776e-02, 1.7361111111111112e-02, 1.7361111111111112e-02, 2.7777777777777776e-02, 1.7361111111111112e-02, 3.4722222222222224e-02, 5.5555555555555552e-02,
-  3.4722222222222224e-02, 6.9444444444444448e-02, 1.1111111111111110e-01, 6.9444444444444448e-02, 1.3888888888888890e-01, 2.2222222222222221e-01, 1.3888888888888890e-01};
-static const casadi_real casadi_c1[15] = 
-  {7.0438540862036436e-03, 3.1250000000000000e-02, 5.5456145913796356e-02, 6.9543854086203644e-02, 9.3750000000000000e-02, 1.1795614591379636e-01, 1.3908770817240729e-01, 1.8750000000000000e-01,
-  2.3591229182759271e-01, 2.7817541634481457e-01, 3.7500000000000000e-01, 4.7182458365518543e-01, 5.5635083268962915e-01, 7.5000000000000000e-01, 9.4364916731037085e-01};
+static const casadi_real casadi_c0[3] = {2.7777777777777779e-01, 4.4444444444444442e-01, 2.7777777777777779e-01};
+static const casadi_real casadi_c1[3] = {1.1270166537925830e-01, 5.0000000000000000e-01, 8.8729833462074170e-01};
 
-static const casadi_real casadi_zeros[64000] = 
+static const casadi_real casadi_zeros[36] = 
   {0.};
 
 /* axis_system:(i0,i1,i2)->(o0[4x4,5nz]) */
@@ -7873,21 +7852,20 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* attitude_transition:(k_att[2],h)->(phi[77]) */
+/* attitude_transition:(k_att[4],h)->(phi[57]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, w00, *w01=w+278, *w02=w+338, *w03=w+343, w04, w05, w06, w07, *w08=w+348, w09;
-  casadi_real w10, *w11=w+350, *w12=w+354, w13, *w14=w+358, *w15=w+363, *w16=w+379, *w17=w+395, *w18=w+411, *w19=w+415, *w20=w+431, *w21=w+435;
-  casadi_real *w22=w+439, *w23=w+443, *w24=w+451, *w25=w+459, *w26=w+465, *w28=w+471, *w29=w+479, *w30=w+487, *w31=w+523, *w32=w+559, *w33=w+563, *w34=w+567;
-  casadi_real *w35=w+571, *w36=w+575, *w37=w+579, *w38=w+583, *w39=w+587, *w40=w+591, *w41=w+595, *w42=w+599, *w43=w+603, *w44=w+663, *w45=w+723, *w46=w+738;
+  casadi_real **res1=res+1, *rr, w00, *w01=w+278, *w02=w+290, *w03=w+295, w04, w05, w06, w07, *w08=w+300, w09;
+  casadi_real w10, *w11=w+304, *w12=w+308, w13, *w14=w+312, *w15=w+317, *w16=w+333, *w17=w+349, *w18=w+353, *w19=w+357, *w20=w+369, *w21=w+381;
+  casadi_real *w22=w+387, *w23=w+395, *w24=w+403, *w26=w+409, *w27=w+411, *w28=w+419, *w29=w+427, *w30=w+463, *w31=w+499, *w32=w+515, *w33=w+518;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+2, *cr, *cs, *ct, *wr45, *wr46;
+  const casadi_real **arg1=arg+2, *cr, *cs, *ct;
   /* #0: @0 = input[1][0] */
   w00 = arg[1] ? arg[1][0] : 0;
   /* #1: output[0][0] = @0 */
   if (res[0]) res[0][0] = w00;
-  /* #2: @1 = zeros(15x4) */
-  casadi_clear(w01, 60);
+  /* #2: @1 = zeros(3x4) */
+  casadi_clear(w01, 12);
   /* #3: @2 = zeros(4x4,5nz) */
   casadi_clear(w02, 5);
   /* #4: @3 = zeros(4x4,5nz) */
@@ -7901,7 +7879,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #8: @7 = 1 */
   w07 = 1.;
   /* #9: @8 = input[0][0] */
-  casadi_copy(arg[0], 2, w08);
+  casadi_copy(arg[0], 4, w08);
   /* #10: @9 = @8[0] */
   for (rr=(&w09), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
   /* #11: @10 = 0.0001 */
@@ -7961,4360 +7939,522 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w09 = 1.1270166537925830e-01;
   /* #35: @9 = (@9*@0) */
   w09 *= w00;
-  /* #36: @10 = 16 */
-  w10 = 16.;
-  /* #37: @9 = (@9/@10) */
-  w09 /= w10;
-  /* #38: @3 = (@2*@9) */
+  /* #36: @3 = (@2*@9) */
   for (i=0, rr=w03, cr=w02; i<5; ++i) (*rr++)  = ((*cr++)*w09);
-  /* #39: @15 = dense(@3) */
+  /* #37: @15 = dense(@3) */
   casadi_densify(w03, casadi_s0, w15, 0);
-  /* #40: @16 = expm4(@15) */
+  /* #38: @16 = expm4(@15) */
   arg1[0]=w15;
   res1[0]=w16;
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #41: @12 = @16[:16:4] */
+  /* #39: @12 = @16[:16:4] */
   for (rr=w12, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
-  /* #42: @12 = @12' */
-  /* #43: @9 = 0.5 */
+  /* #40: @12 = @12' */
+  /* #41: @9 = 0.5 */
   w09 = 5.0000000000000000e-01;
-  /* #44: @9 = (@9*@0) */
+  /* #42: @9 = (@9*@0) */
   w09 *= w00;
-  /* #45: @10 = 16 */
-  w10 = 16.;
-  /* #46: @9 = (@9/@10) */
-  w09 /= w10;
-  /* #47: @3 = (@2*@9) */
+  /* #43: @3 = (@2*@9) */
   for (i=0, rr=w03, cr=w02; i<5; ++i) (*rr++)  = ((*cr++)*w09);
-  /* #48: @15 = dense(@3) */
-  casadi_densify(w03, casadi_s0, w15, 0);
-  /* #49: @17 = expm4(@15) */
-  arg1[0]=w15;
-  res1[0]=w17;
+  /* #44: @16 = dense(@3) */
+  casadi_densify(w03, casadi_s0, w16, 0);
+  /* #45: @15 = expm4(@16) */
+  arg1[0]=w16;
+  res1[0]=w15;
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #50: @18 = @17[:16:4] */
-  for (rr=w18, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
-  /* #51: @18 = @18' */
-  /* #52: @9 = 0.887298 */
+  /* #46: @17 = @15[:16:4] */
+  for (rr=w17, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
+  /* #47: @17 = @17' */
+  /* #48: @9 = 0.887298 */
   w09 = 8.8729833462074170e-01;
-  /* #53: @9 = (@9*@0) */
+  /* #49: @9 = (@9*@0) */
   w09 *= w00;
-  /* #54: @10 = 16 */
-  w10 = 16.;
-  /* #55: @9 = (@9/@10) */
-  w09 /= w10;
-  /* #56: @2 = (@2*@9) */
+  /* #50: @2 = (@2*@9) */
   for (i=0, rr=w02; i<5; ++i) (*rr++) *= w09;
-  /* #57: @15 = dense(@2) */
+  /* #51: @15 = dense(@2) */
   casadi_densify(w02, casadi_s0, w15, 0);
-  /* #58: @19 = expm4(@15) */
+  /* #52: @16 = expm4(@15) */
   arg1[0]=w15;
-  res1[0]=w19;
+  res1[0]=w16;
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #59: @20 = @19[:16:4] */
-  for (rr=w20, cs=w19+0; cs!=w19+16; cs+=4) *rr++ = *cs;
-  /* #60: @20 = @20' */
-  /* #61: @21 = zeros(1x4) */
-  casadi_clear(w21, 4);
-  /* #62: @22 = @16[:16:4] */
-  for (rr=w22, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
-  /* #63: @23 = zeros(6x6,8nz) */
-  casadi_clear(w23, 8);
-  /* #64: @24 = zeros(6x6,8nz) */
-  casadi_clear(w24, 8);
-  /* #65: @9 = 1 */
+  /* #53: @18 = @16[:16:4] */
+  for (rr=w18, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #54: @18 = @18' */
+  /* #55: @19 = horzcat(@12, @17, @18) */
+  rr=w19;
+  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w18; i<4; ++i) *rr++ = *cs++;
+  /* #56: @20 = @19' */
+  for (i=0, rr=w20, cs=w19; i<3; ++i) for (j=0; j<4; ++j) rr[i+j*3] = *cs++;
+  /* #57: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #58: @1 = mac(@20,@12,@1) */
+  casadi_mtimes_dense_sparse(w20, 3, w12, casadi_s1, w01);
+  /* #59: @20 = @1' */
+  for (i=0, rr=w20, cs=w01; i<4; ++i) for (j=0; j<3; ++j) rr[i+j*4] = *cs++;
+  /* #60: output[0][1] = @20 */
+  if (res[0]) casadi_copy(w20, 12, res[0]+1);
+  /* #61: @16 = zeros(4x4) */
+  casadi_clear(w16, 16);
+  /* #62: @15 = zeros(4x4) */
+  casadi_clear(w15, 16);
+  /* #63: @9 = 1 */
   w09 = 1.;
-  /* #66: @10 = 1 */
+  /* #64: @10 = 1 */
   w10 = 1.;
-  /* #67: @25 = vertcat(@4, @6, @7, @5, @9, @10) */
-  rr=w25;
+  /* #65: @21 = vertcat(@4, @6, @7, @5, @9, @10) */
+  rr=w21;
   *rr++ = w04;
   *rr++ = w06;
   *rr++ = w07;
   *rr++ = w05;
   *rr++ = w09;
   *rr++ = w10;
-  /* #68: @26 = sparsity_cast(@25) */
-  casadi_copy(w25, 6, w26);
-  /* #69: @27 = zeros(4x2,0nz) */
-  /* #70: @2 = horzcat(@14, @27) */
+  /* #66: @12 = @21[:8:4;:2] */
+  for (rr=w12, cs=w21+0; cs!=w21+8; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #67: @12 = (1./@12) */
+  for (i=0, rr=w12, cs=w12; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #68: @12 = sparsity_cast(@12) */
+  /* #69: @22 = zeros(6x6,8nz) */
+  casadi_clear(w22, 8);
+  /* #70: @23 = zeros(6x6,8nz) */
+  casadi_clear(w23, 8);
+  /* #71: @24 = sparsity_cast(@21) */
+  casadi_copy(w21, 6, w24);
+  /* #72: @25 = zeros(4x2,0nz) */
+  /* #73: @2 = horzcat(@14, @25) */
   rr=w02;
   for (i=0, cs=w14; i<5; ++i) *rr++ = *cs++;
-  /* #71: @14 = @2' */
+  /* #74: @14 = @2' */
   casadi_trans(w02,casadi_s3, w14, casadi_s2, iw);
-  /* #72: @4 = 1 */
+  /* #75: @4 = 1 */
   w04 = 1.;
-  /* #73: @27 = zeros(1x5,0nz) */
-  /* #74: @6 = horzcat(@4, @27) */
+  /* #76: @25 = zeros(1x5,0nz) */
+  /* #77: @6 = horzcat(@4, @25) */
   rr=(&w06);
   *rr++ = w04;
-  /* #75: @6 = @6' */
-  /* #76: @27 = zeros(1x4,0nz) */
-  /* #77: @4 = 1 */
+  /* #78: @6 = @6' */
+  /* #79: @25 = zeros(1x4,0nz) */
+  /* #80: @4 = 1 */
   w04 = 1.;
-  /* #78: @7 = 0 */
+  /* #81: @7 = 0 */
   w07 = 0.;
-  /* #79: @8 = horzcat(@27, @4, @7) */
-  rr=w08;
+  /* #82: @26 = horzcat(@25, @4, @7) */
+  rr=w26;
   *rr++ = w04;
   *rr++ = w07;
-  /* #80: @8 = @8' */
-  /* #81: @28 = horzcat(@14, @6, @8) */
-  rr=w28;
+  /* #83: @26 = @26' */
+  /* #84: @27 = horzcat(@14, @6, @26) */
+  rr=w27;
   for (i=0, cs=w14; i<5; ++i) *rr++ = *cs++;
   *rr++ = w06;
-  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
-  /* #82: @29 = @28' */
-  casadi_trans(w28,casadi_s5, w29, casadi_s4, iw);
-  /* #83: @24 = mac(@26,@29,@24) */
-  casadi_mtimes(w26, casadi_s6, w29, casadi_s4, w24, casadi_s4, w, 0);
-  /* #84: @26 = (1./@25) */
-  for (i=0, rr=w26, cs=w25; i<6; ++i) *rr++ = (1./ *cs++ );
-  /* #85: @26 = sparsity_cast(@26) */
-  /* #86: @23 = mac(@24,@26,@23) */
-  casadi_mtimes(w24, casadi_s4, w26, casadi_s6, w23, casadi_s4, w, 0);
-  /* #87: @6 = 16 */
-  w06 = 16.;
-  /* #88: @6 = (@0/@6) */
-  w06  = (w00/w06);
-  /* #89: @23 = (@23*@6) */
-  for (i=0, rr=w23; i<8; ++i) (*rr++) *= w06;
-  /* #90: @30 = dense(@23) */
-  casadi_densify(w23, casadi_s4, w30, 0);
-  /* #91: @31 = expm6(@30) */
-  arg1[0]=w30;
-  res1[0]=w31;
+  for (i=0, cs=w26; i<2; ++i) *rr++ = *cs++;
+  /* #85: @28 = @27' */
+  casadi_trans(w27,casadi_s5, w28, casadi_s4, iw);
+  /* #86: @23 = mac(@24,@28,@23) */
+  casadi_mtimes(w24, casadi_s6, w28, casadi_s4, w23, casadi_s4, w, 0);
+  /* #87: @21 = (1./@21) */
+  for (i=0, rr=w21, cs=w21; i<6; ++i) *rr++ = (1./ *cs++ );
+  /* #88: @21 = sparsity_cast(@21) */
+  /* #89: @22 = mac(@23,@21,@22) */
+  casadi_mtimes(w23, casadi_s4, w21, casadi_s6, w22, casadi_s4, w, 0);
+  /* #90: @22 = (@22*@0) */
+  for (i=0, rr=w22; i<8; ++i) (*rr++) *= w00;
+  /* #91: @29 = dense(@22) */
+  casadi_densify(w22, casadi_s4, w29, 0);
+  /* #92: @30 = expm6(@29) */
+  arg1[0]=w29;
+  res1[0]=w30;
   if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  /* #92: @15 = @31[:24:6;:4] */
-  for (rr=w15, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #93: @21 = mac(@22,@15,@21) */
-  casadi_mtimes_dense(w22, 1, 4, w15, 4, w21, 0);
-  /* #94: @21 = @21' */
-  /* #95: @22 = zeros(1x4) */
-  casadi_clear(w22, 4);
-  /* #96: @32 = @17[:16:4] */
-  for (rr=w32, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
-  /* #97: @15 = @31[:24:6;:4] */
-  for (rr=w15, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #98: @22 = mac(@32,@15,@22) */
-  casadi_mtimes_dense(w32, 1, 4, w15, 4, w22, 0);
-  /* #99: @22 = @22' */
-  /* #100: @32 = zeros(1x4) */
-  casadi_clear(w32, 4);
-  /* #101: @33 = @19[:16:4] */
-  for (rr=w33, cs=w19+0; cs!=w19+16; cs+=4) *rr++ = *cs;
-  /* #102: @15 = @31[:24:6;:4] */
-  for (rr=w15, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #103: @32 = mac(@33,@15,@32) */
-  casadi_mtimes_dense(w33, 1, 4, w15, 4, w32, 0);
-  /* #104: @32 = @32' */
-  /* #105: @33 = zeros(1x4) */
-  casadi_clear(w33, 4);
-  /* #106: @15 = zeros(4x4) */
-  casadi_clear(w15, 16);
-  /* #107: @15 = mac(@16,@16,@15) */
-  casadi_mtimes_dense(w16, 4, 4, w16, 4, w15, 0);
-  /* #108: @34 = @15[:16:4] */
-  for (rr=w34, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
-  /* #109: @30 = zeros(6x6) */
-  casadi_clear(w30, 36);
-  /* #110: @30 = mac(@31,@31,@30) */
-  casadi_mtimes_dense(w31, 6, 6, w31, 6, w30, 0);
-  /* #111: @16 = @30[:24:6;:4] */
-  for (rr=w16, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #112: @33 = mac(@34,@16,@33) */
-  casadi_mtimes_dense(w34, 1, 4, w16, 4, w33, 0);
-  /* #113: @33 = @33' */
-  /* #114: @34 = zeros(1x4) */
-  casadi_clear(w34, 4);
-  /* #115: @16 = zeros(4x4) */
-  casadi_clear(w16, 16);
-  /* #116: @16 = mac(@17,@17,@16) */
-  casadi_mtimes_dense(w17, 4, 4, w17, 4, w16, 0);
-  /* #117: @35 = @16[:16:4] */
-  for (rr=w35, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
-  /* #118: @17 = @30[:24:6;:4] */
-  for (rr=w17, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #119: @34 = mac(@35,@17,@34) */
-  casadi_mtimes_dense(w35, 1, 4, w17, 4, w34, 0);
-  /* #120: @34 = @34' */
-  /* #121: @35 = zeros(1x4) */
-  casadi_clear(w35, 4);
-  /* #122: @17 = zeros(4x4) */
-  casadi_clear(w17, 16);
-  /* #123: @17 = mac(@19,@19,@17) */
-  casadi_mtimes_dense(w19, 4, 4, w19, 4, w17, 0);
-  /* #124: @36 = @17[:16:4] */
-  for (rr=w36, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
-  /* #125: @19 = @30[:24:6;:4] */
-  for (rr=w19, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #126: @35 = mac(@36,@19,@35) */
-  casadi_mtimes_dense(w36, 1, 4, w19, 4, w35, 0);
-  /* #127: @35 = @35' */
-  /* #128: @36 = zeros(1x4) */
-  casadi_clear(w36, 4);
-  /* #129: @19 = zeros(4x4) */
-  casadi_clear(w19, 16);
-  /* #130: @19 = mac(@15,@15,@19) */
-  casadi_mtimes_dense(w15, 4, 4, w15, 4, w19, 0);
-  /* #131: @37 = @19[:16:4] */
-  for (rr=w37, cs=w19+0; cs!=w19+16; cs+=4) *rr++ = *cs;
-  /* #132: @31 = zeros(6x6) */
-  casadi_clear(w31, 36);
-  /* #133: @31 = mac(@30,@30,@31) */
-  casadi_mtimes_dense(w30, 6, 6, w30, 6, w31, 0);
-  /* #134: @15 = @31[:24:6;:4] */
-  for (rr=w15, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #135: @36 = mac(@37,@15,@36) */
-  casadi_mtimes_dense(w37, 1, 4, w15, 4, w36, 0);
-  /* #136: @36 = @36' */
-  /* #137: @37 = zeros(1x4) */
-  casadi_clear(w37, 4);
-  /* #138: @15 = zeros(4x4) */
-  casadi_clear(w15, 16);
-  /* #139: @15 = mac(@16,@16,@15) */
-  casadi_mtimes_dense(w16, 4, 4, w16, 4, w15, 0);
-  /* #140: @38 = @15[:16:4] */
-  for (rr=w38, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
-  /* #141: @16 = @31[:24:6;:4] */
-  for (rr=w16, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #142: @37 = mac(@38,@16,@37) */
-  casadi_mtimes_dense(w38, 1, 4, w16, 4, w37, 0);
-  /* #143: @37 = @37' */
-  /* #144: @38 = zeros(1x4) */
-  casadi_clear(w38, 4);
-  /* #145: @16 = zeros(4x4) */
-  casadi_clear(w16, 16);
-  /* #146: @16 = mac(@17,@17,@16) */
-  casadi_mtimes_dense(w17, 4, 4, w17, 4, w16, 0);
-  /* #147: @39 = @16[:16:4] */
-  for (rr=w39, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
-  /* #148: @17 = @31[:24:6;:4] */
-  for (rr=w17, cs=w31+0; cs!=w31+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #149: @38 = mac(@39,@17,@38) */
-  casadi_mtimes_dense(w39, 1, 4, w17, 4, w38, 0);
-  /* #150: @38 = @38' */
-  /* #151: @39 = zeros(1x4) */
-  casadi_clear(w39, 4);
-  /* #152: @17 = zeros(4x4) */
-  casadi_clear(w17, 16);
-  /* #153: @17 = mac(@19,@19,@17) */
-  casadi_mtimes_dense(w19, 4, 4, w19, 4, w17, 0);
-  /* #154: @40 = @17[:16:4] */
-  for (rr=w40, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
-  /* #155: @30 = zeros(6x6) */
-  casadi_clear(w30, 36);
-  /* #156: @30 = mac(@31,@31,@30) */
-  casadi_mtimes_dense(w31, 6, 6, w31, 6, w30, 0);
-  /* #157: @17 = @30[:24:6;:4] */
-  for (rr=w17, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #158: @39 = mac(@40,@17,@39) */
-  casadi_mtimes_dense(w40, 1, 4, w17, 4, w39, 0);
-  /* #159: @39 = @39' */
-  /* #160: @40 = zeros(1x4) */
-  casadi_clear(w40, 4);
-  /* #161: @17 = zeros(4x4) */
-  casadi_clear(w17, 16);
-  /* #162: @17 = mac(@15,@15,@17) */
-  casadi_mtimes_dense(w15, 4, 4, w15, 4, w17, 0);
-  /* #163: @41 = @17[:16:4] */
-  for (rr=w41, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
-  /* #164: @17 = @30[:24:6;:4] */
-  for (rr=w17, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #165: @40 = mac(@41,@17,@40) */
-  casadi_mtimes_dense(w41, 1, 4, w17, 4, w40, 0);
-  /* #166: @40 = @40' */
-  /* #167: @41 = zeros(1x4) */
-  casadi_clear(w41, 4);
-  /* #168: @17 = zeros(4x4) */
-  casadi_clear(w17, 16);
-  /* #169: @17 = mac(@16,@16,@17) */
-  casadi_mtimes_dense(w16, 4, 4, w16, 4, w17, 0);
-  /* #170: @42 = @17[:16:4] */
-  for (rr=w42, cs=w17+0; cs!=w17+16; cs+=4) *rr++ = *cs;
-  /* #171: @17 = @30[:24:6;:4] */
-  for (rr=w17, cs=w30+0; cs!=w30+24; cs+=6) for (ct=cs+0; ct!=cs+4; ct+=1) *rr++ = *ct;
-  /* #172: @41 = mac(@42,@17,@41) */
-  casadi_mtimes_dense(w42, 1, 4, w17, 4, w41, 0);
-  /* #173: @41 = @41' */
-  /* #174: @43 = horzcat(@12, @18, @20, @21, @22, @32, @33, @34, @35, @36, @37, @38, @39, @40, @41) */
-  rr=w43;
-  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w18; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w20; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w21; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w22; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w32; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w33; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w34; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w35; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w36; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w37; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w38; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w39; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w40; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w41; i<4; ++i) *rr++ = *cs++;
-  /* #175: @44 = @43' */
-  for (i=0, rr=w44, cs=w43; i<15; ++i) for (j=0; j<4; ++j) rr[i+j*15] = *cs++;
-  /* #176: @12 = sparsity_cast(@11) */
-  casadi_copy(w11, 4, w12);
-  /* #177: @1 = mac(@44,@12,@1) */
-  casadi_mtimes_dense_sparse(w44, 15, w12, casadi_s1, w01);
-  /* #178: @44 = @1' */
-  for (i=0, rr=w44, cs=w01; i<4; ++i) for (j=0; j<15; ++j) rr[i+j*4] = *cs++;
-  /* #179: output[0][1] = @44 */
-  if (res[0]) casadi_copy(w44, 60, res[0]+1);
-  /* #180: @17 = zeros(4x4) */
-  casadi_clear(w17, 16);
-  /* #181: @16 = zeros(4x4) */
-  casadi_clear(w16, 16);
-  /* #182: @12 = @25[:8:4;:2] */
-  for (rr=w12, cs=w25+0; cs!=w25+8; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
-  /* #183: @12 = (1./@12) */
-  for (i=0, rr=w12, cs=w12; i<4; ++i) *rr++ = (1./ *cs++ );
-  /* #184: @12 = sparsity_cast(@12) */
-  /* #185: @31 = zeros(6x6) */
-  casadi_clear(w31, 36);
-  /* #186: @31 = mac(@30,@30,@31) */
-  casadi_mtimes_dense(w30, 6, 6, w30, 6, w31, 0);
-  /* #187: @15 = @31[0, 1, 4, 5, 6, 7, 10, 11, 12, 13, 16, 17, 18, 19, 22, 23] */
-  for (cii=casadi_s7, rr=w15, cs=w31; cii!=casadi_s7+16; ++cii) *rr++ = cs[*cii];
-  /* #188: @16 = mac(@12,@15,@16) */
-  casadi_mtimes(w12, casadi_s1, w15, casadi_s8, w16, casadi_s8, w, 0);
-  /* #189: @11 = sparsity_cast(@11) */
-  /* #190: @17 = mac(@16,@11,@17) */
-  casadi_mtimes_dense_sparse(w16, 4, w11, casadi_s1, w17);
-  /* #191: @23 = @17[:16:4;:2] */
-  for (rr=w23, cs=w17+0; cs!=w17+16; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
-  /* #192: @24 = @23' */
-  for (i=0, rr=w24, cs=w23; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
-  /* #193: output[0][2] = @24 */
-  if (res[0]) casadi_copy(w24, 8, res[0]+61);
-  /* #194: @11 = @17[2:18:4] */
-  for (rr=w11, cs=w17+2; cs!=w17+18; cs+=4) *rr++ = *cs;
-  /* #195: @12 = zeros(1x4) */
+  /* #93: @31 = @30[0, 1, 4, 5, 6, 7, 10, 11, 12, 13, 16, 17, 18, 19, 22, 23] */
+  for (cii=casadi_s7, rr=w31, cs=w30; cii!=casadi_s7+16; ++cii) *rr++ = cs[*cii];
+  /* #94: @15 = mac(@12,@31,@15) */
+  casadi_mtimes(w12, casadi_s1, w31, casadi_s8, w15, casadi_s8, w, 0);
+  /* #95: @11 = sparsity_cast(@11) */
+  /* #96: @16 = mac(@15,@11,@16) */
+  casadi_mtimes_dense_sparse(w15, 4, w11, casadi_s1, w16);
+  /* #97: @22 = @16[:16:4;:2] */
+  for (rr=w22, cs=w16+0; cs!=w16+16; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #98: @23 = @22' */
+  for (i=0, rr=w23, cs=w22; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
+  /* #99: output[0][2] = @23 */
+  if (res[0]) casadi_copy(w23, 8, res[0]+13);
+  /* #100: @11 = @16[2:18:4] */
+  for (rr=w11, cs=w16+2; cs!=w16+18; cs+=4) *rr++ = *cs;
+  /* #101: @12 = zeros(1x4) */
   casadi_clear(w12, 4);
-  /* #196: @45 = [0.0173611, 0.0277778, 0.0173611, 0.0173611, 0.0277778, 0.0173611, 0.0347222, 0.0555556, 0.0347222, 0.0694444, 0.111111, 0.0694444, 0.138889, 0.222222, 0.138889] */
-  wr45 = casadi_c0;
-  /* #197: @45 = (@45*@0) */
-  for (i=0, rr=w45, cr=wr45; i<15; ++i) (*rr++)  = ((*cr++)*w00);
-  /* #198: @46 = @45' */
-  casadi_copy(w45, 15, w46);
-  /* #199: @12 = mac(@46,@1,@12) */
-  casadi_mtimes_dense(w46, 1, 15, w01, 4, w12, 0);
-  /* #200: @11 = (@11-@12) */
+  /* #102: @32 = [0.277778, 0.444444, 0.277778] */
+  casadi_copy(casadi_c0, 3, w32);
+  /* #103: @32 = (@32*@0) */
+  for (i=0, rr=w32; i<3; ++i) (*rr++) *= w00;
+  /* #104: @33 = @32' */
+  casadi_copy(w32, 3, w33);
+  /* #105: @12 = mac(@33,@1,@12) */
+  casadi_mtimes_dense(w33, 1, 3, w01, 4, w12, 0);
+  /* #106: @11 = (@11-@12) */
   for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
-  /* #201: output[0][3] = @11 */
-  if (res[0]) casadi_copy(w11, 4, res[0]+69);
-  /* #202: @11 = @17[3:19:4] */
-  for (rr=w11, cs=w17+3; cs!=w17+19; cs+=4) *rr++ = *cs;
-  /* #203: @12 = zeros(1x4) */
+  /* #107: output[0][3] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+21);
+  /* #108: @11 = @16[3:19:4] */
+  for (rr=w11, cs=w16+3; cs!=w16+19; cs+=4) *rr++ = *cs;
+  /* #109: @12 = zeros(1x4) */
   casadi_clear(w12, 4);
-  /* #204: @46 = [0.00704385, 0.03125, 0.0554561, 0.0695439, 0.09375, 0.117956, 0.139088, 0.1875, 0.235912, 0.278175, 0.375, 0.471825, 0.556351, 0.75, 0.943649] */
-  wr46 = casadi_c1;
-  /* #205: @46 = (@46*@0) */
-  for (i=0, rr=w46, cr=wr46; i<15; ++i) (*rr++)  = ((*cr++)*w00);
-  /* #206: @46 = (@0-@46) */
-  for (i=0, rr=w46, cs=w46; i<15; ++i) (*rr++)  = (w00-(*cs++));
-  /* #207: @45 = (@45*@46) */
-  for (i=0, rr=w45, cs=w46; i<15; ++i) (*rr++) *= (*cs++);
-  /* #208: @45 = @45' */
-  /* #209: @12 = mac(@45,@1,@12) */
-  casadi_mtimes_dense(w45, 1, 15, w01, 4, w12, 0);
-  /* #210: @11 = (@11-@12) */
+  /* #110: @33 = [0.112702, 0.5, 0.887298] */
+  casadi_copy(casadi_c1, 3, w33);
+  /* #111: @33 = (@33*@0) */
+  for (i=0, rr=w33; i<3; ++i) (*rr++) *= w00;
+  /* #112: @33 = (@0-@33) */
+  for (i=0, rr=w33, cs=w33; i<3; ++i) (*rr++)  = (w00-(*cs++));
+  /* #113: @32 = (@32*@33) */
+  for (i=0, rr=w32, cs=w33; i<3; ++i) (*rr++) *= (*cs++);
+  /* #114: @32 = @32' */
+  /* #115: @12 = mac(@32,@1,@12) */
+  casadi_mtimes_dense(w32, 1, 3, w01, 4, w12, 0);
+  /* #116: @11 = (@11-@12) */
   for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
-  /* #211: output[0][4] = @11 */
-  if (res[0]) casadi_copy(w11, 4, res[0]+73);
-  return 0;
-}
-
-/* quadcbf_cbf2d:(x[6],ref[6],obs[64],p[21])->(setpoint[3],u[2],acc[2],acc_safe[2],acc_nominal[2],h1,active,closest,dropped) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
-  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
-  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
-  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
-  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
-  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
-  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
-  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101;
-  a000=2.9999999999999999e-01;
-  a001=arg[3]? arg[3][10] : 0;
-  a002=1.5707963267948966e+00;
-  a002=(a001<a002);
-  a003=9.8100000000000005e+00;
-  a004=9.9999999999999998e-13;
-  a005=1.;
-  a006=arg[3]? arg[3][8] : 0;
-  a007=5.0000000000000000e-01;
-  a008=arg[2]? arg[2][15] : 0;
-  a009=(a007<a008);
-  a010=arg[3]? arg[3][20] : 0;
-  a010=(a007<a010);
-  a011=(a009&&a010);
-  a012=arg[0]? arg[0][0] : 0;
-  a013=arg[2]? arg[2][8] : 0;
-  a014=(a012-a013);
-  a015=arg[2]? arg[2][14] : 0;
-  a016=arg[3]? arg[3][12] : 0;
-  a017=(a015+a016);
-  a018=arg[3]? arg[3][19] : 0;
-  a019=(a017+a018);
-  a019=casadi_sq(a019);
-  a019=(a006/a019);
-  a020=arg[3]? arg[3][9] : 0;
-  a021=arg[0]? arg[0][1] : 0;
-  a022=arg[2]? arg[2][10] : 0;
-  a023=(a021-a022);
-  a023=(a020*a023);
-  a023=(a014+a023);
-  a024=(a019*a023);
-  a024=(a014*a024);
-  a025=arg[0]? arg[0][2] : 0;
-  a026=arg[2]? arg[2][9] : 0;
-  a027=(a025-a026);
-  a028=arg[0]? arg[0][3] : 0;
-  a029=arg[2]? arg[2][11] : 0;
-  a030=(a028-a029);
-  a030=(a020*a030);
-  a030=(a027+a030);
-  a019=(a019*a030);
-  a019=(a027*a019);
-  a024=(a024+a019);
-  a019=(a024<a006);
-  a011=(a011&&a019);
-  a024=(a024-a006);
-  a024=(a011?a024:0);
-  a011=(!a011);
-  a019=arg[3]? arg[3][6] : 0;
-  a031=arg[3]? arg[3][13] : 0;
-  a017=(a031*a017);
-  a032=sqrt(a006);
-  a017=(a017/a032);
-  a033=(a019+a017);
-  a033=casadi_sq(a033);
-  a023=(a023/a033);
-  a014=(a014*a023);
-  a023=arg[3]? arg[3][7] : 0;
-  a017=(a023+a017);
-  a017=casadi_sq(a017);
-  a030=(a030/a017);
-  a027=(a027*a030);
-  a014=(a014+a027);
-  a014=(a009?a014:0);
-  a009=(!a009);
-  a027=1.0000000000000000e+30;
-  a009=(a009?a027:0);
-  a014=(a014+a009);
-  a011=(a011?a014:0);
-  a024=(a024+a011);
-  a011=arg[2]? arg[2][7] : 0;
-  a009=(a007<a011);
-  a030=(a009&&a010);
-  a017=arg[2]? arg[2][0] : 0;
-  a033=(a012-a017);
-  a034=arg[2]? arg[2][6] : 0;
-  a035=(a034+a016);
-  a036=(a035+a018);
-  a036=casadi_sq(a036);
-  a036=(a006/a036);
-  a037=arg[2]? arg[2][2] : 0;
-  a038=(a021-a037);
-  a038=(a020*a038);
-  a038=(a033+a038);
-  a039=(a036*a038);
-  a039=(a033*a039);
-  a040=arg[2]? arg[2][1] : 0;
-  a041=(a025-a040);
-  a042=arg[2]? arg[2][3] : 0;
-  a043=(a028-a042);
-  a043=(a020*a043);
-  a043=(a041+a043);
-  a036=(a036*a043);
-  a036=(a041*a036);
-  a039=(a039+a036);
-  a036=(a039<a006);
-  a030=(a030&&a036);
-  a039=(a039-a006);
-  a039=(a030?a039:0);
-  a030=(!a030);
-  a035=(a031*a035);
-  a035=(a035/a032);
-  a036=(a019+a035);
-  a036=casadi_sq(a036);
-  a038=(a038/a036);
-  a033=(a033*a038);
-  a035=(a023+a035);
-  a035=casadi_sq(a035);
-  a043=(a043/a035);
-  a041=(a041*a043);
-  a033=(a033+a041);
-  a033=(a009?a033:0);
-  a009=(!a009);
-  a009=(a009?a027:0);
-  a033=(a033+a009);
-  a030=(a030?a033:0);
-  a039=(a039+a030);
-  a030=(a024<a039);
-  a009=arg[2]? arg[2][23] : 0;
-  a041=(a007<a009);
-  a043=(a041&&a010);
-  a035=arg[2]? arg[2][16] : 0;
-  a038=(a012-a035);
-  a036=arg[2]? arg[2][22] : 0;
-  a044=(a036+a016);
-  a045=(a044+a018);
-  a045=casadi_sq(a045);
-  a045=(a006/a045);
-  a046=arg[2]? arg[2][18] : 0;
-  a047=(a021-a046);
-  a047=(a020*a047);
-  a047=(a038+a047);
-  a048=(a045*a047);
-  a048=(a038*a048);
-  a049=arg[2]? arg[2][17] : 0;
-  a050=(a025-a049);
-  a051=arg[2]? arg[2][19] : 0;
-  a052=(a028-a051);
-  a052=(a020*a052);
-  a052=(a050+a052);
-  a045=(a045*a052);
-  a045=(a050*a045);
-  a048=(a048+a045);
-  a045=(a048<a006);
-  a043=(a043&&a045);
-  a048=(a048-a006);
-  a048=(a043?a048:0);
-  a043=(!a043);
-  a044=(a031*a044);
-  a044=(a044/a032);
-  a045=(a019+a044);
-  a045=casadi_sq(a045);
-  a047=(a047/a045);
-  a038=(a038*a047);
-  a044=(a023+a044);
-  a044=casadi_sq(a044);
-  a052=(a052/a044);
-  a050=(a050*a052);
-  a038=(a038+a050);
-  a038=(a041?a038:0);
-  a041=(!a041);
-  a041=(a041?a027:0);
-  a038=(a038+a041);
-  a043=(a043?a038:0);
-  a048=(a048+a043);
-  a043=(a048<a039);
-  a030=(a030+a043);
-  a043=arg[2]? arg[2][31] : 0;
-  a041=(a007<a043);
-  a050=(a041&&a010);
-  a052=arg[2]? arg[2][24] : 0;
-  a044=(a012-a052);
-  a047=arg[2]? arg[2][30] : 0;
-  a045=(a047+a016);
-  a053=(a045+a018);
-  a053=casadi_sq(a053);
-  a053=(a006/a053);
-  a054=arg[2]? arg[2][26] : 0;
-  a055=(a021-a054);
-  a055=(a020*a055);
-  a055=(a044+a055);
-  a056=(a053*a055);
-  a056=(a044*a056);
-  a057=arg[2]? arg[2][25] : 0;
-  a058=(a025-a057);
-  a059=arg[2]? arg[2][27] : 0;
-  a060=(a028-a059);
-  a060=(a020*a060);
-  a060=(a058+a060);
-  a053=(a053*a060);
-  a053=(a058*a053);
-  a056=(a056+a053);
-  a053=(a056<a006);
-  a050=(a050&&a053);
-  a056=(a056-a006);
-  a056=(a050?a056:0);
-  a050=(!a050);
-  a045=(a031*a045);
-  a045=(a045/a032);
-  a053=(a019+a045);
-  a053=casadi_sq(a053);
-  a055=(a055/a053);
-  a044=(a044*a055);
-  a045=(a023+a045);
-  a045=casadi_sq(a045);
-  a060=(a060/a045);
-  a058=(a058*a060);
-  a044=(a044+a058);
-  a044=(a041?a044:0);
-  a041=(!a041);
-  a041=(a041?a027:0);
-  a044=(a044+a041);
-  a050=(a050?a044:0);
-  a056=(a056+a050);
-  a050=(a056<a039);
-  a030=(a030+a050);
-  a050=arg[2]? arg[2][39] : 0;
-  a041=(a007<a050);
-  a058=(a041&&a010);
-  a060=arg[2]? arg[2][32] : 0;
-  a045=(a012-a060);
-  a055=arg[2]? arg[2][38] : 0;
-  a053=(a055+a016);
-  a061=(a053+a018);
-  a061=casadi_sq(a061);
-  a061=(a006/a061);
-  a062=arg[2]? arg[2][34] : 0;
-  a063=(a021-a062);
-  a063=(a020*a063);
-  a063=(a045+a063);
-  a064=(a061*a063);
-  a064=(a045*a064);
-  a065=arg[2]? arg[2][33] : 0;
-  a066=(a025-a065);
-  a067=arg[2]? arg[2][35] : 0;
-  a068=(a028-a067);
-  a068=(a020*a068);
-  a068=(a066+a068);
-  a061=(a061*a068);
-  a061=(a066*a061);
-  a064=(a064+a061);
-  a061=(a064<a006);
-  a058=(a058&&a061);
-  a064=(a064-a006);
-  a064=(a058?a064:0);
-  a058=(!a058);
-  a053=(a031*a053);
-  a053=(a053/a032);
-  a061=(a019+a053);
-  a061=casadi_sq(a061);
-  a063=(a063/a061);
-  a045=(a045*a063);
-  a053=(a023+a053);
-  a053=casadi_sq(a053);
-  a068=(a068/a053);
-  a066=(a066*a068);
-  a045=(a045+a066);
-  a045=(a041?a045:0);
-  a041=(!a041);
-  a041=(a041?a027:0);
-  a045=(a045+a041);
-  a058=(a058?a045:0);
-  a064=(a064+a058);
-  a058=(a064<a039);
-  a030=(a030+a058);
-  a058=arg[2]? arg[2][47] : 0;
-  a041=(a007<a058);
-  a066=(a041&&a010);
-  a068=arg[2]? arg[2][40] : 0;
-  a053=(a012-a068);
-  a063=arg[2]? arg[2][46] : 0;
-  a061=(a063+a016);
-  a069=(a061+a018);
-  a069=casadi_sq(a069);
-  a069=(a006/a069);
-  a070=arg[2]? arg[2][42] : 0;
-  a071=(a021-a070);
-  a071=(a020*a071);
-  a071=(a053+a071);
-  a072=(a069*a071);
-  a072=(a053*a072);
-  a073=arg[2]? arg[2][41] : 0;
-  a074=(a025-a073);
-  a075=arg[2]? arg[2][43] : 0;
-  a076=(a028-a075);
-  a076=(a020*a076);
-  a076=(a074+a076);
-  a069=(a069*a076);
-  a069=(a074*a069);
-  a072=(a072+a069);
-  a069=(a072<a006);
-  a066=(a066&&a069);
-  a072=(a072-a006);
-  a072=(a066?a072:0);
-  a066=(!a066);
-  a061=(a031*a061);
-  a061=(a061/a032);
-  a069=(a019+a061);
-  a069=casadi_sq(a069);
-  a071=(a071/a069);
-  a053=(a053*a071);
-  a061=(a023+a061);
-  a061=casadi_sq(a061);
-  a076=(a076/a061);
-  a074=(a074*a076);
-  a053=(a053+a074);
-  a053=(a041?a053:0);
-  a041=(!a041);
-  a041=(a041?a027:0);
-  a053=(a053+a041);
-  a066=(a066?a053:0);
-  a072=(a072+a066);
-  a066=(a072<a039);
-  a030=(a030+a066);
-  a066=arg[2]? arg[2][55] : 0;
-  a041=(a007<a066);
-  a074=(a041&&a010);
-  a076=arg[2]? arg[2][48] : 0;
-  a061=(a012-a076);
-  a071=arg[2]? arg[2][54] : 0;
-  a069=(a071+a016);
-  a077=(a069+a018);
-  a077=casadi_sq(a077);
-  a077=(a006/a077);
-  a078=arg[2]? arg[2][50] : 0;
-  a079=(a021-a078);
-  a079=(a020*a079);
-  a079=(a061+a079);
-  a080=(a077*a079);
-  a080=(a061*a080);
-  a081=arg[2]? arg[2][49] : 0;
-  a082=(a025-a081);
-  a083=arg[2]? arg[2][51] : 0;
-  a084=(a028-a083);
-  a084=(a020*a084);
-  a084=(a082+a084);
-  a077=(a077*a084);
-  a077=(a082*a077);
-  a080=(a080+a077);
-  a077=(a080<a006);
-  a074=(a074&&a077);
-  a080=(a080-a006);
-  a080=(a074?a080:0);
-  a074=(!a074);
-  a069=(a031*a069);
-  a069=(a069/a032);
-  a077=(a019+a069);
-  a077=casadi_sq(a077);
-  a079=(a079/a077);
-  a061=(a061*a079);
-  a069=(a023+a069);
-  a069=casadi_sq(a069);
-  a084=(a084/a069);
-  a082=(a082*a084);
-  a061=(a061+a082);
-  a061=(a041?a061:0);
-  a041=(!a041);
-  a041=(a041?a027:0);
-  a061=(a061+a041);
-  a074=(a074?a061:0);
-  a080=(a080+a074);
-  a074=(a080<a039);
-  a030=(a030+a074);
-  a074=arg[2]? arg[2][63] : 0;
-  a041=(a007<a074);
-  a082=(a041&&a010);
-  a084=arg[2]? arg[2][56] : 0;
-  a069=(a012-a084);
-  a079=arg[2]? arg[2][62] : 0;
-  a077=(a079+a016);
-  a085=(a077+a018);
-  a085=casadi_sq(a085);
-  a085=(a006/a085);
-  a086=arg[2]? arg[2][58] : 0;
-  a087=(a021-a086);
-  a087=(a020*a087);
-  a087=(a069+a087);
-  a088=(a085*a087);
-  a088=(a069*a088);
-  a089=arg[2]? arg[2][57] : 0;
-  a090=(a025-a089);
-  a091=arg[2]? arg[2][59] : 0;
-  a092=(a028-a091);
-  a092=(a020*a092);
-  a092=(a090+a092);
-  a085=(a085*a092);
-  a085=(a090*a085);
-  a088=(a088+a085);
-  a085=(a088<a006);
-  a082=(a082&&a085);
-  a088=(a088-a006);
-  a088=(a082?a088:0);
-  a082=(!a082);
-  a077=(a031*a077);
-  a077=(a077/a032);
-  a085=(a019+a077);
-  a085=casadi_sq(a085);
-  a087=(a087/a085);
-  a069=(a069*a087);
-  a077=(a023+a077);
-  a077=casadi_sq(a077);
-  a092=(a092/a077);
-  a090=(a090*a092);
-  a069=(a069+a090);
-  a069=(a041?a069:0);
-  a041=(!a041);
-  a041=(a041?a027:0);
-  a069=(a069+a041);
-  a082=(a082?a069:0);
-  a088=(a088+a082);
-  a082=(a088<a039);
-  a030=(a030+a082);
-  a082=0.;
-  a041=(a030==a082);
-  a090=(a041*a034);
-  a092=(a039<=a024);
-  a077=(a048<a024);
-  a092=(a092+a077);
-  a077=(a056<a024);
-  a092=(a092+a077);
-  a077=(a064<a024);
-  a092=(a092+a077);
-  a077=(a072<a024);
-  a092=(a092+a077);
-  a077=(a080<a024);
-  a092=(a092+a077);
-  a077=(a088<a024);
-  a092=(a092+a077);
-  a077=(a092==a082);
-  a087=(a077*a015);
-  a090=(a090+a087);
-  a087=(a039<=a048);
-  a085=(a024<=a048);
-  a087=(a087+a085);
-  a085=(a056<a048);
-  a087=(a087+a085);
-  a085=(a064<a048);
-  a087=(a087+a085);
-  a085=(a072<a048);
-  a087=(a087+a085);
-  a085=(a080<a048);
-  a087=(a087+a085);
-  a085=(a088<a048);
-  a087=(a087+a085);
-  a085=(a087==a082);
-  a093=(a085*a036);
-  a090=(a090+a093);
-  a093=(a039<=a056);
-  a094=(a024<=a056);
-  a093=(a093+a094);
-  a094=(a048<=a056);
-  a093=(a093+a094);
-  a094=(a064<a056);
-  a093=(a093+a094);
-  a094=(a072<a056);
-  a093=(a093+a094);
-  a094=(a080<a056);
-  a093=(a093+a094);
-  a094=(a088<a056);
-  a093=(a093+a094);
-  a094=(a093==a082);
-  a095=(a094*a047);
-  a090=(a090+a095);
-  a095=(a039<=a064);
-  a096=(a024<=a064);
-  a095=(a095+a096);
-  a096=(a048<=a064);
-  a095=(a095+a096);
-  a096=(a056<=a064);
-  a095=(a095+a096);
-  a096=(a072<a064);
-  a095=(a095+a096);
-  a096=(a080<a064);
-  a095=(a095+a096);
-  a096=(a088<a064);
-  a095=(a095+a096);
-  a096=(a095==a082);
-  a097=(a096*a055);
-  a090=(a090+a097);
-  a097=(a039<=a072);
-  a098=(a024<=a072);
-  a097=(a097+a098);
-  a098=(a048<=a072);
-  a097=(a097+a098);
-  a098=(a056<=a072);
-  a097=(a097+a098);
-  a098=(a064<=a072);
-  a097=(a097+a098);
-  a098=(a080<a072);
-  a097=(a097+a098);
-  a098=(a088<a072);
-  a097=(a097+a098);
-  a098=(a097==a082);
-  a099=(a098*a063);
-  a090=(a090+a099);
-  a099=(a039<=a080);
-  a100=(a024<=a080);
-  a099=(a099+a100);
-  a100=(a048<=a080);
-  a099=(a099+a100);
-  a100=(a056<=a080);
-  a099=(a099+a100);
-  a100=(a064<=a080);
-  a099=(a099+a100);
-  a100=(a072<=a080);
-  a099=(a099+a100);
-  a100=(a088<a080);
-  a099=(a099+a100);
-  a100=(a099==a082);
-  a101=(a100*a071);
-  a090=(a090+a101);
-  a039=(a039<=a088);
-  a024=(a024<=a088);
-  a039=(a039+a024);
-  a048=(a048<=a088);
-  a039=(a039+a048);
-  a056=(a056<=a088);
-  a039=(a039+a056);
-  a064=(a064<=a088);
-  a039=(a039+a064);
-  a072=(a072<=a088);
-  a039=(a039+a072);
-  a080=(a080<=a088);
-  a039=(a039+a080);
-  a080=(a039==a082);
-  a088=(a080*a079);
-  a090=(a090+a088);
-  a090=(a090+a016);
-  a088=(a090+a018);
-  a088=casadi_sq(a088);
-  a088=(a006/a088);
-  a072=(a041*a017);
-  a064=(a077*a013);
-  a072=(a072+a064);
-  a064=(a085*a035);
-  a072=(a072+a064);
-  a064=(a094*a052);
-  a072=(a072+a064);
-  a064=(a096*a060);
-  a072=(a072+a064);
-  a064=(a098*a068);
-  a072=(a072+a064);
-  a064=(a100*a076);
-  a072=(a072+a064);
-  a064=(a080*a084);
-  a072=(a072+a064);
-  a072=(a012-a072);
-  a064=(a088*a072);
-  a056=casadi_sq(a064);
-  a048=(a041*a040);
-  a024=(a077*a026);
-  a048=(a048+a024);
-  a024=(a085*a049);
-  a048=(a048+a024);
-  a024=(a094*a057);
-  a048=(a048+a024);
-  a024=(a096*a065);
-  a048=(a048+a024);
-  a024=(a098*a073);
-  a048=(a048+a024);
-  a024=(a100*a081);
-  a048=(a048+a024);
-  a024=(a080*a089);
-  a048=(a048+a024);
-  a048=(a025-a048);
-  a024=(a088*a048);
-  a101=casadi_sq(a024);
-  a056=(a056+a101);
-  a056=sqrt(a056);
-  a101=1.0000000000000000e-300;
-  a056=casadi_fmax(a056,a101);
-  a064=(a064/a056);
-  a030=(a030==a005);
-  a034=(a030*a034);
-  a092=(a092==a005);
-  a015=(a092*a015);
-  a034=(a034+a015);
-  a087=(a087==a005);
-  a036=(a087*a036);
-  a034=(a034+a036);
-  a093=(a093==a005);
-  a047=(a093*a047);
-  a034=(a034+a047);
-  a095=(a095==a005);
-  a055=(a095*a055);
-  a034=(a034+a055);
-  a097=(a097==a005);
-  a063=(a097*a063);
-  a034=(a034+a063);
-  a099=(a099==a005);
-  a071=(a099*a071);
-  a034=(a034+a071);
-  a039=(a039==a005);
-  a079=(a039*a079);
-  a034=(a034+a079);
-  a034=(a034+a016);
-  a018=(a034+a018);
-  a018=casadi_sq(a018);
-  a018=(a006/a018);
-  a017=(a030*a017);
-  a013=(a092*a013);
-  a017=(a017+a013);
-  a035=(a087*a035);
-  a017=(a017+a035);
-  a052=(a093*a052);
-  a017=(a017+a052);
-  a060=(a095*a060);
-  a017=(a017+a060);
-  a068=(a097*a068);
-  a017=(a017+a068);
-  a076=(a099*a076);
-  a017=(a017+a076);
-  a084=(a039*a084);
-  a017=(a017+a084);
-  a017=(a012-a017);
-  a084=(a018*a017);
-  a076=casadi_sq(a084);
-  a040=(a030*a040);
-  a026=(a092*a026);
-  a040=(a040+a026);
-  a049=(a087*a049);
-  a040=(a040+a049);
-  a057=(a093*a057);
-  a040=(a040+a057);
-  a065=(a095*a065);
-  a040=(a040+a065);
-  a073=(a097*a073);
-  a040=(a040+a073);
-  a081=(a099*a081);
-  a040=(a040+a081);
-  a089=(a039*a089);
-  a040=(a040+a089);
-  a040=(a025-a040);
-  a089=(a018*a040);
-  a081=casadi_sq(a089);
-  a076=(a076+a081);
-  a076=sqrt(a076);
-  a076=casadi_fmax(a076,a101);
-  a084=(a084/a076);
-  a081=(a064*a084);
-  a024=(a024/a056);
-  a089=(a089/a076);
-  a076=(a024*a089);
-  a081=(a081+a076);
-  a076=casadi_sq(a081);
-  a076=(a005-a076);
-  a056=(a004<a076);
-  a073=(a041*a011);
-  a065=(a077*a008);
-  a073=(a073+a065);
-  a065=(a085*a009);
-  a073=(a073+a065);
-  a065=(a094*a043);
-  a073=(a073+a065);
-  a065=(a096*a050);
-  a073=(a073+a065);
-  a065=(a098*a058);
-  a073=(a073+a065);
-  a065=(a100*a066);
-  a073=(a073+a065);
-  a065=(a080*a074);
-  a073=(a073+a065);
-  a073=(a007<a073);
-  a065=(a073&&a010);
-  a057=(a041*a037);
-  a049=(a077*a022);
-  a057=(a057+a049);
-  a049=(a085*a046);
-  a057=(a057+a049);
-  a049=(a094*a054);
-  a057=(a057+a049);
-  a049=(a096*a062);
-  a057=(a057+a049);
-  a049=(a098*a070);
-  a057=(a057+a049);
-  a049=(a100*a078);
-  a057=(a057+a049);
-  a049=(a080*a086);
-  a057=(a057+a049);
-  a057=(a021-a057);
-  a049=(a020*a057);
-  a049=(a072+a049);
-  a026=(a088*a049);
-  a026=(a072*a026);
-  a068=(a041*a042);
-  a060=(a077*a029);
-  a068=(a068+a060);
-  a060=(a085*a051);
-  a068=(a068+a060);
-  a060=(a094*a059);
-  a068=(a068+a060);
-  a060=(a096*a067);
-  a068=(a068+a060);
-  a060=(a098*a075);
-  a068=(a068+a060);
-  a060=(a100*a083);
-  a068=(a068+a060);
-  a060=(a080*a091);
-  a068=(a068+a060);
-  a068=(a028-a068);
-  a060=(a020*a068);
-  a060=(a048+a060);
-  a088=(a088*a060);
-  a088=(a048*a088);
-  a026=(a026+a088);
-  a088=(a026<a006);
-  a065=(a065&&a088);
-  a056=(a056&&a065);
-  a011=(a030*a011);
-  a008=(a092*a008);
-  a011=(a011+a008);
-  a009=(a087*a009);
-  a011=(a011+a009);
-  a043=(a093*a043);
-  a011=(a011+a043);
-  a050=(a095*a050);
-  a011=(a011+a050);
-  a058=(a097*a058);
-  a011=(a011+a058);
-  a066=(a099*a066);
-  a011=(a011+a066);
-  a074=(a039*a074);
-  a011=(a011+a074);
-  a011=(a007<a011);
-  a010=(a011&&a010);
-  a037=(a030*a037);
-  a022=(a092*a022);
-  a037=(a037+a022);
-  a046=(a087*a046);
-  a037=(a037+a046);
-  a054=(a093*a054);
-  a037=(a037+a054);
-  a062=(a095*a062);
-  a037=(a037+a062);
-  a070=(a097*a070);
-  a037=(a037+a070);
-  a078=(a099*a078);
-  a037=(a037+a078);
-  a086=(a039*a086);
-  a037=(a037+a086);
-  a037=(a021-a037);
-  a086=(a020*a037);
-  a086=(a017+a086);
-  a078=(a018*a086);
-  a078=(a017*a078);
-  a042=(a030*a042);
-  a029=(a092*a029);
-  a042=(a042+a029);
-  a051=(a087*a051);
-  a042=(a042+a051);
-  a059=(a093*a059);
-  a042=(a042+a059);
-  a067=(a095*a067);
-  a042=(a042+a067);
-  a075=(a097*a075);
-  a042=(a042+a075);
-  a083=(a099*a083);
-  a042=(a042+a083);
-  a091=(a039*a091);
-  a042=(a042+a091);
-  a042=(a028-a042);
-  a091=(a020*a042);
-  a091=(a040+a091);
-  a018=(a018*a091);
-  a018=(a040*a018);
-  a078=(a078+a018);
-  a018=(a078<a006);
-  a010=(a010&&a018);
-  a056=(a056&&a010);
-  a018=arg[3]? arg[3][14] : 0;
-  a026=(a006-a026);
-  a026=casadi_fmax(a026,a082);
-  a026=(a018*a026);
-  a083=2.;
-  a020=(a083/a020);
-  a075=(a064*a057);
-  a067=(a024*a068);
-  a075=(a075+a067);
-  a075=(a020*a075);
-  a026=(a026-a075);
-  a075=arg[2]? arg[2][4] : 0;
-  a067=(a041*a075);
-  a059=arg[2]? arg[2][12] : 0;
-  a051=(a077*a059);
-  a067=(a067+a051);
-  a051=arg[2]? arg[2][20] : 0;
-  a029=(a085*a051);
-  a067=(a067+a029);
-  a029=arg[2]? arg[2][28] : 0;
-  a070=(a094*a029);
-  a067=(a067+a070);
-  a070=arg[2]? arg[2][36] : 0;
-  a062=(a096*a070);
-  a067=(a067+a062);
-  a062=arg[2]? arg[2][44] : 0;
-  a054=(a098*a062);
-  a067=(a067+a054);
-  a054=arg[2]? arg[2][52] : 0;
-  a046=(a100*a054);
-  a067=(a067+a046);
-  a046=arg[2]? arg[2][60] : 0;
-  a022=(a080*a046);
-  a067=(a067+a022);
-  a022=(a064*a067);
-  a074=arg[2]? arg[2][5] : 0;
-  a041=(a041*a074);
-  a066=arg[2]? arg[2][13] : 0;
-  a058=(a077*a066);
-  a041=(a041+a058);
-  a058=arg[2]? arg[2][21] : 0;
-  a050=(a085*a058);
-  a041=(a041+a050);
-  a050=arg[2]? arg[2][29] : 0;
-  a043=(a094*a050);
-  a041=(a041+a043);
-  a043=arg[2]? arg[2][37] : 0;
-  a009=(a096*a043);
-  a041=(a041+a009);
-  a009=arg[2]? arg[2][45] : 0;
-  a008=(a098*a009);
-  a041=(a041+a008);
-  a008=arg[2]? arg[2][53] : 0;
-  a088=(a100*a008);
-  a041=(a041+a088);
-  a088=arg[2]? arg[2][61] : 0;
-  a052=(a080*a088);
-  a041=(a041+a052);
-  a052=(a024*a041);
-  a022=(a022+a052);
-  a026=(a026+a022);
-  a078=(a006-a078);
-  a078=casadi_fmax(a078,a082);
-  a078=(a018*a078);
-  a022=(a084*a037);
-  a052=(a089*a042);
-  a022=(a022+a052);
-  a022=(a020*a022);
-  a078=(a078-a022);
-  a075=(a030*a075);
-  a059=(a092*a059);
-  a075=(a075+a059);
-  a051=(a087*a051);
-  a075=(a075+a051);
-  a029=(a093*a029);
-  a075=(a075+a029);
-  a070=(a095*a070);
-  a075=(a075+a070);
-  a062=(a097*a062);
-  a075=(a075+a062);
-  a054=(a099*a054);
-  a075=(a075+a054);
-  a046=(a039*a046);
-  a075=(a075+a046);
-  a046=(a084*a075);
-  a030=(a030*a074);
-  a092=(a092*a066);
-  a030=(a030+a092);
-  a087=(a087*a058);
-  a030=(a030+a087);
-  a093=(a093*a050);
-  a030=(a030+a093);
-  a095=(a095*a043);
-  a030=(a030+a095);
-  a097=(a097*a009);
-  a030=(a030+a097);
-  a099=(a099*a008);
-  a030=(a030+a099);
-  a039=(a039*a088);
-  a030=(a030+a039);
-  a039=(a089*a030);
-  a046=(a046+a039);
-  a078=(a078+a046);
-  a046=(a081*a078);
-  a046=(a026-a046);
-  a039=(a046*a024);
-  a081=(a081*a026);
-  a081=(a078-a081);
-  a088=(a081*a089);
-  a039=(a039+a088);
-  a076=casadi_fmax(a076,a004);
-  a039=(a039/a076);
-  a088=(a003-a039);
-  a099=-3.9240000000000002e+01;
-  a008=casadi_fmax(a088,a099);
-  a097=3.9240000000000002e+01;
-  a008=casadi_fmin(a008,a097);
-  a088=(a088-a008);
-  a039=(a039+a088);
-  a088=(a003-a039);
-  a009=arg[3]? arg[3][11] : 0;
-  a088=casadi_fmax(a088,a009);
-  a095=1.5000000000000000e+00;
-  a001=casadi_fmin(a001,a095);
-  a001=tan(a001);
-  a095=(a088*a001);
-  a046=(a046*a064);
-  a081=(a081*a084);
-  a046=(a046+a081);
-  a046=(a046/a076);
-  a076=1.5397776000000001e+03;
-  a008=casadi_sq(a008);
-  a008=(a076-a008);
-  a008=casadi_fmax(a008,a082);
-  a081=casadi_sq(a046);
-  a043=(a008<a081);
-  a008=(a008/a081);
-  a081=(a082<a008);
-  a008=sqrt(a008);
-  a081=(a081?a008:0);
-  a081=(a043?a081:0);
-  a043=(!a043);
-  a043=(a043?a005:0);
-  a081=(a081+a043);
-  a046=(a046*a081);
-  a081=casadi_fabs(a046);
-  a043=(a095<a081);
-  a081=casadi_fmax(a081,a101);
-  a095=(a095/a081);
-  a095=(a043?a095:0);
-  a043=(!a043);
-  a043=(a043?a005:0);
-  a095=(a095+a043);
-  a095=(a095*a046);
-  a095=(a002?a095:0);
-  a043=(!a002);
-  a081=(a043?a046:0);
-  a095=(a095+a081);
-  a088=(a003-a088);
-  a088=(a002?a088:0);
-  a081=(a043?a039:0);
-  a088=(a088+a081);
-  a081=(a003-a088);
-  a008=casadi_fmax(a081,a099);
-  a008=casadi_fmin(a008,a097);
-  a093=casadi_sq(a008);
-  a093=(a076-a093);
-  a093=casadi_fmax(a093,a082);
-  a050=casadi_sq(a095);
-  a087=(a093<a050);
-  a093=(a093/a050);
-  a050=(a082<a093);
-  a093=sqrt(a093);
-  a050=(a050?a093:0);
-  a050=(a087?a050:0);
-  a087=(!a087);
-  a087=(a087?a005:0);
-  a050=(a050+a087);
-  a095=(a095*a050);
-  a050=(a064*a095);
-  a081=(a081-a008);
-  a088=(a088+a081);
-  a081=(a024*a088);
-  a050=(a050+a081);
-  a050=(a026-a050);
-  a050=(a065?a050:0);
-  a050=casadi_fmax(a082,a050);
-  a095=(a084*a095);
-  a088=(a089*a088);
-  a095=(a095+a088);
-  a095=(a078-a095);
-  a095=(a010?a095:0);
-  a050=casadi_fmax(a050,a095);
-  a095=(a005&&a010);
-  a088=(a078*a089);
-  a081=(a003-a088);
-  a008=casadi_fmax(a081,a099);
-  a008=casadi_fmin(a008,a097);
-  a081=(a081-a008);
-  a088=(a088+a081);
-  a081=(a003-a088);
-  a081=casadi_fmax(a081,a009);
-  a087=(a081*a001);
-  a093=(a078*a084);
-  a008=casadi_sq(a008);
-  a008=(a076-a008);
-  a008=casadi_fmax(a008,a082);
-  a058=casadi_sq(a093);
-  a092=(a008<a058);
-  a008=(a008/a058);
-  a058=(a082<a008);
-  a008=sqrt(a008);
-  a058=(a058?a008:0);
-  a058=(a092?a058:0);
-  a092=(!a092);
-  a092=(a092?a005:0);
-  a058=(a058+a092);
-  a093=(a093*a058);
-  a058=casadi_fabs(a093);
-  a092=(a087<a058);
-  a058=casadi_fmax(a058,a101);
-  a087=(a087/a058);
-  a087=(a092?a087:0);
-  a092=(!a092);
-  a092=(a092?a005:0);
-  a087=(a087+a092);
-  a087=(a087*a093);
-  a087=(a002?a087:0);
-  a092=(a043?a093:0);
-  a087=(a087+a092);
-  a081=(a003-a081);
-  a081=(a002?a081:0);
-  a092=(a043?a088:0);
-  a081=(a081+a092);
-  a092=(a003-a081);
-  a058=casadi_fmax(a092,a099);
-  a058=casadi_fmin(a058,a097);
-  a008=casadi_sq(a058);
-  a008=(a076-a008);
-  a008=casadi_fmax(a008,a082);
-  a066=casadi_sq(a087);
-  a074=(a008<a066);
-  a008=(a008/a066);
-  a066=(a082<a008);
-  a008=sqrt(a008);
-  a066=(a066?a008:0);
-  a066=(a074?a066:0);
-  a074=(!a074);
-  a074=(a074?a005:0);
-  a066=(a066+a074);
-  a087=(a087*a066);
-  a066=(a064*a087);
-  a092=(a092-a058);
-  a081=(a081+a092);
-  a092=(a024*a081);
-  a066=(a066+a092);
-  a066=(a026-a066);
-  a066=(a065?a066:0);
-  a066=casadi_fmax(a082,a066);
-  a087=(a084*a087);
-  a081=(a089*a081);
-  a087=(a087+a081);
-  a087=(a078-a087);
-  a087=(a010?a087:0);
-  a066=casadi_fmax(a066,a087);
-  a087=(a005&&a065);
-  a081=(a026*a024);
-  a092=(a003-a081);
-  a058=casadi_fmax(a092,a099);
-  a058=casadi_fmin(a058,a097);
-  a092=(a092-a058);
-  a081=(a081+a092);
-  a092=(a003-a081);
-  a092=casadi_fmax(a092,a009);
-  a074=(a092*a001);
-  a008=(a026*a064);
-  a058=casadi_sq(a058);
-  a058=(a076-a058);
-  a058=casadi_fmax(a058,a082);
-  a054=casadi_sq(a008);
-  a062=(a058<a054);
-  a058=(a058/a054);
-  a054=(a082<a058);
-  a058=sqrt(a058);
-  a054=(a054?a058:0);
-  a054=(a062?a054:0);
-  a062=(!a062);
-  a062=(a062?a005:0);
-  a054=(a054+a062);
-  a008=(a008*a054);
-  a054=casadi_fabs(a008);
-  a062=(a074<a054);
-  a054=casadi_fmax(a054,a101);
-  a074=(a074/a054);
-  a074=(a062?a074:0);
-  a062=(!a062);
-  a062=(a062?a005:0);
-  a074=(a074+a062);
-  a074=(a074*a008);
-  a074=(a002?a074:0);
-  a062=(a043?a008:0);
-  a074=(a074+a062);
-  a092=(a003-a092);
-  a092=(a002?a092:0);
-  a062=(a043?a081:0);
-  a092=(a092+a062);
-  a062=(a003-a092);
-  a054=casadi_fmax(a062,a099);
-  a054=casadi_fmin(a054,a097);
-  a058=casadi_sq(a054);
-  a058=(a076-a058);
-  a058=casadi_fmax(a058,a082);
-  a070=casadi_sq(a074);
-  a029=(a058<a070);
-  a058=(a058/a070);
-  a070=(a082<a058);
-  a058=sqrt(a058);
-  a070=(a070?a058:0);
-  a070=(a029?a070:0);
-  a029=(!a029);
-  a029=(a029?a005:0);
-  a070=(a070+a029);
-  a074=(a074*a070);
-  a070=(a064*a074);
-  a062=(a062-a054);
-  a092=(a092+a062);
-  a062=(a024*a092);
-  a070=(a070+a062);
-  a070=(a026-a070);
-  a070=(a065?a070:0);
-  a070=casadi_fmax(a082,a070);
-  a074=(a084*a074);
-  a092=(a089*a092);
-  a074=(a074+a092);
-  a074=(a078-a074);
-  a074=(a010?a074:0);
-  a070=casadi_fmax(a070,a074);
-  a090=(a031*a090);
-  a090=(a090/a032);
-  a074=(a019+a090);
-  a074=casadi_sq(a074);
-  a092=(a072/a074);
-  a062=casadi_sq(a092);
-  a090=(a023+a090);
-  a090=casadi_sq(a090);
-  a054=(a048/a090);
-  a029=casadi_sq(a054);
-  a062=(a062+a029);
-  a062=sqrt(a062);
-  a062=casadi_fmax(a062,a101);
-  a092=(a092/a062);
-  a031=(a031*a034);
-  a031=(a031/a032);
-  a019=(a019+a031);
-  a019=casadi_sq(a019);
-  a032=(a017/a019);
-  a034=casadi_sq(a032);
-  a023=(a023+a031);
-  a023=casadi_sq(a023);
-  a031=(a040/a023);
-  a029=casadi_sq(a031);
-  a034=(a034+a029);
-  a034=sqrt(a034);
-  a034=casadi_fmax(a034,a101);
-  a032=(a032/a034);
-  a029=(a092*a032);
-  a054=(a054/a062);
-  a031=(a031/a034);
-  a034=(a054*a031);
-  a029=(a029+a034);
-  a034=casadi_sq(a029);
-  a034=(a005-a034);
-  a062=(a004<a034);
-  a049=(a049/a074);
-  a072=(a072*a049);
-  a060=(a060/a090);
-  a048=(a048*a060);
-  a072=(a072+a048);
-  a048=(a073?a072:0);
-  a073=(!a073);
-  a073=(a073?a027:0);
-  a048=(a048+a073);
-  a073=(a048<a006);
-  a062=(a062&&a073);
-  a086=(a086/a019);
-  a017=(a017*a086);
-  a091=(a091/a023);
-  a040=(a040*a091);
-  a017=(a017+a040);
-  a040=(a011?a017:0);
-  a011=(!a011);
-  a011=(a011?a027:0);
-  a040=(a040+a011);
-  a040=(a040<a006);
-  a062=(a062&&a040);
-  a072=(a006-a072);
-  a072=casadi_fmax(a072,a082);
-  a072=(a018*a072);
-  a057=(a092*a057);
-  a068=(a054*a068);
-  a057=(a057+a068);
-  a057=(a020*a057);
-  a068=(a072-a057);
-  a011=(a092*a067);
-  a091=(a054*a041);
-  a011=(a011+a091);
-  a068=(a068+a011);
-  a011=arg[3]? arg[3][18] : 0;
-  a011=(a011<a007);
-  a007=arg[3]? arg[3][17] : 0;
-  a091=arg[1]? arg[1][2] : 0;
-  a023=arg[3]? arg[3][0] : 0;
-  a086=arg[3]? arg[3][1] : 0;
-  a019=(a023/a086);
-  a060=arg[1]? arg[1][0] : 0;
-  a060=(a060-a012);
-  a019=(a019*a060);
-  a019=(a091+a019);
-  a012=casadi_sq(a019);
-  a090=arg[1]? arg[1][3] : 0;
-  a049=arg[3]? arg[3][2] : 0;
-  a074=arg[3]? arg[3][3] : 0;
-  a058=(a049/a074);
-  a051=arg[1]? arg[1][1] : 0;
-  a051=(a051-a025);
-  a058=(a058*a051);
-  a058=(a090+a058);
-  a025=casadi_sq(a058);
-  a012=(a012+a025);
-  a012=sqrt(a012);
-  a025=(a007<a012);
-  a059=arg[1]? arg[1][4] : 0;
-  a091=(a091-a021);
-  a091=(a086*a091);
-  a059=(a059+a091);
-  a023=(a023*a060);
-  a059=(a059+a023);
-  a012=casadi_fmax(a012,a101);
-  a007=(a007/a012);
-  a007=(a005-a007);
-  a019=(a007*a019);
-  a086=(a086*a019);
-  a086=(a059-a086);
-  a086=(a025?a086:0);
-  a019=(!a025);
-  a059=(a019?a059:0);
-  a086=(a086+a059);
-  a059=(a092*a086);
-  a012=arg[1]? arg[1][5] : 0;
-  a090=(a090-a028);
-  a090=(a074*a090);
-  a012=(a012+a090);
-  a049=(a049*a051);
-  a012=(a012+a049);
-  a007=(a007*a058);
-  a074=(a074*a007);
-  a074=(a012-a074);
-  a025=(a025?a074:0);
-  a019=(a019?a012:0);
-  a025=(a025+a019);
-  a019=(a054*a025);
-  a059=(a059+a019);
-  a059=(a059<a068);
-  a011=(a011||a059);
-  a011=(a073&&a011);
-  a059=(a086-a067);
-  a019=(a092*a059);
-  a012=(a025-a041);
-  a074=(a054*a012);
-  a019=(a019+a074);
-  a057=(a057+a019);
-  a074=(a057*a092);
-  a074=(a059-a074);
-  a007=(a072*a092);
-  a074=(a074+a007);
-  a007=arg[3]? arg[3][15] : 0;
-  a058=(-a019);
-  a058=casadi_fmax(a058,a082);
-  a007=(a007*a058);
-  a049=(a019*a092);
-  a059=(a059-a049);
-  a049=casadi_sq(a059);
-  a019=(a019*a054);
-  a019=(a012-a019);
-  a051=casadi_sq(a019);
-  a049=(a049+a051);
-  a051=(a082<a049);
-  a049=sqrt(a049);
-  a051=(a051?a049:0);
-  a007=(a007-a051);
-  a007=casadi_fmax(a007,a082);
-  a051=arg[3]? arg[3][16] : 0;
-  a051=(a051*a058);
-  a058=(a051*a054);
-  a059=(a059-a058);
-  a058=(a007*a059);
-  a059=casadi_sq(a059);
-  a051=(a051*a092);
-  a019=(a019+a051);
-  a051=casadi_sq(a019);
-  a059=(a059+a051);
-  a051=(a082<a059);
-  a059=sqrt(a059);
-  a051=(a051?a059:0);
-  a051=casadi_fmax(a051,a101);
-  a058=(a058/a051);
-  a074=(a074+a058);
-  a074=(a074+a067);
-  a074=(a011?a074:0);
-  a067=(!a011);
-  a058=(a067?a086:0);
-  a074=(a074+a058);
-  a058=(a092*a074);
-  a057=(a057*a054);
-  a012=(a012-a057);
-  a072=(a072*a054);
-  a012=(a012+a072);
-  a007=(a007*a019);
-  a007=(a007/a051);
-  a012=(a012+a007);
-  a012=(a012+a041);
-  a012=(a011?a012:0);
-  a067=(a067?a025:0);
-  a012=(a012+a067);
-  a067=(a054*a012);
-  a058=(a058+a067);
-  a058=(a068-a058);
-  a017=(a006-a017);
-  a017=casadi_fmax(a017,a082);
-  a018=(a018*a017);
-  a037=(a032*a037);
-  a042=(a031*a042);
-  a037=(a037+a042);
-  a020=(a020*a037);
-  a018=(a018-a020);
-  a075=(a032*a075);
-  a030=(a031*a030);
-  a075=(a075+a030);
-  a018=(a018+a075);
-  a075=(a032*a074);
-  a030=(a031*a012);
-  a075=(a075+a030);
-  a075=(a018-a075);
-  a030=(a029*a075);
-  a030=(a058-a030);
-  a020=(a030*a092);
-  a029=(a029*a058);
-  a029=(a075-a029);
-  a037=(a029*a032);
-  a020=(a020+a037);
-  a034=casadi_fmax(a034,a004);
-  a020=(a020/a034);
-  a020=(a074+a020);
-  a030=(a030*a054);
-  a029=(a029*a031);
-  a030=(a030+a029);
-  a030=(a030/a034);
-  a030=(a012+a030);
-  a034=(a003-a030);
-  a029=casadi_fmax(a034,a099);
-  a029=casadi_fmin(a029,a097);
-  a004=casadi_sq(a029);
-  a004=(a076-a004);
-  a004=casadi_fmax(a004,a082);
-  a037=casadi_sq(a020);
-  a042=(a004<a037);
-  a004=(a004/a037);
-  a037=(a082<a004);
-  a004=sqrt(a004);
-  a037=(a037?a004:0);
-  a037=(a042?a037:0);
-  a042=(!a042);
-  a042=(a042?a005:0);
-  a037=(a037+a042);
-  a020=(a020*a037);
-  a037=(a092*a020);
-  a034=(a034-a029);
-  a030=(a030+a034);
-  a034=(a054*a030);
-  a037=(a037+a034);
-  a037=(a068-a037);
-  a037=(a073?a037:0);
-  a037=casadi_fmax(a082,a037);
-  a034=(a032*a020);
-  a029=(a031*a030);
-  a034=(a034+a029);
-  a034=(a018-a034);
-  a034=(a040?a034:0);
-  a037=casadi_fmax(a037,a034);
-  a034=(a005&&a040);
-  a029=(a075*a032);
-  a029=(a074+a029);
-  a075=(a075*a031);
-  a075=(a012+a075);
-  a042=(a003-a075);
-  a004=casadi_fmax(a042,a099);
-  a004=casadi_fmin(a004,a097);
-  a017=casadi_sq(a004);
-  a017=(a076-a017);
-  a017=casadi_fmax(a017,a082);
-  a067=casadi_sq(a029);
-  a041=(a017<a067);
-  a017=(a017/a067);
-  a067=(a082<a017);
-  a017=sqrt(a017);
-  a067=(a067?a017:0);
-  a067=(a041?a067:0);
-  a041=(!a041);
-  a041=(a041?a005:0);
-  a067=(a067+a041);
-  a029=(a029*a067);
-  a067=(a092*a029);
-  a042=(a042-a004);
-  a075=(a075+a042);
-  a042=(a054*a075);
-  a067=(a067+a042);
-  a067=(a068-a067);
-  a067=(a073?a067:0);
-  a067=casadi_fmax(a082,a067);
-  a042=(a032*a029);
-  a004=(a031*a075);
-  a042=(a042+a004);
-  a042=(a018-a042);
-  a042=(a040?a042:0);
-  a067=casadi_fmax(a067,a042);
-  a042=(a005&&a073);
-  a004=(a058*a092);
-  a004=(a074+a004);
-  a058=(a058*a054);
-  a058=(a012+a058);
-  a041=(a003-a058);
-  a017=casadi_fmax(a041,a099);
-  a017=casadi_fmin(a017,a097);
-  a007=casadi_sq(a017);
-  a007=(a076-a007);
-  a007=casadi_fmax(a007,a082);
-  a051=casadi_sq(a004);
-  a019=(a007<a051);
-  a007=(a007/a051);
-  a051=(a082<a007);
-  a007=sqrt(a007);
-  a051=(a051?a007:0);
-  a051=(a019?a051:0);
-  a019=(!a019);
-  a019=(a019?a005:0);
-  a051=(a051+a019);
-  a004=(a004*a051);
-  a051=(a092*a004);
-  a041=(a041-a017);
-  a058=(a058+a041);
-  a041=(a054*a058);
-  a051=(a051+a041);
-  a051=(a068-a051);
-  a051=(a073?a051:0);
-  a051=casadi_fmax(a082,a051);
-  a041=(a032*a004);
-  a017=(a031*a058);
-  a041=(a041+a017);
-  a041=(a018-a041);
-  a041=(a040?a041:0);
-  a051=casadi_fmax(a051,a041);
-  a041=(a003-a012);
-  a017=casadi_fmax(a041,a099);
-  a017=casadi_fmin(a017,a097);
-  a019=casadi_sq(a017);
-  a019=(a076-a019);
-  a019=casadi_fmax(a019,a082);
-  a007=casadi_sq(a074);
-  a072=(a019<a007);
-  a019=(a019/a007);
-  a007=(a082<a019);
-  a019=sqrt(a019);
-  a007=(a007?a019:0);
-  a007=(a072?a007:0);
-  a072=(!a072);
-  a072=(a072?a005:0);
-  a007=(a007+a072);
-  a007=(a074*a007);
-  a092=(a092*a007);
-  a041=(a041-a017);
-  a017=(a012+a041);
-  a054=(a054*a017);
-  a092=(a092+a054);
-  a068=(a068-a092);
-  a073=(a073?a068:0);
-  a073=casadi_fmax(a082,a073);
-  a032=(a032*a007);
-  a031=(a031*a017);
-  a032=(a032+a031);
-  a018=(a018-a032);
-  a040=(a040?a018:0);
-  a073=casadi_fmax(a073,a040);
-  a040=1.0000000000000001e-09;
-  a018=(a073-a040);
-  a018=(a051<a018);
-  a032=(a073+a040);
-  a032=(a051<=a032);
-  a031=(a004-a074);
-  a031=casadi_sq(a031);
-  a068=(a058-a012);
-  a068=casadi_sq(a068);
-  a031=(a031+a068);
-  a068=(a007-a074);
-  a068=casadi_sq(a068);
-  a041=casadi_sq(a041);
-  a068=(a068+a041);
-  a041=(a031<a068);
-  a032=(a032&&a041);
-  a018=(a018||a032);
-  a042=(a042&&a018);
-  a051=(a042?a051:0);
-  a018=(!a042);
-  a073=(a018?a073:0);
-  a051=(a051+a073);
-  a073=(a051-a040);
-  a073=(a067<a073);
-  a032=(a051+a040);
-  a032=(a067<=a032);
-  a041=(a029-a074);
-  a041=casadi_sq(a041);
-  a092=(a075-a012);
-  a092=casadi_sq(a092);
-  a041=(a041+a092);
-  a031=(a042?a031:0);
-  a068=(a018?a068:0);
-  a031=(a031+a068);
-  a068=(a041<a031);
-  a032=(a032&&a068);
-  a073=(a073||a032);
-  a034=(a034&&a073);
-  a067=(a034?a067:0);
-  a073=(!a034);
-  a051=(a073?a051:0);
-  a067=(a067+a051);
-  a051=(a067-a040);
-  a051=(a037<a051);
-  a067=(a067+a040);
-  a037=(a037<=a067);
-  a074=(a020-a074);
-  a074=casadi_sq(a074);
-  a012=(a030-a012);
-  a012=casadi_sq(a012);
-  a074=(a074+a012);
-  a041=(a034?a041:0);
-  a031=(a073?a031:0);
-  a041=(a041+a031);
-  a074=(a074<a041);
-  a037=(a037&&a074);
-  a051=(a051||a037);
-  a062=(a062&&a051);
-  a030=(a062?a030:0);
-  a051=(!a062);
-  a075=(a034?a075:0);
-  a058=(a042?a058:0);
-  a017=(a018?a017:0);
-  a058=(a058+a017);
-  a058=(a073?a058:0);
-  a075=(a075+a058);
-  a075=(a051?a075:0);
-  a030=(a030+a075);
-  a075=(a003-a030);
-  a058=casadi_fmax(a075,a099);
-  a058=casadi_fmin(a058,a097);
-  a075=(a075-a058);
-  a017=(a030+a075);
-  a037=(a003-a017);
-  a037=casadi_fmax(a037,a009);
-  a074=(a037*a001);
-  a062=(a062?a020:0);
-  a034=(a034?a029:0);
-  a042=(a042?a004:0);
-  a018=(a018?a007:0);
-  a042=(a042+a018);
-  a073=(a073?a042:0);
-  a034=(a034+a073);
-  a051=(a051?a034:0);
-  a062=(a062+a051);
-  a058=casadi_sq(a058);
-  a058=(a076-a058);
-  a058=casadi_fmax(a058,a082);
-  a051=casadi_sq(a062);
-  a034=(a058<a051);
-  a058=(a058/a051);
-  a051=(a082<a058);
-  a058=sqrt(a058);
-  a051=(a051?a058:0);
-  a051=(a034?a051:0);
-  a034=(!a034);
-  a034=(a034?a005:0);
-  a051=(a051+a034);
-  a051=(a062*a051);
-  a034=casadi_fabs(a051);
-  a058=(a074<a034);
-  a034=casadi_fmax(a034,a101);
-  a074=(a074/a034);
-  a074=(a058?a074:0);
-  a058=(!a058);
-  a058=(a058?a005:0);
-  a074=(a074+a058);
-  a074=(a074*a051);
-  a074=(a002?a074:0);
-  a058=(a043?a051:0);
-  a074=(a074+a058);
-  a037=(a003-a037);
-  a037=(a002?a037:0);
-  a058=(a043?a017:0);
-  a037=(a037+a058);
-  a058=(a003-a037);
-  a034=casadi_fmax(a058,a099);
-  a034=casadi_fmin(a034,a097);
-  a073=casadi_sq(a034);
-  a073=(a076-a073);
-  a073=casadi_fmax(a073,a082);
-  a042=casadi_sq(a074);
-  a018=(a073<a042);
-  a073=(a073/a042);
-  a042=(a082<a073);
-  a073=sqrt(a073);
-  a042=(a042?a073:0);
-  a042=(a018?a042:0);
-  a018=(!a018);
-  a018=(a018?a005:0);
-  a042=(a042+a018);
-  a074=(a074*a042);
-  a064=(a064*a074);
-  a058=(a058-a034);
-  a037=(a037+a058);
-  a024=(a024*a037);
-  a064=(a064+a024);
-  a026=(a026-a064);
-  a065=(a065?a026:0);
-  a065=casadi_fmax(a082,a065);
-  a084=(a084*a074);
-  a089=(a089*a037);
-  a084=(a084+a089);
-  a078=(a078-a084);
-  a010=(a010?a078:0);
-  a065=casadi_fmax(a065,a010);
-  a010=(a065-a040);
-  a010=(a070<a010);
-  a078=(a065+a040);
-  a078=(a070<=a078);
-  a084=(a008-a062);
-  a084=casadi_sq(a084);
-  a089=(a081-a030);
-  a089=casadi_sq(a089);
-  a084=(a084+a089);
-  a089=(a051-a062);
-  a089=casadi_sq(a089);
-  a075=casadi_sq(a075);
-  a089=(a089+a075);
-  a075=(a084<a089);
-  a078=(a078&&a075);
-  a010=(a010||a078);
-  a087=(a087&&a010);
-  a070=(a087?a070:0);
-  a010=(!a087);
-  a065=(a010?a065:0);
-  a070=(a070+a065);
-  a065=(a070-a040);
-  a065=(a066<a065);
-  a078=(a070+a040);
-  a078=(a066<=a078);
-  a075=(a093-a062);
-  a075=casadi_sq(a075);
-  a037=(a088-a030);
-  a037=casadi_sq(a037);
-  a075=(a075+a037);
-  a084=(a087?a084:0);
-  a089=(a010?a089:0);
-  a084=(a084+a089);
-  a089=(a075<a084);
-  a078=(a078&&a089);
-  a065=(a065||a078);
-  a095=(a095&&a065);
-  a066=(a095?a066:0);
-  a065=(!a095);
-  a070=(a065?a070:0);
-  a066=(a066+a070);
-  a070=(a066-a040);
-  a070=(a050<a070);
-  a066=(a066+a040);
-  a050=(a050<=a066);
-  a062=(a046-a062);
-  a062=casadi_sq(a062);
-  a030=(a039-a030);
-  a030=casadi_sq(a030);
-  a062=(a062+a030);
-  a075=(a095?a075:0);
-  a084=(a065?a084:0);
-  a075=(a075+a084);
-  a062=(a062<a075);
-  a050=(a050&&a062);
-  a070=(a070||a050);
-  a056=(a056&&a070);
-  a039=(a056?a039:0);
-  a070=(!a056);
-  a088=(a095?a088:0);
-  a081=(a087?a081:0);
-  a017=(a010?a017:0);
-  a081=(a081+a017);
-  a081=(a065?a081:0);
-  a088=(a088+a081);
-  a088=(a070?a088:0);
-  a039=(a039+a088);
-  a088=(a003-a039);
-  a088=casadi_fmax(a088,a009);
-  a001=(a088*a001);
-  a056=(a056?a046:0);
-  a095=(a095?a093:0);
-  a087=(a087?a008:0);
-  a010=(a010?a051:0);
-  a087=(a087+a010);
-  a065=(a065?a087:0);
-  a095=(a095+a065);
-  a070=(a070?a095:0);
-  a056=(a056+a070);
-  a070=casadi_fabs(a056);
-  a095=(a001<a070);
-  a070=casadi_fmax(a070,a101);
-  a001=(a001/a070);
-  a001=(a095?a001:0);
-  a095=(!a095);
-  a095=(a095?a005:0);
-  a001=(a001+a095);
-  a001=(a001*a056);
-  a001=(a002?a001:0);
-  a095=(a043?a056:0);
-  a001=(a001+a095);
-  a088=(a003-a088);
-  a002=(a002?a088:0);
-  a043=(a043?a039:0);
-  a002=(a002+a043);
-  a043=(a003-a002);
-  a099=casadi_fmax(a043,a099);
-  a099=casadi_fmin(a099,a097);
-  a097=casadi_sq(a099);
-  a076=(a076-a097);
-  a076=casadi_fmax(a076,a082);
-  a097=casadi_sq(a001);
-  a088=(a076<a097);
-  a076=(a076/a097);
-  a097=(a082<a076);
-  a076=sqrt(a076);
-  a097=(a097?a076:0);
-  a097=(a088?a097:0);
-  a088=(!a088);
-  a088=(a088?a005:0);
-  a097=(a097+a088);
-  a001=(a001*a097);
-  a097=casadi_sq(a001);
-  a043=(a043-a099);
-  a002=(a002+a043);
-  a003=(a003-a002);
-  a043=casadi_sq(a003);
-  a097=(a097+a043);
-  a097=sqrt(a097);
-  a000=(a000*a097);
-  if (res[0]!=0) res[0][0]=a000;
-  a097=(-a001);
-  a097=atan2(a097,a003);
-  if (res[0]!=0) res[0][1]=a097;
-  if (res[0]!=0) res[0][2]=a082;
-  a003=arg[3]? arg[3][4] : 0;
-  a043=arg[0]? arg[0][4] : 0;
-  a097=(a097-a043);
-  a003=(a003*a097);
-  a097=arg[3]? arg[3][5] : 0;
-  a043=arg[0]? arg[0][5] : 0;
-  a097=(a097*a043);
-  a003=(a003-a097);
-  a097=-200.;
-  a003=casadi_fmax(a003,a097);
-  a097=200.;
-  a003=casadi_fmin(a003,a097);
-  if (res[1]!=0) res[1][0]=a003;
-  if (res[1]!=0) res[1][1]=a000;
-  if (res[2]!=0) res[2][0]=a001;
-  if (res[2]!=0) res[2][1]=a002;
-  if (res[3]!=0) res[3][0]=a056;
-  if (res[3]!=0) res[3][1]=a039;
-  if (res[4]!=0) res[4][0]=a086;
-  if (res[4]!=0) res[4][1]=a025;
-  if (res[5]!=0) res[5][0]=a048;
-  if (res[6]!=0) res[6][0]=a011;
-  a048=(a048<a027);
-  a085=(2.*a085);
-  a077=(a077+a085);
-  a085=3.;
-  a085=(a085*a094);
-  a077=(a077+a085);
-  a085=4.;
-  a085=(a085*a096);
-  a077=(a077+a085);
-  a085=5.;
-  a085=(a085*a098);
-  a077=(a077+a085);
-  a085=6.;
-  a085=(a085*a100);
-  a077=(a077+a085);
-  a085=7.;
-  a085=(a085*a080);
-  a077=(a077+a085);
-  a077=(a048?a077:0);
-  a048=(!a048);
-  a085=-1.;
-  a048=(a048?a085:0);
-  a077=(a077+a048);
-  if (res[7]!=0) res[7][0]=a077;
-  a033=(a033<a006);
-  a014=(a014<a006);
-  a033=(a033+a014);
-  a038=(a038<a006);
-  a033=(a033+a038);
-  a044=(a044<a006);
-  a033=(a033+a044);
-  a045=(a045<a006);
-  a033=(a033+a045);
-  a053=(a053<a006);
-  a033=(a033+a053);
-  a061=(a061<a006);
-  a033=(a033+a061);
-  a069=(a069<a006);
-  a033=(a033+a069);
-  a033=(a033-a083);
-  a033=casadi_fmax(a033,a082);
-  if (res[8]!=0) res[8][0]=a033;
-  return 0;
-}
-
-/* exact_attitude_step:(x[6],setpoint[3],phi[77])->(x_next[6]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
-  casadi_real a84, a85, a86;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=arg[0]? arg[0][1] : 0;
-  a02=arg[2]? arg[2][0] : 0;
-  a03=(a01*a02);
-  a00=(a00+a03);
-  a03=arg[1]? arg[1][0] : 0;
-  a04=2.9999999999999999e-01;
-  a05=(a03/a04);
-  a06=arg[0]? arg[0][4] : 0;
-  a07=cos(a06);
-  a07=(a05*a07);
-  a08=arg[2]? arg[2][73] : 0;
-  a08=(a08*a06);
-  a09=arg[2]? arg[2][74] : 0;
-  a10=arg[0]? arg[0][5] : 0;
-  a09=(a09*a10);
-  a08=(a08+a09);
-  a09=arg[2]? arg[2][75] : 0;
-  a11=arg[1]? arg[1][1] : 0;
-  a09=(a09*a11);
-  a08=(a08+a09);
-  a09=arg[2]? arg[2][76] : 0;
-  a12=arg[1]? arg[1][2] : 0;
-  a09=(a09*a12);
-  a08=(a08+a09);
-  a09=(a07*a08);
-  a13=1.7361111111111112e-02;
-  a14=(a13*a02);
-  a15=7.0438540862036436e-03;
-  a15=(a15*a02);
-  a15=(a02-a15);
-  a15=(a14*a15);
-  a16=(a03/a04);
-  a17=arg[2]? arg[2][1] : 0;
-  a17=(a17*a06);
-  a18=arg[2]? arg[2][2] : 0;
-  a18=(a18*a10);
-  a17=(a17+a18);
-  a18=arg[2]? arg[2][3] : 0;
-  a18=(a18*a11);
-  a17=(a17+a18);
-  a18=arg[2]? arg[2][4] : 0;
-  a18=(a18*a12);
-  a17=(a17+a18);
-  a18=sin(a17);
-  a18=(a16*a18);
-  a19=(a15*a18);
-  a09=(a09+a19);
-  a19=2.7777777777777776e-02;
-  a20=(a19*a02);
-  a21=3.1250000000000000e-02;
-  a21=(a21*a02);
-  a21=(a02-a21);
-  a21=(a20*a21);
-  a22=(a03/a04);
-  a23=arg[2]? arg[2][5] : 0;
-  a23=(a23*a06);
-  a24=arg[2]? arg[2][6] : 0;
-  a24=(a24*a10);
-  a23=(a23+a24);
-  a24=arg[2]? arg[2][7] : 0;
-  a24=(a24*a11);
-  a23=(a23+a24);
-  a24=arg[2]? arg[2][8] : 0;
-  a24=(a24*a12);
-  a23=(a23+a24);
-  a24=sin(a23);
-  a24=(a22*a24);
-  a25=(a21*a24);
-  a09=(a09+a25);
-  a25=(a13*a02);
-  a26=5.5456145913796356e-02;
-  a26=(a26*a02);
-  a26=(a02-a26);
-  a26=(a25*a26);
-  a27=(a03/a04);
-  a28=arg[2]? arg[2][9] : 0;
-  a28=(a28*a06);
-  a29=arg[2]? arg[2][10] : 0;
-  a29=(a29*a10);
-  a28=(a28+a29);
-  a29=arg[2]? arg[2][11] : 0;
-  a29=(a29*a11);
-  a28=(a28+a29);
-  a29=arg[2]? arg[2][12] : 0;
-  a29=(a29*a12);
-  a28=(a28+a29);
-  a29=sin(a28);
-  a29=(a27*a29);
-  a30=(a26*a29);
-  a09=(a09+a30);
-  a30=(a13*a02);
-  a31=6.9543854086203644e-02;
-  a31=(a31*a02);
-  a31=(a02-a31);
-  a31=(a30*a31);
-  a32=(a03/a04);
-  a33=arg[2]? arg[2][13] : 0;
-  a33=(a33*a06);
-  a34=arg[2]? arg[2][14] : 0;
-  a34=(a34*a10);
-  a33=(a33+a34);
-  a34=arg[2]? arg[2][15] : 0;
-  a34=(a34*a11);
-  a33=(a33+a34);
-  a34=arg[2]? arg[2][16] : 0;
-  a34=(a34*a12);
-  a33=(a33+a34);
-  a34=sin(a33);
-  a34=(a32*a34);
-  a35=(a31*a34);
-  a09=(a09+a35);
-  a19=(a19*a02);
-  a35=9.3750000000000000e-02;
-  a35=(a35*a02);
-  a35=(a02-a35);
-  a35=(a19*a35);
-  a36=(a03/a04);
-  a37=arg[2]? arg[2][17] : 0;
-  a37=(a37*a06);
-  a38=arg[2]? arg[2][18] : 0;
-  a38=(a38*a10);
-  a37=(a37+a38);
-  a38=arg[2]? arg[2][19] : 0;
-  a38=(a38*a11);
-  a37=(a37+a38);
-  a38=arg[2]? arg[2][20] : 0;
-  a38=(a38*a12);
-  a37=(a37+a38);
-  a38=sin(a37);
-  a38=(a36*a38);
-  a39=(a35*a38);
-  a09=(a09+a39);
-  a13=(a13*a02);
-  a39=1.1795614591379636e-01;
-  a39=(a39*a02);
-  a39=(a02-a39);
-  a39=(a13*a39);
-  a40=(a03/a04);
-  a41=arg[2]? arg[2][21] : 0;
-  a41=(a41*a06);
-  a42=arg[2]? arg[2][22] : 0;
-  a42=(a42*a10);
-  a41=(a41+a42);
-  a42=arg[2]? arg[2][23] : 0;
-  a42=(a42*a11);
-  a41=(a41+a42);
-  a42=arg[2]? arg[2][24] : 0;
-  a42=(a42*a12);
-  a41=(a41+a42);
-  a42=sin(a41);
-  a42=(a40*a42);
-  a43=(a39*a42);
-  a09=(a09+a43);
-  a43=3.4722222222222224e-02;
-  a44=(a43*a02);
-  a45=1.3908770817240729e-01;
-  a45=(a45*a02);
-  a45=(a02-a45);
-  a45=(a44*a45);
-  a46=(a03/a04);
-  a47=arg[2]? arg[2][25] : 0;
-  a47=(a47*a06);
-  a48=arg[2]? arg[2][26] : 0;
-  a48=(a48*a10);
-  a47=(a47+a48);
-  a48=arg[2]? arg[2][27] : 0;
-  a48=(a48*a11);
-  a47=(a47+a48);
-  a48=arg[2]? arg[2][28] : 0;
-  a48=(a48*a12);
-  a47=(a47+a48);
-  a48=sin(a47);
-  a48=(a46*a48);
-  a49=(a45*a48);
-  a09=(a09+a49);
-  a49=5.5555555555555552e-02;
-  a49=(a49*a02);
-  a50=1.8750000000000000e-01;
-  a50=(a50*a02);
-  a50=(a02-a50);
-  a50=(a49*a50);
-  a51=(a03/a04);
-  a52=arg[2]? arg[2][29] : 0;
-  a52=(a52*a06);
-  a53=arg[2]? arg[2][30] : 0;
-  a53=(a53*a10);
-  a52=(a52+a53);
-  a53=arg[2]? arg[2][31] : 0;
-  a53=(a53*a11);
-  a52=(a52+a53);
-  a53=arg[2]? arg[2][32] : 0;
-  a53=(a53*a12);
-  a52=(a52+a53);
-  a53=sin(a52);
-  a53=(a51*a53);
-  a54=(a50*a53);
-  a09=(a09+a54);
-  a43=(a43*a02);
-  a54=2.3591229182759271e-01;
-  a54=(a54*a02);
-  a54=(a02-a54);
-  a54=(a43*a54);
-  a55=(a03/a04);
-  a56=arg[2]? arg[2][33] : 0;
-  a56=(a56*a06);
-  a57=arg[2]? arg[2][34] : 0;
-  a57=(a57*a10);
-  a56=(a56+a57);
-  a57=arg[2]? arg[2][35] : 0;
-  a57=(a57*a11);
-  a56=(a56+a57);
-  a57=arg[2]? arg[2][36] : 0;
-  a57=(a57*a12);
-  a56=(a56+a57);
-  a57=sin(a56);
-  a57=(a55*a57);
-  a58=(a54*a57);
-  a09=(a09+a58);
-  a58=6.9444444444444448e-02;
-  a59=(a58*a02);
-  a60=2.7817541634481457e-01;
-  a60=(a60*a02);
-  a60=(a02-a60);
-  a60=(a59*a60);
-  a61=(a03/a04);
-  a62=arg[2]? arg[2][37] : 0;
-  a62=(a62*a06);
-  a63=arg[2]? arg[2][38] : 0;
-  a63=(a63*a10);
-  a62=(a62+a63);
-  a63=arg[2]? arg[2][39] : 0;
-  a63=(a63*a11);
-  a62=(a62+a63);
-  a63=arg[2]? arg[2][40] : 0;
-  a63=(a63*a12);
-  a62=(a62+a63);
-  a63=sin(a62);
-  a63=(a61*a63);
-  a64=(a60*a63);
-  a09=(a09+a64);
-  a64=1.1111111111111110e-01;
-  a64=(a64*a02);
-  a65=3.7500000000000000e-01;
-  a65=(a65*a02);
-  a65=(a02-a65);
-  a65=(a64*a65);
-  a66=(a03/a04);
-  a67=arg[2]? arg[2][41] : 0;
-  a67=(a67*a06);
-  a68=arg[2]? arg[2][42] : 0;
-  a68=(a68*a10);
-  a67=(a67+a68);
-  a68=arg[2]? arg[2][43] : 0;
-  a68=(a68*a11);
-  a67=(a67+a68);
-  a68=arg[2]? arg[2][44] : 0;
-  a68=(a68*a12);
-  a67=(a67+a68);
-  a68=sin(a67);
-  a68=(a66*a68);
-  a69=(a65*a68);
-  a09=(a09+a69);
-  a58=(a58*a02);
-  a69=4.7182458365518543e-01;
-  a69=(a69*a02);
-  a69=(a02-a69);
-  a69=(a58*a69);
-  a70=(a03/a04);
-  a71=arg[2]? arg[2][45] : 0;
-  a71=(a71*a06);
-  a72=arg[2]? arg[2][46] : 0;
-  a72=(a72*a10);
-  a71=(a71+a72);
-  a72=arg[2]? arg[2][47] : 0;
-  a72=(a72*a11);
-  a71=(a71+a72);
-  a72=arg[2]? arg[2][48] : 0;
-  a72=(a72*a12);
-  a71=(a71+a72);
-  a72=sin(a71);
-  a72=(a70*a72);
-  a73=(a69*a72);
-  a09=(a09+a73);
-  a73=1.3888888888888890e-01;
-  a74=(a73*a02);
-  a75=5.5635083268962915e-01;
-  a75=(a75*a02);
-  a75=(a02-a75);
-  a75=(a74*a75);
-  a76=(a03/a04);
-  a77=arg[2]? arg[2][49] : 0;
-  a77=(a77*a06);
-  a78=arg[2]? arg[2][50] : 0;
-  a78=(a78*a10);
-  a77=(a77+a78);
-  a78=arg[2]? arg[2][51] : 0;
-  a78=(a78*a11);
-  a77=(a77+a78);
-  a78=arg[2]? arg[2][52] : 0;
-  a78=(a78*a12);
-  a77=(a77+a78);
-  a78=sin(a77);
-  a78=(a76*a78);
-  a79=(a75*a78);
-  a09=(a09+a79);
-  a79=2.2222222222222221e-01;
-  a79=(a79*a02);
-  a80=7.5000000000000000e-01;
-  a80=(a80*a02);
-  a80=(a02-a80);
-  a80=(a79*a80);
-  a81=(a03/a04);
-  a82=arg[2]? arg[2][53] : 0;
-  a82=(a82*a06);
-  a83=arg[2]? arg[2][54] : 0;
-  a83=(a83*a10);
-  a82=(a82+a83);
-  a83=arg[2]? arg[2][55] : 0;
-  a83=(a83*a11);
-  a82=(a82+a83);
-  a83=arg[2]? arg[2][56] : 0;
-  a83=(a83*a12);
-  a82=(a82+a83);
-  a83=sin(a82);
-  a83=(a81*a83);
-  a84=(a80*a83);
-  a09=(a09+a84);
-  a73=(a73*a02);
-  a84=9.4364916731037085e-01;
-  a84=(a84*a02);
-  a84=(a02-a84);
-  a84=(a73*a84);
-  a03=(a03/a04);
-  a04=arg[2]? arg[2][57] : 0;
-  a04=(a04*a06);
-  a85=arg[2]? arg[2][58] : 0;
-  a85=(a85*a10);
-  a04=(a04+a85);
-  a85=arg[2]? arg[2][59] : 0;
-  a85=(a85*a11);
-  a04=(a04+a85);
-  a85=arg[2]? arg[2][60] : 0;
-  a85=(a85*a12);
-  a04=(a04+a85);
-  a85=sin(a04);
-  a85=(a03*a85);
-  a86=(a84*a85);
-  a09=(a09+a86);
-  a00=(a00-a09);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=arg[2]? arg[2][69] : 0;
-  a00=(a00*a06);
-  a09=arg[2]? arg[2][70] : 0;
-  a09=(a09*a10);
-  a00=(a00+a09);
-  a09=arg[2]? arg[2][71] : 0;
-  a09=(a09*a11);
-  a00=(a00+a09);
-  a09=arg[2]? arg[2][72] : 0;
-  a09=(a09*a12);
-  a00=(a00+a09);
-  a07=(a07*a00);
-  a18=(a14*a18);
-  a07=(a07+a18);
-  a24=(a20*a24);
-  a07=(a07+a24);
-  a29=(a25*a29);
-  a07=(a07+a29);
-  a34=(a30*a34);
-  a07=(a07+a34);
-  a38=(a19*a38);
-  a07=(a07+a38);
-  a42=(a13*a42);
-  a07=(a07+a42);
-  a48=(a44*a48);
-  a07=(a07+a48);
-  a53=(a49*a53);
-  a07=(a07+a53);
-  a57=(a43*a57);
-  a07=(a07+a57);
-  a63=(a59*a63);
-  a07=(a07+a63);
-  a68=(a64*a68);
-  a07=(a07+a68);
-  a72=(a58*a72);
-  a07=(a07+a72);
-  a78=(a74*a78);
-  a07=(a07+a78);
-  a83=(a79*a83);
-  a07=(a07+a83);
-  a85=(a73*a85);
-  a07=(a07+a85);
-  a01=(a01-a07);
-  if (res[0]!=0) res[0][1]=a01;
-  a01=arg[0]? arg[0][2] : 0;
-  a07=arg[0]? arg[0][3] : 0;
-  a02=(a07*a02);
-  a01=(a01+a02);
-  a02=sin(a06);
-  a05=(a05*a02);
-  a08=(a05*a08);
-  a02=9.8100000000000005e+00;
-  a17=cos(a17);
-  a16=(a16*a17);
-  a16=(a02-a16);
-  a15=(a15*a16);
-  a08=(a08+a15);
-  a23=cos(a23);
-  a22=(a22*a23);
-  a22=(a02-a22);
-  a21=(a21*a22);
-  a08=(a08+a21);
-  a28=cos(a28);
-  a27=(a27*a28);
-  a27=(a02-a27);
-  a26=(a26*a27);
-  a08=(a08+a26);
-  a33=cos(a33);
-  a32=(a32*a33);
-  a32=(a02-a32);
-  a31=(a31*a32);
-  a08=(a08+a31);
-  a37=cos(a37);
-  a36=(a36*a37);
-  a36=(a02-a36);
-  a35=(a35*a36);
-  a08=(a08+a35);
-  a41=cos(a41);
-  a40=(a40*a41);
-  a40=(a02-a40);
-  a39=(a39*a40);
-  a08=(a08+a39);
-  a47=cos(a47);
-  a46=(a46*a47);
-  a46=(a02-a46);
-  a45=(a45*a46);
-  a08=(a08+a45);
-  a52=cos(a52);
-  a51=(a51*a52);
-  a51=(a02-a51);
-  a50=(a50*a51);
-  a08=(a08+a50);
-  a56=cos(a56);
-  a55=(a55*a56);
-  a55=(a02-a55);
-  a54=(a54*a55);
-  a08=(a08+a54);
-  a62=cos(a62);
-  a61=(a61*a62);
-  a61=(a02-a61);
-  a60=(a60*a61);
-  a08=(a08+a60);
-  a67=cos(a67);
-  a66=(a66*a67);
-  a66=(a02-a66);
-  a65=(a65*a66);
-  a08=(a08+a65);
-  a71=cos(a71);
-  a70=(a70*a71);
-  a70=(a02-a70);
-  a69=(a69*a70);
-  a08=(a08+a69);
-  a77=cos(a77);
-  a76=(a76*a77);
-  a76=(a02-a76);
-  a75=(a75*a76);
-  a08=(a08+a75);
-  a82=cos(a82);
-  a81=(a81*a82);
-  a81=(a02-a81);
-  a80=(a80*a81);
-  a08=(a08+a80);
-  a04=cos(a04);
-  a03=(a03*a04);
-  a02=(a02-a03);
-  a84=(a84*a02);
-  a08=(a08+a84);
-  a01=(a01+a08);
-  if (res[0]!=0) res[0][2]=a01;
-  a05=(a05*a00);
-  a14=(a14*a16);
-  a05=(a05+a14);
-  a20=(a20*a22);
-  a05=(a05+a20);
-  a25=(a25*a27);
-  a05=(a05+a25);
-  a30=(a30*a32);
-  a05=(a05+a30);
-  a19=(a19*a36);
-  a05=(a05+a19);
-  a13=(a13*a40);
-  a05=(a05+a13);
-  a44=(a44*a46);
-  a05=(a05+a44);
-  a49=(a49*a51);
-  a05=(a05+a49);
-  a43=(a43*a55);
-  a05=(a05+a43);
-  a59=(a59*a61);
-  a05=(a05+a59);
-  a64=(a64*a66);
-  a05=(a05+a64);
-  a58=(a58*a70);
-  a05=(a05+a58);
-  a74=(a74*a76);
-  a05=(a05+a74);
-  a79=(a79*a81);
-  a05=(a05+a79);
-  a73=(a73*a02);
-  a05=(a05+a73);
-  a07=(a07+a05);
-  if (res[0]!=0) res[0][3]=a07;
-  a07=arg[2]? arg[2][61] : 0;
-  a07=(a07*a06);
-  a05=arg[2]? arg[2][62] : 0;
-  a05=(a05*a10);
-  a07=(a07+a05);
-  a05=arg[2]? arg[2][63] : 0;
-  a05=(a05*a11);
-  a07=(a07+a05);
-  a05=arg[2]? arg[2][64] : 0;
-  a05=(a05*a12);
-  a07=(a07+a05);
-  if (res[0]!=0) res[0][4]=a07;
-  a07=arg[2]? arg[2][65] : 0;
-  a07=(a07*a06);
-  a06=arg[2]? arg[2][66] : 0;
-  a06=(a06*a10);
-  a07=(a07+a06);
-  a06=arg[2]? arg[2][67] : 0;
-  a06=(a06*a11);
-  a07=(a07+a06);
-  a06=arg[2]? arg[2][68] : 0;
-  a06=(a06*a12);
-  a07=(a07+a06);
-  if (res[0]!=0) res[0][5]=a07;
-  return 0;
-}
-
-/* quadcbf_loop2d_period:(i0[6],i1[6],i2[64],i3[21],i4[77])->(o0[6],o1[3],o2[2],o3[2],o4[2],o5[2],o6,o7,o8,o9) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+10, *w00=w+102, *w01=w+108, *w04=w+114, *w05=w+117, *w06=w+119, *w07=w+121, *w08=w+123, w09, w10, w11, w12;
-  const casadi_real **arg1=arg+5, *wr02, *wr03, *wr13;
-  /* #0: @0 = input[0][0] */
-  casadi_copy(arg[0], 6, w00);
-  /* #1: @1 = input[1][0] */
-  casadi_copy(arg[1], 6, w01);
-  /* #2: @2 = input[2][0] */
-  wr02 = arg[2] ? arg[2] : casadi_zeros;
-  /* #3: @3 = input[3][0] */
-  wr03 = arg[3] ? arg[3] : casadi_zeros;
-  /* #4: {@4, @5, @6, @7, @8, @9, @10, @11, @12} = quadcbf_cbf2d(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w05;
-  res1[2]=w06;
-  res1[3]=w07;
-  res1[4]=w08;
-  res1[5]=(&w09);
-  res1[6]=(&w10);
-  res1[7]=(&w11);
-  res1[8]=(&w12);
-  if (casadi_f16(arg1, res1, iw, w, 0)) return 1;
-  /* #5: @13 = input[4][0] */
-  wr13 = arg[4] ? arg[4] : casadi_zeros;
-  /* #6: @1 = exact_attitude_step(@0, @4, @13) */
-  arg1[0]=w00;
-  arg1[1]=w04;
-  arg1[2]=wr13;
-  res1[0]=w01;
-  if (casadi_f17(arg1, res1, iw, w, 0)) return 1;
-  /* #7: output[0][0] = @1 */
-  casadi_copy(w01, 6, res[0]);
-  /* #8: output[1][0] = @4 */
-  casadi_copy(w04, 3, res[1]);
-  /* #9: output[2][0] = @5 */
-  casadi_copy(w05, 2, res[2]);
-  /* #10: output[3][0] = @6 */
-  casadi_copy(w06, 2, res[3]);
-  /* #11: output[4][0] = @7 */
-  casadi_copy(w07, 2, res[4]);
-  /* #12: output[5][0] = @8 */
-  casadi_copy(w08, 2, res[5]);
-  /* #13: output[6][0] = @9 */
-  if (res[6]) res[6][0] = w09;
-  /* #14: output[7][0] = @10 */
-  if (res[7]) res[7][0] = w10;
-  /* #15: output[8][0] = @11 */
-  if (res[8]) res[8][0] = w11;
-  /* #16: output[9][0] = @12 */
-  if (res[9]) res[9][0] = w12;
-  return 0;
-}
-
-/* quadcbf_loop2d_step:(i0[6],i1[6],i2[64],i3[98])->(o0[6],o1[3],o2[2],o3[2],o4[2],o5[2],o6,o7,o8,o9) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+10, *w00=w+291, *w01=w+297, *w05=w+303, *w06=w+309, *w07=w+312, *w08=w+314, *w09=w+316, *w10=w+318, w11, w12, w13;
-  casadi_real w14;
-  const casadi_real **arg1=arg+4, *wr02, *wr03, *wr04;
-  /* #0: @0 = input[0][0] */
-  casadi_copy(arg[0], 6, w00);
-  /* #1: @1 = input[1][0] */
-  casadi_copy(arg[1], 6, w01);
-  /* #2: @2 = input[2][0] */
-  wr02 = arg[2] ? arg[2] : casadi_zeros;
-  /* #3: @3 = input[3][0] */
-  wr03 = arg[3] ? arg[3] : casadi_zeros;
-  /* #4: @4 = input[3][1] */
-  wr04 = arg[3] ? arg[3]+21 : casadi_zeros;
-  /* #5: {@5, @6, @7, @8, @9, @10, @11, @12, @13, @14} = quadcbf_loop2d_period(@0, @1, @2, @3, @4) */
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  arg1[4]=wr04;
-  res1[0]=w05;
-  res1[1]=w06;
-  res1[2]=w07;
-  res1[3]=w08;
-  res1[4]=w09;
-  res1[5]=w10;
-  res1[6]=(&w11);
-  res1[7]=(&w12);
-  res1[8]=(&w13);
-  res1[9]=(&w14);
-  if (casadi_f15(arg1, res1, iw, w, 0)) return 1;
-  /* #6: output[0][0] = @5 */
-  casadi_copy(w05, 6, res[0]);
-  /* #7: output[1][0] = @6 */
-  casadi_copy(w06, 3, res[1]);
-  /* #8: output[2][0] = @7 */
-  casadi_copy(w07, 2, res[2]);
-  /* #9: output[3][0] = @8 */
-  casadi_copy(w08, 2, res[3]);
-  /* #10: output[4][0] = @9 */
-  casadi_copy(w09, 2, res[4]);
-  /* #11: output[5][0] = @10 */
-  casadi_copy(w10, 2, res[5]);
-  /* #12: output[6][0] = @11 */
-  if (res[6]) res[6][0] = w11;
-  /* #13: output[7][0] = @12 */
-  if (res[7]) res[7][0] = w12;
-  /* #14: output[8][0] = @13 */
-  if (res[8]) res[8][0] = w13;
-  /* #15: output[9][0] = @14 */
-  if (res[9]) res[9][0] = w14;
-  return 0;
-}
-
-/* quadcbf_loop2d_step_acc10:(i0[6],i1[6x10],i2[64x10],i3[98x10])->(o0[6x10],o1[3x10],o2[2x10],o3[2x10],o4[2x10],o5[2x10],o6[1x10],o7[1x10],o8[1x10],o9[1x10]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+10, *w00=w+486, *w01=w+492, *w04=w+498, *w05=w+504, *w06=w+507, *w07=w+509, *w08=w+511, *w09=w+513, w10, w11, w12;
-  casadi_real w13, *w14=w+515, *w15=w+518, *w16=w+520, *w17=w+522, *w18=w+524, w19, w20, w21, w22, *w23=w+526, *w24=w+529;
-  casadi_real *w25=w+531, *w26=w+533, *w27=w+535, w28, w29, w30, w31, *w32=w+537, *w33=w+540, *w34=w+542, *w35=w+544, *w36=w+546;
-  casadi_real w37, w38, w39, w40, *w41=w+548, *w42=w+551, *w43=w+553, *w44=w+555, *w45=w+557, w46, w47, w48;
-  casadi_real w49, *w50=w+559, *w51=w+562, *w52=w+564, *w53=w+566, *w54=w+568, w55, w56, w57, w58, *w59=w+570, *w60=w+573;
-  casadi_real *w61=w+575, *w62=w+577, *w63=w+579, w64, w65, w66, w67, *w68=w+581, *w69=w+584, *w70=w+586, *w71=w+588, *w72=w+590;
-  casadi_real w73, w74, w75, w76, *w77=w+592, *w78=w+595, *w79=w+597, *w80=w+599, *w81=w+601, w82, w83, w84;
-  casadi_real w85, *w86=w+603, *w87=w+606, *w88=w+608, *w89=w+610, *w90=w+612, w91, w92, w93, w94;
-  const casadi_real **arg1=arg+4, *wr02, *wr03;
-  /* #0: @0 = input[0][0] */
-  casadi_copy(arg[0], 6, w00);
-  /* #1: @1 = input[1][0] */
-  casadi_copy(arg[1], 6, w01);
-  /* #2: @2 = input[2][0] */
-  wr02 = arg[2] ? arg[2] : casadi_zeros;
-  /* #3: @3 = input[3][0] */
-  wr03 = arg[3] ? arg[3] : casadi_zeros;
-  /* #4: {@4, @5, @6, @7, @8, @9, @10, @11, @12, @13} = quadcbf_loop2d_step(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w05;
-  res1[2]=w06;
-  res1[3]=w07;
-  res1[4]=w08;
-  res1[5]=w09;
-  res1[6]=(&w10);
-  res1[7]=(&w11);
-  res1[8]=(&w12);
-  res1[9]=(&w13);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #5: output[0][0] = @4 */
-  casadi_copy(w04, 6, res[0]);
-  /* #6: @0 = input[1][1] */
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 6, w00);
-  /* #7: @2 = input[2][1] */
-  wr02 = arg[2] ? arg[2]+64 : casadi_zeros;
-  /* #8: @3 = input[3][1] */
-  wr03 = arg[3] ? arg[3]+98 : casadi_zeros;
-  /* #9: {@1, @14, @15, @16, @17, @18, @19, @20, @21, @22} = quadcbf_loop2d_step(@4, @0, @2, @3) */
-  arg1[0]=w04;
-  arg1[1]=w00;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w14;
-  res1[2]=w15;
-  res1[3]=w16;
-  res1[4]=w17;
-  res1[5]=w18;
-  res1[6]=(&w19);
-  res1[7]=(&w20);
-  res1[8]=(&w21);
-  res1[9]=(&w22);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #10: output[0][1] = @1 */
-  if (res[0]) casadi_copy(w01, 6, res[0]+6);
-  /* #11: @4 = input[1][2] */
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 6, w04);
-  /* #12: @2 = input[2][2] */
-  wr02 = arg[2] ? arg[2]+128 : casadi_zeros;
-  /* #13: @3 = input[3][2] */
-  wr03 = arg[3] ? arg[3]+196 : casadi_zeros;
-  /* #14: {@0, @23, @24, @25, @26, @27, @28, @29, @30, @31} = quadcbf_loop2d_step(@1, @4, @2, @3) */
-  arg1[0]=w01;
-  arg1[1]=w04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w00;
-  res1[1]=w23;
-  res1[2]=w24;
-  res1[3]=w25;
-  res1[4]=w26;
-  res1[5]=w27;
-  res1[6]=(&w28);
-  res1[7]=(&w29);
-  res1[8]=(&w30);
-  res1[9]=(&w31);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #15: output[0][2] = @0 */
-  if (res[0]) casadi_copy(w00, 6, res[0]+12);
-  /* #16: @1 = input[1][3] */
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 6, w01);
-  /* #17: @2 = input[2][3] */
-  wr02 = arg[2] ? arg[2]+192 : casadi_zeros;
-  /* #18: @3 = input[3][3] */
-  wr03 = arg[3] ? arg[3]+294 : casadi_zeros;
-  /* #19: {@4, @32, @33, @34, @35, @36, @37, @38, @39, @40} = quadcbf_loop2d_step(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w32;
-  res1[2]=w33;
-  res1[3]=w34;
-  res1[4]=w35;
-  res1[5]=w36;
-  res1[6]=(&w37);
-  res1[7]=(&w38);
-  res1[8]=(&w39);
-  res1[9]=(&w40);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #20: output[0][3] = @4 */
-  if (res[0]) casadi_copy(w04, 6, res[0]+18);
-  /* #21: @0 = input[1][4] */
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 6, w00);
-  /* #22: @2 = input[2][4] */
-  wr02 = arg[2] ? arg[2]+256 : casadi_zeros;
-  /* #23: @3 = input[3][4] */
-  wr03 = arg[3] ? arg[3]+392 : casadi_zeros;
-  /* #24: {@1, @41, @42, @43, @44, @45, @46, @47, @48, @49} = quadcbf_loop2d_step(@4, @0, @2, @3) */
-  arg1[0]=w04;
-  arg1[1]=w00;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w41;
-  res1[2]=w42;
-  res1[3]=w43;
-  res1[4]=w44;
-  res1[5]=w45;
-  res1[6]=(&w46);
-  res1[7]=(&w47);
-  res1[8]=(&w48);
-  res1[9]=(&w49);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #25: output[0][4] = @1 */
-  if (res[0]) casadi_copy(w01, 6, res[0]+24);
-  /* #26: @4 = input[1][5] */
-  casadi_copy(arg[1] ? arg[1]+30 : 0, 6, w04);
-  /* #27: @2 = input[2][5] */
-  wr02 = arg[2] ? arg[2]+320 : casadi_zeros;
-  /* #28: @3 = input[3][5] */
-  wr03 = arg[3] ? arg[3]+490 : casadi_zeros;
-  /* #29: {@0, @50, @51, @52, @53, @54, @55, @56, @57, @58} = quadcbf_loop2d_step(@1, @4, @2, @3) */
-  arg1[0]=w01;
-  arg1[1]=w04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w00;
-  res1[1]=w50;
-  res1[2]=w51;
-  res1[3]=w52;
-  res1[4]=w53;
-  res1[5]=w54;
-  res1[6]=(&w55);
-  res1[7]=(&w56);
-  res1[8]=(&w57);
-  res1[9]=(&w58);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #30: output[0][5] = @0 */
-  if (res[0]) casadi_copy(w00, 6, res[0]+30);
-  /* #31: @1 = input[1][6] */
-  casadi_copy(arg[1] ? arg[1]+36 : 0, 6, w01);
-  /* #32: @2 = input[2][6] */
-  wr02 = arg[2] ? arg[2]+384 : casadi_zeros;
-  /* #33: @3 = input[3][6] */
-  wr03 = arg[3] ? arg[3]+588 : casadi_zeros;
-  /* #34: {@4, @59, @60, @61, @62, @63, @64, @65, @66, @67} = quadcbf_loop2d_step(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w59;
-  res1[2]=w60;
-  res1[3]=w61;
-  res1[4]=w62;
-  res1[5]=w63;
-  res1[6]=(&w64);
-  res1[7]=(&w65);
-  res1[8]=(&w66);
-  res1[9]=(&w67);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #35: output[0][6] = @4 */
-  if (res[0]) casadi_copy(w04, 6, res[0]+36);
-  /* #36: @0 = input[1][7] */
-  casadi_copy(arg[1] ? arg[1]+42 : 0, 6, w00);
-  /* #37: @2 = input[2][7] */
-  wr02 = arg[2] ? arg[2]+448 : casadi_zeros;
-  /* #38: @3 = input[3][7] */
-  wr03 = arg[3] ? arg[3]+686 : casadi_zeros;
-  /* #39: {@1, @68, @69, @70, @71, @72, @73, @74, @75, @76} = quadcbf_loop2d_step(@4, @0, @2, @3) */
-  arg1[0]=w04;
-  arg1[1]=w00;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w68;
-  res1[2]=w69;
-  res1[3]=w70;
-  res1[4]=w71;
-  res1[5]=w72;
-  res1[6]=(&w73);
-  res1[7]=(&w74);
-  res1[8]=(&w75);
-  res1[9]=(&w76);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #40: output[0][7] = @1 */
-  if (res[0]) casadi_copy(w01, 6, res[0]+42);
-  /* #41: @4 = input[1][8] */
-  casadi_copy(arg[1] ? arg[1]+48 : 0, 6, w04);
-  /* #42: @2 = input[2][8] */
-  wr02 = arg[2] ? arg[2]+512 : casadi_zeros;
-  /* #43: @3 = input[3][8] */
-  wr03 = arg[3] ? arg[3]+784 : casadi_zeros;
-  /* #44: {@0, @77, @78, @79, @80, @81, @82, @83, @84, @85} = quadcbf_loop2d_step(@1, @4, @2, @3) */
-  arg1[0]=w01;
-  arg1[1]=w04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w00;
-  res1[1]=w77;
-  res1[2]=w78;
-  res1[3]=w79;
-  res1[4]=w80;
-  res1[5]=w81;
-  res1[6]=(&w82);
-  res1[7]=(&w83);
-  res1[8]=(&w84);
-  res1[9]=(&w85);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #45: output[0][8] = @0 */
-  if (res[0]) casadi_copy(w00, 6, res[0]+48);
-  /* #46: @1 = input[1][9] */
-  casadi_copy(arg[1] ? arg[1]+54 : 0, 6, w01);
-  /* #47: @2 = input[2][9] */
-  wr02 = arg[2] ? arg[2]+576 : casadi_zeros;
-  /* #48: @3 = input[3][9] */
-  wr03 = arg[3] ? arg[3]+882 : casadi_zeros;
-  /* #49: {@4, @86, @87, @88, @89, @90, @91, @92, @93, @94} = quadcbf_loop2d_step(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w86;
-  res1[2]=w87;
-  res1[3]=w88;
-  res1[4]=w89;
-  res1[5]=w90;
-  res1[6]=(&w91);
-  res1[7]=(&w92);
-  res1[8]=(&w93);
-  res1[9]=(&w94);
-  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
-  /* #50: output[0][9] = @4 */
-  if (res[0]) casadi_copy(w04, 6, res[0]+54);
-  /* #51: output[1][0] = @5 */
-  casadi_copy(w05, 3, res[1]);
-  /* #52: output[1][1] = @14 */
-  if (res[1]) casadi_copy(w14, 3, res[1]+3);
-  /* #53: output[1][2] = @23 */
-  if (res[1]) casadi_copy(w23, 3, res[1]+6);
-  /* #54: output[1][3] = @32 */
-  if (res[1]) casadi_copy(w32, 3, res[1]+9);
-  /* #55: output[1][4] = @41 */
-  if (res[1]) casadi_copy(w41, 3, res[1]+12);
-  /* #56: output[1][5] = @50 */
-  if (res[1]) casadi_copy(w50, 3, res[1]+15);
-  /* #57: output[1][6] = @59 */
-  if (res[1]) casadi_copy(w59, 3, res[1]+18);
-  /* #58: output[1][7] = @68 */
-  if (res[1]) casadi_copy(w68, 3, res[1]+21);
-  /* #59: output[1][8] = @77 */
-  if (res[1]) casadi_copy(w77, 3, res[1]+24);
-  /* #60: output[1][9] = @86 */
-  if (res[1]) casadi_copy(w86, 3, res[1]+27);
-  /* #61: output[2][0] = @6 */
-  casadi_copy(w06, 2, res[2]);
-  /* #62: output[2][1] = @15 */
-  if (res[2]) casadi_copy(w15, 2, res[2]+2);
-  /* #63: output[2][2] = @24 */
-  if (res[2]) casadi_copy(w24, 2, res[2]+4);
-  /* #64: output[2][3] = @33 */
-  if (res[2]) casadi_copy(w33, 2, res[2]+6);
-  /* #65: output[2][4] = @42 */
-  if (res[2]) casadi_copy(w42, 2, res[2]+8);
-  /* #66: output[2][5] = @51 */
-  if (res[2]) casadi_copy(w51, 2, res[2]+10);
-  /* #67: output[2][6] = @60 */
-  if (res[2]) casadi_copy(w60, 2, res[2]+12);
-  /* #68: output[2][7] = @69 */
-  if (res[2]) casadi_copy(w69, 2, res[2]+14);
-  /* #69: output[2][8] = @78 */
-  if (res[2]) casadi_copy(w78, 2, res[2]+16);
-  /* #70: output[2][9] = @87 */
-  if (res[2]) casadi_copy(w87, 2, res[2]+18);
-  /* #71: output[3][0] = @7 */
-  casadi_copy(w07, 2, res[3]);
-  /* #72: output[3][1] = @16 */
-  if (res[3]) casadi_copy(w16, 2, res[3]+2);
-  /* #73: output[3][2] = @25 */
-  if (res[3]) casadi_copy(w25, 2, res[3]+4);
-  /* #74: output[3][3] = @34 */
-  if (res[3]) casadi_copy(w34, 2, res[3]+6);
-  /* #75: output[3][4] = @43 */
-  if (res[3]) casadi_copy(w43, 2, res[3]+8);
-  /* #76: output[3][5] = @52 */
-  if (res[3]) casadi_copy(w52, 2, res[3]+10);
-  /* #77: output[3][6] = @61 */
-  if (res[3]) casadi_copy(w61, 2, res[3]+12);
-  /* #78: output[3][7] = @70 */
-  if (res[3]) casadi_copy(w70, 2, res[3]+14);
-  /* #79: output[3][8] = @79 */
-  if (res[3]) casadi_copy(w79, 2, res[3]+16);
-  /* #80: output[3][9] = @88 */
-  if (res[3]) casadi_copy(w88, 2, res[3]+18);
-  /* #81: output[4][0] = @8 */
-  casadi_copy(w08, 2, res[4]);
-  /* #82: output[4][1] = @17 */
-  if (res[4]) casadi_copy(w17, 2, res[4]+2);
-  /* #83: output[4][2] = @26 */
-  if (res[4]) casadi_copy(w26, 2, res[4]+4);
-  /* #84: output[4][3] = @35 */
-  if (res[4]) casadi_copy(w35, 2, res[4]+6);
-  /* #85: output[4][4] = @44 */
-  if (res[4]) casadi_copy(w44, 2, res[4]+8);
-  /* #86: output[4][5] = @53 */
-  if (res[4]) casadi_copy(w53, 2, res[4]+10);
-  /* #87: output[4][6] = @62 */
-  if (res[4]) casadi_copy(w62, 2, res[4]+12);
-  /* #88: output[4][7] = @71 */
-  if (res[4]) casadi_copy(w71, 2, res[4]+14);
-  /* #89: output[4][8] = @80 */
-  if (res[4]) casadi_copy(w80, 2, res[4]+16);
-  /* #90: output[4][9] = @89 */
-  if (res[4]) casadi_copy(w89, 2, res[4]+18);
-  /* #91: output[5][0] = @9 */
-  casadi_copy(w09, 2, res[5]);
-  /* #92: output[5][1] = @18 */
-  if (res[5]) casadi_copy(w18, 2, res[5]+2);
-  /* #93: output[5][2] = @27 */
-  if (res[5]) casadi_copy(w27, 2, res[5]+4);
-  /* #94: output[5][3] = @36 */
-  if (res[5]) casadi_copy(w36, 2, res[5]+6);
-  /* #95: output[5][4] = @45 */
-  if (res[5]) casadi_copy(w45, 2, res[5]+8);
-  /* #96: output[5][5] = @54 */
-  if (res[5]) casadi_copy(w54, 2, res[5]+10);
-  /* #97: output[5][6] = @63 */
-  if (res[5]) casadi_copy(w63, 2, res[5]+12);
-  /* #98: output[5][7] = @72 */
-  if (res[5]) casadi_copy(w72, 2, res[5]+14);
-  /* #99: output[5][8] = @81 */
-  if (res[5]) casadi_copy(w81, 2, res[5]+16);
-  /* #100: output[5][9] = @90 */
-  if (res[5]) casadi_copy(w90, 2, res[5]+18);
-  /* #101: output[6][0] = @10 */
-  if (res[6]) res[6][0] = w10;
-  /* #102: output[6][1] = @19 */
-  if (res[6]) res[6][1] = w19;
-  /* #103: output[6][2] = @28 */
-  if (res[6]) res[6][2] = w28;
-  /* #104: output[6][3] = @37 */
-  if (res[6]) res[6][3] = w37;
-  /* #105: output[6][4] = @46 */
-  if (res[6]) res[6][4] = w46;
-  /* #106: output[6][5] = @55 */
-  if (res[6]) res[6][5] = w55;
-  /* #107: output[6][6] = @64 */
-  if (res[6]) res[6][6] = w64;
-  /* #108: output[6][7] = @73 */
-  if (res[6]) res[6][7] = w73;
-  /* #109: output[6][8] = @82 */
-  if (res[6]) res[6][8] = w82;
-  /* #110: output[6][9] = @91 */
-  if (res[6]) res[6][9] = w91;
-  /* #111: output[7][0] = @11 */
-  if (res[7]) res[7][0] = w11;
-  /* #112: output[7][1] = @20 */
-  if (res[7]) res[7][1] = w20;
-  /* #113: output[7][2] = @29 */
-  if (res[7]) res[7][2] = w29;
-  /* #114: output[7][3] = @38 */
-  if (res[7]) res[7][3] = w38;
-  /* #115: output[7][4] = @47 */
-  if (res[7]) res[7][4] = w47;
-  /* #116: output[7][5] = @56 */
-  if (res[7]) res[7][5] = w56;
-  /* #117: output[7][6] = @65 */
-  if (res[7]) res[7][6] = w65;
-  /* #118: output[7][7] = @74 */
-  if (res[7]) res[7][7] = w74;
-  /* #119: output[7][8] = @83 */
-  if (res[7]) res[7][8] = w83;
-  /* #120: output[7][9] = @92 */
-  if (res[7]) res[7][9] = w92;
-  /* #121: output[8][0] = @12 */
-  if (res[8]) res[8][0] = w12;
-  /* #122: output[8][1] = @21 */
-  if (res[8]) res[8][1] = w21;
-  /* #123: output[8][2] = @30 */
-  if (res[8]) res[8][2] = w30;
-  /* #124: output[8][3] = @39 */
-  if (res[8]) res[8][3] = w39;
-  /* #125: output[8][4] = @48 */
-  if (res[8]) res[8][4] = w48;
-  /* #126: output[8][5] = @57 */
-  if (res[8]) res[8][5] = w57;
-  /* #127: output[8][6] = @66 */
-  if (res[8]) res[8][6] = w66;
-  /* #128: output[8][7] = @75 */
-  if (res[8]) res[8][7] = w75;
-  /* #129: output[8][8] = @84 */
-  if (res[8]) res[8][8] = w84;
-  /* #130: output[8][9] = @93 */
-  if (res[8]) res[8][9] = w93;
-  /* #131: output[9][0] = @13 */
-  if (res[9]) res[9][0] = w13;
-  /* #132: output[9][1] = @22 */
-  if (res[9]) res[9][1] = w22;
-  /* #133: output[9][2] = @31 */
-  if (res[9]) res[9][2] = w31;
-  /* #134: output[9][3] = @40 */
-  if (res[9]) res[9][3] = w40;
-  /* #135: output[9][4] = @49 */
-  if (res[9]) res[9][4] = w49;
-  /* #136: output[9][5] = @58 */
-  if (res[9]) res[9][5] = w58;
-  /* #137: output[9][6] = @67 */
-  if (res[9]) res[9][6] = w67;
-  /* #138: output[9][7] = @76 */
-  if (res[9]) res[9][7] = w76;
-  /* #139: output[9][8] = @85 */
-  if (res[9]) res[9][8] = w85;
-  /* #140: output[9][9] = @94 */
-  if (res[9]) res[9][9] = w94;
-  return 0;
-}
-
-/* quadcbf_loop2d_step_acc10_acc10:(i0[6],i1[6x100],i2[64x100],i3[98x100])->(o0[6x100],o1[3x100],o2[2x100],o3[2x100],o4[2x100],o5[2x100],o6[1x100],o7[1x100],o8[1x100],o9[1x100]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+10, *w00=w+816, *w01=w+822, *w04=w+882, *w05=w+942, *w06=w+972, *w07=w+992, *w08=w+1012, *w09=w+1032, *w10=w+1052, *w11=w+1062, *w12=w+1072;
-  casadi_real *w13=w+1082, *w14=w+1092, *w15=w+1122, *w16=w+1142, *w17=w+1162, *w18=w+1182, *w19=w+1202, *w20=w+1212, *w21=w+1222, *w22=w+1232, *w23=w+1242, *w24=w+1272;
-  casadi_real *w25=w+1292, *w26=w+1312, *w27=w+1332, *w28=w+1352, *w29=w+1362, *w30=w+1372, *w31=w+1382, *w32=w+1392, *w33=w+1422, *w34=w+1442, *w35=w+1462, *w36=w+1482;
-  casadi_real *w37=w+1502, *w38=w+1512, *w39=w+1522, *w40=w+1532, *w41=w+1542, *w42=w+1572, *w43=w+1592, *w44=w+1612, *w45=w+1632, *w46=w+1652, *w47=w+1662, *w48=w+1672;
-  casadi_real *w49=w+1682, *w50=w+1692, *w51=w+1722, *w52=w+1742, *w53=w+1762, *w54=w+1782, *w55=w+1802, *w56=w+1812, *w57=w+1822, *w58=w+1832, *w59=w+1842, *w60=w+1872;
-  casadi_real *w61=w+1892, *w62=w+1912, *w63=w+1932, *w64=w+1952, *w65=w+1962, *w66=w+1972, *w67=w+1982, *w68=w+1992, *w69=w+2022, *w70=w+2042, *w71=w+2062, *w72=w+2082;
-  casadi_real *w73=w+2102, *w74=w+2112, *w75=w+2122, *w76=w+2132, *w77=w+2142, *w78=w+2172, *w79=w+2192, *w80=w+2212, *w81=w+2232, *w82=w+2252, *w83=w+2262, *w84=w+2272;
-  casadi_real *w85=w+2282, *w86=w+2292, *w87=w+2322, *w88=w+2342, *w89=w+2362, *w90=w+2382, *w91=w+2402, *w92=w+2412, *w93=w+2422, *w94=w+2432;
-  const casadi_real **arg1=arg+4, *wr01, *wr02, *wr03, *wr04;
-  /* #0: @0 = input[0][0] */
-  casadi_copy(arg[0], 6, w00);
-  /* #1: @1 = input[1][0] */
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  /* #2: @2 = input[2][0] */
-  wr02 = arg[2] ? arg[2] : casadi_zeros;
-  /* #3: @3 = input[3][0] */
-  wr03 = arg[3] ? arg[3] : casadi_zeros;
-  /* #4: {@4, @5, @6, @7, @8, @9, @10, @11, @12, @13} = quadcbf_loop2d_step_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w05;
-  res1[2]=w06;
-  res1[3]=w07;
-  res1[4]=w08;
-  res1[5]=w09;
-  res1[6]=w10;
-  res1[7]=w11;
-  res1[8]=w12;
-  res1[9]=w13;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #5: output[0][0] = @4 */
-  casadi_copy(w04, 60, res[0]);
-  /* #6: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+54, 6, w00);
-  /* #7: @4 = input[1][1] */
-  wr04 = arg[1] ? arg[1]+60 : casadi_zeros;
-  /* #8: @2 = input[2][1] */
-  wr02 = arg[2] ? arg[2]+640 : casadi_zeros;
-  /* #9: @3 = input[3][1] */
-  wr03 = arg[3] ? arg[3]+980 : casadi_zeros;
-  /* #10: {@1, @14, @15, @16, @17, @18, @19, @20, @21, @22} = quadcbf_loop2d_step_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w14;
-  res1[2]=w15;
-  res1[3]=w16;
-  res1[4]=w17;
-  res1[5]=w18;
-  res1[6]=w19;
-  res1[7]=w20;
-  res1[8]=w21;
-  res1[9]=w22;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #11: output[0][1] = @1 */
-  if (res[0]) casadi_copy(w01, 60, res[0]+60);
-  /* #12: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w01+54, 6, w00);
-  /* #13: @1 = input[1][2] */
-  wr01 = arg[1] ? arg[1]+120 : casadi_zeros;
-  /* #14: @2 = input[2][2] */
-  wr02 = arg[2] ? arg[2]+1280 : casadi_zeros;
-  /* #15: @3 = input[3][2] */
-  wr03 = arg[3] ? arg[3]+1960 : casadi_zeros;
-  /* #16: {@4, @23, @24, @25, @26, @27, @28, @29, @30, @31} = quadcbf_loop2d_step_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w23;
-  res1[2]=w24;
-  res1[3]=w25;
-  res1[4]=w26;
-  res1[5]=w27;
-  res1[6]=w28;
-  res1[7]=w29;
-  res1[8]=w30;
-  res1[9]=w31;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #17: output[0][2] = @4 */
-  if (res[0]) casadi_copy(w04, 60, res[0]+120);
-  /* #18: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+54, 6, w00);
-  /* #19: @4 = input[1][3] */
-  wr04 = arg[1] ? arg[1]+180 : casadi_zeros;
-  /* #20: @2 = input[2][3] */
-  wr02 = arg[2] ? arg[2]+1920 : casadi_zeros;
-  /* #21: @3 = input[3][3] */
-  wr03 = arg[3] ? arg[3]+2940 : casadi_zeros;
-  /* #22: {@1, @32, @33, @34, @35, @36, @37, @38, @39, @40} = quadcbf_loop2d_step_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w32;
-  res1[2]=w33;
-  res1[3]=w34;
-  res1[4]=w35;
-  res1[5]=w36;
-  res1[6]=w37;
-  res1[7]=w38;
-  res1[8]=w39;
-  res1[9]=w40;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #23: output[0][3] = @1 */
-  if (res[0]) casadi_copy(w01, 60, res[0]+180);
-  /* #24: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w01+54, 6, w00);
-  /* #25: @1 = input[1][4] */
-  wr01 = arg[1] ? arg[1]+240 : casadi_zeros;
-  /* #26: @2 = input[2][4] */
-  wr02 = arg[2] ? arg[2]+2560 : casadi_zeros;
-  /* #27: @3 = input[3][4] */
-  wr03 = arg[3] ? arg[3]+3920 : casadi_zeros;
-  /* #28: {@4, @41, @42, @43, @44, @45, @46, @47, @48, @49} = quadcbf_loop2d_step_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w41;
-  res1[2]=w42;
-  res1[3]=w43;
-  res1[4]=w44;
-  res1[5]=w45;
-  res1[6]=w46;
-  res1[7]=w47;
-  res1[8]=w48;
-  res1[9]=w49;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #29: output[0][4] = @4 */
-  if (res[0]) casadi_copy(w04, 60, res[0]+240);
-  /* #30: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+54, 6, w00);
-  /* #31: @4 = input[1][5] */
-  wr04 = arg[1] ? arg[1]+300 : casadi_zeros;
-  /* #32: @2 = input[2][5] */
-  wr02 = arg[2] ? arg[2]+3200 : casadi_zeros;
-  /* #33: @3 = input[3][5] */
-  wr03 = arg[3] ? arg[3]+4900 : casadi_zeros;
-  /* #34: {@1, @50, @51, @52, @53, @54, @55, @56, @57, @58} = quadcbf_loop2d_step_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w50;
-  res1[2]=w51;
-  res1[3]=w52;
-  res1[4]=w53;
-  res1[5]=w54;
-  res1[6]=w55;
-  res1[7]=w56;
-  res1[8]=w57;
-  res1[9]=w58;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #35: output[0][5] = @1 */
-  if (res[0]) casadi_copy(w01, 60, res[0]+300);
-  /* #36: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w01+54, 6, w00);
-  /* #37: @1 = input[1][6] */
-  wr01 = arg[1] ? arg[1]+360 : casadi_zeros;
-  /* #38: @2 = input[2][6] */
-  wr02 = arg[2] ? arg[2]+3840 : casadi_zeros;
-  /* #39: @3 = input[3][6] */
-  wr03 = arg[3] ? arg[3]+5880 : casadi_zeros;
-  /* #40: {@4, @59, @60, @61, @62, @63, @64, @65, @66, @67} = quadcbf_loop2d_step_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w59;
-  res1[2]=w60;
-  res1[3]=w61;
-  res1[4]=w62;
-  res1[5]=w63;
-  res1[6]=w64;
-  res1[7]=w65;
-  res1[8]=w66;
-  res1[9]=w67;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #41: output[0][6] = @4 */
-  if (res[0]) casadi_copy(w04, 60, res[0]+360);
-  /* #42: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+54, 6, w00);
-  /* #43: @4 = input[1][7] */
-  wr04 = arg[1] ? arg[1]+420 : casadi_zeros;
-  /* #44: @2 = input[2][7] */
-  wr02 = arg[2] ? arg[2]+4480 : casadi_zeros;
-  /* #45: @3 = input[3][7] */
-  wr03 = arg[3] ? arg[3]+6860 : casadi_zeros;
-  /* #46: {@1, @68, @69, @70, @71, @72, @73, @74, @75, @76} = quadcbf_loop2d_step_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w68;
-  res1[2]=w69;
-  res1[3]=w70;
-  res1[4]=w71;
-  res1[5]=w72;
-  res1[6]=w73;
-  res1[7]=w74;
-  res1[8]=w75;
-  res1[9]=w76;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #47: output[0][7] = @1 */
-  if (res[0]) casadi_copy(w01, 60, res[0]+420);
-  /* #48: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w01+54, 6, w00);
-  /* #49: @1 = input[1][8] */
-  wr01 = arg[1] ? arg[1]+480 : casadi_zeros;
-  /* #50: @2 = input[2][8] */
-  wr02 = arg[2] ? arg[2]+5120 : casadi_zeros;
-  /* #51: @3 = input[3][8] */
-  wr03 = arg[3] ? arg[3]+7840 : casadi_zeros;
-  /* #52: {@4, @77, @78, @79, @80, @81, @82, @83, @84, @85} = quadcbf_loop2d_step_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w77;
-  res1[2]=w78;
-  res1[3]=w79;
-  res1[4]=w80;
-  res1[5]=w81;
-  res1[6]=w82;
-  res1[7]=w83;
-  res1[8]=w84;
-  res1[9]=w85;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #53: output[0][8] = @4 */
-  if (res[0]) casadi_copy(w04, 60, res[0]+480);
-  /* #54: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+54, 6, w00);
-  /* #55: @4 = input[1][9] */
-  wr04 = arg[1] ? arg[1]+540 : casadi_zeros;
-  /* #56: @2 = input[2][9] */
-  wr02 = arg[2] ? arg[2]+5760 : casadi_zeros;
-  /* #57: @3 = input[3][9] */
-  wr03 = arg[3] ? arg[3]+8820 : casadi_zeros;
-  /* #58: {@1, @86, @87, @88, @89, @90, @91, @92, @93, @94} = quadcbf_loop2d_step_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w86;
-  res1[2]=w87;
-  res1[3]=w88;
-  res1[4]=w89;
-  res1[5]=w90;
-  res1[6]=w91;
-  res1[7]=w92;
-  res1[8]=w93;
-  res1[9]=w94;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
-  /* #59: output[0][9] = @1 */
-  if (res[0]) casadi_copy(w01, 60, res[0]+540);
-  /* #60: output[1][0] = @5 */
-  casadi_copy(w05, 30, res[1]);
-  /* #61: output[1][1] = @14 */
-  if (res[1]) casadi_copy(w14, 30, res[1]+30);
-  /* #62: output[1][2] = @23 */
-  if (res[1]) casadi_copy(w23, 30, res[1]+60);
-  /* #63: output[1][3] = @32 */
-  if (res[1]) casadi_copy(w32, 30, res[1]+90);
-  /* #64: output[1][4] = @41 */
-  if (res[1]) casadi_copy(w41, 30, res[1]+120);
-  /* #65: output[1][5] = @50 */
-  if (res[1]) casadi_copy(w50, 30, res[1]+150);
-  /* #66: output[1][6] = @59 */
-  if (res[1]) casadi_copy(w59, 30, res[1]+180);
-  /* #67: output[1][7] = @68 */
-  if (res[1]) casadi_copy(w68, 30, res[1]+210);
-  /* #68: output[1][8] = @77 */
-  if (res[1]) casadi_copy(w77, 30, res[1]+240);
-  /* #69: output[1][9] = @86 */
-  if (res[1]) casadi_copy(w86, 30, res[1]+270);
-  /* #70: output[2][0] = @6 */
-  casadi_copy(w06, 20, res[2]);
-  /* #71: output[2][1] = @15 */
-  if (res[2]) casadi_copy(w15, 20, res[2]+20);
-  /* #72: output[2][2] = @24 */
-  if (res[2]) casadi_copy(w24, 20, res[2]+40);
-  /* #73: output[2][3] = @33 */
-  if (res[2]) casadi_copy(w33, 20, res[2]+60);
-  /* #74: output[2][4] = @42 */
-  if (res[2]) casadi_copy(w42, 20, res[2]+80);
-  /* #75: output[2][5] = @51 */
-  if (res[2]) casadi_copy(w51, 20, res[2]+100);
-  /* #76: output[2][6] = @60 */
-  if (res[2]) casadi_copy(w60, 20, res[2]+120);
-  /* #77: output[2][7] = @69 */
-  if (res[2]) casadi_copy(w69, 20, res[2]+140);
-  /* #78: output[2][8] = @78 */
-  if (res[2]) casadi_copy(w78, 20, res[2]+160);
-  /* #79: output[2][9] = @87 */
-  if (res[2]) casadi_copy(w87, 20, res[2]+180);
-  /* #80: output[3][0] = @7 */
-  casadi_copy(w07, 20, res[3]);
-  /* #81: output[3][1] = @16 */
-  if (res[3]) casadi_copy(w16, 20, res[3]+20);
-  /* #82: output[3][2] = @25 */
-  if (res[3]) casadi_copy(w25, 20, res[3]+40);
-  /* #83: output[3][3] = @34 */
-  if (res[3]) casadi_copy(w34, 20, res[3]+60);
-  /* #84: output[3][4] = @43 */
-  if (res[3]) casadi_copy(w43, 20, res[3]+80);
-  /* #85: output[3][5] = @52 */
-  if (res[3]) casadi_copy(w52, 20, res[3]+100);
-  /* #86: output[3][6] = @61 */
-  if (res[3]) casadi_copy(w61, 20, res[3]+120);
-  /* #87: output[3][7] = @70 */
-  if (res[3]) casadi_copy(w70, 20, res[3]+140);
-  /* #88: output[3][8] = @79 */
-  if (res[3]) casadi_copy(w79, 20, res[3]+160);
-  /* #89: output[3][9] = @88 */
-  if (res[3]) casadi_copy(w88, 20, res[3]+180);
-  /* #90: output[4][0] = @8 */
-  casadi_copy(w08, 20, res[4]);
-  /* #91: output[4][1] = @17 */
-  if (res[4]) casadi_copy(w17, 20, res[4]+20);
-  /* #92: output[4][2] = @26 */
-  if (res[4]) casadi_copy(w26, 20, res[4]+40);
-  /* #93: output[4][3] = @35 */
-  if (res[4]) casadi_copy(w35, 20, res[4]+60);
-  /* #94: output[4][4] = @44 */
-  if (res[4]) casadi_copy(w44, 20, res[4]+80);
-  /* #95: output[4][5] = @53 */
-  if (res[4]) casadi_copy(w53, 20, res[4]+100);
-  /* #96: output[4][6] = @62 */
-  if (res[4]) casadi_copy(w62, 20, res[4]+120);
-  /* #97: output[4][7] = @71 */
-  if (res[4]) casadi_copy(w71, 20, res[4]+140);
-  /* #98: output[4][8] = @80 */
-  if (res[4]) casadi_copy(w80, 20, res[4]+160);
-  /* #99: output[4][9] = @89 */
-  if (res[4]) casadi_copy(w89, 20, res[4]+180);
-  /* #100: output[5][0] = @9 */
-  casadi_copy(w09, 20, res[5]);
-  /* #101: output[5][1] = @18 */
-  if (res[5]) casadi_copy(w18, 20, res[5]+20);
-  /* #102: output[5][2] = @27 */
-  if (res[5]) casadi_copy(w27, 20, res[5]+40);
-  /* #103: output[5][3] = @36 */
-  if (res[5]) casadi_copy(w36, 20, res[5]+60);
-  /* #104: output[5][4] = @45 */
-  if (res[5]) casadi_copy(w45, 20, res[5]+80);
-  /* #105: output[5][5] = @54 */
-  if (res[5]) casadi_copy(w54, 20, res[5]+100);
-  /* #106: output[5][6] = @63 */
-  if (res[5]) casadi_copy(w63, 20, res[5]+120);
-  /* #107: output[5][7] = @72 */
-  if (res[5]) casadi_copy(w72, 20, res[5]+140);
-  /* #108: output[5][8] = @81 */
-  if (res[5]) casadi_copy(w81, 20, res[5]+160);
-  /* #109: output[5][9] = @90 */
-  if (res[5]) casadi_copy(w90, 20, res[5]+180);
-  /* #110: output[6][0] = @10 */
-  casadi_copy(w10, 10, res[6]);
-  /* #111: output[6][1] = @19 */
-  if (res[6]) casadi_copy(w19, 10, res[6]+10);
-  /* #112: output[6][2] = @28 */
-  if (res[6]) casadi_copy(w28, 10, res[6]+20);
-  /* #113: output[6][3] = @37 */
-  if (res[6]) casadi_copy(w37, 10, res[6]+30);
-  /* #114: output[6][4] = @46 */
-  if (res[6]) casadi_copy(w46, 10, res[6]+40);
-  /* #115: output[6][5] = @55 */
-  if (res[6]) casadi_copy(w55, 10, res[6]+50);
-  /* #116: output[6][6] = @64 */
-  if (res[6]) casadi_copy(w64, 10, res[6]+60);
-  /* #117: output[6][7] = @73 */
-  if (res[6]) casadi_copy(w73, 10, res[6]+70);
-  /* #118: output[6][8] = @82 */
-  if (res[6]) casadi_copy(w82, 10, res[6]+80);
-  /* #119: output[6][9] = @91 */
-  if (res[6]) casadi_copy(w91, 10, res[6]+90);
-  /* #120: output[7][0] = @11 */
-  casadi_copy(w11, 10, res[7]);
-  /* #121: output[7][1] = @20 */
-  if (res[7]) casadi_copy(w20, 10, res[7]+10);
-  /* #122: output[7][2] = @29 */
-  if (res[7]) casadi_copy(w29, 10, res[7]+20);
-  /* #123: output[7][3] = @38 */
-  if (res[7]) casadi_copy(w38, 10, res[7]+30);
-  /* #124: output[7][4] = @47 */
-  if (res[7]) casadi_copy(w47, 10, res[7]+40);
-  /* #125: output[7][5] = @56 */
-  if (res[7]) casadi_copy(w56, 10, res[7]+50);
-  /* #126: output[7][6] = @65 */
-  if (res[7]) casadi_copy(w65, 10, res[7]+60);
-  /* #127: output[7][7] = @74 */
-  if (res[7]) casadi_copy(w74, 10, res[7]+70);
-  /* #128: output[7][8] = @83 */
-  if (res[7]) casadi_copy(w83, 10, res[7]+80);
-  /* #129: output[7][9] = @92 */
-  if (res[7]) casadi_copy(w92, 10, res[7]+90);
-  /* #130: output[8][0] = @12 */
-  casadi_copy(w12, 10, res[8]);
-  /* #131: output[8][1] = @21 */
-  if (res[8]) casadi_copy(w21, 10, res[8]+10);
-  /* #132: output[8][2] = @30 */
-  if (res[8]) casadi_copy(w30, 10, res[8]+20);
-  /* #133: output[8][3] = @39 */
-  if (res[8]) casadi_copy(w39, 10, res[8]+30);
-  /* #134: output[8][4] = @48 */
-  if (res[8]) casadi_copy(w48, 10, res[8]+40);
-  /* #135: output[8][5] = @57 */
-  if (res[8]) casadi_copy(w57, 10, res[8]+50);
-  /* #136: output[8][6] = @66 */
-  if (res[8]) casadi_copy(w66, 10, res[8]+60);
-  /* #137: output[8][7] = @75 */
-  if (res[8]) casadi_copy(w75, 10, res[8]+70);
-  /* #138: output[8][8] = @84 */
-  if (res[8]) casadi_copy(w84, 10, res[8]+80);
-  /* #139: output[8][9] = @93 */
-  if (res[8]) casadi_copy(w93, 10, res[8]+90);
-  /* #140: output[9][0] = @13 */
-  casadi_copy(w13, 10, res[9]);
-  /* #141: output[9][1] = @22 */
-  if (res[9]) casadi_copy(w22, 10, res[9]+10);
-  /* #142: output[9][2] = @31 */
-  if (res[9]) casadi_copy(w31, 10, res[9]+20);
-  /* #143: output[9][3] = @40 */
-  if (res[9]) casadi_copy(w40, 10, res[9]+30);
-  /* #144: output[9][4] = @49 */
-  if (res[9]) casadi_copy(w49, 10, res[9]+40);
-  /* #145: output[9][5] = @58 */
-  if (res[9]) casadi_copy(w58, 10, res[9]+50);
-  /* #146: output[9][6] = @67 */
-  if (res[9]) casadi_copy(w67, 10, res[9]+60);
-  /* #147: output[9][7] = @76 */
-  if (res[9]) casadi_copy(w76, 10, res[9]+70);
-  /* #148: output[9][8] = @85 */
-  if (res[9]) casadi_copy(w85, 10, res[9]+80);
-  /* #149: output[9][9] = @94 */
-  if (res[9]) casadi_copy(w94, 10, res[9]+90);
-  return 0;
-}
-
-/* quadcbf_loop2d_step_acc10_acc10_acc10:(i0[6],i1[6x1000],i2[64x1000],i3[98x1000])->(o0[6x1000],o1[3x1000],o2[2x1000],o3[2x1000],o4[2x1000],o5[2x1000],o6[1x1000],o7[1x1000],o8[1x1000],o9[1x1000]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+10, *w00=w+4062, *w01=w+4068, *w04=w+4668, *w05=w+5268, *w06=w+5568, *w07=w+5768, *w08=w+5968, *w09=w+6168, *w10=w+6368, *w11=w+6468, *w12=w+6568;
-  casadi_real *w13=w+6668, *w14=w+6768, *w15=w+7068, *w16=w+7268, *w17=w+7468, *w18=w+7668, *w19=w+7868, *w20=w+7968, *w21=w+8068, *w22=w+8168, *w23=w+8268, *w24=w+8568;
-  casadi_real *w25=w+8768, *w26=w+8968, *w27=w+9168, *w28=w+9368, *w29=w+9468, *w30=w+9568, *w31=w+9668, *w32=w+9768, *w33=w+10068, *w34=w+10268, *w35=w+10468, *w36=w+10668;
-  casadi_real *w37=w+10868, *w38=w+10968, *w39=w+11068, *w40=w+11168, *w41=w+11268, *w42=w+11568, *w43=w+11768, *w44=w+11968, *w45=w+12168, *w46=w+12368, *w47=w+12468, *w48=w+12568;
-  casadi_real *w49=w+12668, *w50=w+12768, *w51=w+13068, *w52=w+13268, *w53=w+13468, *w54=w+13668, *w55=w+13868, *w56=w+13968, *w57=w+14068, *w58=w+14168, *w59=w+14268, *w60=w+14568;
-  casadi_real *w61=w+14768, *w62=w+14968, *w63=w+15168, *w64=w+15368, *w65=w+15468, *w66=w+15568, *w67=w+15668, *w68=w+15768, *w69=w+16068, *w70=w+16268, *w71=w+16468, *w72=w+16668;
-  casadi_real *w73=w+16868, *w74=w+16968, *w75=w+17068, *w76=w+17168, *w77=w+17268, *w78=w+17568, *w79=w+17768, *w80=w+17968, *w81=w+18168, *w82=w+18368, *w83=w+18468, *w84=w+18568;
-  casadi_real *w85=w+18668, *w86=w+18768, *w87=w+19068, *w88=w+19268, *w89=w+19468, *w90=w+19668, *w91=w+19868, *w92=w+19968, *w93=w+20068, *w94=w+20168;
-  const casadi_real **arg1=arg+4, *wr01, *wr02, *wr03, *wr04;
-  /* #0: @0 = input[0][0] */
-  casadi_copy(arg[0], 6, w00);
-  /* #1: @1 = input[1][0] */
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  /* #2: @2 = input[2][0] */
-  wr02 = arg[2] ? arg[2] : casadi_zeros;
-  /* #3: @3 = input[3][0] */
-  wr03 = arg[3] ? arg[3] : casadi_zeros;
-  /* #4: {@4, @5, @6, @7, @8, @9, @10, @11, @12, @13} = quadcbf_loop2d_step_acc10_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w05;
-  res1[2]=w06;
-  res1[3]=w07;
-  res1[4]=w08;
-  res1[5]=w09;
-  res1[6]=w10;
-  res1[7]=w11;
-  res1[8]=w12;
-  res1[9]=w13;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #5: output[0][0] = @4 */
-  casadi_copy(w04, 600, res[0]);
-  /* #6: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+594, 6, w00);
-  /* #7: @4 = input[1][1] */
-  wr04 = arg[1] ? arg[1]+600 : casadi_zeros;
-  /* #8: @2 = input[2][1] */
-  wr02 = arg[2] ? arg[2]+6400 : casadi_zeros;
-  /* #9: @3 = input[3][1] */
-  wr03 = arg[3] ? arg[3]+9800 : casadi_zeros;
-  /* #10: {@1, @14, @15, @16, @17, @18, @19, @20, @21, @22} = quadcbf_loop2d_step_acc10_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w14;
-  res1[2]=w15;
-  res1[3]=w16;
-  res1[4]=w17;
-  res1[5]=w18;
-  res1[6]=w19;
-  res1[7]=w20;
-  res1[8]=w21;
-  res1[9]=w22;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #11: output[0][1] = @1 */
-  if (res[0]) casadi_copy(w01, 600, res[0]+600);
-  /* #12: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w01+594, 6, w00);
-  /* #13: @1 = input[1][2] */
-  wr01 = arg[1] ? arg[1]+1200 : casadi_zeros;
-  /* #14: @2 = input[2][2] */
-  wr02 = arg[2] ? arg[2]+12800 : casadi_zeros;
-  /* #15: @3 = input[3][2] */
-  wr03 = arg[3] ? arg[3]+19600 : casadi_zeros;
-  /* #16: {@4, @23, @24, @25, @26, @27, @28, @29, @30, @31} = quadcbf_loop2d_step_acc10_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w23;
-  res1[2]=w24;
-  res1[3]=w25;
-  res1[4]=w26;
-  res1[5]=w27;
-  res1[6]=w28;
-  res1[7]=w29;
-  res1[8]=w30;
-  res1[9]=w31;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #17: output[0][2] = @4 */
-  if (res[0]) casadi_copy(w04, 600, res[0]+1200);
-  /* #18: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+594, 6, w00);
-  /* #19: @4 = input[1][3] */
-  wr04 = arg[1] ? arg[1]+1800 : casadi_zeros;
-  /* #20: @2 = input[2][3] */
-  wr02 = arg[2] ? arg[2]+19200 : casadi_zeros;
-  /* #21: @3 = input[3][3] */
-  wr03 = arg[3] ? arg[3]+29400 : casadi_zeros;
-  /* #22: {@1, @32, @33, @34, @35, @36, @37, @38, @39, @40} = quadcbf_loop2d_step_acc10_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w32;
-  res1[2]=w33;
-  res1[3]=w34;
-  res1[4]=w35;
-  res1[5]=w36;
-  res1[6]=w37;
-  res1[7]=w38;
-  res1[8]=w39;
-  res1[9]=w40;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #23: output[0][3] = @1 */
-  if (res[0]) casadi_copy(w01, 600, res[0]+1800);
-  /* #24: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w01+594, 6, w00);
-  /* #25: @1 = input[1][4] */
-  wr01 = arg[1] ? arg[1]+2400 : casadi_zeros;
-  /* #26: @2 = input[2][4] */
-  wr02 = arg[2] ? arg[2]+25600 : casadi_zeros;
-  /* #27: @3 = input[3][4] */
-  wr03 = arg[3] ? arg[3]+39200 : casadi_zeros;
-  /* #28: {@4, @41, @42, @43, @44, @45, @46, @47, @48, @49} = quadcbf_loop2d_step_acc10_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w41;
-  res1[2]=w42;
-  res1[3]=w43;
-  res1[4]=w44;
-  res1[5]=w45;
-  res1[6]=w46;
-  res1[7]=w47;
-  res1[8]=w48;
-  res1[9]=w49;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #29: output[0][4] = @4 */
-  if (res[0]) casadi_copy(w04, 600, res[0]+2400);
-  /* #30: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+594, 6, w00);
-  /* #31: @4 = input[1][5] */
-  wr04 = arg[1] ? arg[1]+3000 : casadi_zeros;
-  /* #32: @2 = input[2][5] */
-  wr02 = arg[2] ? arg[2]+32000 : casadi_zeros;
-  /* #33: @3 = input[3][5] */
-  wr03 = arg[3] ? arg[3]+49000 : casadi_zeros;
-  /* #34: {@1, @50, @51, @52, @53, @54, @55, @56, @57, @58} = quadcbf_loop2d_step_acc10_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w50;
-  res1[2]=w51;
-  res1[3]=w52;
-  res1[4]=w53;
-  res1[5]=w54;
-  res1[6]=w55;
-  res1[7]=w56;
-  res1[8]=w57;
-  res1[9]=w58;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #35: output[0][5] = @1 */
-  if (res[0]) casadi_copy(w01, 600, res[0]+3000);
-  /* #36: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w01+594, 6, w00);
-  /* #37: @1 = input[1][6] */
-  wr01 = arg[1] ? arg[1]+3600 : casadi_zeros;
-  /* #38: @2 = input[2][6] */
-  wr02 = arg[2] ? arg[2]+38400 : casadi_zeros;
-  /* #39: @3 = input[3][6] */
-  wr03 = arg[3] ? arg[3]+58800 : casadi_zeros;
-  /* #40: {@4, @59, @60, @61, @62, @63, @64, @65, @66, @67} = quadcbf_loop2d_step_acc10_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w59;
-  res1[2]=w60;
-  res1[3]=w61;
-  res1[4]=w62;
-  res1[5]=w63;
-  res1[6]=w64;
-  res1[7]=w65;
-  res1[8]=w66;
-  res1[9]=w67;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #41: output[0][6] = @4 */
-  if (res[0]) casadi_copy(w04, 600, res[0]+3600);
-  /* #42: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+594, 6, w00);
-  /* #43: @4 = input[1][7] */
-  wr04 = arg[1] ? arg[1]+4200 : casadi_zeros;
-  /* #44: @2 = input[2][7] */
-  wr02 = arg[2] ? arg[2]+44800 : casadi_zeros;
-  /* #45: @3 = input[3][7] */
-  wr03 = arg[3] ? arg[3]+68600 : casadi_zeros;
-  /* #46: {@1, @68, @69, @70, @71, @72, @73, @74, @75, @76} = quadcbf_loop2d_step_acc10_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w68;
-  res1[2]=w69;
-  res1[3]=w70;
-  res1[4]=w71;
-  res1[5]=w72;
-  res1[6]=w73;
-  res1[7]=w74;
-  res1[8]=w75;
-  res1[9]=w76;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #47: output[0][7] = @1 */
-  if (res[0]) casadi_copy(w01, 600, res[0]+4200);
-  /* #48: {NULL, @0} = horzsplit(@1) */
-  casadi_copy(w01+594, 6, w00);
-  /* #49: @1 = input[1][8] */
-  wr01 = arg[1] ? arg[1]+4800 : casadi_zeros;
-  /* #50: @2 = input[2][8] */
-  wr02 = arg[2] ? arg[2]+51200 : casadi_zeros;
-  /* #51: @3 = input[3][8] */
-  wr03 = arg[3] ? arg[3]+78400 : casadi_zeros;
-  /* #52: {@4, @77, @78, @79, @80, @81, @82, @83, @84, @85} = quadcbf_loop2d_step_acc10_acc10(@0, @1, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w04;
-  res1[1]=w77;
-  res1[2]=w78;
-  res1[3]=w79;
-  res1[4]=w80;
-  res1[5]=w81;
-  res1[6]=w82;
-  res1[7]=w83;
-  res1[8]=w84;
-  res1[9]=w85;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #53: output[0][8] = @4 */
-  if (res[0]) casadi_copy(w04, 600, res[0]+4800);
-  /* #54: {NULL, @0} = horzsplit(@4) */
-  casadi_copy(w04+594, 6, w00);
-  /* #55: @4 = input[1][9] */
-  wr04 = arg[1] ? arg[1]+5400 : casadi_zeros;
-  /* #56: @2 = input[2][9] */
-  wr02 = arg[2] ? arg[2]+57600 : casadi_zeros;
-  /* #57: @3 = input[3][9] */
-  wr03 = arg[3] ? arg[3]+88200 : casadi_zeros;
-  /* #58: {@1, @86, @87, @88, @89, @90, @91, @92, @93, @94} = quadcbf_loop2d_step_acc10_acc10(@0, @4, @2, @3) */
-  arg1[0]=w00;
-  arg1[1]=wr04;
-  arg1[2]=wr02;
-  arg1[3]=wr03;
-  res1[0]=w01;
-  res1[1]=w86;
-  res1[2]=w87;
-  res1[3]=w88;
-  res1[4]=w89;
-  res1[5]=w90;
-  res1[6]=w91;
-  res1[7]=w92;
-  res1[8]=w93;
-  res1[9]=w94;
-  if (casadi_f12(arg1, res1, iw, w, 0)) return 1;
-  /* #59: output[0][9] = @1 */
-  if (res[0]) casadi_copy(w01, 600, res[0]+5400);
-  /* #60: output[1][0] = @5 */
-  casadi_copy(w05, 300, res[1]);
-  /* #61: output[1][1] = @14 */
-  if (res[1]) casadi_copy(w14, 300, res[1]+300);
-  /* #62: output[1][2] = @23 */
-  if (res[1]) casadi_copy(w23, 300, res[1]+600);
-  /* #63: output[1][3] = @32 */
-  if (res[1]) casadi_copy(w32, 300, res[1]+900);
-  /* #64: output[1][4] = @41 */
-  if (res[1]) casadi_copy(w41, 300, res[1]+1200);
-  /* #65: output[1][5] = @50 */
-  if (res[1]) casadi_copy(w50, 300, res[1]+1500);
-  /* #66: output[1][6] = @59 */
-  if (res[1]) casadi_copy(w59, 300, res[1]+1800);
-  /* #67: output[1][7] = @68 */
-  if (res[1]) casadi_copy(w68, 300, res[1]+2100);
-  /* #68: output[1][8] = @77 */
-  if (res[1]) casadi_copy(w77, 300, res[1]+2400);
-  /* #69: output[1][9] = @86 */
-  if (res[1]) casadi_copy(w86, 300, res[1]+2700);
-  /* #70: output[2][0] = @6 */
-  casadi_copy(w06, 200, res[2]);
-  /* #71: output[2][1] = @15 */
-  if (res[2]) casadi_copy(w15, 200, res[2]+200);
-  /* #72: output[2][2] = @24 */
-  if (res[2]) casadi_copy(w24, 200, res[2]+400);
-  /* #73: output[2][3] = @33 */
-  if (res[2]) casadi_copy(w33, 200, res[2]+600);
-  /* #74: output[2][4] = @42 */
-  if (res[2]) casadi_copy(w42, 200, res[2]+800);
-  /* #75: output[2][5] = @51 */
-  if (res[2]) casadi_copy(w51, 200, res[2]+1000);
-  /* #76: output[2][6] = @60 */
-  if (res[2]) casadi_copy(w60, 200, res[2]+1200);
-  /* #77: output[2][7] = @69 */
-  if (res[2]) casadi_copy(w69, 200, res[2]+1400);
-  /* #78: output[2][8] = @78 */
-  if (res[2]) casadi_copy(w78, 200, res[2]+1600);
-  /* #79: output[2][9] = @87 */
-  if (res[2]) casadi_copy(w87, 200, res[2]+1800);
-  /* #80: output[3][0] = @7 */
-  casadi_copy(w07, 200, res[3]);
-  /* #81: output[3][1] = @16 */
-  if (res[3]) casadi_copy(w16, 200, res[3]+200);
-  /* #82: output[3][2] = @25 */
-  if (res[3]) casadi_copy(w25, 200, res[3]+400);
-  /* #83: output[3][3] = @34 */
-  if (res[3]) casadi_copy(w34, 200, res[3]+600);
-  /* #84: output[3][4] = @43 */
-  if (res[3]) casadi_copy(w43, 200, res[3]+800);
-  /* #85: output[3][5] = @52 */
-  if (res[3]) casadi_copy(w52, 200, res[3]+1000);
-  /* #86: output[3][6] = @61 */
-  if (res[3]) casadi_copy(w61, 200, res[3]+1200);
-  /* #87: output[3][7] = @70 */
-  if (res[3]) casadi_copy(w70, 200, res[3]+1400);
-  /* #88: output[3][8] = @79 */
-  if (res[3]) casadi_copy(w79, 200, res[3]+1600);
-  /* #89: output[3][9] = @88 */
-  if (res[3]) casadi_copy(w88, 200, res[3]+1800);
-  /* #90: output[4][0] = @8 */
-  casadi_copy(w08, 200, res[4]);
-  /* #91: output[4][1] = @17 */
-  if (res[4]) casadi_copy(w17, 200, res[4]+200);
-  /* #92: output[4][2] = @26 */
-  if (res[4]) casadi_copy(w26, 200, res[4]+400);
-  /* #93: output[4][3] = @35 */
-  if (res[4]) casadi_copy(w35, 200, res[4]+600);
-  /* #94: output[4][4] = @44 */
-  if (res[4]) casadi_copy(w44, 200, res[4]+800);
-  /* #95: output[4][5] = @53 */
-  if (res[4]) casadi_copy(w53, 200, res[4]+1000);
-  /* #96: output[4][6] = @62 */
-  if (res[4]) casadi_copy(w62, 200, res[4]+1200);
-  /* #97: output[4][7] = @71 */
-  if (res[4]) casadi_copy(w71, 200, res[4]+1400);
-  /* #98: output[4][8] = @80 */
-  if (res[4]) casadi_copy(w80, 200, res[4]+1600);
-  /* #99: output[4][9] = @89 */
-  if (res[4]) casadi_copy(w89, 200, res[4]+1800);
-  /* #100: output[5][0] = @9 */
-  casadi_copy(w09, 200, res[5]);
-  /* #101: output[5][1] = @18 */
-  if (res[5]) casadi_copy(w18, 200, res[5]+200);
-  /* #102: output[5][2] = @27 */
-  if (res[5]) casadi_copy(w27, 200, res[5]+400);
-  /* #103: output[5][3] = @36 */
-  if (res[5]) casadi_copy(w36, 200, res[5]+600);
-  /* #104: output[5][4] = @45 */
-  if (res[5]) casadi_copy(w45, 200, res[5]+800);
-  /* #105: output[5][5] = @54 */
-  if (res[5]) casadi_copy(w54, 200, res[5]+1000);
-  /* #106: output[5][6] = @63 */
-  if (res[5]) casadi_copy(w63, 200, res[5]+1200);
-  /* #107: output[5][7] = @72 */
-  if (res[5]) casadi_copy(w72, 200, res[5]+1400);
-  /* #108: output[5][8] = @81 */
-  if (res[5]) casadi_copy(w81, 200, res[5]+1600);
-  /* #109: output[5][9] = @90 */
-  if (res[5]) casadi_copy(w90, 200, res[5]+1800);
-  /* #110: output[6][0] = @10 */
-  casadi_copy(w10, 100, res[6]);
-  /* #111: output[6][1] = @19 */
-  if (res[6]) casadi_copy(w19, 100, res[6]+100);
-  /* #112: output[6][2] = @28 */
-  if (res[6]) casadi_copy(w28, 100, res[6]+200);
-  /* #113: output[6][3] = @37 */
-  if (res[6]) casadi_copy(w37, 100, res[6]+300);
-  /* #114: output[6][4] = @46 */
-  if (res[6]) casadi_copy(w46, 100, res[6]+400);
-  /* #115: output[6][5] = @55 */
-  if (res[6]) casadi_copy(w55, 100, res[6]+500);
-  /* #116: output[6][6] = @64 */
-  if (res[6]) casadi_copy(w64, 100, res[6]+600);
-  /* #117: output[6][7] = @73 */
-  if (res[6]) casadi_copy(w73, 100, res[6]+700);
-  /* #118: output[6][8] = @82 */
-  if (res[6]) casadi_copy(w82, 100, res[6]+800);
-  /* #119: output[6][9] = @91 */
-  if (res[6]) casadi_copy(w91, 100, res[6]+900);
-  /* #120: output[7][0] = @11 */
-  casadi_copy(w11, 100, res[7]);
-  /* #121: output[7][1] = @20 */
-  if (res[7]) casadi_copy(w20, 100, res[7]+100);
-  /* #122: output[7][2] = @29 */
-  if (res[7]) casadi_copy(w29, 100, res[7]+200);
-  /* #123: output[7][3] = @38 */
-  if (res[7]) casadi_copy(w38, 100, res[7]+300);
-  /* #124: output[7][4] = @47 */
-  if (res[7]) casadi_copy(w47, 100, res[7]+400);
-  /* #125: output[7][5] = @56 */
-  if (res[7]) casadi_copy(w56, 100, res[7]+500);
-  /* #126: output[7][6] = @65 */
-  if (res[7]) casadi_copy(w65, 100, res[7]+600);
-  /* #127: output[7][7] = @74 */
-  if (res[7]) casadi_copy(w74, 100, res[7]+700);
-  /* #128: output[7][8] = @83 */
-  if (res[7]) casadi_copy(w83, 100, res[7]+800);
-  /* #129: output[7][9] = @92 */
-  if (res[7]) casadi_copy(w92, 100, res[7]+900);
-  /* #130: output[8][0] = @12 */
-  casadi_copy(w12, 100, res[8]);
-  /* #131: output[8][1] = @21 */
-  if (res[8]) casadi_copy(w21, 100, res[8]+100);
-  /* #132: output[8][2] = @30 */
-  if (res[8]) casadi_copy(w30, 100, res[8]+200);
-  /* #133: output[8][3] = @39 */
-  if (res[8]) casadi_copy(w39, 100, res[8]+300);
-  /* #134: output[8][4] = @48 */
-  if (res[8]) casadi_copy(w48, 100, res[8]+400);
-  /* #135: output[8][5] = @57 */
-  if (res[8]) casadi_copy(w57, 100, res[8]+500);
-  /* #136: output[8][6] = @66 */
-  if (res[8]) casadi_copy(w66, 100, res[8]+600);
-  /* #137: output[8][7] = @75 */
-  if (res[8]) casadi_copy(w75, 100, res[8]+700);
-  /* #138: output[8][8] = @84 */
-  if (res[8]) casadi_copy(w84, 100, res[8]+800);
-  /* #139: output[8][9] = @93 */
-  if (res[8]) casadi_copy(w93, 100, res[8]+900);
-  /* #140: output[9][0] = @13 */
-  casadi_copy(w13, 100, res[9]);
-  /* #141: output[9][1] = @22 */
-  if (res[9]) casadi_copy(w22, 100, res[9]+100);
-  /* #142: output[9][2] = @31 */
-  if (res[9]) casadi_copy(w31, 100, res[9]+200);
-  /* #143: output[9][3] = @40 */
-  if (res[9]) casadi_copy(w40, 100, res[9]+300);
-  /* #144: output[9][4] = @49 */
-  if (res[9]) casadi_copy(w49, 100, res[9]+400);
-  /* #145: output[9][5] = @58 */
-  if (res[9]) casadi_copy(w58, 100, res[9]+500);
-  /* #146: output[9][6] = @67 */
-  if (res[9]) casadi_copy(w67, 100, res[9]+600);
-  /* #147: output[9][7] = @76 */
-  if (res[9]) casadi_copy(w76, 100, res[9]+700);
-  /* #148: output[9][8] = @85 */
-  if (res[9]) casadi_copy(w85, 100, res[9]+800);
-  /* #149: output[9][9] = @94 */
-  if (res[9]) casadi_copy(w94, 100, res[9]+900);
-  return 0;
-}
-
-/* quadcbf_loop2d:(x[6],ref[6x1000],obs[64x1000],p[21],h)->(x_next[6x1000],setpoint[3x1000],u[2x1000],acc[2x1000],acc_safe[2x1000],acc_nominal[2x1000],h1[1x1000],active[1x1000],closest[1x1000],dropped[1x1000]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+10, *rr, *w00=w+36468, w04, w05, *w06=w+36474, *w07=w+36476, *w08=w+36553, *w09=w+36651, *w10=w+134651, *w11=w+140651, *w12=w+143651;
-  casadi_real *w13=w+145651, *w14=w+147651, *w15=w+149651, *w16=w+151651, *w17=w+152651, *w18=w+153651, *w19=w+154651;
-  const casadi_real **arg1=arg+5, *cs, *wr01, *wr02, *wr03;
-  /* #0: @0 = input[0][0] */
-  casadi_copy(arg[0], 6, w00);
-  /* #1: @1 = input[1][0] */
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  /* #2: @2 = input[2][0] */
-  wr02 = arg[2] ? arg[2] : casadi_zeros;
-  /* #3: @3 = input[3][0] */
-  wr03 = arg[3] ? arg[3] : casadi_zeros;
-  /* #4: @4 = @3[4] */
-  w04 = wr03[4];
-  /* #5: @5 = @3[5] */
-  w05 = wr03[5];
-  /* #6: @6 = vertcat(@4, @5) */
-  rr=w06;
-  *rr++ = w04;
+  /* #117: output[0][4] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+25);
+  /* #118: @1 = zeros(3x4) */
+  casadi_clear(w01, 12);
+  /* #119: @14 = zeros(4x4,5nz) */
+  casadi_clear(w14, 5);
+  /* #120: @2 = zeros(4x4,5nz) */
+  casadi_clear(w02, 5);
+  /* #121: @6 = 1 */
+  w06 = 1.;
+  /* #122: @4 = 2 */
+  w04 = 2.;
+  /* #123: @7 = 0.5 */
+  w07 = 5.0000000000000000e-01;
+  /* #124: @5 = 1 */
+  w05 = 1.;
+  /* #125: @9 = @8[2] */
+  for (rr=(&w09), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
+  /* #126: @10 = 0.0002 */
+  w10 = 2.0000000000000001e-04;
+  /* #127: @9 = (@9/@10) */
+  w09 /= w10;
+  /* #128: @9 = sqrt(@9) */
+  w09 = sqrt( w09 );
+  /* #129: @5 = (@5+@9) */
+  w05 += w09;
+  /* #130: @5 = log(@5) */
+  w05 = log( w05 );
+  /* #131: @9 = 0.693147 */
+  w09 = 6.9314718055994529e-01;
+  /* #132: @5 = (@5/@9) */
+  w05 /= w09;
+  /* #133: @7 = (@7+@5) */
+  w07 += w05;
+  /* #134: @7 = floor(@7) */
+  w07 = floor( w07 );
+  /* #135: @4 = pow(@4,@7) */
+  w04  = pow(w04,w07);
+  /* #136: @7 = (1./@4) */
+  w07 = (1./ w04 );
+  /* #137: @5 = 1 */
+  w05 = 1.;
+  /* #138: @4 = (1./@4) */
+  w04 = (1./ w04 );
+  /* #139: @11 = vertcat(@6, @7, @5, @4) */
+  rr=w11;
+  *rr++ = w06;
+  *rr++ = w07;
   *rr++ = w05;
-  /* #7: @4 = input[4][0] */
-  w04 = arg[4] ? arg[4][0] : 0;
-  /* #8: @7 = attitude_transition(@6, @4) */
-  arg1[0]=w06;
-  arg1[1]=(&w04);
-  res1[0]=w07;
-  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
-  /* #9: @8 = vertcat(@3, @7) */
-  rr=w08;
-  for (i=0, cs=wr03; i<21; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<77; ++i) *rr++ = *cs++;
-  /* #10: @9 = repmat(@8, 1000) */
-  for (i=0;i<1000;++i) {
-    casadi_copy(w08, 98, w09+ i*98);
-  }
-  /* #11: {@10, @11, @12, @13, @14, @15, @16, @17, @18, @19} = quadcbf_loop2d_step_acc10_acc10_acc10(@0, @1, @2, @9) */
-  arg1[0]=w00;
-  arg1[1]=wr01;
-  arg1[2]=wr02;
-  arg1[3]=w09;
-  res1[0]=w10;
-  res1[1]=w11;
-  res1[2]=w12;
-  res1[3]=w13;
-  res1[4]=w14;
-  res1[5]=w15;
-  res1[6]=w16;
-  res1[7]=w17;
-  res1[8]=w18;
-  res1[9]=w19;
-  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
-  /* #12: output[0][0] = @10 */
-  casadi_copy(w10, 6000, res[0]);
-  /* #13: output[1][0] = @11 */
-  casadi_copy(w11, 3000, res[1]);
-  /* #14: output[2][0] = @12 */
-  casadi_copy(w12, 2000, res[2]);
-  /* #15: output[3][0] = @13 */
-  casadi_copy(w13, 2000, res[3]);
-  /* #16: output[4][0] = @14 */
-  casadi_copy(w14, 2000, res[4]);
-  /* #17: output[5][0] = @15 */
-  casadi_copy(w15, 2000, res[5]);
-  /* #18: output[6][0] = @16 */
-  casadi_copy(w16, 1000, res[6]);
-  /* #19: output[7][0] = @17 */
-  casadi_copy(w17, 1000, res[7]);
-  /* #20: output[8][0] = @18 */
-  casadi_copy(w18, 1000, res[8]);
-  /* #21: output[9][0] = @19 */
-  casadi_copy(w19, 1000, res[9]);
+  *rr++ = w04;
+  /* #140: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #141: @9 = @8[2] */
+  for (rr=(&w09), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
+  /* #142: @10 = @8[3] */
+  for (rr=(&w10), cs=w08+3; cs!=w08+4; cs+=1) *rr++ = *cs;
+  /* #143: @13 = 0.0002 */
+  w13 = 2.0000000000000001e-04;
+  /* #144: @3 = axis_system(@9, @10, @13) */
+  arg1[0]=(&w09);
+  arg1[1]=(&w10);
+  arg1[2]=(&w13);
+  res1[0]=w03;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #145: @2 = mac(@12,@3,@2) */
+  casadi_mtimes(w12, casadi_s1, w03, casadi_s0, w02, casadi_s0, w, 0);
+  /* #146: @12 = (1./@11) */
+  for (i=0, rr=w12, cs=w11; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #147: @12 = sparsity_cast(@12) */
+  /* #148: @14 = mac(@2,@12,@14) */
+  casadi_mtimes(w02, casadi_s0, w12, casadi_s1, w14, casadi_s0, w, 0);
+  /* #149: @9 = 0.112702 */
+  w09 = 1.1270166537925830e-01;
+  /* #150: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #151: @2 = (@14*@9) */
+  for (i=0, rr=w02, cr=w14; i<5; ++i) (*rr++)  = ((*cr++)*w09);
+  /* #152: @16 = dense(@2) */
+  casadi_densify(w02, casadi_s0, w16, 0);
+  /* #153: @15 = expm4(@16) */
+  arg1[0]=w16;
+  res1[0]=w15;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #154: @12 = @15[:16:4] */
+  for (rr=w12, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
+  /* #155: @12 = @12' */
+  /* #156: @9 = 0.5 */
+  w09 = 5.0000000000000000e-01;
+  /* #157: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #158: @2 = (@14*@9) */
+  for (i=0, rr=w02, cr=w14; i<5; ++i) (*rr++)  = ((*cr++)*w09);
+  /* #159: @15 = dense(@2) */
+  casadi_densify(w02, casadi_s0, w15, 0);
+  /* #160: @16 = expm4(@15) */
+  arg1[0]=w15;
+  res1[0]=w16;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #161: @8 = @16[:16:4] */
+  for (rr=w08, cs=w16+0; cs!=w16+16; cs+=4) *rr++ = *cs;
+  /* #162: @8 = @8' */
+  /* #163: @9 = 0.887298 */
+  w09 = 8.8729833462074170e-01;
+  /* #164: @9 = (@9*@0) */
+  w09 *= w00;
+  /* #165: @14 = (@14*@9) */
+  for (i=0, rr=w14; i<5; ++i) (*rr++) *= w09;
+  /* #166: @16 = dense(@14) */
+  casadi_densify(w14, casadi_s0, w16, 0);
+  /* #167: @15 = expm4(@16) */
+  arg1[0]=w16;
+  res1[0]=w15;
+  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
+  /* #168: @17 = @15[:16:4] */
+  for (rr=w17, cs=w15+0; cs!=w15+16; cs+=4) *rr++ = *cs;
+  /* #169: @17 = @17' */
+  /* #170: @20 = horzcat(@12, @8, @17) */
+  rr=w20;
+  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w08; i<4; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<4; ++i) *rr++ = *cs++;
+  /* #171: @19 = @20' */
+  for (i=0, rr=w19, cs=w20; i<3; ++i) for (j=0; j<4; ++j) rr[i+j*3] = *cs++;
+  /* #172: @12 = sparsity_cast(@11) */
+  casadi_copy(w11, 4, w12);
+  /* #173: @1 = mac(@19,@12,@1) */
+  casadi_mtimes_dense_sparse(w19, 3, w12, casadi_s1, w01);
+  /* #174: @19 = @1' */
+  for (i=0, rr=w19, cs=w01; i<4; ++i) for (j=0; j<3; ++j) rr[i+j*4] = *cs++;
+  /* #175: output[0][5] = @19 */
+  if (res[0]) casadi_copy(w19, 12, res[0]+29);
+  /* #176: @15 = zeros(4x4) */
+  casadi_clear(w15, 16);
+  /* #177: @16 = zeros(4x4) */
+  casadi_clear(w16, 16);
+  /* #178: @9 = 1 */
+  w09 = 1.;
+  /* #179: @10 = 1 */
+  w10 = 1.;
+  /* #180: @21 = vertcat(@6, @7, @5, @4, @9, @10) */
+  rr=w21;
+  *rr++ = w06;
+  *rr++ = w07;
+  *rr++ = w05;
+  *rr++ = w04;
+  *rr++ = w09;
+  *rr++ = w10;
+  /* #181: @12 = @21[:8:4;:2] */
+  for (rr=w12, cs=w21+0; cs!=w21+8; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #182: @12 = (1./@12) */
+  for (i=0, rr=w12, cs=w12; i<4; ++i) *rr++ = (1./ *cs++ );
+  /* #183: @12 = sparsity_cast(@12) */
+  /* #184: @23 = zeros(6x6,8nz) */
+  casadi_clear(w23, 8);
+  /* #185: @22 = zeros(6x6,8nz) */
+  casadi_clear(w22, 8);
+  /* #186: @24 = sparsity_cast(@21) */
+  casadi_copy(w21, 6, w24);
+  /* #187: @25 = zeros(4x2,0nz) */
+  /* #188: @14 = horzcat(@3, @25) */
+  rr=w14;
+  for (i=0, cs=w03; i<5; ++i) *rr++ = *cs++;
+  /* #189: @3 = @14' */
+  casadi_trans(w14,casadi_s3, w03, casadi_s2, iw);
+  /* #190: @6 = 1 */
+  w06 = 1.;
+  /* #191: @25 = zeros(1x5,0nz) */
+  /* #192: @7 = horzcat(@6, @25) */
+  rr=(&w07);
+  *rr++ = w06;
+  /* #193: @7 = @7' */
+  /* #194: @25 = zeros(1x4,0nz) */
+  /* #195: @6 = 1 */
+  w06 = 1.;
+  /* #196: @5 = 0 */
+  w05 = 0.;
+  /* #197: @26 = horzcat(@25, @6, @5) */
+  rr=w26;
+  *rr++ = w06;
+  *rr++ = w05;
+  /* #198: @26 = @26' */
+  /* #199: @28 = horzcat(@3, @7, @26) */
+  rr=w28;
+  for (i=0, cs=w03; i<5; ++i) *rr++ = *cs++;
+  *rr++ = w07;
+  for (i=0, cs=w26; i<2; ++i) *rr++ = *cs++;
+  /* #200: @27 = @28' */
+  casadi_trans(w28,casadi_s5, w27, casadi_s4, iw);
+  /* #201: @22 = mac(@24,@27,@22) */
+  casadi_mtimes(w24, casadi_s6, w27, casadi_s4, w22, casadi_s4, w, 0);
+  /* #202: @21 = (1./@21) */
+  for (i=0, rr=w21, cs=w21; i<6; ++i) *rr++ = (1./ *cs++ );
+  /* #203: @21 = sparsity_cast(@21) */
+  /* #204: @23 = mac(@22,@21,@23) */
+  casadi_mtimes(w22, casadi_s4, w21, casadi_s6, w23, casadi_s4, w, 0);
+  /* #205: @23 = (@23*@0) */
+  for (i=0, rr=w23; i<8; ++i) (*rr++) *= w00;
+  /* #206: @30 = dense(@23) */
+  casadi_densify(w23, casadi_s4, w30, 0);
+  /* #207: @29 = expm6(@30) */
+  arg1[0]=w30;
+  res1[0]=w29;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
+  /* #208: @31 = @29[0, 1, 4, 5, 6, 7, 10, 11, 12, 13, 16, 17, 18, 19, 22, 23] */
+  for (cii=casadi_s7, rr=w31, cs=w29; cii!=casadi_s7+16; ++cii) *rr++ = cs[*cii];
+  /* #209: @16 = mac(@12,@31,@16) */
+  casadi_mtimes(w12, casadi_s1, w31, casadi_s8, w16, casadi_s8, w, 0);
+  /* #210: @11 = sparsity_cast(@11) */
+  /* #211: @15 = mac(@16,@11,@15) */
+  casadi_mtimes_dense_sparse(w16, 4, w11, casadi_s1, w15);
+  /* #212: @23 = @15[:16:4;:2] */
+  for (rr=w23, cs=w15+0; cs!=w15+16; cs+=4) for (ct=cs+0; ct!=cs+2; ct+=1) *rr++ = *ct;
+  /* #213: @22 = @23' */
+  for (i=0, rr=w22, cs=w23; i<4; ++i) for (j=0; j<2; ++j) rr[i+j*4] = *cs++;
+  /* #214: output[0][6] = @22 */
+  if (res[0]) casadi_copy(w22, 8, res[0]+41);
+  /* #215: @11 = @15[2:18:4] */
+  for (rr=w11, cs=w15+2; cs!=w15+18; cs+=4) *rr++ = *cs;
+  /* #216: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #217: @32 = [0.277778, 0.444444, 0.277778] */
+  casadi_copy(casadi_c0, 3, w32);
+  /* #218: @32 = (@32*@0) */
+  for (i=0, rr=w32; i<3; ++i) (*rr++) *= w00;
+  /* #219: @33 = @32' */
+  casadi_copy(w32, 3, w33);
+  /* #220: @12 = mac(@33,@1,@12) */
+  casadi_mtimes_dense(w33, 1, 3, w01, 4, w12, 0);
+  /* #221: @11 = (@11-@12) */
+  for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
+  /* #222: output[0][7] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+49);
+  /* #223: @11 = @15[3:19:4] */
+  for (rr=w11, cs=w15+3; cs!=w15+19; cs+=4) *rr++ = *cs;
+  /* #224: @12 = zeros(1x4) */
+  casadi_clear(w12, 4);
+  /* #225: @33 = [0.112702, 0.5, 0.887298] */
+  casadi_copy(casadi_c1, 3, w33);
+  /* #226: @33 = (@33*@0) */
+  for (i=0, rr=w33; i<3; ++i) (*rr++) *= w00;
+  /* #227: @33 = (@0-@33) */
+  for (i=0, rr=w33, cs=w33; i<3; ++i) (*rr++)  = (w00-(*cs++));
+  /* #228: @32 = (@32*@33) */
+  for (i=0, rr=w32, cs=w33; i<3; ++i) (*rr++) *= (*cs++);
+  /* #229: @32 = @32' */
+  /* #230: @12 = mac(@32,@1,@12) */
+  casadi_mtimes_dense(w32, 1, 3, w01, 4, w12, 0);
+  /* #231: @11 = (@11-@12) */
+  for (i=0, rr=w11, cs=w12; i<4; ++i) (*rr++) -= (*cs++);
+  /* #232: output[0][8] = @11 */
+  if (res[0]) casadi_copy(w11, 4, res[0]+53);
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int quadcbf_loop2d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+/* quadcbf_plant3d_transition:(k_att[4],h)->(phi[57]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+1, *w0=w+529, w1, *w2=w+533;
+  const casadi_real **arg1=arg+2;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 4, w0);
+  /* #1: @1 = input[1][0] */
+  w1 = arg[1] ? arg[1][0] : 0;
+  /* #2: @2 = attitude_transition(@0, @1) */
+  arg1[0]=w0;
+  arg1[1]=(&w1);
+  res1[0]=w2;
+  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
+  /* #3: output[0][0] = @2 */
+  casadi_copy(w2, 57, res[0]);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int quadcbf_plant3d_transition(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int quadcbf_loop2d_checkout(void) {
+CASADI_SYMBOL_EXPORT int quadcbf_plant3d_transition_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void quadcbf_loop2d_release(int mem) {
+CASADI_SYMBOL_EXPORT void quadcbf_plant3d_transition_release(int mem) {
 }
 
-CASADI_SYMBOL_EXPORT void quadcbf_loop2d_incref(void) {
+CASADI_SYMBOL_EXPORT void quadcbf_plant3d_transition_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void quadcbf_loop2d_decref(void) {
+CASADI_SYMBOL_EXPORT void quadcbf_plant3d_transition_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int quadcbf_loop2d_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int quadcbf_plant3d_transition_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int quadcbf_loop2d_n_out(void) { return 10;}
+CASADI_SYMBOL_EXPORT casadi_int quadcbf_plant3d_transition_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real quadcbf_loop2d_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real quadcbf_plant3d_transition_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* quadcbf_loop2d_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* quadcbf_plant3d_transition_name_in(casadi_int i) {
   switch (i) {
-    case 0: return "x";
-    case 1: return "ref";
-    case 2: return "obs";
-    case 3: return "p";
-    case 4: return "h";
+    case 0: return "k_att";
+    case 1: return "h";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* quadcbf_loop2d_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* quadcbf_plant3d_transition_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "x_next";
-    case 1: return "setpoint";
-    case 2: return "u";
-    case 3: return "acc";
-    case 4: return "acc_safe";
-    case 5: return "acc_nominal";
-    case 6: return "h1";
-    case 7: return "active";
-    case 8: return "closest";
-    case 9: return "dropped";
+    case 0: return "phi";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_loop2d_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_plant3d_transition_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s9;
     case 1: return casadi_s10;
-    case 2: return casadi_s11;
-    case 3: return casadi_s12;
-    case 4: return casadi_s13;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_loop2d_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* quadcbf_plant3d_transition_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s14;
-    case 2: return casadi_s15;
-    case 3: return casadi_s15;
-    case 4: return casadi_s15;
-    case 5: return casadi_s15;
-    case 6: return casadi_s16;
-    case 7: return casadi_s16;
-    case 8: return casadi_s16;
-    case 9: return casadi_s16;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int quadcbf_loop2d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30;
-  if (sz_res) *sz_res = 69;
+CASADI_SYMBOL_EXPORT int quadcbf_plant3d_transition_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 7;
-  if (sz_w) *sz_w = 155651;
+  if (sz_w) *sz_w = 590;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int quadcbf_loop2d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 30*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 69*sizeof(casadi_real*);
+CASADI_SYMBOL_EXPORT int quadcbf_plant3d_transition_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 7*sizeof(casadi_int);
-  if (sz_w) *sz_w = 155651*sizeof(casadi_real);
+  if (sz_w) *sz_w = 590*sizeof(casadi_real);
   return 0;
 }
 

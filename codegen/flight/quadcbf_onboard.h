@@ -1,0 +1,144 @@
+/* The onboard steps: what a flight controller calls once per control period.
+ *
+ * Each step takes the vehicle's state, its reference and any number of obstacles (up to
+ * QUADCBF_OBSTACLES_MAX), decides everything the controller needs besides the generated
+ * CasADi function (which obstacles fill its slots, whether the input can be flown, where
+ * a held reference is flown to) and returns the plant input with a named status. Static
+ * memory only: no heap, no I/O, bounded work; single-threaded, one state per vehicle.
+ * Units: SI throughout (m, m/s, m/s², N, N·m, s, rad); axes as codegen/layout.py names
+ * them (2D: the x–z plane, z up; 3D: x, y, z).
+ *
+ * docs/onboard.md describes the interface, the statuses and the worst-case work. */
+#ifndef QUADCBF_ONBOARD_H
+#define QUADCBF_ONBOARD_H
+
+#include <stdint.h>
+
+#include "quadcbf_controllers.h" /* generated: sizes, QUADCBF_OBSTACLES_MAX, the models */
+#include "quadcbf_model.h"
+
+/* One obstacle as the vehicle's navigator knows it, along the controller's axes (2D uses
+ * the first two components: x, z). */
+typedef struct {
+  double position_m[3];
+  double velocity_m_s[3];
+  double acceleration_m_s2[3];
+  double radius_m;
+} quadcbf_obstacle;
+
+/* What a step did. Every status but QUADCBF_STEP_OK that is a refusal flies the model's
+ * safe command (level, hover thrust) and changes no state but the counters: the flight
+ * controller should treat it as a failsafe trigger. */
+typedef enum {
+  QUADCBF_STEP_OK = 0,
+  QUADCBF_STEP_REFUSED_STATE = 1,     /* the state is not finite */
+  QUADCBF_STEP_REFUSED_REFERENCE = 2, /* the reference is not finite */
+  QUADCBF_STEP_REFUSED_OBSTACLES = 3, /* count outside [0, MAX], non-finite, radius < 0 */
+  QUADCBF_STEP_FAILED = 4             /* the generated function's output was not finite */
+} quadcbf_step_status;
+
+/* Why a parameter was not set (it keeps its value). */
+typedef enum {
+  QUADCBF_PARAM_OK = 0,
+  QUADCBF_PARAM_UNKNOWN = 1,      /* no parameter of that index */
+  QUADCBF_PARAM_NOT_FINITE = 2,
+  QUADCBF_PARAM_OUT_OF_RANGE = 3, /* outside the model's [low, high] (low open if flagged) */
+  QUADCBF_PARAM_NOT_SWITCH = 4    /* a switch is 0 (off) or 1 (on) */
+} quadcbf_param_status;
+
+/* Whether `value` may be parameter `index` under `rules`. */
+quadcbf_param_status quadcbf_param_check(const quadcbf_param_rules* rules, int index,
+                                         double value);
+
+/* 1 if the n values are all finite. */
+int quadcbf_all_finite(const double* v, int n);
+
+/* ---- obstacles ---------------------------------------------------------------------- */
+
+/* 0 if n obstacles are a valid input: 0 ≤ n ≤ QUADCBF_OBSTACLES_MAX, every field finite,
+ * radius ≥ 0; else QUADCBF_STEP_REFUSED_OBSTACLES. */
+quadcbf_step_status quadcbf_obstacles_check(const quadcbf_obstacle* obstacles, int n);
+
+/* The `slots` rows of a generated controller's obstacle input (codegen/layout.py:
+ * centre, velocity, acceleration, radius, active = 1; unused rows all 0) filled from n
+ * valid obstacles: all of them in their order if they fit, else the `slots` of least
+ * closest approach over the next horizon_s seconds, vehicle (position p, velocity v) and
+ * obstacles at their present velocities, in their given order (so an obstacle keeps its
+ * slot while the selection is unchanged; ties go to the lower index). slot_of[k] is the
+ * obstacle in slot k, −1 if empty. Work: O(n · slots). */
+void quadcbf_rank_obstacles(int dim, const double* p, const double* v,
+                            const quadcbf_obstacle* obstacles, int n, int slots,
+                            double horizon_s, double* rows, int* slot_of);
+
+/* ---- the closed form ---------------------------------------------------------------- */
+
+typedef struct {
+  double x[QUADCBF_CBF_NX_MAX];   /* state, codegen/layout.py state_fields(dim) */
+  double ref[QUADCBF_CBF_NREF_MAX]; /* O_d, Ȯ_d, Ö_d: desired position, velocity, accel. */
+  int n_obstacles;
+  quadcbf_obstacle obstacles[QUADCBF_OBSTACLES_MAX];
+} quadcbf_cbf_in;
+
+/* How the step flew its reference. */
+typedef enum {
+  QUADCBF_REF_AS_GIVEN = 0,
+  QUADCBF_REF_HELD = 1,       /* held (Ȯ_d = Ö_d = 0 where it was a step before), outside */
+  QUADCBF_REF_HELD_MOVED = 2, /* held inside a static keep-out: flown to the nearest point
+                               * outside every keep-out on the vehicle's side */
+  QUADCBF_REF_HELD_TRAPPED = 3 /* held inside one, and no such point was found: as given */
+} quadcbf_ref_kind;
+
+typedef struct {
+  double u[QUADCBF_CBF_NU_MAX];         /* plant input, layout.input_fields(dim) */
+  double setpoint[QUADCBF_CBF_NSP_MAX]; /* the attitude loop's setpoint */
+  double acc[3], acc_safe[3], acc_nominal[3]; /* m/s²: flown, filtered, eq. 5's */
+  double h1;        /* least h1 (eq. 11) of the barriers kept */
+  double active;    /* barriers active (eq. 18 broken) */
+  double closest_m; /* least clearance to a slot's obstacle */
+  double dropped;   /* relevant barriers left out */
+  double ref_flown[QUADCBF_CBF_NREF_MAX]; /* the reference flown */
+  int slot_of[QUADCBF_CBF_SLOTS_MAX];    /* input obstacle in each slot, −1: empty */
+  quadcbf_step_status status;
+  quadcbf_ref_kind ref_kind;
+} quadcbf_cbf_out;
+
+typedef struct {
+  uint32_t steps;    /* calls, refused ones included */
+  uint32_t refused;  /* steps with a refusal status */
+  uint32_t failed;   /* steps with QUADCBF_STEP_FAILED */
+  uint32_t ranked;   /* steps with more obstacles than slots */
+  uint32_t holds_decided; /* held points decided (a hold's first step, or a change) */
+  uint32_t holds_moved;   /* of which moved out of a keep-out */
+  uint32_t holds_trapped; /* of which found no point outside */
+} quadcbf_cbf_counters;
+
+typedef struct {
+  const quadcbf_cbf_model* model;
+  double p[QUADCBF_CBF_NP_MAX]; /* runtime parameters, model->params' order */
+  /* the held reference: decided at a hold's first step, kept while the held position,
+   * the static obstacles and the parameters are (a point that followed the vehicle or
+   * a moving obstacle would never settle) */
+  int have_last;
+  double last_ref[3];
+  int hold_valid;
+  quadcbf_ref_kind hold_kind;
+  double hold_point[3];
+  int hold_n_static;
+  quadcbf_obstacle hold_static[QUADCBF_OBSTACLES_MAX];
+  double rows[QUADCBF_CBF_SLOTS_MAX * QUADCBF_SLOT_WIDTH_MAX];
+  double work[QUADCBF_CBF_SZ_W_MAX];
+  quadcbf_cbf_counters counters;
+} quadcbf_cbf_state;
+
+/* The state at the model's default parameters. */
+void quadcbf_cbf_init(quadcbf_cbf_state* s, const quadcbf_cbf_model* model);
+
+/* Sets parameter `index` (model->params.names) between steps; on a refusal nothing
+ * changes. Any change decides a held point again. */
+quadcbf_param_status quadcbf_cbf_set_param(quadcbf_cbf_state* s, int index, double value);
+
+/* One control step. Bounded work: see docs/onboard.md. */
+quadcbf_step_status quadcbf_cbf_step(const quadcbf_cbf_in* in, quadcbf_cbf_out* out,
+                                     quadcbf_cbf_state* s);
+
+#endif

@@ -1,0 +1,74 @@
+/* Written by `quadcbf generate` from codegen/params.py: never edit by hand. */
+#include <math.h>
+
+#include "quadcbf_controllers.h"
+#include "quadcbf_cbf2d.h"
+#include "quadcbf_cbf3d.h"
+
+/* cbf-cb/2d */
+static const char* const quadcbf_cbf_cb2d_names[] = {"kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "a", "c", "delta", "mu", "tilt_max", "up_min", "r_vehicle", "radius_scale", "kappa", "k_escape", "escape_bias", "v_max", "keep_outward", "floor_margin", "hard_floor"};
+static const double quadcbf_cbf_cb2d_defaults[] = {60.0, 10.0, 5.0, 5.0, 35.0, 2.0, 5.0, 5.0, 0.2, 0.1, 0.5236, 1.0, 0.15, 1.0, 20.0, 0.1, 0.1, 3.0, 1.0, 0.05, 1.0};
+static const double quadcbf_cbf_cb2d_low[] = {12.0, 2.0, 1.0, 1.0, 7.0, 0.4, 1.0, 1.0, 0.04, 0.01, 0.10472, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.6, 0.0, 0.0, 0.0};
+static const double quadcbf_cbf_cb2d_high[] = {300.0, 50.0, 25.0, 25.0, 175.0, 10.0, 25.0, 25.0, 1.0, 0.5, 3.0, 5.0, 2.0, 5.0, 100.0, 0.5, 0.5, 1000000000.0, 1.0, 0.25, 1.0};
+static const unsigned char quadcbf_cbf_cb2d_flags[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, QUADCBF_PARAM_SWITCH, 0, QUADCBF_PARAM_SWITCH};
+const quadcbf_cbf_model quadcbf_cbf_cb2d = {
+    .name = "cbf-cb/2d", .dim = 2, .n_x = 6,
+    .n_ref = 6, .n_u = 2,
+    .n_setpoint = 3, .slots = 8,
+    .i_position = {0, 2, 0},
+    .i_velocity = {1, 3, 0},
+    .call = quadcbf_cbf2d,
+    .horizon_s = 1.5,
+    .hold_margin_m = 0.02,
+    .hold_samples = 1440,
+    .i_axes = {6, 7, 0}, .i_delta = 8,
+    .i_radius_scale = 13, .i_r_vehicle = 12,
+    .u_safe = {0.0, 2.943},
+    .params = {21, quadcbf_cbf_cb2d_names, quadcbf_cbf_cb2d_defaults, quadcbf_cbf_cb2d_low, quadcbf_cbf_cb2d_high, quadcbf_cbf_cb2d_flags},
+};
+
+/* cbf-eb/2d */
+static const char* const quadcbf_cbf_eb2d_names[] = {"kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "a", "c", "delta", "mu", "tilt_max", "up_min", "r_vehicle", "radius_scale", "kappa", "k_escape", "escape_bias", "v_max", "keep_outward", "floor_margin", "hard_floor"};
+static const double quadcbf_cbf_eb2d_defaults[] = {60.0, 10.0, 5.0, 5.0, 35.0, 2.0, 5.0, 3.0, 0.2, 0.1, 0.5236, 1.0, 0.15, 1.0, 20.0, 0.1, 0.1, 3.0, 1.0, 0.05, 1.0};
+static const double quadcbf_cbf_eb2d_low[] = {12.0, 2.0, 1.0, 1.0, 7.0, 0.4, 1.0, 0.6, 0.04, 0.01, 0.10472, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.6, 0.0, 0.0, 0.0};
+static const double quadcbf_cbf_eb2d_high[] = {300.0, 50.0, 25.0, 25.0, 175.0, 10.0, 25.0, 15.0, 1.0, 0.5, 3.0, 5.0, 2.0, 5.0, 100.0, 0.5, 0.5, 1000000000.0, 1.0, 0.25, 1.0};
+static const unsigned char quadcbf_cbf_eb2d_flags[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, QUADCBF_PARAM_SWITCH, 0, QUADCBF_PARAM_SWITCH};
+const quadcbf_cbf_model quadcbf_cbf_eb2d = {
+    .name = "cbf-eb/2d", .dim = 2, .n_x = 6,
+    .n_ref = 6, .n_u = 2,
+    .n_setpoint = 3, .slots = 8,
+    .i_position = {0, 2, 0},
+    .i_velocity = {1, 3, 0},
+    .call = quadcbf_cbf2d,
+    .horizon_s = 1.5,
+    .hold_margin_m = 0.02,
+    .hold_samples = 1440,
+    .i_axes = {6, 7, 0}, .i_delta = 8,
+    .i_radius_scale = 13, .i_r_vehicle = 12,
+    .u_safe = {0.0, 2.943},
+    .params = {21, quadcbf_cbf_eb2d_names, quadcbf_cbf_eb2d_defaults, quadcbf_cbf_eb2d_low, quadcbf_cbf_eb2d_high, quadcbf_cbf_eb2d_flags},
+};
+
+/* cbf-eb/3d */
+static const char* const quadcbf_cbf_eb3d_names[] = {"kp", "kd", "kzp", "kzd", "k_att_p", "k_att_d", "k_yaw_p", "k_yaw_d", "att_rate_ff", "a", "b", "c", "delta", "mu", "tilt_max", "up_min", "r_vehicle", "radius_scale", "kappa", "k_escape", "escape_bias", "v_max", "keep_outward", "floor_margin", "hard_floor", "brake_ahead"};
+static const double quadcbf_cbf_eb3d_defaults[] = {60.0, 10.0, 5.0, 5.0, 100.0, 30.0, 100.0, 30.0, 1.0, 1.0, 2.0, 3.0, 0.15, 0.1, 0.5236, 1.0, 0.1, 1.0, 20.0, 0.1, 0.1, 3.0, 1.0, 0.05, 1.0, 1.0};
+static const double quadcbf_cbf_eb3d_low[] = {12.0, 2.0, 1.0, 1.0, 20.0, 6.0, 20.0, 6.0, 0.0, 0.2, 0.4, 0.6, 0.03, 0.01, 0.10472, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.6, 0.0, 0.0, 0.0, 0.0};
+static const double quadcbf_cbf_eb3d_high[] = {300.0, 50.0, 25.0, 25.0, 500.0, 150.0, 500.0, 150.0, 1.0, 5.0, 10.0, 15.0, 0.75, 0.5, 3.0, 5.0, 2.0, 5.0, 100.0, 0.5, 0.5, 1000000000.0, 1.0, 0.25, 1.0, 1.0};
+static const unsigned char quadcbf_cbf_eb3d_flags[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, QUADCBF_PARAM_SWITCH, 0, QUADCBF_PARAM_SWITCH, QUADCBF_PARAM_SWITCH};
+const quadcbf_cbf_model quadcbf_cbf_eb3d = {
+    .name = "cbf-eb/3d", .dim = 3, .n_x = 12,
+    .n_ref = 9, .n_u = 4,
+    .n_setpoint = 7, .slots = 8,
+    .i_position = {0, 1, 2},
+    .i_velocity = {3, 4, 5},
+    .call = quadcbf_cbf3d,
+    .horizon_s = 1.5,
+    .hold_margin_m = 0.02,
+    .hold_samples = 4000,
+    .i_axes = {9, 10, 11}, .i_delta = 12,
+    .i_radius_scale = 17, .i_r_vehicle = 16,
+    .u_safe = {2.943, 0.0, 0.0, 0.0},
+    .params = {26, quadcbf_cbf_eb3d_names, quadcbf_cbf_eb3d_defaults, quadcbf_cbf_eb3d_low, quadcbf_cbf_eb3d_high, quadcbf_cbf_eb3d_flags},
+};
+
+const quadcbf_cbf_model* const quadcbf_cbf_models[QUADCBF_CBF_MODELS] = {&quadcbf_cbf_cb2d, &quadcbf_cbf_eb2d, &quadcbf_cbf_eb3d};
