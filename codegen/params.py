@@ -342,7 +342,8 @@ RUNTIME_RANGES: dict[str, tuple[float | str, float | None]] = {
 
 
 # Runtime parameters whose low end is refused where it is 0: divided by, or a level (the
-# closed form's eq. 5 divides by kd and kzd; γ = 0 forbids h to decrease at all, eq. 23).
+# closed form's eq. 5 divides by kd and kzd; γ = 0 forbids h to decrease at all, eq. 23;
+# an MPC's δ = 0 is a keep-out of the bare radius, where MPC-CBF failed 120 of 120 calls).
 OPEN_LOW_PARAMETERS = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max", "kd",
                                  "kzd", "gamma"})
 SWITCH_PARAMETERS = frozenset({"keep_outward", "brake_ahead", "hard_floor"})  # 0 or 1

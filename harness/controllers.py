@@ -11,7 +11,7 @@ from scipy.spatial import ConvexHull
 
 from codegen.cbf import inflated_axes
 from codegen.layout import boundary_axis_fields, position_velocity_indices
-from codegen.params import runtime_range
+from codegen.params import OPEN_LOW_PARAMETERS, SWITCH_PARAMETERS, runtime_range
 from harness.generated import GENERATED, CompiledFunction, library, load_manifest
 
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
@@ -106,24 +106,53 @@ def runtime_ranges(defaults: dict[str, float]) -> dict[str, tuple[float, float]]
     return {k: runtime_range(k, v) for k, v in defaults.items()}
 
 
+def param_refusal(name: str, k: str, v: float, status: int, low: float, high: float) -> str:
+    """Why parameter k may not be v: the message of a quadcbf_param_check status."""
+    if status == 4:
+        return f"{name}: parameter {k} is a switch, 0 (off) or 1 (on), got {v}"
+    if status == 2:
+        return f"{name}: parameter {k} must be finite, got {v}"
+    open_low = k in OPEN_LOW_PARAMETERS and low == 0
+    interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
+    return f"{name}: parameter {k} must be in {interval}, got {v!r}"
+
+
+def _rules(ffi, names, ranges: dict) -> tuple:
+    """quadcbf_param_rules of `names` at `ranges` (name → [low, high]; ≥ 0 without one), the
+    flags from codegen.params, with the arrays that back it."""
+    lows, highs = zip(*(ranges.get(k, (0.0, math.inf)) for k in names))
+    flags = [(OPEN_LOW if k in OPEN_LOW_PARAMETERS and lo == 0 else 0)
+             | (SWITCH if k in SWITCH_PARAMETERS else 0) for k, lo in zip(names, lows)]
+    keep = (ffi.new("double[]", lows), ffi.new("double[]", highs),
+            ffi.new("unsigned char[]", flags))
+    rules = ffi.new("quadcbf_param_rules*", {"count": len(names), "low": keep[0],
+                                             "high": keep[1], "flags": keep[2]})
+    return rules, keep
+
+
+OPEN_LOW, SWITCH = 1, 2  # QUADCBF_PARAM_OPEN_LOW, QUADCBF_PARAM_SWITCH (quadcbf_model.h)
+
+
 def with_overrides(name: str, defaults: dict[str, float], overrides: dict[str, float] | None,
-                   positive=frozenset(), switches=frozenset(), ranges=None) -> dict[str, float]:
-    """defaults updated by overrides: known names, finite, within `ranges` (name → [low,
-    high]; ≥ 0 without one), low excluded for `positive`, 0 or 1 for `switches`."""
+                   ranges=None) -> dict[str, float]:
+    """defaults updated by overrides, each checked by the onboard steps' rule
+    (quadcbf_param_check): a known name, finite, within `ranges` (name → [low, high]; ≥ 0
+    without one), low excluded where it is 0 for codegen.params.OPEN_LOW_PARAMETERS, 0 or
+    1 for SWITCH_PARAMETERS."""
     params = dict(defaults)
-    for k, v in (overrides or {}).items():
+    overrides = overrides or {}
+    for k in overrides:
         if k not in params:
             raise ValueError(f"{name}: unknown parameter {k!r} (have: {', '.join(params)})")
-        if k in switches and v not in (0, 1):
-            raise ValueError(f"{name}: parameter {k} is a switch, 0 (off) or 1 (on), got {v}")
-        low, high = (ranges or {}).get(k, (0.0, math.inf))
-        open_low = k in positive and low == 0
-        if not math.isfinite(v):
-            raise ValueError(f"{name}: parameter {k} must be finite, got {v}")
-        if not ((low < v) if open_low else (low <= v)) or v > high:
-            interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
-            raise ValueError(f"{name}: parameter {k} must be in {interval}, got {v!r}")
-        params[k] = float(v)
+    if overrides:
+        ffi, lib, _ = library(GENERATED, "core")
+        names = list(overrides)
+        rules, _keep = _rules(ffi, names, ranges or {})
+        for i, (k, v) in enumerate(overrides.items()):
+            if status := lib.quadcbf_param_check(rules, i, float(v)):
+                raise ValueError(param_refusal(name, k, v, status, rules.low[i],
+                                               rules.high[i]))
+            params[k] = float(v)
     return params
 
 
@@ -142,15 +171,8 @@ class _Generated:
     and the wall time of its last generated-function call (``call_ns``, through cffi)."""
 
     call_ns = 0
-    positive: frozenset = frozenset()
-    switches: frozenset = frozenset()
-
-    @classmethod
-    def validated(cls, name: str, defaults: dict[str, float], overrides,
-                  ranges=None) -> dict[str, float]:
-        """defaults updated by overrides, checked by this kind's rules (with_overrides);
-        without `ranges` (the SITL vehicle's table holds them) only ≥ 0."""
-        return with_overrides(name, defaults, overrides, cls.positive, cls.switches, ranges)
+    switches = SWITCH_PARAMETERS
+    validated = staticmethod(with_overrides)
 
     def _init_params(self, defaults: dict[str, float], overrides) -> None:
         """`defaults`: the manifest's, which also set the ranges (runtime_ranges)."""
@@ -174,7 +196,6 @@ class _Generated:
 STEP_STATUS = {0: "ok", 1: "refused_state", 2: "refused_reference", 3: "refused_obstacles",
                4: "failed"}  # quadcbf_step_status (codegen/flight/quadcbf_onboard.h)
 REF_KINDS = {0: "as_given", 1: "held", 2: "held_moved", 3: "held_trapped"}  # quadcbf_ref_kind
-PARAM_STATUS = {1: "unknown", 2: "not finite", 3: "out of range", 4: "not a switch"}
 
 
 class ClosedFormCBF:
@@ -183,6 +204,9 @@ class ClosedFormCBF:
     behind cffi. Obstacles are set once per step with :meth:`set_obstacles`; :meth:`step`
     returns the plant input. ``outputs`` holds the last step's diagnostics (h1, active,
     closest, …; views into the step's output, valid until the next step)."""
+
+    switches = SWITCH_PARAMETERS
+    validated = staticmethod(with_overrides)  # the step's rule, for a controller not built
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  folder: Path = GENERATED):
@@ -251,9 +275,7 @@ class ClosedFormCBF:
             status = self.lib.quadcbf_cbf_set_param(self.state, index[k], float(v))
             if status:
                 self._p[:] = saved
-                low, high = self.ranges[k]
-                raise ValueError(f"{self.name}: parameter {k} = {v!r} refused "
-                                 f"({PARAM_STATUS[status]}; range [{low:g}, {high:g}])")
+                raise ValueError(param_refusal(self.name, k, v, status, *self.ranges[k]))
         self._window = None  # the keep-outs may have changed: the detour is decided again
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
@@ -745,13 +767,6 @@ class NMPC(_Generated):
     in (:meth:`escape`).
     ``fallback_kind`` says which (FALLBACK_KINDS).
     """
-
-    # γ = 0 would forbid h to decrease at all (eq. 23); δ = 0 is a keep-out of the bare
-    # radius (MPC-CBF: 120 of 120 calls failed). δ is bounded as every parameter
-    # (runtime_ranges), which matters most here: deep inside a keep-out MPC-CBF's barrier
-    # is near its bound −1, so it cannot tell contact from the edge, and the detour's
-    # hulls grow with δ (a δ of 1e9 m put the reference 1e9 m away)
-    positive = frozenset({"gamma", "delta"})
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  solver: str = "sqp", prediction: str = "euler", folder: Path = GENERATED):

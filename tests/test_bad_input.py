@@ -315,8 +315,9 @@ def test_more_obstacles_than_slots_are_still_checked():
     n = ctrl.slots + 3
     pos = np.ones((n, 2))
     pos[n - 1, 1] = np.nan
+    ctrl.set_obstacles(pos, np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n))
     with pytest.raises(NonFiniteInputError, match=f"obstacle\\(s\\) \\[{n - 1}\\]"):
-        ctrl.set_obstacles(pos, np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n))
+        ctrl.step_ref(np.zeros(6), np.zeros(6))
 
 
 def test_cli_simulate_writes_record_and_json(tmp_path, capsys):

@@ -411,8 +411,8 @@ def test_closing_speed_cap_stays_finite_at_degenerate_gains(gains):
     the generated function takes: the command stays finite, and with no attitude
     stiffness (infinite lag) the closing speed on the obstacle ahead is capped at 0."""
     ctrl = ClosedFormCBF("cbf-eb", 3)
-    ctrl.params = {**ctrl.params, **gains}  # past the ranges, into the generated input
-    ctrl.fn.inputs["p"][:] = [ctrl.params[f] for f in ctrl.fn.fields["p"]]
+    p = {**ctrl.params, **gains}  # past the ranges, into the step's parameter vector
+    ctrl.fn.inputs["p"][:] = [p[f] for f in ctrl.fn.fields["p"]]
     x = np.zeros(len(ctrl.fn.fields["x"]))
     ref = np.concatenate([[0.0, 0, 0], [1.5, 0, 0], np.zeros(3)])
     ctrl.set_obstacles(np.array([[3.0, 0.2, 0.0]]), np.zeros((1, 3)), np.zeros((1, 3)), [0.3])

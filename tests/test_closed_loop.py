@@ -121,6 +121,20 @@ def test_tracks_reference_without_obstacles():
 HELD = Path(__file__).parent / "data" / "held-static-2d-s0-0017.toml"
 
 
+def without_held_point(monkeypatch) -> None:
+    """Every closed form built from now on flies a held reference as given: its model's
+    hold_margin_m < 0, as codegen.params.ClosedFormCBF(hold_outside=False) generates it."""
+    init = ClosedFormCBF.__init__
+
+    def ablated(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        self._ablated = self.ffi.new("quadcbf_cbf_model*", self.model[0])
+        self._ablated.hold_margin_m = -1.0
+        self.state.model = self._ablated
+
+    monkeypatch.setattr(ClosedFormCBF, "__init__", ablated)
+
+
 def test_a_held_end_inside_the_keep_out_is_flown_to_the_nearest_point_outside(monkeypatch):
     """The vehicle rests hold_margin_m beyond the nearest point its keep-out allows
     (campaign.end_allowed_m, 0.77 m from the end); left at the end, the filter holds it on
@@ -128,12 +142,11 @@ def test_a_held_end_inside_the_keep_out_is_flown_to_the_nearest_point_outside(mo
     from harness.campaign import end_allowed_m
     sc = scenario.load(HELD)
     end, allowed = sc.reference_at(sc.duration_s)[:2], end_allowed_m(sc, "cbf-cb")
-    ctrl = ClosedFormCBF("cbf-cb", 2)
     res = simulate(sc, "cbf-cb")
     assert metrics.collisions(res) == 0
     rest = np.linalg.norm(res.position[-1] - end)
-    assert abs(rest - (allowed + ctrl.hold_margin_m)) < 5e-3
-    monkeypatch.setattr(ClosedFormCBF, "held", lambda self, ref, x, rows, fresh=False: ref)
+    assert abs(rest - (allowed + ClosedFormCBF("cbf-cb", 2).model.hold_margin_m)) < 5e-3
+    without_held_point(monkeypatch)
     assert np.linalg.norm(simulate(sc, "cbf-cb").position[-1] - end) > allowed + 0.5
 
 
@@ -160,30 +173,42 @@ def test_a_wall_of_keep_outs_is_passed_by_the_detour(monkeypatch, controller):
 def test_a_held_point_is_moved_once_on_the_vehicles_side_and_only_for_static_obstacles():
     ctrl = ClosedFormCBF("cbf-eb", 2, {"r_vehicle": 0.15})
     end = np.array([6.0, -2.0, 0, 0, 0, 0])  # held 1 m in front of the obstacle
-    static = np.array([[7.0, -2.0, 0, 0, 0, 0, 0.3, 1.0]])
     above, below = (np.array([6.5, 0, z, 0, 0, 0]) for z in (-4.0, -0.5))  # NED: up is −z
-    moved = ctrl.held(end, above, static, fresh=True)
+
+    def held(x, velocity=0.0, ref=end, fresh=False):
+        """The reference the step flies at its second step at rest at `ref` (fresh: a new
+        hold) from state x, the obstacle at (7, −2) moving at `velocity` along x."""
+        ctrl.set_obstacles([[7.0, -2.0]], [[velocity, 0.0]], [[0.0, 0.0]], [0.3])
+        if fresh:
+            ctrl.step_ref(x, ref)  # the step before: the reference is where it was then
+        ctrl.step(0.0, x, lambda _t: ref)
+        return ctrl.ref_flown.copy(), ctrl.ref_kind
+
+    moved, kind = held(above, fresh=True)
+    assert kind == "held_moved"
     # On the rest boundary grown by the margin (semi-axes a√δ + r + r_vehicle + margin,
     # 2.71 m along x, 1.81 m along z), on the vehicle's side, nearer than straight ahead.
-    axes = np.array([5.0, 3.0]) * ctrl.params["delta"] ** 0.5 + 0.45 + ctrl.hold_margin_m
-    assert abs((((moved[:2] - static[0, :2]) / axes) ** 2).sum() - 1.0) < 1e-9
+    axes = (np.array([5.0, 3.0]) * ctrl.params["delta"] ** 0.5 + 0.45
+            + ctrl.model.hold_margin_m)
+    assert abs((((moved[:2] - [7.0, -2.0]) / axes) ** 2).sum() - 1.0) < 1e-9
     assert np.linalg.norm(moved[:2] - end[:2]) < axes[0] - 1.0 - 0.1
     assert moved[1] < end[1]  # above, as the vehicle is
     np.testing.assert_array_equal(moved[2:], end[2:])
     # Decided once: a vehicle that has since moved below does not move it ...
-    np.testing.assert_array_equal(ctrl.held(end, below, static), moved)
+    np.testing.assert_array_equal(held(below)[0], moved)
     # ... a fresh hold decides from where the vehicle is: the mirror image, below.
-    mirror = ctrl.held(end, below, static, fresh=True)
+    mirror = held(below, fresh=True)[0]
     assert mirror[1] > end[1] and abs(mirror[0] - moved[0]) < 0.02
     # A wider keep-out (δ set in flight) is decided again, farther out.
     ctrl.set_params({"delta": 0.3})
-    wider = ctrl.held(end, below, static)
+    wider = held(below)[0]
     assert np.linalg.norm(wider[:2] - end[:2]) > np.linalg.norm(mirror[:2] - end[:2]) + 0.1
     ctrl.set_params({"delta": 0.2})
-    moving = static + [[0, 0, 0, 0, 1e-3, 0, 0, 0]]
-    assert ctrl.held(end, above, moving, fresh=True) is end
-    outside = end + [[-3.0, 0, 0, 0, 0, 0]][0]
-    assert ctrl.held(outside, above, static, fresh=True) is outside
+    flown, kind = held(above, velocity=1e-3, fresh=True)
+    assert kind == "held" and (flown == end).all()
+    outside = end + [-3.0, 0, 0, 0, 0, 0]
+    flown, kind = held(above, ref=outside, fresh=True)
+    assert kind == "held" and (flown == outside).all()
 
 
 def test_step_moves_a_reference_only_from_its_second_step_at_rest():
@@ -325,7 +350,7 @@ def test_start_inside_the_boundary_is_pushed_out(monkeypatch):
     assert delta - h1[-1] < 0.5 * (delta - h1[0])
     # Without the recovery (and the held reference, which would fly the vehicle out of the
     # keep-out itself) it stays in.
-    monkeypatch.setattr(ClosedFormCBF, "held", lambda self, ref, x, rows, fresh=False: ref)
+    without_held_point(monkeypatch)
     stays = simulate(sc, "cbf-eb", overrides={"kappa": 0.0, "k_escape": 0.0})
     assert stays.info["h1"][-1] < h1[0] + 0.1 * (delta - h1[0])
 
