@@ -99,8 +99,9 @@ typedef struct {
   quadcbf_detour_group group[QUADCBF_DETOUR_GROUPS_MAX];
 } quadcbf_detour_passing;
 
-/* The boundary samples' unit vectors: {cos, sin} of the double 2πk/64 (numpy's linspace),
- * each the double nearest the exact value (as glibc gives it). */
+/* The boundary samples' unit vectors: {cos, sin} of the double k·(2π/64) (numpy's
+ * linspace), as glibc's cos and sin give them (numpy's values, which the Python reference
+ * used), written out as constants so that every build has the same ones. */
 extern const double quadcbf_detour_unit[QUADCBF_DETOUR_SAMPLES][2];
 
 void quadcbf_detour_reset(quadcbf_detour_passing* passing);
