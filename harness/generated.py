@@ -125,7 +125,7 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
         for h in ONBOARD_HEADERS:
             ffi.cdef(onboard_cdef((folder / h).read_text()))
         sources += [str(folder / f) for f in manifest["onboard"] if f.endswith(".c")]
-        headers += [ONBOARD_HEADERS[-1]]
+        headers += list(ONBOARD_HEADERS[2:])
     own = own_headers(group)
     for h in own:  # declarations after the header's leading comment, no directives
         body = (CSRC / h).read_text().split("*/", 1)[1]
@@ -157,7 +157,8 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
 
 
 # The onboard steps' headers, in the order their declarations depend on each other.
-ONBOARD_HEADERS = ("quadcbf_model.h", "quadcbf_controllers.h", "quadcbf_onboard.h")
+ONBOARD_HEADERS = ("quadcbf_model.h", "quadcbf_controllers.h", "quadcbf_onboard.h",
+                   "quadcbf_cbf_step.h")
 _COMMENT = re.compile(r"/\*.*?\*/", re.S)
 _INT_DEFINE = re.compile(r"#define (QUADCBF_[A-Z0-9_]+) \d+u?\s*$")
 _SIZED = re.compile(r"\[[A-Z_][A-Z0-9_ *]*\]")

@@ -1,6 +1,6 @@
 /* The closed form's offline flight: its onboard step and the plant, one physics period
  * each, with no Python in the loop (harness/simulate.py, the fast path). */
-#include "quadcbf_onboard.h"
+#include "quadcbf_cbf_step.h"
 
 /* Flies `periods` physics periods from states[0] (n_x values each): at period i the
  * onboard step on refs[i] (ref_stride values apart) and the obstacles at
