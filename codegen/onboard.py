@@ -60,6 +60,12 @@ def _cbf_model(key: str, cfg: dict, params: Parameters, meta: dict) -> str:
     axes = [names.index(a) for a in boundary_axis_fields(dim)]
     pad = lambda v: (list(v) + [0] * 3)[:3]  # noqa: E731
     mpc = params.mpc
+    # the detour's hulls are plane ones: 2D only
+    detour_margin = cfg["detour_margin_m"] if dim == 2 and cfg["detour_margin_m"] else -1.0
+    every = round(mpc.ts_s / cfg["control_period_s"])
+    if abs(every * cfg["control_period_s"] - mpc.ts_s) > 1e-12:
+        raise ValueError(f"{key}: the MPC's period {mpc.ts_s} s is not a whole number of "
+                         f"control periods ({cfg['control_period_s']} s)")
     out = f"/* {key} */\n"
     out += _array("char* const", f"{c}_names", (f'"{n}"' for n in names))
     out += _array("double", f"{c}_defaults", (_real(p[n]) for n in names))
@@ -75,10 +81,13 @@ def _cbf_model(key: str, cfg: dict, params: Parameters, meta: dict) -> str:
     .i_velocity = {{{', '.join(map(str, pad(vel)))}}},
     .call = {cfg["function"]},
     .horizon_s = {_real(mpc.horizon * mpc.ts_s)},
+    .period_s = {_real(cfg["control_period_s"])},
     .hold_margin_m = {_real(cfg["hold_margin_m"] if cfg["hold_margin_m"] is not None else -1.0)},
     .hold_samples = {cbf.hold_samples},
     .i_axes = {{{', '.join(map(str, pad(axes)))}}}, .i_delta = {names.index("delta")},
     .i_radius_scale = {names.index("radius_scale")}, .i_r_vehicle = {names.index("r_vehicle")},
+    .detour_margin_m = {_real(detour_margin)}, .detour_step_s = {_real(mpc.ts_s)},
+    .detour_horizon = {mpc.horizon}, .detour_every = {every},
     .u_safe = {{{', '.join(_real(u) for u in u_safe)}}},
     .params = {{{len(names)}, {c}_names, {c}_defaults, {c}_low, {c}_high, {c}_flags}},
 }};
@@ -113,6 +122,7 @@ def write(folder: Path, params: Parameters, functions: dict) -> list[str]:
 #define QUADCBF_CBF_NSP_MAX {n_sp}
 #define QUADCBF_CBF_NP_MAX {n_p}
 #define QUADCBF_CBF_SZ_W_MAX {max(sz_w, 1)} /* the generated call's work array */
+#define QUADCBF_CBF_WINDOW_MAX {3 * params.mpc.horizon} /* the detour's window: 3 horizons */
 
 #include "quadcbf_model.h"
 

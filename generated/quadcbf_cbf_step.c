@@ -3,7 +3,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "quadcbf_onboard.h"
+#include "quadcbf_cbf_step.h"
 
 static const double PI = 3.14159265358979323846;
 
@@ -11,13 +11,15 @@ void quadcbf_cbf_init(quadcbf_cbf_state* s, const quadcbf_cbf_model* model) {
   memset(s, 0, sizeof *s);
   s->model = model;
   memcpy(s->p, model->params.defaults, sizeof(double) * (size_t)model->params.count);
+  s->window_k = -1;
 }
 
 quadcbf_param_status quadcbf_cbf_set_param(quadcbf_cbf_state* s, int index, double value) {
   const quadcbf_param_status status = quadcbf_param_check(&s->model->params, index, value);
   if (status == QUADCBF_PARAM_OK) {
     s->p[index] = value;
-    s->hold_valid = 0; /* the keep-outs may have changed */
+    s->hold_valid = 0; /* the keep-outs may have changed: decided again */
+    s->window_k = -1;
   }
   return status;
 }
@@ -194,6 +196,49 @@ static void remember_hold(quadcbf_cbf_state* s, const quadcbf_cbf_in* in) {
   s->hold_valid = 1;
 }
 
+long quadcbf_cbf_detour_period(const quadcbf_cbf_model* m, double t_s) {
+  const long step = lround(t_s / m->period_s), every = m->detour_every;
+  return step >= 0 ? step / every : -((-step + every - 1) / every);
+}
+
+int quadcbf_cbf_window_due(const quadcbf_cbf_state* s, double t_s) {
+  return s->model->detour_margin_m >= 0.0 && quadcbf_cbf_detour_period(s->model, t_s) != s->window_k;
+}
+
+/* Decides detour period k's window from in->ref_window: the wall detour of its first N
+ * points, with the 2N after them ahead, round the groups of the static obstacles' rest
+ * keep-outs grown by the detour margin; the window moved if either of its first two
+ * points did (quadcbf_detour.h: the closed form). */
+static void decide_window(quadcbf_cbf_state* s, const quadcbf_cbf_in* in, long k) {
+  const quadcbf_cbf_model* m = s->model;
+  const int N = m->detour_horizon, n = in->n_obstacles;
+  int ids[QUADCBF_OBSTACLES_MAX];
+  double centres[QUADCBF_OBSTACLES_MAX][2], axes[QUADCBF_OBSTACLES_MAX][2];
+  double out[QUADCBF_CBF_WINDOW_MAX][2];
+  const int n_static = quadcbf_detour_static(in->obstacles[0].velocity_m_s,
+                                             in->obstacles[0].acceleration_m_s2,
+                                             (int)(sizeof(quadcbf_obstacle) / sizeof(double)),
+                                             n, N * m->detour_step_s, m->detour_margin_m, ids);
+  for (int j = 0; j < n_static; j++) { /* 2D: x, z */
+    const quadcbf_obstacle* o = &in->obstacles[ids[j]];
+    centres[j][0] = o->position_m[0];
+    centres[j][1] = o->position_m[1];
+    keep_out_axes(m, s->p, o, m->detour_margin_m, axes[j]);
+  }
+  const double(*path)[2] = in->ref_window;
+  const double travel[2] = {path[N - 1][0] - path[0][0], path[N - 1][1] - path[0][1]};
+  const int moved = quadcbf_wall_detour(&path[0][0], N, &path[N][0], 2 * N, &centres[0][0],
+                                        &axes[0][0], ids, n_static, travel, &s->passing,
+                                        &out[0][0]);
+  s->window_k = k;
+  s->counters.windows++;
+  s->counters.detour_refused += moved == QUADCBF_DETOUR_EINVAL;
+  s->window_moved = moved > 0 && (out[0][0] != path[0][0] || out[0][1] != path[0][1] ||
+                                  out[1][0] != path[1][0] || out[1][1] != path[1][1]);
+  s->counters.windows_moved += s->window_moved;
+  memcpy(s->window, out, sizeof s->window);
+}
+
 /* The reference flown (into out->ref_flown) and how (out->ref_kind): held — Ȯ_d = Ö_d = 0
  * where it was a step before (a quintic waypoint at rest for an instant is not held) —
  * as decide_hold leaves it, decided at the hold's first step and kept while it stands;
@@ -224,6 +269,15 @@ static void flown_reference(quadcbf_cbf_state* s, const quadcbf_cbf_in* in,
     out->ref_kind = QUADCBF_REF_HELD;
   } else {
     s->hold_valid = 0; /* the next hold is decided afresh */
+    if (m->detour_margin_m >= 0.0) {
+      const long k = quadcbf_cbf_detour_period(m, in->t_s);
+      if (k != s->window_k) decide_window(s, in, k);
+      if (s->window_moved) {
+        quadcbf_detour_along(s->window, (double)k * m->detour_step_s, m->detour_step_s,
+                             in->t_s, out->ref_flown);
+        out->ref_kind = QUADCBF_REF_DETOURED;
+      }
+    }
   }
   memcpy(s->last_ref, end, sizeof(double) * (size_t)dim);
   s->have_last = 1;

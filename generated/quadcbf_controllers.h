@@ -11,6 +11,7 @@
 #define QUADCBF_CBF_NSP_MAX 7
 #define QUADCBF_CBF_NP_MAX 26
 #define QUADCBF_CBF_SZ_W_MAX 621 /* the generated call's work array */
+#define QUADCBF_CBF_WINDOW_MAX 45 /* the detour's window: 3 horizons */
 
 #include "quadcbf_model.h"
 

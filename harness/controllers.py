@@ -195,7 +195,8 @@ class _Generated:
 
 STEP_STATUS = {0: "ok", 1: "refused_state", 2: "refused_reference", 3: "refused_obstacles",
                4: "failed"}  # quadcbf_step_status (codegen/flight/quadcbf_onboard.h)
-REF_KINDS = {0: "as_given", 1: "held", 2: "held_moved", 3: "held_trapped"}  # quadcbf_ref_kind
+REF_KINDS = {0: "as_given", 1: "held", 2: "held_moved", 3: "held_trapped",
+             4: "detoured"}  # quadcbf_ref_kind
 
 
 class ClosedFormCBF:
@@ -243,18 +244,8 @@ class ClosedFormCBF:
         self.fn._bind_inputs()
         self.set_params(overrides or {})
         self.call_ns = 0
-        # The wall detour (2D: wall_detour's hulls are plane ones), decided as the MPC's
-        # is, on its window: 3 horizons of its period, every period
-        mpc = manifest["parameters"]["mpc"]
-        self.detour_margin_m = cfg["detour_margin_m"] if dim == 2 else None
-        self.detour_step_s, self.detour_horizon = mpc["ts_s"], mpc["horizon"]
-        self.detour_every = round(self.detour_step_s / self.period_s)
-        if abs(self.detour_every * self.period_s - self.detour_step_s) > 1e-12:
-            raise ValueError(f"{name}: the MPC's period {self.detour_step_s} s is not a whole "
-                             f"number of control periods ({self.period_s} s)")
-        self.passing = {}  # the groups being passed (wall_detour)
-        self._window = None  # (detour step, its start, its first two points, moved)
-        self._last_ref = None  # the previous step's reference position, for the detour
+        self._window = np.frombuffer(ffi.buffer(self._in.ref_window), dtype=float).reshape(
+            -1, 2)  # the wall detour's window (quadcbf_cbf_in.ref_window)
 
     def _view(self, cdata, n: int) -> np.ndarray:
         return np.frombuffer(self.ffi.buffer(cdata), dtype=float)[:n]
@@ -276,7 +267,6 @@ class ClosedFormCBF:
             if status:
                 self._p[:] = saved
                 raise ValueError(param_refusal(self.name, k, v, status, *self.ranges[k]))
-        self._window = None  # the keep-outs may have changed: the detour is decided again
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         """This step's obstacles, any number up to QUADCBF_OBSTACLES_MAX."""
@@ -293,72 +283,23 @@ class ClosedFormCBF:
         o[:n, 9] = np.reshape(radius, -1)
         self._in.n_obstacles = n
 
-    @property
-    def every(self) -> np.ndarray:
-        """Every obstacle set, as slot rows (centre, velocity, acceleration, radius,
-        active): the wall detour's view of them."""
-        o, d, n = self._obstacles, self.dim, self._in.n_obstacles
-        return np.concatenate([o[:n, :d], o[:n, 3:3 + d], o[:n, 6:6 + d], o[:n, 9:10],
-                               np.ones((n, 1))], axis=1)
-
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
-        """One control step at time t; reference_at(t) gives [O_d, Ȯ_d, Ö_d] (and, for the
-        wall detour's window, at each of an array of times). A reference at rest where it
-        was a step before is the step's to hold; any other is shaped by :meth:`detoured`
-        first."""
-        ref = reference_at(t)
-        at_rest = (self._last_ref is not None and not ref[self.dim:].any()
-                   and (ref[:self.dim] == self._last_ref).all())
-        self._last_ref = ref[:self.dim].copy()
-        if not at_rest and np.isfinite(ref).all():
-            w = self._window  # a decided period that left the reference as given: no numpy
-            if w is None or w[3] or w[0] != round(t / self.period_s) // self.detour_every:
-                ref = self.detoured(np.array([t]), ref[None], np.zeros(1, bool), reference_at,
-                                    self.every)[0]
-        return self._step(x, ref)
+        """One control step at time t [s]; reference_at(t) gives [O_d, Ȯ_d, Ö_d], and at
+        each of an array of times (the wall detour's window, when the step needs it)."""
+        self._in.t_s = t
+        if self.lib.quadcbf_cbf_window_due(self.state, t):
+            self._window[:] = self.window(self.lib.quadcbf_cbf_detour_period(self.model, t),
+                                          reference_at)
+        return self._step(x, reference_at(t))
 
-    def detoured(self, t: np.ndarray, refs: np.ndarray, held: np.ndarray, reference_at,
-                 rows: np.ndarray) -> np.ndarray:
-        """The references refs (n, 3·dim) at times t (n,), in order, as the wall detour
-        leaves those not `held` (n,), among the obstacles `rows` (slot rows): wall_detour
-        on the rest keep-outs of the static obstacles (static_rows) grown by
-        detour_margin_m, on the reference's positions every MPC period from the start of
-        that period (the MPC's horizon and two beyond), decided at the first reference of
-        each period that is not held. Where it moves either of the period's first two
-        points, the reference is flown between them (along_window), else as given.
-        Returns refs itself if nothing is moved, else a copy. Not in the paper: without it
-        eq. 5 pulls the vehicle into the notch between two keep-outs that overlap across
-        the reference, where it rests (docs/deviations.md)."""
-        if self.detour_margin_m is None:
-            return refs
-        out = refs
-        period = np.round(t / self.period_s).astype(int) // self.detour_every
-        for k in np.unique(period[~held]):
-            if self._window is None or self._window[0] != k:
-                self._window = (k, *self._detour_window(int(k), reference_at, rows))
-            _, start, points, moved = self._window
-            if moved:
-                at = np.flatnonzero((period == k) & ~held)
-                out = refs.copy() if out is refs else out
-                out[at] = along_window(t[at], start, points, self.detour_step_s)
-        return out
-
-    def _detour_window(self, k: int, reference_at, rows: np.ndarray):
-        """Detour step k's start, the first two of its points as detoured, and whether the
-        detour moved either (see detoured)."""
-        dim, N = self.dim, self.detour_horizon
-        start = k * self.detour_step_s
-        static = static_rows(rows, dim, N * self.detour_step_s, self.detour_margin_m)
-        if len(static) < 2:
-            self.passing.clear()
-            return start, None, False
-        path = reference_at(start + np.arange(3 * N) * self.detour_step_s)[:, :dim]
-        travel = path[N - 1] - path[0]
-        axes = cbf_keep_out(self.params, dim, rows[static, 3 * dim]) + self.detour_margin_m
-        shaped = wall_detour(path[:N], rows[static, :dim], axes,
-                             travel if np.linalg.norm(travel) > 1e-6 else None, self.passing,
-                             static, path[N:])
-        return start, shaped[:2], bool((shaped[:2] != path[:2]).any())
+    def window(self, k: int, reference_at) -> np.ndarray:
+        """The wall detour's window of detour period k (quadcbf_cbf_in.ref_window): the
+        reference's positions at k·T + i·T, i < 3N; zeros where the model has no detour."""
+        m = self.model
+        if m.detour_margin_m < 0:
+            return np.zeros_like(self._window)
+        start = k * m.detour_step_s
+        return reference_at(start + np.arange(3 * m.detour_horizon) * m.detour_step_s)[:, :2]
 
     def _step(self, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
         self._x[:], self._ref[:] = x, ref
@@ -686,26 +627,6 @@ def wall_detour(ref, centres, axes, direction, passing: dict | None = None,
         out = moved
     held.clear()
     held.update(still)
-    return out
-
-
-def static_rows(rows: np.ndarray, dim: int, span_s: float, margin_m: float) -> np.ndarray:
-    """Indices of the obstacle slot rows (centre, velocity, acceleration, radius, active)
-    that move less than margin_m over span_s at their given velocity and acceleration:
-    those the wall detour takes as static (NMPC.detour's rule)."""
-    drift = (np.linalg.norm(rows[:, dim:2 * dim], axis=1) * span_s
-             + 0.5 * np.linalg.norm(rows[:, 2 * dim:3 * dim], axis=1) * span_s ** 2)
-    return np.flatnonzero(drift < margin_m)
-
-
-def along_window(t: np.ndarray, start: float, points: np.ndarray, step_s: float) -> np.ndarray:
-    """The reference [O_d, Ȯ_d, Ö_d] (n, 3·dim) at times t (n,) on the segment from
-    points[0] at `start` to points[1] a step_s later, at constant velocity."""
-    dim = points.shape[1]
-    velocity = (points[1] - points[0]) / step_s
-    out = np.zeros((len(t), 3 * dim))
-    out[:, :dim] = points[0] + (t - start)[:, None] * velocity
-    out[:, dim:2 * dim] = velocity
     return out
 
 

@@ -122,8 +122,7 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
         ffi.cdef(cdef_from_header((folder / h).read_text(), opts["casadi_real"],
                                   opts["casadi_int"]))
     if group == "core":  # the onboard steps (codegen/flight) over the generated functions
-        for h in ONBOARD_HEADERS:
-            ffi.cdef(onboard_cdef((folder / h).read_text()))
+        ffi.cdef(onboard_cdef(folder))
         sources += [str(folder / f) for f in manifest["onboard"] if f.endswith(".c")]
         headers += list(ONBOARD_HEADERS[2:])
     own = own_headers(group)
@@ -158,22 +157,27 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
 
 # The onboard steps' headers, in the order their declarations depend on each other.
 ONBOARD_HEADERS = ("quadcbf_model.h", "quadcbf_controllers.h", "quadcbf_onboard.h",
-                   "quadcbf_cbf_step.h")
+                   "quadcbf_detour.h", "quadcbf_cbf_step.h")
 _COMMENT = re.compile(r"/\*.*?\*/", re.S)
+_CPLUSPLUS = re.compile(r"#ifdef __cplusplus\n.*?#endif", re.S)  # extern "C" { and its }
 _INT_DEFINE = re.compile(r"#define (QUADCBF_[A-Z0-9_]+) \d+u?\s*$")
 _SIZED = re.compile(r"\[[A-Z_][A-Z0-9_ *]*\]")
 
 
-def onboard_cdef(text: str) -> str:
-    """cffi's declarations of an onboard header: no comments or directives but its
-    integer constants, and arrays sized by a macro left to the compiler (``[...]``)."""
-    text = _COMMENT.sub("", text)
-    lines = []
-    for ln in text.splitlines():
-        if (d := _INT_DEFINE.match(ln)) is not None:
-            lines.append(f"#define {d[1]} ...")  # the compiler's value
-        elif not ln.lstrip().startswith("#"):
-            lines.append(ln)
+def onboard_cdef(folder: Path) -> str:
+    """cffi's declarations of the onboard headers (ONBOARD_HEADERS, in order): no comments
+    or directives but each integer constant once, and arrays sized by a macro left to the
+    compiler (``[...]``)."""
+    lines, defined = [], set()
+    for header in ONBOARD_HEADERS:
+        text = _CPLUSPLUS.sub("", _COMMENT.sub("", (folder / header).read_text()))
+        for ln in text.splitlines():
+            if (d := _INT_DEFINE.match(ln)) is not None:
+                if d[1] not in defined:  # the compiler's value
+                    lines.append(f"#define {d[1]} ...")
+                    defined.add(d[1])
+            elif not ln.lstrip().startswith("#"):
+                lines.append(ln)
     return _SIZED.sub("[...]", "\n".join(lines))
 
 
@@ -205,8 +209,7 @@ def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
             h.update(" ".join(manifest["files"][meta[k]] for k in ("source", "header")).encode())
     if group == "core":  # the onboard C, and the declarations cffi is given of it
         h.update(" ".join(manifest["files"][f] for f in manifest["onboard"]).encode())
-        for header in ONBOARD_HEADERS:
-            h.update(onboard_cdef((folder / header).read_text()).encode())
+        h.update(onboard_cdef(folder).encode())
     h.update(json.dumps(manifest["codegen_options"], sort_keys=True).encode())
     if group == "core":  # the QP step's workspace is sized by -D, not by the generated C
         names = [n for n, m in manifest["functions"].items() if group_of(m) == group]

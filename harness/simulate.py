@@ -212,10 +212,7 @@ class Airframe:
 class _ClosedLoop:
     """The closed form's offline flight in C (csrc/closed_loop.c): its onboard step and
     the plant at every physics period with no Python between them, the onboard step
-    deciding what it decides on the step path (ranking, held points). The reference is
-    shaped by the wall detour beforehand, as the step path decides it
-    (ClosedFormCBF.detoured: it depends on time only, but for a held reference's periods,
-    which it leaves alone)."""
+    deciding all it decides on the step path (ranking, held points, the wall detour)."""
 
     def __init__(self, air: Airframe, folder: Path):
         self.air = air
@@ -226,15 +223,6 @@ class _ClosedLoop:
     def applies(air: Airframe, scenario: Scenario) -> bool:
         return (isinstance(air.ctrl, ClosedFormCBF) and air.per_control == 1
                 and air.refine == 1)
-
-    @staticmethod
-    def holds(refs: np.ndarray, m: int, dim: int) -> np.ndarray:
-        """Which of the first m periods hold the reference (at rest where it was a period
-        before): the detour leaves them to the onboard step."""
-        held = np.zeros(m, dtype=bool)
-        held[1:m] = (~refs[1:m, dim:].any(axis=1)
-                     & (refs[1:m, :dim] == refs[:m - 1, :dim]).all(axis=1))
-        return held
 
     def fly(self, scenario: Scenario, m: int, refs: np.ndarray, centres: np.ndarray,
             state: np.ndarray, out: dict, decision: np.ndarray) -> None:
@@ -249,33 +237,31 @@ class _ClosedLoop:
         obstacles[:, :, 6:6 + dim] = np.reshape(acc, (-1, dim))
         obstacles[:, :, 9] = scenario.obstacle_radii
         ctrl.set_obstacles(centres[0], vel, acc, scenario.obstacle_radii)  # ≤ the most
-        flown = refs[:m]
-        if np.isfinite(obstacles).all() and np.isfinite(flown).all():  # else refused below
-            t = seconds(np.arange(m) * self.air.physics_period_us)
-            flown = ctrl.detoured(t, flown, self.holds(refs, m, dim), scenario.reference_at,
-                                  ctrl.every)
-        flown = np.ascontiguousarray(flown)
+        t = seconds(np.arange(m) * self.air.physics_period_us)
+        periods = ctrl.lib.quadcbf_cbf_detour_period(ctrl.model, t[-1]) + 1
+        windows = np.stack([ctrl.window(k, scenario.reference_at) for k in range(periods)])
         outs, ns = ffi.new("quadcbf_cbf_out[]", m), np.zeros(m)
         phi = self.transition.evaluate(k_att=plant.inputs["k_att"], h=plant.inputs["h"])["phi"]
         work = self.advance.meta["work"]
         ptr = lambda a, kind="double*": ffi.cast(kind, ffi.from_buffer(a))  # noqa: E731
+        flown = np.ascontiguousarray(refs[:m])
         flown_to = ctrl.lib.quadcbf_fly_cbf(
             ctrl.state, ffi.cast("quadcbf_generated_fn", self.advance._fn), ptr(phi),
             ffi.new("const double*[]", work["sz_arg"]), ffi.new("double*[]", work["sz_res"]),
-            self.advance._iw, self.advance._w, m, ptr(flown), flown.shape[1],
-            ptr(obstacles, "quadcbf_obstacle*"), n, n if moving else 0, ptr(state), outs,
-            ptr(ns))
+            self.advance._iw, self.advance._w, m, ptr(t), ptr(flown), flown.shape[1],
+            ptr(windows), ptr(obstacles, "quadcbf_obstacle*"), n, n if moving else 0,
+            ptr(state), outs, ptr(ns))
         steps = np.frombuffer(ffi.buffer(outs), dtype=ctrl.out_dtype)
         for k, v in out.items():
             v[:m] = steps[k].reshape(m, -1)
         decision[:] = ns * 1e-9
         check_states(state[1:flown_to + 1])
         if flown_to < m:  # refused: the step path's error, from the step's own message
-            ctrl.set_obstacles(obstacles[flown_to if moving else 0, :, :dim], vel, acc,
+            i = flown_to
+            ctrl.set_obstacles(obstacles[i if moving else 0, :, :dim], vel, acc,
                                scenario.obstacle_radii)
-            ctrl._step(state[flown_to], flown[flown_to])
-            raise SimulationError(f"{scenario.name}: the onboard step stopped at period "
-                                  f"{flown_to}")
+            ctrl.step(t[i], state[i], scenario.reference_at)
+            raise SimulationError(f"{scenario.name}: the onboard step stopped at period {i}")
 
 
 def _fly_steps(air: Airframe, scenario: Scenario, state: np.ndarray, out: dict,

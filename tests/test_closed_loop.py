@@ -121,15 +121,21 @@ def test_tracks_reference_without_obstacles():
 HELD = Path(__file__).parent / "data" / "held-static-2d-s0-0017.toml"
 
 
-def without_held_point(monkeypatch) -> None:
-    """Every closed form built from now on flies a held reference as given: its model's
-    hold_margin_m < 0, as codegen.params.ClosedFormCBF(hold_outside=False) generates it."""
+def constant(ref: np.ndarray):
+    """reference_at of a reference that stays `ref`: at a time, or at an array of them."""
+    return lambda t: np.tile(ref, (np.size(t), 1)) if np.ndim(t) else ref
+
+
+def ablate(monkeypatch, field: str) -> None:
+    """Every closed form built from now on has its model's `field` (hold_margin_m or
+    detour_margin_m) < 0: a held reference flown as given, or no wall detour, as
+    codegen.params.ClosedFormCBF(hold_outside=False, wall_detour=False) generates it."""
     init = ClosedFormCBF.__init__
 
     def ablated(self, *args, **kwargs):
         init(self, *args, **kwargs)
         self._ablated = self.ffi.new("quadcbf_cbf_model*", self.model[0])
-        self._ablated.hold_margin_m = -1.0
+        setattr(self._ablated, field, -1.0)
         self.state.model = self._ablated
 
     monkeypatch.setattr(ClosedFormCBF, "__init__", ablated)
@@ -146,7 +152,7 @@ def test_a_held_end_inside_the_keep_out_is_flown_to_the_nearest_point_outside(mo
     assert metrics.collisions(res) == 0
     rest = np.linalg.norm(res.position[-1] - end)
     assert abs(rest - (allowed + ClosedFormCBF("cbf-cb", 2).model.hold_margin_m)) < 5e-3
-    without_held_point(monkeypatch)
+    ablate(monkeypatch, "hold_margin_m")
     assert np.linalg.norm(simulate(sc, "cbf-cb").position[-1] - end) > allowed + 0.5
 
 
@@ -165,7 +171,7 @@ def test_a_wall_of_keep_outs_is_passed_by_the_detour(monkeypatch, controller):
     assert metrics.collisions(res) == 0
     assert metrics.tracking_error(res)[-1] < 0.05
     if controller == "cbf-eb":
-        monkeypatch.setattr(ClosedFormCBF, "detoured", lambda self, t, refs, *_: refs)
+        ablate(monkeypatch, "detour_margin_m")
         stays = simulate(sc, controller)
         assert metrics.tracking_error(stays)[-1] > 5.0 and stays.position[-1, 0] < 18.0
 
@@ -181,7 +187,7 @@ def test_a_held_point_is_moved_once_on_the_vehicles_side_and_only_for_static_obs
         ctrl.set_obstacles([[7.0, -2.0]], [[velocity, 0.0]], [[0.0, 0.0]], [0.3])
         if fresh:
             ctrl.step_ref(x, ref)  # the step before: the reference is where it was then
-        ctrl.step(0.0, x, lambda _t: ref)
+        ctrl.step(0.0, x, constant(ref))
         return ctrl.ref_flown.copy(), ctrl.ref_kind
 
     moved, kind = held(above, fresh=True)
@@ -220,7 +226,7 @@ def test_step_moves_a_reference_only_from_its_second_step_at_rest():
     end = np.array([6.0, -2.0, 0, 0, 0, 0])
     for t, ref, flown_as_given in ((0.0, end + [-5e-4, 0, 0.5, 0, 0, 0], True),
                                    (0.001, end, True), (0.002, end, False)):
-        ctrl.step(t, x, lambda _t: ref)
+        ctrl.step(t, x, constant(ref))
         assert (ctrl.fn.inputs["ref"] == ref).all() == flown_as_given, t
 
 
@@ -350,7 +356,7 @@ def test_start_inside_the_boundary_is_pushed_out(monkeypatch):
     assert delta - h1[-1] < 0.5 * (delta - h1[0])
     # Without the recovery (and the held reference, which would fly the vehicle out of the
     # keep-out itself) it stays in.
-    without_held_point(monkeypatch)
+    ablate(monkeypatch, "hold_margin_m")
     stays = simulate(sc, "cbf-eb", overrides={"kappa": 0.0, "k_escape": 0.0})
     assert stays.info["h1"][-1] < h1[0] + 0.1 * (delta - h1[0])
 

@@ -4,11 +4,18 @@
 #ifndef QUADCBF_CBF_STEP_H
 #define QUADCBF_CBF_STEP_H
 
+#include "quadcbf_detour.h"
 #include "quadcbf_onboard.h"
 
 typedef struct {
+  double t_s;                     /* the step's time */
   double x[QUADCBF_CBF_NX_MAX];   /* state, codegen/layout.py state_fields(dim) */
   double ref[QUADCBF_CBF_NREF_MAX]; /* O_d, Ȯ_d, Ö_d: desired position, velocity, accel. */
+  /* 2D, the wall detour's window: the reference's positions (x, z) at k·T + i·T,
+   * i < 3N, for the detour period k = ⌊t_s / T⌉ (T the MPC's period, N its horizon:
+   * model->detour_*). Read at the first step of a period whose reference is not held
+   * (quadcbf_cbf_window_due says when); the caller may fill it every step. */
+  double ref_window[QUADCBF_CBF_WINDOW_MAX][2];
   int n_obstacles;
   quadcbf_obstacle obstacles[QUADCBF_OBSTACLES_MAX];
 } quadcbf_cbf_in;
@@ -19,7 +26,8 @@ typedef enum {
   QUADCBF_REF_HELD = 1,       /* held (Ȯ_d = Ö_d = 0 where it was a step before), outside */
   QUADCBF_REF_HELD_MOVED = 2, /* held inside a static keep-out: flown to the nearest point
                                * outside every keep-out on the vehicle's side */
-  QUADCBF_REF_HELD_TRAPPED = 3 /* held inside one, and no such point was found: as given */
+  QUADCBF_REF_HELD_TRAPPED = 3, /* held inside one, and no such point was found: as given */
+  QUADCBF_REF_DETOURED = 4     /* moving, shaped by the wall detour (quadcbf_detour.h) */
 } quadcbf_ref_kind;
 
 typedef struct {
@@ -44,6 +52,9 @@ typedef struct {
   uint32_t holds_decided; /* held points decided (a hold's first step, or a change) */
   uint32_t holds_moved;   /* of which moved out of a keep-out */
   uint32_t holds_trapped; /* of which found no point outside */
+  uint32_t windows;       /* detour windows decided */
+  uint32_t windows_moved; /* of which moved the reference */
+  uint32_t detour_refused; /* windows the detour refused (out of its domain): as given */
 } quadcbf_cbf_counters;
 
 typedef struct {
@@ -59,6 +70,12 @@ typedef struct {
   double hold_point[3];
   int hold_n_static;
   quadcbf_obstacle hold_static[QUADCBF_OBSTACLES_MAX];
+  /* the detour: its groups being passed, and the window decided last (period k, its
+   * first two points as detoured, whether they moved) */
+  quadcbf_detour_passing passing;
+  long window_k; /* −1: none */
+  double window[4];
+  int window_moved;
   double rows[QUADCBF_CBF_SLOTS_MAX * QUADCBF_SLOT_WIDTH_MAX];
   double work[QUADCBF_CBF_SZ_W_MAX];
   quadcbf_cbf_counters counters;
@@ -70,6 +87,14 @@ void quadcbf_cbf_init(quadcbf_cbf_state* s, const quadcbf_cbf_model* model);
 /* Sets parameter `index` (model->params.names) between steps; on a refusal nothing
  * changes. Any change decides a held point again. */
 quadcbf_param_status quadcbf_cbf_set_param(quadcbf_cbf_state* s, int index, double value);
+
+/* The detour period k of a step at t_s: its control period's index ⌊t_s / period⌉,
+ * floor-divided by detour_every. */
+long quadcbf_cbf_detour_period(const quadcbf_cbf_model* m, double t_s);
+
+/* Whether a step at t_s would read in->ref_window (its reference not held): the first
+ * step of a detour period not yet decided. 0 where the model has no detour. */
+int quadcbf_cbf_window_due(const quadcbf_cbf_state* s, double t_s);
 
 /* One control step. Bounded work: see docs/onboard.md. */
 quadcbf_step_status quadcbf_cbf_step(const quadcbf_cbf_in* in, quadcbf_cbf_out* out,

@@ -26,9 +26,15 @@ typedef struct {
   int i_position[3], i_velocity[3]; /* where they sit in the state */
   quadcbf_generated_fn call;           /* inputs x, ref, obs, p; outputs as quadcbf_cbf_out */
   double horizon_s;                 /* obstacle ranking's look-ahead */
+  double period_s;                  /* the control period */
   double hold_margin_m;             /* < 0: a held reference is flown as given */
   int hold_samples;                 /* boundary points per keep-out searched for it */
   int i_axes[3], i_delta, i_radius_scale, i_r_vehicle; /* the keep-out's, into p */
+  /* The wall detour (2D; < 0: none): on the rest keep-outs grown by detour_margin_m,
+   * decided every detour_step_s (the MPC's period T, detour_every control periods) on the
+   * window of the MPC's horizon N and two beyond (quadcbf_detour.h: the closed form). */
+  double detour_margin_m, detour_step_s;
+  int detour_horizon, detour_every;
   double u_safe[4];                 /* the refusal's command: level, hover thrust */
   quadcbf_param_rules params;
 } quadcbf_cbf_model;
