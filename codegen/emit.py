@@ -1,5 +1,7 @@
-"""Writes generated/: one C file and header per function, the MAVLink dialect
-(mavlink/), manifest.json, and the package's __init__.py.
+"""Writes generated/: one C file and header per function, the flight library around them
+(codegen/library.py: the hand-written C of codegen/flight/, DAQP in daqp/, quadcbf_config.h,
+CMakeLists.txt, cmake/, example/), the MAVLink dialect (mavlink/), manifest.json, and the
+package's __init__.py.
 
 Output is byte-reproducible: pinned CasADi, no timestamps (mavgen's build date is pinned
 in codegen.dialect), no absolute paths, sorted JSON.
@@ -18,7 +20,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen import dialect
+from codegen import dialect, library
 from codegen.params import DEFAULT, Parameters
 from codegen.problems import controllers, specs
 
@@ -27,6 +29,7 @@ MANIFEST = "manifest.json"
 # import system finds it wherever quadcbf is installed (harness.generated.GENERATED).
 PACKAGE_INIT = '''"""C and MAVLink dialect written by `quadcbf generate`: never edit by hand.
 
+The flight library (CMakeLists.txt, docs/flight-library.md) builds from this folder alone.
 manifest.json lists and hashes every file; harness.generated checks them before use.
 """
 '''
@@ -51,7 +54,7 @@ def _signal(s) -> dict:
 def _write_all(folder: Path, params: Parameters) -> None:
     opts = {"with_header": True, "casadi_int": params.codegen.casadi_int,
             "casadi_real": params.codegen.casadi_real}
-    functions = {}
+    functions, flight = {}, []
     for spec in specs(params):
         fn = spec.function
         name = fn.name()
@@ -78,6 +81,12 @@ def _write_all(folder: Path, params: Parameters) -> None:
                      "sz_iw": fn.sz_iw(), "sz_w": fn.sz_w()},
             "baked": spec.baked,
         }
+        if spec.flight:
+            flight.append(name)
+    generated = {f for m in functions.values() for f in (m["source"], m["header"])}
+    copied = library.copy_sources(folder, generated)
+    flight_library = library.write(folder, params, functions, flight, controllers(params),
+                                   copied)
     dialect.generate(folder)
     (folder / "__init__.py").write_text(PACKAGE_INIT)
     manifest = {
@@ -87,6 +96,7 @@ def _write_all(folder: Path, params: Parameters) -> None:
         "parameter_hash": params.digest(),
         "functions": functions,
         "controllers": controllers(params),
+        "flight_library": flight_library,
         "files": {name: _sha256(folder / name) for name in _files(folder)},
     }
     (folder / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")

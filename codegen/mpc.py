@@ -425,7 +425,7 @@ def _violation(values, lower, upper):
     return ca.mmax(ca.vertcat(lower[lo] - values[lo], values[hi] - upper[hi], 0))
 
 
-QP_FUNCTION = "quadcbf_qp"  # the QP step in C: harness/csrc/qp_daqp.c
+QP_FUNCTION = "quadcbf_qp"  # the QP step in C: codegen/flight/qp_daqp.c
 MASK_BITS = 52  # bits of an integer mask held exactly in one double
 
 
@@ -457,7 +457,7 @@ def sparse_rows(J, mirrored=()) -> tuple[list[int], list[int], ca.MX]:
     return counts, [cols[p] for p in kept], JT.nz[kept]
 
 
-# quadcbf_qp's arguments, in order (harness/csrc/qp_daqp.c), and those of them that are
+# quadcbf_qp's arguments, in order (codegen/flight/qp_daqp.c), and those of them that are
 # constants of the NLP: the glue of qp_step passes these from flash. Then its arguments of
 # bytes, the Jacobians' patterns (sparse_rows), also from flash.
 QP_ARGUMENTS = ("dims", "jr", "res", "cost", "jg", "w", "lbw", "ubw", "g", "lbg", "ubg",
@@ -573,7 +573,7 @@ def qp_step(name: str, constants: dict[str, ca.DM], pattern: dict[str, list[int]
     qp_signature = ", ".join(["(const casadi_real** arg", "casadi_real** res",
                               *(f"const {t}* {a}" for a, t in QP_PATTERN), "casadi_real* w)"])
     glue = "\n".join(
-        ["", f"/* {ext}: {QP_FUNCTION} (harness/csrc/qp_daqp.c) with its constant arguments from",
+        ["", f"/* {ext}: {QP_FUNCTION} (qp_daqp.c) with its constant arguments from",
          " * flash (codegen/mpc.py: qp_step). */",
          f"int {QP_FUNCTION}{qp_signature};",
          *(_c_array(f"qp_{a}", constants[a]) for a in QP_CONSTANTS),

@@ -238,6 +238,18 @@ class MPC:
 
 
 @dataclass(frozen=True)
+class Onboard:
+    """The flight computer's side of the controllers, beside the generated functions: the
+    hand-written C of the flight library (codegen/flight/). Baked into
+    generated/quadcbf_config.h, where it sizes that C's static arrays."""
+
+    # obstacles (a count): the most the onboard step holds and ranks, most relevant first,
+    # into a controller's K obstacle slots (Simulation.obstacle_slots for the closed form,
+    # MPC.obstacle_slots for the MPCs); QUADCBF_OBSTACLES_MAX. At least every K.
+    obstacles_max: int = 32
+
+
+@dataclass(frozen=True)
 class Codegen:
     """Options handed to CasADi's code generator; part of the manifest hash."""
 
@@ -254,6 +266,7 @@ class Parameters:
     plant: Plant = field(default_factory=Plant)
     simulation: Simulation = field(default_factory=Simulation)
     mpc: MPC = field(default_factory=MPC)
+    onboard: Onboard = field(default_factory=Onboard)
     codegen: Codegen = field(default_factory=Codegen)
 
     def to_dict(self) -> dict:

@@ -24,6 +24,10 @@ class Spec:
     outputs: tuple[Signal, ...]
     baked: dict  # constants fixed at generation time, reported in the manifest
     glue: str = ""  # C appended to the generated source (codegen/mpc.py: qp_step)
+    # In the flight library (codegen/library.py: generated/CMakeLists.txt's `quadcbf`):
+    # the controllers a flight computer runs. Not the plants and the offline closed loops
+    # (simulation), nor the IPOPT references (IPOPT's heap and C++ runtime).
+    flight: bool = False
 
 
 def specs(params: Parameters) -> list[Spec]:
@@ -38,17 +42,17 @@ def specs(params: Parameters) -> list[Spec]:
     return [
         Spec(*plant2d),
         *(Spec(*plant_att[dim]) for dim in (2, 3)),
-        *(Spec(*cbf[dim]) for dim in (2, 3)),
+        *(Spec(*cbf[dim], flight=True) for dim in (2, 3)),
         # The fast offline paths (codegen.loop): the closed form's closed loop, a chunk
         # of periods per call, and one MPC control period of the plant per call.
         *(Spec(*closed_loop(cbf[dim], plant_att[dim], attitude_plant(dim, v, params.plant),
                             sim.loop_chunk, f"{pre}loop{dim}d"))
           for dim in (2, 3)),
         Spec(*plant_periods(plant2d, mpc_periods, pre + "plant2d_periods")),
-        *(Spec(*sqp_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}"))
+        *(Spec(*sqp_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}"), flight=True)
           for kind in SAFETY_KINDS),
         *(Spec(*sqp_solver(Problem(replace(params.mpc, prediction="rk4"), v, kind),
-                           f"{pre}mpc_{kind}_rk4"))
+                           f"{pre}mpc_{kind}_rk4"), flight=True)
           for kind in RK4_KINDS),
         *(Spec(*ipopt_solver(Problem(params.mpc, v, kind), f"{pre}mpc_{kind}_ipopt"))
           for kind in IPOPT_C_KINDS),

@@ -34443,7 +34443,7 @@ CASADI_SYMBOL_EXPORT int quadcbf_mpc_cbf_rk4_work_bytes(casadi_int *sz_arg, casa
 } /* extern "C" */
 #endif
 
-/* quadcbf_mpc_cbf_rk4_qp: quadcbf_qp (harness/csrc/qp_daqp.c) with its constant arguments from
+/* quadcbf_mpc_cbf_rk4_qp: quadcbf_qp (qp_daqp.c) with its constant arguments from
  * flash (codegen/mpc.py: qp_step). */
 int quadcbf_qp(const casadi_real** arg, casadi_real** res, const signed char* jr_count, const unsigned char* jr_cols, const signed char* jg_count, const unsigned char* jg_cols, const unsigned char* jg_linear, casadi_real* w);
 static const casadi_real qp_dims[4] = {

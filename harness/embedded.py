@@ -3,9 +3,12 @@
 Each generated function is built freestanding (-Os, hard float, Debian's arm-none-eabi-gcc
 and newlib) into a bare-metal image for QEMU's mps2 boards: harness/target/ holds the
 start-up code, the linker script, the driver that feeds it recorded inputs over
-semihosting, and the instruction-counting QEMU plugin; the MPCs link DAQP compiled from its
-vendored sources on the static workspace of csrc/qp_daqp.c (no heap: the linker script
-refuses an image that pulls in the C library's allocator or printf).
+semihosting, and the instruction-counting QEMU plugin. Every image links the flight
+library's own C from generated/ as a static archive, as a firmware would: the
+hand-written flight C (the QP step, qp_daqp.c, on its static workspace) and DAQP
+(generated/daqp/), of which the linker takes what the function calls (the MPCs' QP step
+and DAQP; nothing for the closed form). No heap: the linker script refuses an image that
+pulls in the C library's allocator or printf.
 Per call the plugin counts retired instructions exactly; these cores retire about one to
 two per cycle, so the time implied at the core's usual clock is given for both. The outputs
 are compared with the host build's on the same inputs.
@@ -22,13 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.generated import CSRC, GENERATED, cache_dir, load_manifest, qp_defines
+from harness.generated import GENERATED, cache_dir, flight_sources, load_manifest
 
 TARGET_SRC = Path(__file__).resolve().parent / "target"
-DAQP_SRC = TARGET_SRC / "daqp"
 IPC = (1, 2)  # instructions per cycle bracketing these cores on this code
 INSTALL = "apt-get install -y gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
-TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size", "arm-none-eabi-nm", "qemu-system-arm")
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-ar", "arm-none-eabi-size", "arm-none-eabi-nm",
+         "qemu-system-arm")
 COMMON_FLAGS = ("-Os", "-std=c11", "-mthumb", "-mfloat-abi=hard", "-ffunction-sections",
                 "-fdata-sections")
 # DAQP and the QP step are most of an MPC step's instructions in 30–40 KB of code: built for
@@ -84,8 +87,11 @@ def _digest(*parts) -> str:
 
 
 def _cached_object(source: Path, flags: tuple[str, ...], includes: tuple[Path, ...]) -> Path:
-    """arm-none-eabi-gcc -c, cached by content: a generated MPC takes about a minute."""
-    headers = sorted({p for d in (*includes, DAQP_SRC) for p in d.glob("*.h")})
+    """arm-none-eabi-gcc -c, cached by content: a generated MPC takes about a minute. The
+    key covers the headers of the include folders, of the source's own folder and of the
+    folders below it (generated/daqp/ for qp_daqp.c's "daqp/…")."""
+    folders = {*includes, source.parent, *(d for d in source.parent.iterdir() if d.is_dir())}
+    headers = sorted({p for d in folders for p in d.glob("*.h")})
     obj = cache_dir() / "target" / f"{source.stem}-{_digest(source, *headers, *flags)}.o"
     if not obj.exists():
         obj.parent.mkdir(parents=True, exist_ok=True)
@@ -108,19 +114,41 @@ def plugin() -> Path:
     return lib
 
 
-def link_image(target: Target, objects: list[Path], elf: Path, wrap_qp: bool = False) -> None:
-    """Link objects with the start-up code into a bare-metal image (with `wrap_qp`, DAQP's
-    references to malloc and free onto csrc/qp_daqp.c); fails, naming the cause, if the C
-    library's heap or printf is pulled in."""
+def link_image(target: Target, objects: list[Path], elf: Path, wrap_qp: bool = False,
+               archives: list[Path] = ()) -> None:
+    """Link objects, then `archives` (only the members they need), with the start-up code
+    into a bare-metal image (with `wrap_qp`, DAQP's references to malloc and free onto
+    generated/qp_daqp.c's stubs); fails, naming the cause, if the C library's heap or
+    printf is pulled in."""
     flags = (*COMMON_FLAGS, *target.cpu_flags)
     start = _cached_object(TARGET_SRC / "startup.c", flags, (TARGET_SRC,))
     wrap = [f"-Wl,--wrap={s}" for s in ("malloc", "free")] if wrap_qp else []
     _run(["arm-none-eabi-gcc", *flags, "-nostartfiles", f"-T{TARGET_SRC / 'mps2.ld'}",
-          "-Wl,--gc-sections", *wrap, start, *objects, "-lm", "-lc", "-lgcc", "-o", elf])
+          "-Wl,--gc-sections", *wrap, start, *objects, *archives, "-lm", "-lc", "-lgcc",
+          "-o", elf])
+
+
+def flight_archive(target: Target, folder: Path, out: Path,
+                   qp_for: str | None = None) -> Path:
+    """The flight library's own C (manifest.json: flight_library.sources "flight" and
+    "daqp") for `target` as a static archive at `out`, each object cached by content. Built
+    for speed (DAQP_FLAGS) and heap-free (QUADCBF_QP_NO_HEAP). With `qp_for`, the static QP
+    workspace is sized for that function's QP alone (its QUADCBF_<NAME>_QP_* of
+    quadcbf_config.h), as a firmware with that one MPC would size it; otherwise for the
+    largest of the library's."""
+    manifest = load_manifest(folder)
+    flags = (*COMMON_FLAGS, *target.cpu_flags, *DAQP_FLAGS, "-DQUADCBF_QP_NO_HEAP")
+    if qp_for is not None:
+        flags += tuple(f"-DQUADCBF_QP_{k}={qp_for.upper()}_QP_{k}" for k in ("N", "M", "ROWS"))
+    objects = [_cached_object(folder / f, flags, (folder,)) for f in flight_sources(manifest)]
+    out.unlink(missing_ok=True)
+    _run(["arm-none-eabi-ar", "rcs", out, *objects])
+    return out
 
 
 def build_image(function: str, target: Target, elf: Path, folder: Path = GENERATED) -> None:
-    """The image running generated `function` under harness/target/driver.c."""
+    """The image running generated `function` under harness/target/driver.c, linked with
+    the flight library's own C (flight_archive; an MPC's QP workspace sized for its QP)."""
     meta = load_manifest(folder)["functions"][function]
     flags = (*COMMON_FLAGS, *target.cpu_flags)
     sizes = {d: [len(s["fields"]) for s in meta[f"{d}puts"]] for d in ("in", "out")}
@@ -133,14 +161,9 @@ def build_image(function: str, target: Target, elf: Path, folder: Path = GENERAT
     links = meta["baked"].get("links", [])
     if links and links != ["daqp"]:
         raise ValueError(f"{function} links {', '.join(links)}: no bare-metal build of it")
-    if links:
-        qp = tuple(f"-D{k}={v}" for k, v in qp_defines([function], load_manifest(folder)))
-        objects += [_cached_object(CSRC / "qp_daqp.c", (*flags, *DAQP_FLAGS, *qp,
-                                                        "-DQUADCBF_QP_NO_HEAP"),
-                                   (CSRC, TARGET_SRC))]
-        objects += [_cached_object(c, (*flags, *DAQP_FLAGS), (DAQP_SRC,))
-                    for c in sorted(DAQP_SRC.glob("src/*.c"))]
-    link_image(target, objects, elf, wrap_qp=bool(links))
+    archive = flight_archive(target, folder, elf.with_name(f"{elf.stem}-flight.a"),
+                             qp_for=function if "qp" in meta["baked"] else None)
+    link_image(target, objects, elf, wrap_qp=bool(links), archives=[archive])
 
 
 def section_sizes(elf: Path) -> dict[str, int]:

@@ -1,8 +1,10 @@
 """Load generated/: check it against its manifest, build it with cffi, wrap each function.
 
-The build is cached outside the source tree, keyed by the manifest (which hashes every
-generated file), the harness C sources and the compiler flags, so unchanged code is reused
-and a regeneration triggers exactly one rebuild.
+The core group builds the flight library's C from generated/ itself: the generated
+functions, the hand-written flight C (the QP step, qp_daqp.c) and DAQP (generated/daqp/),
+sized by generated/quadcbf_config.h. The build is cached outside the source tree, keyed by
+the manifest's hashes of what it compiles, the harness C sources and the compiler flags, so
+unchanged code is reused and a regeneration triggers exactly one rebuild.
 """
 
 from __future__ import annotations
@@ -32,15 +34,19 @@ def _locate() -> Path | None:
 
 
 GENERATED = _locate()
-CSRC = Path(__file__).resolve().parent / "csrc"
+CSRC = Path(__file__).resolve().parent / "csrc"  # harness-only C: the timing loops
+# The flight library's headers whose declarations the core group gives Python (cffi):
+# plain prototypes after a leading comment. Every other flight source is compiled and
+# linked in all the same (manifest.json: flight_library), only not callable from Python.
+FLIGHT_CDEF = ("qp_daqp.h",)
 CFLAGS = ("-O2", "-std=c11")
 # -fPIC keeps calls to CasADi's file-global helpers (casadi_fmax, casadi_copy, …) behind the
 # PLT, where a shared object may interpose them; -fno-semantic-interposition lets GCC inline
 # them again. Neither it nor the flags below relaxes IEEE semantics (no -ffast-math;
 # -std=c11 contracts no multiply-adds): the results are bit-identical to -O2's.
 NO_INTERPOSITION = ("-fno-semantic-interposition",)
-# The core group (the MPCs and their QP step, the closed forms) with these flags after
-# CFLAGS: loops unrolled, 5–10 % less C-loop time on an MPC's RTI step than -O2 alone
+# The core group (the MPCs and their QP step and DAQP, the closed forms) with these flags
+# after CFLAGS: loops unrolled, 5–10 % less C-loop time on an MPC's RTI step than -O2 alone
 # (docs/mpc.md: -O3 gains less, -march=native loses), and 5–9 % less again with the
 # helpers inlined.
 CORE_CFLAGS = ("-funroll-loops", *NO_INTERPOSITION)
@@ -50,18 +56,19 @@ LOOP_CFLAGS = ("-O3", *NO_INTERPOSITION)
 
 
 def _casadi_dir() -> Path:
-    """Where the casadi wheel keeps the DAQP and IPOPT libraries and their headers."""
+    """Where the casadi wheel keeps the IPOPT library and its headers."""
     spec = importlib.util.find_spec("casadi")
     if spec is None or not spec.submodule_search_locations:
-        raise GeneratedCodeError("casadi is not installed: the MPC solvers link its libraries")
+        raise GeneratedCodeError("casadi is not installed: the IPOPT references link its "
+                                 "libraries")
     return Path(spec.submodule_search_locations[0])
 
 
 def group_of(meta: dict) -> str:
-    """Link group: functions that need nothing, or DAQP (static, under the heap-free QP step of
-    csrc/qp_daqp.c), go in "core"; those that link IPOPT, whose allocations stay on the
-    heap, in "ipopt"; the fast offline paths (codegen.loop: many physics periods per call)
-    in "loop", built with LOOP_CFLAGS."""
+    """Link group: functions that need nothing, or DAQP (under the heap-free QP step of
+    generated/qp_daqp.c, both compiled from generated/), go in "core"; those that link
+    IPOPT, whose allocations stay on the heap, in "ipopt"; the fast offline paths
+    (codegen.loop: many physics periods per call) in "loop", built with LOOP_CFLAGS."""
     if "ipopt" in meta["baked"].get("links", []):
         return "ipopt"
     return "loop" if "periods" in meta["baked"] else "core"
@@ -112,6 +119,28 @@ def cdef_from_header(text: str, real: str, integer: str) -> str:
     return re.sub(r"\bcasadi_int\b", integer, re.sub(r"\bcasadi_real\b", real, text))
 
 
+def _plain_declarations(text: str) -> str:
+    """A hand-written header's declarations for cffi: after its leading comment, no
+    preprocessor directives."""
+    body = text.split("*/", 1)[1]
+    return "\n".join(ln for ln in body.splitlines() if not ln.startswith("#"))
+
+
+def flight_sources(manifest: dict) -> list[str]:
+    """The flight library's C that the core group compiles beside its generated functions:
+    the hand-written flight C and DAQP (manifest.json: flight_library.sources)."""
+    src = manifest["flight_library"]["sources"]
+    return src["flight"] + src["daqp"]
+
+
+def _flight_files(manifest: dict) -> list[str]:
+    """Every file of generated/ the core group's build reads besides its functions' own:
+    the flight C and DAQP, their headers and quadcbf_config.h."""
+    lib = manifest["flight_library"]
+    return sorted({*flight_sources(manifest),
+                   *(h for kind in ("flight", "daqp", "config") for h in lib["headers"][kind])})
+
+
 def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     opts = manifest["codegen_options"]
     names = sorted(n for n, m in manifest["functions"].items() if group_of(m) == group)
@@ -123,18 +152,24 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
                                   opts["casadi_int"]))
     own = own_headers(group)
     for h in own:  # declarations after the header's leading comment, no directives
-        body = (CSRC / h).read_text().split("*/", 1)[1]
-        ffi.cdef("\n".join(ln for ln in body.splitlines() if not ln.startswith("#")))
+        ffi.cdef(_plain_declarations((CSRC / h).read_text()))
     sources += [str(CSRC / h.replace(".h", ".c")) for h in own]
-    cas = _casadi_dir()
-    link = {"core": {"extra_objects": [str(cas / "libdaqpstat.a")],
-                     "define_macros": qp_defines(names, manifest)},
-            "ipopt": {"library_dirs": [str(cas)], "libraries": ["ipopt"],
-                      "runtime_library_dirs": [str(cas)]},
-            "loop": {}}[group]
+    declared = []
+    if group == "core":  # the flight library's own C, from generated/
+        declared = [h for h in FLIGHT_CDEF
+                    if h in manifest["flight_library"]["headers"]["flight"]]
+        for h in declared:
+            ffi.cdef(_plain_declarations((folder / h).read_text()))
+        sources += [str(folder / f) for f in flight_sources(manifest)]
+    include_dirs, link = [str(folder), str(CSRC)], {}
+    if group == "ipopt":
+        cas = _casadi_dir()
+        include_dirs.append(str(cas / "include"))
+        link = {"library_dirs": [str(cas)], "libraries": ["ipopt"],
+                "runtime_library_dirs": [str(cas)]}
     module = f"_quadcbf_{key}"
-    ffi.set_source(module, "".join(f'#include "{h}"\n' for h in headers + own),
-                   sources=sources, include_dirs=[str(folder), str(CSRC), str(cas / "include")],
+    ffi.set_source(module, "".join(f'#include "{h}"\n' for h in headers + own + declared),
+                   sources=sources, include_dirs=include_dirs,
                    extra_compile_args=list(group_cflags(group)), **link)
     target = cache_dir() / key
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -153,45 +188,33 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
 
 def own_headers(group: str) -> list[str]:
     """The harness C a link group compiles (csrc/<name>.h and its .c)."""
-    return ["timing.h"] + (["qp_daqp.h"] if group == "core" else [])
-
-
-def qp_defines(names, manifest: dict) -> list[tuple[str, str]]:
-    """-D of csrc/qp_daqp.c: the largest QP (variables; bounds and rows; rows entered at
-    most) of `names`."""
-    sizes = [manifest["functions"][n]["baked"]["qp"] for n in names
-             if "qp" in manifest["functions"][n]["baked"]]
-    return [(f"QUADCBF_QP_{k.upper()}", str(max([s[k] for s in sizes], default=1)))
-            for k in ("n", "m", "rows")]
+    return ["timing.h"]
 
 
 def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
-    """The build cache's key of one link group: the hashes of the group's sources and
-    headers, the code-generation options, the harness C, the flags, the interpreter, and
-    the DAQP library linked in (core) or the casadi install linked against (ipopt: its
-    rpath names it, so a build from another venv would not load). Not the folder: a
-    checkout and a wheel of the same code, in any venv with the same casadi, share one
-    core (and one loop) build."""
+    """The build cache's key of one link group: the hashes of every generated file the
+    group compiles or includes (its functions' sources and headers; for core also the
+    flight C, DAQP, their headers and quadcbf_config.h, which sizes the QP workspace), the
+    code-generation options, the harness C, the flags, the interpreter, and for ipopt the
+    casadi install linked against (its rpath names it, so a build from another venv would
+    not load). Not the folder: a checkout and a wheel of the same code, in any venv, share
+    one core (and one loop) build."""
     manifest = load_manifest(folder)
     h = hashlib.sha256(group.encode())
     for name, meta in sorted(manifest["functions"].items()):
         if group_of(meta) == group:
             h.update(" ".join(manifest["files"][meta[k]] for k in ("source", "header")).encode())
+    if group == "core":  # by name and content: a file renamed is compiled anew
+        h.update(" ".join(f"{f}={manifest['files'][f]}" for f in _flight_files(manifest))
+                 .encode())
+        h.update(" ".join(FLIGHT_CDEF).encode())
     h.update(json.dumps(manifest["codegen_options"], sort_keys=True).encode())
-    if group == "core":  # the QP step's workspace is sized by -D, not by the generated C
-        names = [n for n, m in manifest["functions"].items() if group_of(m) == group]
-        h.update(repr(qp_defines(names, manifest)).encode())
     for header in own_headers(group):  # what the build compiles, not whatever is beside it
         h.update((CSRC / header).read_bytes() + (CSRC / header.replace(".h", ".c")).read_bytes())
     h.update(" ".join(group_cflags(group)).encode() + cffi.__version__.encode()
              + sys.version.encode())
-    cas = _casadi_dir()
-    # core links DAQP statically: its content counts. ipopt's rpath names the install;
-    # loop links nothing of casadi's.
-    if group == "core":
-        h.update(hashlib.sha256((cas / "libdaqpstat.a").read_bytes()).digest())
-    elif group == "ipopt":
-        h.update(str(cas).encode())
+    if group == "ipopt":  # ipopt's rpath names the install; the others link nothing of it
+        h.update(str(_casadi_dir()).encode())
     return h.hexdigest()[:20]
 
 

@@ -100,7 +100,7 @@ def _time_casadi(casadi_fn, rows, count: int) -> np.ndarray:
 
 def workspace_bytes(fn) -> int:
     """Static work memory of a generated function: w, iw and the argument pointers, plus
-    the QP solver's static workspace (csrc/qp_daqp.c) where it links one."""
+    the QP solver's static workspace (generated/qp_daqp.c) where it links one."""
     ws = fn.meta["work"]
     total = 8 * ws["sz_w"] + 4 * ws["sz_iw"] + 8 * (ws["sz_arg"] + ws["sz_res"])
     if fn.meta["baked"].get("links") == ["daqp"]:

@@ -6,7 +6,7 @@
 #define EXIT_OK 0
 #define EXIT_FAULT 2         /* a CPU exception: bad memory access, undefined instruction… */
 #define EXIT_STATUS 3        /* the generated function returned non-zero */
-#define EXIT_QP 4            /* a QP did not fit the static QP workspace (csrc/qp_daqp.c) */
+#define EXIT_QP 4            /* a QP did not fit the static QP workspace (qp_daqp.c) */
 #define EXIT_STACK 5         /* the stack ran past its region */
 #define EXIT_IO 6            /* semihosting file error, or a buffer too small */
 #define STACK_PAINT 0x5AC3A55Au

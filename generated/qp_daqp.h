@@ -4,9 +4,10 @@
  * only the rows that the current iterate does not meet with room entered (the others are
  * checked at DAQP's solution), and the previous iteration's active set as the initial
  * working set (docs/mpc.md, "The QP step"). The generated code declares and calls
- * quadcbf_qp (codegen/mpc.py: qp_step). Built with -DQUADCBF_QP_N=<most variables>
- * -DQUADCBF_QP_M=<most bounds and rows> -DQUADCBF_QP_ROWS=<most rows entered> of the QPs it
- * serves. Single-threaded, like the control loop. */
+ * quadcbf_qp (codegen/mpc.py: qp_step). The workspace is sized by quadcbf_config.h:
+ * QUADCBF_QP_N (most variables), QUADCBF_QP_M (most bounds and rows) and QUADCBF_QP_ROWS
+ * (most rows entered) of the QPs it serves. Single-threaded, like the control loop.
+ * Hand-written (codegen/flight/), copied into generated/ by `quadcbf generate`. */
 #include <stddef.h>
 
 /* jr_count, jr_cols, jg_count, jg_cols: the Jacobians' patterns (codegen/mpc.py:

@@ -1,15 +1,12 @@
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
-#include <daqp/api.h>
-#include <daqp/daqp.h>
-#include <daqp/utils.h>
+#include "daqp/api.h"
+#include "daqp/daqp.h"
+#include "daqp/utils.h"
 #include "qp_daqp.h"
+#include "quadcbf_config.h" /* QUADCBF_QP_N, _M, _ROWS: the largest QP of the MPCs served */
 
-#if !defined(QUADCBF_QP_N) || !defined(QUADCBF_QP_M) || !defined(QUADCBF_QP_ROWS)
-#error "build with -DQUADCBF_QP_N=<variables> -DQUADCBF_QP_M=<bounds and rows> \
--DQUADCBF_QP_ROWS=<rows entered at most>"
-#endif
 /* M: the QP's bounds and rows; C: the constraints DAQP sees, the bounds and the rows entered */
 enum { N = QUADCBF_QP_N, M = QUADCBF_QP_M, C = QUADCBF_QP_N + QUADCBF_QP_ROWS };
 _Static_assert((long)(M - N) * N < 65536, "the workspace's 16-bit indices");
@@ -664,10 +661,10 @@ int quadcbf_qp(const c_float** arg, c_float** res, const signed char* jr_count,
 }
 
 #ifdef QUADCBF_QP_NO_HEAP
-/* The bare-metal images have no heap. DAQP's allocating functions are not called, but its
- * objects still name malloc and free: linked with -Wl,--wrap=malloc,--wrap=free they
- * resolve to these instead of the C library's allocator. Never called; a call would count
- * as a refused QP. */
+/* A build with no heap (the Cortex-M images; CMake's QUADCBF_NO_HEAP). DAQP's allocating
+ * functions are not called, but its objects still name malloc and free: linked with
+ * -Wl,--wrap=malloc,--wrap=free they resolve to these instead of the C library's allocator.
+ * Never called; a call would count as a refused QP. */
 void* __wrap_malloc(size_t n) {
   (void)n;
   refused++;
