@@ -65,7 +65,7 @@ def reference_sqp(kind: str):
 @pytest.mark.parametrize("kind", SAFETY_KINDS)
 def test_generated_sqp_equals_a_plain_sqp(kind):
     """The compiled SQP computes the iterates of a plain Gauss–Newton SQP on the same NLP.
-    Its QPs run on csrc/qp_daqp.c, which takes another path through DAQP (warm-started
+    Its QPs run on generated/qp_daqp.c, which takes another path through DAQP (warm-started
     working set, rows set aside) to the same solution, so the two agree to rounding
     amplified by the QP, not bit for bit. Or, on a few problems, both stop in the same
     iterations on points apart by less than the SQP's tolerance: rows within DAQP's
@@ -317,8 +317,8 @@ def test_linear_rows_are_the_input_rate_and_pitch_rows():
 @pytest.mark.parametrize("controller", ["mpc-dc", "mpc-cbf"])
 def test_converged_solves_keep_the_factors_of_unchanged_rows(controller):
     """After a converged solve's first QP, the working set's leading bounds and linear rows
-    are activated on the previous QP's LDLᵀ factors (csrc/qp_daqp.c: activate_warm), which
-    an RTI step, one QP per solve, never has."""
+    are activated on the previous QP's LDLᵀ factors (generated/qp_daqp.c: activate_warm),
+    which an RTI step, one QP per solve, never has."""
     rows = recorded_inputs("moving-2d", controller, solver="sqp")
     kept = {}
     for solver in ("rti", "sqp"):
@@ -346,7 +346,7 @@ def test_unknown_solver_and_parameter():
 
 
 def test_qp_solver_runs_on_its_static_workspace():
-    """Every QP of the SQP fits the static workspace of csrc/qp_daqp.c (none refused)."""
+    """Every QP of the SQP fits the static workspace of generated/qp_daqp.c (none refused)."""
     fn = CompiledFunction("quadcbf_mpc_cbf")
     size, before, after = (fn.ffi.new("size_t*") for _ in range(3))
     fn.lib.quadcbf_qp_stats(size, before)  # the count is the process's, other tests' too
@@ -358,7 +358,7 @@ def test_qp_solver_runs_on_its_static_workspace():
 
 def test_qp_rows_set_aside_are_checked():
     """The QP step enters fewer rows than the QPs have, and checks those set aside at least
-    once per QP that set any aside (counts of csrc/qp_daqp.c)."""
+    once per QP that set any aside (counts of generated/qp_daqp.c)."""
     fn = CompiledFunction("quadcbf_mpc_dc")
     before = fn.ffi.new("size_t[7]")
     fn.lib.quadcbf_qp_counts(before)
@@ -374,7 +374,7 @@ def test_qp_rows_set_aside_are_checked():
 
 def test_a_full_qp_workspace_makes_room():
     """The tests' random problems' cold QPs break more rows than the workspace holds: rows
-    that are inactive and met leave to make room (csrc/qp_daqp.c: evict), and no QP is
+    that are inactive and met leave to make room (generated/qp_daqp.c: evict), and no QP is
     refused."""
     fn = CompiledFunction("quadcbf_mpc_dc")
     refused_before = fn.ffi.new("size_t*")
