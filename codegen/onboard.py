@@ -1,6 +1,5 @@
-"""Writes the onboard steps' model constants (quadcbf_controllers.h and .c) and copies the
-hand-written flight C of codegen/flight/ beside them: what the onboard steps
-(codegen/flight/quadcbf_onboard.h) know of each generated controller."""
+"""Writes the onboard steps' model constants, quadcbf_controllers.h and .c: what the onboard
+steps (codegen/flight/quadcbf_onboard.h) know of each generated controller."""
 
 from __future__ import annotations
 
@@ -13,7 +12,6 @@ from codegen.params import (OPEN_LOW_PARAMETERS, SWITCH_PARAMETERS, Parameters,
                             runtime_range)
 from codegen.problems import controllers
 
-FLIGHT_C = Path(__file__).resolve().parent / "flight"
 HEADER = "quadcbf_controllers.h"
 SOURCE = "quadcbf_controllers.c"
 BANNER = "/* Written by `quadcbf generate` from codegen/params.py: never edit by hand. */\n"
@@ -96,8 +94,7 @@ def _cbf_model(key: str, cfg: dict, params: Parameters, meta: dict) -> str:
 
 
 def write(folder: Path, params: Parameters, functions: dict) -> list[str]:
-    """Writes HEADER and SOURCE into folder, copies codegen/flight/ beside them; returns
-    the flight library's files (those written and those copied)."""
+    """Writes HEADER and SOURCE into folder; returns their names."""
     cbf = {k: v for k, v in sorted(controllers(params).items()) if v["kind"] == "cbf"}
     nx = max(len(state_fields(c["dim"])) for c in cbf.values())
     nref = max(len(reference_fields(c["dim"])) for c in cbf.values())
@@ -113,7 +110,8 @@ def write(folder: Path, params: Parameters, functions: dict) -> list[str]:
     header = BANNER + f"""#ifndef QUADCBF_CONTROLLERS_H
 #define QUADCBF_CONTROLLERS_H
 
-#define QUADCBF_OBSTACLES_MAX {params.simulation.obstacles_max}
+#include "quadcbf_config.h" /* QUADCBF_OBSTACLES_MAX */
+
 #define QUADCBF_SLOT_WIDTH_MAX 11 /* a 3D obstacle slot: centre, velocity, accel., r, on */
 #define QUADCBF_CBF_SLOTS_MAX {params.simulation.obstacle_slots}
 #define QUADCBF_CBF_NX_MAX {nx}
@@ -140,7 +138,4 @@ extern const quadcbf_cbf_model* const quadcbf_cbf_models[QUADCBF_CBF_MODELS];
                + ", ".join(f"&{c_name(k)}" for k in cbf) + "};\n")
     (folder / HEADER).write_text(header)
     (folder / SOURCE).write_text(source)
-    copied = sorted(p.name for p in FLIGHT_C.iterdir() if p.suffix in (".c", ".h"))
-    for name in copied:
-        (folder / name).write_bytes((FLIGHT_C / name).read_bytes())
-    return sorted([HEADER, SOURCE, *copied])
+    return [HEADER, SOURCE]

@@ -154,9 +154,6 @@ class Simulation:
 
     control_period_s: float = 1e-3  # closed-form CBF at 1 kHz (the paper gives no rate)
     obstacle_slots: int = 8  # obstacles one closed-form controller call sees
-    # obstacles an onboard step takes (codegen/flight/quadcbf_onboard.h) and ranks into
-    # its slots: the static memory it reserves, and its worst-case work
-    obstacles_max: int = 32
     # Of those, the barriers its filter keeps, the active ones of least h1 (issue 10's
     # "K most relevant"; docs/deviations.md): as many as the vehicle has axes.
     relevant_slots_2d: int = 2
@@ -261,6 +258,18 @@ class MPC:
 
 
 @dataclass(frozen=True)
+class Onboard:
+    """The flight computer's side of the controllers, beside the generated functions: the
+    hand-written C of the flight library (codegen/flight/). Baked into
+    generated/quadcbf_config.h, where it sizes that C's static arrays."""
+
+    # obstacles (a count): the most the onboard step holds and ranks, most relevant first,
+    # into a controller's K obstacle slots (Simulation.obstacle_slots for the closed form,
+    # MPC.obstacle_slots for the MPCs); QUADCBF_OBSTACLES_MAX. At least every K.
+    obstacles_max: int = 32
+
+
+@dataclass(frozen=True)
 class Codegen:
     """Options handed to CasADi's code generator; part of the manifest hash."""
 
@@ -277,6 +286,7 @@ class Parameters:
     plant: Plant = field(default_factory=Plant)
     simulation: Simulation = field(default_factory=Simulation)
     mpc: MPC = field(default_factory=MPC)
+    onboard: Onboard = field(default_factory=Onboard)
     codegen: Codegen = field(default_factory=Codegen)
 
     def to_dict(self) -> dict:

@@ -2,7 +2,8 @@
 #ifndef QUADCBF_CONTROLLERS_H
 #define QUADCBF_CONTROLLERS_H
 
-#define QUADCBF_OBSTACLES_MAX 32
+#include "quadcbf_config.h" /* QUADCBF_OBSTACLES_MAX */
+
 #define QUADCBF_SLOT_WIDTH_MAX 11 /* a 3D obstacle slot: centre, velocity, accel., r, on */
 #define QUADCBF_CBF_SLOTS_MAX 8
 #define QUADCBF_CBF_NX_MAX 12

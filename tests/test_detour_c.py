@@ -1,84 +1,23 @@
 """The onboard wall detour (codegen/flight/quadcbf_detour.c) against its specification
-(quadcbf_detour.h; docs/mpc.md, "Wall detour"), built here with cffi.
-
-The build below is a stand-in for the flight library's own, cached by content under
-~/.cache/quadcbf (QUADCBF_CACHE)."""
+(quadcbf_detour.h; docs/mpc.md, "Wall detour"), as the flight library's build compiles it
+(the cffi core group)."""
 
 from __future__ import annotations
 
-import hashlib
-import importlib.machinery
-import importlib.util
 import math
-import shutil
-import sys
-import tempfile
-from functools import cache
-from pathlib import Path
 
-import cffi
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from harness.generated import cache_dir
-
-FLIGHT = Path(__file__).resolve().parents[1] / "codegen" / "flight"
-CFLAGS = ["-std=c11", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
-CDEF = """
-#define QUADCBF_OBSTACLES_MAX ...
-#define QUADCBF_DETOUR_REF_MAX ...
-#define QUADCBF_DETOUR_AHEAD_MAX ...
-#define QUADCBF_DETOUR_GROUPS_MAX ...
-#define QUADCBF_DETOUR_EINVAL ...
-typedef struct { int n_ids; int ids[...]; double origin[2]; double direction[2]; int side; }
-    quadcbf_detour_group;
-typedef struct { int count; quadcbf_detour_group group[...]; } quadcbf_detour_passing;
-extern const double quadcbf_detour_unit[64][2];
-void quadcbf_detour_reset(quadcbf_detour_passing* passing);
-int quadcbf_wall_detour(const double* ref, int n_ref, const double* ahead, int n_ahead,
-                        const double* centres, const double* axes, const int* ids, int n,
-                        const double* travel, quadcbf_detour_passing* passing, double* out);
-int quadcbf_detour_static(const double* vel, const double* acc, int stride, int n,
-                          double span_s, double margin_m, int* index);
-void quadcbf_detour_along(const double window[4], double start_s, double step_s, double t_s,
-                          double ref[6]);
-"""
+from harness.generated import library
 
 
-@cache
 def detour_lib():
-    """(ffi, lib) of quadcbf_detour.c, built on first use."""
-    sources = [FLIGHT / "quadcbf_detour.c", FLIGHT / "quadcbf_detour.h"]
-    h = hashlib.sha256(CDEF.encode() + " ".join(CFLAGS).encode() + cffi.__version__.encode()
-                       + sys.version.encode())
-    for s in sources:
-        h.update(s.read_bytes())
-    key = h.hexdigest()[:20]
-    module, target = f"_quadcbf_detour_{key}", cache_dir() / f"detour-{key}"
-    found = list(target.glob(f"{module}*.so"))
-    if not found:
-        ffi = cffi.FFI()
-        ffi.cdef(CDEF)
-        ffi.set_source(module, '#include "quadcbf_detour.h"', sources=[str(sources[0])],
-                       include_dirs=[str(FLIGHT)], extra_compile_args=CFLAGS)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-            built = Path(ffi.compile(tmpdir=tmp))
-            (Path(tmp) / "out").mkdir()
-            shutil.copy2(built, Path(tmp) / "out" / built.name)
-            try:
-                (Path(tmp) / "out").rename(target)  # a concurrent build may win
-            except OSError:
-                if not target.is_dir():
-                    raise
-        found = list(target.glob(f"{module}*.so"))
-    loader = importlib.machinery.ExtensionFileLoader(module, str(found[0]))
-    mod = importlib.util.module_from_spec(importlib.util.spec_from_file_location(
-        module, found[0], loader=loader))
-    loader.exec_module(mod)
-    return mod.ffi, mod.lib
+    """(ffi, lib) of the core group, which holds the detour."""
+    ffi, lib, _ = library()
+    return ffi, lib
 
 
 def new_passing():

@@ -62,9 +62,8 @@
 #ifndef QUADCBF_DETOUR_H
 #define QUADCBF_DETOUR_H
 
-#ifndef QUADCBF_OBSTACLES_MAX
-#define QUADCBF_OBSTACLES_MAX 32  /* keep-outs in one call */
-#endif
+#include "quadcbf_config.h" /* QUADCBF_OBSTACLES_MAX: keep-outs in one call */
+
 #ifndef QUADCBF_DETOUR_REF_MAX
 #define QUADCBF_DETOUR_REF_MAX 48  /* the horizon's points, n_ref */
 #endif
