@@ -153,15 +153,15 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
     for h in headers:
         ffi.cdef(cdef_from_header((folder / h).read_text(), opts["casadi_real"],
                                   opts["casadi_int"]))
-    own = own_headers(group)
-    for h in own:  # declarations after the header's leading comment, no directives
-        ffi.cdef(_plain_declarations((CSRC / h).read_text()))
-    sources += [str(CSRC / h.replace(".h", ".c")) for h in own]
     declared = []
     if group == "core":  # the flight library's own C, from generated/
         declared = list(FLIGHT_CDEF)
         ffi.cdef(flight_cdef(folder))
         sources += [str(folder / f) for f in flight_sources(manifest)]
+    own = own_headers(group)  # the harness's C, which may use the flight library's types
+    for h in own:  # declarations after the header's leading comment, no directives
+        ffi.cdef(_plain_declarations((CSRC / h).read_text()))
+    sources += [str(CSRC / h.replace(".h", ".c")) for h in own]
     include_dirs, link = [str(folder), str(CSRC)], {}
     if group == "ipopt":
         cas = _casadi_dir()
@@ -169,7 +169,7 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
         link = {"library_dirs": [str(cas)], "libraries": ["ipopt"],
                 "runtime_library_dirs": [str(cas)]}
     module = f"_quadcbf_{key}"
-    ffi.set_source(module, "".join(f'#include "{h}"\n' for h in headers + own + declared),
+    ffi.set_source(module, "".join(f'#include "{h}"\n' for h in headers + declared + own),
                    sources=sources, include_dirs=include_dirs,
                    extra_compile_args=list(group_cflags(group)), **link)
     target = cache_dir() / key
