@@ -231,10 +231,10 @@ def set_position_target_local_ned(v, sender, msg):
 
 def quadcbf_obstacle(v, sender, msg):
     mav = v.mav
-    slots = v.air.ctrl.slots
+    slots = v.air.ctrl.obstacles_max  # the onboard step ranks them into its K
     if msg.slot >= slots:
         v.tell(sender, mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: "
-                                                 f"{v.controller} has slots 0..{slots - 1}")
+                                                 f"{v.controller} takes slots 0..{slots - 1}")
         return
     if msg.active > 1:
         v.tell(sender, mav.MAV_SEVERITY_WARNING, f"obstacle slot {msg.slot} refused: active "

@@ -319,7 +319,8 @@ class Vehicle:
         self.flown = False
         self.airframes += 1
         self._reconfigure()
-        self.obstacles = {s: o for s, o in self.obstacles.items() if s < air.ctrl.slots}
+        self.obstacles = {s: o for s, o in self.obstacles.items()
+                          if s < air.ctrl.obstacles_max}
         self.next_control_us = self.clock.now_us
 
     def _config(self) -> Config:
@@ -587,7 +588,7 @@ class Vehicle:
         return reference_at(self.trajectory, t, self.dim)
 
     def _obstacles_now(self):
-        live = [o for s, o in sorted(self.obstacles.items()) if s < self.air.ctrl.slots]
+        live = [o for s, o in sorted(self.obstacles.items()) if s < self.air.ctrl.obstacles_max]
         n = len(live)
         pos, vel, acc = (np.empty((n, self.dim)) for _ in range(3))
         for i, o in enumerate(live):

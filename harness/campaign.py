@@ -534,13 +534,15 @@ def run_one(scenario_text: str, spec: str) -> dict:
     return rec
 
 
-def floor_margin_m(name: str, dim: int) -> float | None:
-    """How far above contact controller `name`'s hard floor lies [m]; None if it has none."""
+def floor_margin_m(name: str, flown: dict[str, float]) -> float | None:
+    """How far above contact controller `name`'s hard floor lies [m], at the runtime
+    parameters it flew (`flown`); None if it has none (the MPCs' is generated, the closed
+    form's runtime parameters floor_margin and hard_floor)."""
     from harness.generated import load_manifest
-    params = load_manifest()["parameters"]
     if name.startswith("mpc-"):
-        return params["mpc"]["floor_margin_m"] if params["mpc"]["hard_floor"] else None
-    return params[f"cbf{dim}d"].get("floor_margin_m")
+        mpc = load_manifest()["parameters"]["mpc"]
+        return mpc["floor_margin_m"] if mpc["hard_floor"] else None
+    return flown["floor_margin"] if flown.get("hard_floor") else None
 
 
 def _outcome(sc: Scenario, name: str, res) -> dict:
@@ -560,7 +562,7 @@ def _outcome(sc: Scenario, name: str, res) -> dict:
     closest = float(to_end[res.t >= min(sc.reference_end_s(), res.t[-1])].min())
     wall = walls(sc, name)
     at_wall = ended_at_wall(sc, name, wall, res.position[-1])
-    floor = floor_margin_m(name, sc.dim)
+    floor = floor_margin_m(name, res.params)
     at_floor = "" if floor is None or not clear.size else bool(
         clear.min() < floor + FLOOR_TOL_M)
     if "h1" in res.info:  # closed form: the certificate h1 against its level δ
@@ -838,7 +840,7 @@ def summary_markdown(summary: dict, meta: dict) -> str:
          f"{MPC_DELTA_TOL_M * 100:.0f} cm. At the floor: the run's worst clearance came "
          f"within the controller's hard floor margin + {FLOOR_TOL_M * 100:.0f} cm of contact "
          "(the floor, not δ, was the binding limit; — where the controller has no floor). "
-         "Stuck: > {STUCK_M} m from the reference's end at "
+         f"Stuck: > {STUCK_M} m from the reference's end at "
          f"some time in the flight's last {STUCK_WINDOW_S:.0f} s (generated references hold "
          "their end for the last seconds); of those, at margin (forced by it): the nearest "
          f"point the controller's own rest margin allows lies more than {STUCK_M} m from the "

@@ -735,6 +735,7 @@ class NMPC(_Generated):
         self.active = np.zeros_like(ins["active_prev"])
         self.u_prev = self.hover.copy()
         self.slots = mpc["obstacle_slots"]
+        self.obstacles_max = library(folder, "core")[1].QUADCBF_OBSTACLES_MAX
         self.passing = {}  # the wall detour's groups being passed, and their hulls
         self.obstacles = ObstacleSlots(ins["obs"].reshape(self.slots, -1), dim,
                                        look_ahead_s(manifest))

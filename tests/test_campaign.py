@@ -380,8 +380,10 @@ def test_the_floor_binding_rate_counts_runs_at_the_floor_where_judged():
     m, c = s["controllers"]["m"]["all"], s["controllers"]["c"]["all"]
     assert m["at_floor_runs"] == 2 and m["at_floor_rate"]["rate"] == pytest.approx(2 / 3)
     assert m["floor_judged"] and not c["floor_judged"] and c["at_floor_runs"] == 0
-    assert C.floor_margin_m("mpc-cbf", 2) == load_manifest()["parameters"]["mpc"][
+    assert C.floor_margin_m("mpc-cbf", {}) == load_manifest()["parameters"]["mpc"][
         "floor_margin_m"]
+    assert C.floor_margin_m("cbf-eb", {"floor_margin": 0.05, "hard_floor": 1.0}) == 0.05
+    assert C.floor_margin_m("cbf-eb", {"floor_margin": 0.05, "hard_floor": 0.0}) is None
 
 
 def test_journal_refuses_another_versions_columns(tmp_path):

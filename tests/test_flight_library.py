@@ -59,8 +59,9 @@ def test_copies_are_the_sources_in_codegen():
 
 
 def test_manifest_and_cmake_list_the_same_sources():
-    """The library's sources: the flight functions' C, every .c of codegen/flight/ and
-    DAQP's; CMakeLists.txt names each, and each is hashed by the manifest."""
+    """The library's sources: the flight functions' C, the onboard steps' model constants,
+    every .c of codegen/flight/ and DAQP's; CMakeLists.txt names each, and each is hashed
+    by the manifest."""
     functions = MANIFEST["functions"]
     assert LIB["functions"] == sorted(n for n in functions if n in LIB["functions"])
     assert not [n for n in LIB["functions"] if "ipopt" in functions[n]["baked"].get("links", [])
@@ -74,12 +75,13 @@ def test_manifest_and_cmake_list_the_same_sources():
     assert src["daqp"] == [f"daqp/{p.name}" for p in sorted(library.DAQP_DIR.glob("src/*.c"))]
     cmake = (GENERATED / "CMakeLists.txt").read_text()
     listed = set(re.findall(r"^  (\S+\.c)$", cmake, re.M))
-    assert listed == {*src["generated"], *src["flight"], *src["daqp"]}
+    assert src["models"] == ["quadcbf_controllers.c"]
+    assert listed == {*src["generated"], *src["models"], *src["flight"], *src["daqp"]}
     for f in [*listed, *(h for hs in LIB["headers"].values() for h in hs),
               "CMakeLists.txt", library.TOOLCHAIN, library.NO_HEAP_SCRIPT, library.EXAMPLE,
               library.FREESTANDING]:
         assert f in MANIFEST["files"], f"{f} is not hashed by the manifest"
-    assert flight_sources(MANIFEST) == src["flight"] + src["daqp"]  # the harness's builds
+    assert flight_sources(MANIFEST) == src["models"] + src["flight"] + src["daqp"]  # harness
 
 
 def test_config_header_sizes_what_the_manifest_describes():
