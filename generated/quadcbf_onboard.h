@@ -32,7 +32,7 @@ typedef struct {
 typedef enum {
   QUADCBF_STEP_OK = 0,
   QUADCBF_STEP_REFUSED_STATE = 1,     /* the state is not finite */
-  QUADCBF_STEP_REFUSED_REFERENCE = 2, /* the reference is not finite */
+  QUADCBF_STEP_REFUSED_REFERENCE = 2, /* the reference (or the step's time) not finite */
   QUADCBF_STEP_REFUSED_OBSTACLES = 3, /* count outside [0, MAX], non-finite, radius < 0 */
   QUADCBF_STEP_FAILED = 4             /* the generated function's output was not finite */
 } quadcbf_step_status;

@@ -315,6 +315,8 @@ class ClosedFormCBF:
         if status == 1:
             return describe_non_finite("state", self._x, self.fn.fields["x"])
         if status == 2:
+            if not math.isfinite(self._in.t_s):
+                return f"the step's time is not finite ({self._in.t_s})"
             return describe_non_finite("reference", self._ref, self.fn.fields["ref"])
         if status == 3:
             o = self._obstacles[:self._in.n_obstacles]

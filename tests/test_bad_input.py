@@ -308,6 +308,17 @@ def test_documented_ablations_stay_within_the_ranges():
                 k: float(v) for k, v in overrides.items()}.items()
 
 
+def test_closed_form_step_refuses_a_non_finite_time_and_flies_its_safe_command():
+    ctrl = ClosedFormCBF("cbf-eb", 2)
+    ctrl.set_obstacles(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+    ref = np.array([1.0, -2.0, 0, 0, 0, 0])
+    with pytest.raises(NonFiniteInputError, match="time is not finite"):
+        ctrl.step(float("nan"), np.zeros(6), lambda t: np.tile(ref, (np.size(t), 1))
+                  if np.ndim(t) else ref)
+    np.testing.assert_array_equal(ctrl.outputs["u"], [0.0, 0.3 * 9.81])  # level, hover
+    assert ctrl.state.counters.refused == 1
+
+
 def test_more_obstacles_than_slots_are_still_checked():
     """More obstacles than slots are ranked, not refused (deviations: campaign fixes), but
     a non-finite one is refused, named, wherever it sits in the list."""

@@ -300,7 +300,7 @@ quadcbf_step_status quadcbf_cbf_step(const quadcbf_cbf_in* in, quadcbf_cbf_out* 
   const quadcbf_cbf_model* m = s->model;
   s->counters.steps++;
   if (!quadcbf_all_finite(in->x, m->n_x)) return refuse(s, out, QUADCBF_STEP_REFUSED_STATE);
-  if (!quadcbf_all_finite(in->ref, m->n_ref))
+  if (!quadcbf_all_finite(in->ref, m->n_ref) || !isfinite(in->t_s))
     return refuse(s, out, QUADCBF_STEP_REFUSED_REFERENCE);
   if (quadcbf_obstacles_check(in->obstacles, in->n_obstacles) != QUADCBF_STEP_OK)
     return refuse(s, out, QUADCBF_STEP_REFUSED_OBSTACLES);
