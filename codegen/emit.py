@@ -64,9 +64,9 @@ def _write_all(folder: Path, params: Parameters) -> None:
             raise ValueError(f"{name}: signal(s) {', '.join(sparse)} not dense; densify them")
         # The SQP MPCs keep their SX functions' registers in the work array, where CasADi
         # reserves room for them in any case and the QP step reuses it, not as locals on
-        # the stack too (3.6 and 5.7 KB less stack on the M7). The closed form keeps
-        # locals: in the work array it took 3 057 M7 instructions instead of 2 316
-        # (docs/mpc.md: RAM).
+        # the stack too (less stack on the M7). The closed form keeps locals: in the work
+        # array it took more M7 instructions (`quadcbf profile --target cortex-m7` writes
+        # each image's stack and instructions into results/profile.md).
         cg = ca.CodeGenerator(f"{name}.c", {**opts, "avoid_stack": "qp" in spec.baked})
         cg.add(fn)
         cg.generate(str(folder) + "/")

@@ -349,7 +349,7 @@ class Problem:
     def safety_rows(self, X, U, slot, p) -> list:
         """The safety rows of steps 1…N against one obstacle slot (≥ 0 safe), on the
         predicted states X = [x_0 … x_N] and inputs U. MPC-CBF's rows share each state's
-        barrier: h(x_k), at t_k = k Ts, is evaluated once for rows k and k + 1 (23 % fewer
+        barrier: h(x_k), at t_k = k Ts, is evaluated once for rows k and k + 1 (fewer
         operations in the linearisation than a row that evaluates both of its own)."""
         m, N = self.mpc, self.mpc.horizon
         if self.safety == "cbf":
@@ -638,8 +638,9 @@ def sqp_solver(problem: Problem, name: str):
     m, lay = problem.mpc, problem.layout
     w, P = problem.w, problem.P
     n_rows = problem.g.shape[0]
-    # The derivatives expanded to SX (measured 8 µs and 967 doubles of work, against 58 µs
-    # and 16 511 as MX), handed to the QP step as their sparse rows: the step builds
+    # The derivatives expanded to SX (less work array and time than as MX: the work sizes
+    # are in generated/manifest.json, the times in `quadcbf profile`'s results/profile.md),
+    # handed to the QP step as their sparse rows: the step builds
     # H = 2JᵣᵀJᵣ and the LDP's rows from them on its own static workspace and the room for
     # M it declares in the work array (docs/mpc.md).
     jr_count, jr_cols, jr = sparse_rows(ca.sqrt(2) * ca.jacobian(problem.residual, w))
@@ -647,7 +648,7 @@ def sqp_solver(problem: Problem, name: str):
     jg_count, jg_cols, jg = sparse_rows(Jg, problem.mirrored_rows)
     _check_mirrored(Jg, problem)
     # CasADi's common-subexpression elimination on the expanded SX: the Jacobians' rows
-    # repeat the same sensitivities (22 % fewer operations for MPC-CBF; its registers stay
+    # repeat the same sensitivities (fewer operations; MPC-CBF's registers stay
     # within the room that DAQP's M needs after it).
     lin = ca.Function("lin", [w, P], [jr, ca.sqrt(2) * problem.residual, jg,
                                        problem.g]).expand("lin", {"cse": True})
@@ -675,7 +676,8 @@ def sqp_solver(problem: Problem, name: str):
     # multipliers: z is kept small); the first QP starts from the previous control step's
     # final active set, shifted like the plan (an input, as w_prev is). The violation of
     # the last iterate, which the convergence test computed, is carried for the status:
-    # evaluating g again at the same point cost the RTI step 6 % of its host time.
+    # evaluating g again at the same point would add to the RTI step's host time
+    # (`quadcbf profile`).
     nz, nP = lay.n_w + 5 + n_act, P.shape[0]
     z, zP, max_iter_z = ca.MX.sym("z", nz), ca.MX.sym("P", nP), ca.MX.sym("max_iter")
     wk, iters, act_k = z[:lay.n_w], z[lay.n_w + 1], z[lay.n_w + 5:]

@@ -218,7 +218,8 @@ class MPC:
     sqp_fixed_hessian: bool = True
     # Rows of a QP that the QP step holds for DAQP at once, their rows of DAQP's M in the
     # generated work array (the others are checked, not entered; an entered row that is
-    # inactive and met makes room; docs/mpc.md; 40 keeps the MPCs within 64 KiB). A QP
+    # inactive and met makes room; docs/mpc.md; 40 keeps the MPCs within 64 KiB of RAM on
+    # the M7, which `quadcbf profile --target cortex-m7` reports as ram_B). A QP
     # whose working set and broken rows need more fails (the generated call returns
     # non-zero) and is counted as refused. The working set holds at most 36.
     qp_rows_entered: int = 40
@@ -235,7 +236,7 @@ class MPC:
     # flyable before not, then the lower penalised objective (harness.controllers.NMPC;
     # docs/mpc.md, "Cold restart"). It recovers the full-step SQP's non-converged solves
     # that need slack where the NLP has a slack-free solution, but with the wall detour it
-    # changed no campaign outcome (0.2 % of the fallback steps), for a second solve on
+    # changed no campaign outcome, for a second solve on
     # every failed step: off.
     cold_restart: bool = False
     # Wall detour (harness.controllers.wall_detour; not in the paper): the reference points
@@ -353,7 +354,7 @@ RUNTIME_RANGES: dict[str, tuple[float | str, float | None]] = {
 
 # Runtime parameters whose low end is refused where it is 0: divided by, or a level (the
 # closed form's eq. 5 divides by kd and kzd; γ = 0 forbids h to decrease at all, eq. 23;
-# an MPC's δ = 0 is a keep-out of the bare radius, where MPC-CBF failed 120 of 120 calls).
+# an MPC's δ = 0 is a keep-out of the bare radius, on which MPC-CBF's calls fail).
 OPEN_LOW_PARAMETERS = frozenset({"a", "b", "c", "delta", "mu", "tilt_max", "v_max", "kd",
                                  "kzd", "gamma"})
 SWITCH_PARAMETERS = frozenset({"keep_outward", "brake_ahead", "hard_floor"})  # 0 or 1

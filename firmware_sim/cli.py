@@ -151,8 +151,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"quadcbf sitl: error: {e}", file=sys.stderr)
         return 2
     # Start-up made the long-lived objects (dialect, casadi, numpy, compiled controllers).
-    # Frozen, a full collection in flight no longer walks them: measured, one took 60–110
-    # ms (that many 1 ms physics periods late) unfrozen, 0.7 ms frozen.
+    # Frozen, a full collection in flight no longer walks them: unfrozen, one full
+    # collection made many 1 ms physics periods late (`quadcbf bench-flood` counts the
+    # deadline misses).
     gc.collect()
     gc.freeze()
 

@@ -7,7 +7,7 @@ not a CRC-checked message of the dialect is dropped and counted by reason.
 
 Framing and the CRC are checked first, on the raw bytes, with pymavlink's own CRC (C,
 through fastcrc): a fresh pymavlink parser costs more than a frame, and its robust mode
-builds one BAD_DATA object per bad frame, so junk was 13–77 µs a datagram. Only frames
+builds one BAD_DATA object per bad frame, so junk was costly to drop. Only frames
 that pass reach the parser, which decodes them and checks their signatures.
 """
 

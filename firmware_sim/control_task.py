@@ -8,11 +8,11 @@ finished step is taken by the loop at its next physics period and applied there:
 command in force is always the latest finished one.
 
 Why a process and not a thread: the interpreter lock. A thread's Python around the
-generated call (obstacle slots, reference, output copies: about 130 µs per closed-form
-step, milliseconds for an MPC's) holds the lock the physics loop needs, so the physics
-could wait for the controller after all. A process has its own interpreter and runs
-beside the loop on the other core. (Measured, the deadline misses of the two designs
-do not differ beyond the machine's noise: docs/sitl.md.)
+generated call (obstacle slots, reference, output copies: a large share of a 1 ms
+closed-form period, several periods for an MPC's step) holds the lock the physics loop
+needs, so the physics could wait for the controller after all. A process has its own
+interpreter and runs beside the loop on the other core. (The deadline misses of the two
+designs did not differ beyond the machine's noise; `quadcbf bench-flood` counts them.)
 
 The task holds its own copy of the controller, built from the same generated code with
 the same parameters (`Config`): the loop sends the configuration at start-up and when it

@@ -33,7 +33,7 @@ PEER_TIMEOUT_S = 5.0  # wall time: a station not heard this long gets no more te
 MAX_PEERS = 4  # stations a link sends telemetry to; a new one waits for a free place
 HEARTBEAT_HOLDOFF_S = 0.1  # a station's HEARTBEAT sooner than this after its last: dropped
 HEARTBEAT_ID = 0
-READ_MAX = 256  # datagrams read from the socket per receive call, at about 2 µs each
+READ_MAX = 256  # datagrams read from the socket per receive call (cheap: no parsing)
 # Datagrams waiting per station address (a station's burst fits; a flood's excess is
 # dropped), and bytes waiting in all (spoofed addresses), twice the kernel buffer's.
 QUEUE_PER_STATION = 256

@@ -59,7 +59,7 @@ TELEMETRY_BUDGET_S = 250e-6
 # PARAM_LIST_RATE_HZ after a burst of PARAM_LIST_BURST (wall time), at most
 # MAX_PARAM_LISTS at once, a station's next list no sooner than PARAM_LIST_HOLDOFF_S after
 # its last ended: list requests from spoofed addresses cannot make the vehicle a reflector
-# (one request was 100 values, 22k/s).
+# (unpaced, one request was the whole table at once).
 PARAM_LIST_RATE_HZ = 1000.0
 PARAM_LIST_BURST = 16
 MAX_PARAM_LISTS = 4
@@ -695,7 +695,7 @@ class Vehicle:
     def _telemetry(self) -> None:
         """The streams due now. In real time within TELEMETRY_BUDGET_S: the streams left
         over stay due, and the next period starts with them (all streams at 1 kHz on two
-        links ran the vehicle at 0.31× real time)."""
+        links ran the vehicle slower than real time)."""
         streams, n = self._streams, len(self._streams)
         end = math.inf if self.clock.lockstep else time.perf_counter() + TELEMETRY_BUDGET_S
         for k in range(n):

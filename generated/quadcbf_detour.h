@@ -133,11 +133,10 @@ void quadcbf_detour_reset(quadcbf_detour_passing* passing);
  *     hull chains, g merge steps of ≤ 33j + 35 points at step j (Σ ≤ 33g²/2 + 36g points);
  *     its facets, ≤ 66g + 4 edges, each tested against ≤ n_ref points; over all groups
  *     Σg ≤ n.
- * Measured on QEMU's Cortex-M7 (-O2 -fno-math-errno, instructions a call, the same
- * outputs bit for bit as the host build): every call of 15 cluttered-2d scenarios flown
- * by EB, CB, MPC-CBF and MPC-DC (15,930 calls, N = 15): median 56k, p99 109k, max 119k;
- * mixed-2d alike: 38k, 78k, 85k. Synthetic: 32 keep-outs in one reached group, N = 48:
- * 0.18M mean; the worst seen, 32 equal discs in a row along the path, N = 48: 0.43M.
+ * Built for a Cortex-M7 (-O2 -fno-math-errno) it gives the host build's outputs bit for
+ * bit. Its instruction counts are not written by a shipped benchmark (`quadcbf profile
+ * --target cortex-m7` counts the generated controllers'); the bound above is the
+ * guarantee.
  * Memory: static, ~40 KB at the defaults (two chains of 33·OBSTACLES_MAX + 2 points).
  * Stack: < 1 KB. */
 int quadcbf_wall_detour(const double* ref, int n_ref, const double* ahead, int n_ahead,

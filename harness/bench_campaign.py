@@ -2,7 +2,7 @@
 
 Prints numbers, passes nothing: the wall time of a 24 s flight on the step path (one
 Python step per physics period) and on the fast path (the generated closed loop; an MPC's
-plant one control period per call), their ratio and the issue's 50 ms target for the
+plant one control period per call), their ratio and the 50 ms target for the
 closed form; runs per second of every campaign controller in one process; and the
 speed-up of 2 Dask workers over 1 on the same tasks, all measured in the same run.
 
@@ -25,7 +25,7 @@ from pathlib import Path
 
 from harness import campaign as C
 
-TARGET_S = 0.05  # a 24 s closed-form flight (issue: ≥ 500× real time, one core)
+TARGET_S = 0.05  # a 24 s closed-form flight (the target: about 500× real time, one core)
 FLIGHTS = (("static-2d", "cbf-eb"), ("cluttered-3d", "cbf-eb"), ("static-2d", "mpc-dc"))
 
 

@@ -34,10 +34,11 @@ TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-ar", "arm-none-eabi-size", "arm-non
          "qemu-system-arm")
 COMMON_FLAGS = ("-Os", "-std=c11", "-mthumb", "-mfloat-abi=hard", "-ffunction-sections",
                 "-fdata-sections")
-# DAQP and the QP step are most of an MPC step's instructions in 30–40 KB of code: built for
-# speed, loops unrolled (3 % fewer instructions for 13 KB of flash) and zeroing loops kept
-# inline rather than made calls of newlib's memset (0.8 % fewer), the generated code (the
-# bulk of the flash) for size. docs/mpc.md has the measurements.
+# DAQP and the QP step are most of an MPC step's instructions in little of its code: built
+# for speed, loops unrolled (fewer instructions for a little more flash) and zeroing loops
+# kept inline rather than made calls of newlib's memset (fewer again), the generated code
+# (the bulk of the flash) for size. `quadcbf profile --target cortex-m7` writes each
+# image's instructions and .text into results/profile.md.
 DAQP_FLAGS = ("-O2", "-funroll-loops", "-fno-tree-loop-distribute-patterns")
 QEMU_TIMEOUT_S = 1200  # a whole run; exceeded only by a call that never returns
 EXIT_CODES = {2: "fault (CPU exception)", 3: "the generated function returned non-zero",

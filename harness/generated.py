@@ -48,12 +48,13 @@ CFLAGS = ("-O2", "-std=c11")
 # -std=c11 contracts no multiply-adds): the results are bit-identical to -O2's.
 NO_INTERPOSITION = ("-fno-semantic-interposition",)
 # The core group (the MPCs and their QP step and DAQP, the closed forms) with these flags
-# after CFLAGS: loops unrolled, 5–10 % less C-loop time on an MPC's RTI step than -O2 alone
-# (docs/mpc.md: -O3 gains less, -march=native loses), and 5–9 % less again with the
-# helpers inlined.
+# after CFLAGS: loops unrolled, less C-loop time on an MPC's RTI step than -O2 alone (-O3
+# gained less, -march=native lost), and less again with the helpers inlined (`quadcbf
+# profile` writes the C-loop times into results/profile.md).
 CORE_CFLAGS = ("-funroll-loops", *NO_INTERPOSITION)
 # The fast offline paths (codegen.loop) build apart, with these flags after CFLAGS: a 3D
-# closed-loop flight's C takes 20 % less time than at -O2.
+# closed-loop flight's C takes less time than at -O2 (`python -m harness.bench_campaign`
+# prints a flight's time).
 LOOP_CFLAGS = ("-O3", *NO_INTERPOSITION)
 
 

@@ -8,7 +8,7 @@ import numpy as np
 def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """‖a − b‖₂ over the last axis, broadcast: the floats of np.linalg.norm(a − b, axis=-1)
     (the squares summed in axis order), with numpy's loops over the samples rather than
-    over 2–3 axes (4× faster on a 3D flight's clearances)."""
+    over 2–3 axes (faster on a 3D flight's clearances)."""
     d2 = 0.0
     for i in range(a.shape[-1]):
         e = a[..., i] - b[..., i]
