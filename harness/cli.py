@@ -114,6 +114,16 @@ def cmd_profile(args) -> int:
     return 0
 
 
+def cmd_snapshot(args) -> int:
+    from harness.snapshot import snapshot
+    took = snapshot(args.out, per_family=args.per_family, seed=args.seed, workers=args.workers,
+                    samples=args.samples, repeat=args.repeat, sitl=args.sitl,
+                    flood_seconds=args.flood_seconds)
+    print(f"wrote {args.out} in {sum(took.values()) / 60:.1f} min: "
+          + ", ".join(f"{k} {v / 60:.1f}" for k, v in took.items()))
+    return 0
+
+
 def cmd_fly(args) -> int:
     from harness import report, scenario
     from harness.fly import fly
@@ -226,6 +236,32 @@ def main(argv: list[str] | None = None) -> int:
                    help="folder for profile.md, profile_cdf.png and the SITL records")
     b.add_argument("--json", type=Path)
     b.set_defaults(fn=cmd_profile)
+
+    sn = sub.add_parser(
+        "snapshot", help="the docs' results: reproduce, a short profile, a small campaign "
+                         "and the two benchmarks into docs/results/ (about 15-25 min on "
+                         "2 shared cores, reproduce most of it)",
+        description="Runs quadcbf reproduce, quadcbf profile (short, no SITL flights unless "
+                    "--sitl), a small seeded quadcbf campaign, quadcbf bench-flood and "
+                    "python -m harness.bench_campaign, each writing into --out, with an "
+                    "index (README.md) of what ran, on which code and machine. The folder "
+                    "is replaced only once every part has finished. Runtime: about 15-25 "
+                    "minutes on a loaded 2-core machine (reproduce 5-10 of them; --sitl "
+                    "adds about 3), plus the first build of the generated C.")
+    sn.add_argument("--out", type=Path, default=Path("docs/results"),
+                    help="the folder to write (default docs/results); an existing one must "
+                         "be an earlier snapshot")
+    sn.add_argument("--per-family", type=int, default=2, help="campaign scenarios per family")
+    sn.add_argument("--seed", type=int, default=0, help="campaign seed")
+    sn.add_argument("--workers", type=int, default=2, help="campaign worker processes")
+    sn.add_argument("--samples", type=int, default=200,
+                    help="profile: recorded closed-form inputs to time")
+    sn.add_argument("--repeat", type=int, default=20, help="profile: calls per sample")
+    sn.add_argument("--sitl", action="store_true",
+                    help="profile: also the onboard timings (real-time SITL flights)")
+    sn.add_argument("--flood-seconds", type=float, default=2.0,
+                    help="bench-flood: length of each run")
+    sn.set_defaults(fn=cmd_snapshot)
 
     sub.add_parser("sitl", help="start a MAVLink SITL vehicle (options: quadcbf sitl -h)")
 
