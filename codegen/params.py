@@ -76,10 +76,11 @@ class ClosedFormCBF:
     # most thrust_max_to_weight · m g, each torque of u at most torque_max_n_m.
     thrust_max_to_weight: float = 4.0  # 1
     torque_max_n_m: float = 200.0  # N·m
-    # Held reference (harness.controllers.ClosedFormCBF.held; not in the paper): a reference
-    # held (Ȯ_d = Ö_d = 0, where it was a step before) inside a static obstacle's rest
-    # keep-out, the boundary h1 = δ grown by hold_margin_m [m], is moved to the nearest
-    # point outside every one on the vehicle's side, decided at the hold's first step.
+    # Held reference (the onboard step, codegen/flight/quadcbf_cbf_step.c; not in the
+    # paper): a reference held (Ȯ_d = Ö_d = 0, where it was a step before) inside a static
+    # obstacle's rest keep-out, the boundary h1 = δ grown by hold_margin_m [m], is moved to
+    # the nearest point outside every one on the vehicle's side, decided at the hold's
+    # first step.
     # Left there, the vehicle rests on the boundary where eq. 5's pull has no tangential
     # part, which with k_p = 12 k_zp is not the nearest point it may rest at
     # (docs/deviations.md).
@@ -88,7 +89,7 @@ class ClosedFormCBF:
     # boundary points searched per keep-out for it: 2D angles (1,440: about 1 cm apart on
     # the default keep-outs), 3D a Fibonacci sphere (4,000: 5–8 cm apart)
     hold_samples: int = 1440
-    # Wall detour (harness.controllers.ClosedFormCBF.detoured; not in the paper): the MPC's
+    # Wall detour (the onboard step, codegen/flight/quadcbf_detour.c; not in the paper): the MPC's
     # (MPC.wall_detour) on the closed form's rest keep-outs grown by detour_margin_m [m],
     # decided at the MPC's period on its window, the reference flown between its points
     # (2D only). Without it, eq. 5 pulls the vehicle into the notch between two keep-outs
@@ -154,8 +155,8 @@ class Simulation:
 
     control_period_s: float = 1e-3  # closed-form CBF at 1 kHz (the paper gives no rate)
     obstacle_slots: int = 8  # obstacles one closed-form controller call sees
-    # Of those, the barriers its filter keeps, the active ones of least h1 (issue 10's
-    # "K most relevant"; docs/deviations.md): as many as the vehicle has axes.
+    # Of those, the barriers its filter keeps, the active ones of least h1 (the "K most
+    # relevant"; docs/deviations.md): as many as the vehicle has axes.
     relevant_slots_2d: int = 2
     relevant_slots_3d: int = 3
 
@@ -170,7 +171,7 @@ class MPC:
 
     horizon: int = 15  # N
     ts_s: float = 0.1  # T, Euler step of eq. 20 and the control period
-    prediction: Literal["euler", "rk4"] = "euler"  # eq. 20 as published, or RK4 (item 12)
+    prediction: Literal["euler", "rk4"] = "euler"  # eq. 20 as published, or RK4 (docs/mpc.md)
     # Cost of the predicted end state x_N (not in the paper's eq. 21, which weights x_N as
     # every other step): "lqr" weights ‖x_N − x_r‖² by P, the LQR cost-to-go of the stage
     # weights about hover (codegen.mpc.terminal_weight), so the cost stands for the steps

@@ -239,15 +239,17 @@ def main(argv: list[str] | None = None) -> int:
 
     sn = sub.add_parser(
         "snapshot", help="the docs' results: reproduce, a short profile, a small campaign "
-                         "and the two benchmarks into docs/results/ (about 15-25 min on "
-                         "2 shared cores, reproduce most of it)",
+                         "and the two benchmarks into docs/results/ (about 7-10 min on "
+                         "2 shared cores)",
         description="Runs quadcbf reproduce, quadcbf profile (short, no SITL flights unless "
                     "--sitl), a small seeded quadcbf campaign, quadcbf bench-flood and "
                     "python -m harness.bench_campaign, each writing into --out, with an "
                     "index (README.md) of what ran, on which code and machine. The folder "
-                    "is replaced only once every part has finished. Runtime: about 15-25 "
-                    "minutes on a loaded 2-core machine (reproduce 5-10 of them; --sitl "
-                    "adds about 3), plus the first build of the generated C.")
+                    "is replaced only once every part has finished. Runtime: about 7-10 "
+                    "minutes on a loaded 2-core machine (the profile 4, reproduce 1-2, the "
+                    "rest about a minute; --sitl adds about 3), plus the first build of the "
+                    "generated C (a few minutes) and of the Cortex-M images. Run it from "
+                    "the checkout's root.")
     sn.add_argument("--out", type=Path, default=Path("docs/results"),
                     help="the folder to write (default docs/results); an existing one must "
                          "be an earlier snapshot")

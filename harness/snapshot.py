@@ -76,8 +76,7 @@ def snapshot(out: Path, *, per_family: int = 2, seed: int = 0, workers: int = 2,
     load = os.getloadavg()[0]
     parts = {
         "reproduce": lambda: reproduce(new),
-        "profile": lambda: profile(new, samples=samples, repeat=repeat, sitl=sitl,
-                                   json_path=new / "profile.json"),
+        "profile": lambda: profile(new, samples=samples, repeat=repeat, sitl=sitl),
         "campaign": lambda: campaign(new / "campaign", per_family=per_family, seed=seed,
                                      workers=workers, progress=False),
         "bench-flood": lambda: _printout(new / "bench-flood.txt", bench_flood,
@@ -109,7 +108,7 @@ def snapshot(out: Path, *, per_family: int = 2, seed: int = 0, workers: int = 2,
         f"| [tables.md](tables.md), tables.json, fig*.png | `quadcbf reproduce` | Tables I–II "
         f"and Figs. 1–9 beside the paper's, the paper's claims held or not, every run, the "
         f"plant's integration check, SQP against IPOPT | {took['reproduce'] / 60:.1f} min |",
-        f"| [profile.md](profile.md), profile.json, profile_cdf.png | `quadcbf profile "
+        f"| [profile.md](profile.md), profile_cdf.png | `quadcbf profile "
         f"--samples {samples} --repeat {repeat}{'' if sitl else ' --no-sitl'}` | decision "
         f"times on this host and, where the toolchain is installed, instruction counts, "
         f"sizes and stack on emulated Cortex-M7/M4F cores | {took['profile'] / 60:.1f} min |",
