@@ -123,6 +123,27 @@ def terminal_weight(mpc: MPC, vehicle: Vehicle) -> np.ndarray:
     return riccati_fixed_point(A, B, stage_weight(mpc), mpc.r1w * np.diag(mpc.input_split))
 
 
+def hold_gain(mpc: MPC, vehicle: Vehicle) -> np.ndarray:
+    """Discrete LQR gain K (2 × 6; u = u_hover − K (x − x_rest)) of the planar vehicle
+    linearised at hover and held for one control period mpc.ts_s: the escape, the MPCs'
+    last-resort fallback (codegen/flight/quadcbf_mpc_step.c), baked into its model
+    constant. Weights by Bryson's rule, Q = diag(1/hold_state_scale²) and
+    R = diag(1/hold_input_scale²).
+
+    The hover linearisation is a chain of integrators (A⁴ = 0), so one RK4 step of the
+    period (codegen.models) is its exact zero-order-hold discretisation, whatever the
+    MPC's prediction model. P and K in codegen.fixed_order's arithmetic (riccati_fixed_point,
+    lqr_gain): the same bits on every machine, not numpy's BLAS."""
+    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
+    step = rk4_step(lambda x_, u_: planar_dynamics(x_, u_, vehicle), x, u, mpc.ts_s)
+    jac = ca.Function("hold_jac", [x, u], [ca.jacobian(step, x), ca.jacobian(step, u)])
+    A, B = (np.asarray(m) for m in jac(np.zeros(6), hover_input(vehicle)))
+    Q = np.diag(1 / np.square(mpc.hold_state_scale))
+    R = np.diag(1 / np.square(mpc.hold_input_scale))
+    P = riccati_fixed_point(A, B, Q, R)
+    return np.asarray(lqr_gain(A, B, R, P))
+
+
 def terminal_reference(r_end, r_before, ts):
     """x_r = [x, ẋ, z, ż, θ, θ̇] at the horizon's end: the reference's last point r_N
     (x, z, θ) with its rate (r_N − r_{N−1})/T."""

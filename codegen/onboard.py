@@ -1,14 +1,19 @@
 """Writes the onboard steps' model constants (quadcbf_controllers.h and .c) and copies the
 hand-written flight C of codegen/flight/ beside them: what the onboard steps
-(codegen/flight/quadcbf_onboard.h) know of each generated controller."""
+(codegen/flight/quadcbf_onboard.h) know of each generated controller: the closed form's
+(quadcbf_cbf_model) and the MPCs' (quadcbf_mpc_model, one per generated SQP: Euler and
+RK4 prediction)."""
 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
-from codegen.layout import (boundary_axis_fields, input_fields, position_velocity_indices,
-                            reference_fields, state_fields)
+
+from codegen.layout import (boundary_axis_fields, input_fields, obstacle_slot_fields,
+                            position_velocity_indices, reference_fields, state_fields)
+from codegen.mpc import hold_gain, hover_input
 from codegen.params import (OPEN_LOW_PARAMETERS, SWITCH_PARAMETERS, Parameters,
                             runtime_range)
 from codegen.problems import controllers
@@ -43,6 +48,19 @@ def _flags(name: str, low: float) -> str:
     return " | ".join(flags) or "0"
 
 
+def _rules(c: str, p: dict) -> str:
+    """The arrays behind a model's quadcbf_param_rules (name, default, range, flags of each
+    runtime parameter, in p's order), named after the model constant c."""
+    names = list(p)
+    ranges = [runtime_range(n, p[n]) for n in names]
+    return (_array("char* const", f"{c}_names", (f'"{n}"' for n in names))
+            + _array("double", f"{c}_defaults", (_real(p[n]) for n in names))
+            + _array("double", f"{c}_low", (_real(lo) for lo, _ in ranges))
+            + _array("double", f"{c}_high", (_real(hi) for _, hi in ranges))
+            + _array("unsigned char", f"{c}_flags",
+                     (_flags(n, lo) for n, (lo, _) in zip(names, ranges))))
+
+
 def _size(meta: dict, signal: str) -> int:
     return next(len(s["fields"]) for s in meta["outputs"] + meta["inputs"] if s["name"] == signal)
 
@@ -53,20 +71,13 @@ def _cbf_model(key: str, cfg: dict, params: Parameters, meta: dict) -> str:
     dim, p = cfg["dim"], cfg["p"]
     c, names = c_name(key), list(p)
     cbf = params.cbf2d if dim == 2 else params.cbf3d
-    ranges = [runtime_range(n, p[n]) for n in names]
     pos, vel = position_velocity_indices(dim)
     weight = params.vehicle.mass_kg * params.vehicle.gravity_m_s2
     u_safe = [weight if f == "thrust" else 0.0 for f in input_fields(dim)]
     axes = [names.index(a) for a in boundary_axis_fields(dim)]
     pad = lambda v: (list(v) + [0] * 3)[:3]  # noqa: E731
     mpc = params.mpc
-    out = f"/* {key} */\n"
-    out += _array("char* const", f"{c}_names", (f'"{n}"' for n in names))
-    out += _array("double", f"{c}_defaults", (_real(p[n]) for n in names))
-    out += _array("double", f"{c}_low", (_real(lo) for lo, _ in ranges))
-    out += _array("double", f"{c}_high", (_real(hi) for _, hi in ranges))
-    out += _array("unsigned char", f"{c}_flags",
-                  (_flags(n, lo) for n, (lo, _) in zip(names, ranges)))
+    out = f"/* {key} */\n" + _rules(c, p)
     out += f"""const quadcbf_cbf_model {c} = {{
     .name = "{key}", .dim = {dim}, .n_x = {len(state_fields(dim))},
     .n_ref = {len(reference_fields(dim))}, .n_u = {len(input_fields(dim))},
@@ -86,10 +97,115 @@ def _cbf_model(key: str, cfg: dict, params: Parameters, meta: dict) -> str:
     return out
 
 
+# The generated MPC solvers' signals, in the order the MPC step hands them over
+MPC_INPUTS = ("x0", "u_prev", "ref", "obs", "p", "w_prev", "max_iter", "active_prev")
+MPC_OUTPUTS = ("w", "u", "status", "iterations", "step_norm", "violation", "slack",
+               "limit_slack", "cost", "active")
+_SZ = re.compile(r"#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)$", re.M)
+
+
+def work_macros(folder: Path, meta: dict) -> dict[str, int]:
+    """The generated header's *_SZ_* macros (what its C needs: ARG, RES, IW, W)."""
+    return {kind: int(n) for _, kind, n in _SZ.findall((folder / meta["header"]).read_text())}
+
+
+def mpc_models(params: Parameters, functions: dict) -> dict[str, dict]:
+    """The MPC step's model constants to emit: C name → controller key, configuration,
+    generated solver and prediction (one per generated SQP: the Euler one of every MPC,
+    the RK4 one where generated). Checks that each solver has the signature the step
+    calls (MPC_INPUTS, MPC_OUTPUTS)."""
+    out = {}
+    for key, cfg in sorted(controllers(params).items()):
+        if cfg["kind"] != "mpc":
+            continue
+        for prediction, fn in (("euler", cfg["function"]), ("rk4", cfg["rk4_function"])):
+            if fn is None:
+                continue
+            meta = functions[fn]
+            have = (tuple(s["name"] for s in meta["inputs"]),
+                    tuple(s["name"] for s in meta["outputs"]))
+            if have != (MPC_INPUTS, MPC_OUTPUTS):
+                raise ValueError(f"{fn}: the MPC step calls it with {MPC_INPUTS} → "
+                                 f"{MPC_OUTPUTS}, it has {have}")
+            name = c_name(key) + ("" if prediction == "euler" else "_rk4")
+            out[name] = {"key": key, "cfg": cfg, "function": fn, "prediction": prediction}
+    return out
+
+
+def _mpc_model(c: str, spec: dict, params: Parameters, meta: dict) -> str:
+    """The model constant c of one generated MPC solver (mpc_models' spec; the solver's
+    manifest entry: meta). The escape's gain K is computed here, at generation time
+    (codegen.mpc.hold_gain, in codegen.fixed_order's arithmetic)."""
+    mpc, cfg, fn = params.mpc, spec["cfg"], spec["function"]
+    names = list(cfg["p"])
+    size = {s["name"]: len(s["fields"]) for s in meta["inputs"]}
+    hover = hover_input(params.vehicle)
+    low, high = [-mpc.u1_max_n_m, mpc.u2_range_n[0]], [mpc.u1_max_n_m, mpc.u2_range_n[1]]
+    safe = [min(max(u, lo), hi) for u, lo, hi in zip(hover, low, high)]
+    gain = hold_gain(mpc, params.vehicle)
+    shape = (1.0, 1.0) if cfg["safety"] == "dc" else mpc.cbf_shape
+    if size["obs"] != mpc.obstacle_slots * len(obstacle_slot_fields(2)):
+        raise ValueError(f"{fn}: {size['obs']} obstacle inputs, the step fills "
+                         f"{mpc.obstacle_slots} slots of {len(obstacle_slot_fields(2))}")
+    reals = lambda v: ", ".join(_real(x) for x in v)  # noqa: E731
+    return f"""/* {spec['key']}, {spec['prediction']} prediction */
+{_rules(c, cfg["p"])}const quadcbf_mpc_model {c} = {{
+    .name = "{spec['key']}", .prediction = "{spec['prediction']}", .call = {fn},
+    .sz_arg = {fn}_SZ_ARG, .sz_res = {fn}_SZ_RES, .sz_iw = {fn}_SZ_IW, .sz_w = {fn}_SZ_W,
+    .horizon = {mpc.horizon}, .ts_s = {_real(mpc.ts_s)}, .slots = {mpc.obstacle_slots},
+    .n_w = {size["w_prev"]}, .n_active = {size["active_prev"]},
+    .sqp_max_iter = {mpc.sqp_max_iter}, .stale_plan_steps = {mpc.stale_plan_steps},
+    .cold_restart = {int(mpc.cold_restart)},
+    .detour_margin_m = {_real(mpc.detour_margin_m if mpc.wall_detour else -1.0)},
+    .keep_out_shape = {{{reals(shape)}}},
+    .floor_margin_m = {_real(mpc.floor_margin_m if mpc.hard_floor else -1.0)},
+    .escape_step_m = {_real(mpc.escape_step_m)},
+    .u_hover = {{{reals(hover)}}}, .u_low = {{{reals(low)}}}, .u_high = {{{reals(high)}}},
+    .hold_gain = {{{{{reals(gain[0])}}},
+                  {{{reals(gain[1])}}}}},
+    .u_safe = {{{reals(safe)}}},
+    .i_delta = {names.index("delta")}, .i_r_vehicle = {names.index("r_vehicle")},
+    .params = {{{len(names)}, {c}_names, {c}_defaults, {c}_low, {c}_high, {c}_flags}},
+}};
+"""
+
+
+def _mpc_header(folder: Path, params: Parameters, functions: dict, models: dict) -> str:
+    """The MPC step's sizes (each the largest over the generated MPC solvers; a build for
+    one controller may set them to its own) and its models' declarations."""
+    metas = [functions[s["function"]] for s in models.values()]
+    work = [work_macros(folder, m) for m in metas]
+    size = lambda sig: max(len(s["fields"]) for m in metas for s in m["inputs"]  # noqa: E731
+                           if s["name"] == sig)
+    sizes = {"HORIZON_MAX": params.mpc.horizon, "SLOTS_MAX": params.mpc.obstacle_slots,
+             "NW_MAX": size("w_prev"), "NACT_MAX": size("active_prev"), "NP_MAX": size("p"),
+             "SZ_ARG_MAX": max(w["ARG"] for w in work), "SZ_RES_MAX": max(w["RES"] for w in work),
+             "SZ_IW_MAX": max(1, max(w["IW"] for w in work)),
+             "SZ_W_MAX": max(1, max(w["W"] for w in work))}
+    out = "".join(f"#ifndef QUADCBF_MPC_{k}\n#define QUADCBF_MPC_{k} {v}\n#endif\n"
+                  for k, v in sizes.items())
+    out += "#define QUADCBF_MPC_PATH_MAX (3 * QUADCBF_MPC_HORIZON_MAX) /* the detour's look-ahead */\n"
+    out += "\n" + "".join(f"extern const quadcbf_mpc_model {c};\n" for c in models)
+    out += (f"\n#define QUADCBF_MPC_MODELS {len(models)}\n"
+            "extern const quadcbf_mpc_model* const quadcbf_mpc_models[QUADCBF_MPC_MODELS];\n")
+    return out
+
+
+def _mpc_source(params: Parameters, functions: dict, models: dict) -> str:
+    """The MPC models' constants, their solvers' headers first."""
+    out = "".join(f'#include "{functions[s["function"]]["header"]}"\n' for s in models.values())
+    out += "\n" + "\n".join(_mpc_model(c, s, params, functions[s["function"]])
+                             for c, s in models.items())
+    out += ("\nconst quadcbf_mpc_model* const quadcbf_mpc_models[QUADCBF_MPC_MODELS] = {"
+            + ", ".join(f"&{c}" for c in models) + "};\n")
+    return out
+
+
 def write(folder: Path, params: Parameters, functions: dict) -> list[str]:
     """Writes HEADER and SOURCE into folder, copies codegen/flight/ beside them; returns
     the flight library's files (those written and those copied)."""
     cbf = {k: v for k, v in sorted(controllers(params).items()) if v["kind"] == "cbf"}
+    mpc = mpc_models(params, functions)
     nx = max(len(state_fields(c["dim"])) for c in cbf.values())
     nref = max(len(reference_fields(c["dim"])) for c in cbf.values())
     nu = max(len(input_fields(c["dim"])) for c in cbf.values())
@@ -104,7 +220,9 @@ def write(folder: Path, params: Parameters, functions: dict) -> list[str]:
     header = BANNER + f"""#ifndef QUADCBF_CONTROLLERS_H
 #define QUADCBF_CONTROLLERS_H
 
+#ifndef QUADCBF_OBSTACLES_MAX /* a build may take fewer */
 #define QUADCBF_OBSTACLES_MAX {params.simulation.obstacles_max}
+#endif
 #define QUADCBF_SLOT_WIDTH_MAX 11 /* a 3D obstacle slot: centre, velocity, accel., r, on */
 #define QUADCBF_CBF_SLOTS_MAX {params.simulation.obstacle_slots}
 #define QUADCBF_CBF_NX_MAX {nx}
@@ -120,6 +238,7 @@ def write(folder: Path, params: Parameters, functions: dict) -> list[str]:
 #define QUADCBF_CBF_MODELS {len(cbf)}
 extern const quadcbf_cbf_model* const quadcbf_cbf_models[QUADCBF_CBF_MODELS];
 
+""" + _mpc_header(folder, params, functions, mpc) + """
 #endif
 """
     source = BANNER + "#include <math.h>\n\n#include \"quadcbf_controllers.h\"\n"
@@ -128,6 +247,7 @@ extern const quadcbf_cbf_model* const quadcbf_cbf_models[QUADCBF_CBF_MODELS];
     source += "\n" + "\n".join(_cbf_model(k, c, params, functions[c["function"]]) for k, c in cbf.items())
     source += ("\nconst quadcbf_cbf_model* const quadcbf_cbf_models[QUADCBF_CBF_MODELS] = {"
                + ", ".join(f"&{c_name(k)}" for k in cbf) + "};\n")
+    source += "\n" + _mpc_source(params, functions, mpc)
     (folder / HEADER).write_text(header)
     (folder / SOURCE).write_text(source)
     copied = sorted(p.name for p in FLIGHT_C.iterdir() if p.suffix in (".c", ".h"))

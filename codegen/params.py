@@ -227,21 +227,22 @@ class MPC:
     qp_rows_entered: int = 40
     ipopt_max_iter: int = 20  # the paper's IPOPT settings
     ipopt_tol: float = 1e-8
-    # Fallback (harness.controllers.NMPC; not in the paper): failed solves on which the
-    # previous plan is flown open loop before a fresh fallback takes over. A short dropout
+    # Fallback (the MPCs' onboard step, codegen/flight/quadcbf_mpc_step.c; not in the
+    # paper): failed solves on which the previous plan is flown open loop before a fresh
+    # fallback takes over. A short dropout
     # rides on the plan, a long one must not: the whole 15-step plan, flown open loop,
     # carried a vehicle at 1.4 m/s into an obstacle on a head-on campaign scenario.
     stale_plan_steps: int = 2
     # True: a solve that cannot be flown (status infeasible or numerical_failure, or a
     # failed call) is solved again from the cold plan, the last applied input held over
     # the horizon (it meets every hard input and Δu row), and the better of the two kept:
-    # flyable before not, then the lower penalised objective (harness.controllers.NMPC;
+    # flyable before not, then the lower penalised objective (quadcbf_mpc_step.c;
     # docs/mpc.md, "Cold restart"). It recovers the full-step SQP's non-converged solves
     # that need slack where the NLP has a slack-free solution, but with the wall detour it
     # changed no campaign outcome (0.2 % of the fallback steps), for a second solve on
     # every failed step: off.
     cold_restart: bool = False
-    # Wall detour (harness.controllers.wall_detour; not in the paper): the reference points
+    # Wall detour (codegen/flight/quadcbf_detour.c; not in the paper): the reference points
     # of the horizon that fall in the convex hull of a group of static obstacles whose
     # keep-outs (grown by detour_margin_m) overlap are moved, across the reference's
     # direction, out to the hull's edge on the group's nearer side. The NLP is unchanged;
@@ -256,7 +257,7 @@ class MPC:
     hold_state_scale: tuple[float, ...] = (0.5, 0.5, 0.5, 0.5, 0.2, 1.0)
     hold_input_scale: tuple[float, float] = (0.01, 1.0)
     # m: the farthest that last resort's point of rest is pushed out of the keep-outs the
-    # vehicle is in (harness.controllers.escape_point), within the LQR's 0.5 m scale
+    # vehicle is in (quadcbf_mpc_step.c: escape_point), within the LQR's 0.5 m scale
     escape_step_m: float = 0.5
 
 

@@ -3,7 +3,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "quadcbf_onboard.h"
+#include "quadcbf_cbf_step.h"
 
 static const double PI = 3.14159265358979323846;
 

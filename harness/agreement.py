@@ -42,7 +42,7 @@ def study(kind: str, n: int, seed: int = 3) -> list[dict]:
     """One row per problem: both first inputs, objectives, violations, statuses."""
     from codegen.mpc import Problem, ipopt_nlpsol
     from codegen.params import DEFAULT
-    from harness.controllers import hover_input, shifted_plan
+    from harness.controllers import hover_input
     from harness.generated import CompiledFunction
     manifest = load_manifest()
     mpc = manifest["parameters"]["mpc"]
@@ -58,8 +58,8 @@ def study(kind: str, n: int, seed: int = 3) -> list[dict]:
         a = random_problem(rng, mpc, hover)
         out = sqp.evaluate(**a, max_iter=[mpc["sqp_max_iter"]])
         P = np.concatenate([a[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
-        sol = ipopt(x0=shifted_plan(a["w_prev"], 2 * mpc["horizon"]), p=P, lbx=prob.lbw,
-                    ubx=prob.ubw, lbg=lbg, ubg=ubg)
+        sol = ipopt(x0=prob.shifted(a["w_prev"]), p=P, lbx=prob.lbw, ubx=prob.ubw, lbg=lbg,
+                    ubg=ubg)
         w = np.asarray(sol["x"]).ravel()
         g = np.asarray(sol["g"]).ravel()
         rows.append({

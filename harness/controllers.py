@@ -10,9 +10,10 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from codegen.cbf import inflated_axes
-from codegen.layout import boundary_axis_fields, position_velocity_indices
+from codegen.layout import boundary_axis_fields
 from codegen.params import OPEN_LOW_PARAMETERS, SWITCH_PARAMETERS, runtime_range
-from harness.generated import GENERATED, CompiledFunction, library, load_manifest
+from harness.generated import (GENERATED, CompiledFunction, GeneratedCodeError, library,
+                               load_manifest)
 
 CONTROLLERS = ("cbf-eb", "cbf-cb", "mpc-dc", "mpc-cbf", "mpc-cbf-cont")
 MPC_SOLVERS = ("sqp", "rti", "ipopt-c", "ipopt")  # converged SQP, one QP, IPOPT C, IPOPT Python
@@ -21,74 +22,6 @@ PREDICTIONS = ("euler", "rk4")  # the MPC's prediction model: eq. 20 as publishe
 
 class NonFiniteInputError(ValueError):
     """A controller was handed NaN or Inf; it refuses rather than output garbage."""
-
-
-def require_finite(what: str, values: np.ndarray, names) -> None:
-    if not np.isfinite(values).all():
-        bad = [n for n, v in zip(names, values) if not math.isfinite(v)]
-        raise NonFiniteInputError(f"{what} is not finite in {', '.join(bad)}")
-
-
-def closest_approach(p, v, pos, vel, radius, horizon_s: float) -> np.ndarray:
-    """Least clearance [m] (centre distance − obstacle radius) of each obstacle over the
-    next horizon_s seconds, vehicle and obstacles held at their present velocities."""
-    d, w = np.asarray(pos) - p, np.asarray(vel) - v
-    ww = np.einsum("ij,ij->i", w, w)
-    tau = np.clip(-np.einsum("ij,ij->i", d, w) / np.where(ww > 0, ww, 1.0), 0.0, horizon_s)
-    return np.linalg.norm(d + tau[:, None] * w, axis=1) - np.reshape(radius, -1)
-
-
-def slot_rows(pos, vel, acc, radius) -> np.ndarray:
-    """One slot row per obstacle (layout.obstacle_slot_fields: centre, velocity,
-    acceleration, radius, active = 1): (k, fields) for pos (k, dim), or (n, k, fields) for
-    pos (n, k, dim) at n times with the rest constant. Refuses non-finite values, naming
-    the obstacles."""
-    pos = np.asarray(pos, dtype=float)
-    dim, lead = pos.shape[-1], pos.shape[:-1]
-    block = np.concatenate([pos, *(np.broadcast_to(np.reshape(a, (-1, w)), lead + (w,))
-                                   for a, w in ((vel, dim), (acc, dim), (radius, 1))),
-                            np.ones(lead + (1,))], axis=-1)
-    if not np.isfinite(block).all():
-        bad = sorted({int(i) for i in np.argwhere(~np.isfinite(block))[:, -2]})
-        raise NonFiniteInputError(f"obstacle state is not finite for obstacle(s) {bad}")
-    return block
-
-
-class ObstacleSlots:
-    """The generated controller's K obstacle slots, filled each step from any number of
-    obstacles: all of them when they fit, else the K of least :func:`closest_approach`
-    over the look-ahead (what the MPC's horizon can reach). The chosen ones keep their
-    given order, so an obstacle keeps its slot while the selection is unchanged."""
-
-    def __init__(self, slots: np.ndarray, dim: int, horizon_s: float):
-        self.slots, self.horizon_s = slots, horizon_s
-        self.p_idx, self.v_idx = position_velocity_indices(dim)
-        self._pending = None
-        self.every = np.zeros((0, slots.shape[1]))  # every obstacle set, as slot rows
-
-    def set(self, pos, vel, acc, radius) -> None:
-        """Obstacles of this step; more than the slots are selected at :meth:`fill`."""
-        dim = len(self.p_idx)
-        self.every = block = slot_rows(np.reshape(pos, (-1, dim)), vel, acc, radius)
-        if len(block) <= len(self.slots):
-            self._write(block)
-            self._pending = None
-        else:
-            self._pending = block
-
-    def fill(self, x: np.ndarray) -> None:
-        """Select the K most relevant of the pending obstacles for the vehicle state x."""
-        if self._pending is None:
-            return
-        block, dim = self._pending, len(self.p_idx)
-        near = closest_approach(x[self.p_idx], x[self.v_idx], block[:, :dim],
-                                block[:, dim:2 * dim], block[:, 3 * dim], self.horizon_s)
-        keep = np.sort(np.argsort(near, kind="stable")[:len(self.slots)])
-        self._write(block[keep])
-
-    def _write(self, block: np.ndarray) -> None:
-        self.slots[:len(block)] = block
-        self.slots[len(block):] = 0.0
 
 
 def controller_config(manifest: dict, name: str, dim: int) -> dict:
@@ -164,33 +97,6 @@ def with_vehicle_radius(controller: str, vehicle_radius_m: float,
     out = dict(overrides or {})
     out.setdefault("r_vehicle", float(vehicle_radius_m))
     return out
-
-
-class _Generated:
-    """A generated controller's runtime parameter vector ``p``, validated on every change,
-    and the wall time of its last generated-function call (``call_ns``, through cffi)."""
-
-    call_ns = 0
-    switches = SWITCH_PARAMETERS
-    validated = staticmethod(with_overrides)
-
-    def _init_params(self, defaults: dict[str, float], overrides) -> None:
-        """`defaults`: the manifest's, which also set the ranges (runtime_ranges)."""
-        self.ranges = runtime_ranges(defaults)
-        self._set(defaults, overrides)
-
-    def _set(self, current: dict[str, float], overrides) -> None:
-        params = self.validated(self.name, current, overrides, self.ranges)
-        self.check(params)
-        self.params = params
-        self.fn.inputs["p"][:] = [self.params[f] for f in self.fn.fields["p"]]
-
-    def check(self, params: dict[str, float]) -> None:
-        """Rules across parameters, beyond each one's range (none here)."""
-
-    def set_params(self, overrides: dict[str, float]) -> None:
-        """Change parameters between steps; on a bad value nothing changes."""
-        self._set(self.params, overrides)
 
 
 STEP_STATUS = {0: "ok", 1: "refused_state", 2: "refused_reference", 3: "refused_obstacles",
@@ -280,18 +186,7 @@ class ClosedFormCBF:
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
         """This step's obstacles, any number up to QUADCBF_OBSTACLES_MAX."""
-        pos = np.reshape(pos, (-1, self.dim))
-        n = len(pos)
-        if n > self.obstacles_max:
-            raise ValueError(f"{self.name}: {n} obstacles, the onboard step takes at most "
-                             f"{self.obstacles_max}")
-        o, d = self._obstacles, self.dim
-        o[:n] = 0.0
-        o[:n, :d] = pos
-        o[:n, 3:3 + d] = np.reshape(vel, (-1, d))
-        o[:n, 6:6 + d] = np.reshape(acc, (-1, d))
-        o[:n, 9] = np.reshape(radius, -1)
-        self._in.n_obstacles = n
+        _set_obstacles(self, pos, vel, acc, radius)
 
     @property
     def every(self) -> np.ndarray:
@@ -418,6 +313,24 @@ class ClosedFormCBF:
 OUT_FIELDS = {"closest": "closest_m"}
 
 
+def _set_obstacles(ctrl, pos, vel, acc, radius) -> None:
+    """An onboard step's obstacles (its input's quadcbf_obstacle array, ctrl._obstacles,
+    and count, ctrl._in.n_obstacles), any number up to QUADCBF_OBSTACLES_MAX; checked by
+    the step."""
+    pos = np.reshape(pos, (-1, ctrl.dim))
+    n = len(pos)
+    if n > ctrl.obstacles_max:
+        raise ValueError(f"{ctrl.name}: {n} obstacles, the onboard step takes at most "
+                         f"{ctrl.obstacles_max}")
+    o, d = ctrl._obstacles, ctrl.dim
+    o[:n] = 0.0
+    o[:n, :d] = pos
+    o[:n, 3:3 + d] = np.reshape(vel, (-1, d))
+    o[:n, 6:6 + d] = np.reshape(acc, (-1, d))
+    o[:n, 9] = np.reshape(radius, -1)
+    ctrl._in.n_obstacles = n
+
+
 def describe_non_finite(what: str, values: np.ndarray, names) -> str:
     bad = [n for n, v in zip(names, values) if not math.isfinite(v)]
     return f"{what} is not finite in {', '.join(bad)}"
@@ -508,13 +421,6 @@ def keep_out_shape(safety: str, mpc: dict, dim: int) -> np.ndarray:
     return np.ones(dim) if safety == "dc" else np.asarray(mpc["cbf_shape"], dtype=float)
 
 
-def look_ahead_s(manifest: dict) -> float:
-    """How far ahead obstacle relevance is judged: the MPC's horizon N·T (1.5 s), for the
-    closed form too, so both controllers rank obstacles alike."""
-    mpc = manifest["parameters"]["mpc"]
-    return mpc["horizon"] * mpc["ts_s"]
-
-
 def manifest_parameters(cls, values: dict):
     """A codegen.params dataclass from the manifest's JSON of it (lists back to tuples)."""
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
@@ -525,13 +431,6 @@ def hover_input(manifest: dict) -> np.ndarray:
     from codegen.mpc import hover_input as hover
     from codegen.params import Vehicle
     return np.array(hover(manifest_parameters(Vehicle, manifest["parameters"]["vehicle"])))
-
-
-def shifted_plan(w: np.ndarray, n_u: int) -> np.ndarray:
-    """A plan [u_0 … u_{N−1}, s] advanced one step, its last input repeated, slacks 0:
-    the warm start the generated solvers compute themselves (codegen.mpc.Problem.shifted)."""
-    u = w[:n_u]
-    return np.concatenate([u[2:], u[-2:], np.zeros(len(w) - n_u)])
 
 
 class _IpoptFromPython:
@@ -555,11 +454,22 @@ class _IpoptFromPython:
         self.n_u = 2 * like.meta["baked"]["horizon"]
         self.n_safety = self.n_u + like.meta["baked"]["slots"]  # end of the safety slacks
 
+    def call_on(self, arrays: dict[str, np.ndarray]) -> None:
+        """One call on `arrays` (by signal name) in place of the own buffers, as
+        CompiledFunction.call_on."""
+        own = self.inputs, self.outputs
+        self.inputs = {k: arrays.get(k, v) for k, v in own[0].items()}
+        self.outputs = {k: arrays.get(k, v) for k, v in own[1].items()}
+        try:
+            self.call()
+        finally:
+            self.inputs, self.outputs = own
+
     def call(self) -> None:
         pb, i = self.problem, self.inputs
         P = np.concatenate([i[k] for k in ("x0", "u_prev", "ref", "obs", "p")])
-        sol = self.solver(x0=shifted_plan(i["w_prev"], self.n_u), p=P, lbx=pb.lbw,
-                          ubx=pb.ubw, lbg=pb.lbg, ubg=pb.ubg)
+        sol = self.solver(x0=pb.shifted(i["w_prev"]), p=P, lbx=pb.lbw, ubx=pb.ubw,
+                          lbg=pb.lbg, ubg=pb.ubg)
         stats = self.solver.stats()
         w = np.asarray(sol["x"]).ravel()
         g = np.asarray(sol["g"]).ravel()
@@ -709,64 +619,33 @@ def along_window(t: np.ndarray, start: float, points: np.ndarray, step_s: float)
     return out
 
 
-CALL_FAILED = -1  # harness status: the generated call itself returned non-zero
-FALLBACK_KINDS = {0: "none", 1: "previous_plan", 2: "least_violation", 3: "escape"}
+CALL_FAILED = -1  # QUADCBF_MPC_CALL_FAILED: the generated call returned non-zero
+FALLBACK_KINDS = {0: "none", 1: "previous_plan", 2: "least_violation", 3: "escape"}  # quadcbf_mpc_fallback
+RESTARTS = {0: "none", 1: "first_kept", 2: "restart_kept"}  # quadcbf_mpc_restart
+UNDER_FLOOR = 5  # QUADCBF_PARAM_UNDER_FLOOR
 
 
-def escape_point(pos, rows, dim: int, delta: float, step_m: float) -> np.ndarray:
-    """Where the MPC's last resort steers from position `pos`: pushed, for each obstacle
-    (slot rows, every one set) whose keep-out δ + r it is in, straight away from the
-    obstacle's centre by the depth, the sum capped at step_m [m]; `pos` itself when it is
-    in none (the LQR then only brakes)."""
-    d = pos - rows[:, :dim]
-    dist = np.linalg.norm(d, axis=1)
-    depth = np.maximum(delta + rows[:, 3 * dim] - dist, 0.0)
-    away = d / np.where(dist > 0, dist, 1.0)[:, None]
-    away[dist == 0, -1] = -1.0  # at a centre: up (NED), any direction would do
-    push = (depth[:, None] * away).sum(axis=0)
-    size = np.linalg.norm(push)
-    return pos + (push * min(1.0, step_m / size) if size > 0 else push)
+class NMPC:
+    """MPC-DC / MPC-CBF (paper §III-B): the MPCs' onboard step (codegen/flight/
+    quadcbf_mpc_step.c) behind cffi. The step decides everything around the generated
+    solve: the input checks, the obstacle ranking into the slots, the wall detour of the
+    horizon's reference, the warm start from the last plan and its active set, the cold
+    restart, and the fallback chain. A solve whose status is infeasible or
+    numerical_failure, whose call fails (call_failed) or whose plan is not finite is not
+    flown: the next input of the previous plan (shifted) is, for ``stale_plan_steps``
+    steps; then the solve's own plan if it only needed safety slack (the least-violation
+    plan), else the escape (the LQR about hover towards a point outside the keep-outs,
+    its gain baked in by codegen.mpc.hold_gain). ``outputs["fallback_kind"]`` says which
+    (FALLBACK_KINDS). docs/onboard-mpc.md.
 
-
-def hold_gain(manifest: dict, period_s: float) -> np.ndarray:
-    """Discrete LQR gain K (u = u_hover − K (x − x_hold)) of the planar vehicle linearised
-    at hover and held for one control period: the position-hold fallback of the MPCs.
-
-    The hover linearisation is a chain of integrators (A⁴ = 0), so one RK4 step of the
-    period (codegen.models) is its exact zero-order-hold discretisation.
+    Solvers: "sqp" (the generated Gauss–Newton SQP to tolerance) and "rti" (the same, one
+    QP a step) are the onboard ones; "ipopt-c" (IPOPT as generated C, a library of its
+    own) and "ipopt" (IPOPT from Python) are reference solvers that the same C step calls
+    through a cffi callback in place of the generated SQP, so one chain decides for all.
     """
-    import casadi as ca  # the linearisation only, once per controller
 
-    from codegen.models import planar_dynamics, rk4_step
-    from codegen.mpc import riccati_fixed_point
-    from codegen.params import Vehicle
-    vehicle = manifest_parameters(Vehicle, manifest["parameters"]["vehicle"])
-    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 2)
-    step = rk4_step(lambda x_, u_: planar_dynamics(x_, u_, vehicle), x, u, period_s)
-    jac = ca.Function("hold_jac", [x, u], [ca.jacobian(step, x), ca.jacobian(step, u)])
-    A, B = (np.array(m) for m in jac(np.zeros(6), hover_input(manifest)))
-    mpc = manifest["parameters"]["mpc"]
-    Q = np.diag(1 / np.square(mpc["hold_state_scale"]))
-    R = np.diag(1 / np.square(mpc["hold_input_scale"]))
-    P = riccati_fixed_point(A, B, Q, R)
-    return np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-
-
-class NMPC(_Generated):
-    """MPC-DC / MPC-CBF (paper §III-B) with a selectable solver and a defined fallback.
-
-    Solvers: "sqp" (generated Gauss–Newton SQP to tolerance), "rti" (the same, one QP per
-    step), "ipopt-c" (IPOPT as generated C), "ipopt" (IPOPT from Python). A solve whose
-    status is infeasible or numerical_failure, whose generated call fails (call_failed),
-    or whose input is not finite, is not applied: the controller flies the next input of
-    its previous plan instead (the shifted previous plan) and counts a fallback. After
-    ``stale_plan_steps`` (codegen.params.MPC) such steps it flies the solve's own plan if
-    the solve only needed safety slack (the exact-penalty, least-violation plan: it steers
-    out of the violation of δ, never through the hard floor), and otherwise escapes: the
-    LQR of :func:`hold_gain` brakes towards a point pushed out of every keep-out it is
-    in (:meth:`escape`).
-    ``fallback_kind`` says which (FALLBACK_KINDS).
-    """
+    switches = SWITCH_PARAMETERS
+    validated = staticmethod(with_overrides)  # the step's own rules, for one not built
 
     def __init__(self, name: str, dim: int, overrides: dict[str, float] | None = None,
                  solver: str = "sqp", prediction: str = "euler", folder: Path = GENERATED):
@@ -784,178 +663,206 @@ class NMPC(_Generated):
             raise ValueError(f"{name}: no IPOPT C solver generated (only for mpc-dc, mpc-cbf)")
         self.name, self.dim, self.solver, self.prediction = name, dim, solver, prediction
         self.period_s, self.plant_name = cfg["control_period_s"], cfg["plant"]
+        self.ffi, self.lib, _ = library(folder, "core")
+        ffi, lib = self.ffi, self.lib
+        self.model = next(m for m in lib.quadcbf_mpc_models
+                          if ffi.string(m.name).decode() == f"{name}/{dim}d"
+                          and ffi.string(m.prediction).decode() == prediction)
+        self.state = ffi.new("quadcbf_mpc_state*")
+        if lib.quadcbf_mpc_init(self.state, self.model,
+                                lib.QUADCBF_MPC_RTI if solver == "rti" else lib.QUADCBF_MPC_SQP):
+            raise GeneratedCodeError(f"{name}: its solver needs more memory than the onboard "
+                                     f"step's build holds")
+        self._in, self._out = ffi.new("quadcbf_mpc_in*"), ffi.new("quadcbf_mpc_out*")
+        m = self.model
+        self.horizon, self.slots, self.stale_plan_steps = m.horizon, m.slots, m.stale_plan_steps
+        self.floor_m = m.floor_margin_m if m.floor_margin_m >= 0 else None
+        self.obstacles_max = lib.QUADCBF_OBSTACLES_MAX
+        self.param_names = [ffi.string(m.params.names[i]).decode() for i in range(m.params.count)]
+        self.ranges = {n: (m.params.low[i], m.params.high[i])
+                       for i, n in enumerate(self.param_names)}
+        s = self.state
+        self._p = self._view(s.solver_in.p, m.params.count)
+        self._x = self._view(self._in.x, 6)
+        self._path = self._view(self._in.path, 6 * m.horizon).reshape(-1, 2)
+        self._obstacles = np.frombuffer(ffi.buffer(self._in.obstacles), dtype=float).reshape(
+            self.obstacles_max, -1)  # quadcbf_obstacle: position, velocity, accel., radius
+        # What the step keeps (views into its state, for tests and tools): the plan it
+        # flies on, its active set, the input flown last
+        self.plan = self._view(s.plan, m.n_w)
+        self.active = self._view(s.plan_active, m.n_active)
+        self.u_prev = self._view(s.u_last, 2)
+        self.nlp_ref = self._view(self._out.ref, 3 * m.horizon).reshape(m.horizon, 3)
+        # The solver, its buffers the step's own: fn.call() repeats the last solve and
+        # fn.inputs / fn.outputs show what it was given and what it returned
         function = {"ipopt-c": cfg["ipopt_function"]}.get(
             solver, cfg["rk4_function"] if prediction == "rk4" else cfg["function"])
-        fn = CompiledFunction(function, folder)
-        self.fn = (_IpoptFromPython(fn, cfg["safety"], manifest["parameters"])
-                   if solver == "ipopt" else fn)
-        mpc = manifest["parameters"]["mpc"]
-        self.horizon, self.stale_plan_steps = mpc["horizon"], mpc["stale_plan_steps"]
-        self.cold_restart = mpc["cold_restart"]
-        # the wall detour's keep-outs: MPC-DC's circle δ + r, the CBF's ellipse (δ + r)·shape
-        self.detour_margin_m = mpc["detour_margin_m"] if mpc["wall_detour"] else None
-        self.keep_out_shape = keep_out_shape(cfg["safety"], mpc, dim)
-        self.status_names = {**fn.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}
-        self.floor_m = mpc["floor_margin_m"] if mpc["hard_floor"] else None
-        self._init_params(cfg["p"], overrides)
-        self.hover = hover_input(manifest)
-        self.hold_k = hold_gain(manifest, self.period_s)
-        self.escape_step_m = mpc["escape_step_m"]
-        self.rest_at = None  # the last resort's point of rest, once no plan can be flown
-        self.u_low = np.array([-mpc["u1_max_n_m"], mpc["u2_range_n"][0]])
-        self.u_high = np.array([mpc["u1_max_n_m"], mpc["u2_range_n"][1]])
-        ins = self.fn.inputs
-        ins["max_iter"][0] = 1 if solver == "rti" else mpc["sqp_max_iter"]
-        self.plan = np.concatenate([np.tile(self.hover, self.horizon),
-                                    np.zeros(len(ins["w_prev"]) - 2 * self.horizon)])
-        self.plan_left = 0  # failed steps the plan may still be flown + 1 (≤ 0: hold)
-        # the last solve's final QP active set, which the next solve starts from (shifted
-        # as the plan is); none after a failed solve, whose plan is not this solve's
-        self.active = np.zeros_like(ins["active_prev"])
-        self.u_prev = self.hover.copy()
-        self.slots = mpc["obstacle_slots"]
-        self.passing = {}  # the wall detour's groups being passed, and their hulls
-        self.obstacles = ObstacleSlots(ins["obs"].reshape(self.slots, -1), dim,
-                                       look_ahead_s(manifest))
+        compiled = CompiledFunction(function, folder)
+        self.fn = (_IpoptFromPython(compiled, cfg["safety"], manifest["parameters"])
+                   if solver == "ipopt" else compiled)
+        self._bind(self.fn)
+        if solver in ("ipopt", "ipopt-c"):  # the reference solvers, through the same step
+            self._forward = self._forwarder(self.fn)
+            s.call = self._forward
+        self.status_names = {**compiled.meta["baked"]["status"], str(CALL_FAILED): "call_failed"}
+        self.set_params(overrides or {})
+        self.call_ns = 0
         self.outputs = {"u": np.zeros(2), "status": np.zeros(1), "iterations": np.zeros(1),
                         "fallback": np.zeros(1), "fallback_kind": np.zeros(1),
                         "cost": np.zeros(1), "slack": np.zeros(1), "limit_slack": np.zeros(1),
                         "restart": np.zeros(1)}
 
-    def check(self, params: dict[str, float]) -> None:
-        if self.floor_m is not None and params["delta"] < params["r_vehicle"] + self.floor_m:
+    def _view(self, cdata, n: int) -> np.ndarray:
+        """n doubles at cdata, a field of the step's state, input or output, as a view that
+        keeps that struct alive: the solver's buffers may outlive this shell (NMPC(…).fn)."""
+        ffi = self.ffi
+        at = int(ffi.cast("uintptr_t", cdata))
+        for owner in (self.state, self._in, self._out):
+            buf = ffi.buffer(owner)
+            base = int(ffi.cast("uintptr_t", owner))
+            if base <= at < base + len(buf):
+                return np.frombuffer(buf, dtype=float, count=n, offset=at - base)
+        raise ValueError("not a field of the step's state, input or output")
+
+    def _bind(self, fn) -> None:
+        """Point fn's inputs and outputs at the step's solver buffers."""
+        si, so, ffi = self.state.solver_in, self.state.solver_out, self.ffi
+
+        def field(struct, k):
+            return ffi.addressof(struct, k) if k in ("max_iter", "status", "iterations",
+                                                     "step_norm", "violation", "slack",
+                                                     "limit_slack", "cost") else getattr(struct, k)
+        for k, v in fn.inputs.items():
+            fn.inputs[k] = self._view(field(si, k), v.size)
+        for k, v in fn.outputs.items():
+            fn.outputs[k] = self._view(field(so, k), v.size)
+        if isinstance(fn, CompiledFunction):
+            fn._bind_inputs()
+            for i, r in enumerate(fn.outputs.values()):
+                fn._res[i] = fn.ffi.cast("double*", fn.ffi.from_buffer(r))
+
+    def _forwarder(self, fn):
+        """A quadcbf_generated_fn that calls fn (a reference solver: IPOPT's generated C
+        of the ipopt library, or IPOPT from Python) on the arguments the step hands it,
+        with fn's own work memory; returns 1 if fn's call fails."""
+        ffi = self.ffi
+        ins = [(k, v.size) for k, v in fn.inputs.items()]
+        outs = [(k, v.size) for k, v in fn.outputs.items()]
+
+        def forward(arg, res, iw, w, mem):
+            arrays = {k: np.frombuffer(ffi.buffer(arg[i], 8 * n), dtype=float)
+                      for i, (k, n) in enumerate(ins)}
+            arrays |= {k: np.frombuffer(ffi.buffer(res[i], 8 * n), dtype=float)
+                       for i, (k, n) in enumerate(outs)}
+            try:
+                fn.call_on(arrays)
+            except RuntimeError:
+                return 1
+            return 0
+        return ffi.callback("quadcbf_generated_fn", forward, error=1)
+
+    @property
+    def params(self) -> dict[str, float]:
+        return dict(zip(self.param_names, self._p.tolist()))
+
+    def set_params(self, overrides: dict[str, float]) -> None:
+        """Change parameters between steps, all at once by the step's own rules
+        (quadcbf_mpc_set_params: each by quadcbf_param_check, then δ ≥ r_vehicle + the
+        floor margin); on a refusal nothing changes."""
+        index = {n: i for i, n in enumerate(self.param_names)}
+        for k in overrides:
+            if k not in index:
+                raise ValueError(f"{self.name}: unknown parameter {k!r} "
+                                 f"(have: {', '.join(self.param_names)})")
+        keys = list(overrides)
+        values = [float(overrides[k]) for k in keys]
+        at = self.ffi.new("int*")
+        status = self.lib.quadcbf_mpc_set_params(
+            self.state, len(keys), self.ffi.new("int[]", [index[k] for k in keys] or [0]),
+            self.ffi.new("double[]", values or [0.0]), at)
+        if status == UNDER_FLOOR:
+            p = {**self.params, **dict(zip(keys, values))}
             raise ValueError(
-                f"{self.name}: delta ({params['delta']:g} m) must be at least r_vehicle "
-                f"({params['r_vehicle']:g} m) + the floor margin ({self.floor_m:g} m): the soft "
+                f"{self.name}: delta ({p['delta']:g} m) must be at least r_vehicle "
+                f"({p['r_vehicle']:g} m) + the floor margin ({self.floor_m:g} m): the soft "
                 f"keep-out lies outside the hard floor")
+        if status:
+            k = keys[at[0]]
+            raise ValueError(param_refusal(self.name, k, overrides[k], status, *self.ranges[k]))
 
     def set_obstacles(self, pos, vel, acc, radius) -> None:
-        self.obstacles.set(pos, vel, acc, radius)
+        """This step's obstacles, any number up to QUADCBF_OBSTACLES_MAX (the step ranks
+        them into its slots)."""
+        _set_obstacles(self, pos, vel, acc, radius)
 
-    def escape(self, x: np.ndarray) -> np.ndarray:
-        """The last resort, when no plan can be flown: the LQR about hover (hold_gain)
-        towards rest at a point outside the keep-outs, clipped to the MPC's input bounds.
-        The point is the vehicle's position at the first such step, then the point kept,
-        each time pushed out of the keep-outs it is in (escape_point): the vehicle brakes
-        and steers away from the obstacles around it, not to where it is."""
-        self.rest_at = escape_point(x[[0, 2]] if self.rest_at is None else self.rest_at,
-                                    self.obstacles.every, 2, self.params["delta"],
-                                    self.escape_step_m)
-        err = x.copy()
-        err[[0, 2]] -= self.rest_at
-        return np.clip(self.hover - self.hold_k @ err, self.u_low, self.u_high)
+    @property
+    def cold_restart(self) -> bool:
+        """Whether a solve that cannot be flown is solved again from the cold plan (the
+        model constant the step flies: codegen.params.MPC.cold_restart)."""
+        return bool(self.state.model.cold_restart)
+
+    @property
+    def detour_margin_m(self) -> float | None:
+        """The wall detour's keep-out margin [m], None without the detour (the model's)."""
+        margin = self.state.model.detour_margin_m
+        return margin if margin >= 0 else None
+
+    @property
+    def plan_left(self) -> int:
+        """Failed steps the plan may still be flown, + 1 (≤ 0: it is used up)."""
+        return int(self.state.plan_left)
+
+    @property
+    def rest_at(self) -> np.ndarray | None:
+        """The escape's point of rest (x, z), None when the escape is not flying."""
+        s = self.state
+        return np.array([s.rest_at[0], s.rest_at[1]]) if s.resting else None
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """The step's counters (quadcbf_mpc_counters), by name."""
+        c = self.state.counters
+        return {k: int(getattr(c, k)) for k, _ in self.ffi.typeof("quadcbf_mpc_counters").fields}
+
+    @property
+    def slot_of(self) -> list[int]:
+        """The obstacle (its index among those set) in each slot at the last step, −1: empty."""
+        return [int(self._out.slot_of[k]) for k in range(self.slots)]
+
+    @property
+    def detour_moved(self) -> int:
+        """Horizon points the wall detour moved at the last step."""
+        return int(self._out.detour_moved)
 
     def step(self, t: float, x: np.ndarray, reference_at) -> np.ndarray:
-        """Solve at time t from state x; reference_at(times) gives [O_d, Ȯ_d, Ö_d] at each
-        of an array of times, (n, 6)."""
-        ins, out = self.fn.inputs, self.fn.outputs
-        require_finite("state", x, self.fn.fields["x0"])
-        N = self.horizon
-        detour = self.detour_margin_m is not None  # it looks two horizons further ahead
-        path = reference_at(t + np.arange(1, (3 if detour else 1) * N + 1) * self.period_s)
-        ref = ins["ref"].reshape(N, 3)
-        ref[:, :2] = path[:N, :2]  # positions along the horizon, θ_ref = 0
-        require_finite("reference", ins["ref"], self.fn.fields["ref"])
-        ins["x0"][:], ins["u_prev"][:], ins["w_prev"][:] = x, self.u_prev, self.plan
-        ins["active_prev"][:] = self.active
-        self.obstacles.fill(x)
-        if detour:
-            self.detour(ref, path[N:, :2])
+        """One control step at time t from state x; reference_at(times) gives [O_d, Ȯ_d,
+        Ö_d] at each of an array of times, (n, 6): the step reads the positions at
+        t + (i + 1)·T, i < N (3N with the wall detour, which looks two horizons further)."""
+        n = (3 if self.detour_margin_m is not None else 1) * self.horizon
+        self._x[:] = x
+        self._path[:n] = reference_at(t + np.arange(1, n + 1) * self.period_s)[:, :2]
         t0 = time.perf_counter_ns()
-        status = self._call()
-        restart = 0
-        if self.cold_restart and self._rank(status)[0] > 0:
-            status, restart = self._restart(status)
+        status = self.lib.quadcbf_mpc_step(self._in, self._out, self.state)
         self.call_ns = time.perf_counter_ns() - t0
-        finite = bool(np.isfinite(out["w"]).all())
-        ok = status in (0, 1) and finite
-        self.active[:] = out["active"] if ok else 0
-        if ok:
-            self.plan[:] = out["w"]
-            self.plan_left = self.stale_plan_steps + 1
-            self.rest_at = None
-            u, kind = out["w"][:2], 0
-        else:  # the shifted previous plan, then the least-violation plan or the escape
-            self.plan[:] = shifted_plan(self.plan, 2 * self.horizon)
-            self.plan_left -= 1
-            if self.plan_left > 0:
-                u, kind = self.plan[:2], 1
-            elif status == 2 and finite:  # solved, but needs slack
-                self.plan[:] = out["w"]
-                self.rest_at = None
-                u, kind = out["w"][:2], 2
-            else:
-                u, kind = self.escape(x), 3
-        o = self.outputs
-        o["u"][:] = u
-        o["status"][0] = status
-        o["iterations"][0] = out["iterations"][0] if status != CALL_FAILED else 0
-        o["fallback"][0], o["fallback_kind"][0] = (not ok), kind
-        o["cost"][0], o["slack"][0], o["limit_slack"][0] = (
-            (out["cost"][0], out["slack"][0], out["limit_slack"][0])
-            if status != CALL_FAILED else (np.nan, np.nan, np.nan))
-        o["restart"][0] = restart
-        self.u_prev[:] = u
+        if status:
+            raise NonFiniteInputError(self.refusal(status, n))
+        out, o = self._out, self.outputs
+        o["u"][:] = out.u[0], out.u[1]
+        o["status"][0], o["iterations"][0] = out.solver_status, out.iterations
+        o["fallback"][0], o["fallback_kind"][0] = out.fallback != 0, out.fallback
+        o["cost"][0], o["slack"][0], o["limit_slack"][0] = out.cost, out.slack, out.limit_slack
+        o["restart"][0] = out.restart
         return o["u"]
 
-    def detour(self, ref: np.ndarray, ahead=None) -> None:
-        """Move the horizon's reference positions (ref (N, 3), in place) round the walls of
-        the static obstacles among all those set (wall_detour), keep-outs grown by
-        detour_margin_m; a group's side and line are held while it is passed
-        (self.passing). `ahead` (M, 2): the reference's positions after the horizon, so a
-        group is reached, and its ramp begun, before the horizon's points are in it.
-        Static: moving less than detour_margin_m over the horizon at the given velocity
-        and acceleration; moving obstacles are left out, their groups change as they move.
-        A held reference (no travel over the horizon) starts no detour: it is a point to
-        reach, not a path."""
-        # every obstacle, not only the slots': the groups must not change with the selection
-        dim, rows = self.dim, self.obstacles.every  # rows: centre, velocity, acc., r, active
-        span = self.horizon * self.period_s
-        drift = (np.linalg.norm(rows[:, dim:2 * dim], axis=1) * span
-                 + 0.5 * np.linalg.norm(rows[:, 2 * dim:3 * dim], axis=1) * span ** 2)
-        static = np.flatnonzero(drift < self.detour_margin_m)
-        if len(static) < 2:
-            self.passing.clear()
-            return
-        travel = ref[-1, :2] - ref[0, :2]
-        axes = ((self.params["delta"] + rows[static, 3 * dim:3 * dim + 1])
-                * self.keep_out_shape + self.detour_margin_m)
-        ref[:, :2] = wall_detour(ref[:, :2], rows[static, :dim], axes,
-                                 travel if np.linalg.norm(travel) > 1e-6 else None,
-                                 self.passing, static, ahead)
-
-    def _call(self) -> int:
-        """One generated solve on the inputs as set; its status (CALL_FAILED if the call
-        itself failed: its QP solver gave up, and there is no plan)."""
-        try:
-            self.fn.call()
-        except RuntimeError:
-            return CALL_FAILED
-        return int(self.fn.outputs["status"][0])
-
-    def _rank(self, status: int) -> tuple[int, float]:
-        """Which of two solves to keep, the lesser: flyable (converged, iteration limit,
-        finite) first, then needing safety slack only, then no usable plan; within a
-        class, the lower penalised objective."""
-        out = self.fn.outputs
-        if status == CALL_FAILED or not np.isfinite(out["w"]).all():
-            return 2, math.inf
-        cost = float(out["cost"][0])
-        return (0 if status in (0, 1) else 1 if status == 2 else 2,
-                cost if math.isfinite(cost) else math.inf)
-
-    def _restart(self, status: int) -> tuple[int, int]:
-        """Solve again from the cold plan (the last applied input held over the horizon,
-        slacks 0, no active set) and keep the better solve (_rank). Returns the kept
-        solve's status and the restart's outcome: 1 the first solve kept, 2 the restart."""
-        ins, out = self.fn.inputs, self.fn.outputs
-        first, first_rank = {k: v.copy() for k, v in out.items()}, self._rank(status)
-        ins["w_prev"][:2 * self.horizon] = np.tile(self.u_prev, self.horizon)
-        ins["w_prev"][2 * self.horizon:] = 0.0
-        ins["active_prev"][:] = 0.0
-        second = self._call()
-        if self._rank(second) < first_rank:
-            return second, 2
-        for k, v in first.items():
-            out[k][:] = v
-        return status, 1
+    def refusal(self, status: int, n_path: int) -> str:
+        """What a refusal status means, naming the offending fields or obstacles."""
+        if status == 1:
+            return describe_non_finite("state", self._x, self.fn.fields["x0"])
+        if status == 2:
+            names = [f"r{k}.{a}" for k in range(1, n_path + 1) for a in ("x", "z")]
+            return describe_non_finite("reference", self._path[:n_path].ravel(), names)
+        if status == 3:
+            o = self._obstacles[:self._in.n_obstacles]
+            bad = np.flatnonzero(~np.isfinite(o).all(axis=1) | (o[:, 9] < 0)).tolist()
+            return f"obstacle state is not finite, or a radius negative, for obstacle(s) {bad}"
+        return f"{self.name}: the step's input is not finite ({STEP_STATUS[status]})"

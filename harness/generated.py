@@ -122,8 +122,7 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
         ffi.cdef(cdef_from_header((folder / h).read_text(), opts["casadi_real"],
                                   opts["casadi_int"]))
     if group == "core":  # the onboard steps (codegen/flight) over the generated functions
-        for h in ONBOARD_HEADERS:
-            ffi.cdef(onboard_cdef((folder / h).read_text()))
+        ffi.cdef(onboard_cdefs(folder))
         sources += [str(folder / f) for f in manifest["onboard"] if f.endswith(".c")]
         headers += list(ONBOARD_HEADERS[2:])
     own = own_headers(group)
@@ -158,8 +157,9 @@ def _build(folder: Path, manifest: dict, group: str, key: str) -> Path:
 
 # The onboard steps' headers, in the order their declarations depend on each other.
 ONBOARD_HEADERS = ("quadcbf_model.h", "quadcbf_controllers.h", "quadcbf_onboard.h",
-                   "quadcbf_cbf_step.h")
+                   "quadcbf_cbf_step.h", "quadcbf_detour.h", "quadcbf_mpc_step.h")
 _COMMENT = re.compile(r"/\*.*?\*/", re.S)
+_CPLUSPLUS = re.compile(r"^#ifdef __cplusplus$.*?^#endif$", re.S | re.M)
 _INT_DEFINE = re.compile(r"#define (QUADCBF_[A-Z0-9_]+) \d+u?\s*$")
 _SIZED = re.compile(r"\[[A-Z_][A-Z0-9_ *]*\]")
 
@@ -167,7 +167,7 @@ _SIZED = re.compile(r"\[[A-Z_][A-Z0-9_ *]*\]")
 def onboard_cdef(text: str) -> str:
     """cffi's declarations of an onboard header: no comments or directives but its
     integer constants, and arrays sized by a macro left to the compiler (``[...]``)."""
-    text = _COMMENT.sub("", text)
+    text = _CPLUSPLUS.sub("", _COMMENT.sub("", text))
     lines = []
     for ln in text.splitlines():
         if (d := _INT_DEFINE.match(ln)) is not None:
@@ -175,6 +175,20 @@ def onboard_cdef(text: str) -> str:
         elif not ln.lstrip().startswith("#"):
             lines.append(ln)
     return _SIZED.sub("[...]", "\n".join(lines))
+
+
+def onboard_cdefs(folder: Path) -> str:
+    """onboard_cdef of every ONBOARD_HEADERS, in order, each constant declared once (a
+    header may repeat another's default, e.g. quadcbf_detour.h's QUADCBF_OBSTACLES_MAX)."""
+    seen, lines = set(), []
+    for header in ONBOARD_HEADERS:
+        for ln in onboard_cdef((folder / header).read_text()).splitlines():
+            if ln.startswith("#define "):
+                if ln in seen:
+                    continue
+                seen.add(ln)
+            lines.append(ln)
+    return "\n".join(lines)
 
 
 def own_headers(group: str) -> list[str]:
@@ -205,8 +219,7 @@ def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:
             h.update(" ".join(manifest["files"][meta[k]] for k in ("source", "header")).encode())
     if group == "core":  # the onboard C, and the declarations cffi is given of it
         h.update(" ".join(manifest["files"][f] for f in manifest["onboard"]).encode())
-        for header in ONBOARD_HEADERS:
-            h.update(onboard_cdef((folder / header).read_text()).encode())
+        h.update(onboard_cdefs(folder).encode())
     h.update(json.dumps(manifest["codegen_options"], sort_keys=True).encode())
     if group == "core":  # the QP step's workspace is sized by -D, not by the generated C
         names = [n for n, m in manifest["functions"].items() if group_of(m) == group]

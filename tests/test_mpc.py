@@ -13,9 +13,8 @@ from codegen.mpc import (SAFETY_KINDS, Problem, linear_rows, prediction_step,
 from codegen.params import DEFAULT
 from harness import agreement, metrics, scenario
 from harness.cli import main
-from harness.controllers import (CALL_FAILED, NMPC, NonFiniteInputError,
-                                 closest_approach, ellipse_edges, hover_input,
-                                 overlapping_groups, wall_detour)
+from harness.controllers import (CALL_FAILED, NMPC, NonFiniteInputError, ellipse_edges,
+                                 hover_input, overlapping_groups, wall_detour)
 from harness.generated import CompiledFunction, load_manifest
 from harness.profile import recorded_inputs
 from harness.simulate import simulate
@@ -24,6 +23,23 @@ MANIFEST = load_manifest()
 MPC = MANIFEST["parameters"]["mpc"]
 HOVER = hover_input(MANIFEST)
 CONTROLLERS = [f"mpc-{k.replace('_', '-')}" for k in SAFETY_KINDS]
+
+
+def ablated(ctrl, **fields):
+    """`ctrl` flying a copy of its model constant with `fields` changed, as
+    codegen/params.py would generate it (e.g. detour_margin_m = −1: no wall detour)."""
+    ctrl._ablated = ctrl.ffi.new("quadcbf_mpc_model*", ctrl.model[0])
+    for k, v in fields.items():
+        setattr(ctrl._ablated, k, v)
+    ctrl.state.model = ctrl._ablated
+    return ctrl
+
+
+def failing_call(ctrl):
+    """A solver for `ctrl`'s step that always fails (returns non-zero, as the generated
+    SQP does when its QP step gives up); kept on ctrl while it is used."""
+    ctrl._failing = ctrl.ffi.callback("quadcbf_generated_fn", lambda *args: 1)
+    return ctrl._failing
 
 
 def problems(n, seed=11):
@@ -202,7 +218,7 @@ def test_softened_limits_are_exact(kind):
 def test_nan_state_is_refused():
     ctrl = NMPC("mpc-cbf", 2)
     with pytest.raises(NonFiniteInputError, match="theta"):
-        ctrl.step(0.0, np.array([0, 0, -2, 0, np.nan, 0.0]), lambda t: np.zeros(6))
+        ctrl.step(0.0, np.array([0, 0, -2, 0, np.nan, 0.0]), lambda t: np.zeros((len(t), 6)))
 
 
 @pytest.mark.parametrize("kind", ["dc", "cbf"])
@@ -416,12 +432,22 @@ def test_cli_simulate_mpc_json(tmp_path):
 
 
 def test_closest_approach_ranks_by_what_the_horizon_sees():
-    p, v = np.zeros(2), np.array([1.0, 0.0])
-    pos = np.array([[3.0, 0.0], [0.0, 1.0], [10.0, 0.0]])  # ahead, beside, far ahead
-    near = closest_approach(p, v, pos, np.zeros((3, 2)), [0.2, 0.2, 0.2], horizon_s=1.5)
-    np.testing.assert_allclose(near, [1.3, 0.8, 8.3])
-    coming = closest_approach(p, v, pos[2:], [[-6.0, 0.0]], [0.2], horizon_s=1.5)
-    np.testing.assert_allclose(coming, [-0.2])  # meets the vehicle within the horizon
+    """The step's ranking (quadcbf_rank_obstacles over the horizon N·T = 1.5 s): a
+    vehicle at 1 m/s along x, obstacles ahead (closest approach 1.3 m), beside (0.8 m),
+    far ahead (8.3 m) and far ahead but coming at 6 m/s (−0.2 m: it meets the vehicle
+    within the horizon); three slots take the coming, the beside and the ahead ones, in
+    their given order."""
+    ctrl = NMPC("mpc-dc", 2)
+    pos = np.array([[3.0, 0.0], [0.0, 1.0], [10.0, 0.0], [10.0, 0.0]])
+    vel = np.zeros_like(pos)
+    vel[3, 0] = -6.0
+    ctrl.set_obstacles(pos, vel, np.zeros_like(pos), np.full(4, 0.2))
+    x = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    ctrl.step(0.0, x, lambda t: np.c_[t, np.zeros((len(t), 5))])
+    assert ctrl.slot_of == [0, 1, 3]
+    assert ctrl.counters["ranked"] == 1
+    slots = ctrl.fn.inputs["obs"].reshape(MPC["obstacle_slots"], -1)
+    np.testing.assert_array_equal(slots[:, 2], [0.0, 0.0, -6.0])  # vx of each slot
 
 
 def test_more_obstacles_than_slots_fly_with_the_most_relevant():
@@ -459,9 +485,7 @@ def test_a_failing_generated_call_is_a_counted_fallback():
     ctrl.set_obstacles(none, none, none, np.zeros(0))
     ctrl.step(0.0, x, sc.reference_at)
 
-    def fail():
-        raise RuntimeError("quadcbf_mpc_dc returned a non-zero status")
-    ctrl.fn.call = fail
+    ctrl.state.call = failing_call(ctrl)
     kinds = []
     for k in range(STALE + 2):
         ctrl.step(0.1 * (k + 1), x, sc.reference_at)
@@ -470,7 +494,8 @@ def test_a_failing_generated_call_is_a_counted_fallback():
         kinds.append(int(ctrl.outputs["fallback_kind"][0]))
     assert kinds == [1] * STALE + [3, 3]  # previous plan, then the escape
     assert ctrl.status_names[str(CALL_FAILED)] == "call_failed"
-    del ctrl.fn.call  # the compiled call again: a keep-out holding the vehicle needs slack
+    ctrl.state.call = ctrl.model.call  # the generated SQP again: a keep-out holding the
+    # vehicle needs slack
     ctrl.step(0.9, x, sc.reference_at)
     ctrl.set_obstacles(np.array([[0.6, -2.0]]), np.zeros((1, 2)), np.zeros((1, 2)), [0.3])
     kinds = []
@@ -504,14 +529,17 @@ def test_an_obstacle_inside_the_floor_fails_the_call_and_the_vehicle_escapes():
 
 def _fly_escape(ctrl, x, seconds: float) -> tuple[np.ndarray, np.ndarray]:
     """The escape flown on the torque plant at the MPC's rate from state x: the positions
-    of every physics period and the final state."""
+    of every physics period and the final state. Every solve fails from the first step on
+    (there is no plan to fly): each step flies the escape."""
+    ctrl.state.call = failing_call(ctrl)
     plant = CompiledFunction("quadcbf_plant2d")
     plant.inputs["h"][0] = plant.meta["baked"]["h_default_s"]
     baked = plant.meta["baked"]
     per_step = round(MPC["ts_s"] / (baked["h_default_s"] * baked["substeps"]))
     path = []
-    for _ in range(round(seconds / MPC["ts_s"])):
-        plant.inputs["u"][:] = ctrl.escape(x)
+    for k in range(round(seconds / MPC["ts_s"])):
+        plant.inputs["u"][:] = ctrl.step(k * MPC["ts_s"], x, lambda t: np.zeros((len(t), 6)))
+        assert ctrl.outputs["fallback_kind"][0] == 3
         for _ in range(per_step):
             plant.inputs["x"][:] = x
             plant.call()
@@ -725,21 +753,29 @@ def _walled_controller(obstacle_velocity=0.0):
     vel[3:, 1] = obstacle_velocity
     ctrl.set_obstacles(pos, vel, np.zeros_like(pos), np.full(len(pos), 0.3))
     x = np.array([18.0, 0.0, -2.0, 0.0, 0.0, 0.0])
-    ctrl.obstacles.fill(x)
     return ctrl, x
+
+
+def _detoured(ctrl, x) -> tuple[np.ndarray, np.ndarray]:
+    """One step of `ctrl` at t = 23 s on the line of _horizon(end_x = 40 m) shifted 1 m
+    along x (its horizon at x 18.3–19.4 m, into the wall's pair): the horizon's reference
+    positions given, and those the NLP was handed."""
+    def reference_at(t):
+        return np.c_[np.minimum(0.75 * t, 40.0) + 1.0, np.full(len(t), -2.0),
+                     np.zeros((len(t), 4))]
+    ctrl.step(23.0, x, reference_at)
+    given = reference_at(23.0 + TS * np.arange(1, N + 1))[:, :2]
+    return given, ctrl.nlp_ref[:, :2].copy()
 
 
 def test_wall_detour_judges_groups_on_every_obstacle_not_the_slots():
     """The MPC's three slots hold the lone obstacles, none of the wall's pair; the detour
     still takes the reference round the pair (before, it judged the slots: no group)."""
     ctrl, x = _walled_controller()
-    assert ctrl.obstacles.slots[:, -1].sum() == 3
-    assert not any(np.allclose(row[:2], w) for row in ctrl.obstacles.slots for w in WALL)
-    ref = np.zeros((N, 3))
-    ref[:, :2] = _horizon(23.0, end_x=40.0) + [1.0, 0.0]  # x 18.3–19.4 m, into the pair
-    before = ref.copy()
-    ctrl.detour(ref)
-    assert np.abs(ref - before).max() > 0.3
+    given, flown = _detoured(ctrl, x)
+    assert ctrl.slot_of == [0, 1, 2]  # the lone ones, not the wall's 3 and 4
+    assert np.abs(flown - given).max() > 0.3
+    assert ctrl.detour_moved > 0 and ctrl.counters["detour_moves"] == 1
 
 
 @pytest.mark.parametrize("drift_m, moved", [(1e-9, True), (0.5 * MPC["detour_margin_m"], True),
@@ -750,11 +786,8 @@ def test_wall_detour_static_is_moving_less_than_the_margin_over_the_horizon(drif
     margin is moving, left out."""
     speed = drift_m / (N * TS)
     ctrl, x = _walled_controller(speed)
-    ref = np.zeros((N, 3))
-    ref[:, :2] = _horizon(23.0, end_x=40.0) + [1.0, 0.0]  # x 18.3–19.4 m, into the pair
-    before = ref.copy()
-    ctrl.detour(ref)
-    assert (np.abs(ref - before).max() > 0.3) == moved
+    given, flown = _detoured(ctrl, x)
+    assert (np.abs(flown - given).max() > 0.3) == moved
 
 
 def test_scipy_is_imported_with_the_controllers_not_in_the_first_step():
@@ -820,18 +853,14 @@ def test_cold_restart_recovers_a_solve_the_shifted_plan_did_not():
     infeasible, not flown); solved again from the last input held it converges, with no
     slack, to converged IPOPT's objective, and that solve is flown."""
     rec = json.loads(WALLED_STEP.read_text())
-    ctrl = NMPC("mpc-cbf", 2)
-    ctrl.detour_margin_m = None  # the cold restart alone
-    ctrl.cold_restart = False
+    ctrl = ablated(NMPC("mpc-cbf", 2), detour_margin_m=-1.0, cold_restart=0)  # the restart alone
     x0, reference_at = _recorded_step(ctrl, rec)
     ctrl.step(0.0, x0, reference_at)
     assert ctrl.outputs["status"][0] == 2 and ctrl.outputs["fallback"][0] == 1
     assert ctrl.outputs["restart"][0] == 0
     assert ctrl.fn.outputs["iterations"][0] == MPC["sqp_max_iter"]
     shifted_cost = float(ctrl.outputs["cost"][0])
-    ctrl = NMPC("mpc-cbf", 2)
-    ctrl.detour_margin_m = None
-    ctrl.cold_restart = True
+    ctrl = ablated(NMPC("mpc-cbf", 2), detour_margin_m=-1.0, cold_restart=1)
     x0, reference_at = _recorded_step(ctrl, rec)
     ctrl.step(0.0, x0, reference_at)
     assert ctrl.outputs["restart"][0] == 2  # the restart's solve kept
@@ -863,7 +892,12 @@ def test_a_walled_campaign_scenario_goes_round(name, spec, monkeypatch):
     assert not rec["aborted"] and not rec["collision"] and not rec["stuck"]
     assert rec["end_error_m"] < 0.05
     assert rec["msm_m"] >= rec["delta"] - (0.01 if "cbf" in spec else 0.1)
-    monkeypatch.setattr(NMPC, "detour", lambda self, *reference: None)
+    init = NMPC.__init__
+
+    def without_detour(self, *args, **kwargs):  # the model as wall_detour = False makes it
+        init(self, *args, **kwargs)
+        ablated(self, detour_margin_m=-1.0)
+    monkeypatch.setattr(NMPC, "__init__", without_detour)
     assert campaign.run_one(text, spec)["stuck"]  # it is a wall: without the detour, a stop
 
 

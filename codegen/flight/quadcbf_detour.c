@@ -14,7 +14,7 @@
  * they are, and those after it once they follow as before; a keep-out lying wholly beyond
  * the chain so far is not merged. The hull's facets are then applied to the ref points
  * chain by chain, so one chain is in memory at a time. */
-#include "quadcbf_detour.h"
+#include "quadcbf_detour_work.h"
 
 #include <math.h>
 
@@ -28,14 +28,12 @@
 #define SQRT(x) sqrt(x)
 #endif
 
-#define HALF (QUADCBF_DETOUR_SAMPLES / 2 + 1)            /* samples of one half: 33 */
-#define CHAIN_MAX (HALF * QUADCBF_OBSTACLES_MAX + 2)      /* a chain's vertices at most */
-#define PATH_MAX_POINTS (QUADCBF_DETOUR_REF_MAX + QUADCBF_DETOUR_AHEAD_MAX)
+#define HALF QUADCBF_DETOUR_HALF            /* samples of one half: 33 */
+#define CHAIN_MAX QUADCBF_DETOUR_CHAIN_MAX   /* a chain's vertices at most */
+#define PATH_MAX_POINTS QUADCBF_DETOUR_PATH_MAX
 #define NORM_SAFE 1e-150  /* below: normalise by the larger component first (no underflow) */
 
-typedef struct {
-  double x, z;
-} pt;
+typedef quadcbf_detour_pt pt;
 
 _Static_assert(QUADCBF_DETOUR_SAMPLES == 64, "the unit table has 64 rows");
 _Static_assert(QUADCBF_OBSTACLES_MAX >= 2 && QUADCBF_OBSTACLES_MAX <= 4096, "keep-outs");
@@ -76,20 +74,10 @@ const double quadcbf_detour_unit[QUADCBF_DETOUR_SAMPLES][2] = {
     {0.9807852804032303, -0.19509032201612872}, {0.9951847266721969, -0.0980171403295605},
 };
 
-/* The work memory (a static block: no heap, no large stack frame). */
-static struct {
-  pt chain[2][CHAIN_MAX];                  /* one chain, ping-pong between the two */
-  pt path[PATH_MAX_POINTS];                /* ref then ahead, as given */
-  pt half[HALF];                           /* one keep-out's half, sorted */
-  int parent[QUADCBF_OBSTACLES_MAX];       /* union-find of overlapping keep-outs */
-  int members[QUADCBF_OBSTACLES_MAX];      /* the group at hand, ascending index */
-  int order[QUADCBF_OBSTACLES_MAX];        /* its keep-outs in the order a chain takes them */
-  double out_reach[QUADCBF_OBSTACLES_MAX]; /* how far out each reaches, that order */
-  int key[QUADCBF_OBSTACLES_MAX];          /* its ids, ascending */
-  unsigned char inside[QUADCBF_DETOUR_REF_MAX];  /* ref point inside every facet so far */
-  double exit_m[QUADCBF_DETOUR_REF_MAX];   /* least exit distance along the push so far */
-  quadcbf_detour_passing next;             /* the groups that moved a point this call */
-} W;
+/* The work memory: the caller's (quadcbf_wall_detour_on) or a static block
+ * (quadcbf_wall_detour); no heap, no large stack frame. W is the call's. */
+static quadcbf_detour_work* work_now;
+#define W (*work_now)
 
 static int in_domain(double v) { return FABS(v) <= QUADCBF_DETOUR_COORD_MAX_M; } /* NaN: 0 */
 
@@ -574,7 +562,17 @@ int quadcbf_wall_detour(const double* ref, int n_ref, const double* ahead, int n
                         const double* centres, const double* axes, const int* ids, int n,
                         const double* travel, quadcbf_detour_passing* passing,
                         double* out) {
-  if (!ref || !out) return QUADCBF_DETOUR_EINVAL;
+  static quadcbf_detour_work own; /* ~40 KB at the defaults: the header's "Memory" */
+  return quadcbf_wall_detour_on(&own, ref, n_ref, ahead, n_ahead, centres, axes, ids, n,
+                                travel, passing, out);
+}
+
+int quadcbf_wall_detour_on(quadcbf_detour_work* work, const double* ref, int n_ref,
+                           const double* ahead, int n_ahead, const double* centres,
+                           const double* axes, const int* ids, int n, const double* travel,
+                           quadcbf_detour_passing* passing, double* out) {
+  if (!work || !ref || !out) return QUADCBF_DETOUR_EINVAL;
+  work_now = work;
   const int sizes_ok = n_ref >= 1 && n_ref <= QUADCBF_DETOUR_REF_MAX;
   if (!arguments_valid(ref, n_ref, ahead, n_ahead, centres, axes, ids, n, travel, passing)) {
     if (sizes_ok && out != ref)

@@ -32,8 +32,9 @@
  *    then it is forgotten, and reached afresh. A held reference (no travel) starts no
  *    detour of a group that is not being passed.
  *
- * The callers (as harness/controllers.py's NMPC.detour and ClosedFormCBF's detoured and
- * _detour_window do it; T the MPC's period, N its horizon, m = detour_margin_m = 0.1 m):
+ * The callers (as quadcbf_mpc_step.c and harness/controllers.py's ClosedFormCBF's
+ * detoured and _detour_window do it; T the MPC's period, N its horizon, m =
+ * detour_margin_m = 0.1 m):
  *  - Static obstacles: quadcbf_detour_static over every obstacle given to the controller
  *    (all of them, not only the K slots': a group must not change with the selection),
  *    span N·T, margin m; pass their positions, keep-outs and their indices as ids. With
@@ -139,14 +140,15 @@ void quadcbf_detour_reset(quadcbf_detour_passing* passing);
  * by EB, CB, MPC-CBF and MPC-DC (15,930 calls, N = 15): median 56k, p99 109k, max 119k;
  * mixed-2d alike: 38k, 78k, 85k. Synthetic: 32 keep-outs in one reached group, N = 48:
  * 0.18M mean; the worst seen, 32 equal discs in a row along the path, N = 48: 0.43M.
- * Memory: static, ~40 KB at the defaults (two chains of 33·OBSTACLES_MAX + 2 points).
+ * Memory: static, ~40 KB at the defaults (two chains of 33·OBSTACLES_MAX + 2 points);
+ * quadcbf_wall_detour_on (quadcbf_detour_work.h) takes a block of the caller's instead.
  * Stack: < 1 KB. */
 int quadcbf_wall_detour(const double* ref, int n_ref, const double* ahead, int n_ahead,
                         const double* centres, const double* axes, const int* ids, int n,
                         const double* travel, quadcbf_detour_passing* passing,
                         double* out);
 
-/* The obstacles the wall detour takes as static (NMPC.detour's rule): those whose drift
+/* The obstacles the wall detour takes as static (the MPC step's rule): those whose drift
  * |v|·span_s + ½|a|·span_s² over span_s (the callers: the MPC's horizon N·T) is below
  * margin_m (the detour margin). vel and acc point at obstacle 0's velocity (m/s) and
  * acceleration (m/s²), x z; obstacle i's are `stride` doubles further (slot rows x z vx vz

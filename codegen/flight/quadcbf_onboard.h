@@ -43,7 +43,8 @@ typedef enum {
   QUADCBF_PARAM_UNKNOWN = 1,      /* no parameter of that index */
   QUADCBF_PARAM_NOT_FINITE = 2,
   QUADCBF_PARAM_OUT_OF_RANGE = 3, /* outside the model's [low, high] (low open if flagged) */
-  QUADCBF_PARAM_NOT_SWITCH = 4    /* a switch is 0 (off) or 1 (on) */
+  QUADCBF_PARAM_NOT_SWITCH = 4,   /* a switch is 0 (off) or 1 (on) */
+  QUADCBF_PARAM_UNDER_FLOOR = 5   /* an MPC's δ below r_vehicle + its hard floor's margin */
 } quadcbf_param_status;
 
 /* Whether `value` may be parameter `index` under `rules`. */
