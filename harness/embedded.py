@@ -134,13 +134,120 @@ def build_image(function: str, target: Target, elf: Path, folder: Path = GENERAT
     if links and links != ["daqp"]:
         raise ValueError(f"{function} links {', '.join(links)}: no bare-metal build of it")
     if links:
-        qp = tuple(f"-D{k}={v}" for k, v in qp_defines([function], load_manifest(folder)))
-        objects += [_cached_object(CSRC / "qp_daqp.c", (*flags, *DAQP_FLAGS, *qp,
-                                                        "-DQUADCBF_QP_NO_HEAP"),
-                                   (CSRC, TARGET_SRC))]
-        objects += [_cached_object(c, (*flags, *DAQP_FLAGS), (DAQP_SRC,))
-                    for c in sorted(DAQP_SRC.glob("src/*.c"))]
+        objects += _qp_objects(function, flags, folder)
     link_image(target, objects, elf, wrap_qp=bool(links))
+
+
+def _qp_objects(function: str, flags: tuple[str, ...], folder: Path) -> list[Path]:
+    """The QP step (csrc/qp_daqp.c, sized for `function`'s QP) and DAQP, for an image."""
+    qp = tuple(f"-D{k}={v}" for k, v in qp_defines([function], load_manifest(folder)))
+    return ([_cached_object(CSRC / "qp_daqp.c", (*flags, *DAQP_FLAGS, *qp,
+                                                 "-DQUADCBF_QP_NO_HEAP"), (CSRC, TARGET_SRC))]
+            + [_cached_object(c, (*flags, *DAQP_FLAGS), (DAQP_SRC,))
+               for c in sorted(DAQP_SRC.glob("src/*.c"))])
+
+
+# The MPC step image's record of one step (harness/target/mpc_step_driver.c), then the
+# NLP's reference (3 doubles a horizon step)
+STEP_RECORD = ("u0", "u1", "status", "solver_status", "iterations", "fallback", "cost",
+               "slack", "limit_slack", "restart", "detour_moved")
+# The onboard C an MPC step image compiles besides the generated solver (codegen/flight)
+STEP_SOURCES = ("quadcbf_mpc_step.c", "quadcbf_detour.c", "quadcbf_obstacles.c",
+                "quadcbf_controllers.c")
+
+
+def step_sizes(function: str, folder: Path = GENERATED) -> dict[str, int]:
+    """The -D an image of `function`'s onboard step alone is built with (the
+    QUADCBF_MPC_*_MAX of quadcbf_controllers.h): its own generated header's *_SZ_* and its
+    own signal sizes, not the largest of all."""
+    from codegen.onboard import work_macros
+    meta = load_manifest(folder)["functions"][function]
+    work = work_macros(folder, meta)
+    size = {s["name"]: len(s["fields"]) for s in meta["inputs"]}
+    return {f"QUADCBF_MPC_{k}": v for k, v in (
+        ("SZ_ARG_MAX", work["ARG"]), ("SZ_RES_MAX", work["RES"]),
+        ("SZ_IW_MAX", max(1, work["IW"])), ("SZ_W_MAX", max(1, work["W"])),
+        ("NACT_MAX", size["active_prev"]), ("NW_MAX", size["w_prev"]))}
+
+
+def build_step_image(model: str, function: str, rti: bool, target: Target, elf: Path,
+                     folder: Path = GENERATED, sizes: dict[str, int] | None = None) -> None:
+    """The image running the MPCs' onboard step (quadcbf_mpc_step.c, the wall detour, the
+    obstacle ranking, the model constants) over generated `function`, the QP step and
+    DAQP, under harness/target/mpc_step_driver.c: model constant `model` (e.g.
+    quadcbf_mpc_cbf2d), in RTI or SQP mode. `sizes`: the sizes to build with, by macro
+    (default step_sizes(function): the state and scratch sized for this solver alone; e.g.
+    QUADCBF_OBSTACLES_MAX too, for a vehicle that tracks fewer obstacles)."""
+    flags = (*COMMON_FLAGS, *target.cpu_flags, *(
+        f"-D{k}={v}" for k, v in (sizes or step_sizes(function, folder)).items()))
+    meta = load_manifest(folder)["functions"][function]
+    include = (TARGET_SRC, folder)
+    objects = [_cached_object(TARGET_SRC / "mpc_step_driver.c",
+                              (*flags, f"-DQUADCBF_MODEL={model}", f"-DQUADCBF_MODE={int(rti)}"),
+                              include),
+               *(_cached_object(folder / s, flags, include) for s in STEP_SOURCES),
+               _cached_object(folder / meta["source"], flags, include),
+               *_qp_objects(function, flags, folder)]
+    link_image(target, objects, elf, wrap_qp=True)
+
+
+def record_steps(scenario_name: str, controller: str, solver: str = "rti",
+                 prediction: str = "euler") -> tuple[bytes, np.ndarray, dict]:
+    """One closed-loop flight of an MPC on the host, step by step as the offline simulator
+    flies it: every step's input (quadcbf_mpc_in records, in order), the host step's
+    record of each (STEP_RECORD, the NLP's reference) and the controller's counters."""
+    from harness import scenario
+    from harness.controllers import with_vehicle_radius
+    from harness.simulate import Airframe, seconds
+    sc = scenario.load(scenario_name)
+    air = Airframe(controller, sc.dim, with_vehicle_radius(controller, sc.vehicle_radius_m,
+                                                           None), solver, prediction)
+    ctrl, ffi = air.ctrl, air.ctrl.ffi
+    x = sc.initial_state(air.state_fields)
+    inputs, records = [], []
+    for i in range(round(sc.duration_s / ctrl.period_s)):
+        t = seconds(i * air.per_control * air.physics_period_us)
+        air.decide(t, x, sc.reference_at, *sc.obstacles_at(t), sc.obstacle_radii)
+        inputs.append(bytes(ffi.buffer(ctrl._in)))
+        o = ctrl._out
+        records.append([o.u[0], o.u[1], o.status, o.solver_status, o.iterations, o.fallback,
+                        o.cost, o.slack, o.limit_slack, o.restart, o.detour_moved,
+                        *ctrl.nlp_ref.ravel()])
+        x = air.fly_control_period(x)[-1]
+    return b"".join(inputs), np.array(records), ctrl.counters
+
+
+def measure_step(controller: str, solver: str, scenario_name: str, target: str = "cortex-m7",
+                 folder: Path = GENERATED, sizes: dict[str, int] | None = None) -> dict:
+    """The MPCs' whole onboard step on `target`: its image's sizes (.text, .data, .bss:
+    the step's state, its scratch and the QP step's workspace; the stack's high-water mark
+    over the flight), instructions per step over one host flight of `scenario_name`
+    replayed step by step, and the largest difference from the host step's records."""
+    from codegen.onboard import c_name
+    tgt = TARGETS[target]
+    cfg = load_manifest(folder)["controllers"][f"{controller}/2d"]
+    function, model = cfg["function"], c_name(f"{controller}/2d")
+    inputs, host, counters = record_steps(scenario_name, controller, solver)
+    with tempfile.TemporaryDirectory() as tmp:
+        elf = Path(tmp) / "step.elf"
+        build_step_image(model, function, solver == "rti", tgt, elf, folder, sizes)
+        entry: dict = {"model": model, "function": function, "board": tgt.machine,
+                       "clock_hz": tgt.clock_hz, **section_sizes(elf),
+                       "samples": len(host), "counters": counters}
+        arr = np.frombuffer(inputs, dtype=np.uint8).reshape(len(host), -1)
+        try:
+            got = run_image(elf, tgt, arr, host.shape[1], raw=True)
+        except ImageFailed as e:
+            entry["failed"] = {"reason": str(e), "sample": e.sample}
+            return entry
+    entry["stack_B"], entry["qp_workspace_B"] = got["stack_B"], got["qp_workspace_B"]
+    entry["ram_B"] = entry["data_B"] + entry["bss_B"] + entry["stack_B"]
+    entry |= _instruction_stats(got["instructions"], cfg["control_period_s"], tgt.clock_hz)
+    diff = np.abs(got["outputs"] - host)
+    entry["max_abs_diff"] = float(np.nanmax(diff)) if diff.size else 0.0
+    entry["bit_identical"] = bool(np.array_equal(got["outputs"].view(np.int64),
+                                                 host.view(np.int64)))
+    return entry
 
 
 def section_sizes(elf: Path) -> dict[str, int]:
@@ -155,15 +262,16 @@ def section_sizes(elf: Path) -> dict[str, int]:
             "data_B": sections.get(".data", 0), "bss_B": sections.get(".bss", 0)}
 
 
-def run_image(elf: Path, target: Target, inputs: np.ndarray, n_out: int) -> dict:
-    """Run the image on `inputs` (one row of argument doubles per call): outputs,
-    instructions per call, the stack's high-water mark and the QP workspace's size.
-    Raises ImageFailed."""
+def run_image(elf: Path, target: Target, inputs: np.ndarray, n_out: int,
+              raw: bool = False) -> dict:
+    """Run the image on `inputs` (one row of argument doubles per call; with `raw`, one
+    row of bytes: a record as the image reads it): outputs, instructions per call, the
+    stack's high-water mark and the QP workspace's size. Raises ImageFailed."""
     nm = _run(["arm-none-eabi-nm", elf]).stdout.split()
     mark = int(nm[nm.index("quadcbf_mark") - 2], 16)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        np.ascontiguousarray(inputs, dtype="<f8").tofile(tmp / "in.bin")
+        np.ascontiguousarray(inputs, dtype=np.uint8 if raw else "<f8").tofile(tmp / "in.bin")
         cmd = ["qemu-system-arm", "-M", target.machine, "-nographic", "-semihosting-config",
                "enable=on,target=native", "-plugin", f"{plugin()},mark={mark:#x}",
                "-d", "plugin", "-D", tmp / "icount.log", "-kernel", elf]

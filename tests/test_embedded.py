@@ -48,6 +48,21 @@ def test_mpc_rti_runs_on_the_cortex_m7_as_on_the_host():
     assert e["overruns"] == []  # an RTI step is far inside the 100 ms period
 
 
+def test_the_mpc_onboard_step_runs_on_the_cortex_m7_as_on_the_host():
+    """The MPCs' whole onboard step (quadcbf_mpc_step.c with the wall detour and the
+    ranking, over the generated RTI, the QP step and DAQP) flies a recorded flight's steps
+    in order on the M7 as the host step does: the same fallbacks and statuses, inputs to
+    the last bits' rounding; its scratch shared by the detour and the solver (one block,
+    not two), no heap."""
+    e = embedded.measure_step("mpc-dc", "rti", "static-2d")
+    assert "failed" not in e, e.get("failed")
+    assert e["samples"] == 240 and e["max_abs_diff"] <= LAST_BIT["mpc"]
+    assert e["counters"]["fallback_least_violation"] > 0  # the chain ran in C on the host
+    assert 0 < e["qp_workspace_B"] < e["bss_B"] < e["qp_workspace_B"] + 50_000
+    assert e["instructions"]["median"] > 1e5
+    assert e["implied_s"]["1ipc"]["margin_s"] > 0
+
+
 def test_an_image_that_calls_malloc_does_not_link(tmp_path):
     src = tmp_path / "uses_heap.c"
     src.write_text("#include <stdlib.h>\nint main(void) { return malloc(8) != 0; }\n")
