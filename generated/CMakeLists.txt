@@ -53,6 +53,7 @@ set(QUADCBF_FLIGHT_SOURCES
   qp_daqp.c
   quadcbf_cbf_step.c
   quadcbf_detour.c
+  quadcbf_mpc_step.c
   quadcbf_obstacles.c
 )
 

@@ -8,7 +8,9 @@
 #define QUADCBF_CONFIG_H
 
 /* Generation parameters (codegen/params.py) */
+#ifndef QUADCBF_OBSTACLES_MAX /* a build may take fewer (each at least every K) */
 #define QUADCBF_OBSTACLES_MAX 32             /* obstacles the onboard step ranks into a controller's K slots */
+#endif
 #define QUADCBF_CBF_OBSTACLE_SLOTS 8         /* K of the closed form */
 #define QUADCBF_CBF2D_RELEVANT_SLOTS 2       /* barriers the 2D filter keeps */
 #define QUADCBF_CBF3D_RELEVANT_SLOTS 3       /* barriers the 3D filter keeps */
