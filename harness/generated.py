@@ -40,8 +40,8 @@ CSRC = Path(__file__).resolve().parent / "csrc"  # harness-only C: the timing lo
 # linked in all the same (manifest.json: flight_library), only not callable from Python.
 # The flight headers cffi is given, in the order their declarations depend on each other
 FLIGHT_CDEF = ("qp_daqp.h", "quadcbf_config.h", "quadcbf_model.h", "quadcbf_controllers.h",
-               "quadcbf_onboard.h", "quadcbf_detour.h", "quadcbf_detour_work.h",
-               "quadcbf_cbf_step.h", "quadcbf_mpc_step.h")
+               "quadcbf_onboard.h", "quadcbf_detour.h", "quadcbf_cbf_step.h",
+               "quadcbf_mpc_step.h")
 CFLAGS = ("-O2", "-std=c11")
 # -fPIC keeps calls to CasADi's file-global helpers (casadi_fmax, casadi_copy, …) behind the
 # PLT, where a shared object may interpose them; -fno-semantic-interposition lets GCC inline
