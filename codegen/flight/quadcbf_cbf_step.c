@@ -33,12 +33,14 @@ static void keep_out_axes(const quadcbf_cbf_model* m, const double* p,
   for (int k = 0; k < m->dim; k++) axes[k] = p[m->i_axes[k]] * root_delta + rho + margin_m;
 }
 
-/* Σ ((e − c) / a)²: below 1 inside the keep-out of centre c and semi-axes a. */
+/* Σ ((e − c) / a)²: below 1 inside the keep-out of centre c and semi-axes a (dim 2 or
+ * 3; written out, the terms summed in axis order). */
 static double level(int dim, const double* e, const double* c, const double* a) {
-  double sum = 0.0;
-  for (int k = 0; k < dim; k++) {
-    const double u = (e[k] - c[k]) / a[k];
-    sum += u * u;
+  const double u0 = (e[0] - c[0]) / a[0], u1 = (e[1] - c[1]) / a[1];
+  double sum = u0 * u0 + u1 * u1;
+  if (dim == 3) {
+    const double u2 = (e[2] - c[2]) / a[2];
+    sum += u2 * u2;
   }
   return sum;
 }
@@ -69,6 +71,14 @@ static void samples_start(samples* it, int dim, int count) {
   it->step_s = sin(step);
 }
 
+/* Past the next sample without giving it: the rotation alone, as samples_next does it. */
+static void samples_skip(samples* it) {
+  const double c = it->c * it->step_c - it->s * it->step_s;
+  it->s = it->s * it->step_c + it->c * it->step_s;
+  it->c = c;
+  it->k++;
+}
+
 /* The next unit-sphere (circle) direction into u; 0 when all have been given. */
 static int samples_next(samples* it, double* u) {
   if (it->k >= it->count) return 0;
@@ -82,66 +92,269 @@ static int samples_next(samples* it, double* u) {
     u[1] = rho * it->s;
     u[2] = z;
   }
-  const double c = it->c * it->step_c - it->s * it->step_s;
-  it->s = it->s * it->step_c + it->c * it->step_s;
-  it->c = c;
-  it->k++;
+  samples_skip(it);
   return 1;
+}
+
+/* The samples are searched in bands of consecutive ones (2D: an arc; 3D: a ring of
+ * latitude), HOLD_GROUP bands to a group, each band or group skipped whole where bounds
+ * show that none of its samples can be the answer. The bounds are made conservative by
+ * BAND_SLACK (relative) against their own rounding. */
+#define HOLD_BANDS 128
+#define HOLD_GROUP 4
+#define BAND_SLACK 1e-9
+
+typedef struct {
+  int k0, k1;          /* its samples: k0 … k1 − 1 */
+  double c, s;         /* the rotation at k0 (samples_skip's: the same bits) */
+  double reach;        /* 2D: every direction of it within this of direction k0's */
+  double z[2], rho[2]; /* 3D: its directions' z, and ρ = √(1 − z²), within [lo, hi] */
+} band;
+
+/* The bounds of samples k0 … k1 − 1, the rotation at k0 being (c, s). */
+static void band_init(band* b, int dim, int count, int k0, int k1, double c, double s) {
+  b->k0 = k0;
+  b->k1 = k1;
+  b->c = c;
+  b->s = s;
+  /* the chord to the last direction: ≤ its angle, (k1 − 1 − k0)·2π/count */
+  b->reach = (1.0 + BAND_SLACK) * (k1 - 1 - k0) * (2.0 * PI / count) + BAND_SLACK;
+  if (dim == 3) {
+    const double z_hi = 1.0 - (2.0 * k0 + 1.0) / count;
+    const double z_lo = 1.0 - (2.0 * (k1 - 1) + 1.0) / count;
+    const double r_a = sqrt(1.0 - z_hi * z_hi), r_b = sqrt(1.0 - z_lo * z_lo);
+    b->z[0] = z_lo - BAND_SLACK;
+    b->z[1] = z_hi + BAND_SLACK;
+    b->rho[0] = (r_a < r_b ? r_a : r_b) - BAND_SLACK;
+    b->rho[1] = (z_lo <= 0.0 && z_hi >= 0.0 ? 1.0 : r_a > r_b ? r_a : r_b) + BAND_SLACK;
+  }
+}
+
+/* Splits the samples of `from` (samples_start's) into at most HOLD_BANDS bands (b) and
+ * their groups (g); returns how many bands. */
+static int make_bands(const samples* from, band* b, band* g) {
+  const int dim = from->dim, count = from->count, per = (count + HOLD_BANDS - 1) / HOLD_BANDS;
+  samples it = *from;
+  int n = 0;
+  while (it.k < count) {
+    const int k0 = it.k;
+    const double c = it.c, s = it.s;
+    while (it.k < count && it.k < k0 + per) samples_skip(&it);
+    band_init(&b[n++], dim, count, k0, it.k, c, s);
+  }
+  for (int i = 0; i < n; i += HOLD_GROUP) {
+    const int last = (i + HOLD_GROUP < n ? i + HOLD_GROUP : n) - 1;
+    band_init(&g[i / HOLD_GROUP], dim, count, b[i].k0, b[last].k1, b[i].c, b[i].s);
+  }
+  return n;
+}
+
+/* The iterator `from` (samples_start's) at band b's first sample, as samples_next would
+ * have left it there. */
+static void samples_start_at(samples* it, const samples* from, const band* b) {
+  it->dim = from->dim;
+  it->count = from->count;
+  it->step_c = from->step_c;
+  it->step_s = from->step_s;
+  it->k = b->k0;
+  it->c = b->c;
+  it->s = b->s;
+}
+
+static double clamp0(double v) { return v > 0.0 ? v : 0.0; }
+
+/* Keep-out j (centre c, semi-axes a) as seen from `end` facing `toward`, for the bounds
+ * of its bands: what they share. */
+typedef struct {
+  double w[3];       /* end − c */
+  double wt;         /* w·toward */
+  double t_len;      /* ‖toward‖ */
+  double a_max, a_min; /* its largest and (3D: across x, y) least semi-axis */
+  double w_xy, txy;  /* 3D: ‖(w_x, w_y)‖, ‖(a_x t_x, a_y t_y)‖ */
+  double slack;      /* room for the bounds' own rounding */
+} seen;
+
+static void see(seen* v, int dim, const double* c, const double* a, const double* end,
+                const double* toward, double t_len) {
+  double size = 0.0;
+  v->wt = 0.0;
+  v->a_max = 0.0;
+  for (int k = 0; k < dim; k++) {
+    v->w[k] = end[k] - c[k];
+    size += fabs(v->w[k]) + a[k];
+    v->wt += v->w[k] * toward[k];
+    v->a_max = a[k] > v->a_max ? a[k] : v->a_max;
+  }
+  v->t_len = t_len;
+  v->slack = BAND_SLACK * size;
+  v->a_min = a[0] < a[1] ? a[0] : a[1];
+  v->w_xy = sqrt(v->w[0] * v->w[0] + v->w[1] * v->w[1]);
+  v->txy = sqrt(a[0] * toward[0] * a[0] * toward[0] + a[1] * toward[1] * a[1] * toward[1]);
+}
+
+/* Bounds of band b's samples on keep-out (c, a) seen as v: returns a lower bound of
+ * their distance from `end`; *facing an upper bound of their (e − end)·toward; and a
+ * ball (centre p, radius *r) holding them. */
+static double band_bounds(int dim, const band* b, const double* c, const double* a,
+                          const double* toward, const seen* v, double* facing, double* p,
+                          double* r) {
+  double near;
+  if (dim == 2) {
+    const double ra = v->a_max * b->reach;
+    const double e0 = a[0] * b->c, e1 = a[1] * b->s; /* direction k0's point, from c */
+    near = sqrt((e0 - v->w[0]) * (e0 - v->w[0]) + (e1 - v->w[1]) * (e1 - v->w[1])) - ra;
+    *facing = e0 * toward[0] + e1 * toward[1] - v->wt + v->t_len * ra;
+    p[0] = c[0] + e0;
+    p[1] = c[1] + e1;
+    *r = ra + v->slack;
+  } else {
+    const double z_lo = a[2] * b->z[0], z_hi = a[2] * b->z[1];
+    const double dz = clamp0(v->w[2] > z_hi ? v->w[2] - z_hi : z_lo - v->w[2]);
+    const double out_of = v->w_xy - v->a_max * b->rho[1];
+    const double in_of = v->a_min * b->rho[0] - v->w_xy;
+    const double dxy = clamp0(out_of > in_of ? out_of : in_of);
+    near = sqrt(dz * dz + dxy * dxy);
+    const double tz_a = z_lo * toward[2], tz_b = z_hi * toward[2];
+    *facing = v->txy * b->rho[1] + (tz_a > tz_b ? tz_a : tz_b) - v->wt;
+    const double hx = a[0] * b->rho[1], hy = a[1] * b->rho[1], hz = 0.5 * (z_hi - z_lo);
+    p[0] = c[0];
+    p[1] = c[1];
+    p[2] = c[2] + 0.5 * (z_lo + z_hi);
+    *r = sqrt(hx * hx + hy * hy + hz * hz) + v->slack;
+  }
+  *facing += v->slack * (v->t_len + 1.0);
+  return near - v->slack;
+}
+
+/* 1 if the ball (p, r) lies inside keep-out (c, a, a_min its least semi-axis), with room
+ * for rounding: every point of it has level(…) < 1. */
+static int ball_inside(int dim, const double* p, double r, const double* c, const double* a,
+                       double a_min) {
+  const double room = 1.0 - r / a_min - BAND_SLACK;
+  return room > 0.0 && level(dim, p, c, a) < room * room;
+}
+
+/* Whether a lower bound `near` of a distance leaves it possibly below √best2. */
+static int may_beat(double near, double best2) { return !(near > 0.0 && near * near >= best2); }
+
+/* Whether the box (lo, hi) meets keep-out i's box (box_lo, box_hi: c ∓ a), strictly. */
+static int boxes_meet(int dim, const double* lo, const double* hi, const double* box_lo,
+                      const double* box_hi) {
+  return lo[0] < box_hi[0] && hi[0] > box_lo[0] && lo[1] < box_hi[1] && hi[1] > box_lo[1] &&
+         (dim == 2 || (lo[2] < box_hi[2] && hi[2] > box_lo[2]));
 }
 
 /* The nearest sampled point q to `end` that lies outside every keep-out (centres c,
  * semi-axes a; n of them) and in the half-space through `end` facing `toward`; 0 if no
  * sample is. Keep-outs are searched by a lower bound of their distance, ‖end − c‖ − max a,
  * nearest first, until the bound passes the best point found; a sample is tested only
- * against the keep-outs whose bounding boxes overlap its own keep-out's. Work: at most
- * n · count samples, each against at most n − 1 keep-outs. */
+ * against the keep-outs whose bounding boxes overlap its own keep-out's. Of equally near
+ * samples, the first in that order is taken.
+ *
+ * The same point with less work: a keep-out's samples are searched in bands (and groups
+ * of bands), one skipped whole where bounds show that none of its samples is nearer than
+ * the best point, or faces `toward`, or lies outside another keep-out (its ball lies
+ * inside one); a band's samples are tested only against the keep-outs whose boxes meet
+ * the band's box (outside a keep-out's box, a point is outside it), the one that last
+ * held a sample first. Work: at most n · count samples, each against at most n − 1
+ * keep-outs, and n · (HOLD_BANDS + HOLD_BANDS / HOLD_GROUP) band bounds. */
 static int nearest_outside(int dim, int count, const double* end, const double* toward,
                            const double (*c)[3], const double (*a)[3], int n, double* q) {
-  double bound[QUADCBF_OBSTACLES_MAX];
+  double bound[QUADCBF_OBSTACLES_MAX], a_max[QUADCBF_OBSTACLES_MAX], a_min[QUADCBF_OBSTACLES_MAX];
+  double box_lo[QUADCBF_OBSTACLES_MAX][3], box_hi[QUADCBF_OBSTACLES_MAX][3];
   unsigned char searched[QUADCBF_OBSTACLES_MAX] = {0};
+  /* static, off the stack (10 KB), as the wall detour's work: the step is not reentrant */
+  static band bands[HOLD_BANDS], groups[(HOLD_BANDS + HOLD_GROUP - 1) / HOLD_GROUP];
+  samples from;
+  samples_start(&from, dim, count);
+  const int n_bands = make_bands(&from, bands, groups);
+  double t_len = 0.0;
+  for (int k = 0; k < dim; k++) t_len += toward[k] * toward[k];
+  t_len = sqrt(t_len);
   for (int j = 0; j < n; j++) {
-    double d2 = 0.0, a_max = 0.0;
+    double d2 = 0.0;
+    a_max[j] = 0.0;
+    a_min[j] = INFINITY;
     for (int k = 0; k < dim; k++) {
       d2 += (end[k] - c[j][k]) * (end[k] - c[j][k]);
-      a_max = a[j][k] > a_max ? a[j][k] : a_max;
+      a_max[j] = a[j][k] > a_max[j] ? a[j][k] : a_max[j];
+      a_min[j] = a[j][k] < a_min[j] ? a[j][k] : a_min[j];
+      box_lo[j][k] = c[j][k] - (1.0 + BAND_SLACK) * a[j][k]; /* room for rounding */
+      box_hi[j][k] = c[j][k] + (1.0 + BAND_SLACK) * a[j][k];
     }
-    bound[j] = sqrt(d2) - a_max;
+    bound[j] = sqrt(d2) - a_max[j];
   }
   double best2 = INFINITY;
-  int found = 0;
+  int found = 0, container = -1; /* the keep-out that last held a band or a sample */
   for (int round = 0; round < n; round++) {
     int j = -1;
     for (int i = 0; i < n; i++)
       if (!searched[i] && (j < 0 || bound[i] < bound[j])) j = i;
     if (bound[j] > 0.0 && bound[j] * bound[j] >= best2) break;
     searched[j] = 1;
+    const double *cj = c[j], *aj = a[j];
+    seen v;
+    see(&v, dim, cj, aj, end, toward, t_len);
     int near[QUADCBF_OBSTACLES_MAX], n_near = 0;
-    for (int i = 0; i < n; i++) {
-      int overlap = i != j;
-      for (int k = 0; k < dim && overlap; k++)
-        overlap = fabs(c[i][k] - c[j][k]) < a[i][k] + a[j][k];
-      if (overlap) near[n_near++] = i;
-    }
-    samples it;
-    double u[3], e[3];
-    samples_start(&it, dim, count);
-    while (samples_next(&it, u)) {
-      double d2 = 0.0, facing = 0.0;
-      for (int k = 0; k < dim; k++) {
-        e[k] = c[j][k] + a[j][k] * u[k];
-        d2 += (e[k] - end[k]) * (e[k] - end[k]);
-        facing += (e[k] - end[k]) * toward[k];
+    for (int i = 0; i < n; i++)
+      if (i != j && fabs(c[i][0] - cj[0]) < a[i][0] + aj[0] &&
+          fabs(c[i][1] - cj[1]) < a[i][1] + aj[1] &&
+          (dim == 2 || fabs(c[i][2] - cj[2]) < a[i][2] + aj[2])) {
+        near[n_near] = i;
+        if (i == container) { /* it held the last band: first */
+          near[n_near] = near[0];
+          near[0] = i;
+        }
+        n_near++;
       }
-      if (d2 >= best2 || facing < 0.0) continue;
-      int outside = 1;
-      for (int t = 0; t < n_near && outside; t++)
-        outside = level(dim, e, c[near[t]], a[near[t]]) >= 1.0;
-      if (outside) {
-        best2 = d2;
-        memcpy(q, e, sizeof(double) * (size_t)dim);
-        found = 1;
+    for (int b = 0; b < n_bands; b++) {
+      double facing_max, p[3], r;
+      if (b % HOLD_GROUP == 0) { /* the group first */
+        const double nearest = band_bounds(dim, &groups[b / HOLD_GROUP], cj, aj, toward, &v,
+                                           &facing_max, p, &r);
+        if (facing_max < 0.0 || !may_beat(nearest, best2) ||
+            (n_near && ball_inside(dim, p, r, c[near[0]], a[near[0]], a_min[near[0]]))) {
+          b += HOLD_GROUP - 1;
+          continue;
+        }
+      }
+      const double nearest = band_bounds(dim, &bands[b], cj, aj, toward, &v, &facing_max,
+                                         p, &r);
+      if (facing_max < 0.0 || !may_beat(nearest, best2)) continue;
+      if (n_near && ball_inside(dim, p, r, c[near[0]], a[near[0]], a_min[near[0]])) continue;
+      samples it;
+      samples_start_at(&it, &from, &bands[b]);
+      double u[3], e[3];
+      while (it.k < bands[b].k1 && samples_next(&it, u)) {
+        e[0] = cj[0] + aj[0] * u[0];
+        e[1] = cj[1] + aj[1] * u[1];
+        const double w0 = e[0] - end[0], w1 = e[1] - end[1];
+        double d2 = w0 * w0 + w1 * w1, facing = w0 * toward[0] + w1 * toward[1];
+        if (dim == 3) {
+          e[2] = cj[2] + aj[2] * u[2];
+          const double w2 = e[2] - end[2];
+          d2 += w2 * w2;
+          facing += w2 * toward[2];
+        }
+        if (d2 >= best2 || facing < 0.0) continue;
+        int outside = 1;
+        for (int t = 0; t < n_near && outside; t++) {
+          const int i = near[t]; /* outside its box, a point is outside it */
+          outside = !boxes_meet(dim, e, e, box_lo[i], box_hi[i]) ||
+                    level(dim, e, c[i], a[i]) >= 1.0;
+          if (!outside && t > 0) { /* it holds the next samples too, most likely */
+            near[t] = near[0];
+            near[0] = i;
+          }
+        }
+        if (outside) {
+          best2 = d2;
+          memcpy(q, e, sizeof(double) * (size_t)dim);
+          found = 1;
+        }
       }
     }
+    if (n_near) container = near[0];
   }
   return found;
 }
@@ -172,6 +385,26 @@ static quadcbf_ref_kind decide_hold(quadcbf_cbf_state* s, const double* end,
              : QUADCBF_REF_HELD_TRAPPED;
 }
 
+/* Whether two obstacles are the same bits (memcmp's equality, a double's bits at a time). */
+static int same_obstacle(const quadcbf_obstacle* x, const quadcbf_obstacle* y) {
+  const double* p = x->position_m;
+  const double* q = y->position_m;
+  for (int k = 0; k < 3; k++) {
+    uint64_t u[6];
+    memcpy(&u[0], &p[k], sizeof(double));
+    memcpy(&u[1], &q[k], sizeof(double));
+    memcpy(&u[2], &x->velocity_m_s[k], sizeof(double));
+    memcpy(&u[3], &y->velocity_m_s[k], sizeof(double));
+    memcpy(&u[4], &x->acceleration_m_s2[k], sizeof(double));
+    memcpy(&u[5], &y->acceleration_m_s2[k], sizeof(double));
+    if (u[0] != u[1] || u[2] != u[3] || u[4] != u[5]) return 0;
+  }
+  uint64_t r[2];
+  memcpy(&r[0], &x->radius_m, sizeof(double));
+  memcpy(&r[1], &y->radius_m, sizeof(double));
+  return r[0] == r[1];
+}
+
 /* Whether the hold decided last still stands: the same static obstacles (the held
  * position cannot change without ending the hold, nor the parameters without clearing it). */
 static int hold_stands(const quadcbf_cbf_state* s, const quadcbf_cbf_in* in) {
@@ -180,8 +413,7 @@ static int hold_stands(const quadcbf_cbf_state* s, const quadcbf_cbf_in* in) {
   int k = 0;
   for (int i = 0; i < in->n_obstacles; i++) {
     if (!is_static(dim, &in->obstacles[i])) continue;
-    if (k >= s->hold_n_static ||
-        memcmp(&in->obstacles[i], &s->hold_static[k], sizeof(quadcbf_obstacle)) != 0)
+    if (k >= s->hold_n_static || !same_obstacle(&in->obstacles[i], &s->hold_static[k]))
       return 0;
     k++;
   }
