@@ -189,10 +189,11 @@ def draw_head_on_2d(rng, name: str) -> dict:
     return sc
 
 
-def draw_cluttered_2d(rng, name: str) -> dict:
-    """5–9 static obstacles within CLUTTER_NEAR_M of a sloped path, free to overlap."""
+def draw_cluttered_2d(rng, name: str, count: int | None = None) -> dict:
+    """5–9 static obstacles (`count` if given) within CLUTTER_NEAR_M of a sloped path,
+    free to overlap."""
     sc = _flight_2d(rng, name, "2D sloped flight through static clutter", MAX_SLOPE_RAD)
-    _discs_near_path(rng, sc, rng.integers(5, 10), CLUTTER_NEAR_M)
+    _discs_near_path(rng, sc, rng.integers(5, 10) if count is None else count, CLUTTER_NEAR_M)
     return sc
 
 
@@ -237,15 +238,15 @@ def draw_static_3d(rng, name: str) -> dict:
     return sc
 
 
-def draw_cluttered_3d(rng, name: str) -> dict:
-    """6–12 static obstacles within CLUTTER_NEAR_M of the weaving climb (up to
-    CLUTTER_NEAR_M/√3 on every axis), free to overlap; from where every one is
+def draw_cluttered_3d(rng, name: str, count: int | None = None) -> dict:
+    """6–12 static obstacles (`count` if given) within CLUTTER_NEAR_M of the weaving climb
+    (up to CLUTTER_NEAR_M/√3 on every axis), free to overlap; from where every one is
     START_CLEARANCE_M from the start whatever its offset (the path's distance from the
     start is at least its x, speed·t) to 90 % of the climb's time."""
     sc = _weaving_climb(rng, name, "3D weaving path through dense static clutter")
     offset = CLUTTER_NEAR_M / math.sqrt(3)
     speed = sc["reference"]["velocity_m_s"][0]
-    _spheres_near_path(rng, sc, rng.integers(6, 13),
+    _spheres_near_path(rng, sc, rng.integers(6, 13) if count is None else count,
                        ((START_CLEARANCE_M + offset) / speed, 0.9 * DURATION_S[3]), offset)
     return sc
 

@@ -109,8 +109,18 @@ def cmd_profile(args) -> int:
         print(f"quadcbf profile --target {' '.join(args.target)}: {missing_tools()}",
               file=sys.stderr)
         return 2
+    from harness.onboard import PER_FAMILY
+    from harness.profile import CASES
+    unknown = set(args.controller or ()) - {c[0] for c in CASES}
+    if unknown:
+        raise ValueError(f"unknown controller(s) {', '.join(sorted(unknown))} (have: "
+                         f"{', '.join(c[0] for c in CASES)})")
+    if args.per_family is not None and args.per_family < 0:
+        raise ValueError("--per-family must be ≥ 0")
+    cases = [c for c in CASES if not args.controller or c[0] in args.controller]
     profile(args.out, samples=args.samples, repeat=args.repeat, sitl=not args.no_sitl,
-            targets=targets, json_path=args.json)
+            targets=targets, json_path=args.json, cases=cases,
+            per_family=PER_FAMILY if args.per_family is None else args.per_family)
     return 0
 
 
@@ -222,6 +232,13 @@ def main(argv: list[str] | None = None) -> int:
                         "their toolchain is installed): host timings, or the generated "
                         "controllers built for and run on a QEMU Cortex-M7 (all) or "
                         "Cortex-M4F (closed form)")
+    b.add_argument("--controller", action="append", metavar="KEY",
+                   help="profile only this controller: cbf-eb/2d, cbf-cb/2d, cbf-eb/3d, "
+                        "mpc-dc/rti, … (repeatable; default: all)")
+    b.add_argument("--per-family", type=int,
+                   help="campaign scenarios per family whose flights the closed forms' "
+                        "onboard step replays on the Cortex-M7, beside the worst cases "
+                        "(default: harness.onboard.PER_FAMILY)")
     b.add_argument("--out", type=Path, default=Path("results"),
                    help="folder for profile.md, profile_cdf.png and the SITL records")
     b.add_argument("--json", type=Path)

@@ -333,6 +333,17 @@ class ClosedFormCBF:
                                      for k in names],
                          "itemsize": ffi.sizeof("quadcbf_cbf_out")})
 
+    def step_input(self) -> np.ndarray:
+        """The last step's input struct (quadcbf_cbf_in) as bytes: a view, valid until the
+        next step (copy it to keep it)."""
+        return np.frombuffer(self.ffi.buffer(self._in), dtype=np.uint8)
+
+    def param_settings(self) -> list[tuple[int, float]]:
+        """The parameters as (index, value) where they differ from the model's defaults:
+        what quadcbf_cbf_set_param sets on a fresh state to make this one's."""
+        d = self.model.params.defaults
+        return [(i, v) for i, v in enumerate(self._p.tolist()) if v != d[i]]
+
     @property
     def ref_kind(self) -> str:
         """How the last step flew its reference (REF_KINDS)."""

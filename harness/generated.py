@@ -213,7 +213,7 @@ def flight_cdef(folder: Path) -> str:
 
 def own_headers(group: str) -> list[str]:
     """The harness C a link group compiles (csrc/<name>.h and its .c)."""
-    return ["timing.h"] + (["closed_loop.h"] if group == "core" else [])
+    return ["timing.h"] + (["closed_loop.h", "onboard_timing.h"] if group == "core" else [])
 
 
 def build_key(folder: Path | None = GENERATED, group: str = "core") -> str:

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from harness import acados_rti, embedded, metrics, report, scenario
+from harness import acados_rti, embedded, metrics, onboard, report, scenario
 from harness.controllers import NMPC, ClosedFormCBF
 from harness.reproduce import PAPER_TABLE_II
 from harness.simulate import simulate
@@ -44,6 +44,11 @@ CASES = (("cbf-eb/2d", "static-2d", "cbf-eb", None), ("cbf-cb/2d", "static-2d", 
          ("mpc-cbf/rti", "moving-2d", "mpc-cbf", "rti"),
          ("mpc-cbf/sqp", "moving-2d", "mpc-cbf", "sqp"))
 TARGETS = ("host", *embedded.TARGETS)
+# Where the closed forms are measured as their whole onboard step over recorded sequences
+# (onboard.measure): the Cortex-M7. On the Cortex-M4F, whose single-precision FPU makes
+# every double operation a library call (ten times the instructions), the generated
+# function alone shows it cannot keep the 1 kHz period.
+ONBOARD_TARGETS = ("cortex-m7",)
 WHERE = ("c", "cffi", "sitl", "sitl-step", "casadi", "ipopt-c", "ipopt", "acados-rti")
 SITL_RECORD_US = 20_000  # 50 Hz position telemetry while profiling: the status is the point
 OVERRUNS_LISTED = 10  # overrunning samples named in the markdown; the JSON holds every one
@@ -308,11 +313,16 @@ def embedded_targets(targets) -> dict[str, str | None]:
 
 def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
             sitl: bool = True, targets=TARGETS, json_path: Path | None = None,
-            cases=CASES) -> dict:
+            cases=CASES, per_family: int = onboard.PER_FAMILY) -> dict:
     """Time `cases` (all controllers by default) on `targets`: "host" (C loop, cffi, the
-    baselines and, with `sitl`, onboard) and the emulated flight-controller cores of
+    baselines and, with `sitl`, onboard; for the closed forms also their onboard step and
+    a flight in C, harness/onboard.py) and the emulated flight-controller cores of
     harness/embedded.py (the MPCs on the Cortex-M7 only; skipped, saying what to install,
-    where the toolchain is missing), all on the same recorded inputs."""
+    where the toolchain is missing), all on the same recorded inputs. On the Cortex-M7 a
+    closed form is measured as its whole onboard step over recorded sequences (the first
+    `per_family` of each campaign family and the worst cases: onboard.measure), its
+    generated filter alone under "generated"; elsewhere, and for the MPCs until their step
+    is in C, the generated function alone."""
     from codegen.params import DEFAULT
     from codegen.problems import specs  # CasADi's own evaluator, the closed-form baseline
     out = Path(out)
@@ -321,7 +331,7 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
     acados = acados_rti.availability()
     emulated = embedded_targets(targets)
     results: dict = {"machine": machine(), "paper_decision_s": PAPER_DECISION_S,
-                     "acados": acados, "controllers": {},
+                     "acados": acados, "controllers": {}, "onboard": {},
                      "embedded": {t: why if why else {} for t, why in emulated.items()}}
     for t, why in emulated.items():
         if why:
@@ -332,22 +342,29 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
         ctrl = ClosedFormCBF(name, dim) if solver is None else NMPC(name, dim, solver=solver)
         rows = recorded_inputs(sc_name, name, samples if solver is None else None, solver)
         for t, why in emulated.items():
-            if not why and (solver is None or t == "cortex-m7"):
-                results["embedded"][t][key] = embedded.measure(ctrl.fn.name, t, rows,
-                                                               ctrl.period_s, ctrl.fn)
+            if why or (solver is not None and t != "cortex-m7"):
+                continue
+            alone = embedded.measure(ctrl.fn.name, t, rows, ctrl.period_s, ctrl.fn)
+            if solver is None and t in ONBOARD_TARGETS:
+                results["embedded"][t][key] = onboard.measure(key, t, per_family) | {
+                    "generated": alone}
+            else:
+                results["embedded"][t][key] = alone
         if "host" not in targets:
             continue
+        if solver is None:
+            results["onboard"][key] = onboard.host_bench(key, flight=sc_name)
         times, base = _host_times(ctrl.fn, name, solver, rows, samples, repeat, reference,
                                   acados)
         secs = {k: v * 1e-9 for k, v in times.items()}
         entry = {}
         if sitl:
-            onboard = _sitl(sc_name, name, solver, out / "sitl")
-            secs["sitl"], secs["sitl-step"] = onboard["call_s"], onboard["step_s"]
-            entry["sitl_deadline_misses"] = onboard["deadline_misses"]
-            entry["sitl_physics_periods"] = onboard["physics_periods"]
-            entry["sitl_control_steps"] = onboard["control_steps"]
-            entry["sitl_control_skipped"] = onboard["control_skipped"]
+            flown = _sitl(sc_name, name, solver, out / "sitl")
+            secs["sitl"], secs["sitl-step"] = flown["call_s"], flown["step_s"]
+            entry["sitl_deadline_misses"] = flown["deadline_misses"]
+            entry["sitl_physics_periods"] = flown["physics_periods"]
+            entry["sitl_control_steps"] = flown["control_steps"]
+            entry["sitl_control_skipped"] = flown["control_skipped"]
         paper, b = paper_decision_s(name), float(np.median(secs[base]))
         entry |= {where: _stats(v, paper, b) for where, v in secs.items()}
         entry["baseline"] = base
@@ -355,7 +372,10 @@ def profile(out: Path = Path("results"), samples: int = 2000, repeat: int = 200,
         results["controllers"][key] = entry
         raw[key] = secs
     _print(results)
+    onboard.print_host(results["onboard"])
     embedded.print_table(results["embedded"])
+    onboard.print_embedded(results["embedded"])
+    onboard.print_targets(results["onboard"], results["embedded"])
     written = [out / "profile.md"]
     if raw:
         plot_cdf(raw, out / "profile_cdf.png")
@@ -476,6 +496,7 @@ def markdown(results: dict) -> str:
             lines.append(f"Not measured: {entries}.")
             continue
         lines += embedded_markdown(target, entries)
+    lines += onboard.markdown(results.get("onboard", {}), results["embedded"])
     return "\n".join(lines) + "\n"
 
 
@@ -491,6 +512,8 @@ def embedded_markdown(target: str, entries: dict) -> list[str]:
              "instructions median / p99 / max | slowest call [ms] at 2–1 IPC | margin [ms] | "
              "max abs diff vs host |", "|---|---|---|---|---|---|---|---|---|---|"]
     for key, e in entries.items():
+        if e.get("scope") == "onboard":  # the generated function alone, within the step's
+            key, e = f"{key} (its generated filter)", e["generated"]
         sizes = f"| {key} | {e['text_B']} | {e['data_B']} | {e['bss_B']} |"
         if "failed" in e:
             f = e["failed"]

@@ -77,6 +77,7 @@ class SimResult:
     status_names: dict[str, str] | None = None  # solver status code → name (MPCs)
     plant_name: str = ""
     plant_inputs: dict[str, np.ndarray] = field(default_factory=dict)  # (m, size) or constant
+    loop_s: float | None = None  # the fast path's C loop alone, wall time (else None)
 
     @property
     def position(self) -> np.ndarray:
@@ -245,12 +246,14 @@ class _ClosedLoop:
         work = self.advance.meta["work"]
         ptr = lambda a, kind="double*": ffi.cast(kind, ffi.from_buffer(a))  # noqa: E731
         flown = np.ascontiguousarray(refs[:m])
+        t0 = time.perf_counter()
         flown_to = ctrl.lib.quadcbf_fly_cbf(
             ctrl.state, ffi.cast("quadcbf_generated_fn", self.advance._fn), ptr(phi),
             ffi.new("const double*[]", work["sz_arg"]), ffi.new("double*[]", work["sz_res"]),
             self.advance._iw, self.advance._w, m, ptr(t), ptr(flown), flown.shape[1],
             ptr(windows), ptr(obstacles, "quadcbf_obstacle*"), n, n if moving else 0,
             ptr(state), outs, ptr(ns))
+        self.loop_s = time.perf_counter() - t0
         steps = np.frombuffer(ffi.buffer(outs), dtype=ctrl.out_dtype)
         for k, v in out.items():
             v[:m] = steps[k].reshape(m, -1)
@@ -265,8 +268,9 @@ class _ClosedLoop:
 
 
 def _fly_steps(air: Airframe, scenario: Scenario, state: np.ndarray, out: dict,
-               recorded: dict, decision: np.ndarray) -> None:
-    """The step path: Airframe.decide, then the plant over the control period."""
+               recorded: dict, decision: np.ndarray, steps: np.ndarray | None = None) -> None:
+    """The step path: Airframe.decide, then the plant over the control period; `steps`
+    (m, its size) gets each control step's onboard input struct."""
     ctrl, per = air.ctrl, air.per_control
     for i in range(len(decision)):
         t, x = seconds(i * per * air.physics_period_us), state[i * per]
@@ -276,6 +280,8 @@ def _fly_steps(air: Airframe, scenario: Scenario, state: np.ndarray, out: dict,
             v[i] = ctrl.outputs[k]
         for k, v in recorded.items():
             v[i] = ctrl.fn.inputs[k]
+        if steps is not None:
+            steps[i] = ctrl.step_input()
         try:
             state[i * per + 1:(i + 1) * per + 1] = air.fly_control_period(x)
         except Diverged as e:
@@ -284,11 +290,13 @@ def _fly_steps(air: Airframe, scenario: Scenario, state: np.ndarray, out: dict,
 
 def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = None,
              solver: str | None = None, prediction: str | None = None, refine: int = 1,
-             record_inputs: bool = False, fast: bool = True,
+             record_inputs: bool = False, record_steps: bool = False, fast: bool = True,
              folder: Path = GENERATED) -> SimResult:
     """Fly `scenario` with `controller`; `refine` divides the plant substep (convergence
     check). `record_inputs` keeps every call's generated-function inputs in
-    info["in.<name>"] (for timing on realistic warm starts).
+    info["in.<name>"] (for timing on realistic warm starts); `record_steps` every control
+    step's onboard input struct in info["step_in"] ((m, its size) bytes, for replaying the
+    step: harness/onboard.py) and the parameters set on the step in info["step_params"].
 
     `fast` flies the closed form by its generated closed loop where it applies
     (_ClosedLoop.applies; not with refine or record_inputs) and an MPC's plant one control
@@ -315,8 +323,8 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
                               f"({MAX_SAMPLES:.0e}: "
                               f"{MAX_SAMPLES * air.physics_period_s / 3600:.1f} h); split "
                               f"it into shorter scenarios")
-    loop = (_ClosedLoop(air, folder)
-            if fast and not record_inputs and _ClosedLoop.applies(air, scenario) else None)
+    loop = (_ClosedLoop(air, folder) if fast and not (record_inputs or record_steps)
+            and _ClosedLoop.applies(air, scenario) else None)
     rows = m  # control steps the arrays hold
     sf = air.state_fields
     t = seconds(np.arange(rows * per_control + 1) * air.physics_period_us)
@@ -326,13 +334,14 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     out = {k: np.empty((rows, len(v))) for k, v in ctrl.outputs.items()}
     recorded = ({k: np.empty((m, len(v))) for k, v in ctrl.fn.inputs.items()}
                 if record_inputs else {})
+    steps = np.empty((m, ctrl.step_input().size), np.uint8) if record_steps else None
     t_run = time.perf_counter()
     ref, obstacles = scenario.reference_at(t), scenario.obstacles_at(t)[0]
     try:
         if loop:
             loop.fly(scenario, m, ref, obstacles, state, out, decision)
         else:
-            _fly_steps(air, scenario, state, out, recorded, decision)
+            _fly_steps(air, scenario, state, out, recorded, decision, steps)
     except Diverged as e:
         raise SimulationError(f"{scenario.name}/{controller}: diverged at t = "
                               f"{(e.period + 1) * air.physics_period_s:.3f} s ({e})") from None
@@ -345,10 +354,13 @@ def simulate(scenario: Scenario, controller: str, *, overrides: dict | None = No
     return SimResult(scenario, controller, dict(ctrl.params), sf, t, state, ref, obstacles,
                      control_index, u, decision, execution,
                      {k: v.squeeze(1) if v.shape[1] == 1 else v for k, v in out.items()}
-                     | {f"in.{k}": v for k, v in recorded.items()},
+                     | {f"in.{k}": v for k, v in recorded.items()}
+                     | ({"step_in": steps, "step_params": ctrl.param_settings()}
+                        if record_steps else {}),
                      plant.inputs["h"][0], getattr(ctrl, "solver", None),
                      getattr(ctrl, "status_names", None), ctrl.plant_name,
-                     held | {k: plant.inputs[k].copy() for k in air.gains})
+                     held | {k: plant.inputs[k].copy() for k in air.gains},
+                     getattr(loop, "loop_s", None))
 
 
 def replay(res: SimResult, refine: int, folder: Path = GENERATED) -> np.ndarray:

@@ -5,6 +5,7 @@ import dataclasses
 import json
 import os
 
+import numpy as np
 import pytest
 
 from harness import acados_rti
@@ -31,6 +32,7 @@ def test_profile_one_controller_end_to_end(tmp_path):
     assert entry["sitl_physics_periods"] == 24000  # 24 s at 1 kHz
     assert entry["sitl_deadline_misses"] <= entry["sitl_physics_periods"]
     assert entry["static_workspace_bytes"] > 0
+    assert out["onboard"]["cbf-eb/2d"]["step"]["obstacles"] == 32  # the host bench ran
     saved = json.loads((tmp_path / "p.json").read_text())
     assert saved["machine"]["cores"] == os.cpu_count()
     report = (tmp_path / "profile.md").read_text()
@@ -121,3 +123,48 @@ def test_the_acados_statement_gives_the_identical_nlp_beside_a_soft_headline():
     assert "mpc-dc: per-stage soft constraints" in text and "7.0× (6.5–7.5×" in text
     assert "the fastest fair identical NLP, identical NLP" in text and "8.0× (7.5–8.5×)" in text
     assert text.count("Caveats") == 1
+
+
+def test_a_step_sequence_is_encoded_as_the_changes_of_its_leaves():
+    """The step driver's records (harness/target/step_driver.c) rebuild every recorded
+    input exactly: init, the parameters, then each step's changed leaves."""
+    from harness import embedded, onboard
+    sc = onboard.crowded(2).model_copy(update={"duration_s": 0.25})
+    seq, _ = onboard.record(sc, "cbf-cb")
+    ffi, _, _ = onboard._model("cbf-cb/2d")
+    leaves = embedded.struct_leaves(ffi, "quadcbf_cbf_in")
+    assert len(leaves) == sum(1 for lf in leaves if lf.kind == embedded.LEAF_REAL) + 1
+    seq.params = [(12, 0.2)]  # a parameter set after init (r_vehicle), as any flight's
+    r = np.frombuffer(embedded.encode(seq, leaves), "<f8")
+    now, steps, k = np.zeros(len(leaves)), [], 0
+    while k < len(r):
+        kind, n = int(r[k]), int(r[k + 1])
+        body, k = r[k + 2:k + 2 + n], k + 2 + n
+        if kind == embedded.INIT_RECORD:
+            assert n == 0
+        elif kind == embedded.PARAM_RECORD:
+            assert [tuple(p) for p in body.reshape(-1, 2)] == [(i, v) for i, v in seq.params]
+        else:
+            j = 0
+            while j < n:
+                first, count = int(body[j]), int(body[j + 1])
+                now[first:first + count] = body[j + 2:j + 2 + count]
+                j += 2 + count
+            steps.append(now.copy())
+    want = embedded.leaf_values(leaves, seq.inputs)
+    np.testing.assert_array_equal(np.array(steps).view(np.int64), want.view(np.int64))
+    assert len(r) < 0.2 * want.size  # the obstacles and the window sent once, not per step
+
+
+def test_the_onboard_host_bench_times_the_step_and_a_fast_flight():
+    from harness import onboard
+    b = onboard.host_bench("cbf-eb/2d", passes=1, repeats=1)
+    st, f = b["step"], b["flight"]
+    assert st["obstacles"] == 32 and st["steps"] > 1000
+    for k in ("step_s", "filter_alone_s"):
+        assert 0 < st[k]["median"] <= st[k]["p99"] <= st[k]["max"]
+    assert st["ratio_median"] == pytest.approx(st["step_s"]["median"]
+                                               / st["filter_alone_s"]["median"])
+    assert f["same_flight"] and f["periods"] == 24000 and 0 < f["fast_loop_s"] < f["step_path_s"]
+    assert [t["what"] for t in b["targets"]] == ["the step with 32 obstacles, median",
+                                                 "a 24 s flight through the fast path"]
