@@ -262,6 +262,8 @@ def measure(key: str, target: str = "cortex-m7", per_family: int = PER_FAMILY,
                          "obstacles": int(n_obs.max(initial=0)),
                          "instructions": _spread(got["instructions"]),
                          **{k: int((kinds == k).sum()) for k in KINDS},
+                         "by_kind": {k or "other": _spread(got["instructions"][kinds == k])
+                                     for k in ("", *KINDS)},
                          "replays_the_flight": (None if u is None else
                                                 bool(np.array_equal(u, flown_u))),
                          **compare(got["outputs"], host, out_leaves)})
@@ -305,17 +307,24 @@ def targets(entry: dict) -> list[dict]:
     for what, dim, kind, limit in TARGETS:
         if dim != entry["dim"]:
             continue
-        if kind is None:
-            by = entry["most_obstacles"]["by_kind"]
-            got = max((v.get("max", 0) for k, v in by.items() if k != "hold_first_step"),
-                      default=None)
-            scope = (f"every step with {entry['obstacles_max']} obstacles but a hold's first "
-                     "(a detour window's included)")
-        else:
-            got = entry["hold_first_step"]["instructions"].get("max")
-            scope = "every hold's first step of every sequence"
-        rows.append({"what": what, "scope": scope, "target_instructions": limit,
-                     "measured_max": got, "met": got is not None and got <= limit})
+        if kind is None:  # every step but a hold's first, then apart: a detour window's
+            by, n = entry["most_obstacles"]["by_kind"], entry["obstacles_max"]
+            scopes = [(f"every step with {n} obstacles but a hold's first",
+                       ("other", "detour_window"))]
+            if by["detour_window"].get("samples"):
+                scopes += [(f"of which a detour window's ({by['detour_window']['samples']})",
+                            ("detour_window",)),
+                           (f"of which the others ({by['other'].get('samples', 0)})",
+                            ("other",))]
+            for scope, kinds in scopes:
+                got = max((by[k]["max"] for k in kinds if by[k].get("samples")), default=None)
+                rows.append({"what": what, "scope": scope, "target_instructions": limit,
+                             "measured_max": got, "met": got is not None and got <= limit})
+            continue
+        got = entry["hold_first_step"]["instructions"].get("max")
+        rows.append({"what": what, "scope": "every hold's first step of every sequence",
+                     "target_instructions": limit, "measured_max": got,
+                     "met": got is not None and got <= limit})
     return rows
 
 
@@ -519,9 +528,15 @@ def sequence_rows(entries: dict) -> list[list[str]]:
     for key, e in entries.items():
         for s in e.get("sequences", []):
             i = s["instructions"]
+            k = s["by_kind"]
+
+            def most(name: str) -> str:
+                return f"{k[name]['max']:,.0f}" if k[name]["samples"] else "—"
             rows.append([key, s["name"], s["source"], f"{s['steps']:,}", s["obstacles"],
-                         f"{i['median']:,.0f} / {i['max']:,.0f}", s["hold_first_step"],
-                         s["detour_window"], f"{s['max_rel_diff']:.1e}",
+                         f"{i['median']:,.0f} / {i['max']:,.0f}", most("other"),
+                         f"{s['detour_window']}: {most('detour_window')}",
+                         f"{s['hold_first_step']}: {most('hold_first_step')}",
+                         f"{s['max_rel_diff']:.1e}",
                          {True: "yes", False: "**no**", None: "—"}[s["replays_the_flight"]]])
     return rows
 
@@ -566,8 +581,9 @@ def markdown(host: dict, embedded_entries: dict) -> list[str]:
                            "functions"], slowest_rows(entries)), "",
                   "Every sequence:", "",
                   *_table(["controller", "sequence", "from", "steps", "obstacles",
-                           "instructions median / max", "holds decided", "detour windows",
-                           "max rel. diff", "host replay = flight"], sequence_rows(entries))]
+                           "instructions median / max", "max: other steps",
+                           "detour windows: max", "holds decided: max", "max rel. diff",
+                           "host replay = flight"], sequence_rows(entries))]
     rows = target_rows(host, embedded_entries)
     if rows:
         lines += ["", "## Targets", "", "Reported beside the measurements, never asserted.", "",

@@ -112,8 +112,8 @@ def test_the_onboard_step_runs_on_the_cortex_m7_as_on_the_host(key):
     # the state (the caller's: .bss here) holds the obstacles of a hold and the slot rows
     assert e["state_B"] > 32 * 80 and e["bss_B"] >= e["state_B"] and 0 < e["stack_B"] < 16384
     assert e["text_B"] > 0 and e["harness_text_B"] > 0
-    assert [t["what"] for t in e["targets"]] == ["a step with the most obstacles",
-                                                 "a hold's first step"]
+    assert [t["what"] for t in e["targets"]] == ["a step with the most obstacles"] * (
+        3 if dim == 2 else 1) + ["a hold's first step"]
     # the host's replay is the flight the step flew (the plant inputs, bit for bit)
     host = embedded.host_replay(embedded.CBF_STEP, *onboard._model(key), seq,
                                 embedded.step_leaves(embedded.CBF_STEP,
