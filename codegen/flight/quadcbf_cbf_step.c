@@ -234,6 +234,23 @@ static int ball_inside(int dim, const double* p, double r, const double* c, cons
   return room > 0.0 && level(dim, p, c, a) < room * room;
 }
 
+/* 1 if the ball (p, r) lies inside one of the keep-outs near[] (then moved first): 2D, any
+ * of them (an arc's ball is small, and often inside one); 3D, the first only (a ring's is
+ * nearly the keep-out's own size, and seldom inside another). */
+static int ball_held(int dim, const double* p, double r, const double (*c)[3],
+                     const double (*a)[3], const double* a_min, int* near, int n_near) {
+  const int tried = dim == 2 ? n_near : n_near < 1 ? n_near : 1;
+  for (int t = 0; t < tried; t++) {
+    const int i = near[t];
+    if (ball_inside(dim, p, r, c[i], a[i], a_min[i])) {
+      near[t] = near[0];
+      near[0] = i;
+      return 1;
+    }
+  }
+  return 0;
+}
+
 /* Whether a lower bound `near` of a distance leaves it possibly below √best2. */
 static int may_beat(double near, double best2) { return !(near > 0.0 && near * near >= best2); }
 
@@ -261,10 +278,10 @@ static int boxes_meet(int dim, const double* lo, const double* hi, const double*
 static int nearest_outside(int dim, int count, const double* end, const double* toward,
                            const double (*c)[3], const double (*a)[3], int n, double* q) {
   double bound[QUADCBF_OBSTACLES_MAX], a_max[QUADCBF_OBSTACLES_MAX], a_min[QUADCBF_OBSTACLES_MAX];
-  double box_lo[QUADCBF_OBSTACLES_MAX][3], box_hi[QUADCBF_OBSTACLES_MAX][3];
   unsigned char searched[QUADCBF_OBSTACLES_MAX] = {0};
-  /* static, off the stack (10 KB), as the wall detour's work: the step is not reentrant */
+  /* static, off the stack (12 KB), as the wall detour's work: the step is not reentrant */
   static band bands[HOLD_BANDS], groups[(HOLD_BANDS + HOLD_GROUP - 1) / HOLD_GROUP];
+  static double box_lo[QUADCBF_OBSTACLES_MAX][3], box_hi[QUADCBF_OBSTACLES_MAX][3];
   samples from;
   samples_start(&from, dim, count);
   const int n_bands = make_bands(&from, bands, groups);
@@ -313,7 +330,7 @@ static int nearest_outside(int dim, int count, const double* end, const double* 
         const double nearest = band_bounds(dim, &groups[b / HOLD_GROUP], cj, aj, toward, &v,
                                            &facing_max, p, &r);
         if (facing_max < 0.0 || !may_beat(nearest, best2) ||
-            (n_near && ball_inside(dim, p, r, c[near[0]], a[near[0]], a_min[near[0]]))) {
+            ball_held(dim, p, r, c, a, a_min, near, n_near)) {
           b += HOLD_GROUP - 1;
           continue;
         }
@@ -321,7 +338,7 @@ static int nearest_outside(int dim, int count, const double* end, const double* 
       const double nearest = band_bounds(dim, &bands[b], cj, aj, toward, &v, &facing_max,
                                          p, &r);
       if (facing_max < 0.0 || !may_beat(nearest, best2)) continue;
-      if (n_near && ball_inside(dim, p, r, c[near[0]], a[near[0]], a_min[near[0]])) continue;
+      if (ball_held(dim, p, r, c, a, a_min, near, n_near)) continue;
       samples it;
       samples_start_at(&it, &from, &bands[b]);
       double u[3], e[3];
