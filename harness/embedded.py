@@ -518,7 +518,7 @@ def host_replay(step: OnboardStep, ffi, lib, model, sequence: Sequence,
     return np.hstack([leaf_values(out_leaves[:n_out], raw), leaf_values(shifted, kept)])
 
 
-def build_step_image(step: OnboardStep, model: str, ffi, target: Target, elf: Path,
+def build_onboard_image(step: OnboardStep, model: str, ffi, target: Target, elf: Path,
                      folder: Path = GENERATED) -> None:
     """The image running `step` at `model` under harness/target/step_driver.c, linked with
     the flight library (generated/: every generated function and its flight C, as an

@@ -235,7 +235,7 @@ def measure(key: str, target: str = "cortex-m7", per_family: int = PER_FAMILY,
     pool, seqs, stats = _Pool(), [], None
     with tempfile.TemporaryDirectory() as tmp:
         elf = Path(tmp) / "step.elf"
-        embedded.build_step_image(step, c_name(key), ffi, tgt, elf, folder)
+        embedded.build_onboard_image(step, c_name(key), ffi, tgt, elf, folder)
         entry |= embedded.section_sizes(elf)
         entry["harness_text_B"] = embedded.harness_text(elf.with_suffix(".map"))
         entry["text_B"] -= entry["harness_text_B"]

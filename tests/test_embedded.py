@@ -124,7 +124,7 @@ def test_the_onboard_step_runs_on_the_cortex_m7_as_on_the_host(key):
 def test_the_onboard_image_links_without_the_heap_or_printf(tmp_path):
     ffi, _, _ = onboard._model("cbf-eb/2d")
     elf = tmp_path / "step.elf"
-    embedded.build_step_image(embedded.CBF_STEP, "quadcbf_cbf_eb2d", ffi,
+    embedded.build_onboard_image(embedded.CBF_STEP, "quadcbf_cbf_eb2d", ffi,
                               embedded.TARGETS["cortex-m7"], elf)
     symbols = set(subprocess.run(["arm-none-eabi-nm", elf], capture_output=True, text=True,
                                  check=True).stdout.split())
