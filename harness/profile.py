@@ -128,7 +128,7 @@ def machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "os": platform.platform(),
             "python": platform.python_version(), "casadi": casadi.__version__,
             "compiler": cc.splitlines()[0] if cc else "unknown",
-            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+            "date": datetime.datetime.now(datetime.timezone.utc).date().isoformat()}
 
 
 def _stats(seconds, paper_s: float, base_s: float | None) -> dict:

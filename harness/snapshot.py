@@ -93,7 +93,7 @@ def snapshot(out: Path, *, per_family: int = 2, seed: int = 0, workers: int = 2,
     commit = _git("rev-parse", "HEAD")
     dirty = bool(_git("status", "--porcelain", "--untracked-files=no"))
     lines = [
-        f"{MARKER} on {started:%Y-%m-%d %H:%M} UTC; every number the docs cite comes from "
+        f"{MARKER} on {started:%Y-%m-%d}; every number the docs cite comes from "
         "here. Re-run it with the same command; numbers of wall time depend on the machine "
         "and its load, counts and metrics do not.", "",
         "```sh",
